@@ -1,0 +1,82 @@
+"""One error hierarchy for the whole library.
+
+Every error carries a machine-readable ``code``, a human ``message`` and, where one
+input field is to blame, the ``field`` path (``sketch.strokes[3]``). The CLI and the
+robot worker turn these into ``anyuser.error/1`` messages; the library never prints.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class AnyuserError(Exception):
+    """Base of every error AnyUser raises on purpose.
+
+    Args:
+        message: What went wrong, for a person.
+        code: Stable machine-readable code (snake_case).
+        field: Dotted path of the offending input field, if any.
+    """
+
+    code: str = "anyuser_error"
+
+    def __init__(self, message: str, *, code: str | None = None, field: str | None = None):
+        super().__init__(message)
+        self.message = message
+        if code is not None:
+            self.code = code
+        self.field = field
+
+    def to_dict(self) -> dict[str, Any]:
+        """The error as the body of an ``anyuser.error/1`` message."""
+        return {"code": self.code, "message": self.message, "field": self.field}
+
+    def __str__(self) -> str:
+        where = f" (field: {self.field})" if self.field else ""
+        return f"{self.code}: {self.message}{where}"
+
+
+class PluginError(AnyuserError):
+    """A plugin failed to load or registered something invalid."""
+
+    code = "plugin_error"
+
+
+class DuplicateNameError(PluginError):
+    """Two registrations used the same name in one registry."""
+
+    code = "duplicate_name"
+
+
+class UnknownNameError(PluginError):
+    """A name was looked up that no plugin registered.
+
+    Attributes:
+        known: The names that are registered, sorted.
+    """
+
+    code = "unknown_name"
+
+    def __init__(self, message: str, *, known: list[str], code: str | None = None,
+                 field: str | None = None):
+        super().__init__(message, code=code, field=field)
+        self.known = known
+
+
+class ValidationError(AnyuserError):
+    """Input (a job, a sketch, a camera file, parameters) failed validation."""
+
+    code = "invalid_input"
+
+
+class CameraError(ValidationError):
+    """A camera model is invalid or a pixel cannot be grounded on the work plane."""
+
+    code = "camera_error"
+
+
+class ExecutionError(AnyuserError):
+    """Executing a job failed in a way the outcome records cannot express."""
+
+    code = "execution_error"

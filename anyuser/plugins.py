@@ -1,0 +1,203 @@
+"""Plugin discovery (entry points, group ``anyuser``) and the typed getters callers use.
+
+Callers never touch ``pm.hook``: they ask :func:`get_robots`, :func:`get_macros` or
+:func:`get_encoders`, which return registries that raise on unknown names.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata as md
+import logging
+import os
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import pluggy
+
+from anyuser import hookspecs
+from anyuser.errors import PluginError
+from anyuser.registry import Registry
+from anyuser.specs import EncoderSpec, MacroSpec, Registration, RobotSpec
+
+log = logging.getLogger(__name__)
+
+ENTRY_POINT_GROUP = "anyuser"
+LOAD_ENV = "ANYUSER_LOAD_PLUGINS"
+DISABLE_ENV = "ANYUSER_DISABLE_PLUGINS"
+
+
+@dataclass(frozen=True)
+class PluginInfo:
+    """A loaded plugin: its entry-point name and the distribution that ships it."""
+
+    name: str
+    distribution: str
+    version: str
+
+
+def _split(value: str | None) -> set[str] | None:
+    if value is None:
+        return None
+    return {part.strip() for part in value.split(",") if part.strip()}
+
+
+def _entry_points() -> list[md.EntryPoint]:
+    return sorted(md.entry_points(group=ENTRY_POINT_GROUP), key=lambda ep: ep.name)
+
+
+def create_plugin_manager(
+    *,
+    entry_points: bool = True,
+    plugins: Iterable[tuple[str, object]] = (),
+    env: Mapping[str, str] | None = None,
+) -> tuple[pluggy.PluginManager, dict[str, PluginInfo]]:
+    """Build a fresh plugin manager.
+
+    Args:
+        entry_points: Load plugins advertised in entry-point group ``anyuser``.
+        plugins: Extra ``(name, module_or_object)`` plugins to register (tests, scripts).
+        env: Environment to read ``ANYUSER_LOAD_PLUGINS`` / ``ANYUSER_DISABLE_PLUGINS`` from.
+
+    Returns:
+        The manager and, per plugin name, where it came from.
+
+    Raises:
+        PluginError: A plugin failed to import, or ``ANYUSER_LOAD_PLUGINS`` names an
+            unknown plugin.
+    """
+    env = os.environ if env is None else env
+    pm = pluggy.PluginManager(hookspecs.PROJECT)
+    pm.add_hookspecs(hookspecs)
+    infos: dict[str, PluginInfo] = {}
+    if entry_points:
+        wanted = _split(env.get(LOAD_ENV))
+        disabled = _split(env.get(DISABLE_ENV)) or set()
+        eps = _entry_points()
+        if wanted is not None:
+            available = {ep.name for ep in eps} | {ep.dist.name for ep in eps if ep.dist}
+            missing = sorted(wanted - available)
+            if missing:
+                raise PluginError(
+                    f"{LOAD_ENV} names unknown plugins: {', '.join(missing)}; "
+                    f"installed: {', '.join(sorted(available)) or '(none)'}",
+                    field=LOAD_ENV,
+                )
+        for ep in eps:
+            dist = ep.dist.name if ep.dist else "?"
+            version = ep.dist.version if ep.dist else "?"
+            names = {ep.name, dist}
+            if (wanted is not None and not names & wanted) or names & disabled:
+                log.debug("plugin %s skipped by environment", ep.name)
+                continue
+            try:
+                module = ep.load()
+            except Exception as exc:  # a broken third-party plugin must say who it is
+                raise PluginError(
+                    f"plugin {ep.name!r} from {dist} {version} failed to load: {exc}",
+                    field=ep.name,
+                ) from exc
+            pm.register(module, name=ep.name)
+            infos[ep.name] = PluginInfo(ep.name, dist, version)
+    for name, obj in plugins:
+        pm.register(obj, name=name)
+        infos[name] = PluginInfo(name, "(registered in process)", "")
+    return pm, infos
+
+
+class Catalog:
+    """Everything the loaded plugins registered, collected once.
+
+    Args:
+        pm: A plugin manager from :func:`create_plugin_manager`.
+        infos: Provenance per plugin name.
+    """
+
+    def __init__(self, pm: pluggy.PluginManager, infos: Mapping[str, PluginInfo]):
+        self.pm = pm
+        self.infos = dict(infos)
+        self.robots: Registry[Registration] = self._collect(
+            "robot", pm.hook.anyuser_register_robots, RobotSpec)
+        self.macros: Registry[Registration] = self._collect(
+            "macro", pm.hook.anyuser_register_macros, MacroSpec)
+        self.encoders: Registry[Registration] = self._collect(
+            "encoder", pm.hook.anyuser_register_encoders, EncoderSpec)
+
+    @classmethod
+    def load(cls, **kwargs: Any) -> Catalog:
+        """Create a plugin manager (see :func:`create_plugin_manager`) and collect it."""
+        return cls(*create_plugin_manager(**kwargs))
+
+    def _collect(self, family: str, hook: Any, spec_type: type) -> Registry[Registration]:
+        registry: Registry[Registration] = Registry(family)
+        # Calling each implementation ourselves tells us which plugin registered what.
+        for impl in reversed(hook.get_hookimpls()):
+            info = self.infos.get(impl.plugin_name, PluginInfo(impl.plugin_name, "?", "?"))
+
+            def register(spec: Any, _info: PluginInfo = info) -> None:
+                if not isinstance(spec, spec_type):
+                    raise PluginError(
+                        f"plugin {_info.name!r} registered a {type(spec).__name__} "
+                        f"where a {spec_type.__name__} was expected",
+                        field=_info.name,
+                    )
+                registry.add(spec.name, Registration(spec, _info.name, _info.distribution,
+                                                     _info.version), origin=_info.name)
+
+            impl.function(register=register)
+        return registry
+
+    def robot(self, name: str) -> RobotSpec:
+        """The robot spec called ``name``."""
+        return self.robots.get(name).spec
+
+    def macro(self, name: str) -> MacroSpec:
+        """The macro spec called ``name``."""
+        return self.macros.get(name).spec
+
+    def encoders_of(self, kind: str | None = None) -> Registry[Registration]:
+        """Encoders, optionally only those of one kind."""
+        if kind is None:
+            return self.encoders
+        sub: Registry[Registration] = Registry(f"{kind} encoder")
+        for name, reg in self.encoders.items():
+            if reg.spec.kind == kind:
+                sub.add(name, reg)
+        return sub
+
+
+_default: Catalog | None = None
+
+
+def get_catalog() -> Catalog:
+    """The process-wide catalog, loaded from entry points on first use."""
+    global _default
+    if _default is None:
+        _default = Catalog.load()
+    return _default
+
+
+def reset_catalog() -> None:
+    """Forget the process-wide catalog (after installing a plugin, in tests)."""
+    global _default
+    _default = None
+
+
+def get_robots() -> Registry[Registration]:
+    """All registered robots."""
+    return get_catalog().robots
+
+
+def get_macros() -> Registry[Registration]:
+    """All registered macros."""
+    return get_catalog().macros
+
+
+def get_encoders(kind: str | None = None) -> Registry[Registration]:
+    """Registered encoders, optionally of one kind (``sketch``, ``vision``, ``text``)."""
+    return get_catalog().encoders_of(kind)
+
+
+RegisterRobot = Callable[[RobotSpec], None]
+RegisterMacro = Callable[[MacroSpec], None]
+RegisterEncoder = Callable[[EncoderSpec], None]
