@@ -7,8 +7,9 @@ one cut, not a chatter of cuts), and wherever a segment would be longer than
 Closed strokes are kept whole as one area segment; their corners become keypoints.
 
 Segments partition the input: every point of every stroke belongs to exactly one
-segment, in drawing order. A segment's geometry (its ``polyline``) starts at the
-previous segment's last point (the joint) so lengths and headings have no gaps.
+segment, in drawing order. Cuts fall at arc lengths along the stroke (interpolated
+between input points), so a segment's geometry (its ``polyline``) runs from cut to cut
+without gaps even when the input points are sparse.
 
 Angles are in the work frame: the ground plane when a camera is given, otherwise the
 image with y flipped up, so that a positive ``dpsi_deg`` is a left (counter-clockwise)
@@ -128,8 +129,9 @@ class Segment:
         length_px: Polyline length in px.
         length_m: Ground length in metres, or None without a camera.
         heading_deg: Chord heading in the work frame.
-        heading_in_deg: Heading the robot arrives with (previous segment's chord, or
-            this segment's entry tangent for the first segment of a stroke).
+        heading_in_deg: Heading the robot arrives with: the previous segment's chord, or
+            this segment's own chord for the first segment of a stroke (the approach
+            aligns the robot with it).
         dpsi_deg: Signed heading change, wrap(heading - heading_in); 0 for areas.
         mean_curvature: Mean absolute turning per unit length, rad/px.
         corners: Turning-angle corners this segment holds: the cut at its end, or the
@@ -446,13 +448,9 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
             wpoly = ground if ground is not None else np.column_stack([poly[:, 0], -poly[:, 1]])
             ws = _arclength(wpoly)
             heading = _heading(wpoly[0], wpoly[-1]) if ws[-1] > 0 else (prev_heading or 0.0)
-            if prev_heading is None:
-                # Entry tangent: direction over the first window (or third) of the drawing.
-                reach = min(ws[-1] / 3, window * (ws[-1] / max(b - a, 1e-9)))
-                tip = _interp(np.array([reach]), ws, wpoly, None)[0] if ws[-1] > 0 else wpoly[-1]
-                heading_in = _heading(wpoly[0], tip) if ws[-1] > 0 else heading
-            else:
-                heading_in = prev_heading
+            # The approach to a stroke aligns the robot with its first segment, so that
+            # segment turns by nothing; later ones turn from the previous chord.
+            heading_in = heading if prev_heading is None else prev_heading
             area_corners = [c for c in corners_px] if closed else []
             seg_corners = len(area_corners) if closed else int(reason == "corner")
             total_corners += seg_corners

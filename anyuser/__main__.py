@@ -1,0 +1,7 @@
+"""``python -m anyuser``."""
+
+import sys
+
+from anyuser.cli import main
+
+sys.exit(main())

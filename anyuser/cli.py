@@ -1,0 +1,261 @@
+"""The ``anyuser`` command: parse, build config, call one library function, render."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from anyuser import __version__
+from anyuser.errors import AnyuserError, ValidationError
+
+log = logging.getLogger("anyuser")
+
+EXIT_OK, EXIT_FAIL, EXIT_INVALID = 0, 1, 2
+
+
+def _read(path: str, field: str) -> bytes:
+    if path == "-":
+        return sys.stdin.buffer.read()
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:
+        raise ValidationError(f"cannot read {path}: {exc.strerror}", code="file_not_found",
+                              field=field) from None
+
+
+def _print_json(obj: Any) -> None:
+    sys.stdout.write(json.dumps(obj, indent=2) + "\n")
+
+
+def cmd_version(args: argparse.Namespace) -> int:
+    print(f"anyuser {__version__}")
+    return EXIT_OK
+
+
+def cmd_plugins(args: argparse.Namespace) -> int:
+    from anyuser.plugins import get_catalog
+
+    cat = get_catalog()
+    rows = []
+    for family, reg in (("robot", cat.robots), ("macro", cat.macros), ("encoder", cat.encoders)):
+        for name, r in reg.items():
+            row = {"family": family, "name": name, "plugin": r.plugin,
+                   "distribution": r.distribution, "version": r.version,
+                   "description": r.spec.description}
+            if family == "robot":
+                row.update(platform=r.spec.platform, work_plane=r.spec.work_plane,
+                           urdf_path=r.spec.urdf_path)
+            if family == "encoder":
+                row.update(kind=r.spec.kind, output_dim=r.spec.output_dim)
+            rows.append(row)
+    if args.json:
+        _print_json({"plugins": rows})
+        return EXIT_OK
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table("family", "name", "distribution", "version", "details")
+    for r in rows:
+        details = f"{r['platform']}, {r['work_plane']}" if r["family"] == "robot" else \
+            r["description"]
+        if r.get("urdf_path"):
+            details += f", urdf {r['urdf_path']}"
+        table.add_row(r["family"], r["name"], r["distribution"], r["version"], details)
+    Console().print(table)
+    return EXIT_OK
+
+
+def _camera(path: str | None) -> Any:
+    if path is None:
+        return None
+    from anyuser.job import parse_camera
+
+    return parse_camera(_read(path, "camera"))
+
+
+def cmd_segment(args: argparse.Namespace) -> int:
+    from anyuser.job import parse_sketch
+    from anyuser.sketch import SegmentationConfig, segment_sketch
+
+    sketch = parse_sketch(_read(args.sketch, "sketch"))
+    cfg = SegmentationConfig(merge_short_m=args.merge_short)
+    seg = segment_sketch(sketch, cfg, _camera(args.camera))
+    if args.json:
+        _print_json(seg.to_dict())
+        return EXIT_OK
+    print(f"{len(seg.segments)} segments, {seg.corners} corners ({seg.length_category}), "
+          f"{'metric' if seg.metric else f'pixel proxy L_max {seg.l_max_px:.1f} px'}")
+    for s in seg.segments:
+        length = f"{s.length_m:.3f} m" if s.length_m is not None else f"{s.length_px:.1f} px"
+        kind = "area" if s.is_area else ("closed" if s.is_closed else "path")
+        print(f"  [{s.index:>3}] stroke {s.stroke} {kind:<6} {length:>10}  "
+              f"dpsi {s.dpsi_deg:+7.1f}°  cut: {s.cut}")
+    return EXIT_OK
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from anyuser.job import parse_job
+
+    job = parse_job(_read(args.job, "job"))
+    _print_json({"ok": True, "job_id": job.job_id, "strokes": len(job.sketch.strokes),
+                 "points": job.sketch.n_points, "policy": job.policy, "robot": job.robot})
+    return EXIT_OK
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from anyuser.job import parse_sketch
+    from anyuser.pipeline import plan
+    from anyuser.viz import plan_overlay
+
+    sketch = parse_sketch(_read(args.sketch, "sketch"))
+    image = _read(args.image, "image") if args.image else None
+    p = plan(sketch, camera=_camera(args.camera), text=args.text, policy=args.policy)
+    out = Path(args.out)
+    plan_overlay(p, image, path=out)
+    if args.json:
+        _print_json({**p.to_dict(), "overlay": str(out)})
+        return EXIT_OK
+    print(" ".join(p.macros))
+    print(f"overlay: {out}")
+    return EXIT_OK
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    from anyuser.job import MESSAGES, json_schema
+
+    if args.write:
+        d = Path(args.write)
+        d.mkdir(parents=True, exist_ok=True)
+        for sid in MESSAGES:
+            (d / f"{sid.replace('/', '-')}.json").write_text(json.dumps(json_schema(sid),
+                                                                        indent=2) + "\n")
+        print(f"wrote {len(MESSAGES)} schemas to {d}")
+        return EXIT_OK
+    if args.name not in MESSAGES:
+        raise ValidationError(f"unknown schema {args.name!r}; known: {', '.join(MESSAGES)}",
+                              code="unknown_schema", field="name")
+    _print_json(json_schema(args.name))
+    return EXIT_OK
+
+
+def cmd_prompt(args: argparse.Namespace) -> int:
+    from anyuser.policy.prompt import build_prompt
+
+    sys.stdout.write(build_prompt("one_shot" if args.one_shot else "zero_shot"))
+    return EXIT_OK
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from anyuser.demo import DEFAULT_EXAMPLE, run_demo
+
+    console = Console()
+    with Progress(console=console, transient=True) as progress:
+        task = progress.add_task("executing segments", total=100)
+
+        def on_event(ev: dict[str, Any]) -> None:
+            if ev["type"] == "progress":
+                progress.update(task, completed=ev["percent"])
+
+        report = run_demo(args.example or DEFAULT_EXAMPLE, args.out, mode=args.mode,
+                          on_event=on_event)
+    run = report.run
+    table = Table("seg", "macro", "conf", "status", "adherent", "dev [m]", "detail",
+                  title=f"demo job ({run.params.mode} mode): {run.result.status}")
+    for o in run.result.segments:
+        table.add_row(str(o.index), o.macro, f"{o.confidence:.2f}", o.status,
+                      "yes" if o.adherent else "no",
+                      "-" if o.max_deviation_m is None else f"{o.max_deviation_m:.3f}",
+                      o.detail[:60])
+    console.print(table)
+    console.print(f"success {100 * run.result.success_rate:.0f}%, adherence "
+                  f"{100 * run.result.adherence_rate:.0f}%, executed in {report.elapsed_s:.2f} s")
+    for name, path in report.files.items():
+        console.print(f"{name}: {path}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="anyuser", description="Instruct robots by drawing on a photo.")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    sub.add_parser("version", help="print the version").set_defaults(func=cmd_version)
+
+    s = sub.add_parser("plugins", help="list registered robots, macros and encoders")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_plugins)
+
+    s = sub.add_parser("segment", help="segment a sketch file into atomic segments")
+    s.add_argument("sketch", help="anyuser.sketch/1 JSON file, or - for stdin")
+    s.add_argument("--camera", help="anyuser.camera/1 JSON: metric lengths and grounding")
+    s.add_argument("--merge-short", type=float, default=None, metavar="M",
+                   help="merge segments shorter than M metres (paper: 0.20)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_segment)
+
+    s = sub.add_parser("validate", help="validate an anyuser.job/1 file (exit 2 if invalid)")
+    s.add_argument("job", help="job JSON file, or - for stdin")
+    s.set_defaults(func=cmd_validate)
+
+    s = sub.add_parser("plan", help="choose one macro per segment and draw the plan overlay")
+    s.add_argument("--sketch", required=True)
+    s.add_argument("--image", help="the photo the sketch was drawn on (PNG/JPEG)")
+    s.add_argument("--camera", help="camera model JSON of the photo")
+    s.add_argument("--text", help="optional language cue")
+    s.add_argument("--policy", default="rules")
+    s.add_argument("--out", default="plan.png", help="overlay PNG to write (default plan.png)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_plan)
+
+    s = sub.add_parser("schema", help="print a message's JSON Schema, or write them all")
+    s.add_argument("name", nargs="?", default="anyuser.job/1")
+    s.add_argument("--write", metavar="DIR", help="write every schema into DIR")
+    s.set_defaults(func=cmd_schema)
+
+    s = sub.add_parser("prompt", help="print the default prompt L_0 (the decision rules)")
+    s.add_argument("--one-shot", action="store_true", help="the variant with a worked example")
+    s.set_defaults(func=cmd_prompt)
+
+    s = sub.add_parser("demo", help="plan and execute the example job on the kinematic robot")
+    s.add_argument("--out", default="anyuser-demo")
+    s.add_argument("--example", help="example folder (default: examples/living_room)")
+    s.add_argument("--mode", choices=["paper", "closed_loop"], default="paper")
+    s.set_defaults(func=cmd_demo)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``anyuser`` console script."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.func(args)
+    except AnyuserError as exc:
+        if getattr(args, "json", False) or args.command == "validate":
+            _print_json({"schema": "anyuser.error/1", **exc.to_dict()})
+        else:
+            print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # never a traceback for users; ANYUSER_DEBUG=1 shows it
+        if os.environ.get("ANYUSER_DEBUG"):
+            raise
+        print(f"internal error: {type(exc).__name__}: {exc} (set ANYUSER_DEBUG=1 for details)",
+              file=sys.stderr)
+        return EXIT_FAIL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,275 @@
+"""The Macro protocol, the context macros run in, and motion helpers built on primitives.
+
+Macros are platform-agnostic: they call only the primitives of
+:class:`anyuser.robot.Robot` through ``ctx.robot``, a recording proxy that logs every
+pose and safety event and stops the macro when the job is cancelled. The helpers
+here (:func:`follow_segment`, :func:`drive_to`) are public so third-party macros can
+use them too.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol
+
+import numpy as np
+
+from anyuser.errors import AnyuserError
+from anyuser.policy.base import Decision
+from anyuser.robot import ExecutionParams, ManeuverResult, MotionResult, Pose2D, Robot
+from anyuser.sketch import Segment
+
+OutcomeStatus = Literal["completed", "blocked", "refused", "not_traversable", "cancelled",
+                        "failed"]
+
+
+class JobCancelled(AnyuserError):
+    """The job was cancelled or e-stopped while a macro ran."""
+
+    code = "cancelled"
+
+
+@dataclass
+class MacroOutcome:
+    """What a macro reports back.
+
+    Attributes:
+        status: ``completed``, ``blocked`` (obstacle), ``refused`` (safety limit),
+            ``not_traversable`` (check_under found too little room), ``cancelled``, ``failed``.
+        detail: Human-readable detail.
+        clearance_m: Clearance measured by check_under.
+        traversable: Whether the measured clearance allows driving under.
+        covered_fraction: Fraction of the area swept (cover_area).
+        extra: Macro-specific facts (coverage plan size, maneuver reach, ...).
+    """
+
+    status: OutcomeStatus = "completed"
+    detail: str = ""
+    clearance_m: float | None = None
+    traversable: bool | None = None
+    covered_fraction: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class RecordingRobot:
+    """Wraps a robot: same primitives, plus a trajectory, an event log and cancellation.
+
+    Args:
+        robot: The platform robot.
+        should_stop: Called before every motion; True cancels the running macro.
+        on_event: Called with each recorded event dict.
+    """
+
+    def __init__(self, robot: Robot, should_stop: Callable[[], bool] = lambda: False,
+                 on_event: Callable[[dict[str, Any]], None] | None = None):
+        self.inner = robot
+        self.name = robot.name
+        self.should_stop = should_stop
+        self.on_event = on_event
+        self.trajectory: list[tuple[float, float, float]] = [tuple(robot.pose().to_list())]
+        self.events: list[dict[str, Any]] = []
+
+    def _event(self, kind: str, **data: Any) -> None:
+        p = self.inner.pose()
+        ev = {"type": kind, "pose": p.to_list(), **data}
+        self.events.append(ev)
+        if self.on_event is not None:
+            self.on_event(ev)
+
+    def _check(self) -> None:
+        if self.should_stop():
+            self.inner.halt()
+            raise JobCancelled("job stopped by cancel or e-stop")
+
+    def _motion(self, kind: str, result: MotionResult) -> MotionResult:
+        self.trajectory.append(tuple(self.inner.pose().to_list()))
+        if result.refused or result.clamped:
+            self._event("safety", primitive=kind, refused=result.refused, clamped=result.clamped,
+                        requested=result.requested, done=result.done, reason=result.reason)
+        return result
+
+    def pose(self) -> Pose2D:
+        return self.inner.pose()
+
+    def move_step(self, d_m: float) -> MotionResult:
+        self._check()
+        return self._motion("move_step", self.inner.move_step(d_m))
+
+    def rotate(self, dtheta_rad: float) -> MotionResult:
+        self._check()
+        return self._motion("rotate", self.inner.rotate(dtheta_rad))
+
+    def obstacle_ahead(self, d_m: float) -> bool:
+        hit = bool(self.inner.obstacle_ahead(d_m))
+        if hit:
+            self._event("obstacle", within_m=d_m)
+        return hit
+
+    def clearance_under(self, region: Any = None) -> float | None:
+        c = self.inner.clearance_under(region)
+        self._event("clearance", clearance_m=c)
+        return c
+
+    def under_obstacle_maneuver(self) -> ManeuverResult:
+        self._check()
+        r = self.inner.under_obstacle_maneuver()
+        self.trajectory.append(tuple(self.inner.pose().to_list()))
+        self._event("under_obstacle", ok=r.ok, reach_m=r.reach_m, reason=r.reason)
+        return r
+
+    def halt(self) -> None:
+        self.inner.halt()
+
+
+@dataclass
+class MacroContext:
+    """Everything a macro may use.
+
+    Attributes:
+        robot: The robot, through its recording proxy.
+        params: Execution parameters in force.
+        decision: The policy decision that chose this macro.
+        keepouts: Work-plane polygons (shapely) the robot must not clean or enter.
+    """
+
+    robot: RecordingRobot
+    params: ExecutionParams
+    decision: Decision
+    keepouts: Sequence[Any] = ()
+
+
+class Macro(Protocol):
+    """A macro-action: runs one segment against the robot primitives."""
+
+    name: str
+
+    def run(self, ctx: MacroContext, segment: Segment) -> MacroOutcome:
+        """Execute ``segment``; return what happened."""
+        ...
+
+
+def wrap_rad(a: float) -> float:
+    """Wrap an angle to (-π, π]."""
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def _motion_failed(r: MotionResult) -> MacroOutcome | None:
+    if r.refused:
+        return MacroOutcome("refused", r.reason or "command refused by the translator")
+    return None
+
+
+def require_ground(segment: Segment) -> np.ndarray:
+    """The segment's work-plane polyline; macros need grounded segments."""
+    if segment.ground is None:
+        raise AnyuserError("segment is not grounded: a camera model is needed to execute",
+                           code="not_grounded", field="camera")
+    return segment.ground
+
+
+def follow_segment(ctx: MacroContext, segment: Segment, *, check_obstacles: bool = True,
+                   ) -> MacroOutcome:
+    """Drive along a grounded segment to its end in steps of ``d_step_m``.
+
+    In ``paper`` mode the heading is left as it is (the macro's discrete turn already
+    set it) and the robot advances the segment's ground length. In ``closed_loop``
+    mode each step first corrects the heading toward a look-ahead point on the
+    segment, by at most ``max_heading_residual_deg``, and the robot stops once it has
+    reached the segment's end.
+    """
+    poly = require_ground(segment)
+    p = ctx.params
+    robot = ctx.robot
+    length = float(segment.length_m or 0.0)
+    if length <= 1e-9:
+        return MacroOutcome()
+    closed = p.mode == "closed_loop"
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poly, axis=0).T))])
+    travelled = 0.0
+    max_steps = int(2 * length / p.d_step_m) + 20
+    max_res = math.radians(p.max_heading_residual_deg)
+    for _ in range(max_steps):
+        pose = robot.pose()
+        if closed:
+            progress = project_on_polyline(poly, cum, np.array(pose.xy))
+            remaining = length - progress
+            if remaining <= p.d_step_m / 2:
+                break
+            target = point_at_arclength(poly, cum, min(length, progress + max(2 * p.d_step_m, 0.15)))
+            want = math.atan2(target[1] - pose.y_m, target[0] - pose.x_m)
+            res = max(-max_res, min(max_res, wrap_rad(want - pose.yaw_rad)))
+            if abs(res) > 1e-4:
+                if (bad := _motion_failed(robot.rotate(res))) is not None:
+                    return bad
+            step = min(p.d_step_m, remaining)
+        else:
+            remaining = length - travelled
+            if remaining <= 1e-6:
+                break
+            step = min(p.d_step_m, remaining)
+        # Look one step further than d_safety so the step never ends inside it.
+        if check_obstacles and p.perception and robot.obstacle_ahead(p.d_safety_m + step):
+            robot.halt()
+            return MacroOutcome("blocked", f"obstacle within {p.d_safety_m} m ahead")
+        r = robot.move_step(step)
+        if (bad := _motion_failed(r)) is not None:
+            return bad
+        travelled += r.done
+        if r.done <= 1e-9:
+            return MacroOutcome("refused", r.reason or "robot did not move")
+    return MacroOutcome()
+
+
+def rotate_to(ctx: MacroContext, heading_rad: float) -> MacroOutcome | None:
+    """Rotate in place to an absolute heading; returns a failure outcome or None."""
+    d = wrap_rad(heading_rad - ctx.robot.pose().yaw_rad)
+    if abs(d) < 1e-6:
+        return None
+    return _motion_failed(ctx.robot.rotate(d))
+
+
+def drive_to(ctx: MacroContext, xy: Sequence[float], *, heading_rad: float | None = None,
+             check_obstacles: bool = True, tol_m: float = 1e-3) -> MacroOutcome:
+    """Turn toward a point, drive to it in straight steps, optionally face a heading."""
+    robot, p = ctx.robot, ctx.params
+    for _ in range(3):  # re-aim once or twice if a clamp left the robot off the line
+        pose = robot.pose()
+        dx, dy = xy[0] - pose.x_m, xy[1] - pose.y_m
+        dist = math.hypot(dx, dy)
+        if dist <= tol_m:
+            break
+        if (bad := rotate_to(ctx, math.atan2(dy, dx))) is not None:
+            return bad
+        travelled = 0.0
+        while dist - travelled > tol_m:
+            if check_obstacles and p.perception and robot.obstacle_ahead(
+                    min(p.look_ahead_m, dist - travelled + p.d_safety_m)):
+                robot.halt()
+                return MacroOutcome("blocked", "obstacle on the way")
+            r = robot.move_step(min(p.d_step_m, dist - travelled))
+            if (bad := _motion_failed(r)) is not None:
+                return bad
+            if r.done <= 1e-9:
+                return MacroOutcome("refused", r.reason or "robot did not move")
+            travelled += r.done
+    if heading_rad is not None and (bad := rotate_to(ctx, heading_rad)) is not None:
+        return bad
+    return MacroOutcome()
+
+
+def project_on_polyline(poly: np.ndarray, cum: np.ndarray, q: np.ndarray) -> float:
+    """Arc length of the point of ``poly`` nearest to ``q`` (``cum``: cumulative lengths)."""
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    L2 = np.maximum((ab * ab).sum(axis=1), 1e-18)
+    t = np.clip(((q - a) * ab).sum(axis=1) / L2, 0.0, 1.0)
+    d = np.hypot(*(a + t[:, None] * ab - q).T)
+    i = int(np.argmin(d))
+    return float(cum[i] + t[i] * math.sqrt(L2[i]))
+
+
+def point_at_arclength(poly: np.ndarray, cum: np.ndarray, s: float) -> np.ndarray:
+    """The point at arc length ``s`` along ``poly``."""
+    return np.array([np.interp(s, cum, poly[:, 0]), np.interp(s, cum, poly[:, 1])])

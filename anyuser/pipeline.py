@@ -1,0 +1,122 @@
+"""One job end to end: segment, decide, execute. The functions the CLI and the worker call."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from anyuser.camera import CameraModel
+from anyuser.executor import ExecutionResult, Executor
+from anyuser.job import Job
+from anyuser.plugins import Catalog, get_catalog
+from anyuser.policy.base import Decision, DecisionContext, get_policy
+from anyuser.robot import ExecutionParams, Robot
+from anyuser.sketch import Segmentation, SegmentationConfig, Sketch, segment_sketch
+
+
+def segmentation_config(params: ExecutionParams) -> SegmentationConfig:
+    """The segmentation parameters that follow from the execution parameters."""
+    return SegmentationConfig(theta_turn_deg=params.theta_turn_deg, l_max_m=params.l_max_m,
+                              merge_short_m=params.merge_short_m)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Segments and the macro the policy picks for each before execution (η = 0).
+
+    Attributes:
+        segmentation: The segments.
+        decisions: One decision per segment, with live perception off: the plan a user
+            sees before the robot moves. Execution decides again with perception on.
+        text: The language cue given with the job.
+    """
+
+    segmentation: Segmentation
+    decisions: tuple[Decision, ...]
+    text: str | None = None
+
+    @property
+    def macros(self) -> list[str]:
+        return [d.macro for d in self.decisions]
+
+    def to_dict(self) -> dict[str, Any]:
+        seg = self.segmentation.to_dict()
+        for s, d in zip(seg["segments"], self.decisions, strict=True):
+            s["decision"] = d.to_dict()
+        return {"macros": self.macros, "text": self.text, **seg}
+
+
+def plan(sketch: Sketch, *, camera: CameraModel | None = None, text: str | None = None,
+         policy: str = "rules", params: ExecutionParams | None = None,
+         overrides: dict[int, str] | None = None) -> Plan:
+    """Segment a sketch and choose one macro per segment.
+
+    Args:
+        sketch: The strokes.
+        camera: Camera model of the image (metric segmentation and grounding).
+        text: Optional language cue (kept with the plan; the rules policy does not read it).
+        policy: Policy name.
+        params: Execution parameters (segmentation thresholds come from them).
+        overrides: Macro per segment index chosen by the user.
+    """
+    params = params or ExecutionParams()
+    segmentation = segment_sketch(sketch, segmentation_config(params), camera)
+    pol = get_policy(policy)
+    ctx = DecisionContext(perception=False, h_clearance_m=params.h_clearance_m)
+    overrides = overrides or {}
+    decisions = tuple(
+        Decision(overrides[s.index], 1.0, "user", "chosen by the user") if s.index in overrides
+        else pol.decide(s, ctx) for s in segmentation.segments)
+    return Plan(segmentation, decisions, text)
+
+
+@dataclass(frozen=True)
+class JobRun:
+    """A planned and executed job."""
+
+    plan: Plan
+    result: ExecutionResult
+    params: ExecutionParams
+
+
+def run_job(job: Job, robot: Robot, *, camera: CameraModel | None = None,
+            catalog: Catalog | None = None, robot_defaults: dict[str, Any] | None = None,
+            keepouts: Sequence[Any] = (), should_stop: Callable[[], bool] = lambda: False,
+            on_event: Callable[[dict[str, Any]], None] | None = None) -> JobRun:
+    """Plan and execute a validated job on a robot.
+
+    Args:
+        job: The validated job.
+        robot: The robot to run it on.
+        camera: Camera model, if the job did not carry one (a robot's snapshot camera).
+        catalog: Plugin catalog for macros (the process catalog if omitted).
+        robot_defaults: The robot's parameter overrides (RobotSpec.default_params).
+        keepouts: Work-plane polygons not to enter.
+        should_stop: Polled before every motion; True cancels.
+        on_event: Receives every execution event.
+    """
+    params = job.execution_params(robot_defaults)
+    cam = job.camera or camera
+    p = plan(job.sketch, camera=cam, text=job.text, policy=job.policy, params=params,
+             overrides=job.overrides)
+    ex = Executor(robot, get_policy(job.policy), catalog or get_catalog(), params,
+                  keepouts=keepouts, should_stop=should_stop, on_event=on_event)
+    return JobRun(p, ex.run(p.segmentation, job.overrides), params)
+
+
+def result_message(job_id: str, run: JobRun) -> Any:
+    """The ``anyuser.result/1`` message of an executed job."""
+    from anyuser.job import ResultMsg
+
+    res = run.result
+    segments = []
+    for o, s in zip(res.segments, run.plan.segmentation.segments, strict=True):
+        segments.append({**o.to_dict(), "is_area": s.is_area, "length_m": s.length_m,
+                         "dpsi_deg": round(s.dpsi_deg, 3)})
+    metrics = {"segment_success_rate": round(res.success_rate, 4),
+               "segment_adherence_rate": round(res.adherence_rate, 4),
+               "mode": run.params.mode, "perception": run.params.perception}
+    return ResultMsg(job_id, res.status, run.plan.segmentation.corners,  # type: ignore[arg-type]
+                     run.plan.segmentation.length_category, segments,
+                     [list(map(float, p)) for p in res.to_dict()["trajectory"]], metrics)

@@ -1,0 +1,7 @@
+"""Policies: map one segment (and what the robot perceives) to one macro token."""
+
+from __future__ import annotations
+
+from anyuser.policy.base import Decision, DecisionContext, Policy, get_policy, policy_names
+
+__all__ = ["Decision", "DecisionContext", "Policy", "get_policy", "policy_names"]

@@ -1,0 +1,28 @@
+"""pytest plugin (entry point ``pytest11``): fixtures for testing AnyUser and its plugins."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+
+from anyuser.plugins import Catalog, reset_catalog
+
+
+@pytest.fixture
+def anyuser_catalog() -> Iterator[Catalog]:
+    """A fresh catalog from a fresh plugin manager over the installed entry points."""
+    reset_catalog()
+    yield Catalog.load()
+    reset_catalog()
+
+
+@pytest.fixture
+def make_catalog() -> Callable[..., Catalog]:
+    """Build catalogs from given plugin objects: ``make_catalog(("name", module), ...)``."""
+
+    def make(*plugins: tuple[str, Any], entry_points: bool = False) -> Catalog:
+        return Catalog.load(entry_points=entry_points, plugins=plugins)
+
+    return make

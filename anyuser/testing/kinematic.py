@@ -1,0 +1,174 @@
+"""A kinematic planar mobile robot with box obstacles and simulated range sensing.
+
+Pure geometry (shapely), no simulator: the executor and macros are tested against it.
+It enforces what every translator must: a linear and a yaw velocity cap (each
+command is timed at no more than the cap), a per-step length cap, workspace bounds,
+and no motion into an obstacle. Obstacles the robot cannot pass under block motion
+and are seen by ``obstacle_ahead``; their free height is what ``clearance_under`` reports.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from anyuser.robot import ManeuverResult, MotionResult, Pose2D
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box obstacle on the floor.
+
+    Attributes:
+        name: For messages.
+        center_xy: Footprint centre, metres.
+        size_xy: Footprint size, metres.
+        yaw_rad: Footprint rotation.
+        height_m: Top height.
+        clearance_m: Free height under it (a table's under-clearance; 0 = solid to the floor).
+    """
+
+    name: str
+    center_xy: tuple[float, float]
+    size_xy: tuple[float, float]
+    yaw_rad: float = 0.0
+    height_m: float = 0.75
+    clearance_m: float = 0.0
+
+    def footprint(self) -> BaseGeometry:
+        w, h = self.size_xy[0] / 2, self.size_xy[1] / 2
+        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+        pts = [(self.center_xy[0] + x * c - y * s, self.center_xy[1] + x * s + y * c)
+               for x, y in ((-w, -h), (w, -h), (w, h), (-w, h))]
+        return shapely.Polygon(pts)
+
+
+class KinematicRobot:
+    """Differential-drive-like kinematic robot.
+
+    Args:
+        start: Initial pose.
+        boxes: Obstacles.
+        bounds_m: Workspace (xmin, ymin, xmax, ymax) the robot's centre must stay in.
+        radius_m: Footprint radius.
+        height_m: Robot height: boxes with less free height under them block it.
+        v_max_mps: Linear velocity cap.
+        w_max_rps: Yaw-rate cap.
+        max_step_m: Longest single move_step; longer requests are clamped.
+        sensor_range_m: Range of the simulated depth sensing.
+        tool_height_m: Lowest free height the tool can work under.
+        tool_reach_m: How far the tool reaches under an obstacle.
+    """
+
+    name = "kinematic"
+
+    def __init__(self, start: Pose2D | Sequence[float] = (0.0, 0.0, 0.0),
+                 boxes: Sequence[Box] = (), *,
+                 bounds_m: tuple[float, float, float, float] = (-10.0, -10.0, 10.0, 10.0),
+                 radius_m: float = 0.25, height_m: float = 1.2, v_max_mps: float = 0.30,
+                 w_max_rps: float = 1.0, max_step_m: float = 0.10, sensor_range_m: float = 3.0,
+                 tool_height_m: float = 0.10, tool_reach_m: float = 0.40):
+        p = start if isinstance(start, Pose2D) else Pose2D(*map(float, start))
+        self._x, self._y, self._yaw = p.x_m, p.y_m, p.yaw_rad
+        self.boxes = tuple(boxes)
+        self._prints = [(b, b.footprint()) for b in self.boxes]
+        for _, fp in self._prints:
+            shapely.prepare(fp)
+        self.bounds_m = bounds_m
+        self.radius_m = radius_m
+        self.height_m = height_m
+        self.v_max_mps = v_max_mps
+        self.w_max_rps = w_max_rps
+        self.max_step_m = max_step_m
+        self.sensor_range_m = sensor_range_m
+        self.tool_height_m = tool_height_m
+        self.tool_reach_m = tool_reach_m
+        self.elapsed_s = 0.0
+        self.halts = 0
+        self.under_swept: list[BaseGeometry] = []
+
+    # -- primitives ---------------------------------------------------------------
+    def pose(self) -> Pose2D:
+        return Pose2D(self._x, self._y, self._yaw)
+
+    def move_step(self, d_m: float) -> MotionResult:
+        d = float(d_m)
+        clamped = abs(d) > self.max_step_m
+        step = math.copysign(min(abs(d), self.max_step_m), d)
+        nx = self._x + step * math.cos(self._yaw)
+        ny = self._y + step * math.sin(self._yaw)
+        x0, y0, x1, y1 = self.bounds_m
+        if not (x0 <= nx <= x1 and y0 <= ny <= y1):
+            return MotionResult(0.0, d, clamped, True, "workspace: outside the room bounds")
+        body = shapely.Point(nx, ny)
+        for box, fp in self._prints:
+            if self._blocks(box) and fp.distance(body) < self.radius_m - 1e-9:
+                return MotionResult(0.0, d, clamped, True, f"collision: would hit {box.name}")
+        self._x, self._y = nx, ny
+        self.elapsed_s += abs(step) / self.v_max_mps  # the command never exceeds v_max
+        return MotionResult(step, d, clamped, False, "step length capped" if clamped else "")
+
+    def rotate(self, dtheta_rad: float) -> MotionResult:
+        d = float(dtheta_rad)
+        self._yaw = math.atan2(math.sin(self._yaw + d), math.cos(self._yaw + d))
+        self.elapsed_s += abs(d) / self.w_max_rps
+        return MotionResult(d, d)
+
+    def obstacle_ahead(self, d_m: float) -> bool:
+        hit = self._nearest_hit(blocking_only=True)
+        return hit is not None and hit[1] <= d_m
+
+    def clearance_under(self, region: BaseGeometry | None = None) -> float | None:
+        if region is not None:
+            under = [b.clearance_m for b, fp in self._prints if fp.intersects(region)]
+            return min(under) if under else None
+        hit = self._nearest_hit(blocking_only=False)
+        return None if hit is None else hit[0].clearance_m
+
+    def under_obstacle_maneuver(self) -> ManeuverResult:
+        hit = self._nearest_hit(blocking_only=False)
+        if hit is None or hit[1] > self.tool_reach_m + 0.5:
+            return ManeuverResult(False, 0.0, "no obstacle ahead to work under")
+        box, dist = hit
+        if box.clearance_m < self.tool_height_m:
+            return ManeuverResult(False, 0.0, f"{box.name}: {box.clearance_m:.2f} m is too low "
+                                               f"for the tool ({self.tool_height_m:.2f} m)")
+        reach = self.tool_reach_m
+        c, s = math.cos(self._yaw), math.sin(self._yaw)
+        fx, fy = self._x + self.radius_m * c, self._y + self.radius_m * s
+        swept = shapely.LineString([(fx, fy), (fx + (dist + reach) * c, fy + (dist + reach) * s)])
+        self.under_swept.append(swept.buffer(0.15, cap_style="flat"))
+        self.elapsed_s += 2 * (dist + reach) / self.v_max_mps
+        return ManeuverResult(True, reach, "")
+
+    def halt(self) -> None:
+        self.halts += 1
+
+    # -- sensing --------------------------------------------------------------------
+    def _blocks(self, box: Box) -> bool:
+        return box.clearance_m < self.height_m
+
+    def _nearest_hit(self, *, blocking_only: bool) -> tuple[Box, float] | None:
+        """Nearest box along three rays from the robot's front (centre and both sides)."""
+        c, s = math.cos(self._yaw), math.sin(self._yaw)
+        best: tuple[Box, float] | None = None
+        for lat in (-0.9 * self.radius_m, 0.0, 0.9 * self.radius_m):
+            fwd = math.sqrt(max(self.radius_m ** 2 - lat ** 2, 0.0))
+            ox = self._x + fwd * c - lat * s
+            oy = self._y + fwd * s + lat * c
+            ray = shapely.LineString([(ox, oy), (ox + self.sensor_range_m * c,
+                                                 oy + self.sensor_range_m * s)])
+            origin = shapely.Point(ox, oy)
+            for box, fp in self._prints:
+                if blocking_only and not self._blocks(box):
+                    continue
+                if not fp.intersects(ray):
+                    continue
+                dist = origin.distance(fp.intersection(ray))
+                if best is None or dist < best[1]:
+                    best = (box, dist)
+        return best

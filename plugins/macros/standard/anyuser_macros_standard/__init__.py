@@ -1,0 +1,55 @@
+"""The paper's seven macro-actions, written only against the robot primitives."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from anyuser import hookimpl
+from anyuser.specs import MacroSpec
+
+__version__ = "0.1.0"
+
+_TURNS = {"turn_p45": 45.0, "turn_n45": -45.0, "turn_p90": 90.0, "turn_n90": -90.0}
+
+
+def _forward() -> Any:
+    from anyuser_macros_standard.macros import Forward
+
+    return Forward()
+
+
+def _turn(token: str) -> Any:
+    def factory() -> Any:
+        from anyuser_macros_standard.macros import Turn
+
+        return Turn(token, _TURNS[token])
+
+    return factory
+
+
+def _check_under() -> Any:
+    from anyuser_macros_standard.macros import CheckUnder
+
+    return CheckUnder()
+
+
+def _cover_area() -> Any:
+    from anyuser_macros_standard.macros import CoverArea
+
+    return CoverArea()
+
+
+@hookimpl
+def anyuser_register_macros(register: Any) -> None:
+    register(MacroSpec("forward", "Follow the segment straight ahead in d_step increments, "
+                                  "stopping for obstacles within d_safety.", _forward, "path"))
+    for token, deg in _TURNS.items():
+        side = "left" if deg > 0 else "right"
+        register(MacroSpec(token, f"Rotate {abs(deg):.0f}° to the {side}, then follow the "
+                                  "segment to its end.", _turn(token), "turn", deg))
+    register(MacroSpec("check_under", "Measure the free height under the obstacle ahead; drive "
+                                      "under if it is at least h_clearance, else work under it "
+                                      "with the tool if it fits.", _check_under, "interaction"))
+    register(MacroSpec("cover_area", "Sweep the sketched area with a boustrophedon of forward "
+                                     "runs and ±90° turns, keep-outs respected.", _cover_area,
+                       "area"))

@@ -1,0 +1,273 @@
+"""Boustrophedon coverage planning inside a work-plane polygon (shapely).
+
+The allowed region is the area minus keep-outs. Lane centre lines run inside the
+region inset by half the tool width, ``spacing_m`` apart, in the sweep direction that
+needs the fewest lanes. Lane pieces are grouped into cells (a boustrophedon cell
+decomposition: consecutive lanes whose pieces overlap one-to-one), each cell is swept
+as a serpentine, and cells are joined by shortest paths inside the region.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely import affinity
+from shapely.geometry.base import BaseGeometry
+
+EPS = 1e-6
+
+
+@dataclass(frozen=True)
+class CoveragePlan:
+    """A coverage path.
+
+    Attributes:
+        region: The allowed region (area minus keep-outs).
+        waypoints: The path, (N, 2) metres: lanes and their connections in order.
+        is_lane: For each leg i (waypoint i → i+1), whether it is a sweep lane.
+        sweep_deg: Lane direction.
+        spacing_m: Distance between lane centre lines.
+        n_lanes: Number of lane pieces.
+    """
+
+    region: BaseGeometry
+    waypoints: np.ndarray
+    is_lane: tuple[bool, ...]
+    sweep_deg: float
+    spacing_m: float
+    n_lanes: int
+
+    @property
+    def length_m(self) -> float:
+        if len(self.waypoints) < 2:
+            return 0.0
+        return float(np.hypot(*np.diff(self.waypoints, axis=0).T).sum())
+
+
+def allowed_region(area: BaseGeometry, keepouts: Iterable[BaseGeometry] = ()) -> BaseGeometry:
+    """The area (made valid) minus the union of the keep-outs."""
+    region = shapely.make_valid(area).buffer(0)
+    ko = [shapely.make_valid(k) for k in keepouts]
+    if ko:
+        region = region.difference(shapely.union_all(ko))
+    return region
+
+
+def covered_fraction(region: BaseGeometry, path_xy: np.ndarray, tool_width_m: float) -> float:
+    """Fraction of ``region`` swept by a tool of ``tool_width_m`` moved along ``path_xy``."""
+    if region.is_empty or region.area <= 0:
+        return 0.0
+    pts = np.asarray(path_xy, float)
+    if len(pts) == 0:
+        return 0.0
+    geom = shapely.LineString(pts) if len(pts) > 1 else shapely.Point(pts[0])
+    swath = geom.buffer(tool_width_m / 2)
+    return float(swath.intersection(region).area / region.area)
+
+
+def _lane_pieces(inner: BaseGeometry, angle_deg: float, spacing: float
+                 ) -> list[list[tuple[float, float]]]:
+    """Pieces (x0, x1) of each horizontal lane of ``inner`` rotated by -angle."""
+    rot = affinity.rotate(inner, -angle_deg, origin=(0, 0))
+    xmin, ymin, xmax, ymax = rot.bounds
+    # Outer lanes sit a little inside the extremes: a hand-drawn edge is jagged, and a
+    # lane through its very extreme point would be a sliver.
+    margin = min(0.02 * spacing, (ymax - ymin) / 2)
+    height = ymax - ymin - 2 * margin
+    n = max(1, math.ceil(height / spacing - 1e-9) + 1) if height > EPS else 1
+    ys = [(ymin + ymax) / 2] if n == 1 else list(np.linspace(ymin + margin, ymax - margin, n))
+    lanes: list[list[tuple[float, float]]] = []
+    for y in ys:
+        cut = rot.intersection(shapely.LineString([(xmin - 1, y), (xmax + 1, y)]))
+        pieces = [g for g in getattr(cut, "geoms", [cut]) if g.geom_type == "LineString"
+                  and not g.is_empty and g.length > EPS]
+        lanes.append(sorted((min(p.coords[0][0], p.coords[-1][0]),
+                             max(p.coords[0][0], p.coords[-1][0]), y) for p in pieces))
+    return lanes  # type: ignore[return-value]
+
+
+def _cells(lanes: list[list[tuple[float, float, float]]]) -> list[list[tuple[float, float, float]]]:
+    """Group lane pieces into cells: runs of consecutive lanes overlapping one-to-one."""
+    cells: list[list[tuple[float, float, float]]] = []
+    open_cells: list[int] = []
+    for pieces in lanes:
+        matches = {i: [c for c in open_cells if cells[c][-1][0] < p[1] and p[0] < cells[c][-1][1]]
+                   for i, p in enumerate(pieces)}
+        claimed: dict[int, list[int]] = {}
+        for i, cs in matches.items():
+            for c in cs:
+                claimed.setdefault(c, []).append(i)
+        new_open: list[int] = []
+        for i, p in enumerate(pieces):
+            cs = matches[i]
+            if len(cs) == 1 and len(claimed[cs[0]]) == 1:
+                cells[cs[0]].append(p)
+                new_open.append(cs[0])
+            else:
+                cells.append([p])
+                new_open.append(len(cells) - 1)
+        open_cells = new_open
+    return cells
+
+
+def _covers(region: BaseGeometry, a: Sequence[float], b: Sequence[float]) -> bool:
+    if math.dist(a, b) <= EPS:
+        return True
+    return region.buffer(1e-6).covers(shapely.LineString([a, b]))
+
+
+def shortest_path(region: BaseGeometry, a: Sequence[float], b: Sequence[float]
+                  ) -> list[tuple[float, float]]:
+    """Shortest path from a to b inside ``region`` (visibility graph over its vertices)."""
+    a, b = (float(a[0]), float(a[1])), (float(b[0]), float(b[1]))
+    if _covers(region, a, b):
+        return [a, b]
+    shrunk = region.buffer(-1e-4)
+    rings = []
+    for poly in getattr(shrunk, "geoms", [shrunk]):
+        if poly.geom_type != "Polygon" or poly.is_empty:
+            continue
+        rings.append(poly.exterior)
+        rings.extend(poly.interiors)
+    nodes = [a, b, *{tuple(c) for r in rings for c in r.coords}]
+    dist = {0: 0.0}
+    prev: dict[int, int] = {}
+    heap = [(0.0, 0)]
+    done: set[int] = set()
+    while heap:
+        d, i = heapq.heappop(heap)
+        if i in done:
+            continue
+        done.add(i)
+        if i == 1:
+            break
+        for j, nj in enumerate(nodes):
+            if j in done or not _covers(region, nodes[i], nj):
+                continue
+            nd = d + math.dist(nodes[i], nj)
+            if nd < dist.get(j, math.inf):
+                dist[j], prev[j] = nd, i
+                heapq.heappush(heap, (nd, j))
+    if 1 not in prev:
+        return [a, b]  # not connected: the caller's straight move is checked by the robot
+    path = [1]
+    while path[-1] != 0:
+        path.append(prev[path[-1]])
+    return [nodes[i] for i in reversed(path)]
+
+
+def _sweep_candidates(region: BaseGeometry) -> list[float]:
+    rect = region.minimum_rotated_rectangle
+    cands = {0.0, 90.0}
+    if rect.geom_type == "Polygon":
+        c = np.asarray(rect.exterior.coords)
+        for p, q in itertools.pairwise(c):
+            cands.add(round(math.degrees(math.atan2(q[1] - p[1], q[0] - p[0])) % 180.0, 6))
+    cands.update(float(a) for a in range(0, 180, 15))
+    return sorted(cands)
+
+
+def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
+                  keepouts: Iterable[BaseGeometry] = (), start_xy: Sequence[float] | None = None
+                  ) -> CoveragePlan:
+    """Plan a boustrophedon over ``area`` minus ``keepouts``.
+
+    Args:
+        area: The grounded area polygon (metres).
+        tool_width_m: Tool width: lanes stay half of it inside the region.
+        spacing_m: Distance between lanes (tool width × (1 − overlap)).
+        keepouts: Polygons never to enter.
+        start_xy: Where the robot is; the plan starts at the nearest cell corner.
+    """
+    region = allowed_region(area, keepouts)
+    if region.is_empty or region.area <= 0:
+        return CoveragePlan(region, np.zeros((0, 2)), (), 0.0, spacing_m, 0)
+    # Hand-drawn outlines jitter by a few centimetres on the ground; lanes follow the
+    # outline simplified to a tenth of the tool width, not every wiggle.
+    inner = region.simplify(0.1 * tool_width_m).buffer(-tool_width_m / 2, join_style="mitre")
+    if inner.is_empty or inner.area <= EPS:
+        inner = region.buffer(-tool_width_m / 4, join_style="mitre")
+        if inner.is_empty:
+            inner = region
+    best = None
+    for ang in _sweep_candidates(region):
+        lanes = _lane_pieces(inner, ang, spacing_m)
+        # Fewest lane pieces first; among equals, the most lane length (fullest coverage).
+        key = (sum(len(p) for p in lanes), -round(sum(b - a for ln in lanes for a, b, _ in ln), 3))
+        if best is None or key < best[0]:
+            best = (key, ang, lanes)
+    assert best is not None
+    _, ang, lanes = best
+    cells = [c for c in _cells(lanes) if c]  # type: ignore[arg-type]
+    c, s = math.cos(math.radians(ang)), math.sin(math.radians(ang))
+
+    def world(x: float, y: float) -> tuple[float, float]:
+        return (x * c - y * s, x * s + y * c)
+
+    cur = tuple(start_xy) if start_xy is not None else None
+    waypoints: list[tuple[float, float]] = []
+    is_lane: list[bool] = []
+
+    def go(points: list[tuple[float, float]], lane: bool) -> None:
+        for p in points:
+            if waypoints and math.dist(waypoints[-1], p) <= EPS:
+                continue
+            if waypoints:
+                is_lane.append(lane)
+            waypoints.append(p)
+
+    remaining = list(range(len(cells)))
+    while remaining:
+        # Nearest cell entry (first/last lane, either end) from where the robot is.
+        options = []
+        for ci in remaining:
+            cell = cells[ci]
+            for rev_lanes in (False, True):
+                first = cell[-1] if rev_lanes else cell[0]
+                for left_first in (True, False):
+                    entry = world(first[0] if left_first else first[1], first[2])
+                    d = 0.0 if cur is None else math.dist(cur, entry)
+                    options.append((d, ci, rev_lanes, left_first))
+        _, ci, rev_lanes, left_first = min(options)
+        remaining.remove(ci)
+        cell = cells[ci][::-1] if rev_lanes else cells[ci]
+        for k, (x0, x1, y) in enumerate(cell):
+            ltr = left_first if k % 2 == 0 else not left_first
+            a, b = (world(x0, y), world(x1, y)) if ltr else (world(x1, y), world(x0, y))
+            if waypoints:
+                go(_connect(region, waypoints[-1], a, cell, k, ltr, world)[1:], False)
+            go([a], False)
+            go([b], True)
+        cur = waypoints[-1] if waypoints else cur
+    n_lanes = sum(len(cl) for cl in cells)
+    return CoveragePlan(region, np.asarray(waypoints, float).reshape(-1, 2), tuple(is_lane), ang,
+                        spacing_m, n_lanes)
+
+
+def _connect(region: BaseGeometry, p: tuple[float, float], q: tuple[float, float],
+             cell: list[tuple[float, float, float]], k: int, ltr: bool, world) -> list:
+    """Path from the end of the previous lane to the start of lane k.
+
+    Inside a cell this is an L: run on along the lane line to the further of the two
+    lane ends, shift by one spacing (a ±90° turn, a short forward, a ±90° turn), so
+    the next lane starts where it should. Anything else is a shortest path.
+    """
+    if k > 0:
+        prev = cell[k - 1]
+        y0, y1 = prev[2], cell[k][2]
+        # The robot arrives at the end of lane k-1; lane k runs the other way.
+        end_x = prev[0] if ltr else prev[1]
+        start_x = cell[k][0] if ltr else cell[k][1]
+        far = min(end_x, start_x) if ltr else max(end_x, start_x)
+        near = max(end_x, start_x) if ltr else min(end_x, start_x)
+        for x in (far, near):
+            legs = [p, world(x, y0), world(x, y1), q]
+            if all(_covers(region, u, v) for u, v in itertools.pairwise(legs)):
+                return legs
+    return shortest_path(region, p, q)

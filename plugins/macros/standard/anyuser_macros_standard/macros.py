@@ -1,0 +1,118 @@
+"""The seven macros. Each uses only ``ctx.robot`` primitives and the core's helpers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import shapely
+
+from anyuser.macro import MacroContext, MacroOutcome, drive_to, follow_segment, require_ground
+from anyuser.policy.rules import turn_for
+from anyuser.sketch import Segment
+from anyuser_macros_standard.coverage import covered_fraction, plan_coverage
+
+_TURN_DEG = {"turn_p45": 45.0, "turn_n45": -45.0, "turn_p90": 90.0, "turn_n90": -90.0,
+             "forward": 0.0}
+
+
+class Forward:
+    """Follow the segment without turning first."""
+
+    name = "forward"
+
+    def run(self, ctx: MacroContext, segment: Segment) -> MacroOutcome:
+        return follow_segment(ctx, segment)
+
+
+class Turn:
+    """Rotate by a discrete angle, then follow the segment to its end."""
+
+    def __init__(self, name: str, angle_deg: float):
+        self.name = name
+        self.angle_deg = angle_deg
+
+    def run(self, ctx: MacroContext, segment: Segment) -> MacroOutcome:
+        r = ctx.robot.rotate(math.radians(self.angle_deg))
+        if r.refused:
+            return MacroOutcome("refused", r.reason)
+        return follow_segment(ctx, segment)
+
+
+class CheckUnder:
+    """Measure the clearance under the obstacle ahead and act on it.
+
+    Clearance ≥ h_clearance: the robot fits, so it turns as the segment asks and drives
+    on. Lower: the base may not go, so the platform's under-obstacle maneuver works
+    under the obstacle with the tool if the tool fits. Unknown: nothing moves.
+    """
+
+    name = "check_under"
+
+    def run(self, ctx: MacroContext, segment: Segment) -> MacroOutcome:
+        clearance = ctx.robot.clearance_under(None)
+        h = ctx.params.h_clearance_m
+        if clearance is None:
+            ctx.robot.halt()
+            return MacroOutcome("blocked", "clearance under the obstacle could not be measured",
+                                clearance_m=None, traversable=None)
+        if clearance >= h:
+            token, _ = turn_for(segment.dpsi_deg)
+            if (deg := _TURN_DEG[token]) != 0.0:
+                r = ctx.robot.rotate(math.radians(deg))
+                if r.refused:
+                    return MacroOutcome("refused", r.reason, clearance, True)
+            out = follow_segment(ctx, segment, check_obstacles=False)
+            out.clearance_m, out.traversable = clearance, True
+            return out
+        m = ctx.robot.under_obstacle_maneuver()
+        status = "completed" if m.ok else "not_traversable"
+        detail = (f"clearance {clearance:.2f} m < h_clearance {h:.2f} m; "
+                  + (f"tool worked {m.reach_m:.2f} m under it" if m.ok else m.reason))
+        return MacroOutcome(status, detail, clearance, False, extra={"reach_m": m.reach_m})
+
+
+class CoverArea:
+    """Boustrophedon coverage of the grounded area, as forward runs and ±90° turns."""
+
+    name = "cover_area"
+
+    def run(self, ctx: MacroContext, segment: Segment) -> MacroOutcome:
+        ground = require_ground(segment)
+        p = ctx.params
+        area = shapely.Polygon(ground)
+        plan = plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
+                             keepouts=ctx.keepouts, start_xy=ctx.robot.pose().xy)
+        first = len(ctx.robot.trajectory) - 1
+        skipped = 0
+        wp = plan.waypoints
+        if len(wp):
+            heading = _leg_heading(wp, 0)
+            out = drive_to(ctx, wp[0], heading_rad=heading)
+            if out.status == "refused":
+                return out
+        for i in range(len(wp) - 1):
+            out = drive_to(ctx, wp[i + 1], heading_rad=_leg_heading(wp, i + 1))
+            if out.status == "blocked":
+                skipped += 1  # an obstacle in a lane costs that lane, not the whole area
+            elif out.status != "completed":
+                return _with_coverage(out, plan, ctx, first, skipped)
+        return _with_coverage(MacroOutcome(), plan, ctx, first, skipped)
+
+
+def _leg_heading(wp: np.ndarray, i: int) -> float | None:
+    if i + 1 >= len(wp):
+        return None
+    d = wp[i + 1] - wp[i]
+    return math.atan2(d[1], d[0])
+
+
+def _with_coverage(out: MacroOutcome, plan, ctx: MacroContext, first: int,
+                   skipped: int) -> MacroOutcome:
+    path = np.asarray(ctx.robot.trajectory[first:], float)[:, :2]
+    out.covered_fraction = covered_fraction(plan.region, path, ctx.params.tool_width_m)
+    out.extra.update({"lanes": plan.n_lanes, "sweep_deg": round(plan.sweep_deg, 2),
+                      "plan_length_m": round(plan.length_m, 3), "blocked_legs": skipped})
+    if not out.detail:
+        out.detail = f"covered {100 * out.covered_fraction:.1f}% in {plan.n_lanes} lanes"
+    return out
