@@ -245,6 +245,21 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
             go([a], False)
             go([b], True)
         cur = waypoints[-1] if waypoints else cur
+    # Lanes stop short of holes and keep-outs at arbitrary offsets; one contour pass
+    # around each hole (half a tool width away) sweeps the strips they leave.
+    for poly in getattr(inner, "geoms", [inner]):
+        for ring in getattr(poly, "interiors", []):
+            loop = np.asarray(ring.coords)[:-1]
+            if not len(loop):
+                continue
+            k = int(np.argmin(np.hypot(*(loop - waypoints[-1]).T))) if waypoints else 0
+            loop = np.vstack([np.roll(loop, -k, axis=0), loop[k:k + 1]])
+            entry = tuple(loop[0])
+            if waypoints:
+                go(shortest_path(region, waypoints[-1], entry)[1:], False)
+            else:
+                go([entry], False)
+            go([tuple(q) for q in loop[1:]], True)
     n_lanes = sum(len(cl) for cl in cells)
     return CoveragePlan(region, np.asarray(waypoints, float).reshape(-1, 2), tuple(is_lane), ang,
                         spacing_m, n_lanes)

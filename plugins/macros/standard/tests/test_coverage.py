@@ -1,0 +1,84 @@
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from anyuser_macros_standard.coverage import covered_fraction, plan_coverage, shortest_path
+from shapely import affinity
+
+TOOL = 0.30
+SPACING = TOOL * 0.9
+
+
+def plan(area, **kw):
+    return plan_coverage(area, tool_width_m=TOOL, spacing_m=SPACING, **kw)
+
+
+@pytest.mark.parametrize("area", [
+    shapely.box(0, 0, 1, 1),
+    affinity.rotate(shapely.box(0, 0, 1.5, 0.8), 27, origin="centroid"),
+    shapely.Polygon([(0, 0), (1.4, 0), (1.1, 1.0), (0.2, 1.2)]),
+], ids=["square", "rotated-rect", "quad"])
+def test_convex_coverage_at_least_95_percent(area):
+    p = plan(area)
+    assert covered_fraction(p.region, p.waypoints, TOOL) >= 0.95
+
+
+def test_table_area_with_a_wiping_pad():
+    area, pad = shapely.box(0, 0, 0.6, 0.5), 0.08
+    p = plan_coverage(area, tool_width_m=pad, spacing_m=pad * 0.9)
+    assert covered_fraction(p.region, p.waypoints, pad) >= 0.95
+
+
+def test_l_shape_coverage_and_stays_inside():
+    L = shapely.Polygon([(0, 0), (2, 0), (2, 0.8), (0.8, 0.8), (0.8, 2), (0, 2)])
+    p = plan(L)
+    assert covered_fraction(p.region, p.waypoints, TOOL) >= 0.95
+    assert L.buffer(1e-5).covers(shapely.LineString(p.waypoints))
+
+
+def test_keepout_and_hole_are_respected():
+    area = shapely.box(0, 0, 2, 2)
+    rug = shapely.box(0.7, 0.7, 1.3, 1.3)
+    p = plan(area, keepouts=[rug])
+    path = shapely.LineString(p.waypoints)
+    assert not path.intersects(rug.buffer(-1e-4))
+    assert covered_fraction(p.region, p.waypoints, TOOL) >= 0.95
+    holed = shapely.Polygon(area.exterior.coords, [rug.exterior.coords])
+    p2 = plan(holed)
+    assert not shapely.LineString(p2.waypoints).intersects(rug.buffer(-1e-4))
+
+
+def test_sweep_direction_minimises_lanes():
+    strip = affinity.rotate(shapely.box(0, 0, 3.0, 0.9), 30, origin=(0, 0))
+    p = plan(strip)
+    assert math.isclose(p.sweep_deg % 180, 30, abs_tol=1.0)
+    assert p.n_lanes == 4  # ceil((0.9 - 0.3) / 0.27) + 1: lanes 0.2 m apart
+    lanes = [(a, b) for (a, b), lane in zip(zip(p.waypoints[:-1], p.waypoints[1:], strict=False), p.is_lane,
+                                            strict=True) if lane]
+    for a, b in lanes:  # lanes run along the strip
+        ang = math.degrees(math.atan2(b[1] - a[1], b[0] - a[0])) % 180
+        assert math.isclose(ang, 30, abs_tol=1.0)
+
+
+def test_rectangle_connections_are_right_angles():
+    p = plan(shapely.box(0, 0, 1.2, 1.0))
+    d = np.diff(p.waypoints, axis=0)
+    heads = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
+    turns = (np.diff(heads) + 180) % 360 - 180
+    assert np.allclose(np.abs(turns), 90, atol=1e-6)
+
+
+def test_shortest_path_goes_around_a_keepout():
+    region = shapely.box(0, 0, 3, 3).difference(shapely.box(1, 0.5, 2, 3.5))
+    path = shortest_path(region, (0.5, 2.5), (2.5, 2.5))
+    assert len(path) > 2
+    assert region.buffer(1e-5).covers(shapely.LineString(path))
+
+
+def test_empty_region_gives_an_empty_plan():
+    area = shapely.box(0, 0, 1, 1)
+    p = plan(area, keepouts=[shapely.box(-1, -1, 2, 2)])
+    assert len(p.waypoints) == 0 and p.n_lanes == 0
