@@ -63,7 +63,7 @@ class SketchMsg(msgspec.Struct, forbid_unknown_fields=True):
     height: Side
     strokes: Annotated[list[Stroke], Meta(min_length=1, max_length=MAX_STROKES)]
     t_ms: list[list[float]] | None = None
-    schema: str = SKETCH_SCHEMA
+    schema: Literal["anyuser.sketch/1"] = SKETCH_SCHEMA
 
 
 class ImageMsg(msgspec.Struct, forbid_unknown_fields=True):
@@ -93,7 +93,7 @@ class CameraMsg(msgspec.Struct, forbid_unknown_fields=True):
                               Meta(min_length=4, max_length=4)]
     plane_z_m: float = 0.0
     name: str = "camera"
-    schema: str = CAMERA_SCHEMA
+    schema: Literal["anyuser.camera/1"] = CAMERA_SCHEMA
 
 
 class ParamsMsg(msgspec.Struct, forbid_unknown_fields=True):
@@ -123,7 +123,7 @@ class OverrideMsg(msgspec.Struct, forbid_unknown_fields=True):
 class JobMsg(msgspec.Struct, forbid_unknown_fields=True):
     """``anyuser.job/1``: a sketch job for one robot."""
 
-    schema: str
+    schema: Literal["anyuser.job/1"]
     sketch: SketchMsg
     job_id: Annotated[str, Meta(pattern=r"^[A-Za-z0-9._-]{1,128}$")] | None = None
     robot: str | None = None
@@ -142,7 +142,7 @@ class AckMsg(msgspec.Struct):
     job_id: str
     queue_position: int
     accepted_at_ms: int
-    schema: str = ACK_SCHEMA
+    schema: Literal["anyuser.ack/1"] = ACK_SCHEMA
 
 
 class ErrorMsg(msgspec.Struct):
@@ -152,7 +152,7 @@ class ErrorMsg(msgspec.Struct):
     message: str
     field: str | None
     job_id: str | None = None
-    schema: str = ERROR_SCHEMA
+    schema: Literal["anyuser.error/1"] = ERROR_SCHEMA
 
 
 class EventMsg(msgspec.Struct):
@@ -163,7 +163,7 @@ class EventMsg(msgspec.Struct):
     type: str
     t_ms: int
     data: dict[str, Any] = msgspec.field(default_factory=dict)
-    schema: str = EVENT_SCHEMA
+    schema: Literal["anyuser.event/1"] = EVENT_SCHEMA
 
 
 class ResultMsg(msgspec.Struct):
@@ -176,7 +176,7 @@ class ResultMsg(msgspec.Struct):
     segments: list[dict[str, Any]]
     trajectory: list[list[float]]
     metrics: dict[str, Any] = msgspec.field(default_factory=dict)
-    schema: str = RESULT_SCHEMA
+    schema: Literal["anyuser.result/1"] = RESULT_SCHEMA
 
 
 MESSAGES: dict[str, type[msgspec.Struct]] = {
@@ -234,6 +234,22 @@ def _path(path: str) -> str:
     return path.lstrip(".") or "$"
 
 
+_HUMAN = [
+    (re.compile(r"Expected `array` of length >= (\d+)"), r"needs at least \1 items"),
+    (re.compile(r"Expected `array` of length <= (\d+)"), r"allows at most \1 items"),
+    (re.compile(r"Expected `str` of length <= (\d+)"), r"allows at most \1 characters"),
+    (re.compile(r"Expected `(?:float|int)` (<=|>=|<|>) (\S+)"), r"must be \1 \2"),
+    (re.compile(r"Object missing required field `([^`]+)`"), r"missing required field '\1'"),
+    (re.compile(r"Object contains unknown field `([^`]+)`"), r"unknown field '\1'"),
+]
+
+
+def _humanize(text: str) -> str:
+    for pattern, repl in _HUMAN:
+        text = pattern.sub(repl, text)
+    return text
+
+
 def _error_from_msgspec(exc: msgspec.ValidationError, prefix: str = "") -> JobError:
     msg = str(exc)
     m = _AT.search(msg)
@@ -263,7 +279,7 @@ def _error_from_msgspec(exc: msgspec.ValidationError, prefix: str = "") -> JobEr
         code = "invalid_type"
     else:
         code = "invalid_value"
-    return JobError(text, code=code, field=full)
+    return JobError(f"{full}: {_humanize(text)}", code=code, field=full)
 
 
 def _first_non_finite(obj: Any, path: str = "") -> str | None:

@@ -225,8 +225,25 @@ def _arclength(P: np.ndarray) -> np.ndarray:
 
 
 def _interp(q: np.ndarray, s: np.ndarray, P: np.ndarray, period: float | None) -> np.ndarray:
-    return np.column_stack([np.interp(q, s, P[:, 0], period=period),
-                            np.interp(q, s, P[:, 1], period=period)])
+    """Points at arc lengths ``q`` along polyline ``P`` (cumulative lengths ``s``).
+
+    A handful of queries on a long stroke is answered by bisection, O(len(q) log len(P)),
+    not by a pass over the whole stroke as ``np.interp`` does.
+    """
+    q = np.asarray(q, dtype=float)
+    if len(q) > 64:  # many queries: numpy's sweep beats bisection
+        return np.column_stack([np.interp(q, s, P[:, 0], period=period),
+                                np.interp(q, s, P[:, 1], period=period)])
+    if period is not None:  # a closed loop: the last point joins the first
+        s = np.append(s, period)
+        P = np.vstack([P, P[:1]])
+        q = np.mod(q, period)
+    if len(P) == 1:
+        return np.repeat(P, len(q), axis=0)
+    i = np.clip(np.searchsorted(s, q, side="right") - 1, 0, len(s) - 2)
+    span = s[i + 1] - s[i]
+    t = np.clip(np.divide(q - s[i], span, out=np.zeros_like(q), where=span > 0), 0.0, 1.0)
+    return P[i] + t[:, None] * (P[i + 1] - P[i])
 
 
 def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,
@@ -440,7 +457,10 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
                 poly = st.Pd if np.hypot(*(st.Pd[-1] - st.Pd[0])) <= 1e-9 else \
                     np.vstack([st.Pd, st.Pd[:1]])
             else:
-                inner = st.Pd[(st.sd_px > a + 1e-9) & (st.sd_px < b - 1e-9)]
+                # Input points strictly inside (a, b), found by bisection: O(log n) per segment.
+                lo = int(np.searchsorted(st.sd_px, a + 1e-9, side="right"))
+                hi = int(np.searchsorted(st.sd_px, b - 1e-9, side="left"))
+                inner = st.Pd[lo:max(lo, hi)]
                 poly = np.vstack([st.at_px(np.array([a])), inner, st.at_px(np.array([b]))])
             i0 = int(np.searchsorted(st.s_px, a, "left"))
             i1 = len(st.P) if k == last else int(np.searchsorted(st.s_px, b, "left"))

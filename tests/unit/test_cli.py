@@ -1,0 +1,85 @@
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from PIL import Image
+
+from anyuser.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+EX = ROOT / "examples" / "living_room"
+
+
+def test_version(capsys):
+    assert main(["version"]) == 0
+    assert capsys.readouterr().out.startswith("anyuser ")
+
+
+def test_segment_json_matches_the_documented_format(capsys):
+    assert main(["segment", str(ROOT / "examples/sketches/right_angle.json"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["corners"] == 1 and out["length_category"] == "short"
+    assert [s["cut"] for s in out["segments"]].count("corner") == 1
+    s = out["segments"][0]
+    assert s["length_m"] is None and isinstance(s["keypoints"][0]["xy"], list)
+
+
+def test_segment_metric_with_camera(capsys):
+    assert main(["segment", str(EX / "sketch.json"), "--camera", str(EX / "camera.json"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["metric"] is True
+    assert all(s["length_m"] <= 0.5 + 1e-6 for s in out["segments"] if not s["is_area"])
+    assert out["segments"][-1]["is_area"] is True
+
+
+def test_segment_bad_file_is_a_structured_error(tmp_path, capsys):
+    f = tmp_path / "s.json"
+    f.write_text('{"width": 10, "height": 10, "strokes": []}')
+    assert main(["segment", str(f), "--json"]) == 2
+    assert json.loads(capsys.readouterr().out)["code"] == "empty_sketch"
+    assert main(["segment", str(tmp_path / "nope.json")]) == 2
+    assert "file_not_found" in capsys.readouterr().err
+
+
+def test_plan_prints_macros_and_writes_the_overlay(tmp_path, capsys):
+    out = tmp_path / "plan.png"
+    rc = main(["plan", "--image", str(EX / "photo.png"), "--sketch", str(EX / "sketch.json"),
+               "--camera", str(EX / "camera.json"), "--text", "mop", "--out", str(out), "--json"])
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["macros"][-1] == "cover_area" and "turn_p90" in d["macros"] and "turn_n90" in d["macros"]
+    assert all("decision" in s for s in d["segments"])
+    with Image.open(out) as im:
+        assert im.size == (640, 480)
+    assert main(["plan", "--sketch", str(ROOT / "examples/sketches/square.json"), "--out",
+                 str(tmp_path / "p2.png")]) == 0
+    assert capsys.readouterr().out.split("\n")[0] == "cover_area"
+
+
+def test_prompt(capsys):
+    assert main(["prompt", "--one-shot"]) == 0
+    assert "R4." in capsys.readouterr().out
+
+
+def test_demo_writes_its_files(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "result.json").read_text())
+    assert res["schema"] == "anyuser.result/1" and res["state"] == "completed"
+    macros = [s["macro"] for s in res["segments"]]
+    assert "check_under" in macros and macros[-1] == "cover_area"
+    assert res["segments"][-1]["covered_fraction"] >= 0.95
+    for name in ("overlay.png", "topdown.png"):
+        assert (tmp_path / name).stat().st_size > 1000
+    capsys.readouterr()
+
+
+def test_console_script_never_prints_a_traceback(tmp_path):
+    f = tmp_path / "job.json"
+    f.write_text("{not json")
+    exe = Path(sys.executable).with_name("anyuser")
+    p = subprocess.run([str(exe), "validate", str(f)], capture_output=True, text=True)
+    assert p.returncode == 2 and "Traceback" not in p.stderr + p.stdout
+    assert json.loads(p.stdout)["code"] == "invalid_json"
