@@ -66,8 +66,8 @@ BAD = [
      "image_invalid", "image.data_b64"),
     ("image not base64", with_("image", {"data_b64": "***"}), "image_invalid", "image.data_b64"),
     ("image too wide", with_("image", {"data_b64": png(4097, 2)}), "image_too_large", "image.data_b64"),
-    ("image over 10 MB", with_("image", {"data_b64": base64.b64encode(b"\x89PNG" + bytes(10 * 2**20)).decode()}),
-     "image_too_large", "image.data_b64"),
+    ("image over 10 MB", with_("image", {"data_b64": base64.b64encode(
+        b"\x89PNG" + bytes(10 * 2**20)).decode()}), "image_too_large", "image.data_b64"),
     ("image size mismatch", with_("image", {"data_b64": png(32, 48)}), "size_mismatch", "sketch.width"),
     ("sketch wider than 4096", with_("sketch.width", 5000), "image_too_large", "sketch.width"),
     ("text over 500", with_("text", "x" * 501), "text_too_long", "text"),
@@ -129,7 +129,8 @@ def test_example_jobs(capsys):
 def test_committed_json_schemas_match_the_structs():
     for sid in MESSAGES:
         f = ROOT / "anyuser" / "schemas" / f"{sid.replace('/', '-')}.json"
-        assert json.loads(f.read_text()) == json_schema(sid), "regenerate: anyuser schema --write anyuser/schemas"
+        assert json.loads(f.read_text()) == json_schema(sid), \
+            "regenerate with: anyuser schema --write anyuser/schemas"
 
 
 def test_json_schema_validates_the_example_job():
