@@ -1,10 +1,8 @@
-"""Versioned wire messages (DESIGN §6) and job validation.
+"""Job validation: wire JSON → a validated :class:`Job`, or a structured error.
 
-The msgspec structs below are the single source of the message formats: the JSON
-Schema files in ``anyuser/schemas/`` are generated from them (``anyuser schema``), and
-a test checks the committed files match. Validation turns every problem into a
-:class:`JobError` with ``code``, ``message`` and the offending ``field``; nothing is
-changed by a rejected job.
+The message structs live in :mod:`anyuser.messages` (re-exported here). Validation
+turns every problem into a :class:`JobError` with ``code``, ``message`` and the
+offending ``field``; nothing is changed by a rejected job.
 """
 
 from __future__ import annotations
@@ -16,181 +14,50 @@ import json
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Annotated, Any, Literal
+from typing import Any
 
 import msgspec
 import numpy as np
-from msgspec import Meta
 
 from anyuser.camera import CAMERA_SCHEMA, CameraModel
 from anyuser.errors import CameraError, ValidationError
-from anyuser.robot import PARAM_RANGES, ExecutionParams
+from anyuser.messages import (
+    ACK_SCHEMA,
+    ERROR_SCHEMA,
+    EVENT_SCHEMA,
+    JOB_SCHEMA,
+    MAX_IMAGE_BYTES,
+    MAX_IMAGE_SIDE_PX,
+    MAX_POINTS_PER_STROKE,
+    MAX_STROKES,
+    MAX_TEXT_CHARS,
+    MESSAGES,
+    RESULT_SCHEMA,
+    AckMsg,
+    CameraMsg,
+    ErrorMsg,
+    EventMsg,
+    ImageMsg,
+    JobMsg,
+    ResultMsg,
+    SketchMsg,
+    json_schema,
+)
+from anyuser.robot import ExecutionParams
 from anyuser.sketch import SKETCH_SCHEMA, Sketch
 
-JOB_SCHEMA = "anyuser.job/1"
-ACK_SCHEMA = "anyuser.ack/1"
-ERROR_SCHEMA = "anyuser.error/1"
-EVENT_SCHEMA = "anyuser.event/1"
-RESULT_SCHEMA = "anyuser.result/1"
-
-MAX_STROKES = 64
-MAX_POINTS_PER_STROKE = 10_000
-MAX_IMAGE_SIDE_PX = 4096
-MAX_IMAGE_BYTES = 10 * 1024 * 1024
-MAX_TEXT_CHARS = 500
-
+__all__ = [
+    "ACK_SCHEMA", "ERROR_SCHEMA", "EVENT_SCHEMA", "JOB_SCHEMA", "MAX_IMAGE_BYTES",
+    "MAX_IMAGE_SIDE_PX", "MAX_POINTS_PER_STROKE", "MAX_STROKES", "MAX_TEXT_CHARS", "MESSAGES",
+    "RESULT_SCHEMA", "AckMsg", "CameraMsg", "ErrorMsg", "EventMsg", "Job", "JobError", "JobMsg",
+    "ResultMsg", "SketchMsg", "encode", "error_message", "json_schema", "parse_camera", "parse_job",
+    "parse_sketch",
+]
 
 class JobError(ValidationError):
     """A job (or sketch) failed validation; see ``code`` and ``field``."""
 
     code = "invalid_job"
-
-
-def _rng(name: str) -> Meta:
-    lo, hi = PARAM_RANGES[name]
-    return Meta(ge=lo, le=hi)
-
-
-Point = tuple[float, float]
-Stroke = Annotated[list[Point], Meta(min_length=2, max_length=MAX_POINTS_PER_STROKE)]
-Side = Annotated[int, Meta(ge=1, le=MAX_IMAGE_SIDE_PX)]
-
-
-class SketchMsg(msgspec.Struct, forbid_unknown_fields=True):
-    """``anyuser.sketch/1``: strokes in image pixels, drawing order, optional timestamps."""
-
-    width: Side
-    height: Side
-    strokes: Annotated[list[Stroke], Meta(min_length=1, max_length=MAX_STROKES)]
-    t_ms: list[list[float]] | None = None
-    schema: Literal["anyuser.sketch/1"] = SKETCH_SCHEMA
-
-
-class ImageMsg(msgspec.Struct, forbid_unknown_fields=True):
-    """The photo the sketch was drawn on, PNG or JPEG, base64."""
-
-    data_b64: Annotated[str, Meta(max_length=4 * MAX_IMAGE_BYTES // 3 + 8)]
-    media_type: Literal["image/png", "image/jpeg"] | None = None
-
-
-class SnapshotMsg(msgspec.Struct, forbid_unknown_fields=True):
-    """A photo the robot served earlier (``camera/<name>``), by camera name and snapshot id."""
-
-    camera: Annotated[str, Meta(min_length=1, max_length=64)]
-    id: str | None = None
-
-
-class CameraMsg(msgspec.Struct, forbid_unknown_fields=True):
-    """``anyuser.camera/1``: pinhole intrinsics, T_world_camera, work-plane height."""
-
-    width: Side
-    height: Side
-    fx: Annotated[float, Meta(gt=0)]
-    fy: Annotated[float, Meta(gt=0)]
-    cx: float
-    cy: float
-    T_world_camera: Annotated[list[Annotated[list[float], Meta(min_length=4, max_length=4)]],
-                              Meta(min_length=4, max_length=4)]
-    plane_z_m: float = 0.0
-    name: str = "camera"
-    schema: Literal["anyuser.camera/1"] = CAMERA_SCHEMA
-
-
-class ParamsMsg(msgspec.Struct, forbid_unknown_fields=True):
-    """Execution parameters; omitted or null fields take the robot's defaults."""
-
-    d_step_m: Annotated[float, _rng("d_step_m")] | None = None
-    d_safety_m: Annotated[float, _rng("d_safety_m")] | None = None
-    h_clearance_m: Annotated[float, _rng("h_clearance_m")] | None = None
-    l_max_m: Annotated[float, _rng("l_max_m")] | None = None
-    theta_turn_deg: Annotated[float, _rng("theta_turn_deg")] | None = None
-    tool_width_m: Annotated[float, _rng("tool_width_m")] | None = None
-    coverage_overlap: Annotated[float, _rng("coverage_overlap")] | None = None
-    adherence_band_m: Annotated[float, _rng("adherence_band_m")] | None = None
-    max_heading_residual_deg: Annotated[float, _rng("max_heading_residual_deg")] | None = None
-    merge_short_m: Annotated[float, _rng("merge_short_m")] | None = None
-    perception: bool | None = None
-    mode: Literal["paper", "closed_loop"] | None = None
-
-
-class OverrideMsg(msgspec.Struct, forbid_unknown_fields=True):
-    """The user's choice of macro for one segment, instead of the policy's."""
-
-    segment: Annotated[int, Meta(ge=0)]
-    macro: str
-
-
-class JobMsg(msgspec.Struct, forbid_unknown_fields=True):
-    """``anyuser.job/1``: a sketch job for one robot."""
-
-    schema: Literal["anyuser.job/1"]
-    sketch: SketchMsg
-    job_id: Annotated[str, Meta(pattern=r"^[A-Za-z0-9._-]{1,128}$")] | None = None
-    robot: str | None = None
-    image: ImageMsg | None = None
-    snapshot: SnapshotMsg | None = None
-    camera: CameraMsg | None = None
-    text: Annotated[str, Meta(max_length=MAX_TEXT_CHARS)] | None = None
-    policy: str = "rules"
-    params: ParamsMsg = msgspec.field(default_factory=ParamsMsg)
-    macro_overrides: list[OverrideMsg] = msgspec.field(default_factory=list)
-
-
-class AckMsg(msgspec.Struct):
-    """``anyuser.ack/1``: the job was accepted and journaled."""
-
-    job_id: str
-    queue_position: int
-    accepted_at_ms: int
-    schema: Literal["anyuser.ack/1"] = ACK_SCHEMA
-
-
-class ErrorMsg(msgspec.Struct):
-    """``anyuser.error/1``: why a request was refused."""
-
-    code: str
-    message: str
-    field: str | None
-    job_id: str | None = None
-    schema: Literal["anyuser.error/1"] = ERROR_SCHEMA
-
-
-class EventMsg(msgspec.Struct):
-    """``anyuser.event/1``: one progress event of a job."""
-
-    job_id: str
-    seq: int
-    type: str
-    t_ms: int
-    data: dict[str, Any] = msgspec.field(default_factory=dict)
-    schema: Literal["anyuser.event/1"] = EVENT_SCHEMA
-
-
-class ResultMsg(msgspec.Struct):
-    """``anyuser.result/1``: the outcome of a job."""
-
-    job_id: str
-    state: Literal["completed", "partial", "cancelled", "failed", "interrupted"]
-    corners: int
-    length_category: str
-    segments: list[dict[str, Any]]
-    trajectory: list[list[float]]
-    metrics: dict[str, Any] = msgspec.field(default_factory=dict)
-    schema: Literal["anyuser.result/1"] = RESULT_SCHEMA
-
-
-MESSAGES: dict[str, type[msgspec.Struct]] = {
-    SKETCH_SCHEMA: SketchMsg, CAMERA_SCHEMA: CameraMsg, JOB_SCHEMA: JobMsg, ACK_SCHEMA: AckMsg,
-    ERROR_SCHEMA: ErrorMsg, EVENT_SCHEMA: EventMsg, RESULT_SCHEMA: ResultMsg,
-}
-
-
-def json_schema(schema_id: str) -> dict[str, Any]:
-    """The JSON Schema of one message, generated from its struct."""
-    doc = msgspec.json.schema(MESSAGES[schema_id])
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
-            "$id": f"https://anyuser.dev/schemas/{schema_id.replace('/', '-')}.json",
-            "title": schema_id, **doc}
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,16 @@ from typing import Any, Literal
 import numpy as np
 
 from anyuser.camera import CameraModel
+from anyuser.polyline import (
+    arclength,
+    area_px,
+    chord_heading_deg,
+    corner_indices,
+    interp,
+    mean_curvature,
+    normalize,
+    turning_angles,
+)
 
 SKETCH_SCHEMA = "anyuser.sketch/1"
 LengthCategory = Literal["short", "medium", "long"]
@@ -217,122 +227,14 @@ def wrap_deg(a: float) -> float:
     return a - 180.0
 
 
-def _arclength(P: np.ndarray) -> np.ndarray:
-    s = np.zeros(len(P))
-    if len(P) > 1:
-        s[1:] = np.cumsum(np.hypot(*np.diff(P, axis=0).T))
-    return s
-
-
-def _interp(q: np.ndarray, s: np.ndarray, P: np.ndarray, period: float | None) -> np.ndarray:
-    """Points at arc lengths ``q`` along polyline ``P`` (cumulative lengths ``s``).
-
-    A handful of queries on a long stroke is answered by bisection, O(len(q) log len(P)),
-    not by a pass over the whole stroke as ``np.interp`` does.
-    """
-    q = np.asarray(q, dtype=float)
-    if len(q) > 64:  # many queries: numpy's sweep beats bisection
-        return np.column_stack([np.interp(q, s, P[:, 0], period=period),
-                                np.interp(q, s, P[:, 1], period=period)])
-    if period is not None:  # a closed loop: the last point joins the first
-        s = np.append(s, period)
-        P = np.vstack([P, P[:1]])
-        q = np.mod(q, period)
-    if len(P) == 1:
-        return np.repeat(P, len(q), axis=0)
-    i = np.clip(np.searchsorted(s, q, side="right") - 1, 0, len(s) - 2)
-    span = s[i + 1] - s[i]
-    t = np.clip(np.divide(q - s[i], span, out=np.zeros_like(q), where=span > 0), 0.0, 1.0)
-    return P[i] + t[:, None] * (P[i + 1] - P[i])
-
-
-def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,
-                   closed: bool) -> np.ndarray:
-    """Unsigned turning angle (deg) at arc lengths ``q`` over ±window of arc length.
-
-    Args:
-        Pd: Polyline without repeated consecutive points.
-        sd: Its cumulative arc length.
-        q: Arc lengths to evaluate at.
-        window: Half window, same units as ``sd``.
-        closed: Treat the polyline as a loop (angles wrap over the seam).
-
-    Points within one window of an open stroke's ends get 0: a hook at the very end
-    is not a corner.
-    """
-    if len(Pd) < 3:
-        return np.zeros(len(q))
-    if closed:
-        total = sd[-1] + float(np.hypot(*(Pd[0] - Pd[-1])))
-        w, period = min(window, total / 4), total
-        valid = np.ones(len(q), bool)
-    else:
-        w, period = min(window, sd[-1] / 4), None
-        valid = (q - w >= -1e-9) & (q + w <= sd[-1] + 1e-9)
-    here = _interp(q, sd, Pd, period)
-    v1 = here - _interp(q - w, sd, Pd, period)
-    v2 = _interp(q + w, sd, Pd, period) - here
-    cross = v1[:, 0] * v2[:, 1] - v1[:, 1] * v2[:, 0]
-    dot = (v1 * v2).sum(axis=1)
-    ang = np.degrees(np.abs(np.arctan2(cross, dot)))
-    ok = valid & (np.hypot(*v1.T) > 1e-9) & (np.hypot(*v2.T) > 1e-9)
-    return np.where(ok, ang, 0.0)
-
-
-def corner_indices(theta: np.ndarray, on_deg: float, off_deg: float, closed: bool) -> list[int]:
-    """Hysteresis corner picking: one corner per run of angles ≥ off that reaches ≥ on.
-
-    Returns the index of the largest angle of each such run, sorted.
-    """
-    above = theta >= off_deg
-    if not above.any():
-        return []
-    edges = np.diff(np.concatenate([[0], above.astype(np.int8), [0]]))
-    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    runs = [np.arange(a, b) for a, b in zip(starts, stops, strict=True)]
-    if closed and len(runs) > 1 and runs[0][0] == 0 and runs[-1][-1] == len(theta) - 1:
-        runs = [np.concatenate([runs[-1], runs[0]]), *runs[1:-1]]  # a corner at the seam
-    return sorted(int(r[np.argmax(theta[r])]) for r in runs if theta[r].max() >= on_deg)
-
-
 def _is_closed(P: np.ndarray, cfg: SegmentationConfig) -> bool:
     if len(P) < 4:
         return False
-    L = float(_arclength(P)[-1])
+    L = float(arclength(P)[-1])
     if L <= 0:
         return False
     gap = float(np.hypot(*(P[-1] - P[0])))
-    return gap <= cfg.close_gap_frac * L and _area_px(P) >= cfg.loop_area_frac * L * L
-
-
-def _work_frame(P_px: np.ndarray, G: np.ndarray | None) -> np.ndarray:
-    # Angles live on the ground plane when known, else on the image with y up.
-    return G if G is not None else np.column_stack([P_px[:, 0], -P_px[:, 1]])
-
-
-def _heading(a: np.ndarray, b: np.ndarray) -> float:
-    return math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
-
-
-def _mean_curvature(poly: np.ndarray, spacing: float) -> float:
-    s = _arclength(poly)
-    L = s[-1]
-    if L <= spacing or spacing <= 0:
-        return 0.0
-    q = np.linspace(0.0, L, max(3, int(L / spacing) + 1))
-    R = _interp(q, s, poly, None)
-    d = np.diff(R, axis=0)
-    h = np.arctan2(d[:, 1], d[:, 0])
-    turn = np.abs((np.diff(h) + np.pi) % (2 * np.pi) - np.pi)
-    return float(turn.sum() / L)
-
-
-def _normalize(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    lo, hi = poly.min(axis=0), poly.max(axis=0)
-    center = (lo + hi) / 2
-    half = float((hi - lo).max()) / 2
-    scale = 1.0 / half if half > 0 else 0.0
-    return np.clip((poly - center) * scale, -1.0, 1.0), center, scale
+    return gap <= cfg.close_gap_frac * L and area_px(P) >= cfg.loop_area_frac * L * L
 
 
 def _split_intervals(cuts_w: list[float], total_w: float, l_max: float) -> list[tuple[float, float, str]]:
@@ -365,11 +267,6 @@ def _merge_short(iv: list[tuple[float, float, str]], min_len: float) -> list[tup
     return out
 
 
-def _area_px(P: np.ndarray) -> float:
-    x, y = P[:, 0], P[:, 1]
-    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-
-
 @dataclass
 class _Stroke:
     """Per-stroke arrays computed once: deduplicated points and their arc lengths."""
@@ -381,7 +278,7 @@ class _Stroke:
     sd_w: np.ndarray  # their work-frame arc length (m with a camera, else px)
 
     def at_px(self, q: np.ndarray) -> np.ndarray:
-        return _interp(q, self.sd_px, self.Pd, None)
+        return interp(q, self.sd_px, self.Pd, None)
 
     def px_of_w(self, q_w: np.ndarray) -> np.ndarray:
         return np.interp(q_w, self.sd_w, self.sd_px)
@@ -396,12 +293,12 @@ def _prepare(P: np.ndarray, camera: CameraModel | None, si: int) -> _Stroke:
     if n > 1:
         keep[1:] = np.hypot(*np.diff(P, axis=0).T) > 1e-9
     Pd = P[keep]
-    sd_px = _arclength(Pd)
+    sd_px = arclength(Pd)
     s_px = np.zeros(n)
     s_px[np.flatnonzero(keep)] = sd_px
     s_px = np.maximum.accumulate(s_px)  # repeated points share their predecessor's s
     if camera is not None:
-        sd_w = _arclength(camera.pixel_to_plane(Pd, field_name=f"strokes[{si}]"))
+        sd_w = arclength(camera.pixel_to_plane(Pd, field_name=f"strokes[{si}]"))
     else:
         sd_w = sd_px
     return _Stroke(P, s_px, Pd, sd_px, sd_w)
@@ -466,16 +363,16 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
             i1 = len(st.P) if k == last else int(np.searchsorted(st.s_px, b, "left"))
             ground = None if camera is None else camera.pixel_to_plane(poly, field_name=f"strokes[{si}]")
             wpoly = ground if ground is not None else np.column_stack([poly[:, 0], -poly[:, 1]])
-            ws = _arclength(wpoly)
-            heading = _heading(wpoly[0], wpoly[-1]) if ws[-1] > 0 else (prev_heading or 0.0)
+            ws = arclength(wpoly)
+            heading = chord_heading_deg(wpoly[0], wpoly[-1]) if ws[-1] > 0 else (prev_heading or 0.0)
             # The approach to a stroke aligns the robot with its first segment, so that
             # segment turns by nothing; later ones turn from the previous chord.
             heading_in = heading if prev_heading is None else prev_heading
             area_corners = [c for c in corners_px] if closed else []
             seg_corners = len(area_corners) if closed else int(reason == "corner")
             total_corners += seg_corners
-            is_area = closed and _area_px(poly) >= (0.02 * diag) ** 2
-            normed, center, scale = _normalize(poly)
+            is_area = closed and area_px(poly) >= (0.02 * diag) ** 2
+            normed, center, scale = normalize(poly)
 
             def kp(kind: KeypointType, xy: np.ndarray, c: np.ndarray = center,
                    sc: float = scale) -> Keypoint:
@@ -486,11 +383,11 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
             kps = (kp("start", poly[0]), *(kp("corner", c) for c in corner_xy), kp("end", poly[-1]))
             segments.append(Segment(
                 index=len(segments), stroke=si, start=i0, stop=i1, points=st.P[i0:i1],
-                polyline=poly, normalized=normed, ground=ground, length_px=float(_arclength(poly)[-1]),
+                polyline=poly, normalized=normed, ground=ground, length_px=float(arclength(poly)[-1]),
                 length_m=None if ground is None else float(ws[-1]), heading_deg=heading,
                 heading_in_deg=heading_in,
                 dpsi_deg=0.0 if closed else wrap_deg(heading - heading_in),
-                mean_curvature=_mean_curvature(poly, spacing * 2), corners=seg_corners, cut=reason,
+                mean_curvature=mean_curvature(poly, spacing * 2), corners=seg_corners, cut=reason,
                 is_closed=closed, is_area=is_area, is_path=not is_area, keypoints=kps))
             prev_heading = heading
     return Segmentation(tuple(segments), total_corners, length_category(total_corners),

@@ -1,0 +1,123 @@
+"""Polyline math for segmentation: arc length, interpolation, turning angles, corners.
+
+Pure numpy on (N, 2) arrays; no sketch or camera types.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def arclength(P: np.ndarray) -> np.ndarray:
+    """Cumulative arc length at each point of a polyline (0 at the first)."""
+    s = np.zeros(len(P))
+    if len(P) > 1:
+        s[1:] = np.cumsum(np.hypot(*np.diff(P, axis=0).T))
+    return s
+
+
+def interp(q: np.ndarray, s: np.ndarray, P: np.ndarray, period: float | None) -> np.ndarray:
+    """Points at arc lengths ``q`` along polyline ``P`` (cumulative lengths ``s``).
+
+    A handful of queries on a long stroke is answered by bisection, O(len(q) log len(P)),
+    not by a pass over the whole stroke as ``np.interp`` does.
+    """
+    q = np.asarray(q, dtype=float)
+    if len(q) > 64:  # many queries: numpy's sweep beats bisection
+        return np.column_stack([np.interp(q, s, P[:, 0], period=period),
+                                np.interp(q, s, P[:, 1], period=period)])
+    if period is not None:  # a closed loop: the last point joins the first
+        s = np.append(s, period)
+        P = np.vstack([P, P[:1]])
+        q = np.mod(q, period)
+    if len(P) == 1:
+        return np.repeat(P, len(q), axis=0)
+    i = np.clip(np.searchsorted(s, q, side="right") - 1, 0, len(s) - 2)
+    span = s[i + 1] - s[i]
+    t = np.clip(np.divide(q - s[i], span, out=np.zeros_like(q), where=span > 0), 0.0, 1.0)
+    return P[i] + t[:, None] * (P[i + 1] - P[i])
+
+
+def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,
+                   closed: bool) -> np.ndarray:
+    """Unsigned turning angle (deg) at arc lengths ``q`` over ±window of arc length.
+
+    Args:
+        Pd: Polyline without repeated consecutive points.
+        sd: Its cumulative arc length.
+        q: Arc lengths to evaluate at.
+        window: Half window, same units as ``sd``.
+        closed: Treat the polyline as a loop (angles wrap over the seam).
+
+    Points within one window of an open stroke's ends get 0: a hook at the very end
+    is not a corner.
+    """
+    if len(Pd) < 3:
+        return np.zeros(len(q))
+    if closed:
+        total = sd[-1] + float(np.hypot(*(Pd[0] - Pd[-1])))
+        w, period = min(window, total / 4), total
+        valid = np.ones(len(q), bool)
+    else:
+        w, period = min(window, sd[-1] / 4), None
+        valid = (q - w >= -1e-9) & (q + w <= sd[-1] + 1e-9)
+    here = interp(q, sd, Pd, period)
+    v1 = here - interp(q - w, sd, Pd, period)
+    v2 = interp(q + w, sd, Pd, period) - here
+    cross = v1[:, 0] * v2[:, 1] - v1[:, 1] * v2[:, 0]
+    dot = (v1 * v2).sum(axis=1)
+    ang = np.degrees(np.abs(np.arctan2(cross, dot)))
+    ok = valid & (np.hypot(*v1.T) > 1e-9) & (np.hypot(*v2.T) > 1e-9)
+    return np.where(ok, ang, 0.0)
+
+
+def corner_indices(theta: np.ndarray, on_deg: float, off_deg: float, closed: bool) -> list[int]:
+    """Hysteresis corner picking: one corner per run of angles ≥ off that reaches ≥ on.
+
+    Returns the index of the largest angle of each such run, sorted.
+    """
+    above = theta >= off_deg
+    if not above.any():
+        return []
+    edges = np.diff(np.concatenate([[0], above.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    runs = [np.arange(a, b) for a, b in zip(starts, stops, strict=True)]
+    if closed and len(runs) > 1 and runs[0][0] == 0 and runs[-1][-1] == len(theta) - 1:
+        runs = [np.concatenate([runs[-1], runs[0]]), *runs[1:-1]]  # a corner at the seam
+    return sorted(int(r[np.argmax(theta[r])]) for r in runs if theta[r].max() >= on_deg)
+
+
+def chord_heading_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Heading of the chord a → b, degrees CCW from +x."""
+    return math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
+
+
+def mean_curvature(poly: np.ndarray, spacing: float) -> float:
+    """Mean absolute turning per unit length, measured on the polyline resampled at ``spacing``."""
+    s = arclength(poly)
+    L = s[-1]
+    if L <= spacing or spacing <= 0:
+        return 0.0
+    q = np.linspace(0.0, L, max(3, int(L / spacing) + 1))
+    R = interp(q, s, poly, None)
+    d = np.diff(R, axis=0)
+    h = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.abs((np.diff(h) + np.pi) % (2 * np.pi) - np.pi)
+    return float(turn.sum() / L)
+
+
+def normalize(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Scale into [-1, 1]² about the bounding-box centre, aspect kept: (points, centre, scale)."""
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    center = (lo + hi) / 2
+    half = float((hi - lo).max()) / 2
+    scale = 1.0 / half if half > 0 else 0.0
+    return np.clip((poly - center) * scale, -1.0, 1.0), center, scale
+
+
+def area_px(P: np.ndarray) -> float:
+    """Area enclosed by the polyline closed on itself (shoelace)."""
+    x, y = P[:, 0], P[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
