@@ -84,20 +84,19 @@ class CoverArea:
         plan = plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
                              keepouts=ctx.keepouts, start_xy=ctx.robot.pose().xy)
         first = len(ctx.robot.trajectory) - 1
-        skipped = 0
+        skipped: dict[str, int] = {}
         wp = plan.waypoints
-        if len(wp):
-            heading = _leg_heading(wp, 0)
-            out = drive_to(ctx, wp[0], heading_rad=heading)
-            if out.status == "refused":
-                return out
-        for i in range(len(wp) - 1):
-            out = drive_to(ctx, wp[i + 1], heading_rad=_leg_heading(wp, i + 1))
-            if out.status == "blocked":
-                skipped += 1  # an obstacle in a lane costs that lane, not the whole area
+        for i in range(len(wp)):
+            # Leg i drives to waypoint i (leg 0 is the approach to the first lane).
+            out = drive_to(ctx, wp[i], heading_rad=_leg_heading(wp, i))
+            if out.status in ("blocked", "refused"):
+                # An obstacle or a workspace limit costs that leg, not the whole area.
+                skipped[out.status] = skipped.get(out.status, 0) + 1
             elif out.status != "completed":
                 return _with_coverage(out, plan, ctx, first, skipped)
-        return _with_coverage(MacroOutcome(), plan, ctx, first, skipped)
+        status = "completed" if not skipped else ("blocked" if "blocked" in skipped else "refused")
+        detail = "" if not skipped else f"skipped legs: {skipped}"
+        return _with_coverage(MacroOutcome(status, detail), plan, ctx, first, skipped)
 
 
 def _leg_heading(wp: np.ndarray, i: int) -> float | None:
@@ -108,11 +107,11 @@ def _leg_heading(wp: np.ndarray, i: int) -> float | None:
 
 
 def _with_coverage(out: MacroOutcome, plan, ctx: MacroContext, first: int,
-                   skipped: int) -> MacroOutcome:
+                   skipped: dict[str, int]) -> MacroOutcome:
     path = np.asarray(ctx.robot.trajectory[first:], float)[:, :2]
     out.covered_fraction = covered_fraction(plan.region, path, ctx.params.tool_width_m)
     out.extra.update({"lanes": plan.n_lanes, "sweep_deg": round(plan.sweep_deg, 2),
-                      "plan_length_m": round(plan.length_m, 3), "blocked_legs": skipped})
-    if not out.detail:
-        out.detail = f"covered {100 * out.covered_fraction:.1f}% in {plan.n_lanes} lanes"
+                      "plan_length_m": round(plan.length_m, 3), "skipped_legs": skipped})
+    covered = f"covered {100 * out.covered_fraction:.1f}% in {plan.n_lanes} lanes"
+    out.detail = f"{covered}; {out.detail}" if out.detail else covered
     return out

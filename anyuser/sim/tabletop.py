@@ -1,0 +1,113 @@
+"""Seeded tabletop scenes for the arm: a table of varied size and material, with clutter."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from anyuser.sim.world import SimWorld
+
+TABLE_COLORS = [(0.55, 0.38, 0.22), (0.85, 0.82, 0.76), (0.35, 0.35, 0.38), (0.72, 0.58, 0.40)]
+
+
+@dataclass(frozen=True)
+class Clutter:
+    """An object standing on the table."""
+
+    name: str
+    kind: str
+    center_xy: tuple[float, float]
+    footprint: BaseGeometry
+    height_m: float
+
+
+@dataclass(frozen=True)
+class TabletopScene:
+    """What was built: table geometry in the world frame and the clutter on it.
+
+    Attributes:
+        table: Table-top polygon (world x, y).
+        top_z_m: Table-top height.
+        clutter: Objects on the table.
+        seed: The seed it was built from.
+    """
+
+    table: BaseGeometry
+    top_z_m: float
+    clutter: tuple[Clutter, ...] = field(default_factory=tuple)
+    seed: int = 0
+
+    def keepouts(self, margin_m: float, *, tall_m: float = 0.12, tall_margin_m: float = 0.06
+                 ) -> list[BaseGeometry]:
+        """Clutter footprints grown by a margin (more for tall objects, which the arm's
+        wrist would brush): where a tool must not go."""
+        return [c.footprint.buffer(margin_m + (tall_margin_m if c.height_m > tall_m else 0.0))
+                for c in self.clutter]
+
+
+def build_tabletop(world: SimWorld, seed: int = 0, *, center_xy: tuple[float, float] = (0.55, 0.0),
+                   size_xy: tuple[float, float] | None = None, top_z_m: float | None = None,
+                   clutter: int | None = None, cup_at: tuple[float, float] | None = None
+                   ) -> TabletopScene:
+    """Build a table with clutter. Same seed, same scene.
+
+    Args:
+        world: Where to build it.
+        seed: Layout seed.
+        center_xy: Table centre.
+        size_xy: Table size (default: seeded, 0.6–0.8 × 0.8–1.0 m).
+        top_z_m: Table-top height (default: seeded, 0.70–0.76 m).
+        clutter: Number of clutter objects (default: seeded, 1–3).
+        cup_at: Place a cup here (the paper's table-wiping trial).
+    """
+    rng = np.random.default_rng(seed)
+    sx, sy = size_xy or (float(rng.uniform(0.6, 0.8)), float(rng.uniform(0.8, 1.0)))
+    top = top_z_m if top_z_m is not None else float(rng.uniform(0.70, 0.76))
+    cx, cy = center_xy
+    color = TABLE_COLORS[int(rng.integers(len(TABLE_COLORS)))]
+    thick = 0.04
+    world.add_box("table_top", (cx, cy, top - thick / 2), (sx / 2, sy / 2, thick / 2), color)
+    for i, (dx, dy) in enumerate([(-1, -1), (1, -1), (1, 1), (-1, 1)]):
+        world.add_box(f"table_leg_{i}", (cx + dx * (sx / 2 - 0.04), cy + dy * (sy / 2 - 0.04),
+                                         (top - thick) / 2), (0.025, 0.025, (top - thick) / 2),
+                      tuple(0.7 * c for c in color))
+    table = shapely.box(cx - sx / 2, cy - sy / 2, cx + sx / 2, cy + sy / 2)
+    items: list[Clutter] = []
+    if cup_at is not None:
+        items.append(_cup(world, "cup", cup_at, top, (0.9, 0.9, 0.95)))
+    n = int(rng.integers(1, 4)) if clutter is None else clutter
+    kinds = ["cup", "tissues", "book", "plant"]
+    tries = 0
+    while len(items) < n + (cup_at is not None) and tries < 50:
+        tries += 1
+        kind = kinds[int(rng.integers(len(kinds)))]
+        # Clutter stays on the far half so the near half is free to wipe.
+        xy = (float(rng.uniform(cx, cx + sx / 2 - 0.08)), float(rng.uniform(cy - sy / 2 + 0.08,
+                                                                               cy + sy / 2 - 0.08)))
+        if any(c.footprint.distance(shapely.Point(xy)) < 0.12 for c in items):
+            continue
+        name = f"{kind}_{len(items)}"
+        if kind == "cup":
+            items.append(_cup(world, name, xy, top, tuple(rng.uniform(0.2, 0.9, 3))))
+        elif kind == "plant":
+            r, h = 0.05, 0.22
+            world.add_cylinder(name, (*xy, top + 0.06), r, 0.06, (0.55, 0.3, 0.2))
+            world.add_box(f"{name}_leaves", (*xy, top + 0.16), (0.07, 0.07, 0.06), (0.2, 0.55, 0.2))
+            items.append(Clutter(name, kind, xy, shapely.Point(xy).buffer(0.07), h))
+        else:
+            hx, hy, hz = (0.06, 0.04, 0.035) if kind == "tissues" else (0.10, 0.075, 0.02)
+            yaw = float(rng.uniform(0, np.pi))
+            world.add_box(name, (*xy, top + hz), (hx, hy, hz), tuple(rng.uniform(0.2, 0.9, 3)),
+                          yaw_rad=yaw)
+            fp = shapely.affinity.rotate(shapely.box(-hx, -hy, hx, hy), yaw, use_radians=True)
+            items.append(Clutter(name, kind, xy, shapely.affinity.translate(fp, *xy), 2 * hz))
+    return TabletopScene(table, top, tuple(items), seed)
+
+
+def _cup(world: SimWorld, name: str, xy: tuple[float, float], top: float, color) -> Clutter:
+    r, h = 0.04, 0.10
+    world.add_cylinder(name, (xy[0], xy[1], top + h / 2), r, h / 2, color)
+    return Clutter(name, "cup", xy, shapely.Point(xy).buffer(r), h)

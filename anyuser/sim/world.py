@@ -1,0 +1,213 @@
+"""One SAPIEN world: scene, lights, static geometry, articulations, cameras, raycasts.
+
+Rendering runs off-screen on any Vulkan device (lavapipe on CPU machines). Poses are
+world-frame, z up; SAPIEN quaternions are [w, x, y, z].
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from anyuser.camera import CameraModel
+
+log = logging.getLogger(__name__)
+
+# SAPIEN's camera entity frame is x forward, y left, z up; the optical frame of
+# CameraModel is x right, y down, z forward. Columns: optical axes in the entity frame.
+_ENTITY_FROM_OPTICAL = np.array([[0, 0, 1, 0], [-1, 0, 0, 0], [0, -1, 0, 0], [0, 0, 0, 1.0]])
+ROBOT_GROUP_BIT = 1 << 1  # collision_groups[2]: links sharing it ignore each other
+
+
+def look_at_pose(eye: Sequence[float], target: Sequence[float]) -> Any:
+    """A SAPIEN pose at ``eye`` whose x axis (camera forward) points at ``target``."""
+    import sapien
+
+    f = np.asarray(target, float) - np.asarray(eye, float)
+    f /= np.linalg.norm(f)
+    up = np.array([0.0, 0.0, 1.0])
+    if abs(f @ up) > 0.999:
+        up = np.array([1.0, 0.0, 0.0]) if abs(f[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    left = np.cross(up, f)
+    left /= np.linalg.norm(left)
+    u = np.cross(f, left)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([f, left, u])
+    T[:3, 3] = eye
+    return sapien.Pose(T)
+
+
+@dataclass
+class SimCamera:
+    """A rendering camera in the world, with its :class:`CameraModel`."""
+
+    name: str
+    camera: Any
+    world: SimWorld
+
+    def model(self, plane_z_m: float = 0.0) -> CameraModel:
+        """The calibrated pinhole model (intrinsics + T_world_camera) of this camera."""
+        K = np.asarray(self.camera.get_intrinsic_matrix(), float)
+        T_we = np.asarray(self.camera.get_entity_pose().to_transformation_matrix(), float)
+        T = T_we @ _ENTITY_FROM_OPTICAL
+        return CameraModel(int(self.camera.width), int(self.camera.height), float(K[0, 0]),
+                           float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), T, plane_z_m, self.name)
+
+    def capture(self) -> None:
+        self.world.scene.update_render()
+        self.camera.take_picture()
+
+    def rgb(self) -> np.ndarray:
+        """H×W×3 uint8 colour picture (call :meth:`capture` first)."""
+        c = np.asarray(self.camera.get_picture("Color"))[..., :3]
+        return (np.clip(c, 0, 1) * 255).astype(np.uint8)
+
+    def depth_m(self) -> np.ndarray:
+        """H×W depth along the optical axis, metres; 0 where nothing was hit."""
+        pos = np.asarray(self.camera.get_picture("Position"))
+        d = -pos[..., 2]
+        return np.where(pos[..., 3] < 1, d, 0.0)
+
+    def points_world(self) -> np.ndarray:
+        """H×W×3 world coordinates of each pixel's surface point (NaN where empty)."""
+        pos = np.asarray(self.camera.get_picture("Position"))
+        T = np.asarray(self.camera.get_model_matrix(), float)
+        pts = pos[..., :3] @ T[:3, :3].T + T[:3, 3]
+        return np.where((pos[..., 3] < 1)[..., None], pts, np.nan)
+
+    def segmentation(self) -> np.ndarray:
+        """H×W per-entity ids (the picture's actor-level channel)."""
+        return np.asarray(self.camera.get_picture("Segmentation"))[..., 1]
+
+    def png(self) -> bytes:
+        from PIL import Image
+
+        buf = io.BytesIO()
+        Image.fromarray(self.rgb()).save(buf, "PNG")
+        return buf.getvalue()
+
+
+class SimWorld:
+    """A SAPIEN scene with the settings AnyUser uses.
+
+    Args:
+        timestep_s: Physics step.
+        ambient: Ambient light level (dim to bright scenes vary it).
+        sun: Directional light intensity.
+    """
+
+    def __init__(self, *, timestep_s: float = 1 / 240, ambient: float = 0.45, sun: float = 0.8):
+        import sapien
+
+        self.sapien = sapien
+        self.scene = sapien.Scene()
+        self.scene.set_timestep(timestep_s)
+        self.timestep_s = timestep_s
+        self.scene.set_ambient_light([ambient] * 3)
+        self.scene.add_directional_light([0.3, 0.5, -1.0], [sun] * 3, shadow=False)
+        self.scene.add_point_light([0, 0, 2.5], [sun * 0.6] * 3)
+        self.cameras: dict[str, SimCamera] = {}
+        self.time_s = 0.0
+        self._articulations: list[Any] = []
+
+    # -- geometry -------------------------------------------------------------------
+    def add_ground(self, color: Sequence[float] = (0.62, 0.48, 0.34)) -> Any:
+        mat = self.sapien.render.RenderMaterial(base_color=[*color, 1.0])
+        return self.scene.add_ground(0.0, render_material=mat)
+
+    def add_box(self, name: str, center: Sequence[float], half_size: Sequence[float],
+                color: Sequence[float], *, yaw_rad: float = 0.0, static: bool = True,
+                collision: bool = True) -> Any:
+        """A box actor (furniture part, clutter, wall)."""
+        b = self.scene.create_actor_builder()
+        if collision:
+            b.add_box_collision(half_size=list(half_size))
+        b.add_box_visual(half_size=list(half_size), material=list(color)[:3])
+        actor = b.build_static(name=name) if static else b.build(name=name)
+        q = [math.cos(yaw_rad / 2), 0, 0, math.sin(yaw_rad / 2)]
+        actor.set_pose(self.sapien.Pose(list(center), q))
+        return actor
+
+    def add_cylinder(self, name: str, center: Sequence[float], radius: float, half_length: float,
+                     color: Sequence[float], *, static: bool = True) -> Any:
+        """An upright cylinder (cup, plant pot, table leg)."""
+        b = self.scene.create_actor_builder()
+        # SAPIEN cylinders run along x: rotate them upright.
+        up = self.sapien.Pose(q=[math.cos(-math.pi / 4), 0, math.sin(-math.pi / 4), 0])
+        b.add_cylinder_collision(pose=up, radius=radius, half_length=half_length)
+        b.add_cylinder_visual(pose=up, radius=radius, half_length=half_length,
+                              material=list(color)[:3])
+        actor = b.build_static(name=name) if static else b.build(name=name)
+        actor.set_pose(self.sapien.Pose(list(center)))
+        return actor
+
+    # -- robots ---------------------------------------------------------------------
+    def load_urdf(self, path: str, *, fix_root: bool = True, stiffness: float = 4000.0,
+                  damping: float = 400.0, force_limit: float = 1e4,
+                  max_velocity: dict[str, float] | None = None) -> Any:
+        """Load an articulation with position drives, velocity caps and no self-collision.
+
+        SAPIEN's loader ignores ``<limit effort velocity>``: the force limit and per-joint
+        velocity caps are applied here.
+        """
+        loader = self.scene.create_urdf_loader()
+        loader.fix_root_link = fix_root
+        robot = loader.load(path)
+        if robot is None:
+            raise RuntimeError(f"SAPIEN could not load {path}")
+        for link in robot.get_links():
+            for shape in link.get_collision_shapes():
+                g = shape.get_collision_groups()
+                g[2] |= ROBOT_GROUP_BIT
+                shape.set_collision_groups(g)
+        for j in robot.get_active_joints():
+            j.set_drive_property(stiffness, damping, force_limit)
+            if max_velocity and j.name in max_velocity:
+                j.set_max_velocity(max_velocity[j.name])
+        self._articulations.append(robot)
+        return robot
+
+    # -- cameras --------------------------------------------------------------------
+    def add_camera(self, name: str, *, width: int, height: int, fovy_deg: float,
+                   eye: Sequence[float], target: Sequence[float], near: float = 0.02,
+                   far: float = 20.0) -> SimCamera:
+        """A fixed camera at ``eye`` looking at ``target``."""
+        cam = self.scene.add_camera(name, width, height, math.radians(fovy_deg), near, far)
+        cam.set_entity_pose(look_at_pose(eye, target))
+        sc = SimCamera(name, cam, self)
+        self.cameras[name] = sc
+        return sc
+
+    # -- stepping and queries -------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        """Advance physics by n steps, compensating gravity on every articulation."""
+        for _ in range(n):
+            for robot in self._articulations:
+                robot.set_qf(robot.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
+            self.scene.step()
+            self.time_s += self.timestep_s
+
+    def raycast(self, origin: Sequence[float], direction: Sequence[float], distance: float
+                ) -> tuple[float, Any] | None:
+        """First hit along a ray: (distance, entity), or None."""
+        d = np.asarray(direction, float)
+        d = d / np.linalg.norm(d)
+        hit = self.scene.physx_system.raycast(list(map(float, origin)), list(map(float, d)),
+                                              float(distance))
+        if hit is None:
+            return None
+        return float(hit.distance), hit.component.entity
+
+    def contacts(self) -> list[Any]:
+        """Contacts with real penetration or impulse (near misses filtered out)."""
+        out = []
+        for c in self.scene.get_contacts():
+            if any(p.separation <= 0 or np.linalg.norm(p.impulse) > 0 for p in c.points):
+                out.append(c)
+        return out

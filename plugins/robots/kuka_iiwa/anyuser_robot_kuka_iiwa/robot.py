@@ -1,0 +1,280 @@
+"""The iiwa translator (g_translate): AnyUser primitives → placo tool targets → SAPIEN drives.
+
+The planar pose is the wiping pad's contact point on the table and the tool's heading in
+the table plane. Every command is checked against the workspace (table bounds, reach,
+keep-outs around clutter) before anything moves, and executed at no more than the
+tool speed and yaw-rate caps and the joint velocity limits.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+
+from anyuser.robot import ManeuverResult, MotionResult, Pose2D
+from anyuser_robot_kuka_iiwa.kinematics import JOINT_NAMES, JOINT_VEL_RAD_S, ToolIK
+from anyuser_robot_kuka_iiwa.urdf_gen import PAD_RADIUS_M, PAD_THICK_M, URDF_PATH
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class IiwaLimits:
+    """Translator limits.
+
+    Attributes:
+        tool_speed_mps: Tool linear speed cap.
+        yaw_rate_rps: Tool heading rate cap.
+        reach_min_m: Closest horizontal distance of the pad to the base axis.
+        reach_max_m: Farthest horizontal distance of the pad to the base axis.
+        edge_margin_m: The pad centre stays this far inside the table edge.
+        keepout_margin_m: Clearance kept around clutter footprints.
+        press_m: How far below the table surface the pad is commanded (contact force).
+        ik_tol_m: A target is unreachable if IK ends farther than this.
+    """
+
+    tool_speed_mps: float = 0.12
+    yaw_rate_rps: float = 1.0
+    reach_min_m: float = 0.20
+    reach_max_m: float = 0.69
+    edge_margin_m: float = PAD_RADIUS_M
+    keepout_margin_m: float = 0.03
+    press_m: float = 0.002
+    ik_tol_m: float = 0.002
+
+
+class IiwaRobot:
+    """KUKA LBR iiwa 7 R800 with a wiping pad, beside a table, in SAPIEN.
+
+    Args:
+        world: A :class:`anyuser.sim.SimWorld` (one is made if omitted).
+        scene: A :class:`anyuser.sim.tabletop.TabletopScene` in that world (one is built
+            from ``seed`` if omitted).
+        seed: Scene seed.
+        start_xy: Where the pad starts on the table (default: table centre, near half).
+        base_xyz: Arm base position (the pedestal top).
+        limits: Translator limits.
+        control_dt_s: Control period; physics runs 4 substeps per period.
+        cup_at: Put a cup here on the table.
+        clutter: Number of seeded clutter objects (default: seeded, 1–3).
+        table_size_xy: Table size (default: seeded).
+    """
+
+    name = "kuka_iiwa"
+
+    def __init__(self, world: Any = None, scene: Any = None, *, seed: int = 0,
+                 start_xy: tuple[float, float] | None = None,
+                 base_xyz: tuple[float, float, float] | None = None,
+                 limits: IiwaLimits | None = None, control_dt_s: float = 1 / 60,
+                 cup_at: tuple[float, float] | None = None, clutter: int | None = None,
+                 table_size_xy: tuple[float, float] | None = None):
+        from anyuser.sim.tabletop import build_tabletop
+        from anyuser.sim.world import SimWorld
+
+        self.limits = limits or IiwaLimits()
+        self.world = world or SimWorld(timestep_s=control_dt_s / 4)
+        if world is None:
+            self.world.add_ground()
+        self.scene = scene or build_tabletop(self.world, seed, center_xy=(0.48, 0.0), cup_at=cup_at,
+                                                   clutter=clutter, size_xy=table_size_xy)
+        top = self.scene.top_z_m
+        # The base stands 25 cm above the table top on a pedestal beside it: reaching down,
+        # the 0.8 m arm sweeps a band 0.20–0.69 m from its axis with the tool normal down
+        # (the elbow's ±120° limit sets the inner edge, full stretch the outer one).
+        self.base_xyz = base_xyz or (0.0, 0.0, top + 0.25)
+        self.world.add_box("pedestal", (self.base_xyz[0] - 0.02, self.base_xyz[1], self.base_xyz[2] / 2),
+                           (0.09, 0.09, self.base_xyz[2] / 2), (0.25, 0.25, 0.28))
+        self.art = self.world.load_urdf(str(URDF_PATH), stiffness=1e5, damping=2e3,
+                                        max_velocity=dict(zip(JOINT_NAMES, JOINT_VEL_RAD_S, strict=True)))
+        sapien = self.world.sapien
+        self.art.set_root_pose(sapien.Pose(list(self.base_xyz)))
+        self.joints = {j.name: j for j in self.art.get_active_joints()}
+        self._order = [list(self.joints).index(n) for n in JOINT_NAMES]
+        self._tip = next(link for link in self.art.get_links() if link.name == "tool_tip")
+        self._robot_entities = {link.entity for link in self.art.get_links()}
+        T = np.eye(4)
+        T[:3, 3] = self.base_xyz
+        self.control_dt_s = control_dt_s
+        self.substeps = max(1, round(control_dt_s / self.world.timestep_s))
+        self.ik = ToolIK(T, control_dt_s)
+        self.allowed = self._workspace()
+        self.keepouts = self.scene.keepouts(self.limits.keepout_margin_m)
+        tc = self.scene.table.centroid
+        top = self.scene.top_z_m
+        self.camera = self.world.add_camera("overhead", width=640, height=480, fovy_deg=58.0,
+                                            eye=(tc.x + 0.35, tc.y, top + 1.05), target=(tc.x, tc.y, top))
+        self.tracking_errors_m: list[float] = []
+        self.contacts: list[str] = []
+        self.max_tool_speed_mps = 0.0
+        c = self.allowed.centroid
+        self.reset(start_xy or (c.x, c.y), 0.0)
+
+    def reset(self, xy: tuple[float, float], yaw_rad: float = 0.0) -> None:
+        """Teleport the pad to ``xy`` on the table (IK from the seed posture), at rest."""
+        from anyuser_robot_kuka_iiwa.kinematics import SEED_Q
+
+        self._cmd = np.array(xy, float)
+        self._yaw = float(yaw_rad)
+        self.ik.set_q(SEED_Q)
+        q, err = self.ik.solve(self._target_xyz(self._cmd))
+        if err > self.limits.ik_tol_m:
+            raise ValueError(f"start {xy} is out of the arm's reach ({err * 1e3:.1f} mm)")
+        self._set_qpos(q)
+        self.world.step(self.substeps * 4)
+
+    def camera_model(self) -> Any:
+        """The overhead camera's model, grounded on the table plane."""
+        return self.camera.model(plane_z_m=self.scene.top_z_m)
+
+    def photo_png(self) -> bytes:
+        """A fresh photo from the overhead camera (the image users sketch on)."""
+        self.camera.capture()
+        return self.camera.png()
+
+    # -- geometry --------------------------------------------------------------------
+    def _workspace(self) -> Any:
+        L = self.limits
+        bx, by, _ = self.base_xyz
+        annulus = shapely.Point(bx, by).buffer(L.reach_max_m).difference(
+            shapely.Point(bx, by).buffer(L.reach_min_m))
+        return self.scene.table.buffer(-L.edge_margin_m).intersection(annulus)
+
+    def _target_xyz(self, xy: np.ndarray) -> np.ndarray:
+        return np.array([xy[0], xy[1], self.scene.top_z_m - self.limits.press_m])
+
+    def _set_qpos(self, q: np.ndarray) -> None:
+        full = np.zeros(len(self.joints))
+        full[self._order] = q
+        self.art.set_qpos(full)
+        self.art.set_qvel(np.zeros(len(full)))
+        for name, v in zip(JOINT_NAMES, q, strict=True):
+            self.joints[name].set_drive_target(float(v))
+        self.ik.set_q(q)
+
+    def _qpos(self) -> np.ndarray:
+        return np.asarray(self.art.get_qpos())[self._order]
+
+    def _tick(self, target_xyz: np.ndarray) -> None:
+        """One control period: placo step toward the target, drive, physics substeps."""
+        q_prev = self.ik.q()
+        q = self.ik.step_toward(target_xyz, iterations=2)
+        # placo bounds joint speed; clamp again so no command ever exceeds the caps.
+        dq = np.clip(q - q_prev, -JOINT_VEL_RAD_S * self.control_dt_s, JOINT_VEL_RAD_S * self.control_dt_s)
+        q = q_prev + dq
+        self.ik.set_q(q)
+        v = dq / self.control_dt_s
+        for i, name in enumerate(JOINT_NAMES):
+            self.joints[name].set_drive_target(float(q[i]))
+            self.joints[name].set_drive_velocity_target(float(v[i]))
+        before = self.tip_xyz()
+        self.world.step(self.substeps)
+        after = self.tip_xyz()
+        self.max_tool_speed_mps = max(self.max_tool_speed_mps,
+                                      float(np.linalg.norm(after[:2] - before[:2])) / self.control_dt_s)
+        self.tracking_errors_m.append(float(np.linalg.norm(after - self.ik.fk()[:3, 3])))
+        self._check_contacts()
+
+    def _check_contacts(self) -> None:
+        for c in self.world.contacts():
+            names = {b.entity.name for b in c.bodies}
+            ents = {b.entity for b in c.bodies}
+            if ents & self._robot_entities and not names <= {"wiper", "table_top", "tool_tip"} \
+                    and not (names & {"table_top"} and names & {"wiper"}):
+                other = sorted(n for n in names if n not in {e.name for e in self._robot_entities})
+                if other:
+                    self.contacts.append(other[0])
+
+    def tip_xyz(self) -> np.ndarray:
+        return np.asarray(self._tip.entity_pose.p, float)
+
+    def _run_to(self, xy: np.ndarray, yaw: float, duration_s: float) -> None:
+        n = max(1, math.ceil(duration_s / self.control_dt_s - 1e-9))
+        start_xy = self._cmd.copy()
+        for k in range(1, n + 1):
+            t = k / n
+            p = start_xy + t * (xy - start_xy)
+            self._tick(self._target_xyz(p))
+        for _ in range(6):  # settle onto the final target
+            self._tick(self._target_xyz(xy))
+        self._cmd, self._yaw = xy.copy(), math.remainder(yaw, math.tau)
+
+    def _refusal(self, xy: np.ndarray) -> str | None:
+        p = shapely.Point(*xy)
+        if not self.allowed.covers(p):
+            return "workspace: outside the table or the arm's reach"
+        for k, c in zip(self.keepouts, self.scene.clutter, strict=True):
+            if k.contains(p):
+                return f"keep-out: too close to {c.name}"
+        return None
+
+    # -- primitives ----------------------------------------------------------------
+    def pose(self) -> Pose2D:
+        # Contact point as simulated; the heading is the tool's working direction (the
+        # round pad wipes the same whatever its yaw about the normal).
+        p = self.tip_xyz()
+        return Pose2D(float(p[0]), float(p[1]), self._yaw)
+
+    def move_step(self, d_m: float) -> MotionResult:
+        d = float(d_m)
+        target = self._cmd + d * np.array([math.cos(self._yaw), math.sin(self._yaw)])
+        if (why := self._refusal(target)) is not None:
+            return MotionResult(0.0, d, refused=True, reason=why)
+        self._run_to(target, self._yaw, abs(d) / self.limits.tool_speed_mps)
+        return MotionResult(d, d)
+
+    def rotate(self, dtheta_rad: float) -> MotionResult:
+        d = float(dtheta_rad)
+        self._run_to(self._cmd, self._yaw + d, abs(d) / self.limits.yaw_rate_rps)
+        return MotionResult(d, d)
+
+    def _ray_hit_above_table(self, xy: np.ndarray) -> tuple[float, str] | None:
+        """Cast a ray from high above down to the table at xy, as an overhead depth pixel sees
+        it; returns (height above the table, name) of the first non-robot object hit."""
+        top = self.scene.top_z_m
+        origin = np.array([xy[0], xy[1], top + 1.0])
+        hit = self.world.raycast(origin, (0, 0, -1), 1.2)
+        while hit is not None and hit[1] in self._robot_entities:
+            # the arm occludes this pixel: look past it
+            origin = origin - np.array([0, 0, hit[0] + 1e-3])
+            hit = self.world.raycast(origin, (0, 0, -1), max(origin[2] - top + 0.1, 0.0))
+        if hit is None or hit[1].name == "table_top":
+            return None
+        return float(origin[2] - hit[0] - top), hit[1].name
+
+    def obstacle_ahead(self, d_m: float) -> bool:
+        h = np.array([math.cos(self._yaw), math.sin(self._yaw)])
+        n = np.array([-h[1], h[0]])
+        for s in np.linspace(PAD_RADIUS_M, PAD_RADIUS_M + d_m, 6):
+            for lat in (-PAD_RADIUS_M, 0.0, PAD_RADIUS_M):
+                hit = self._ray_hit_above_table(self._cmd + s * h + lat * n)
+                if hit is not None and hit[0] > 0.005:
+                    return True
+        return False
+
+    def clearance_under(self, region: Any = None) -> float | None:
+        h = np.array([math.cos(self._yaw), math.sin(self._yaw)])
+        p = self._cmd + (PAD_RADIUS_M + 0.05) * h
+        top = self.scene.top_z_m
+        hit = self.world.raycast((p[0], p[1], top + 0.001), (0, 0, 1), 1.0)
+        if hit is None or hit[1] in self._robot_entities:
+            return None
+        return float(hit[0] + 0.001)
+
+    def under_obstacle_maneuver(self) -> ManeuverResult:
+        c = self.clearance_under()
+        if c is None or c < PAD_THICK_M + 0.01:
+            return ManeuverResult(False, 0.0, "no room under the object for the pad")
+        return ManeuverResult(False, 0.0, "the wiping pad does not reach under table objects")
+
+    def halt(self) -> None:
+        q = self._qpos()
+        for name, v in zip(JOINT_NAMES, q, strict=True):
+            self.joints[name].set_drive_target(float(v))
+            self.joints[name].set_drive_velocity_target(0.0)
+        self.ik.set_q(q)
+
