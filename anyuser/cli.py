@@ -156,31 +156,35 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from rich.progress import Progress
     from rich.table import Table
 
-    from anyuser.demo import DEFAULT_EXAMPLE, run_demo
+    from anyuser.demo import DEFAULT_EXAMPLES, run_demo
 
     console = Console()
+    examples = tuple(args.example) if args.example else DEFAULT_EXAMPLES
     with Progress(console=console, transient=True) as progress:
-        task = progress.add_task("executing segments", total=100)
+        tasks = {name: progress.add_task(f"{Path(name).name}: segments", total=100)
+                 for name in examples}
 
-        def on_event(ev: dict[str, Any]) -> None:
+        def on_event(name: str, ev: dict[str, Any]) -> None:
             if ev["type"] == "progress":
-                progress.update(task, completed=ev["percent"])
+                key = next(k for k in tasks if Path(k).name == name)
+                progress.update(tasks[key], completed=ev["percent"])
 
-        report = run_demo(args.example or DEFAULT_EXAMPLE, args.out, mode=args.mode,
-                          on_event=on_event)
-    run = report.run
-    table = Table("seg", "macro", "conf", "status", "adherent", "dev [m]", "detail",
-                  title=f"demo job ({run.params.mode} mode): {run.result.status}")
-    for o in run.result.segments:
-        table.add_row(str(o.index), o.macro, f"{o.confidence:.2f}", o.status,
-                      "yes" if o.adherent else "no",
-                      "-" if o.max_deviation_m is None else f"{o.max_deviation_m:.3f}",
-                      o.detail[:60])
-    console.print(table)
-    console.print(f"success {100 * run.result.success_rate:.0f}%, adherence "
-                  f"{100 * run.result.adherence_rate:.0f}%, executed in {report.elapsed_s:.2f} s")
-    for name, path in report.files.items():
-        console.print(f"{name}: {path}")
+        reports = run_demo(args.out, examples=examples, mode=args.mode, on_event=on_event)
+    for rep in reports:
+        run = rep.run
+        table = Table("seg", "macro", "conf", "status", "adherent", "dev [m]", "detail",
+                      title=f"{rep.name} on {rep.robot} ({run.params.mode} mode): {run.result.status}")
+        for o in run.result.segments:
+            table.add_row(str(o.index), o.macro, f"{o.confidence:.2f}", o.status,
+                          "yes" if o.adherent else "no",
+                          "-" if o.max_deviation_m is None else f"{o.max_deviation_m:.3f}",
+                          o.detail[:60])
+        console.print(table)
+        console.print(f"success {100 * run.result.success_rate:.0f}%, adherence "
+                      f"{100 * run.result.adherence_rate:.0f}% (band {run.params.adherence_band_m} m), "
+                      f"wall time {rep.elapsed_s:.1f} s")
+        for name, path in rep.files.items():
+            console.print(f"  {name}: {path}")
     return EXIT_OK
 
 
@@ -228,7 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("demo", help="plan and execute the example job on the kinematic robot")
     s.add_argument("--out", default="anyuser-demo")
-    s.add_argument("--example", help="example folder (default: examples/living_room)")
+    s.add_argument("--example", action="append",
+                   help="example name under examples/ or a folder (repeatable; default: all)")
     s.add_argument("--mode", choices=["paper", "closed_loop"], default="paper")
     s.set_defaults(func=cmd_demo)
     return p

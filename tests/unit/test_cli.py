@@ -65,14 +65,15 @@ def test_prompt(capsys):
 
 
 def test_demo_writes_its_files(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
-    res = json.loads((tmp_path / "result.json").read_text())
+    assert main(["demo", "--example", "living_room", "--out", str(tmp_path)]) == 0
+    out = tmp_path / "living_room"
+    res = json.loads((out / "result.json").read_text())
     assert res["schema"] == "anyuser.result/1" and res["state"] == "completed"
     macros = [s["macro"] for s in res["segments"]]
     assert "check_under" in macros and macros[-1] == "cover_area"
     assert res["segments"][-1]["covered_fraction"] >= 0.95
     for name in ("overlay.png", "topdown.png"):
-        assert (tmp_path / name).stat().st_size > 1000
+        assert (out / name).stat().st_size > 1000
     capsys.readouterr()
 
 
