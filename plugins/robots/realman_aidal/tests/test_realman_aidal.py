@@ -1,0 +1,82 @@
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from anyuser_robot_realman_aidal.urdf_gen import LIFT_TRAVEL_M, RM65B, URDF_PATH
+
+pytestmark = pytest.mark.sim
+FACTS = Path(__file__).resolve().parents[5] / "shared" / "robots" / "realman_rm65b_joints.json"
+
+
+def _placo():
+    import placo
+
+    r = placo.RobotWrapper(str(URDF_PATH), placo.Flags.ignore_collisions)
+    r.update_kinematics()
+    return r
+
+
+def test_rm65b_flange_at_zero_pose_and_lift_travel():
+    r = _placo()
+    for side in ("l", "r"):
+        T = np.linalg.inv(r.get_T_world_frame(f"{side}_link_0")) @ r.get_T_world_frame(f"{side}_flange")
+        # the facts give rpy as 1.5708 (not exactly π/2): a few µm off the axis
+        assert T[:3, 3] == pytest.approx([0, 0, 0.8505], abs=1e-5)  # straight up in the arm frame
+    z0 = r.get_T_world_frame("lift_platform")[2, 3]
+    r.set_joint("lift", LIFT_TRAVEL_M)
+    r.update_kinematics()
+    assert r.get_T_world_frame("lift_platform")[2, 3] - z0 == pytest.approx(0.80)
+    # arms 0.20 m apart laterally, tilted 45° outward
+    axis_l = r.get_T_world_frame("l_link_0")[:3, 2]
+    assert math.degrees(math.acos(axis_l @ [0, 0, 1])) == pytest.approx(45, abs=0.1) and axis_l[1] > 0
+
+
+@pytest.mark.skipif(not FACTS.exists(), reason="../shared/robots is not present")
+def test_rm65b_joints_equal_the_public_facts():
+    facts = {j["name"]: j for j in json.loads(FACTS.read_text())}
+    for name, xyz, rpy, lim, vel in RM65B:
+        f = facts[name]
+        assert list(xyz) == pytest.approx(f["origin_xyz"])
+        assert list(rpy) == pytest.approx(f["origin_rpy"], abs=1e-4)
+        assert (lim, vel) == (f["upper_deg"], f["velocity_deg_s"])
+
+
+def test_forward_and_turn_land_within_1_cm_and_1_degree(aidal):
+    aidal.reset((0.6, 1.8, 0.0))
+    for _ in range(20):
+        assert not aidal.move_step(0.05).refused
+    p = aidal.pose()
+    assert math.hypot(p.x_m - 1.6, p.y_m - 1.8) <= 0.01
+    aidal.rotate(math.pi / 2)
+    aidal.rotate(-math.pi / 4)
+    p = aidal.pose()
+    assert abs(math.degrees(math.remainder(p.yaw_rad - math.pi / 4, math.tau))) <= 1.0
+    assert math.hypot(p.x_m - 1.6, p.y_m - 1.8) <= 0.01
+    assert aidal.max_v_cmd <= 0.30 + 1e-9 and aidal.max_w_cmd <= 0.8 + 1e-9
+
+
+def test_obstacle_stops_the_base_before_d_safety(aidal):
+    table = next(f for f in aidal.scene.furniture if f.kind == "table")
+    tx, ty = table.center_xy
+    aidal.reset((tx - 1.6, ty, 0.0))
+    d_safety, d_step = 0.30, 0.05
+    for _ in range(100):
+        if aidal.obstacle_ahead(d_safety + d_step):
+            break
+        assert not aidal.move_step(d_step).refused
+    gap = aidal._rays_ahead()
+    assert d_safety <= gap <= d_safety + d_step + 0.01
+    # ...and what stopped it has the table's free height under it, within 3 cm.
+    assert aidal.clearance_under() == pytest.approx(table.clearance_m, abs=0.03)
+
+
+def test_refusals_change_nothing(aidal):
+    aidal.reset((0.6, 1.8, math.pi))  # facing the west wall, 0.6 m away
+    before = aidal.pose()
+    r = aidal.move_step(0.5)
+    assert r.refused and "workspace" in r.reason
+    assert aidal.pose().x_m == pytest.approx(before.x_m, abs=1e-3)
