@@ -100,7 +100,8 @@ def run_example(example_dir: str | Path, out_dir: str | Path, *, mode: str = "pa
         camera = robot.camera_model()
         photo = robot.photo_png()
         sketch = draw_on_camera(scene["sketch_world"], camera)
-        obstacles = [c.footprint for c in robot.scene.clutter]
+        scene_items = getattr(robot.scene, "clutter", None) or robot.scene.obstacles()
+        obstacles = [c.footprint for c in scene_items]
         (out / "sketch.json").write_text(json.dumps(sketch.to_dict()) + "\n")
     job = Job(sketch, job_id=ex.name, robot=robot_name, camera=camera, text=scene.get("text"),
               params={"mode": mode})

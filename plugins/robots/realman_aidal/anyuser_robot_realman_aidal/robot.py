@@ -72,7 +72,19 @@ class AidalRobot:
         self.blocking = [f.footprint for f in scene.obstacles() if f.clearance_m < ROBOT_HEIGHT_M]
         self.max_v_cmd = 0.0
         self.max_w_cmd = 0.0
+        # The user's photo: a person at the room's south wall photographing the floor.
+        self.camera = self.world.add_camera("room", width=640, height=480, fovy_deg=62.0,
+                                            eye=scene.camera_eye, target=scene.camera_target)
         self.reset(start or scene.robot_start)
+
+    def camera_model(self) -> Any:
+        """The room camera's model, grounded on the floor."""
+        return self.camera.model(plane_z_m=0.0)
+
+    def photo_png(self) -> bytes:
+        """A fresh photo from the room camera (the image users sketch on)."""
+        self.camera.capture()
+        return self.camera.png()
 
     def reset(self, pose: tuple[float, float, float]) -> None:
         """Teleport the base to a pose, at rest, with the arms folded and the lift down."""

@@ -80,3 +80,12 @@ def test_refusals_change_nothing(aidal):
     r = aidal.move_step(0.5)
     assert r.refused and "workspace" in r.reason
     assert aidal.pose().x_m == pytest.approx(before.x_m, abs=1e-3)
+
+
+def test_room_camera_model_grounds_on_the_floor(aidal):
+    cam = aidal.camera_model()
+    assert (cam.width, cam.height, cam.plane_z_m) == (640, 480, 0.0)
+    uv = cam.plane_to_pixel([[2.0, 2.5]])
+    assert cam.pixel_to_plane(uv)[0] == pytest.approx([2.0, 2.5], abs=1e-9)
+    eye = cam.T_world_camera[:3, 3]
+    assert eye == pytest.approx(aidal.scene.camera_eye, abs=1e-6)
