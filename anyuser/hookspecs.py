@@ -12,17 +12,21 @@ PROJECT = "anyuser"
 hookspec = pluggy.HookspecMarker(PROJECT)
 hookimpl = pluggy.HookimplMarker(PROJECT)
 
+RegisterRobot = Callable[[RobotSpec], None]
+RegisterMacro = Callable[[MacroSpec], None]
+RegisterEncoder = Callable[[EncoderSpec], None]
+
 
 @hookspec
-def anyuser_register_robots(register: Callable[[RobotSpec], None]) -> None:
+def anyuser_register_robots(register: RegisterRobot) -> None:
     """Call ``register(RobotSpec(...))`` once for each robot type the plugin provides."""
 
 
 @hookspec
-def anyuser_register_macros(register: Callable[[MacroSpec], None]) -> None:
+def anyuser_register_macros(register: RegisterMacro) -> None:
     """Call ``register(MacroSpec(...))`` once for each macro token the plugin provides."""
 
 
 @hookspec
-def anyuser_register_encoders(register: Callable[[EncoderSpec], None]) -> None:
+def anyuser_register_encoders(register: RegisterEncoder) -> None:
     """Call ``register(EncoderSpec(...))`` once for each encoder the plugin provides."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 import importlib.metadata as md
 import logging
 import os
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -197,7 +197,3 @@ def get_encoders(kind: str | None = None) -> Registry[Registration]:
     """Registered encoders, optionally of one kind (``sketch``, ``vision``, ``text``)."""
     return get_catalog().encoders_of(kind)
 
-
-RegisterRobot = Callable[[RobotSpec], None]
-RegisterMacro = Callable[[MacroSpec], None]
-RegisterEncoder = Callable[[EncoderSpec], None]

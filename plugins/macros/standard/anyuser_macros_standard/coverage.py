@@ -72,8 +72,8 @@ def covered_fraction(region: BaseGeometry, path_xy: np.ndarray, tool_width_m: fl
 
 
 def _lane_pieces(inner: BaseGeometry, angle_deg: float, spacing: float
-                 ) -> list[list[tuple[float, float]]]:
-    """Pieces (x0, x1) of each horizontal lane of ``inner`` rotated by -angle."""
+                 ) -> list[list[tuple[float, float, float]]]:
+    """Pieces (x0, x1, y) of each horizontal lane of ``inner`` rotated by -angle."""
     rot = affinity.rotate(inner, -angle_deg, origin=(0, 0))
     xmin, ymin, xmax, ymax = rot.bounds
     # Outer lanes sit a little inside the extremes: a hand-drawn edge is jagged, and a
@@ -82,14 +82,14 @@ def _lane_pieces(inner: BaseGeometry, angle_deg: float, spacing: float
     height = ymax - ymin - 2 * margin
     n = max(1, math.ceil(height / spacing - 1e-9) + 1) if height > EPS else 1
     ys = [(ymin + ymax) / 2] if n == 1 else list(np.linspace(ymin + margin, ymax - margin, n))
-    lanes: list[list[tuple[float, float]]] = []
+    lanes: list[list[tuple[float, float, float]]] = []
     for y in ys:
         cut = rot.intersection(shapely.LineString([(xmin - 1, y), (xmax + 1, y)]))
         pieces = [g for g in getattr(cut, "geoms", [cut]) if g.geom_type == "LineString"
                   and not g.is_empty and g.length > EPS]
         lanes.append(sorted((min(p.coords[0][0], p.coords[-1][0]),
                              max(p.coords[0][0], p.coords[-1][0]), y) for p in pieces))
-    return lanes  # type: ignore[return-value]
+    return lanes
 
 
 def _cells(lanes: list[list[tuple[float, float, float]]]) -> list[list[tuple[float, float, float]]]:
@@ -204,7 +204,7 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
             best = (key, ang, lanes)
     assert best is not None
     _, ang, lanes = best
-    cells = [c for c in _cells(lanes) if c]  # type: ignore[arg-type]
+    cells = [c for c in _cells(lanes) if c]
     c, s = math.cos(math.radians(ang)), math.sin(math.radians(ang))
 
     def world(x: float, y: float) -> tuple[float, float]:

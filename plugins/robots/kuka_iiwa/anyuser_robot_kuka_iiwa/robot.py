@@ -21,6 +21,7 @@ from anyuser_robot_kuka_iiwa.kinematics import JOINT_NAMES, JOINT_VEL_RAD_S, Too
 from anyuser_robot_kuka_iiwa.urdf_gen import PAD_RADIUS_M, PAD_THICK_M, URDF_PATH
 
 log = logging.getLogger(__name__)
+_EXPECTED = {"table_top", "pedestal"}
 
 
 @dataclass(frozen=True)
@@ -180,14 +181,14 @@ class IiwaRobot:
         self._check_contacts()
 
     def _check_contacts(self) -> None:
+        """Record anything the arm touches besides the table top (the pad's expected contact)
+        and the pedestal it is bolted to."""
         for c in self.world.contacts():
-            names = {b.entity.name for b in c.bodies}
-            ents = {b.entity for b in c.bodies}
-            if ents & self._robot_entities and not names <= {"wiper", "table_top", "tool_tip"} \
-                    and not (names & {"table_top"} and names & {"wiper"}):
-                other = sorted(n for n in names if n not in {e.name for e in self._robot_entities})
-                if other:
-                    self.contacts.append(other[0])
+            ents = [b.entity for b in c.bodies]
+            if not any(e in self._robot_entities for e in ents):
+                continue
+            others = [e.name for e in ents if e not in self._robot_entities and e.name not in _EXPECTED]
+            self.contacts.extend(others)
 
     def tip_xyz(self) -> np.ndarray:
         return np.asarray(self._tip.entity_pose.p, float)
