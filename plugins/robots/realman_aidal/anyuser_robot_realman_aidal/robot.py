@@ -1,10 +1,12 @@
-"""The AIDAL translator for the base: primitives → (v, ω) → dummy planar joints in SAPIEN.
+"""The AIDAL translator: primitives → (v, ω) → dummy planar joints in SAPIEN, mops on the floor.
 
 Each control period integrates (v, ω), clamped to the caps, into position targets with
-velocity feed-forward on the dummy joints ``base_x``, ``base_y``, ``base_yaw``. A command
-whose end pose leaves the room or overlaps furniture the robot cannot pass under is
-refused before anything moves. Sensing uses depth rays from the robot's front (the
-geometry a forward depth camera sees) and upward rays for free height under furniture.
+velocity feed-forward on the dummy joints ``base_x``, ``base_y``, ``base_yaw``. The lift
+and arms hold the placo mop posture (both pads flat on the floor ahead of the base), so
+the pads stay on the floor while the base drives. A command whose swept footprint (base
+and pads) leaves the room or overlaps furniture the robot cannot pass under is refused
+before anything moves; a contact with the scene during motion stops the base at once.
+Sensing is the rendered depth cameras (:mod:`.sensors`).
 """
 
 from __future__ import annotations
@@ -18,9 +20,15 @@ import shapely
 from shapely import affinity
 
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
-from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, URDF_PATH
+from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE, URDF_PATH
+from anyuser_robot_realman_aidal.wholebody import MOP_X_M, MOP_Y_M, MOP_Z_M, mop_posture
 
 ROBOT_HEIGHT_M = 1.72
+FRONT_X_M = MOP_X_M + MOP_PAD_SIZE[0] / 2  # the pads' leading edge, base frame
+FLOOR_Z_M = 0.025  # points below this are floor (rugs are 6 mm)
+CLEARANCE_HALF_WIDTH_M = 0.15
+BASE_JOINTS = ("base_x", "base_y", "base_yaw")
+_EXPECTED_CONTACT = {"ground"}
 
 
 @dataclass(frozen=True)
@@ -54,6 +62,7 @@ class AidalRobot:
                  limits: BaseLimits | None = None, control_dt_s: float = 1 / 60):
         from anyuser.sim.household import plan_household
         from anyuser.sim.world import SimWorld
+        from anyuser_robot_realman_aidal.sensors import DepthRig
 
         self.limits = limits or BaseLimits()
         self.world = world or SimWorld(timestep_s=control_dt_s / 4)
@@ -64,14 +73,19 @@ class AidalRobot:
         self.art = self.world.load_urdf(str(URDF_PATH), stiffness=2e5, damping=2e4, force_limit=1e6)
         self.joints = {j.name: j for j in self.art.get_active_joints()}
         self._names = list(self.joints)
+        self.links = {link.name: link for link in self.art.get_links()}
         self._robot_entities = {link.entity for link in self.art.get_links()}
         self.control_dt_s = control_dt_s
         self.substeps = max(1, round(control_dt_s / self.world.timestep_s))
         W, D = scene.room_xy
         self.room = shapely.box(0, 0, W, D)
-        self.blocking = [f.footprint for f in scene.obstacles() if f.clearance_m < ROBOT_HEIGHT_M]
+        self.blocking = [(f.name, f.footprint) for f in scene.obstacles() if f.clearance_m < ROBOT_HEIGHT_M]
+        self.posture = mop_posture()
+        self.sensors = DepthRig(self.world, self.art)
         self.max_v_cmd = 0.0
         self.max_w_cmd = 0.0
+        self.contacts: list[str] = []
+        self.mop_height_err_m = 0.0  # worst |pad height − commanded| seen while driving
         # The user's photo: a person at the room's south wall photographing the floor.
         self.camera = self.world.add_camera("room", width=640, height=480, fovy_deg=62.0,
                                             eye=scene.camera_eye, target=scene.camera_target)
@@ -87,117 +101,170 @@ class AidalRobot:
         return self.camera.png()
 
     def reset(self, pose: tuple[float, float, float]) -> None:
-        """Teleport the base to a pose, at rest, with the arms folded and the lift down."""
+        """Teleport the base to a pose, at rest, holding the mop posture."""
         self._x, self._y, self._yaw = (float(v) for v in pose)
-        q = np.zeros(len(self._names))
-        home = {"l_joint_2": 0.6, "r_joint_2": 0.6, "l_joint_3": 1.6, "r_joint_3": 1.6}
-        for name, v in {"base_x": self._x, "base_y": self._y, "base_yaw": self._yaw, **home}.items():
-            q[self._names.index(name)] = v
-        self.art.set_qpos(q)
-        self.art.set_qvel(np.zeros(len(q)))
-        for name, j in self.joints.items():
-            j.set_drive_target(float(q[self._names.index(name)]))
-            j.set_drive_velocity_target(0.0)
+        q = {**self.posture.q, "base_x": self._x, "base_y": self._y, "base_yaw": self._yaw}
+        self.set_joint_targets(q, teleport=True)
         self.world.step(self.substeps * 2)
+        self.contacts.clear()
 
-    # -- helpers ---------------------------------------------------------------------
+    def set_joint_targets(self, q: dict[str, float], *, teleport: bool = False) -> None:
+        """Drive targets (and with ``teleport`` the state) for the named joints."""
+        if teleport:
+            qpos = np.asarray(self.art.get_qpos()).copy()
+            for name, v in q.items():
+                qpos[self._names.index(name)] = v
+            self.art.set_qpos(qpos)
+            self.art.set_qvel(np.zeros(len(qpos)))
+        for name, v in q.items():
+            self.joints[name].set_drive_target(float(v))
+            self.joints[name].set_drive_velocity_target(0.0)
+
+    def joint_positions(self) -> dict[str, float]:
+        return dict(zip(self._names, np.asarray(self.art.get_qpos()).tolist(), strict=True))
+
+    # -- geometry --------------------------------------------------------------------
+    def T_world_base(self) -> np.ndarray:
+        return np.asarray(self.links["base_link"].entity.pose.to_transformation_matrix(), float)
+
+    def mop_heads_world(self) -> dict[str, np.ndarray]:
+        """World position of each pad's bottom-face centre."""
+        return {s: np.asarray(self.links[f"{s}_mop_head"].entity.pose.p, float) for s in ("l", "r")}
+
     def footprint(self, x: float, y: float, yaw: float) -> Any:
+        """Base box and the pads ahead of it (plus margin) at a pose."""
         lx, ly, _ = BASE_SIZE
         m = self.limits.footprint_margin_m
-        box = shapely.box(-lx / 2 - m, -ly / 2 - m, lx / 2 + m, ly / 2 + m)
-        return affinity.translate(affinity.rotate(box, yaw, use_radians=True), x, y)
+        body = shapely.box(-lx / 2 - m, -ly / 2 - m, lx / 2 + m, ly / 2 + m)
+        pads = shapely.box(lx / 2, -MOP_Y_M - MOP_PAD_SIZE[1] / 2 - m, FRONT_X_M + m,
+                           MOP_Y_M + MOP_PAD_SIZE[1] / 2 + m)
+        shape = body.union(pads)
+        return affinity.translate(affinity.rotate(shape, yaw, origin=(0, 0), use_radians=True), x, y)
 
-    def _refusal(self, x: float, y: float, yaw: float) -> str | None:
-        fp = self.footprint(x, y, yaw)
-        if not self.room.contains(fp):
+    def _refusal(self, shape: Any) -> str | None:
+        if not self.room.contains(shape):
             return "workspace: outside the room"
-        for f, b in zip(self.scene.obstacles(), self.blocking, strict=False):
-            if fp.intersects(b):
-                return f"collision: would hit {f.name}"
+        for name, b in self.blocking:
+            if shape.intersects(b):
+                return f"collision: would hit {name}"
         return None
 
-    def _drive(self, v: float, w: float, ticks: int) -> None:
+    # -- control ---------------------------------------------------------------------
+    def _drive(self, v: float, w: float, ticks: int) -> int:
+        """Integrate clamped (v, ω) for ``ticks`` periods; returns the ticks run (a contact stops it)."""
         v = max(-self.limits.v_max_mps, min(self.limits.v_max_mps, v))
         w = max(-self.limits.w_max_rps, min(self.limits.w_max_rps, w))
         self.max_v_cmd, self.max_w_cmd = max(self.max_v_cmd, abs(v)), max(self.max_w_cmd, abs(w))
         dt = self.control_dt_s
+        done = 0
         for _ in range(ticks):
             self._yaw += w * dt
             vx, vy = v * math.cos(self._yaw), v * math.sin(self._yaw)
             self._x += vx * dt
             self._y += vy * dt
-            targets = (("base_x", self._x, vx), ("base_y", self._y, vy), ("base_yaw", self._yaw, w))
-            for name, p, vel in targets:
+            for name, p, vel in zip(BASE_JOINTS, (self._x, self._y, self._yaw), (vx, vy, w), strict=True):
                 self.joints[name].set_drive_target(p)
                 self.joints[name].set_drive_velocity_target(vel)
             self.world.step(self.substeps)
-        for name in ("base_x", "base_y", "base_yaw"):
+            done += 1
+            for head in self.mop_heads_world().values():
+                self.mop_height_err_m = max(self.mop_height_err_m, abs(head[2] - MOP_Z_M))
+            if self._touching():
+                self.halt()
+                return done
+        # Settle on the integrated pose (not the measured one: re-syncing to a lagging
+        # measurement every step would accumulate the lag).
+        for name in BASE_JOINTS:
+            self.joints[name].set_drive_velocity_target(0.0)
+        self.world.step(self.substeps)
+        return done
+
+    def _touching(self) -> bool:
+        """Record and report contacts between the robot and anything but the floor."""
+        hit = []
+        for c in self.world.contacts():
+            ents = [b.entity for b in c.bodies]
+            if any(e in self._robot_entities for e in ents):
+                hit += [e.name for e in ents if e not in self._robot_entities and e.name not in _EXPECTED_CONTACT]
+        self.contacts.extend(hit)
+        return bool(hit)
+
+    def halt(self) -> None:
+        """Hold the measured pose: zero velocity targets, position targets where the base is."""
+        p = self.pose()
+        self._x, self._y, self._yaw = p.x_m, p.y_m, p.yaw_rad
+        for name, val in zip(BASE_JOINTS, (self._x, self._y, self._yaw), strict=True):
+            self.joints[name].set_drive_target(val)
             self.joints[name].set_drive_velocity_target(0.0)
         self.world.step(self.substeps)
 
     # -- primitives ------------------------------------------------------------------
     def pose(self) -> Pose2D:
         q = np.asarray(self.art.get_qpos())
-        return Pose2D(float(q[self._names.index("base_x")]), float(q[self._names.index("base_y")]),
-                      math.remainder(float(q[self._names.index("base_yaw")]), math.tau))
+        x, y, yaw = (float(q[self._names.index(n)]) for n in BASE_JOINTS)
+        return Pose2D(x, y, math.remainder(yaw, math.tau))
 
     def move_step(self, d_m: float) -> MotionResult:
         d = float(d_m)
-        nx, ny = self._x + d * math.cos(self._yaw), self._y + d * math.sin(self._yaw)
-        if (why := self._refusal(nx, ny, self._yaw)) is not None:
+        x0, y0 = self._x, self._y
+        nx, ny = x0 + d * math.cos(self._yaw), y0 + d * math.sin(self._yaw)
+        swept = self.footprint(x0, y0, self._yaw).union(self.footprint(nx, ny, self._yaw)).convex_hull
+        if (why := self._refusal(swept)) is not None:
             return MotionResult(0.0, d, refused=True, reason=why)
         ticks = max(1, math.ceil(abs(d) / (self.limits.v_max_mps * self.control_dt_s) - 1e-9))
-        self._drive(d / (ticks * self.control_dt_s), 0.0, ticks)
+        run = self._drive(d / (ticks * self.control_dt_s), 0.0, ticks)
+        if run < ticks:
+            done = math.hypot(self._x - x0, self._y - y0) * math.copysign(1, d)
+            return MotionResult(done, d, refused=True, reason=f"collision: contact with {self.contacts[-1]}")
         return MotionResult(d, d)
 
     def rotate(self, dtheta_rad: float) -> MotionResult:
         d = float(dtheta_rad)
-        if (why := self._refusal(self._x, self._y, self._yaw + d)) is not None:
+        yaw0 = self._yaw
+        # the pads swing on a 0.7 m radius: check the whole sweep, every 10°
+        n = max(1, math.ceil(abs(d) / math.radians(10)))
+        swept = shapely.union_all([self.footprint(self._x, self._y, yaw0 + d * k / n) for k in range(n + 1)])
+        if (why := self._refusal(swept)) is not None:
             return MotionResult(0.0, d, refused=True, reason=why)
         ticks = max(1, math.ceil(abs(d) / (self.limits.w_max_rps * self.control_dt_s) - 1e-9))
-        self._drive(0.0, d / (ticks * self.control_dt_s), ticks)
+        run = self._drive(0.0, d / (ticks * self.control_dt_s), ticks)
+        if run < ticks:
+            return MotionResult(self._yaw - yaw0, d, refused=True,
+                                reason=f"collision: contact with {self.contacts[-1]}")
         return MotionResult(d, d)
 
-    def _rays_ahead(self) -> float | None:
-        """Nearest hit ahead of the front face over its width and the robot's height."""
-        lx, ly, _ = BASE_SIZE
-        c, s = math.cos(self._yaw), math.sin(self._yaw)
-        best = None
-        for lat in np.linspace(-ly / 2, ly / 2, 5):
-            ox = self._x + (lx / 2 + 0.01) * c - lat * s
-            oy = self._y + (lx / 2 + 0.01) * s + lat * c
-            for z in np.arange(0.03, ROBOT_HEIGHT_M, 0.04):
-                hit = self.world.raycast((ox, oy, z), (c, s, 0.0), self.limits.sensor_range_m)
-                if hit is not None and hit[1] not in self._robot_entities and (best is None or hit[0] < best):
-                    best = hit[0]
-        return best
+    # -- sensing ---------------------------------------------------------------------
+    def _corridor_points(self) -> np.ndarray:
+        """Base-frame points in the robot's lane ahead, above the floor, below its height."""
+        pts = self.sensors.points_base(self.T_world_base())
+        half = BASE_SIZE[1] / 2 + self.limits.footprint_margin_m
+        keep = ((pts[:, 0] > BASE_SIZE[0] / 2) & (np.abs(pts[:, 1]) <= half)
+                & (pts[:, 2] > FLOOR_Z_M) & (pts[:, 2] < ROBOT_HEIGHT_M)
+                & (pts[:, 0] < FRONT_X_M + self.limits.sensor_range_m))
+        return pts[keep]
+
+    def range_ahead(self) -> float | None:
+        """Distance from the pads' leading edge to the nearest thing in the lane (None: clear)."""
+        pts = self._corridor_points()
+        return None if len(pts) == 0 else float(pts[:, 0].min() - FRONT_X_M)
 
     def obstacle_ahead(self, d_m: float) -> bool:
-        hit = self._rays_ahead()
-        return hit is not None and hit <= d_m
+        r = self.range_ahead()
+        return r is not None and r <= d_m
 
     def clearance_under(self, region: Any = None) -> float | None:
-        dist = self._rays_ahead()
-        if dist is None:
+        """Free height under the nearest thing ahead: the lowest point the cameras see on it,
+        within 25 cm past its front and the middle 0.30 m of the lane (where the mop goes;
+        a table leg at the lane's edge is not the height under the table)."""
+        pts = self._corridor_points()
+        if len(pts) == 0:
             return None
-        lx, ly, _ = BASE_SIZE
-        c, s = math.cos(self._yaw), math.sin(self._yaw)
-        # Look up from the floor just past where the ray hit: the free height under it.
-        reach = lx / 2 + dist + 0.06
-        heights = []
-        for lat in (-ly / 4, 0.0, ly / 4):
-            px, py = self._x + reach * c - lat * s, self._y + reach * s + lat * c
-            hit = self.world.raycast((px, py, 0.002), (0, 0, 1), 3.0)
-            if hit is not None and hit[1] not in self._robot_entities:
-                heights.append(hit[0] + 0.002)
-        return min(heights) if heights else None
+        x_near = pts[:, 0].min()
+        mid = pts[np.abs(pts[:, 1]) <= CLEARANCE_HALF_WIDTH_M]
+        band = mid[mid[:, 0] <= x_near + 0.25]
+        return float(band[:, 2].min()) if len(band) else None
 
     def under_obstacle_maneuver(self) -> ManeuverResult:
-        # The whole-body mop sequence (lower the lift, extend a mop under, sweep, retract)
-        # arrives with the arms' placo controller; until then the platform says so.
-        return ManeuverResult(False, 0.0, "under-obstacle mop maneuver not available on this build")
+        from anyuser_robot_realman_aidal.maneuver import under_obstacle
 
-    def halt(self) -> None:
-        p = self.pose()
-        self._x, self._y, self._yaw = p.x_m, p.y_m, p.yaw_rad
-        self._drive(0.0, 0.0, 1)
+        return under_obstacle(self)

@@ -6,7 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import shapely
+from anyuser_robot_realman_aidal.robot import FRONT_X_M
 from anyuser_robot_realman_aidal.urdf_gen import LIFT_TRAVEL_M, RM65B, URDF_PATH
+from anyuser_robot_realman_aidal.wholebody import MOP_X_M, MOP_Y_M, MOP_Z_M
 
 pytestmark = pytest.mark.sim
 FACTS = Path(__file__).resolve().parents[5] / "shared" / "robots" / "realman_rm65b_joints.json"
@@ -59,19 +62,87 @@ def test_forward_and_turn_land_within_1_cm_and_1_degree(aidal):
     assert aidal.max_v_cmd <= 0.30 + 1e-9 and aidal.max_w_cmd <= 0.8 + 1e-9
 
 
-def test_obstacle_stops_the_base_before_d_safety(aidal):
+def _approach_table(aidal, d_safety=0.30, d_step=0.05):
     table = next(f for f in aidal.scene.furniture if f.kind == "table")
     tx, ty = table.center_xy
-    aidal.reset((tx - 1.6, ty, 0.0))
-    d_safety, d_step = 0.30, 0.05
+    aidal.reset((tx - 2.0, ty, 0.0))
     for _ in range(100):
         if aidal.obstacle_ahead(d_safety + d_step):
             break
         assert not aidal.move_step(d_step).refused
-    gap = aidal._rays_ahead()
-    assert d_safety <= gap <= d_safety + d_step + 0.01
+    return table
+
+
+def test_obstacle_stops_the_base_before_d_safety(aidal):
+    table = _approach_table(aidal)
+    # the rendered depth cameras measure from the pads' leading edge
+    gap = aidal.range_ahead()
+    assert 0.30 <= gap <= 0.35 + 0.01
+    true_gap = table.footprint.exterior.distance(shapely.Point(aidal.pose().xy)) - FRONT_X_M
+    assert gap == pytest.approx(true_gap, abs=0.03)
     # ...and what stopped it has the table's free height under it, within 3 cm.
     assert aidal.clearance_under() == pytest.approx(table.clearance_m, abs=0.03)
+    assert aidal.contacts == []
+
+
+def test_mop_heads_stay_on_the_floor_while_the_base_drives(aidal):
+    aidal.reset((1.0, 1.8, 0.0))
+    aidal.mop_height_err_m = 0.0
+    for _ in range(10):
+        aidal.move_step(0.05)
+    aidal.rotate(math.radians(90))
+    aidal.rotate(math.radians(-45))
+    heads = aidal.mop_heads_world()
+    assert all(h[2] == pytest.approx(MOP_Z_M, abs=0.005) for h in heads.values())
+    assert aidal.mop_height_err_m <= 0.005
+    # side by side, 0.23 m apart, ahead of the base along its heading
+    p = aidal.pose()
+    mid = (heads["l"][:2] + heads["r"][:2]) / 2
+    assert np.linalg.norm(heads["l"][:2] - heads["r"][:2]) == pytest.approx(2 * MOP_Y_M, abs=0.005)
+    assert mid == pytest.approx([p.x_m + MOP_X_M * math.cos(p.yaw_rad), p.y_m + MOP_X_M * math.sin(p.yaw_rad)],
+                                abs=0.01)
+
+
+def test_mop_posture_is_placo_exact():
+    from anyuser_robot_realman_aidal.wholebody import WholeBody, mop_posture
+
+    post = mop_posture()
+    assert post.ok
+    wb = WholeBody()
+    for side, y in (("l", MOP_Y_M), ("r", -MOP_Y_M)):
+        T = wb.fk(post.q, f"{side}_mop_head")
+        assert T[:3, 3] == pytest.approx([MOP_X_M, y, MOP_Z_M], abs=2e-3)
+        assert T[:3, 2] == pytest.approx([0, 0, 1], abs=1e-3)  # pad flat
+
+
+def test_under_obstacle_maneuver_reaches_under_the_table_without_touching_it(aidal):
+    table = _approach_table(aidal)
+    before = aidal.pose()
+    m = aidal.under_obstacle_maneuver()
+    lg = aidal.last_maneuver
+    assert m.ok, (m.reason, lg.steps)
+    assert m.reach_m >= 0.10 and lg.measured_reach_m == pytest.approx(lg.planned_reach_m, abs=0.01)
+    assert lg.stick_margin_m >= 0.03 and lg.contacts == [] and aidal.contacts == []
+    assert "lower the lift" in lg.steps and "tuck the left arm" in lg.steps
+    # back where it started, mops down again
+    assert math.dist(aidal.pose().xy, before.xy) <= 0.01
+    assert all(h[2] == pytest.approx(MOP_Z_M, abs=0.005) for h in aidal.mop_heads_world().values())
+    assert table.clearance_m > lg.clearance_m - 0.03
+
+
+def test_a_contact_stops_the_base(aidal):
+    # an obstacle the translator's map does not know about: only the contact can stop it
+    aidal.reset((1.0, 1.0, 0.0))
+    box = aidal.world.add_box("surprise", (1.0 + FRONT_X_M + 0.12, 1.0, 0.15), (0.05, 0.3, 0.15),
+                              (0.9, 0.1, 0.1))
+    try:
+        results = [aidal.move_step(0.05) for _ in range(6)]
+        stopped = [r for r in results if r.refused]
+        assert stopped and "contact with surprise" in stopped[0].reason
+        assert aidal.pose().x_m < 1.0 + 0.12 + 0.01
+    finally:
+        aidal.world.scene.remove_actor(box)
+        aidal.reset((1.0, 1.0, 0.0))
 
 
 def test_refusals_change_nothing(aidal):

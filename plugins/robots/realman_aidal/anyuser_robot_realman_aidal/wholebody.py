@@ -1,0 +1,131 @@
+"""placo whole-body kinematics for the AIDAL: lift and both arms holding the mop tools.
+
+The base's planar joints are masked here (the translator drives them from (v, ω)); the
+solver moves the lift and the twelve arm joints so that each ``{side}_mop_head`` frame
+reaches a pose given in the base frame. Postures are solved once and cached: a posture
+for the mop heads relative to the base does not change while the base drives, so
+nothing is solved per control step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from anyuser_robot_realman_aidal.urdf_gen import LIFT_TRAVEL_M, MOP_PAD_SIZE, RM65B, URDF_PATH
+
+SIDES = ("l", "r")
+ARM_JOINTS = {s: [f"{s}_{j[0]}" for j in RM65B] for s in SIDES}
+ARM_LIMITS_RAD = np.array([math.radians(j[3]) for j in RM65B])
+ARM_VEL_RAD_S = np.array([math.radians(j[4]) for j in RM65B])
+MASKED = ("base_x", "base_y", "base_yaw", "head_pan")
+# Where the pads rest while mopping, base frame: side by side ahead of the front face
+# (0.32 m), their 2 × 0.22 m covering the tool width; a few mm above the floor.
+MOP_X_M = 0.60
+MOP_Y_M = MOP_PAD_SIZE[1] / 2 + 0.005
+MOP_Z_M = 0.003
+MOP_LIFT_M = 0.06  # a little above the bottom: the under-obstacle maneuver lowers it
+
+
+def head_pose(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
+    """A flat pad pose (normal up, x along the stroke) in the base frame."""
+    T = np.eye(4)
+    c, s = math.cos(yaw), math.sin(yaw)
+    T[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+@dataclass(frozen=True)
+class Posture:
+    """A solved configuration: joint values by name and the residual per mop head
+    (metres of position error + 0.1 × the rotation matrices' Frobenius distance)."""
+
+    q: dict[str, float]
+    error_m: dict[str, float]
+
+    @property
+    def ok(self) -> bool:
+        return all(e < 2e-3 for e in self.error_m.values())
+
+
+class WholeBody:
+    """A placo solver over the lift and both arms; tasks ``{side}_mop_head`` and ``posture``."""
+
+    def __init__(self) -> None:
+        import placo
+
+        self._placo = placo
+        self.robot = placo.RobotWrapper(str(URDF_PATH), placo.Flags.ignore_collisions)
+
+    def fk(self, q: dict[str, float], frame: str) -> np.ndarray:
+        """Base-frame pose of a frame at configuration q (base joints at zero)."""
+        for name in self.robot.joint_names():
+            self.robot.set_joint(name, q.get(name, 0.0))
+        self.robot.update_kinematics()
+        return self.robot.get_T_world_frame(frame)
+
+    def solve(self, targets: dict[str, np.ndarray], *, lift_m: float,
+              seed_q: dict[str, float] | None = None, restarts: int = 12, iterations: int = 300,
+              seed: int = 0) -> Posture:
+        """Reach each ``targets[side]`` (base-frame pad pose) with the lift held at ``lift_m``.
+
+        The arms are independent once the lift is fixed, so each is solved on its own.
+        Deterministic: restarts come from a seeded generator; the first restart starts at
+        ``seed_q`` when given (and wins if it converges). The best restart wins (residual,
+        then joint travel from its start).
+        """
+        rng = np.random.default_rng(seed)
+        q = dict(seed_q or {})
+        q["lift"] = float(np.clip(lift_m, 0.0, LIFT_TRAVEL_M))
+        errors: dict[str, float] = {}
+        for side, T in targets.items():
+            best: tuple[float, dict[str, float], float] | None = None
+            for k in range(restarts):
+                q0 = dict(q)
+                if k > 0 or seed_q is None:
+                    q0.update(zip(ARM_JOINTS[side], rng.uniform(-1.5, 1.5, 6).tolist(), strict=True))
+                qk, err = self._solve_arm(side, T, q0, iterations)
+                score = err + 1e-3 * sum(abs(qk[n] - q.get(n, 0.0)) for n in ARM_JOINTS[side])
+                if best is None or score < best[0]:
+                    best = (score, qk, err)
+                if k == 0 and seed_q is not None and err < 2e-3:
+                    break
+            assert best is not None
+            q.update({n: best[1][n] for n in ARM_JOINTS[side]})
+            errors[side] = best[2]
+        return Posture({n: q.get(n, 0.0) for n in self.robot.joint_names()}, errors)
+
+    def _solve_arm(self, side: str, T: np.ndarray, q0: dict[str, float], iterations: int
+                   ) -> tuple[dict[str, float], float]:
+        robot = self.robot
+        for name in robot.joint_names():
+            robot.set_joint(name, q0.get(name, 0.0))
+        robot.update_kinematics()
+        solver = self._placo.KinematicsSolver(robot)
+        solver.mask_fbase(True)
+        solver.enable_joint_limits(True)
+        for name in robot.joint_names():
+            if name not in ARM_JOINTS[side]:
+                solver.mask_dof(name)
+        task = solver.add_frame_task(f"{side}_mop_head", np.asarray(T, float))
+        task.configure(f"{side}_mop_head", "soft", 1.0)
+        posture = solver.add_joints_task()
+        posture.set_joints({n: q0.get(n, 0.0) for n in ARM_JOINTS[side]})
+        posture.configure("posture", "soft", 1e-6)
+        for _ in range(iterations):
+            solver.solve(True)
+            robot.update_kinematics()
+        F = robot.get_T_world_frame(f"{side}_mop_head")
+        err = float(np.linalg.norm(F[:3, 3] - T[:3, 3]) + 0.1 * np.linalg.norm(F[:3, :3] - T[:3, :3]))
+        return {n: float(robot.get_joint(n)) for n in robot.joint_names()}, err
+
+
+@lru_cache(maxsize=1)
+def mop_posture() -> Posture:
+    """Both pads flat on the floor side by side ahead of the base (solved once per process)."""
+    targets = {"l": head_pose(MOP_X_M, MOP_Y_M, MOP_Z_M), "r": head_pose(MOP_X_M, -MOP_Y_M, MOP_Z_M)}
+    return WholeBody().solve(targets, lift_m=MOP_LIFT_M, restarts=16)
