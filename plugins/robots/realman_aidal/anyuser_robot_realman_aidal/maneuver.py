@@ -18,8 +18,6 @@ import numpy as np
 
 from anyuser.robot import ManeuverResult
 from anyuser_robot_realman_aidal.urdf_gen import LIFT_VEL_MPS, MOP_PAD_SIZE
-
-FLOOR_Z_M = 0.025
 from anyuser_robot_realman_aidal.wholebody import (
     ARM_JOINTS,
     ARM_VEL_RAD_S,
@@ -33,6 +31,7 @@ from anyuser_robot_realman_aidal.wholebody import (
 )
 
 log = logging.getLogger(__name__)
+FLOOR_Z_M = 0.025
 EDGE_GAP_M = 0.05  # pads' leading edge to the obstacle's edge after the advance
 STICK_MARGIN_M = 0.03  # the stick and arm stay this far below the measured free height
 SWEEPS_HALF_M = (0.10, 0.06, 0.03)  # widest lateral sweep (each way) that reaches and fits wins

@@ -185,7 +185,8 @@ class AidalRobot:
         for c in self.world.contacts():
             ents = [b.entity for b in c.bodies]
             if any(e in self._robot_entities for e in ents):
-                hit += [e.name for e in ents if e not in self._robot_entities and e.name not in _EXPECTED_CONTACT]
+                hit += [e.name for e in ents
+                        if e not in self._robot_entities and e.name not in _EXPECTED_CONTACT]
         self.contacts.extend(hit)
         return bool(hit)
 

@@ -99,8 +99,8 @@ def test_mop_heads_stay_on_the_floor_while_the_base_drives(aidal):
     p = aidal.pose()
     mid = (heads["l"][:2] + heads["r"][:2]) / 2
     assert np.linalg.norm(heads["l"][:2] - heads["r"][:2]) == pytest.approx(2 * MOP_Y_M, abs=0.005)
-    assert mid == pytest.approx([p.x_m + MOP_X_M * math.cos(p.yaw_rad), p.y_m + MOP_X_M * math.sin(p.yaw_rad)],
-                                abs=0.01)
+    ahead = [p.x_m + MOP_X_M * math.cos(p.yaw_rad), p.y_m + MOP_X_M * math.sin(p.yaw_rad)]
+    assert mid == pytest.approx(ahead, abs=0.01)
 
 
 def test_mop_posture_is_placo_exact():
