@@ -33,7 +33,7 @@ from anyuser.sketch import Sketch
 from anyuser.viz import plan_overlay, topdown_plot
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
-DEFAULT_EXAMPLES = ("living_room", "table_wipe")
+DEFAULT_EXAMPLES = ("aidal_living_room", "table_wipe")
 
 
 @dataclass(frozen=True)

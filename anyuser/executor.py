@@ -220,12 +220,21 @@ class Executor:
         n = len(segmentation.segments)
         status = "completed"
         try:
+            stopped_at: SegmentOutcome | None = None  # a check_under the base cannot pass
             for seg in segmentation.segments:
                 require_ground(seg)
-                if seg.is_path and (seg.index == 0 or
-                                    segmentation.segments[seg.index - 1].stroke != seg.stroke):
+                first = seg.index == 0 or segmentation.segments[seg.index - 1].stroke != seg.stroke
+                if first:
+                    stopped_at = None
+                if stopped_at is not None and seg.is_path:
+                    outcomes.append(self._skip(seg, stopped_at))
+                    continue
+                if seg.is_path and first:
                     self._approach(seg)
-                outcomes.append(self._run_segment(seg, overrides.get(seg.index)))
+                rec = self._run_segment(seg, overrides.get(seg.index))
+                outcomes.append(rec)
+                if rec.macro == "check_under" and rec.traversable is False:
+                    stopped_at = rec
                 self._emit({"type": "progress", "percent": round(100.0 * len(outcomes) / n, 1)})
         except JobCancelled:
             status = "cancelled"
@@ -234,6 +243,21 @@ class Executor:
             status = "partial"
         return ExecutionResult(status, outcomes, np.asarray(self.robot.trajectory, float),
                                self.robot.events)
+
+    def _skip(self, seg: Segment, at: SegmentOutcome) -> SegmentOutcome:
+        """The rest of a stroke lies past an obstacle the base cannot pass under: it is not
+        driven. It counts as done when the tool worked under the obstacle instead."""
+        pose = self.robot.pose().to_list()
+        n = len(self.robot.trajectory)
+        rec = SegmentOutcome(
+            index=seg.index, macro="none", confidence=1.0, rule="after check_under",
+            status="skipped", detail=f"past the obstacle of segment {at.index}, which the base "
+                                     f"cannot pass under ({at.status})",
+            start_pose=pose, end_pose=pose, success=at.status == "completed", adherent=True,
+            trajectory_range=(n, n))
+        self._emit({"type": "segment_finished", "index": seg.index, "status": rec.status,
+                    "success": rec.success, "adherent": rec.adherent})
+        return rec
 
     def _approach(self, seg: Segment) -> None:
         ground = require_ground(seg)

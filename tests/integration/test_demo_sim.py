@@ -30,3 +30,22 @@ def test_table_wipe_demo_job(tmp_path):
     assert sketch["schema"] == "anyuser.sketch/1" and len(sketch["strokes"]) == 3
     for name in ("overlay.png", "topdown.png"):
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_aidal_living_room_demo_job(tmp_path):
+    exe = Path(sys.executable).with_name("anyuser")
+    p = subprocess.run([str(exe), "demo", "--example", "aidal_living_room", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    out = tmp_path / "aidal_living_room"
+    res = json.loads((out / "result.json").read_text())
+    assert res["state"] == "completed" and res["corners"] >= 3
+    segs = res["segments"]
+    assert all(s["adherent"] for s in segs)  # the paper's ±25 cm floor band
+    check = next(s for s in segs if s["macro"] == "check_under")
+    # the coffee table of living_room seed 4 has 0.35 m under it; the mop went under
+    assert check["clearance_m"] == pytest.approx(0.35, abs=0.03) and check["status"] == "completed"
+    assert "worked" in check["detail"]
+    assert segs[-1]["macro"] == "cover_area" and segs[-1]["covered_fraction"] >= 0.90
+    for name in ("overlay.png", "topdown.png"):
+        assert (out / name).read_bytes()[:4] == b"\x89PNG"

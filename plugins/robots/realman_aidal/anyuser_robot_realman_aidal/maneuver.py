@@ -9,6 +9,7 @@ half their velocity caps. A contact with the scene aborts the sequence and retra
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 from dataclasses import dataclass, field
@@ -35,6 +36,7 @@ FLOOR_Z_M = 0.025
 EDGE_GAP_M = 0.05  # pads' leading edge to the obstacle's edge after the advance
 STICK_MARGIN_M = 0.03  # the stick and arm stay this far below the measured free height
 SWEEPS_HALF_M = (0.10, 0.06, 0.03)  # widest lateral sweep (each way) that reaches and fits wins
+LATERAL_M = (0.0, 0.04, -0.04, 0.08)  # pad offsets tried to pass between legs
 REACHES_M = (0.40, 0.35, 0.30, 0.25, 0.20, 0.15, 0.10, 0.05)
 
 
@@ -70,15 +72,17 @@ def _stick_margin(wb: WholeBody, q: dict[str, float], edge_x_m: float, clearance
 
 
 def _floor_path(wb: WholeBody, start: Posture, a_xy: tuple[float, float], b_xy: tuple[float, float],
-                step_m: float = 0.05) -> list[Posture] | None:
+                step_m: float = 0.03) -> list[Posture] | None:
     """Right-pad postures from ``a_xy`` to ``b_xy`` on the floor (base frame), seeded in turn."""
     n = max(1, math.ceil(math.dist(a_xy, b_xy) / step_m))
     out, prev = [], start
     for k in range(1, n + 1):
         t = k / n
         xy = (a_xy[0] + t * (b_xy[0] - a_xy[0]), a_xy[1] + t * (b_xy[1] - a_xy[1]))
-        p = wb.solve({"r": head_pose(*xy, MOP_Z_M)}, lift_m=0.0, seed_q=prev.q, restarts=4, iterations=150)
-        if not p.ok:
+        # seeded only: a restart could land on another IK branch, and moving between
+        # branches would swing the stick through whatever is around it
+        p = wb.solve({"r": head_pose(*xy, MOP_Z_M)}, lift_m=0.0, seed_q=prev.q, restarts=1, iterations=300)
+        if not p.ok or max(abs(p.q[n] - prev.q[n]) for n in ARM_JOINTS["r"]) > 0.6:
             return None
         out.append(p)
         prev = p
@@ -127,6 +131,12 @@ def under_obstacle(robot: Any) -> ManeuverResult:
         return ManeuverResult(False, 0.0, "nothing measured ahead to work under")
     if clearance < MOP_PAD_SIZE[2] + STICK_MARGIN_M:
         return ManeuverResult(False, 0.0, f"free height {clearance:.2f} m is below the mop pad")
+    # Square up to the obstacle's face first, so its edge runs across the pads.
+    tilt = robot.face_angle()
+    if tilt is not None and abs(tilt) > math.radians(3):
+        r = robot.rotate(tilt)
+        lg.steps.append(f"square up {math.degrees(tilt):+.0f}°" + (" (refused)" if r.refused else ""))
+        gap = robot.range_ahead() or gap
     advance = max(0.0, gap - EDGE_GAP_M)
     # What stands on the floor under the obstacle (legs, clutter), in the base frame the
     # robot will have after the advance: the pad must not sweep into any of it.
@@ -144,18 +154,18 @@ def under_obstacle(robot: Any) -> ManeuverResult:
         return (_stick_margin(wb, p.q, edge_x, clearance) >= STICK_MARGIN_M
                 and _pad_free(wb, p.q, legs))
 
-    for reach in REACHES_M:
-        x = edge_x + reach - MOP_PAD_SIZE[0] / 2
-        # Cartesian path along the floor, one posture every 5 cm, each seeded by the last,
+    for reach, dy in itertools.product(REACHES_M, LATERAL_M):
+        x, y = edge_x + reach - MOP_PAD_SIZE[0] / 2, -MOP_Y_M + dy
+        # Cartesian path along the floor, one posture every 3 cm, each seeded by the last,
         # so the stick slides forward instead of swinging through joint space.
-        path = _floor_path(wb, tucked, (MOP_X_M, -MOP_Y_M), (x, -MOP_Y_M))
+        path = _floor_path(wb, tucked, (MOP_X_M, -MOP_Y_M), (x, y))
         if path is None or not all(fits(p) for p in path):
             continue
         # Sweep each way as far as the arm reaches and nothing stands (a leg may stop one side).
         sides = []
         for sign in (-1.0, 1.0):
             for half in SWEEPS_HALF_M:
-                leg = _floor_path(wb, path[-1], (x, -MOP_Y_M), (x, -MOP_Y_M + sign * half))
+                leg = _floor_path(wb, path[-1], (x, y), (x, y + sign * half))
                 if leg is not None and all(fits(p) for p in leg):
                     sides.append(leg)
                     lg.sweep_m += half

@@ -26,7 +26,6 @@ from anyuser_robot_realman_aidal.wholebody import MOP_X_M, MOP_Y_M, MOP_Z_M, mop
 ROBOT_HEIGHT_M = 1.72
 FRONT_X_M = MOP_X_M + MOP_PAD_SIZE[0] / 2  # the pads' leading edge, base frame
 FLOOR_Z_M = 0.025  # points below this are floor (rugs are 6 mm)
-CLEARANCE_HALF_WIDTH_M = 0.15
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
 _EXPECTED_CONTACT = {"ground"}
 
@@ -254,16 +253,33 @@ class AidalRobot:
         return r is not None and r <= d_m
 
     def clearance_under(self, region: Any = None) -> float | None:
-        """Free height under the nearest thing ahead: the lowest point the cameras see on it,
-        within 25 cm past its front and the middle 0.30 m of the lane (where the mop goes;
-        a table leg at the lane's edge is not the height under the table)."""
+        """Free height under the nearest thing ahead, from the points the cameras see on it
+        within 25 cm past its front: across the lane, the best opening one pad wide (a
+        table leg at one side is not the height under the table)."""
         pts = self._corridor_points()
         if len(pts) == 0:
             return None
-        x_near = pts[:, 0].min()
-        mid = pts[np.abs(pts[:, 1]) <= CLEARANCE_HALF_WIDTH_M]
-        band = mid[mid[:, 0] <= x_near + 0.25]
-        return float(band[:, 2].min()) if len(band) else None
+        band = pts[pts[:, 0] <= pts[:, 0].min() + 0.25]
+        half = BASE_SIZE[1] / 2 + self.limits.footprint_margin_m
+        edges = np.arange(-half, half + 1e-9, 0.02)
+        lowest = np.full(len(edges) - 1, np.inf)
+        idx = np.clip(np.digitize(band[:, 1], edges) - 1, 0, len(lowest) - 1)
+        np.minimum.at(lowest, idx, band[:, 2])
+        w = max(1, round(MOP_PAD_SIZE[1] / 0.02))
+        windows = [lowest[i:i + w].min() for i in range(len(lowest) - w + 1)]
+        seen = [v for v in windows if np.isfinite(v)]
+        return float(max(seen)) if seen else None
+
+    def face_angle(self) -> float | None:
+        """Yaw that squares the base to the nearest face ahead (a line fitted to it), or None."""
+        pts = self._corridor_points()
+        if len(pts) < 10:
+            return None
+        face = pts[pts[:, 0] <= pts[:, 0].min() + 0.06]
+        if np.ptp(face[:, 1]) < 0.15:
+            return None
+        slope = np.polyfit(face[:, 1], face[:, 0], 1)[0]  # dx/dy along the face
+        return float(-math.atan(slope))
 
     def under_obstacle_maneuver(self) -> ManeuverResult:
         from anyuser_robot_realman_aidal.maneuver import under_obstacle
