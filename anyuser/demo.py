@@ -9,7 +9,7 @@ Each example folder has a ``scene.json``. Two kinds:
   (work-plane metres) through that camera with hand jitter, and the job runs in SAPIEN.
 
 Every job writes the photo with the plan overlaid, a top-down plot of sketched vs
-executed path, and the ``anyuser.result/1`` JSON.
+executed path, a rerun recording, and the ``anyuser.result/1`` JSON.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from anyuser.errors import ValidationError
 from anyuser.job import Job, parse_camera, parse_sketch
 from anyuser.pipeline import JobRun, result_message, run_job
 from anyuser.plugins import get_catalog
+from anyuser.recording import write_recording
 from anyuser.sketch import Sketch
 from anyuser.viz import plan_overlay, topdown_plot
 
@@ -113,6 +114,8 @@ def run_example(example_dir: str | Path, out_dir: str | Path, *, mode: str = "pa
     topdown_plot(run.plan, run.result, files["topdown"], obstacles=obstacles,
                  tool_width_m=run.params.tool_width_m,
                  title=f"{robot_name}, {mode} mode: sketched (dashed) vs executed")
+    files["recording"] = write_recording(run, out / "recording.rrd", photo_png=photo, camera=camera,
+                                         obstacles=obstacles, name=ex.name)
     files["result"].write_bytes(msgspec.json.format(msgspec.json.encode(
         result_message(ex.name, run)), indent=1))
     return DemoReport(ex.name, robot_name, run, files, elapsed)

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -75,6 +76,14 @@ def test_demo_writes_its_files(tmp_path, capsys):
     for name in ("overlay.png", "topdown.png"):
         assert (out / name).stat().st_size > 1000
     capsys.readouterr()
+    # the rerun recording reads back with rerun's own tool and holds every logged entity
+    rerun = Path(sys.executable).with_name("rerun")
+    p = subprocess.run([str(rerun), "rrd", "print", str(out / "recording.rrd")], capture_output=True,
+                       text=True, timeout=120, env={**os.environ, "RERUN_ANALYTICS": "0"})
+    assert p.returncode == 0, p.stderr
+    for entity in ("/photo", "/world/camera", "/world/executed", "/world/robot", "/outcomes"):
+        assert entity in p.stdout
+    assert p.stdout.count("/world/sketch/") == len(res["segments"])
 
 
 def test_console_script_never_prints_a_traceback(tmp_path):
