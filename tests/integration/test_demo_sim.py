@@ -1,5 +1,5 @@
-"""The table-wiping demo job end to end in SAPIEN, through the CLI (its own process, so this
-run's shared rendering scene stays the only one here)."""
+"""The two demo jobs end to end in SAPIEN, through the CLI (each in its own process, so this
+run's shared rendering scenes stay the only ones here)."""
 
 from __future__ import annotations
 
@@ -13,13 +13,17 @@ import pytest
 pytestmark = pytest.mark.sim
 
 
-def test_table_wipe_demo_job(tmp_path):
+def _demo(name: str, tmp_path: Path) -> tuple[Path, dict]:
     exe = Path(sys.executable).with_name("anyuser")
-    p = subprocess.run([str(exe), "demo", "--example", "table_wipe", "--out", str(tmp_path)],
+    p = subprocess.run([str(exe), "demo", "--example", name, "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
-    out = tmp_path / "table_wipe"
-    res = json.loads((out / "result.json").read_text())
+    out = tmp_path / name
+    return out, json.loads((out / "result.json").read_text())
+
+
+def test_table_wipe_demo_job(tmp_path):
+    out, res = _demo("table_wipe", tmp_path)
     assert res["state"] == "completed"
     segs = res["segments"]
     assert [s["macro"] for s in segs][-1] == "cover_area"
@@ -33,12 +37,7 @@ def test_table_wipe_demo_job(tmp_path):
 
 
 def test_aidal_living_room_demo_job(tmp_path):
-    exe = Path(sys.executable).with_name("anyuser")
-    p = subprocess.run([str(exe), "demo", "--example", "aidal_living_room", "--out", str(tmp_path)],
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr
-    out = tmp_path / "aidal_living_room"
-    res = json.loads((out / "result.json").read_text())
+    out, res = _demo("aidal_living_room", tmp_path)
     assert res["state"] == "completed" and res["corners"] >= 3
     segs = res["segments"]
     assert all(s["adherent"] for s in segs)  # the paper's ±25 cm floor band

@@ -29,6 +29,7 @@ from anyuser_robot_realman_aidal.wholebody import (
     Posture,
     WholeBody,
     head_pose,
+    maneuver_postures,
 )
 
 log = logging.getLogger(__name__)
@@ -144,9 +145,7 @@ def under_obstacle(robot: Any) -> ManeuverResult:
     legs = pts[(pts[:, 2] > FLOOR_Z_M) & (pts[:, 2] < clearance - 0.01)] - [advance, 0.0, 0.0]
     wb = WholeBody()
     home = robot.posture.q
-    low = wb.solve({"l": head_pose(MOP_X_M, MOP_Y_M, MOP_Z_M), "r": head_pose(MOP_X_M, -MOP_Y_M, MOP_Z_M)},
-                   lift_m=0.0, seed_q=home)
-    tucked = wb.solve({"l": head_pose(MOP_X_M - 0.15, MOP_Y_M + 0.05, 0.30)}, lift_m=0.0, seed_q=low.q)
+    low, tucked = maneuver_postures()
     # After the advance the edge sits EDGE_GAP_M past the pads' leading edge.
     edge_x = MOP_X_M + MOP_PAD_SIZE[0] / 2 + EDGE_GAP_M
     plan: tuple[float, list[Posture], list[list[Posture]]] | None = None

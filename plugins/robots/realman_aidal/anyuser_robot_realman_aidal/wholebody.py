@@ -129,3 +129,14 @@ def mop_posture() -> Posture:
     """Both pads flat on the floor side by side ahead of the base (solved once per process)."""
     targets = {"l": head_pose(MOP_X_M, MOP_Y_M, MOP_Z_M), "r": head_pose(MOP_X_M, -MOP_Y_M, MOP_Z_M)}
     return WholeBody().solve(targets, lift_m=MOP_LIFT_M, restarts=16)
+
+
+@lru_cache(maxsize=1)
+def maneuver_postures() -> tuple[Posture, Posture]:
+    """The maneuver's fixed postures, solved once per process: both pads on the floor with
+    the lift at the bottom, and the same with the left pad tucked 0.30 m up and back."""
+    wb = WholeBody()
+    targets = {"l": head_pose(MOP_X_M, MOP_Y_M, MOP_Z_M), "r": head_pose(MOP_X_M, -MOP_Y_M, MOP_Z_M)}
+    low = wb.solve(targets, lift_m=0.0, seed_q=mop_posture().q)
+    tucked = wb.solve({"l": head_pose(MOP_X_M - 0.15, MOP_Y_M + 0.05, 0.30)}, lift_m=0.0, seed_q=low.q)
+    return low, tucked

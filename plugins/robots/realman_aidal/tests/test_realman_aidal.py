@@ -83,6 +83,10 @@ def test_obstacle_stops_the_base_before_d_safety(aidal):
     # ...and what stopped it has the table's free height under it, within 3 cm.
     assert aidal.clearance_under() == pytest.approx(table.clearance_m, abs=0.03)
     assert aidal.contacts == []
+    # the head camera's P_t: colour and depth, the table ~1 m ahead in view
+    rgb, depth = aidal.sensors.head_rgbd()
+    assert rgb.shape == (100, 160, 3) and depth.shape == (100, 160)
+    assert 0.3 < float(np.median(depth[depth > 0])) < 4.0
 
 
 def test_mop_heads_stay_on_the_floor_while_the_base_drives(aidal):
