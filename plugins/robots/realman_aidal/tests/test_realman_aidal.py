@@ -164,3 +164,22 @@ def test_room_camera_model_grounds_on_the_floor(aidal):
     assert cam.pixel_to_plane(uv)[0] == pytest.approx([2.0, 2.5], abs=1e-9)
     eye = cam.T_world_camera[:3, 3]
     assert eye == pytest.approx(aidal.scene.camera_eye, abs=1e-6)
+
+
+def test_floor_coverage_over_1_m2(aidal):
+    from anyuser.demo import draw_on_camera
+    from anyuser.job import Job
+    from anyuser.pipeline import run_job
+    from anyuser_robot_realman_aidal import DEFAULT_PARAMS
+
+    aidal.reset((2.0, 1.6, 0.0))
+    rect = [[2.4, 1.2], [3.6, 1.2], [3.6, 2.1], [2.4, 2.1]]
+    sketch = draw_on_camera({"strokes": [{"points": rect, "closed": True}], "jitter_px": 0.0},
+                            aidal.camera_model())
+    job = Job(sketch, job_id="cover", robot="realman_aidal", camera=aidal.camera_model(),
+              params={"mode": "paper"})
+    run = run_job(job, aidal, robot_defaults=dict(DEFAULT_PARAMS))
+    o = run.result.segments[-1]
+    assert shapely.Polygon(rect).area >= 1.0
+    assert (o.macro, o.status) == ("cover_area", "completed") and o.covered_fraction >= 0.95
+    assert aidal.max_v_cmd <= 0.30 + 1e-9 and aidal.max_w_cmd <= 0.8 + 1e-9 and aidal.contacts == []
