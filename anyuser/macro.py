@@ -66,6 +66,7 @@ class RecordingRobot:
                  on_event: Callable[[dict[str, Any]], None] | None = None):
         self.inner = robot
         self.name = robot.name
+        self.tool_footprint = getattr(robot, "tool_footprint", None)
         self.should_stop = should_stop
         self.on_event = on_event
         self.trajectory: list[tuple[float, float, float]] = [tuple(robot.pose().to_list())]

@@ -152,7 +152,13 @@ class ExecutionParams:
 
 @runtime_checkable
 class Robot(Protocol):
-    """The primitives macros may call. Every robot plugin implements them."""
+    """The primitives macros may call. Every robot plugin implements them.
+
+    A robot whose tool translates without turning may also expose ``tool_footprint``: the
+    tool's contact shape (a shapely polygon, world-aligned, centred on the pose point).
+    Coverage is then measured as that shape's sweep; otherwise as a disc of
+    ``tool_width_m``.
+    """
 
     name: str
 

@@ -59,15 +59,26 @@ def allowed_region(area: BaseGeometry, keepouts: Iterable[BaseGeometry] = ()) ->
     return region
 
 
-def covered_fraction(region: BaseGeometry, path_xy: np.ndarray, tool_width_m: float) -> float:
-    """Fraction of ``region`` swept by a tool of ``tool_width_m`` moved along ``path_xy``."""
+def covered_fraction(region: BaseGeometry, path_xy: np.ndarray, tool_width_m: float,
+                     footprint: BaseGeometry | None = None) -> float:
+    """Fraction of ``region`` swept by the tool moved along ``path_xy``: a disc of
+    ``tool_width_m``, or ``footprint`` (a non-turning shape centred on the path point,
+    whose sweep along each straight leg is the hull of its two ends)."""
     if region.is_empty or region.area <= 0:
         return 0.0
     pts = np.asarray(path_xy, float)
     if len(pts) == 0:
         return 0.0
     geom = shapely.LineString(pts) if len(pts) > 1 else shapely.Point(pts[0])
-    swath = geom.buffer(tool_width_m / 2)
+    if footprint is None:
+        swath = geom.buffer(tool_width_m / 2)
+    else:
+        corners = np.asarray(footprint.convex_hull.exterior.coords, float)
+        line = geom.simplify(1e-4) if len(pts) > 1 else geom
+        xy = np.asarray(line.coords, float)
+        pairs = itertools.pairwise(xy) if len(xy) > 1 else [(xy[0], xy[0])]
+        legs = [shapely.MultiPoint(np.vstack([corners + a, corners + b])).convex_hull for a, b in pairs]
+        swath = shapely.union_all(legs)
     return float(swath.intersection(region).area / region.area)
 
 

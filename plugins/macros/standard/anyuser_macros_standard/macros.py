@@ -109,7 +109,8 @@ def _leg_heading(wp: np.ndarray, i: int) -> float | None:
 def _with_coverage(out: MacroOutcome, plan, ctx: MacroContext, first: int,
                    skipped: dict[str, int]) -> MacroOutcome:
     path = np.asarray(ctx.robot.trajectory[first:], float)[:, :2]
-    out.covered_fraction = covered_fraction(plan.region, path, ctx.params.tool_width_m)
+    out.covered_fraction = covered_fraction(plan.region, path, ctx.params.tool_width_m,
+                                            getattr(ctx.robot, "tool_footprint", None))
     out.extra.update({"lanes": plan.n_lanes, "sweep_deg": round(plan.sweep_deg, 2),
                       "plan_length_m": round(plan.length_m, 3), "skipped_legs": skipped})
     covered = f"covered {100 * out.covered_fraction:.1f}% in {plan.n_lanes} lanes"

@@ -82,3 +82,13 @@ def test_empty_region_gives_an_empty_plan():
     area = shapely.box(0, 0, 1, 1)
     p = plan(area, keepouts=[shapely.box(-1, -1, 2, 2)])
     assert len(p.waypoints) == 0 and p.n_lanes == 0
+
+
+def test_a_non_turning_footprint_sweeps_its_own_shape():
+    region = shapely.box(0, 0, 1.0, 0.2)
+    pad = shapely.box(-0.075, -0.1, 0.075, 0.1)
+    path = np.array([[0.075, 0.1], [0.5, 0.1], [0.925, 0.1]])
+    # the rectangle sweeps the whole strip, corners included; a disc of its width does not
+    assert covered_fraction(region, path, 0.15, pad) == pytest.approx(1.0)
+    assert covered_fraction(region, path, 0.15) < 0.8
+    assert covered_fraction(region, path[:1], 0.15, pad) == pytest.approx(0.15 * 0.2 / 0.2)

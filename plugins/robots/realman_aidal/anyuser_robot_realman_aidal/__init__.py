@@ -1,4 +1,6 @@
-"""Realman AIDAL dual-arm lifting mobile manipulator in SAPIEN. Registers robot ``realman_aidal``.
+"""Realman AIDAL dual-arm lifting mobile manipulator in SAPIEN. Registers robots ``realman_aidal``
+(mopping floors in a household scene) and ``realman_aidal_table`` (parked at a table, wiping
+it with the right arm while the left arm stays tucked).
 
 Importing this module is cheap: SAPIEN and placo load inside the factory.
 """
@@ -16,6 +18,10 @@ DEFAULT_PARAMS = {"d_step_m": 0.05, "d_safety_m": 0.30, "h_clearance_m": 1.0, "t
                   "adherence_band_m": 0.25}
 
 
+TABLE_PARAMS = {"d_step_m": 0.02, "d_safety_m": 0.03, "h_clearance_m": 0.05, "tool_width_m": 0.15,
+                "adherence_band_m": 0.05, "coverage_overlap": 0.15}
+
+
 def _make(**options: Any) -> Any:
     from anyuser_robot_realman_aidal.robot import AidalRobot
 
@@ -28,4 +34,16 @@ def anyuser_register_robots(register: Any) -> None:
         name="realman_aidal",
         description="Realman AIDAL dual-arm lifting mobile manipulator in a household scene (SAPIEN)",
         factory=_make, platform="mobile", work_plane="floor", tool_width_m=0.45,
-        default_params=DEFAULT_PARAMS, urdf_path=str(URDF_PATH), cameras=("head",)))
+        default_params=DEFAULT_PARAMS, urdf_path=str(URDF_PATH),
+        cameras=("room", "head", "front", "front_up")))
+    register(RobotSpec(
+        name="realman_aidal_table",
+        description="Realman AIDAL parked at a table: right arm wipes, left arm tucked (SAPIEN + placo)",
+        factory=_make_table, platform="arm", work_plane="table", tool_width_m=0.15,
+        default_params=TABLE_PARAMS, urdf_path=str(URDF_PATH), cameras=("overhead",)))
+
+
+def _make_table(**options: Any) -> Any:
+    from anyuser_robot_realman_aidal.table import AidalTableRobot
+
+    return AidalTableRobot(**options)

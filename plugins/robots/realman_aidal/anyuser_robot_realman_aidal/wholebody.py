@@ -9,6 +9,7 @@ nothing is solved per control step.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -140,3 +141,22 @@ def maneuver_postures() -> tuple[Posture, Posture]:
     low = wb.solve(targets, lift_m=0.0, seed_q=mop_posture().q)
     tucked = wb.solve({"l": head_pose(MOP_X_M - 0.15, MOP_Y_M + 0.05, 0.30)}, lift_m=0.0, seed_q=low.q)
     return low, tucked
+
+
+def arm_points(wb: WholeBody, q: dict[str, float], side: str, per_link: int = 5) -> np.ndarray:
+    """Points along one arm and its mop, shoulder to pad (each link sampled ``per_link`` times)."""
+    frames = [f"{side}_link_{i}" for i in range(1, 7)] + [f"{side}_flange"]
+    pts = [wb.fk(q, f)[:3, 3] for f in frames]
+    head = wb.fk(q, f"{side}_mop_head")
+    pts.append(head[:3, 3] + MOP_PAD_SIZE[2] * head[:3, 2])
+    out = [a + t * (b - a) for a, b in itertools.pairwise(pts)
+           for t in np.linspace(0, 1, per_link, endpoint=False)]
+    return np.asarray([*out, pts[-1]])
+
+
+def arm_clearance_m(wb: WholeBody, q: dict[str, float]) -> float:
+    """Smallest 3-D distance between the two arms (with their mops), minus the link radii
+    (0.045 m each side): the gap between their surfaces."""
+    a, b = arm_points(wb, q, "l"), arm_points(wb, q, "r")
+    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
+    return float(d.min() - 2 * 0.045)

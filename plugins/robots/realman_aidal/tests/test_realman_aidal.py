@@ -167,10 +167,11 @@ def test_room_camera_model_grounds_on_the_floor(aidal):
 
 
 def test_floor_coverage_over_1_m2(aidal):
+    from anyuser_robot_realman_aidal import DEFAULT_PARAMS
+
     from anyuser.demo import draw_on_camera
     from anyuser.job import Job
     from anyuser.pipeline import run_job
-    from anyuser_robot_realman_aidal import DEFAULT_PARAMS
 
     aidal.reset((2.0, 1.6, 0.0))
     rect = [[2.4, 1.2], [3.6, 1.2], [3.6, 2.1], [2.4, 2.1]]

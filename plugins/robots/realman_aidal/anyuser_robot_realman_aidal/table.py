@@ -1,0 +1,356 @@
+"""The AIDAL parked at a table: the right arm wipes with its pad, the left arm stays tucked.
+
+Asymmetric dual-arm coordination as in the paper: the base is parked facing the table,
+the lift raises the platform so the right pad reaches the table top, the left arm holds a
+tucked posture out of the way, and every right-arm target is checked for a minimum 3-D
+clearance between the two arms (and their mops) before it is accepted. The planar pose is
+the right pad's contact point on the table and the working heading; the pad keeps its yaw
+(the arm's workspace allows one), so it is a translating tool of width
+``TABLE_TOOL_WIDTH_M`` in any direction.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely import affinity
+
+from anyuser.robot import ManeuverResult, MotionResult, Pose2D
+from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, LIFT_LOW_Z_M, MOP_PAD_SIZE, URDF_PATH
+from anyuser_robot_realman_aidal.wholebody import (
+    ARM_JOINTS,
+    ARM_VEL_RAD_S,
+    MOP_X_M,
+    MOP_Y_M,
+    Posture,
+    WholeBody,
+    arm_clearance_m,
+    head_pose,
+)
+
+PLATFORM_ABOVE_TOP_M = 0.597  # lift platform above the table top: the right arm's widest band
+TABLE_GAP_M = 0.03  # base front to the table's near edge
+TABLE_TOOL_WIDTH_M = MOP_PAD_SIZE[0]  # the pad's narrow side: true in any wiping direction
+_EXPECTED = {"table_top", "ground"}
+REACH_X0_M = 0.32  # the reach map's grid, base frame
+REACH_STEP_M = 0.04
+
+
+@dataclass(frozen=True)
+class TableLimits:
+    """Limits of the table translator."""
+
+    tool_speed_mps: float = 0.10
+    yaw_rate_rps: float = 1.0
+    min_arm_clearance_m: float = 0.10
+    edge_margin_m: float = 0.02
+    keepout_margin_m: float = 0.13  # the pad's half-diagonal: its centre this far off keeps it clear
+    ik_tol_m: float = 2e-3
+    press_m: float = 0.002
+
+
+class RightArmStream:
+    """placo over the right arm only: frame task ``r_mop_head`` (flat, yaw 0), ``posture``,
+    joint and velocity limits; one solve per control period."""
+
+    def __init__(self, q0: dict[str, float], dt_s: float):
+        import placo
+
+        self.robot = placo.RobotWrapper(str(URDF_PATH), placo.Flags.ignore_collisions)
+        for n, v in q0.items():
+            self.robot.set_joint(n, v)
+        self.robot.update_kinematics()
+        self.solver = placo.KinematicsSolver(self.robot)
+        self.solver.mask_fbase(True)
+        self.solver.dt = dt_s
+        self.solver.enable_joint_limits(True)
+        self.solver.enable_velocity_limits(True)
+        for n in self.robot.joint_names():
+            if n not in ARM_JOINTS["r"]:
+                self.solver.mask_dof(n)
+        self.task = self.solver.add_frame_task("r_mop_head", np.eye(4))
+        self.task.configure("r_mop_head", "soft", 1.0)
+        posture = self.solver.add_joints_task()
+        posture.set_joints({n: q0[n] for n in ARM_JOINTS["r"]})
+        posture.configure("posture", "soft", 1e-6)
+
+    def q(self) -> dict[str, float]:
+        return {n: float(self.robot.get_joint(n)) for n in ARM_JOINTS["r"]}
+
+    def set_q(self, q: dict[str, float]) -> None:
+        for n, v in q.items():
+            self.robot.set_joint(n, v)
+        self.robot.update_kinematics()
+
+    def step(self, xyz_base: np.ndarray, iterations: int = 2) -> dict[str, float]:
+        self.task.T_world_frame = head_pose(*xyz_base)
+        for _ in range(iterations):
+            self.solver.solve(True)
+            self.robot.update_kinematics()
+        return self.q()
+
+
+def _cell_xy(i: int, j: int) -> tuple[float, float]:
+    return (REACH_X0_M + REACH_STEP_M * i, REACH_STEP_M * j)
+
+
+@lru_cache(maxsize=4)
+def table_postures(pad_z_base_m: float, lift_m: float) -> tuple[Posture, dict[tuple[int, int], Posture]]:
+    """The tucked left arm and the right pad's reach map at one table height, solved once
+    per process: grid cell (i, j) → the posture there, kept only where the IK converges
+    and the arms keep their clearance. The grid is flood-filled from a seed cell, each
+    cell seeded by the neighbour it was reached from, so the map is one IK branch."""
+    wb = WholeBody()
+    tuck = wb.solve({"l": head_pose(MOP_X_M - 0.25, MOP_Y_M + 0.25, pad_z_base_m + 0.35)}, lift_m=lift_m,
+                    restarts=16)
+    start = (round((MOP_X_M - REACH_X0_M) / REACH_STEP_M), -7)
+    seed = wb.solve({"r": head_pose(*_cell_xy(*start), pad_z_base_m)}, lift_m=lift_m, seed_q=tuck.q,
+                    restarts=16)
+    min_gap = TableLimits().min_arm_clearance_m
+    reach: dict[tuple[int, int], Posture] = {}
+    if not (seed.ok and arm_clearance_m(wb, seed.q) >= min_gap):
+        return tuck, reach
+    reach[start] = seed
+    frontier = deque([start])
+    while frontier:
+        i, j = frontier.popleft()
+        for cell in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
+            if cell in reach or not (0 <= cell[0] < 18 and -18 < cell[1] <= 2):
+                continue
+            p = wb.solve({"r": head_pose(*_cell_xy(*cell), pad_z_base_m)}, lift_m=lift_m,
+                         seed_q=reach[(i, j)].q, restarts=1, iterations=200)
+            if p.ok and arm_clearance_m(wb, p.q) >= min_gap:
+                reach[cell] = p
+                frontier.append(cell)
+    return tuck, reach
+
+
+class AidalTableRobot:
+    """The AIDAL parked at a SAPIEN table, wiping it with the right arm.
+
+    Args:
+        world: A :class:`anyuser.sim.SimWorld` (made if omitted).
+        seed: Table layout seed.
+        top_z_m: Table-top height.
+        table_size_xy: Table size (depth along the robot's heading, width).
+        clutter: Number of clutter objects (default: seeded).
+        cup_at: Place a cup here (world x, y).
+        start_xy: Initial pad position on the table.
+        limits: Translator limits.
+        control_dt_s: Control period (4 physics substeps each).
+        origin_xy: Where the parked base stands (facing +x); the table is ahead of it.
+    """
+
+    name = "realman_aidal_table"
+
+    def __init__(self, world: Any = None, *, seed: int = 0, top_z_m: float = 0.72,
+                 table_size_xy: tuple[float, float] = (0.7, 0.9), clutter: int | None = 0,
+                 cup_at: tuple[float, float] | None = None, start_xy: tuple[float, float] | None = None,
+                 limits: TableLimits | None = None, control_dt_s: float = 1 / 60,
+                 origin_xy: tuple[float, float] = (0.0, 0.0)):
+        from anyuser.sim.tabletop import build_tabletop
+        from anyuser.sim.world import SimWorld
+
+        self.limits = limits or TableLimits()
+        self.world = world or SimWorld(timestep_s=control_dt_s / 4)
+        if world is None:
+            self.world.add_ground()
+        sx, sy = table_size_xy
+        near_x = BASE_SIZE[0] / 2 + TABLE_GAP_M
+        self.origin = np.asarray(origin_xy, float)
+        ox, oy = self.origin
+        self.scene = build_tabletop(self.world, seed, center_xy=(ox + near_x + sx / 2, oy - 0.30),
+                                    size_xy=(sx, sy), top_z_m=top_z_m, clutter=clutter, cup_at=cup_at)
+        top = self.scene.top_z_m
+        self.lift_m = top + PLATFORM_ABOVE_TOP_M - LIFT_LOW_Z_M
+        self.pad_z_m = top - self.limits.press_m
+        self.tuck, self.reach = table_postures(round(self.pad_z_m, 4), round(self.lift_m, 4))
+        self.art = self.world.load_urdf(str(URDF_PATH), stiffness=2e5, damping=2e4, force_limit=1e6)
+        self.joints = {j.name: j for j in self.art.get_active_joints()}
+        self._names = list(self.joints)
+        self._pad = next(link for link in self.art.get_links() if link.name == "r_mop_head")
+        self._robot_entities = {link.entity for link in self.art.get_links()}
+        self.control_dt_s = control_dt_s
+        self.substeps = max(1, round(control_dt_s / self.world.timestep_s))
+        self.wb = WholeBody()
+        self.allowed = self._workspace()
+        self.keepouts = self.scene.keepouts(self.limits.keepout_margin_m)
+        tc = self.scene.table.centroid
+        self.camera = self.world.add_camera("overhead", width=640, height=480, fovy_deg=58.0,
+                                            eye=(tc.x + 0.35, tc.y, top + 1.1), target=(tc.x, tc.y, top))
+        # the pad keeps its yaw (x along the base's heading, +x): coverage is its sweep
+        self.tool_footprint = shapely.box(-MOP_PAD_SIZE[0] / 2, -MOP_PAD_SIZE[1] / 2, MOP_PAD_SIZE[0] / 2,
+                                          MOP_PAD_SIZE[1] / 2)
+        self.tracking_errors_m: list[float] = []
+        self.arm_clearances_m: list[float] = []
+        self.contacts: list[str] = []
+        self.max_tool_speed_mps = 0.0
+        c = self.allowed.centroid
+        if not self.allowed.covers(c):  # the reach is not convex
+            c = self.allowed.representative_point()
+        self.reset(start_xy or (c.x, c.y))
+
+    # -- set-up ----------------------------------------------------------------------
+    def _workspace(self) -> Any:
+        h = REACH_STEP_M / 2
+        cells = [shapely.box(x - h, y - h, x + h, y + h) for x, y in (_cell_xy(*k) for k in self.reach)]
+        # union in the base frame (the cells' shared edges are exact there), then place it
+        reach = affinity.translate(shapely.union_all(cells).buffer(1e-6).buffer(-0.01), *self.origin)
+        pad = max(MOP_PAD_SIZE[:2]) / 2 + self.limits.edge_margin_m
+        return self.scene.table.buffer(-pad, join_style="mitre").intersection(reach)
+
+    def _nearest_posture(self, xy: np.ndarray) -> Posture:
+        bx, by = np.asarray(xy, float) - self.origin
+        i, j = round((bx - REACH_X0_M) / REACH_STEP_M), round(by / REACH_STEP_M)
+        key = min(self.reach, key=lambda k: (k[0] - i) ** 2 + (k[1] - j) ** 2)
+        return self.reach[key]
+
+    def camera_model(self) -> Any:
+        """The overhead camera's model, grounded on the table plane."""
+        return self.camera.model(plane_z_m=self.scene.top_z_m)
+
+    def photo_png(self) -> bytes:
+        self.camera.capture()
+        return self.camera.png()
+
+    def reset(self, xy: tuple[float, float], yaw_rad: float = 0.0) -> None:
+        """Teleport the pad to ``xy`` on the table (left arm tucked), at rest."""
+        xy_a = np.asarray(xy, float)
+        if not self.allowed.covers(shapely.Point(*xy_a)):
+            raise ValueError(f"start {tuple(xy)} is outside the right arm's table workspace")
+        q = {**self._nearest_posture(xy_a).q, **{n: self.tuck.q[n] for n in ARM_JOINTS["l"]},
+             "lift": self.lift_m}
+        self.ik = RightArmStream(q, self.control_dt_s)
+        for _ in range(40):
+            self.ik.step(np.array([*(xy_a - self.origin), self.pad_z_m]), iterations=5)
+        q.update(self.ik.q())
+        q["base_x"], q["base_y"] = (float(v) for v in self.origin)
+        qpos = np.zeros(len(self._names))
+        for n, v in q.items():
+            if n in self.joints:
+                qpos[self._names.index(n)] = v
+        self.art.set_qpos(qpos)
+        self.art.set_qvel(np.zeros(len(qpos)))
+        for n, j in self.joints.items():
+            j.set_drive_target(float(qpos[self._names.index(n)]))
+            j.set_drive_velocity_target(0.0)
+        self._q = q
+        self._cmd, self._yaw = xy_a, float(yaw_rad)
+        self.world.step(self.substeps * 4)
+        self.contacts.clear()
+
+    # -- control ---------------------------------------------------------------------
+    def pad_xyz(self) -> np.ndarray:
+        return np.asarray(self._pad.entity.pose.p, float)
+
+    def _tick(self, xy: np.ndarray) -> None:
+        q_prev = self.ik.q()
+        bx, by = xy - self.origin
+        q = self.ik.step(np.array([bx, by, self.pad_z_m]))
+        cap = ARM_VEL_RAD_S * self.control_dt_s
+        q = {n: q_prev[n] + float(np.clip(q[n] - q_prev[n], -c, c))
+             for n, c in zip(ARM_JOINTS["r"], cap, strict=True)}
+        self.ik.set_q(q)
+        for n in ARM_JOINTS["r"]:
+            self.joints[n].set_drive_target(q[n])
+            self.joints[n].set_drive_velocity_target((q[n] - q_prev[n]) / self.control_dt_s)
+        self._q.update(q)
+        before = self.pad_xyz()
+        self.world.step(self.substeps)
+        after = self.pad_xyz()
+        self.max_tool_speed_mps = max(self.max_tool_speed_mps,
+                                      float(np.linalg.norm(after[:2] - before[:2])) / self.control_dt_s)
+        planned = self.ik.robot.get_T_world_frame("r_mop_head")[:3, 3] + [*self.origin, 0.0]
+        self.tracking_errors_m.append(float(np.linalg.norm(after - planned)))
+        self.arm_clearances_m.append(arm_clearance_m(self.wb, self._q))
+        for c in self.world.contacts():
+            ents = [b.entity for b in c.bodies]
+            if any(e in self._robot_entities for e in ents):
+                self.contacts += [e.name for e in ents
+                                  if e not in self._robot_entities and e.name not in _EXPECTED]
+
+    def _run_to(self, xy: np.ndarray, yaw: float, duration_s: float) -> None:
+        n = max(1, math.ceil(duration_s / self.control_dt_s - 1e-9))
+        start = self._cmd.copy()
+        for k in range(1, n + 1):
+            self._tick(start + k / n * (xy - start))
+        for _ in range(6):
+            self._tick(xy)
+        self._cmd, self._yaw = xy.copy(), math.remainder(yaw, math.tau)
+
+    def _refusal(self, xy: np.ndarray) -> str | None:
+        p = shapely.Point(*xy)
+        if not self.allowed.covers(p):
+            return "workspace: outside the table or the right arm's reach"
+        for k, c in zip(self.keepouts, self.scene.clutter, strict=True):
+            if k.contains(p):
+                return f"keep-out: too close to {c.name}"
+        # the posture there must keep the arms apart (the reach map holds only such cells)
+        q = {**self._q, **self._nearest_posture(xy).q}
+        if arm_clearance_m(self.wb, q) < self.limits.min_arm_clearance_m:
+            return "arm clearance: the right arm would come too close to the left"
+        return None
+
+    # -- primitives ------------------------------------------------------------------
+    def pose(self) -> Pose2D:
+        p = self.pad_xyz()
+        return Pose2D(float(p[0]), float(p[1]), self._yaw)
+
+    def move_step(self, d_m: float) -> MotionResult:
+        d = float(d_m)
+        target = self._cmd + d * np.array([math.cos(self._yaw), math.sin(self._yaw)])
+        if (why := self._refusal(target)) is not None:
+            return MotionResult(0.0, d, refused=True, reason=why)
+        self._run_to(target, self._yaw, abs(d) / self.limits.tool_speed_mps)
+        return MotionResult(d, d)
+
+    def rotate(self, dtheta_rad: float) -> MotionResult:
+        # The pad keeps its yaw: turning changes the working heading, in place.
+        d = float(dtheta_rad)
+        self._run_to(self._cmd, self._yaw + d, abs(d) / self.limits.yaw_rate_rps)
+        return MotionResult(d, d)
+
+    def _object_height(self, xy: np.ndarray) -> float | None:
+        """Height above the table of what an overhead depth pixel sees at xy (robot skipped)."""
+        top = self.scene.top_z_m
+        origin = np.array([xy[0], xy[1], top + 1.0])
+        hit = self.world.raycast(origin, (0, 0, -1), 1.2)
+        while hit is not None and hit[1] in self._robot_entities:
+            origin = origin - np.array([0, 0, hit[0] + 1e-3])
+            hit = self.world.raycast(origin, (0, 0, -1), max(origin[2] - top + 0.1, 0.0))
+        if hit is None or hit[1].name == "table_top":
+            return None
+        return float(origin[2] - hit[0] - top)
+
+    def obstacle_ahead(self, d_m: float) -> bool:
+        h = np.array([math.cos(self._yaw), math.sin(self._yaw)])
+        n = np.array([-h[1], h[0]])
+        half = TABLE_TOOL_WIDTH_M / 2
+        for s in np.linspace(half, half + d_m, 6):
+            for lat in (-half, 0.0, half):
+                z = self._object_height(self._cmd + s * h + lat * n)
+                if z is not None and z > 0.005:
+                    return True
+        return False
+
+    def clearance_under(self, region: Any = None) -> float | None:
+        h = np.array([math.cos(self._yaw), math.sin(self._yaw)])
+        p = self._cmd + (TABLE_TOOL_WIDTH_M / 2 + 0.05) * h
+        hit = self.world.raycast((p[0], p[1], self.scene.top_z_m + 0.001), (0, 0, 1), 1.0)
+        if hit is None or hit[1] in self._robot_entities:
+            return None
+        return float(hit[0] + 0.001)
+
+    def under_obstacle_maneuver(self) -> ManeuverResult:
+        return ManeuverResult(False, 0.0, "the pad does not reach under table objects")
+
+    def halt(self) -> None:
+        for n in ARM_JOINTS["r"]:
+            self.joints[n].set_drive_target(self._q[n])
+            self.joints[n].set_drive_velocity_target(0.0)

@@ -1,0 +1,75 @@
+"""The AIDAL at a table: right-arm wiping with the left arm tucked and the arms kept apart."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import shapely
+from anyuser_robot_realman_aidal import TABLE_PARAMS
+from anyuser_robot_realman_aidal.table import TableLimits
+
+from anyuser.job import Job
+from anyuser.pipeline import run_job
+from anyuser.sketch import Sketch
+
+pytestmark = pytest.mark.sim
+
+
+def test_pad_tracks_placo_on_the_table_and_caps_hold(aidal_table):
+    r = aidal_table
+    r.reset((8.60, 0.72))
+    r.tracking_errors_m.clear()
+    for _ in range(10):
+        assert not r.move_step(0.02).refused
+    p = r.pose()
+    assert np.hypot(p.x_m - 8.80, p.y_m - 0.72) <= 0.005
+    assert r.pad_xyz()[2] == pytest.approx(r.scene.top_z_m, abs=0.005)  # on the table top
+    assert max(r.tracking_errors_m) <= 0.005
+    assert r.max_tool_speed_mps <= TableLimits().tool_speed_mps * 1.1
+    assert r.contacts == []
+
+
+def test_left_arm_stays_tucked_and_the_arms_keep_their_clearance(aidal_table):
+    r = aidal_table
+    r.reset((8.55, 0.55))
+    r.arm_clearances_m.clear()
+    left_before = {n: v for n, v in r._q.items() if n.startswith("l_")}
+    for heading in (0.0, np.pi / 2, np.pi, -np.pi / 2):
+        r.rotate(heading - r.pose().yaw_rad)
+        for _ in range(8):
+            r.move_step(0.02)
+    assert min(r.arm_clearances_m) >= TableLimits().min_arm_clearance_m
+    assert {n: v for n, v in r._q.items() if n.startswith("l_")} == left_before
+
+
+def test_refusals_outside_the_reach_and_near_the_cup(aidal_table):
+    r = aidal_table
+    r.reset((8.80, 0.90))
+    before = r.pose()
+    out = r.move_step(0.5)  # off the table's far side, past the arm's reach
+    assert out.refused and "workspace" in out.reason
+    assert np.hypot(r.pose().x_m - before.x_m, r.pose().y_m - before.y_m) <= 1e-3
+    r.reset((8.52, 0.70))
+    assert not r.move_step(0.14).refused
+    assert r.obstacle_ahead(0.25)  # the cup at (8.99, 0.70), just past the arm's reach
+    out = r.move_step(0.20)
+    assert out.refused and "cup" in out.reason
+
+
+def test_table_coverage_with_the_right_arm(aidal_table):
+    r = aidal_table
+    cam = r.camera_model()
+    area = [(8.49, 0.53), (8.80, 0.53), (8.80, 0.88), (8.49, 0.88), (8.49, 0.53)]
+    assert shapely.Polygon(area).within(r.allowed)
+    r.reset((8.52, 0.56))
+    r.arm_clearances_m.clear()
+    px = cam.plane_to_pixel(np.array(area))
+    dense = np.vstack([np.linspace(a, b, 30, endpoint=False) for a, b in itertools.pairwise(px)])
+    sk = Sketch(cam.width, cam.height, (np.vstack([dense, px[-1:]]),))
+    run = run_job(Job(sk, camera=cam), r, robot_defaults=TABLE_PARAMS)
+    (o,) = run.result.segments
+    assert (o.macro, o.status) == ("cover_area", "completed")
+    assert o.covered_fraction >= 0.95 and o.adherent
+    assert min(r.arm_clearances_m) >= TableLimits().min_arm_clearance_m and r.contacts == []
