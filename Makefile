@@ -24,6 +24,7 @@ test: lint
 
 bench: $(STAMP)
 	$(BIN)/python bench/segment.py
+	$(BIN)/python bench/sim.py
 
 clean:
 	rm -rf anyuser-demo .pytest_cache .ruff_cache

@@ -116,9 +116,11 @@ def _build_piece(world: Any, f: Furniture) -> None:
     if f.traversable:  # rugs: flat, visual only
         world.add_box(f.name, (cx, cy, 0.003), (w / 2, d / 2, 0.003), f.color, yaw_rad=yaw, collision=False)
     elif f.kind == "plant":
-        world.add_cylinder(f.name, (cx, cy, f.height_m * 0.2), w / 2, f.height_m * 0.2, (0.5, 0.3, 0.2))
-        world.add_box(f"{f.name}_leaves", (cx, cy, f.height_m * 0.7), (w / 2, w / 2, f.height_m * 0.3),
-                      f.color)
+        # pot and leaves stay inside the planned footprint (w × d), which the robots' maps use
+        world.add_cylinder(f.name, (cx, cy, f.height_m * 0.2), min(w, d) / 2, f.height_m * 0.2,
+                           (0.5, 0.3, 0.2))
+        world.add_box(f"{f.name}_leaves", (cx, cy, f.height_m * 0.7), (w / 2, d / 2, f.height_m * 0.3),
+                      f.color, yaw_rad=yaw)
     elif f.kind == "stairs":
         steps = 5
         for i in range(steps):
