@@ -87,21 +87,45 @@ class HouseholdScene:
         under = [f.clearance_m for f in self.obstacles() if f.footprint.covers(p)]
         return min(under) if under else None
 
-    def build(self, world: Any) -> None:
-        """Add the room to a SAPIEN world: floor, walls, furniture, lights."""
+    def build(self, world: Any, origin_xy: tuple[float, float] = (0.0, 0.0)) -> None:
+        """Add the room to a SAPIEN world: floor, walls, furniture, lights.
+
+        Args:
+            world: The :class:`anyuser.sim.world.SimWorld`.
+            origin_xy: Where the room's (0, 0) corner goes in the world (several scenes
+                can share one world; the scene's own geometry stays in room coordinates).
+        """
         W, D = self.room_xy
+        ox, oy = origin_xy
+        at = _Shifted(world, ox, oy)
         world.scene.set_ambient_light([self.ambient] * 3)
-        world.add_ground(FLOORS[self.floor])
+        world.add_ground()  # collision; the room's floor material is a visual slab on it
+        at.add_box("floor", (W / 2, D / 2, 0.00025), (W / 2, D / 2, 0.00025), FLOORS[self.floor],
+                   collision=False)
         wall = (0.85, 0.83, 0.78)
         t, h = WALL_T_M / 2, WALL_H_M / 2
         for name, center, half in [("wall_s", (W / 2, -t, h), (W / 2, t, h)),
                                    ("wall_n", (W / 2, D + t, h), (W / 2, t, h)),
                                    ("wall_w", (-t, D / 2, h), (t, D / 2, h)),
                                    ("wall_e", (W + t, D / 2, h), (t, D / 2, h))]:
-            world.add_box(name, center, half, wall)
-        world.scene.add_point_light([W / 2, D / 2, WALL_H_M - 0.1], [2.0 * self.ambient + 0.3] * 3)
+            at.add_box(name, center, half, wall)
+        world.scene.add_point_light([ox + W / 2, oy + D / 2, WALL_H_M - 0.1], [2.0 * self.ambient + 0.3] * 3)
         for f in self.furniture:
-            _build_piece(world, f)
+            _build_piece(at, f)
+
+
+class _Shifted:
+    """The world's builders with every centre moved by (dx, dy)."""
+
+    def __init__(self, world: Any, dx: float, dy: float):
+        self.world, self.dx, self.dy = world, dx, dy
+
+    def add_box(self, name: str, center: Any, *args: Any, **kw: Any) -> Any:
+        return self.world.add_box(name, (center[0] + self.dx, center[1] + self.dy, center[2]), *args, **kw)
+
+    def add_cylinder(self, name: str, center: Any, *args: Any, **kw: Any) -> Any:
+        return self.world.add_cylinder(name, (center[0] + self.dx, center[1] + self.dy, center[2]),
+                                       *args, **kw)
 
 
 def _build_piece(world: Any, f: Furniture) -> None:

@@ -115,11 +115,15 @@ class SimWorld:
         self.cameras: dict[str, SimCamera] = {}
         self.time_s = 0.0
         self._articulations: list[Any] = []
+        self._ground: Any = None
 
     # -- geometry -------------------------------------------------------------------
     def add_ground(self, color: Sequence[float] = (0.62, 0.48, 0.34)) -> Any:
-        mat = self.sapien.render.RenderMaterial(base_color=[*color, 1.0])
-        return self.scene.add_ground(0.0, render_material=mat)
+        """The infinite floor plane at z = 0 (added once; later calls return it)."""
+        if self._ground is None:
+            mat = self.sapien.render.RenderMaterial(base_color=[*color, 1.0])
+            self._ground = self.scene.add_ground(0.0, render_material=mat)
+        return self._ground
 
     def add_box(self, name: str, center: Sequence[float], half_size: Sequence[float],
                 color: Sequence[float], *, yaw_rad: float = 0.0, static: bool = True,

@@ -26,3 +26,14 @@ def make_catalog() -> Callable[..., Catalog]:
         return Catalog.load(entry_points=entry_points, plugins=plugins)
 
     return make
+
+
+@pytest.fixture(scope="session")
+def sim_world() -> Any:
+    """One SAPIEN world, so one rendering scene, for the whole test run. Robots and scenes
+    are built in it at places of their own (``origin_xy``)."""
+    from anyuser.sim.world import SimWorld
+
+    world = SimWorld(timestep_s=1 / 240)
+    world.add_ground()
+    return world

@@ -64,6 +64,8 @@ class IiwaRobot:
         cup_at: Put a cup here on the table.
         clutter: Number of seeded clutter objects (default: seeded, 1–3).
         table_size_xy: Table size (default: seeded).
+        origin_xy: Where the arm's base stands (the table is 0.48 m ahead along +x);
+            several robots can share one world this way.
     """
 
     name = "kuka_iiwa"
@@ -73,21 +75,23 @@ class IiwaRobot:
                  base_xyz: tuple[float, float, float] | None = None,
                  limits: IiwaLimits | None = None, control_dt_s: float = 1 / 60,
                  cup_at: tuple[float, float] | None = None, clutter: int | None = None,
-                 table_size_xy: tuple[float, float] | None = None):
+                 table_size_xy: tuple[float, float] | None = None,
+                 origin_xy: tuple[float, float] = (0.0, 0.0)):
         from anyuser.sim.tabletop import build_tabletop
         from anyuser.sim.world import SimWorld
 
         self.limits = limits or IiwaLimits()
         self.world = world or SimWorld(timestep_s=control_dt_s / 4)
-        if world is None:
-            self.world.add_ground()
-        self.scene = scene or build_tabletop(self.world, seed, center_xy=(0.48, 0.0), cup_at=cup_at,
+        self.world.add_ground()
+        self.origin_xy = (float(origin_xy[0]), float(origin_xy[1]))
+        ox, oy = self.origin_xy
+        self.scene = scene or build_tabletop(self.world, seed, center_xy=(ox + 0.48, oy), cup_at=cup_at,
                                                    clutter=clutter, size_xy=table_size_xy)
         top = self.scene.top_z_m
         # The base stands 25 cm above the table top on a pedestal beside it: reaching down,
         # the 0.8 m arm sweeps a band 0.20–0.69 m from its axis with the tool normal down
         # (the elbow's ±120° limit sets the inner edge, full stretch the outer one).
-        self.base_xyz = base_xyz or (0.0, 0.0, top + 0.25)
+        self.base_xyz = base_xyz or (ox, oy, top + 0.25)
         self.world.add_box("pedestal", (self.base_xyz[0] - 0.02, self.base_xyz[1], self.base_xyz[2] / 2),
                            (0.09, 0.09, self.base_xyz[2] / 2), (0.25, 0.25, 0.28))
         self.art = self.world.load_urdf(str(URDF_PATH), stiffness=1e5, damping=2e3,

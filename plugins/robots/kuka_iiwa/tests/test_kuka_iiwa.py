@@ -17,6 +17,11 @@ from anyuser.pipeline import run_job
 from anyuser.sketch import Sketch
 
 pytestmark = pytest.mark.sim
+
+
+def at(iiwa, x: float, y: float) -> tuple[float, float]:
+    """A point given in the arm's cell (base at its origin) in the shared world."""
+    return (x + iiwa.origin_xy[0], y + iiwa.origin_xy[1])
 FACTS = Path(__file__).resolve().parents[5] / "shared" / "robots" / "kuka_iiwa7_r800_joints.json"
 
 
@@ -54,7 +59,7 @@ def test_placo_reaches_table_targets_within_2_mm(iiwa, xy):
     from anyuser_robot_kuka_iiwa.kinematics import SEED_Q
 
     iiwa.ik.set_q(SEED_Q)
-    target = iiwa._target_xyz(np.array(xy))
+    target = iiwa._target_xyz(np.array(at(iiwa, *xy)))
     _q, err = iiwa.ik.solve(target)
     assert err <= 0.002
     z_axis = iiwa.ik.fk()[:3, 2]
@@ -62,7 +67,7 @@ def test_placo_reaches_table_targets_within_2_mm(iiwa, xy):
 
 
 def test_sapien_tracks_placo_within_5_mm_and_caps_hold(iiwa):
-    iiwa.reset((0.35, -0.2))
+    iiwa.reset(at(iiwa, 0.35, -0.2))
     n0 = len(iiwa.tracking_errors_m)
     iiwa.max_tool_speed_mps = 0.0
     for _ in range(12):
@@ -73,36 +78,37 @@ def test_sapien_tracks_placo_within_5_mm_and_caps_hold(iiwa):
     errs = np.array(iiwa.tracking_errors_m[n0:])
     assert errs.max() <= 0.005
     p = iiwa.pose()
-    assert (p.x_m, p.y_m) == pytest.approx((0.35 + 0.18, -0.2 + 0.18), abs=0.005)
+    assert (p.x_m, p.y_m) == pytest.approx(at(iiwa, 0.35 + 0.18, -0.2 + 0.18), abs=0.005)
     qvel = np.abs(np.asarray(iiwa.art.get_qvel()))
     assert np.all(qvel <= JOINT_VEL_RAD_S * 1.05)
     assert iiwa.max_tool_speed_mps <= 0.15  # commanded at 0.12 m/s; the simulated pad stays under 0.15
 
 
 def test_workspace_and_keepouts_refuse_and_change_nothing(iiwa):
-    iiwa.reset((0.4, 0.0))
+    iiwa.reset(at(iiwa, 0.4, 0.0))
     before = iiwa.pose()
     r = iiwa.move_step(1.0)
     assert r.refused and "workspace" in r.reason
     assert iiwa.pose().x_m == pytest.approx(before.x_m, abs=1e-3)
-    iiwa.reset((0.55, 0.26), math.pi / 2)
+    iiwa.reset(at(iiwa, 0.55, 0.26), math.pi / 2)
     r = iiwa.move_step(0.08)
     assert r.refused and "keep-out" in r.reason
 
 
 def test_cup_is_seen_ahead_and_clearance_is_measured(iiwa):
-    iiwa.reset((0.55, 0.28), math.pi / 2)  # heading +y, cup centre 12 cm ahead
+    iiwa.reset(at(iiwa, 0.55, 0.28), math.pi / 2)  # heading +y, cup centre 12 cm ahead
     assert iiwa.obstacle_ahead(0.05)
     assert iiwa.clearance_under() == pytest.approx(0.0, abs=0.03)
-    iiwa.reset((0.35, -0.2), 0.0)
+    iiwa.reset(at(iiwa, 0.35, -0.2), 0.0)
     assert not iiwa.obstacle_ahead(0.05)
     assert iiwa.clearance_under() is None
 
 
 def test_table_coverage_over_0_3_m2(iiwa):
-    iiwa.reset((0.3, -0.2))
+    iiwa.reset(at(iiwa, 0.3, -0.2))
     cam = iiwa.camera_model()
-    area = [(0.16, -0.305), (0.665, -0.305), (0.665, 0.305), (0.16, 0.305), (0.16, -0.305)]
+    area = [at(iiwa, x, y) for x, y in ((0.16, -0.305), (0.665, -0.305), (0.665, 0.305), (0.16, 0.305),
+                                        (0.16, -0.305))]
     px = cam.plane_to_pixel(np.array(area))
     dense = np.vstack([np.linspace(a, b, 30, endpoint=False) for a, b in itertools.pairwise(px)])
     sk = Sketch(cam.width, cam.height, (np.vstack([dense, px[-1:]]),))

@@ -159,8 +159,7 @@ class AidalTableRobot:
 
         self.limits = limits or TableLimits()
         self.world = world or SimWorld(timestep_s=control_dt_s / 4)
-        if world is None:
-            self.world.add_ground()
+        self.world.add_ground()
         sx, sy = table_size_xy
         near_x = BASE_SIZE[0] / 2 + TABLE_GAP_M
         self.origin = np.asarray(origin_xy, float)
