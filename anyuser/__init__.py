@@ -39,6 +39,9 @@ _LAZY = {
     "get_encoders": "anyuser.plugins",
     "plan": "anyuser.pipeline",
     "run_job": "anyuser.pipeline",
+    "Client": "anyuser.client",
+    "Worker": "anyuser.worker",
+    "WorkerConfig": "anyuser.worker",
 }
 
 __all__ = ["AnyuserError", "EncoderSpec", "MacroSpec", "PluginError", "RobotSpec",

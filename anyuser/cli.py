@@ -236,6 +236,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="example name under examples/ or a folder (repeatable; default: all)")
     s.add_argument("--mode", choices=["paper", "closed_loop"], default="paper")
     s.set_defaults(func=cmd_demo)
+    from anyuser.cli_remote import add_remote_commands
+
+    add_remote_commands(sub)
     return p
 
 

@@ -21,6 +21,11 @@ ACK_SCHEMA = "anyuser.ack/1"
 ERROR_SCHEMA = "anyuser.error/1"
 EVENT_SCHEMA = "anyuser.event/1"
 RESULT_SCHEMA = "anyuser.result/1"
+CONTROL_SCHEMA = "anyuser.control/1"
+CONTROL_REPLY_SCHEMA = "anyuser.control_reply/1"
+STATE_SCHEMA = "anyuser.state/1"
+PHOTO_SCHEMA = "anyuser.photo/1"
+JOBS_SCHEMA = "anyuser.jobs/1"
 
 MAX_STROKES = 64
 MAX_POINTS_PER_STROKE = 10_000
@@ -120,7 +125,8 @@ class JobMsg(msgspec.Struct, forbid_unknown_fields=True):
 
 
 class AckMsg(msgspec.Struct):
-    """``anyuser.ack/1``: the job was accepted and journaled."""
+    """``anyuser.ack/1``: the job was accepted and journaled; ``queue_position`` jobs (running
+    or waiting) are ahead of it."""
 
     job_id: str
     queue_position: int
@@ -162,9 +168,66 @@ class ResultMsg(msgspec.Struct):
     schema: Literal["anyuser.result/1"] = RESULT_SCHEMA
 
 
+class ControlMsg(msgspec.Struct, forbid_unknown_fields=True):
+    """``anyuser.control/1``: cancel a job (the current one if no id), e-stop, or resume."""
+
+    schema: Literal["anyuser.control/1"]
+    command: Literal["cancel", "estop", "resume"]
+    job_id: str | None = None
+
+
+class ControlReplyMsg(msgspec.Struct):
+    """``anyuser.control_reply/1``: what a control command did."""
+
+    command: str
+    ok: bool
+    estopped: bool
+    job_id: str | None = None
+    detail: str = ""
+    schema: Literal["anyuser.control_reply/1"] = CONTROL_REPLY_SCHEMA
+
+
+class StateMsg(msgspec.Struct):
+    """``anyuser.state/1``: a robot worker's state."""
+
+    robot_id: str
+    robot: str
+    platform: str
+    work_plane: str
+    estopped: bool
+    current_job: str | None
+    queue: list[str]
+    queue_max: int
+    pose: list[float]
+    cameras: list[str]
+    default_params: dict[str, Any]
+    schema: Literal["anyuser.state/1"] = STATE_SCHEMA
+
+
+class PhotoMsg(msgspec.Struct):
+    """``anyuser.photo/1``: a fresh photo from a robot's camera, with its model: the image
+    users sketch on (submit with ``snapshot: {camera, id}``)."""
+
+    id: str
+    camera: CameraMsg
+    image: ImageMsg
+    t_ms: int
+    schema: Literal["anyuser.photo/1"] = PHOTO_SCHEMA
+
+
+class JobsMsg(msgspec.Struct):
+    """``anyuser.jobs/1``: the journal's jobs (with ``?job_id=ID``: that one, with its result)."""
+
+    robot_id: str
+    jobs: list[dict[str, Any]]
+    schema: Literal["anyuser.jobs/1"] = JOBS_SCHEMA
+
+
 MESSAGES: dict[str, type[msgspec.Struct]] = {
     SKETCH_SCHEMA: SketchMsg, CAMERA_SCHEMA: CameraMsg, JOB_SCHEMA: JobMsg, ACK_SCHEMA: AckMsg,
     ERROR_SCHEMA: ErrorMsg, EVENT_SCHEMA: EventMsg, RESULT_SCHEMA: ResultMsg,
+    CONTROL_SCHEMA: ControlMsg, CONTROL_REPLY_SCHEMA: ControlReplyMsg, STATE_SCHEMA: StateMsg,
+    PHOTO_SCHEMA: PhotoMsg, JOBS_SCHEMA: JobsMsg,
 }
 
 

@@ -111,7 +111,9 @@ def result_message(job_id: str, run: JobRun) -> Any:
 
     res = run.result
     segments = []
-    for o, s in zip(res.segments, run.plan.segmentation.segments, strict=True):
+    by_index = {s.index: s for s in run.plan.segmentation.segments}
+    for o in res.segments:  # a cancelled job has outcomes for the segments it reached only
+        s = by_index[o.index]
         segments.append({**o.to_dict(), "is_area": s.is_area, "length_m": s.length_m,
                          "dpsi_deg": round(s.dpsi_deg, 3)})
     metrics = {"segment_success_rate": round(res.success_rate, 4),

@@ -10,6 +10,7 @@ and are seen by ``obstacle_ahead``; their free height is what ``clearance_under`
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -62,6 +63,8 @@ class KinematicRobot:
         sensor_range_m: Range of the simulated depth sensing.
         tool_height_m: Lowest free height the tool can work under.
         tool_reach_m: How far the tool reaches under an obstacle.
+        time_scale: Wall-clock seconds slept per second of motion (0: instant). With 1.0
+            the robot moves in real time, as a worker's clients would see a real one.
     """
 
     name = "kinematic"
@@ -71,7 +74,7 @@ class KinematicRobot:
                  bounds_m: tuple[float, float, float, float] = (-10.0, -10.0, 10.0, 10.0),
                  radius_m: float = 0.25, height_m: float = 1.2, v_max_mps: float = 0.30,
                  w_max_rps: float = 1.0, max_step_m: float = 0.10, sensor_range_m: float = 3.0,
-                 tool_height_m: float = 0.10, tool_reach_m: float = 0.40):
+                 tool_height_m: float = 0.10, tool_reach_m: float = 0.40, time_scale: float = 0.0):
         p = start if isinstance(start, Pose2D) else Pose2D(*map(float, start))
         self._x, self._y, self._yaw = p.x_m, p.y_m, p.yaw_rad
         self.boxes = tuple(boxes)
@@ -88,8 +91,14 @@ class KinematicRobot:
         self.tool_height_m = tool_height_m
         self.tool_reach_m = tool_reach_m
         self.elapsed_s = 0.0
+        self.time_scale = float(time_scale)
         self.halts = 0
         self.under_swept: list[BaseGeometry] = []
+
+    def _spend(self, motion_s: float) -> None:
+        self.elapsed_s += motion_s
+        if self.time_scale > 0:
+            time.sleep(motion_s * self.time_scale)
 
     # -- primitives ---------------------------------------------------------------
     def pose(self) -> Pose2D:
@@ -109,13 +118,13 @@ class KinematicRobot:
             if self._blocks(box) and fp.distance(body) < self.radius_m - 1e-9:
                 return MotionResult(0.0, d, clamped, True, f"collision: would hit {box.name}")
         self._x, self._y = nx, ny
-        self.elapsed_s += abs(step) / self.v_max_mps  # the command never exceeds v_max
+        self._spend(abs(step) / self.v_max_mps)  # the command never exceeds v_max
         return MotionResult(step, d, clamped, False, "step length capped" if clamped else "")
 
     def rotate(self, dtheta_rad: float) -> MotionResult:
         d = float(dtheta_rad)
         self._yaw = math.atan2(math.sin(self._yaw + d), math.cos(self._yaw + d))
-        self.elapsed_s += abs(d) / self.w_max_rps
+        self._spend(abs(d) / self.w_max_rps)
         return MotionResult(d, d)
 
     def obstacle_ahead(self, d_m: float) -> bool:

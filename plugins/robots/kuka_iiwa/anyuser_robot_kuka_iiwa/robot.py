@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -113,6 +114,8 @@ class IiwaRobot:
         top = self.scene.top_z_m
         self.camera = self.world.add_camera("overhead", width=640, height=480, fovy_deg=58.0,
                                             eye=(tc.x + 0.35, tc.y, top + 1.05), target=(tc.x, tc.y, top))
+        # Polled every control tick; a worker sets it (e-stop, cancel) to halt within one tick.
+        self.halt_requested: Callable[[], bool] = lambda: False
         self.tracking_errors_m: list[float] = []
         self.contacts: list[str] = []
         self.max_tool_speed_mps = 0.0
@@ -197,16 +200,22 @@ class IiwaRobot:
     def tip_xyz(self) -> np.ndarray:
         return np.asarray(self._tip.entity_pose.p, float)
 
-    def _run_to(self, xy: np.ndarray, yaw: float, duration_s: float) -> None:
+    def _run_to(self, xy: np.ndarray, yaw: float, duration_s: float) -> bool:
+        """Move the pad to xy over duration_s; False if ``halt_requested`` stopped it."""
         n = max(1, math.ceil(duration_s / self.control_dt_s - 1e-9))
         start_xy = self._cmd.copy()
         for k in range(1, n + 1):
+            if self.halt_requested():
+                self._cmd = start_xy + (k - 1) / n * (xy - start_xy)
+                self.halt()
+                return False
             t = k / n
             p = start_xy + t * (xy - start_xy)
             self._tick(self._target_xyz(p))
         for _ in range(6):  # settle onto the final target
             self._tick(self._target_xyz(xy))
         self._cmd, self._yaw = xy.copy(), math.remainder(yaw, math.tau)
+        return True
 
     def _refusal(self, xy: np.ndarray) -> str | None:
         p = shapely.Point(*xy)
@@ -229,12 +238,16 @@ class IiwaRobot:
         target = self._cmd + d * np.array([math.cos(self._yaw), math.sin(self._yaw)])
         if (why := self._refusal(target)) is not None:
             return MotionResult(0.0, d, refused=True, reason=why)
-        self._run_to(target, self._yaw, abs(d) / self.limits.tool_speed_mps)
+        start = self._cmd.copy()
+        if not self._run_to(target, self._yaw, abs(d) / self.limits.tool_speed_mps):
+            done = float(np.linalg.norm(self._cmd - start)) * math.copysign(1, d)
+            return MotionResult(done, d, refused=True, reason="halted: e-stop or cancel")
         return MotionResult(d, d)
 
     def rotate(self, dtheta_rad: float) -> MotionResult:
         d = float(dtheta_rad)
-        self._run_to(self._cmd, self._yaw + d, abs(d) / self.limits.yaw_rate_rps)
+        if not self._run_to(self._cmd, self._yaw + d, abs(d) / self.limits.yaw_rate_rps):
+            return MotionResult(0.0, d, refused=True, reason="halted: e-stop or cancel")
         return MotionResult(d, d)
 
     def _ray_hit_above_table(self, xy: np.ndarray) -> tuple[float, str] | None:

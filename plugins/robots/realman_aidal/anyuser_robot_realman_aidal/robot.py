@@ -12,6 +12,8 @@ Sensing is the rendered depth cameras (:mod:`.sensors`).
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,13 +54,15 @@ class AidalRobot:
         start: Start pose (x, y, yaw); default the scene's.
         limits: Translator limits.
         control_dt_s: Control period (4 physics substeps each).
+        time_scale: Wall-clock seconds per simulated second while driving (0: as fast as the
+            machine goes; 1: real time, as a served robot's users would see it).
     """
 
     name = "realman_aidal"
 
     def __init__(self, world: Any = None, scene: Any = None, *, category: str = "living_room",
                  seed: int = 0, start: tuple[float, float, float] | None = None,
-                 limits: BaseLimits | None = None, control_dt_s: float = 1 / 60):
+                 limits: BaseLimits | None = None, control_dt_s: float = 1 / 60, time_scale: float = 0.0):
         from anyuser.sim.household import plan_household
         from anyuser.sim.world import SimWorld
         from anyuser_robot_realman_aidal.sensors import DepthRig
@@ -75,6 +79,7 @@ class AidalRobot:
         self.links = {link.name: link for link in self.art.get_links()}
         self._robot_entities = {link.entity for link in self.art.get_links()}
         self.control_dt_s = control_dt_s
+        self.time_scale = float(time_scale)
         self.substeps = max(1, round(control_dt_s / self.world.timestep_s))
         W, D = scene.room_xy
         self.room = shapely.box(0, 0, W, D)
@@ -85,6 +90,8 @@ class AidalRobot:
         self.max_w_cmd = 0.0
         self.contacts: list[str] = []
         self.mop_height_err_m = 0.0  # worst |pad height − commanded| seen while driving
+        # Polled every control tick; a worker sets it (e-stop, cancel) to halt within one tick.
+        self.halt_requested: Callable[[], bool] = lambda: False
         # The user's photo: a person at the room's south wall photographing the floor.
         self.camera = self.world.add_camera("room", width=640, height=480, fovy_deg=62.0,
                                             eye=scene.camera_eye, target=scene.camera_target)
@@ -149,14 +156,20 @@ class AidalRobot:
         return None
 
     # -- control ---------------------------------------------------------------------
-    def _drive(self, v: float, w: float, ticks: int) -> int:
-        """Integrate clamped (v, ω) for ``ticks`` periods; returns the ticks run (a contact stops it)."""
+    def _drive(self, v: float, w: float, ticks: int) -> str | None:
+        """Integrate clamped (v, ω) for ``ticks`` periods. Returns why it stopped early (a
+        contact, or ``halt_requested``: e-stop or cancel, checked every tick), else None."""
         v = max(-self.limits.v_max_mps, min(self.limits.v_max_mps, v))
         w = max(-self.limits.w_max_rps, min(self.limits.w_max_rps, w))
         self.max_v_cmd, self.max_w_cmd = max(self.max_v_cmd, abs(v)), max(self.max_w_cmd, abs(w))
         dt = self.control_dt_s
-        done = 0
-        for _ in range(ticks):
+        t0 = time.monotonic()
+        for k in range(ticks):
+            if self.time_scale > 0:  # pace the simulation against the wall clock
+                time.sleep(max(0.0, t0 + k * dt * self.time_scale - time.monotonic()))
+            if self.halt_requested():
+                self.halt()
+                return "halted: e-stop or cancel"
             self._yaw += w * dt
             vx, vy = v * math.cos(self._yaw), v * math.sin(self._yaw)
             self._x += vx * dt
@@ -165,18 +178,17 @@ class AidalRobot:
                 self.joints[name].set_drive_target(p)
                 self.joints[name].set_drive_velocity_target(vel)
             self.world.step(self.substeps)
-            done += 1
             for head in self.mop_heads_world().values():
                 self.mop_height_err_m = max(self.mop_height_err_m, abs(head[2] - MOP_Z_M))
             if self._touching():
                 self.halt()
-                return done
+                return f"collision: contact with {self.contacts[-1]}"
         # Settle on the integrated pose (not the measured one: re-syncing to a lagging
         # measurement every step would accumulate the lag).
         for name in BASE_JOINTS:
             self.joints[name].set_drive_velocity_target(0.0)
         self.world.step(self.substeps)
-        return done
+        return None
 
     def _touching(self) -> bool:
         """Record and report contacts between the robot and anything but the floor."""
@@ -212,10 +224,9 @@ class AidalRobot:
         if (why := self._refusal(swept)) is not None:
             return MotionResult(0.0, d, refused=True, reason=why)
         ticks = max(1, math.ceil(abs(d) / (self.limits.v_max_mps * self.control_dt_s) - 1e-9))
-        run = self._drive(d / (ticks * self.control_dt_s), 0.0, ticks)
-        if run < ticks:
+        if (why := self._drive(d / (ticks * self.control_dt_s), 0.0, ticks)) is not None:
             done = math.hypot(self._x - x0, self._y - y0) * math.copysign(1, d)
-            return MotionResult(done, d, refused=True, reason=f"collision: contact with {self.contacts[-1]}")
+            return MotionResult(done, d, refused=True, reason=why)
         return MotionResult(d, d)
 
     def rotate(self, dtheta_rad: float) -> MotionResult:
@@ -227,10 +238,8 @@ class AidalRobot:
         if (why := self._refusal(swept)) is not None:
             return MotionResult(0.0, d, refused=True, reason=why)
         ticks = max(1, math.ceil(abs(d) / (self.limits.w_max_rps * self.control_dt_s) - 1e-9))
-        run = self._drive(0.0, d / (ticks * self.control_dt_s), ticks)
-        if run < ticks:
-            return MotionResult(self._yaw - yaw0, d, refused=True,
-                                reason=f"collision: contact with {self.contacts[-1]}")
+        if (why := self._drive(0.0, d / (ticks * self.control_dt_s), ticks)) is not None:
+            return MotionResult(self._yaw - yaw0, d, refused=True, reason=why)
         return MotionResult(d, d)
 
     # -- sensing ---------------------------------------------------------------------

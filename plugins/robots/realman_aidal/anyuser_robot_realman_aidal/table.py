@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -186,6 +187,8 @@ class AidalTableRobot:
         # the pad keeps its yaw (x along the base's heading, +x): coverage is its sweep
         self.tool_footprint = shapely.box(-MOP_PAD_SIZE[0] / 2, -MOP_PAD_SIZE[1] / 2, MOP_PAD_SIZE[0] / 2,
                                           MOP_PAD_SIZE[1] / 2)
+        # Polled every control tick; a worker sets it (e-stop, cancel) to halt within one tick.
+        self.halt_requested: Callable[[], bool] = lambda: False
         self.tracking_errors_m: list[float] = []
         self.arm_clearances_m: list[float] = []
         self.contacts: list[str] = []
@@ -274,14 +277,20 @@ class AidalTableRobot:
                 self.contacts += [e.name for e in ents
                                   if e not in self._robot_entities and e.name not in _EXPECTED]
 
-    def _run_to(self, xy: np.ndarray, yaw: float, duration_s: float) -> None:
+    def _run_to(self, xy: np.ndarray, yaw: float, duration_s: float) -> bool:
+        """Move the pad to xy over duration_s; False if ``halt_requested`` stopped it."""
         n = max(1, math.ceil(duration_s / self.control_dt_s - 1e-9))
         start = self._cmd.copy()
         for k in range(1, n + 1):
+            if self.halt_requested():
+                self._cmd = start + (k - 1) / n * (xy - start)
+                self.halt()
+                return False
             self._tick(start + k / n * (xy - start))
         for _ in range(6):
             self._tick(xy)
         self._cmd, self._yaw = xy.copy(), math.remainder(yaw, math.tau)
+        return True
 
     def _refusal(self, xy: np.ndarray) -> str | None:
         p = shapely.Point(*xy)
@@ -306,13 +315,17 @@ class AidalTableRobot:
         target = self._cmd + d * np.array([math.cos(self._yaw), math.sin(self._yaw)])
         if (why := self._refusal(target)) is not None:
             return MotionResult(0.0, d, refused=True, reason=why)
-        self._run_to(target, self._yaw, abs(d) / self.limits.tool_speed_mps)
+        start = self._cmd.copy()
+        if not self._run_to(target, self._yaw, abs(d) / self.limits.tool_speed_mps):
+            done = float(np.linalg.norm(self._cmd - start)) * math.copysign(1, d)
+            return MotionResult(done, d, refused=True, reason="halted: e-stop or cancel")
         return MotionResult(d, d)
 
     def rotate(self, dtheta_rad: float) -> MotionResult:
         # The pad keeps its yaw: turning changes the working heading, in place.
         d = float(dtheta_rad)
-        self._run_to(self._cmd, self._yaw + d, abs(d) / self.limits.yaw_rate_rps)
+        if not self._run_to(self._cmd, self._yaw + d, abs(d) / self.limits.yaw_rate_rps):
+            return MotionResult(0.0, d, refused=True, reason="halted: e-stop or cancel")
         return MotionResult(d, d)
 
     def _object_height(self, xy: np.ndarray) -> float | None:

@@ -1,0 +1,223 @@
+"""The networked commands of the CLI: ``serve``, ``robots``, ``submit``, ``jobs``, ``cancel``,
+``estop``, ``resume``. Thin: parse, call :class:`anyuser.worker.Worker` or
+:class:`anyuser.client.Client`, render."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+from pathlib import Path
+from typing import Any
+
+from anyuser.errors import ValidationError
+
+
+def _kv(items: list[str] | None, what: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise ValidationError(f"--{what} takes KEY=VALUE, got {item!r}", code="bad_option", field=what)
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw
+    return out
+
+
+def _print_json(obj: Any) -> None:
+    print(json.dumps(obj, indent=1, default=str))
+
+
+def _state_dir() -> Path:
+    base = os.environ.get("ANYUSER_STATE_DIR") or os.path.join(
+        os.environ.get("XDG_STATE_HOME") or os.path.expanduser("~/.local/state"), "anyuser")
+    return Path(base)
+
+
+def _client(args: argparse.Namespace) -> Any:
+    from anyuser.client import Client
+
+    return Client(args.connect, args.zenoh_config, timeout_s=args.timeout)
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from anyuser.worker import Worker, WorkerConfig, wait_forever
+
+    options = _kv(args.option, "option")
+    if args.scene is not None:
+        options["category"] = args.scene
+    if args.seed is not None:
+        options["seed"] = args.seed
+    rid = args.id or args.robot
+    cfg = WorkerConfig(args.robot, rid, options, args.journal or _state_dir() / f"{rid}.sqlite",
+                       args.queue, tuple(args.listen or ()), tuple(args.connect or ()), args.zenoh_config)
+    worker = Worker(cfg)
+    worker.start()
+    print(f"serving robot {rid!r} ({args.robot}); journal {cfg.journal_path}; Ctrl-C to stop", flush=True)
+
+    def _stop(*_: Any) -> None:
+        worker._stopping.set()
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    try:
+        wait_forever(worker)
+    finally:
+        worker.stop()
+    return 0
+
+
+def cmd_robots(args: argparse.Namespace) -> int:
+    with _client(args) as c:
+        rows = []
+        for rid in c.robots():
+            try:
+                rows.append({"robot_id": rid, **c.state(rid)})
+            except Exception as exc:  # listed but not answering: say so
+                rows.append({"robot_id": rid, "error": str(exc)})
+    if args.json:
+        _print_json(rows)
+        return 0
+    if not rows:
+        print("no robots are serving (start one: anyuser serve --robot kinematic)")
+    for r in rows:
+        if "error" in r:
+            print(f"{r['robot_id']}: {r['error']}")
+            continue
+        state = "E-STOPPED" if r["estopped"] else ("busy " + r["current_job"] if r["current_job"] else "idle")
+        print(f"{r['robot_id']}: {r['robot']} ({r['platform']}, {r['work_plane']}), {state}, "
+              f"{len(r['queue'])}/{r['queue_max']} waiting, cameras: {', '.join(r['cameras']) or '-'}")
+    return 0
+
+
+def cmd_submit(args: argparse.Namespace) -> int:
+    from anyuser.job import parse_camera
+
+    sketch = json.loads(Path(args.sketch).read_text())
+    parts: dict[str, Any] = {"sketch": sketch, "text": args.text, "job_id": args.job_id,
+                             "params": _kv(args.param, "param") or None}
+    with _client(args) as c:
+        if args.snapshot:
+            parts["snapshot"] = c.photo(args.robot, args.snapshot)
+        else:
+            parts["image_png"] = Path(args.image).read_bytes()
+            if args.camera:
+                parts["camera"] = parse_camera(Path(args.camera).read_bytes())
+        ack = c.submit(args.robot, **parts)
+        if not args.wait:
+            _print_json(ack) if args.json else print(f"accepted job {ack['job_id']} "
+                                                     f"(queue position {ack['queue_position']})")
+            return 0
+        rec = _watch(c, args.robot, ack["job_id"], quiet=args.json, timeout_s=args.wait_timeout)
+    if args.json:
+        _print_json(rec)
+    return 0 if rec and rec["state"] in ("completed",) else 1
+
+
+def _watch(c: Any, robot: str, job_id: str, *, quiet: bool, timeout_s: float) -> dict[str, Any]:
+    from rich.console import Console
+    from rich.progress import Progress
+
+    console = Console(stderr=quiet)
+    with Progress(console=console, transient=True, disable=quiet) as progress:
+        task = progress.add_task(f"job {job_id}", total=100)
+        for ev in c.events(robot, job_id, timeout_s=timeout_s):
+            kind, d = ev["type"], ev.get("data", {})
+            if kind == "progress":
+                progress.update(task, completed=d.get("percent", 0))
+            elif kind == "segment_started" and not quiet:
+                progress.update(task, description=f"segment {d.get('index')}: {d.get('macro')} "
+                                                  f"({d.get('confidence', 0):.2f})")
+            elif kind == "check_under" and not quiet:
+                console.print(f"check_under: clearance {d.get('clearance_m')} m, traversable "
+                              f"{d.get('traversable')}")
+    rec = c.wait(robot, job_id, timeout_s=timeout_s)
+    if not quiet:
+        res = rec.get("result") or {}
+        console.print(f"job {job_id}: {rec['state']}" + (f" ({rec['reason']})" if rec.get("reason") else ""))
+        for s in res.get("segments", []):
+            console.print(f"  {s['index']:>2} {s['macro']:<12} {s['status']:<16} "
+                          f"{'adherent' if s['adherent'] else 'off-band'} {s.get('detail', '')[:60]}")
+    return rec
+
+
+def cmd_jobs(args: argparse.Namespace) -> int:
+    with _client(args) as c:
+        jobs = c.jobs(args.robot, args.job)
+    if args.json:
+        _print_json(jobs)
+        return 0
+    for j in jobs:
+        print(f"{j['job_id']}: {j['state']}" + (f" ({j['reason']})" if j.get("reason") else ""))
+    return 0
+
+
+def cmd_control(args: argparse.Namespace) -> int:
+    with _client(args) as c:
+        reply = c.control(args.robot, args.command, getattr(args, "job", None))
+    if args.json:
+        _print_json(reply)
+    else:
+        print(f"{args.command}: {'done' if reply['ok'] else 'nothing to do'} - {reply['detail']}")
+    return 0 if reply["ok"] else 1
+
+
+def add_remote_commands(sub: Any) -> None:
+    """Add the networked subcommands to the main parser's subparsers."""
+
+    def common(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--connect", help="Zenoh endpoints to connect to (default tcp/127.0.0.1:7447)")
+        p.add_argument("--zenoh-config", help="a Zenoh JSON5 config file (routers, TLS, credentials)")
+        p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for a reply")
+        p.add_argument("--json", action="store_true", help="machine-readable output")
+
+    s = sub.add_parser("serve", help="serve one robot on Zenoh (jobs, events, control, photos)")
+    s.add_argument("--robot", required=True, help="registered robot name (anyuser plugins)")
+    s.add_argument("--id", help="robot id on the network (default: the robot name)")
+    s.add_argument("--scene", help="scene category for household robots (e.g. living_room)")
+    s.add_argument("--seed", type=int, help="scene seed")
+    s.add_argument("--option", action="append", metavar="KEY=VALUE", help="robot factory option (JSON value)")
+    s.add_argument("--journal", help="SQLite journal (default ~/.local/state/anyuser/<id>.sqlite)")
+    s.add_argument("--queue", type=int, default=8, help="jobs waiting at most (then: busy)")
+    s.add_argument("--listen", action="append", help="Zenoh listen endpoint (repeatable)")
+    s.add_argument("--connect", action="append", help="Zenoh connect endpoint (repeatable)")
+    s.add_argument("--zenoh-config", help="a Zenoh JSON5 config file instead of the loopback defaults")
+    s.set_defaults(func=cmd_serve)
+
+    r = sub.add_parser("robots", help="list the robots serving now")
+    common(r)
+    r.set_defaults(func=cmd_robots)
+
+    m = sub.add_parser("submit", help="submit a sketch job to a robot")
+    common(m)
+    m.add_argument("--robot", required=True)
+    src = m.add_mutually_exclusive_group(required=True)
+    src.add_argument("--image", help="the photo the sketch was drawn on (PNG/JPEG)")
+    src.add_argument("--snapshot", metavar="CAMERA", help="sketch on the robot's current photo from CAMERA")
+    m.add_argument("--camera", help="camera model JSON of --image (anyuser.camera/1)")
+    m.add_argument("--sketch", required=True, help="anyuser.sketch/1 JSON")
+    m.add_argument("--text", help="optional language cue")
+    m.add_argument("--job-id", help="client job id (resubmitting it is idempotent)")
+    m.add_argument("--param", action="append", metavar="KEY=VALUE", help="execution parameter")
+    m.add_argument("--wait", action="store_true", help="stream progress and print the result")
+    m.add_argument("--wait-timeout", type=float, default=900.0)
+    m.set_defaults(func=cmd_submit)
+
+    j = sub.add_parser("jobs", help="a robot's journal")
+    common(j)
+    j.add_argument("--robot", required=True)
+    j.add_argument("--job", help="one job, with its result and transitions")
+    j.set_defaults(func=cmd_jobs)
+
+    for name, text in (("cancel", "cancel a job (the running one by default)"),
+                       ("estop", "emergency stop: halt now, refuse motion until resume"),
+                       ("resume", "allow motion again after an e-stop")):
+        c = sub.add_parser(name, help=text)
+        common(c)
+        c.add_argument("--robot", required=True)
+        if name == "cancel":
+            c.add_argument("--job", help="job id (default: the running job)")
+        c.set_defaults(func=cmd_control)

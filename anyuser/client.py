@@ -1,0 +1,177 @@
+"""``anyuser.Client``: find robots, fetch photos, submit sketch jobs and watch them, over Zenoh.
+
+    from anyuser import Client
+    with Client() as c:                      # loopback hub; Client(connect="tcp/host:7447")
+        robot = c.robots()[0]
+        photo = c.photo(robot)               # PNG, camera model, snapshot id
+        ack = c.submit(robot, sketch, snapshot=photo)
+        result = c.wait(robot, ack["job_id"])
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import queue
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from anyuser import transport as tp
+from anyuser.camera import CameraModel
+from anyuser.errors import AnyuserError
+from anyuser.journal import FINAL
+
+FINAL_EVENTS = frozenset({"finished", "failed", "cancelled", "interrupted"})
+
+
+class RemoteError(AnyuserError):
+    """A robot answered with an ``anyuser.error/1`` message (its code, message, field)."""
+
+
+@dataclass(frozen=True)
+class Photo:
+    """A photo a robot served: the image users sketch on."""
+
+    robot_id: str
+    id: str
+    camera_name: str
+    png: bytes
+    camera: CameraModel
+
+
+class Client:
+    """A client session on the AnyUser key space.
+
+    Args:
+        connect: Zenoh endpoints (comma-separated); default the loopback hub.
+        zenoh_config: A Zenoh JSON5 config file (routers, TLS, credentials).
+        timeout_s: How long a request waits for its reply.
+    """
+
+    def __init__(self, connect: str | None = None, zenoh_config: str | Path | None = None,
+                 timeout_s: float = 10.0):
+        self.session = tp.open_client(connect, zenoh_config)
+        self.timeout_s = timeout_s
+
+    def close(self) -> None:
+        self.session.close()
+
+    def __enter__(self) -> Client:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    # -- requests --------------------------------------------------------------------
+    def _get(self, key: str, payload: bytes | None = None, *, what: str) -> dict[str, Any]:
+        replies = list(self.session.get(key, payload=payload, timeout=self.timeout_s))
+        for r in replies:
+            if r.ok is not None:
+                msg = json.loads(bytes(r.ok.payload.to_bytes()))
+                if msg.get("schema") == "anyuser.error/1":
+                    raise RemoteError(msg["message"], code=msg["code"], field=msg.get("field"))
+                return msg
+        raise tp.TransportError(f"no reply to {what} ({key}): the robot is absent, or access was "
+                                "denied", code="no_reply", field="robot")
+
+    def robots(self) -> list[str]:
+        """Ids of the robots serving now (their liveliness tokens)."""
+        replies = self.session.liveliness().get(tp.presence_key(), timeout=self.timeout_s)
+        return sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok is not None)
+
+    def state(self, robot_id: str) -> dict[str, Any]:
+        return self._get(tp.state_key(robot_id), what="state")
+
+    def photo(self, robot_id: str, camera: str | None = None) -> Photo:
+        """A fresh photo from the robot's camera (its first, if not named)."""
+        name = camera or self.state(robot_id)["cameras"][0]
+        msg = self._get(tp.camera_key(robot_id, name), what="photo")
+        return Photo(robot_id, msg["id"], name, base64.b64decode(msg["image"]["data_b64"]),
+                     CameraModel.from_dict({**msg["camera"], "schema": "anyuser.camera/1"}))
+
+    def submit(self, robot_id: str, job: dict[str, Any] | bytes | None = None, *,
+               sketch: dict[str, Any] | None = None, snapshot: Photo | None = None,
+               image_png: bytes | None = None, camera: CameraModel | None = None,
+               text: str | None = None, job_id: str | None = None,
+               params: dict[str, Any] | None = None) -> dict[str, Any]:
+        """Submit a job: a complete ``anyuser.job/1`` message, or its parts. Returns the ack.
+
+        Raises:
+            RemoteError: The robot refused it (``busy``, a validation error, ...).
+        """
+        if job is None:
+            job = {"schema": "anyuser.job/1", "sketch": sketch}
+            if snapshot is not None:
+                job["snapshot"] = {"camera": snapshot.camera_name, "id": snapshot.id}
+            if image_png is not None:
+                job["image"] = {"data_b64": base64.b64encode(image_png).decode(), "media_type": "image/png"}
+            if camera is not None:
+                job["camera"] = camera.to_dict()
+            for k, v in (("text", text), ("job_id", job_id), ("params", params)):
+                if v is not None:
+                    job[k] = v
+        payload = job if isinstance(job, bytes) else json.dumps(job).encode()
+        return self._get(tp.job_key(robot_id), payload, what="job submission")
+
+    def control(self, robot_id: str, command: str, job_id: str | None = None) -> dict[str, Any]:
+        body = {"schema": "anyuser.control/1", "command": command}
+        if job_id is not None:
+            body["job_id"] = job_id
+        return self._get(tp.control_key(robot_id), json.dumps(body).encode(), what=command)
+
+    def cancel(self, robot_id: str, job_id: str | None = None) -> dict[str, Any]:
+        return self.control(robot_id, "cancel", job_id)
+
+    def estop(self, robot_id: str) -> dict[str, Any]:
+        return self.control(robot_id, "estop")
+
+    def resume(self, robot_id: str) -> dict[str, Any]:
+        return self.control(robot_id, "resume")
+
+    def jobs(self, robot_id: str, job_id: str | None = None) -> list[dict[str, Any]]:
+        key = tp.jobs_key(robot_id) + (f"?job_id={job_id}" if job_id else "")
+        return self._get(key, what="jobs")["jobs"]
+
+    # -- events ----------------------------------------------------------------------
+    def events(self, robot_id: str, job_id: str, timeout_s: float | None = None) -> Iterator[dict[str, Any]]:
+        """Every event of a job from now on, starting with the latest one already published,
+        until its final event (``finished``, ``failed``, ``cancelled``, ``interrupted``)."""
+        inbox: queue.Queue = queue.Queue()
+        sub = self.session.declare_subscriber(tp.event_key(robot_id, job_id),
+                                              lambda s: inbox.put(bytes(s.payload.to_bytes())))
+        try:
+            # the latest event (a late joiner's first): subscribe first, then ask, so none is missed
+            for r in self.session.get(tp.event_key(robot_id, job_id), timeout=self.timeout_s):
+                if r.ok is not None:
+                    inbox.put(bytes(r.ok.payload.to_bytes()))
+            seen = -1
+            deadline = None if timeout_s is None else time.monotonic() + timeout_s
+            while True:
+                left = None if deadline is None else max(0.0, deadline - time.monotonic())
+                try:
+                    ev = json.loads(inbox.get(timeout=left))
+                except queue.Empty:
+                    raise tp.TransportError(f"no final event for job {job_id} within {timeout_s} s",
+                                            code="timeout", field="job_id") from None
+                if ev["seq"] <= seen:
+                    continue  # the cached latest event can arrive twice
+                seen = ev["seq"]
+                yield ev
+                if ev["type"] in FINAL_EVENTS:
+                    return
+        finally:
+            sub.undeclare()
+
+    def wait(self, robot_id: str, job_id: str, timeout_s: float = 600.0) -> dict[str, Any]:
+        """Block until the job ends; returns its journal record with the result."""
+        for _ in self.events(robot_id, job_id, timeout_s=timeout_s):
+            pass
+        deadline = time.monotonic() + 5.0
+        while True:  # the journal is written before the final event; re-read if a reply raced it
+            (rec,) = self.jobs(robot_id, job_id) or [None]
+            if (rec is not None and rec["state"] in FINAL) or time.monotonic() > deadline:
+                return rec
+            time.sleep(0.05)

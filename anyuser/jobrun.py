@@ -1,0 +1,84 @@
+"""One journaled job on a worker's robot thread: plan, execute, publish, journal.
+
+The executor's events become ``anyuser.event/1`` messages: ``started``, ``segment_started``
+(macro, confidence), ``obstacle``, ``check_under`` (measured clearance, traversable),
+``safety``, ``segment_finished`` (outcome), ``progress`` (percent), and one final
+``finished`` (result summary), ``cancelled`` or ``failed`` (reason).
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import TYPE_CHECKING, Any
+
+import msgspec
+
+from anyuser.errors import AnyuserError
+from anyuser.job import parse_job
+from anyuser.pipeline import result_message, run_job
+
+if TYPE_CHECKING:
+    from anyuser.worker import Worker
+
+log = logging.getLogger(__name__)
+_PASS = ("segment_started", "segment_finished", "progress", "obstacle", "safety", "under_obstacle")
+
+
+def execute(worker: Worker, job_id: str) -> None:
+    """Run a queued job to its end state; never raises."""
+    journal = worker.journal
+    payload = journal.payload(job_id)
+    if payload is None:
+        return
+    journal.transition(job_id, "running")
+    worker._emit(job_id, "started", pose=worker._pose_now())
+    try:
+        job = parse_job(payload, catalog=worker.catalog)
+        defaults = dict(worker.spec.default_params)
+        h_clear = job.execution_params(defaults).h_clearance_m
+        camera = None if job.camera is not None else _snapshot_camera(worker)
+
+        def on_event(ev: dict[str, Any]) -> None:
+            kind = ev.get("type")
+            data = {k: v for k, v in ev.items() if k != "type"}
+            if kind == "clearance":
+                c = ev.get("clearance_m")
+                worker._emit(job_id, "check_under", clearance_m=c,
+                             traversable=None if c is None else bool(c >= h_clear), pose=ev.get("pose"))
+            elif kind in _PASS:
+                worker._emit(job_id, kind, **data)
+
+        run = run_job(job, worker.robot, camera=camera, catalog=worker.catalog, robot_defaults=defaults,
+                      should_stop=worker._should_stop, on_event=on_event)
+    except AnyuserError as exc:
+        journal.transition(job_id, "failed", exc.message)
+        worker._emit(job_id, "failed", reason=exc.message, code=exc.code, field=exc.field)
+        return
+    except Exception as exc:  # a broken plugin must not take the worker down
+        log.exception("job %s failed", job_id)
+        journal.transition(job_id, "failed", f"{type(exc).__name__}: {exc}")
+        worker._emit(job_id, "failed", reason=f"{type(exc).__name__}: {exc}", code="execution_error")
+        return
+    result = msgspec.to_builtins(result_message(job_id, run))
+    state = run.result.status
+    if state == "cancelled":
+        estop = worker._estop.is_set()
+        reason = "e-stop" if estop else "cancelled by a client"
+        if estop and worker.estop_log:
+            worker.estop_log[-1]["pose_halted"] = worker._pose_now()
+        journal.transition(job_id, "cancelled", reason, result=result)
+        worker._emit(job_id, "cancelled", reason=reason, pose=worker._pose_now(),
+                     estop=worker.estop_log[-1] if estop and worker.estop_log else None)
+        return
+    journal.transition(job_id, state, None, result=result)
+    worker._emit(job_id, "finished", state=state, corners=result["corners"],
+                 length_category=result["length_category"], n_segments=len(result["segments"]),
+                 metrics=result["metrics"],
+                 macros=[s["macro"] for s in result["segments"]])
+
+
+def _snapshot_camera(worker: Worker) -> Any:
+    if not hasattr(worker.robot, "camera_model"):
+        raise AnyuserError(f"robot {worker.id!r} has no camera: send the image and its camera model",
+                           code="no_camera", field="snapshot")
+    return worker.robot.camera_model()

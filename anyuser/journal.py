@@ -1,0 +1,191 @@
+"""The job journal: every accepted job, its state transitions and its result, in SQLite (WAL).
+
+A job is written before its ack is sent, so nothing acknowledged is lost when the worker
+dies. On open, jobs that were ``queued`` stay queued (the worker runs them again) and
+jobs that were ``running`` become ``interrupted``. Resubmitting a job id with the same
+payload returns the original record (idempotent); with a different payload it is a
+conflict.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sqlite3
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from anyuser.errors import ValidationError
+
+STATES = ("queued", "running", "completed", "partial", "cancelled", "failed", "interrupted")
+FINAL = frozenset(STATES[2:])
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS jobs (
+    job_id TEXT PRIMARY KEY,
+    robot_id TEXT NOT NULL,
+    digest TEXT NOT NULL,
+    payload BLOB NOT NULL,
+    state TEXT NOT NULL,
+    accepted_ms INTEGER NOT NULL,
+    updated_ms INTEGER NOT NULL,
+    queue_position INTEGER NOT NULL,
+    result TEXT,
+    reason TEXT
+);
+CREATE TABLE IF NOT EXISTS transitions (
+    job_id TEXT NOT NULL REFERENCES jobs(job_id),
+    state TEXT NOT NULL,
+    t_ms INTEGER NOT NULL,
+    detail TEXT
+);
+CREATE INDEX IF NOT EXISTS transitions_job ON transitions(job_id);
+"""
+
+
+def now_ms() -> int:
+    return int(time.time() * 1000)
+
+
+def digest(payload: bytes) -> str:
+    return hashlib.sha256(payload).hexdigest()
+
+
+@dataclass(frozen=True)
+class JobRecord:
+    """One journaled job."""
+
+    job_id: str
+    robot_id: str
+    digest: str
+    state: str
+    accepted_ms: int
+    updated_ms: int
+    queue_position: int
+    reason: str | None = None
+    result: dict[str, Any] | None = None
+
+    def to_dict(self, *, with_result: bool = False) -> dict[str, Any]:
+        d = {"job_id": self.job_id, "robot_id": self.robot_id, "state": self.state,
+             "digest": self.digest, "accepted_at_ms": self.accepted_ms, "updated_at_ms": self.updated_ms,
+             "queue_position": self.queue_position, "reason": self.reason}
+        if with_result:
+            d["result"] = self.result
+        return d
+
+
+class Journal:
+    """SQLite journal of one worker (safe to use from several threads).
+
+    Args:
+        path: Database file (created with its folder); ``:memory:`` for a throwaway one.
+        robot_id: The worker's robot id (recorded with each job).
+    """
+
+    def __init__(self, path: str | Path, robot_id: str):
+        if str(path) != ":memory:":
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+        self.path = str(path)
+        self.robot_id = robot_id
+        self._lock = threading.Lock()
+        self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: durable across process kills
+        self._db.executescript(_SCHEMA)
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    def recover(self) -> tuple[list[JobRecord], list[JobRecord]]:
+        """After a restart: mark running jobs interrupted. Returns (interrupted, still queued)."""
+        with self._lock:
+            rows = self._db.execute("SELECT job_id FROM jobs WHERE state='running' AND robot_id=?",
+                                    (self.robot_id,)).fetchall()
+        for (job_id,) in rows:
+            self.transition(job_id, "interrupted", "the worker stopped while the job ran")
+        return ([r for r in (self.get(j) for (j,) in rows) if r is not None],
+                self.list(states=("queued",)))
+
+    def accept(self, job_id: str, payload: bytes, queue_position: int) -> tuple[JobRecord, bool]:
+        """Journal a new job (state ``queued``). Returns (record, created); an existing id
+        with the same payload returns its record and False.
+
+        Raises:
+            ValidationError: ``job_id_conflict`` when the id exists with another payload.
+        """
+        d = digest(payload)
+        t = now_ms()
+        with self._lock:
+            row = self._db.execute("SELECT digest FROM jobs WHERE job_id=?", (job_id,)).fetchone()
+            if row is None:
+                self._db.execute("BEGIN IMMEDIATE")
+                self._db.execute("INSERT INTO jobs VALUES (?,?,?,?,?,?,?,?,NULL,NULL)",
+                                 (job_id, self.robot_id, d, payload, "queued", t, t, queue_position))
+                self._db.execute("INSERT INTO transitions VALUES (?,?,?,?)", (job_id, "queued", t, None))
+                self._db.execute("COMMIT")
+                created = True
+            elif row[0] != d:
+                raise ValidationError(f"job id {job_id!r} was already used for another job",
+                                      code="job_id_conflict", field="job_id")
+            else:
+                created = False
+        rec = self.get(job_id)
+        assert rec is not None
+        return rec, created
+
+    def transition(self, job_id: str, state: str, detail: str | None = None,
+                   result: dict[str, Any] | None = None) -> None:
+        if state not in STATES:
+            raise ValueError(f"unknown job state {state!r}")
+        t = now_ms()
+        with self._lock:
+            self._db.execute("BEGIN IMMEDIATE")
+            if result is not None:
+                self._db.execute("UPDATE jobs SET state=?, updated_ms=?, reason=?, result=? WHERE job_id=?",
+                                 (state, t, detail, json.dumps(result), job_id))
+            else:
+                self._db.execute("UPDATE jobs SET state=?, updated_ms=?, reason=? WHERE job_id=?",
+                                 (state, t, detail, job_id))
+            self._db.execute("INSERT INTO transitions VALUES (?,?,?,?)", (job_id, state, t, detail))
+            self._db.execute("COMMIT")
+
+    def payload(self, job_id: str) -> bytes | None:
+        with self._lock:
+            row = self._db.execute("SELECT payload FROM jobs WHERE job_id=?", (job_id,)).fetchone()
+        return None if row is None else bytes(row[0])
+
+    def get(self, job_id: str) -> JobRecord | None:
+        with self._lock:
+            row = self._db.execute("SELECT job_id, robot_id, digest, state, accepted_ms, updated_ms, "
+                                   "queue_position, reason, result FROM jobs WHERE job_id=?",
+                                   (job_id,)).fetchone()
+        return None if row is None else _record(row)
+
+    def transitions(self, job_id: str) -> list[tuple[str, int, str | None]]:
+        with self._lock:
+            return [tuple(r) for r in self._db.execute(
+                "SELECT state, t_ms, detail FROM transitions WHERE job_id=? ORDER BY rowid", (job_id,))]
+
+    def list(self, *, states: tuple[str, ...] | None = None, limit: int = 200) -> list[JobRecord]:
+        """Jobs of this robot, oldest first (the last ``limit``)."""
+        q = ("SELECT job_id, robot_id, digest, state, accepted_ms, updated_ms, queue_position, reason, "
+             "NULL FROM jobs WHERE robot_id=?")
+        args: list[Any] = [self.robot_id]
+        if states:
+            q += f" AND state IN ({','.join('?' * len(states))})"
+            args += list(states)
+        q += " ORDER BY rowid DESC LIMIT ?"
+        args.append(limit)
+        with self._lock:
+            rows = self._db.execute(q, args).fetchall()
+        return [_record(r) for r in reversed(rows)]
+
+
+def _record(row: tuple[Any, ...]) -> JobRecord:
+    job_id, robot_id, dg, state, acc, upd, qpos, reason, result = row
+    return JobRecord(job_id, robot_id, dg, state, acc, upd, qpos, reason,
+                     json.loads(result) if result else None)

@@ -1,0 +1,88 @@
+"""Start ``anyuser serve`` workers as subprocesses on free loopback ports (tests, benchmarks)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@dataclass
+class WorkerProcess:
+    """A running ``anyuser serve`` subprocess."""
+
+    robot_id: str
+    endpoint: str
+    journal: Path
+    args: list[str]
+    proc: subprocess.Popen = field(repr=False)
+    log_path: Path = field(repr=False)
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+    def kill(self) -> None:
+        """SIGKILL: no clean-up runs (what a crash or power loss does)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGKILL)
+            self.proc.wait(10)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(20)
+            except subprocess.TimeoutExpired:
+                self.kill()
+
+
+def start_worker(robot: str, robot_id: str, workdir: Path, *, endpoint: str | None = None,
+                 connect: str | None = None, extra: list[str] | None = None, journal: Path | None = None,
+                 ready_timeout_s: float = 120.0, env: dict[str, str] | None = None) -> WorkerProcess:
+    """Start a worker and wait until it answers on its endpoint.
+
+    Args:
+        robot: Registered robot name.
+        robot_id: Its id on the network.
+        workdir: Where the journal and the log go.
+        endpoint: Listen endpoint (default: a free loopback port).
+        connect: An endpoint to connect to (another worker) as well.
+        extra: More ``anyuser serve`` arguments (``--scene``, ``--option``, ``--zenoh-config``).
+    """
+    workdir.mkdir(parents=True, exist_ok=True)
+    endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
+    journal = journal or workdir / f"{robot_id}.sqlite"
+    args = [str(Path(sys.executable).with_name("anyuser")), "serve", "--robot", robot, "--id", robot_id,
+            "--journal", str(journal), "--listen", endpoint, *(["--connect", connect] if connect else []),
+            *(extra or [])]
+    log_path = workdir / f"{robot_id}.log"
+    proc = subprocess.Popen(args, stdout=log_path.open("ab"), stderr=subprocess.STDOUT,
+                            env={**os.environ, **(env or {})})
+    wp = WorkerProcess(robot_id, endpoint, journal, args, proc, log_path)
+    deadline = time.monotonic() + ready_timeout_s
+    while "serving robot" not in wp.log():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            wp.stop()
+            raise RuntimeError(f"worker {robot_id} did not start:\n{wp.log()}")
+        time.sleep(0.1)
+    return wp
+
+
+def restart(wp: WorkerProcess, **kw: Any) -> WorkerProcess:
+    """Start the same worker again (same id, endpoint, journal)."""
+    robot = wp.args[wp.args.index("--robot") + 1]
+    extra = wp.args[wp.args.index("--listen") + 2:]
+    return start_worker(robot, wp.robot_id, wp.journal.parent, endpoint=wp.endpoint, journal=wp.journal,
+                        extra=extra, **kw)

@@ -1,0 +1,142 @@
+"""Zenoh sessions and the AnyUser key space (DESIGN §6).
+
+Defaults keep everything on this host: workers are peers that listen on loopback (the
+first one on the hub endpoint ``tcp/127.0.0.1:7447``, later ones on a free port,
+connected to the hub), with multicast scouting off; clients (CLI, tablet bridge,
+scripts) open in client mode and connect to the hub. Nothing is exposed beyond
+127.0.0.1. A Zenoh JSON5 config file (``--zenoh-config``, or ``ANYUSER_ZENOH_CONFIG``)
+replaces these defaults for routers, TLS, authentication and access control
+(docs/protocol.md, examples/zenoh/).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from anyuser.errors import AnyuserError
+
+log = logging.getLogger(__name__)
+
+PREFIX = "anyuser/@v1"
+HUB_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+class TransportError(AnyuserError):
+    """A Zenoh session could not be opened, or a robot did not answer."""
+
+    code = "transport_error"
+
+
+# -- key space --------------------------------------------------------------------------
+def presence_key(robot_id: str = "*") -> str:
+    return f"{PREFIX}/presence/robot/{robot_id}"
+
+
+def job_key(robot_id: str) -> str:
+    return f"{PREFIX}/robot/{robot_id}/job"
+
+
+def event_key(robot_id: str, job_id: str = "*") -> str:
+    return f"{PREFIX}/robot/{robot_id}/job/{job_id}/event"
+
+
+def control_key(robot_id: str) -> str:
+    return f"{PREFIX}/robot/{robot_id}/control"
+
+
+def state_key(robot_id: str) -> str:
+    return f"{PREFIX}/robot/{robot_id}/state"
+
+
+def camera_key(robot_id: str, name: str = "*") -> str:
+    return f"{PREFIX}/robot/{robot_id}/camera/{name}"
+
+
+def jobs_key(robot_id: str) -> str:
+    return f"{PREFIX}/robot/{robot_id}/jobs"
+
+
+# -- sessions ---------------------------------------------------------------------------
+def _endpoints(value: str | Sequence[str] | None, env: str) -> list[str]:
+    if value is None:
+        value = os.environ.get(env)
+    if value is None:
+        return []
+    if isinstance(value, str):
+        return [v.strip() for v in value.split(",") if v.strip()]
+    return list(value)
+
+
+def make_config(*, mode: str = "client", listen: Sequence[str] = (), connect: Sequence[str] = (),
+                config_file: str | Path | None = None) -> Any:
+    """A ``zenoh.Config``: from ``config_file`` if given (endpoints given here are added),
+    else loopback defaults with multicast scouting off."""
+    import zenoh
+
+    path = config_file or os.environ.get("ANYUSER_ZENOH_CONFIG")
+    if path:
+        try:
+            cfg = zenoh.Config.from_file(str(path))
+        except Exception as exc:
+            raise TransportError(f"cannot read Zenoh config {path}: {exc}", field="zenoh_config") from exc
+    else:
+        cfg = zenoh.Config()
+        cfg.insert_json5("mode", json.dumps(mode))
+        cfg.insert_json5("scouting/multicast/enabled", "false")
+        cfg.insert_json5("connect/timeout_ms", "3000")
+    if listen:
+        cfg.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if connect:
+        cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    return cfg
+
+
+def open_client(connect: str | Sequence[str] | None = None, config_file: str | Path | None = None) -> Any:
+    """A client session connected to the hub (or ``connect``: endpoints, comma-separated)."""
+    import zenoh
+
+    endpoints = _endpoints(connect, "ANYUSER_ZENOH_CONNECT") or ([] if config_file else [HUB_ENDPOINT])
+    try:
+        return zenoh.open(make_config(mode="client", connect=endpoints, config_file=config_file))
+    except Exception as exc:
+        where = ", ".join(endpoints) or "the configured endpoints"
+        raise TransportError(f"cannot reach a Zenoh peer at {where}: {exc}. Is a worker running "
+                             "(anyuser serve)?", field="connect") from exc
+
+
+def open_worker(listen: str | Sequence[str] | None = None, connect: str | Sequence[str] | None = None,
+                config_file: str | Path | None = None) -> Any:
+    """A worker's peer session. Without endpoints: take the hub endpoint if it is free,
+    else a free loopback port connected to the hub (so a second worker joins the first)."""
+    import zenoh
+
+    listen_eps = _endpoints(listen, "ANYUSER_ZENOH_LISTEN")
+    connect_eps = _endpoints(connect, "ANYUSER_ZENOH_CONNECT")
+    if config_file or listen_eps or connect_eps:
+        try:
+            return zenoh.open(make_config(mode="peer", listen=listen_eps, connect=connect_eps,
+                                          config_file=config_file))
+        except Exception as exc:
+            raise TransportError(f"cannot open the worker's Zenoh session: {exc}", field="listen") from exc
+    try:
+        return zenoh.open(make_config(mode="peer", listen=[HUB_ENDPOINT]))
+    except Exception:
+        log.info("%s is taken: joining it from a free loopback port", HUB_ENDPOINT)
+    try:
+        return zenoh.open(make_config(mode="peer", listen=["tcp/127.0.0.1:0"], connect=[HUB_ENDPOINT]))
+    except Exception as exc:
+        raise TransportError(f"cannot open the worker's Zenoh session: {exc}", field="listen") from exc
+
+
+def reply_json(query: Any, key: str, obj: Any) -> None:
+    """Answer a query with a JSON payload (msgspec struct or plain data)."""
+    import msgspec
+    import zenoh
+
+    data = obj if isinstance(obj, bytes | bytearray) else msgspec.json.encode(obj)
+    query.reply(key, bytes(data), encoding=zenoh.Encoding.APPLICATION_JSON)

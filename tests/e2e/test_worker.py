@@ -1,0 +1,221 @@
+"""Robot workers over Zenoh on loopback: jobs, events, control, journal, concurrency."""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from anyuser.client import Client, RemoteError
+from anyuser.demo import draw_on_camera
+from anyuser.testing.workers import restart, start_worker
+
+pytestmark = pytest.mark.e2e
+ROOT = Path(__file__).resolve().parents[2]
+EX = ROOT / "examples"
+LINE = {"schema": "anyuser.sketch/1", "width": 640, "height": 480,
+        "strokes": [[[100, 400], [300, 400], [500, 400]]]}
+
+
+def _kinematic_job(job_id: str | None = None, **extra) -> dict:
+    cam = json.loads((EX / "living_room" / "camera.json").read_text())
+    job = {"schema": "anyuser.job/1", "sketch": json.loads((EX / "living_room" / "sketch.json").read_text()),
+           "camera": cam, **extra}
+    if job_id:
+        job["job_id"] = job_id
+    return job
+
+
+@pytest.fixture(scope="module")
+def aidal_worker(tmp_path_factory):
+    wp = start_worker("realman_aidal", "aidal", tmp_path_factory.mktemp("aidal"),
+                      extra=["--scene", "living_room", "--seed", "4", "--option", "start=[1.2, 2.0, 0.0]",
+                             "--option", "time_scale=0.25"])  # 4× real time
+    yield wp
+    wp.stop()
+
+
+@pytest.fixture
+def slow_worker(tmp_path):
+    """A kinematic robot moving at a tenth of real time: jobs last a few seconds."""
+    wp = start_worker("kinematic", "slow", tmp_path, extra=["--option", "time_scale=0.1",
+                                                            "--option", "start=[0, 0, 0]"])
+    yield wp
+    wp.stop()
+
+
+def test_submit_ack_events_result_on_the_sapien_aidal(aidal_worker):
+    scene = json.loads((EX / "aidal_living_room" / "scene.json").read_text())
+    with Client(aidal_worker.endpoint) as c:
+        assert c.robots() == ["aidal"]
+        photo = c.photo("aidal")
+        assert photo.png[:4] == b"\x89PNG" and photo.camera.name == "room"
+        sketch = draw_on_camera(scene["sketch_world"], photo.camera).to_dict()
+        t0 = time.perf_counter()
+        ack = c.submit("aidal", sketch=sketch, snapshot=photo, text=scene["text"])
+        ack_s = time.perf_counter() - t0
+        assert ack["schema"] == "anyuser.ack/1" and ack["queue_position"] == 0
+        events = list(c.events("aidal", ack["job_id"], timeout_s=300))
+        rec = c.wait("aidal", ack["job_id"])
+    kinds = [e["type"] for e in events]
+    assert kinds[-1] == "finished" and "started" in kinds and "progress" in kinds
+    assert [e["seq"] for e in events] == sorted({e["seq"] for e in events})  # in order, none twice
+    started = next(e for e in events if e["type"] == "segment_started")
+    assert {"macro", "confidence", "index"} <= set(started["data"])
+    check = [e for e in events if e["type"] == "check_under"]
+    assert check and check[0]["data"]["clearance_m"] == pytest.approx(0.35, abs=0.03)
+    assert check[0]["data"]["traversable"] is False
+    assert rec["state"] == "completed" and rec["result"]["schema"] == "anyuser.result/1"
+    assert all(s["adherent"] for s in rec["result"]["segments"])
+    assert ack_s < 1.0
+
+
+def test_estop_halts_the_base_within_5_cm_and_refuses_motion_until_resume(aidal_worker):
+    with Client(aidal_worker.endpoint) as c:
+        photo = c.photo("aidal")
+        # a long straight mop path across the open floor, from where the robot stands
+        x, y, _ = c.state("aidal")["pose"]
+        sketch = draw_on_camera({"strokes": [{"points": [[x, y], [x, y - 1.0]]}]}, photo.camera).to_dict()
+        ack = c.submit("aidal", sketch=sketch, snapshot=photo)
+        for ev in c.events("aidal", ack["job_id"], timeout_s=120):
+            if ev["type"] == "segment_started":  # driving now, at 0.30 m/s (simulated)
+                reply = c.estop("aidal")
+                assert reply["ok"] and reply["estopped"]
+            if ev["type"] in ("cancelled", "finished", "failed"):
+                final = ev
+                break
+        assert final["type"] == "cancelled" and final["data"]["reason"] == "e-stop"
+        stop = final["data"]["estop"]
+        moved = math.dist(stop["pose_at_request"][:2], stop["pose_halted"][:2])
+        assert moved <= 0.05
+        assert c.state("aidal")["estopped"] is True
+        # while e-stopped a job is accepted but does not start
+        ack2 = c.submit("aidal", sketch=sketch, snapshot=photo)
+        time.sleep(1.0)
+        assert c.jobs("aidal", ack2["job_id"])[0]["state"] == "queued"
+        assert c.resume("aidal")["estopped"] is False
+        assert c.wait("aidal", ack2["job_id"], timeout_s=300)["state"] in ("completed", "partial")
+
+
+def test_malformed_payloads_get_structured_errors_and_the_worker_keeps_serving(slow_worker):
+    bad = [b"", b"not json", b"[1, 2]", b'{"schema": "anyuser.job/9"}',
+           json.dumps({"schema": "anyuser.job/1"}),
+           json.dumps({"schema": "anyuser.job/1", "sketch": {**LINE, "strokes": [[[1, 2]]]}}),
+           json.dumps({"schema": "anyuser.job/1", "sketch": LINE, "params": {"d_step_m": -1}}),
+           json.dumps({"schema": "anyuser.job/1", "sketch": LINE, "robot": "someone_else"}),
+           json.dumps({"schema": "anyuser.job/1", "sketch": LINE, "snapshot": {"camera": "nope"}}),
+           json.dumps(_kinematic_job("dup")), json.dumps({**_kinematic_job("dup"), "text": "other"})]
+    with Client(slow_worker.endpoint) as c:
+        codes = []
+        for payload in bad:
+            try:
+                ack = c.submit("slow", payload.encode() if isinstance(payload, str) else payload)
+                codes.append(("ack", ack["job_id"]))
+            except RemoteError as exc:
+                assert exc.code and exc.message
+                codes.append((exc.code, exc.field))
+        assert codes == [("invalid_json", "$"), ("invalid_json", "$"), ("invalid_type", "$"),
+                         ("unsupported_schema", "schema"), ("missing_field", "sketch"),
+                         ("stroke_too_short", "sketch.strokes[0]"), ("param_out_of_range", "params.d_step_m"),
+                         ("unknown_robot", "robot"), ("unknown_camera", "snapshot.camera"), ("ack", "dup"),
+                         ("job_id_conflict", "job_id")]
+        # the same job again is idempotent: the original ack
+        again = c.submit("slow", _kinematic_job("dup"))
+        assert again["job_id"] == "dup" and again["queue_position"] == 0
+        assert c.wait("slow", "dup", timeout_s=120)["state"] == "completed"
+
+
+def test_cancel_a_running_and_a_queued_job(slow_worker):
+    with Client(slow_worker.endpoint) as c:
+        a = c.submit("slow", _kinematic_job("a"))
+        b = c.submit("slow", _kinematic_job("b"))
+        assert b["queue_position"] == 1
+        assert c.cancel("slow", "b")["ok"]
+        for ev in c.events("slow", "a", timeout_s=60):
+            if ev["type"] == "segment_finished":
+                assert c.cancel("slow")["job_id"] == "a"
+        assert c.wait("slow", "a")["state"] == "cancelled"
+        assert c.jobs("slow", "b")[0]["state"] == "cancelled"
+        assert not c.cancel("slow")["ok"]  # nothing running now
+        assert a["job_id"] == "a"
+
+
+def test_sigkill_mid_job_then_restart_reports_interrupted(tmp_path):
+    wp = start_worker("kinematic", "crashy", tmp_path, extra=["--option", "time_scale=0.2"])
+    try:
+        with Client(wp.endpoint) as c:
+            c.submit("crashy", _kinematic_job("victim"))
+            c.submit("crashy", _kinematic_job("next"))
+            for ev in c.events("crashy", "victim", timeout_s=60):
+                if ev["type"] == "segment_finished":
+                    break
+            wp.kill()
+        wp = restart(wp)
+        with Client(wp.endpoint) as c:
+            (rec,) = c.jobs("crashy", "victim")
+            assert rec["state"] == "interrupted"
+            assert [s for s, *_ in rec["transitions"]] == ["queued", "running", "interrupted"]
+            (last,) = list(c.events("crashy", "victim", timeout_s=10))
+            assert last["type"] == "interrupted"
+            # the job still queued at the crash was not lost: it runs after the restart
+            assert c.wait("crashy", "next", timeout_s=120)["state"] == "completed"
+    finally:
+        wp.stop()
+
+
+def test_two_robots_served_at_once(tmp_path):
+    a = start_worker("kinematic", "k1", tmp_path)
+    b = start_worker("kinematic", "k2", tmp_path, connect=a.endpoint)
+    try:
+        with Client(a.endpoint) as c:
+            deadline = time.monotonic() + 10
+            while c.robots() != ["k1", "k2"] and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert c.robots() == ["k1", "k2"]
+            acks = {rid: c.submit(rid, _kinematic_job(f"on-{rid}")) for rid in ("k1", "k2")}
+            for rid, ack in acks.items():
+                assert c.wait(rid, ack["job_id"])["state"] == "completed"
+                assert [j["job_id"] for j in c.jobs(rid)] == [f"on-{rid}"]
+    finally:
+        b.stop()
+        a.stop()
+        assert b.proc.returncode == 0 and a.proc.returncode == 0
+
+
+def test_200_rapid_submissions_from_4_clients_each_get_exactly_one_answer(tmp_path):
+    wp = start_worker("kinematic", "rush", tmp_path, extra=["--queue", "8", "--option", "time_scale=0.02"])
+    answers: list[tuple[str, str]] = []
+    lock = threading.Lock()
+
+    def client(k: int) -> None:
+        with Client(wp.endpoint) as c:
+            for i in range(50):
+                jid = f"c{k}-{i}"
+                try:
+                    got = (jid, "ack" if c.submit("rush", _kinematic_job(jid))["job_id"] == jid else "wrong")
+                except RemoteError as exc:
+                    got = (jid, exc.code)
+                with lock:
+                    answers.append(got)
+
+    try:
+        threads = [threading.Thread(target=client, args=(k,)) for k in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(300)
+        assert len(answers) == 200 and len({j for j, _ in answers}) == 200  # one answer each
+        kinds = Counter(kind for _, kind in answers)
+        assert set(kinds) <= {"ack", "busy"} and kinds["ack"] >= 8
+        acked = {j for j, kind in answers if kind == "ack"}
+        with Client(wp.endpoint) as c:
+            for jid in acked:  # every acknowledged job runs to its end: none is lost
+                assert c.wait("rush", jid, timeout_s=300)["state"] == "completed"
+            assert {j["job_id"] for j in c.jobs("rush")} == acked  # busy ones were never journaled
+    finally:
+        wp.stop()
