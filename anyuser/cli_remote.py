@@ -165,6 +165,26 @@ def cmd_control(args: argparse.Namespace) -> int:
     return 0 if reply["ok"] else 1
 
 
+def _raise_interrupt(*_: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def cmd_tablet(args: argparse.Namespace) -> int:
+    from anyuser.tablet import TabletServer
+
+    with _client(args) as c:
+        server = TabletServer(c, args.host, args.port)
+        print(f"tablet page: {server.url} (robots via Zenoh); Ctrl-C to stop", flush=True)
+        signal.signal(signal.SIGTERM, _raise_interrupt)
+        try:
+            server.serve_forever()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            server.httpd.server_close()
+    return 0
+
+
 def add_remote_commands(sub: Any) -> None:
     """Add the networked subcommands to the main parser's subparsers."""
 
@@ -211,6 +231,12 @@ def add_remote_commands(sub: Any) -> None:
     j.add_argument("--robot", required=True)
     j.add_argument("--job", help="one job, with its result and transitions")
     j.set_defaults(func=cmd_jobs)
+
+    t = sub.add_parser("tablet", help="serve the touch web page for sketching jobs (bridged to Zenoh)")
+    common(t)
+    t.add_argument("--port", type=int, default=8080, help="HTTP port (0: any free one)")
+    t.add_argument("--host", default="127.0.0.1", help="interface to bind (0.0.0.0: the whole network)")
+    t.set_defaults(func=cmd_tablet)
 
     for name, text in (("cancel", "cancel a job (the running one by default)"),
                        ("estop", "emergency stop: halt now, refuse motion until resume"),

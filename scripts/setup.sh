@@ -36,6 +36,19 @@ if command -v dpkg-query >/dev/null && ! have_gpu_icd && ! mesa_ok; then
   fi
 fi
 
+# 1b. Chromium for the tablet page's end-to-end test (playwright drives Debian's browser;
+#     playwright's own browser download is not used).
+if ! command -v chromium >/dev/null && command -v apt-get >/dev/null; then
+  if [ "$(id -u)" = 0 ]; then
+    log "installing chromium (tablet end-to-end test)"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null \
+      || log "WARNING: chromium install failed; the tablet browser test will be skipped"
+  else
+    log "WARNING: chromium missing and not root: the tablet browser test will be skipped"
+  fi
+fi
+
 # 2. The virtual environment.
 if [ ! -x "$VENV/bin/python" ]; then
   log "creating $VENV"

@@ -1,0 +1,207 @@
+// AnyUser tablet page: pick a robot, draw on its photo, submit, watch, stop.
+// Plain browser JavaScript: no build step. Talks to the bridge's JSON API (anyuser/tablet).
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const ui = {
+  robot: $("robot"), status: $("status"), progress: $("progress"), photo: $("photo"), ink: $("ink"),
+  legend: $("legend"), undo: $("undo"), clear: $("clear"), cue: $("cue"), submit: $("submit"),
+  cancel: $("cancel"), resume: $("resume"), estop: $("estop"),
+};
+const st = { robot: null, photo: null, strokes: [], times: [], drawing: null, plan: null, job: null, events: null };
+
+function setStatus(text, state) {
+  ui.status.textContent = text;
+  if (state) document.body.dataset.state = state;
+}
+
+async function api(method, path, body) {
+  const res = await fetch(path, {
+    method, headers: body ? { "Content-Type": "application/json" } : {},
+    body: body ? JSON.stringify(body) : undefined,
+  });
+  const data = await res.json();
+  if (!res.ok || data.schema === "anyuser.error/1") {
+    const err = new Error(data.message || res.statusText);
+    err.code = data.code; err.field = data.field;
+    throw err;
+  }
+  return data;
+}
+
+// -- robots and photos -------------------------------------------------------------------
+async function loadRobots() {
+  let robots = [];
+  try { robots = await api("GET", "/api/robots"); } catch (e) { setStatus(`bridge: ${e.message}`); }
+  const ids = robots.filter((r) => !r.error).map((r) => r.robot_id);
+  const current = ui.robot.value;
+  ui.robot.replaceChildren(...ids.map((id) => new Option(id, id)));
+  if (!ids.length) { setStatus("no robots are serving; retrying…"); setTimeout(loadRobots, 2000); return; }
+  ui.robot.value = ids.includes(current) ? current : ids[0];
+  const r = robots.find((x) => x.robot_id === ui.robot.value);
+  document.body.dataset.estopped = String(Boolean(r && r.estopped));
+  ui.resume.hidden = !(r && r.estopped);
+  if (st.robot !== ui.robot.value) await selectRobot(ui.robot.value);
+}
+
+async function selectRobot(id) {
+  st.robot = id;
+  setStatus(`${id}: taking a photo…`);
+  try {
+    st.photo = await api("GET", `/api/robots/${encodeURIComponent(id)}/photo`);
+  } catch (e) { setStatus(`${id}: ${e.message}`); return; }
+  ui.photo.src = `data:${st.photo.image.media_type || "image/png"};base64,${st.photo.image.data_b64}`;
+  await ui.photo.decode().catch(() => {});
+  clearAll();
+  setStatus(`${id}: draw on the photo`, "ready");
+}
+
+// -- drawing -----------------------------------------------------------------------------
+function fitCanvas() {  // the canvas covers the photo as displayed (object-fit: contain, scaled up)
+  const m = ui.photo.getBoundingClientRect(), ar = (ui.photo.naturalWidth || 4) / (ui.photo.naturalHeight || 3);
+  let w = m.width, h = m.width / ar;
+  if (h > m.height) { h = m.height; w = h * ar; }
+  Object.assign(ui.ink.style, { left: `${(m.width - w) / 2}px`, top: `${(m.height - h) / 2}px`,
+                                width: `${w}px`, height: `${h}px` });
+  const dpr = window.devicePixelRatio || 1;
+  ui.ink.width = Math.round(w * dpr); ui.ink.height = Math.round(h * dpr);
+  redraw();
+}
+
+function toImage(ev) {  // pointer position → photo pixels (the job's coordinates)
+  const r = ui.ink.getBoundingClientRect();
+  const w = ui.photo.naturalWidth, h = ui.photo.naturalHeight;
+  const x = Math.min(w, Math.max(0, (ev.clientX - r.left) * w / r.width));
+  const y = Math.min(h, Math.max(0, (ev.clientY - r.top) * h / r.height));
+  return [Math.round(x * 100) / 100, Math.round(y * 100) / 100];
+}
+
+function redraw() {
+  const g = ui.ink.getContext("2d"), s = ui.ink.width / (ui.photo.naturalWidth || 1);
+  g.clearRect(0, 0, ui.ink.width, ui.ink.height);
+  g.lineCap = "round"; g.lineJoin = "round";
+  const line = (pts, color, width) => {
+    if (pts.length < 2) return;
+    g.strokeStyle = color; g.lineWidth = width; g.beginPath();
+    pts.forEach(([x, y], i) => (i ? g.lineTo(x * s, y * s) : g.moveTo(x * s, y * s)));
+    g.stroke();
+  };
+  const dpr = window.devicePixelRatio || 1;
+  if (st.plan) {
+    for (const seg of st.plan.segments) line(seg.points, seg.color, 7 * dpr);
+  } else {
+    for (const pts of st.strokes) line(pts, "rgba(255,255,255,.9)", 5 * dpr);
+  }
+  if (st.drawing) line(st.drawing.pts, "#fdcb6e", 5 * dpr);
+}
+
+function showLegend() {
+  const seen = new Map();
+  for (const seg of st.plan ? st.plan.segments : []) seen.set(seg.macro, seg.color);
+  ui.legend.replaceChildren(...[...seen].map(([macro, color]) => {
+    const li = document.createElement("li");
+    li.textContent = macro; li.style.setProperty("--c", color); li.dataset.macro = macro;
+    return li;
+  }));
+}
+
+ui.ink.addEventListener("pointerdown", (ev) => {
+  if (!ev.isPrimary || !st.photo || st.job) return;
+  ui.ink.setPointerCapture(ev.pointerId);
+  st.plan = null; showLegend();
+  st.drawing = { id: ev.pointerId, t0: ev.timeStamp, pts: [toImage(ev)], t: [0] };
+  redraw();
+});
+ui.ink.addEventListener("pointermove", (ev) => {
+  const d = st.drawing;
+  if (!d || ev.pointerId !== d.id) return;
+  for (const e of ev.getCoalescedEvents ? ev.getCoalescedEvents() : [ev]) {  // every raw point
+    d.pts.push(toImage(e)); d.t.push(Math.max(d.t[d.t.length - 1], Math.round(e.timeStamp - d.t0)));
+  }
+  redraw();
+});
+function endStroke(ev) {
+  const d = st.drawing;
+  if (!d || ev.pointerId !== d.id) return;
+  st.drawing = null;
+  if (d.pts.length >= 2) { st.strokes.push(d.pts); st.times.push(d.t); }
+  redraw(); previewPlan();
+}
+ui.ink.addEventListener("pointerup", endStroke);
+ui.ink.addEventListener("pointercancel", endStroke);
+
+function sketch() {
+  return { schema: "anyuser.sketch/1", width: ui.photo.naturalWidth, height: ui.photo.naturalHeight,
+           strokes: st.strokes, t_ms: st.times };
+}
+
+async function previewPlan() {
+  if (!st.strokes.length) { st.plan = null; showLegend(); redraw(); return; }
+  try {
+    st.plan = await api("POST", "/api/plan", { sketch: sketch(), camera: st.photo.camera, robot: st.robot });
+    setStatus(`${st.plan.segments.length} segments, ${st.plan.corners} corners: Go to run`, "ready");
+  } catch (e) { st.plan = null; setStatus(`plan: ${e.message}`); }
+  showLegend(); redraw();
+}
+
+function clearAll() { st.strokes = []; st.times = []; st.plan = null; showLegend(); fitCanvas(); }
+ui.undo.onclick = () => { st.strokes.pop(); st.times.pop(); previewPlan(); };
+ui.clear.onclick = () => clearAll();
+
+// -- jobs ----------------------------------------------------------------------------------
+ui.submit.onclick = async () => {
+  if (!st.strokes.length) { setStatus("draw a path or an area first"); return; }
+  const job = { schema: "anyuser.job/1", sketch: sketch(),
+                snapshot: { camera: st.photo.camera_name, id: st.photo.id } };
+  if (ui.cue.value.trim()) job.text = ui.cue.value.trim();
+  let ack;
+  try { ack = await api("POST", `/api/robots/${encodeURIComponent(st.robot)}/jobs`, job); }
+  catch (e) { setStatus(`refused: ${e.message}${e.field ? ` (${e.field})` : ""}`, "refused"); return; }
+  watch(ack.job_id, ack.queue_position);
+};
+
+function watch(jobId, position) {
+  st.job = jobId;
+  ui.submit.disabled = true; ui.cancel.hidden = false; ui.progress.value = 0;
+  setStatus(`job ${jobId} accepted${position ? ` (${position} ahead)` : ""}`, "accepted");
+  const es = new EventSource(`/api/robots/${encodeURIComponent(st.robot)}/jobs/${encodeURIComponent(jobId)}/events`);
+  st.events = es;
+  es.onmessage = (m) => {
+    const ev = JSON.parse(m.data), d = ev.data || {};
+    if (ev.type === "progress") ui.progress.value = d.percent;
+    else if (ev.type === "started") setStatus(`job ${jobId}: running`, "running");
+    else if (ev.type === "segment_started") setStatus(`segment ${d.index}: ${d.macro} (${(d.confidence || 0).toFixed(2)})`, "running");
+    else if (ev.type === "check_under") setStatus(`check under: ${d.clearance_m == null ? "?" : d.clearance_m.toFixed(2)} m free`, "running");
+    else if (["finished", "failed", "cancelled", "interrupted"].includes(ev.type)) finish(jobId, ev);
+  };
+  es.onerror = () => { if (st.job === jobId) setStatus(`job ${jobId}: connection lost, reconnecting…`); };
+}
+
+async function finish(jobId, ev) {
+  st.events && st.events.close();
+  st.job = null; st.events = null;
+  ui.submit.disabled = false; ui.cancel.hidden = true;
+  const state = ev.type === "finished" ? ev.data.state : ev.type;
+  if (state === "completed") ui.progress.value = 100;
+  const why = ev.data && ev.data.reason ? `: ${ev.data.reason}` : "";
+  setStatus(`job ${jobId}: ${state}${why}`, state);
+  loadRobots();
+}
+
+ui.cancel.onclick = () => st.job && api("POST", `/api/robots/${encodeURIComponent(st.robot)}/control`,
+                                         { command: "cancel", job_id: st.job }).catch((e) => setStatus(e.message));
+ui.estop.onclick = async () => {
+  try {
+    await api("POST", `/api/robots/${encodeURIComponent(st.robot)}/control`, { command: "estop" });
+    document.body.dataset.estopped = "true"; ui.resume.hidden = false;
+    setStatus(`${st.robot}: E-STOPPED — motion refused until Resume`);
+  } catch (e) { setStatus(`e-stop failed: ${e.message}`); }
+};
+ui.resume.onclick = async () => {
+  await api("POST", `/api/robots/${encodeURIComponent(st.robot)}/control`, { command: "resume" });
+  document.body.dataset.estopped = "false"; ui.resume.hidden = true; setStatus(`${st.robot}: ready`);
+};
+ui.robot.onchange = () => selectRobot(ui.robot.value);
+window.addEventListener("resize", fitCanvas);
+ui.photo.addEventListener("load", fitCanvas);
+loadRobots();

@@ -1,0 +1,85 @@
+"""The tablet page end to end: headless Chromium draws on the robot's photo with real pointer
+events, submits, watches the job finish, and hits the e-stop."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from anyuser.client import Client
+from anyuser.testing.workers import free_port, start_worker
+
+pytestmark = pytest.mark.e2e
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tablet")
+    wp = start_worker("kuka_iiwa", "iiwa", d, extra=["--seed", "3", "--option", "clutter=0",
+                                                      "--option", "start_xy=[0.3, -0.3]",
+                                                      "--option", "table_size_xy=[0.75, 1.0]"])
+    port = free_port()
+    log = (d / "tablet.log").open("wb")
+    tab = subprocess.Popen([str(Path(sys.executable).with_name("anyuser")), "tablet", "--port", str(port),
+                            "--connect", wp.endpoint], stdout=log, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 30
+    while "tablet page:" not in (d / "tablet.log").read_text():
+        assert tab.poll() is None and time.monotonic() < deadline, (d / "tablet.log").read_text()
+        time.sleep(0.1)
+    yield wp, f"http://127.0.0.1:{port}/"
+    tab.terminate()
+    tab.wait(10)
+    wp.stop()
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (scripts/setup.sh)")
+def test_draw_submit_watch_and_estop_in_headless_chromium(stack):
+    from playwright.sync_api import expect, sync_playwright
+
+    wp, url = stack
+    with Client(wp.endpoint) as c:
+        cam = c.photo("iiwa").camera
+    start, end = np.array([0.30, -0.30]), np.array([0.54, -0.30])  # a wiping stroke across the table
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1024, "height": 768}, has_touch=True)  # a tablet
+        page.goto(url)
+        expect(page.locator("#robot")).to_have_value("iiwa", timeout=20_000)
+        expect(page.locator("body")).to_have_attribute("data-state", "ready", timeout=30_000)
+        box = page.locator("#ink").bounding_box()
+        assert box["width"] > 600  # the photo fills the screen
+        s = box["width"] / cam.width
+        px = cam.plane_to_pixel(np.linspace(start, end, 12))
+        page.mouse.move(box["x"] + px[0, 0] * s, box["y"] + px[0, 1] * s)
+        page.mouse.down()
+        for u, v in px[1:]:
+            page.mouse.move(box["x"] + u * s, box["y"] + v * s, steps=4)
+        page.mouse.up()
+        expect(page.locator("#legend li[data-macro=forward]")).to_have_count(1, timeout=10_000)  # plan overlay
+        page.fill("#cue", "wipe along here")
+        page.click("#submit")
+        expect(page.locator("body")).to_have_attribute("data-state", "completed", timeout=120_000)
+        assert page.locator("#progress").evaluate("e => e.value") == 100
+        status = page.locator("#status").inner_text()
+        job_id = status.split()[1].rstrip(":")
+        # the job reached the worker with the drawn points and finished there
+        with Client(wp.endpoint) as c:
+            (rec,) = c.jobs("iiwa", job_id)
+            assert rec["state"] == "completed"
+            traj = rec["result"]["trajectory"]
+            assert math.dist(traj[-1][:2], end) <= 0.05
+            page.click("#estop")
+            expect(page.locator("#resume")).to_be_visible()
+            assert c.state("iiwa")["estopped"] is True
+            page.click("#resume")
+            expect(page.locator("#resume")).to_be_hidden()
+            assert c.state("iiwa")["estopped"] is False
+        browser.close()
