@@ -185,6 +185,29 @@ def cmd_tablet(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_router(args: argparse.Namespace) -> int:
+    """A Zenoh router (a session in router mode is a full router): one per host of a fleet."""
+    import time
+
+    import zenoh
+
+    from anyuser.transport import make_config
+
+    cfg = make_config(mode="router", listen=args.listen or (), config_file=args.zenoh_config)
+    cfg.insert_json5("mode", '"router"')
+    session = zenoh.open(cfg)
+    print(f"zenoh router {session.info.zid()} running; Ctrl-C to stop", flush=True)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        while True:
+            time.sleep(1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        session.close()
+    return 0
+
+
 def add_remote_commands(sub: Any) -> None:
     """Add the networked subcommands to the main parser's subparsers."""
 
@@ -237,6 +260,11 @@ def add_remote_commands(sub: Any) -> None:
     t.add_argument("--port", type=int, default=8080, help="HTTP port (0: any free one)")
     t.add_argument("--host", default="127.0.0.1", help="interface to bind (0.0.0.0: the whole network)")
     t.set_defaults(func=cmd_tablet)
+
+    ro = sub.add_parser("router", help="run a Zenoh router for a fleet (see examples/zenoh/router.json5)")
+    ro.add_argument("--zenoh-config", help="router config (JSON5)")
+    ro.add_argument("--listen", action="append", help="listen endpoint (default tcp/[::]:7447)")
+    ro.set_defaults(func=cmd_router)
 
     for name, text in (("cancel", "cancel a job (the running one by default)"),
                        ("estop", "emergency stop: halt now, refuse motion until resume"),

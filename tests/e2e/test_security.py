@@ -1,0 +1,74 @@
+"""TLS + user/password + access control (examples/zenoh): only authenticated tablets submit."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from anyuser.client import Client, RemoteError
+from anyuser.testing.workers import free_port, start_worker
+from anyuser.transport import TransportError
+
+pytestmark = pytest.mark.e2e
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+def _certs(d: Path) -> None:
+    """A throwaway CA and a server certificate for localhost (openssl CLI)."""
+    d.mkdir()
+
+    def ssl(*args: str) -> None:
+        subprocess.run(["openssl", *args], cwd=d, check=True, capture_output=True)
+
+    ssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out", "ca.pem", "-days", "2",
+        "-subj", "/CN=anyuser-test-ca")
+    ssl("req", "-newkey", "rsa:2048", "-nodes", "-keyout", "server.key", "-out", "server.csr",
+        "-subj", "/CN=localhost")
+    (d / "ext.cnf").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\n")
+    ssl("x509", "-req", "-in", "server.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial",
+        "-out", "server.pem", "-days", "2", "-extfile", "ext.cnf")
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="openssl is not installed")
+def test_only_authenticated_tablets_can_submit(tmp_path, monkeypatch):
+    _certs(tmp_path / "certs")
+    for name in ("secure-worker.json5", "secure-client.json5"):
+        shutil.copy(EXAMPLES / "zenoh" / name, tmp_path / name)
+    (tmp_path / "users.txt").write_text("tablet:tablet-pw\nviewer:viewer-pw\n")
+    client_conf = (tmp_path / "secure-client.json5").read_text()
+    for user, pw in (("tablet", "tablet-pw"), ("viewer", "viewer-pw"), ("tablet", "wrong")):
+        (tmp_path / f"{user}-{pw}.json5").write_text(
+            client_conf.replace('user: "tablet"', f'user: "{user}"').replace("change-me-too", pw))
+    monkeypatch.chdir(tmp_path)  # the example's paths are relative to the working directory
+    endpoint = f"tls/localhost:{free_port()}"
+    wp = start_worker("kinematic", "secure", tmp_path, endpoint=endpoint,
+                      extra=["--zenoh-config", "secure-worker.json5"])
+    job = {"schema": "anyuser.job/1", "job_id": "from-a-tablet",
+           "sketch": json.loads((EXAMPLES / "living_room" / "sketch.json").read_text()),
+           "camera": json.loads((EXAMPLES / "living_room" / "camera.json").read_text())}
+    try:
+        # no credentials, or a wrong password: the session is refused
+        with pytest.raises(TransportError):
+            Client(endpoint, zenoh_config=None)
+        with pytest.raises(TransportError):
+            Client(endpoint, zenoh_config="tablet-wrong.json5")
+        # an authenticated viewer sees the robot but its submission gets no ack at all
+        with Client(endpoint, zenoh_config="viewer-viewer-pw.json5", timeout_s=3) as viewer:
+            assert viewer.state("secure")["robot"] == "kinematic"
+            with pytest.raises(TransportError) as e:
+                viewer.submit("secure", job)
+            assert e.value.code == "no_reply"
+        # the tablet user submits, and the job runs
+        with Client(endpoint, zenoh_config="tablet-tablet-pw.json5") as tablet:
+            ack = tablet.submit("secure", job)
+            assert ack["job_id"] == "from-a-tablet"
+            assert tablet.wait("secure", "from-a-tablet", timeout_s=120)["state"] == "completed"
+            with pytest.raises(RemoteError):
+                tablet.submit("secure", b"not json")
+            assert [j["job_id"] for j in tablet.jobs("secure")] == ["from-a-tablet"]  # nothing else got in
+    finally:
+        wp.stop()
