@@ -63,7 +63,8 @@ def test_draw_submit_watch_and_estop_in_headless_chromium(stack):
         for u, v in px[1:]:
             page.mouse.move(box["x"] + u * s, box["y"] + v * s, steps=4)
         page.mouse.up()
-        expect(page.locator("#legend li[data-macro=forward]")).to_have_count(1, timeout=10_000)  # plan overlay
+        # the plan overlay: segments drawn in their macro colours, with a legend
+        expect(page.locator("#legend li[data-macro=forward]")).to_have_count(1, timeout=10_000)
         page.fill("#cue", "wipe along here")
         page.click("#submit")
         expect(page.locator("body")).to_have_attribute("data-state", "completed", timeout=120_000)
