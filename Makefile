@@ -25,6 +25,7 @@ test: lint
 bench: $(STAMP)
 	$(BIN)/python bench/segment.py
 	$(BIN)/python bench/sim.py
+	$(BIN)/python bench/transport.py
 
 clean:
 	rm -rf anyuser-demo .pytest_cache .ruff_cache
