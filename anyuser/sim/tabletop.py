@@ -111,3 +111,48 @@ def _cup(world: SimWorld, name: str, xy: tuple[float, float], top: float, color)
     r, h = 0.04, 0.10
     world.add_cylinder(name, (xy[0], xy[1], top + h / 2), r, h / 2, color)
     return Clutter(name, "cup", xy, shapely.Point(xy).buffer(r), h)
+
+
+class TableSensing:
+    """What an overhead depth camera tells a wiping tool about the table ahead of it.
+
+    Args:
+        world: The SAPIEN world.
+        top_z_m: Table-top height.
+        skip: The robot's own entities (its links occlude pixels, they are not obstacles).
+    """
+
+    def __init__(self, world: SimWorld, top_z_m: float, skip: set[object]):
+        self.world, self.top_z_m, self.skip = world, top_z_m, skip
+
+    def height_at(self, xy: np.ndarray) -> float | None:
+        """Height above the table top of what a depth pixel looking down at xy sees (None:
+        the bare table). Robot links in the way are looked past."""
+        top = self.top_z_m
+        origin = np.array([xy[0], xy[1], top + 1.0])
+        hit = self.world.raycast(origin, (0, 0, -1), 1.2)
+        while hit is not None and hit[1] in self.skip:
+            origin = origin - np.array([0, 0, hit[0] + 1e-3])
+            hit = self.world.raycast(origin, (0, 0, -1), max(origin[2] - top + 0.1, 0.0))
+        if hit is None or hit[1].name == "table_top":
+            return None
+        return float(origin[2] - hit[0] - top)
+
+    def obstacle_ahead(self, xy: np.ndarray, yaw_rad: float, half_width_m: float, d_m: float) -> bool:
+        """Anything standing on the table within d_m ahead of a tool of half width half_width_m."""
+        h = np.array([np.cos(yaw_rad), np.sin(yaw_rad)])
+        n = np.array([-h[1], h[0]])
+        for s in np.linspace(half_width_m, half_width_m + d_m, 6):
+            for lat in (-half_width_m, 0.0, half_width_m):
+                z = self.height_at(xy + s * h + lat * n)
+                if z is not None and z > 0.005:
+                    return True
+        return False
+
+    def clearance_under(self, xy: np.ndarray, yaw_rad: float, half_width_m: float) -> float | None:
+        """Free height under the object just ahead of the tool (0 for a cup), None if nothing."""
+        p = xy + (half_width_m + 0.05) * np.array([np.cos(yaw_rad), np.sin(yaw_rad)])
+        hit = self.world.raycast((p[0], p[1], self.top_z_m + 0.001), (0, 0, 1), 1.0)
+        if hit is None or hit[1] in self.skip:
+            return None
+        return float(hit[0] + 0.001)

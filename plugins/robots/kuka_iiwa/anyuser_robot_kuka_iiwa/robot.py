@@ -78,7 +78,7 @@ class IiwaRobot:
                  cup_at: tuple[float, float] | None = None, clutter: int | None = None,
                  table_size_xy: tuple[float, float] | None = None,
                  origin_xy: tuple[float, float] = (0.0, 0.0)):
-        from anyuser.sim.tabletop import build_tabletop
+        from anyuser.sim.tabletop import TableSensing, build_tabletop
         from anyuser.sim.world import SimWorld
 
         self.limits = limits or IiwaLimits()
@@ -103,6 +103,7 @@ class IiwaRobot:
         self._order = [list(self.joints).index(n) for n in JOINT_NAMES]
         self._tip = next(link for link in self.art.get_links() if link.name == "tool_tip")
         self._robot_entities = {link.entity for link in self.art.get_links()}
+        self.sensing = TableSensing(self.world, self.scene.top_z_m, self._robot_entities)
         T = np.eye(4)
         T[:3, 3] = self.base_xyz
         self.control_dt_s = control_dt_s
@@ -250,38 +251,11 @@ class IiwaRobot:
             return MotionResult(0.0, d, refused=True, reason="halted: e-stop or cancel")
         return MotionResult(d, d)
 
-    def _ray_hit_above_table(self, xy: np.ndarray) -> tuple[float, str] | None:
-        """Cast a ray from high above down to the table at xy, as an overhead depth pixel sees
-        it; returns (height above the table, name) of the first non-robot object hit."""
-        top = self.scene.top_z_m
-        origin = np.array([xy[0], xy[1], top + 1.0])
-        hit = self.world.raycast(origin, (0, 0, -1), 1.2)
-        while hit is not None and hit[1] in self._robot_entities:
-            # the arm occludes this pixel: look past it
-            origin = origin - np.array([0, 0, hit[0] + 1e-3])
-            hit = self.world.raycast(origin, (0, 0, -1), max(origin[2] - top + 0.1, 0.0))
-        if hit is None or hit[1].name == "table_top":
-            return None
-        return float(origin[2] - hit[0] - top), hit[1].name
-
     def obstacle_ahead(self, d_m: float) -> bool:
-        h = np.array([math.cos(self._yaw), math.sin(self._yaw)])
-        n = np.array([-h[1], h[0]])
-        for s in np.linspace(PAD_RADIUS_M, PAD_RADIUS_M + d_m, 6):
-            for lat in (-PAD_RADIUS_M, 0.0, PAD_RADIUS_M):
-                hit = self._ray_hit_above_table(self._cmd + s * h + lat * n)
-                if hit is not None and hit[0] > 0.005:
-                    return True
-        return False
+        return self.sensing.obstacle_ahead(self._cmd, self._yaw, PAD_RADIUS_M, d_m)
 
     def clearance_under(self, region: Any = None) -> float | None:
-        h = np.array([math.cos(self._yaw), math.sin(self._yaw)])
-        p = self._cmd + (PAD_RADIUS_M + 0.05) * h
-        top = self.scene.top_z_m
-        hit = self.world.raycast((p[0], p[1], top + 0.001), (0, 0, 1), 1.0)
-        if hit is None or hit[1] in self._robot_entities:
-            return None
-        return float(hit[0] + 0.001)
+        return self.sensing.clearance_under(self._cmd, self._yaw, PAD_RADIUS_M)
 
     def under_obstacle_maneuver(self) -> ManeuverResult:
         c = self.clearance_under()

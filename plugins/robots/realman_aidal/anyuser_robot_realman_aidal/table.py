@@ -155,7 +155,7 @@ class AidalTableRobot:
                  cup_at: tuple[float, float] | None = None, start_xy: tuple[float, float] | None = None,
                  limits: TableLimits | None = None, control_dt_s: float = 1 / 60,
                  origin_xy: tuple[float, float] = (0.0, 0.0)):
-        from anyuser.sim.tabletop import build_tabletop
+        from anyuser.sim.tabletop import TableSensing, build_tabletop
         from anyuser.sim.world import SimWorld
 
         self.limits = limits or TableLimits()
@@ -176,6 +176,7 @@ class AidalTableRobot:
         self._names = list(self.joints)
         self._pad = next(link for link in self.art.get_links() if link.name == "r_mop_head")
         self._robot_entities = {link.entity for link in self.art.get_links()}
+        self.sensing = TableSensing(self.world, top, self._robot_entities)
         self.control_dt_s = control_dt_s
         self.substeps = max(1, round(control_dt_s / self.world.timestep_s))
         self.wb = WholeBody()
@@ -328,36 +329,11 @@ class AidalTableRobot:
             return MotionResult(0.0, d, refused=True, reason="halted: e-stop or cancel")
         return MotionResult(d, d)
 
-    def _object_height(self, xy: np.ndarray) -> float | None:
-        """Height above the table of what an overhead depth pixel sees at xy (robot skipped)."""
-        top = self.scene.top_z_m
-        origin = np.array([xy[0], xy[1], top + 1.0])
-        hit = self.world.raycast(origin, (0, 0, -1), 1.2)
-        while hit is not None and hit[1] in self._robot_entities:
-            origin = origin - np.array([0, 0, hit[0] + 1e-3])
-            hit = self.world.raycast(origin, (0, 0, -1), max(origin[2] - top + 0.1, 0.0))
-        if hit is None or hit[1].name == "table_top":
-            return None
-        return float(origin[2] - hit[0] - top)
-
     def obstacle_ahead(self, d_m: float) -> bool:
-        h = np.array([math.cos(self._yaw), math.sin(self._yaw)])
-        n = np.array([-h[1], h[0]])
-        half = TABLE_TOOL_WIDTH_M / 2
-        for s in np.linspace(half, half + d_m, 6):
-            for lat in (-half, 0.0, half):
-                z = self._object_height(self._cmd + s * h + lat * n)
-                if z is not None and z > 0.005:
-                    return True
-        return False
+        return self.sensing.obstacle_ahead(self._cmd, self._yaw, TABLE_TOOL_WIDTH_M / 2, d_m)
 
     def clearance_under(self, region: Any = None) -> float | None:
-        h = np.array([math.cos(self._yaw), math.sin(self._yaw)])
-        p = self._cmd + (TABLE_TOOL_WIDTH_M / 2 + 0.05) * h
-        hit = self.world.raycast((p[0], p[1], self.scene.top_z_m + 0.001), (0, 0, 1), 1.0)
-        if hit is None or hit[1] in self._robot_entities:
-            return None
-        return float(hit[0] + 0.001)
+        return self.sensing.clearance_under(self._cmd, self._yaw, TABLE_TOOL_WIDTH_M / 2)
 
     def under_obstacle_maneuver(self) -> ManeuverResult:
         return ManeuverResult(False, 0.0, "the pad does not reach under table objects")
