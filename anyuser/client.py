@@ -156,7 +156,7 @@ class Client:
                 except queue.Empty:
                     raise tp.TransportError(f"no final event for job {job_id} within {timeout_s} s",
                                             code="timeout", field="job_id") from None
-                if ev["seq"] <= seen:
+                if ev["seq"] <= seen and ev["type"] not in FINAL_EVENTS:
                     continue  # the cached latest event can arrive twice
                 seen = ev["seq"]
                 yield ev

@@ -166,6 +166,8 @@ def _first_non_finite(obj: Any, path: str = "") -> str | None:
 def _decode_json(data: bytes | str) -> Any:
     try:
         return msgspec.json.decode(data)
+    except RecursionError:
+        raise JobError("JSON is nested too deeply", code="invalid_json", field="$") from None
     except msgspec.DecodeError as exc:
         # JSON has no NaN/Infinity; Python clients send them anyway. Name the field.
         try:
@@ -269,19 +271,21 @@ def _decode_image(img: ImageMsg) -> tuple[bytes, tuple[int, int]]:
             im.load()
     except JobError:
         raise
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
+    except (UnidentifiedImageError, Image.DecompressionBombError, OSError, SyntaxError, ValueError) as exc:
         raise JobError(f"image does not decode: {exc}", code="image_invalid",
                        field="image.data_b64") from None
     return raw, size
 
 
-def parse_job(data: bytes | str, *, catalog: Any = None) -> Job:
+def parse_job(data: bytes | str, *, catalog: Any = None, robot_names: Any = None) -> Job:
     """Parse and validate an ``anyuser.job/1`` message.
 
     Args:
         data: The JSON text.
         catalog: Plugin catalog to check robot and macro names against (the process
             catalog if omitted).
+        robot_names: Names the ``robot`` field may take (a worker: its id and robot name);
+            default the catalog's robot names.
 
     Raises:
         JobError: The first problem found, with ``code``, ``message`` and ``field``.
@@ -298,8 +302,9 @@ def parse_job(data: bytes | str, *, catalog: Any = None) -> Job:
     from anyuser.policy.base import policy_names
 
     cat = catalog or get_catalog()
-    if msg.robot is not None and msg.robot not in cat.robots:
-        raise JobError(f"unknown robot {msg.robot!r}; known: {', '.join(cat.robots.names())}",
+    names = list(robot_names) if robot_names is not None else cat.robots.names()
+    if msg.robot is not None and msg.robot not in names:
+        raise JobError(f"unknown robot {msg.robot!r}; known: {', '.join(names)}",
                        code="unknown_robot", field="robot")
     if msg.policy not in policy_names():
         raise JobError(f"unknown policy {msg.policy!r}; known: {', '.join(policy_names())}",

@@ -1,4 +1,5 @@
-"""One journaled job on a worker's robot thread: plan, execute, publish, journal.
+"""Work done on a worker's robot thread: one journaled job (plan, execute, publish, journal),
+and the state and photo messages, which need the robot.
 
 The executor's events become ``anyuser.event/1`` messages: ``started``, ``segment_started``
 (macro, confidence), ``obstacle``, ``check_under`` (measured clearance, traversable),
@@ -8,13 +9,17 @@ The executor's events become ``anyuser.event/1`` messages: ``started``, ``segmen
 
 from __future__ import annotations
 
+import base64
 import logging
+import uuid
 from typing import TYPE_CHECKING, Any
 
 import msgspec
 
-from anyuser.errors import AnyuserError
+from anyuser.errors import AnyuserError, ValidationError
 from anyuser.job import parse_job
+from anyuser.journal import now_ms
+from anyuser.messages import CameraMsg, ImageMsg, PhotoMsg, StateMsg
 from anyuser.pipeline import result_message, run_job
 
 if TYPE_CHECKING:
@@ -33,7 +38,7 @@ def execute(worker: Worker, job_id: str) -> None:
     journal.transition(job_id, "running")
     worker._emit(job_id, "started", pose=worker._pose_now())
     try:
-        job = parse_job(payload, catalog=worker.catalog)
+        job = parse_job(payload, catalog=worker.catalog, robot_names=(worker.id, worker.config.robot))
         defaults = dict(worker.spec.default_params)
         h_clear = job.execution_params(defaults).h_clearance_m
         camera = None if job.camera is not None else _snapshot_camera(worker)
@@ -61,6 +66,10 @@ def execute(worker: Worker, job_id: str) -> None:
         return
     result = msgspec.to_builtins(result_message(job_id, run))
     state = run.result.status
+    if state == "cancelled" and worker._stopping.is_set():  # shut down mid-job: not the user's cancel
+        journal.transition(job_id, "interrupted", "the worker stopped while the job ran", result=result)
+        worker._emit(job_id, "interrupted", reason="the worker stopped while the job ran")
+        return
     if state == "cancelled":
         estop = worker._estop.is_set()
         reason = "e-stop" if estop else "cancelled by a client"
@@ -82,3 +91,25 @@ def _snapshot_camera(worker: Worker) -> Any:
         raise AnyuserError(f"robot {worker.id!r} has no camera: send the image and its camera model",
                            code="no_camera", field="snapshot")
     return worker.robot.camera_model()
+
+
+def state_message(worker: Worker) -> StateMsg:
+    p = worker.robot.pose()
+    s = worker.spec
+    with worker._lock:
+        queue, current = list(worker._queue), worker._current
+    return StateMsg(worker.id, s.name, s.platform, s.work_plane, worker._estop.is_set(), current, queue,
+                    worker.config.queue_max, [p.x_m, p.y_m, p.yaw_rad], list(s.cameras[:1]),
+                    dict(s.default_params))
+
+
+def photo_message(worker: Worker, name: str) -> PhotoMsg:
+    """A fresh photo from the robot's user camera (its first camera), with the camera model."""
+    if name not in worker.spec.cameras[:1] or not hasattr(worker.robot, "photo_png"):
+        raise ValidationError(f"robot {worker.id!r} serves no camera {name!r}", code="unknown_camera",
+                              field="camera")
+    png = worker.robot.photo_png()
+    d = worker.robot.camera_model().to_dict()
+    d.pop("schema", None)
+    return PhotoMsg(uuid.uuid4().hex[:12], msgspec.convert(d, CameraMsg),
+                    ImageMsg(base64.b64encode(png).decode(), "image/png"), now_ms())

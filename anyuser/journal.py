@@ -14,6 +14,8 @@ import json
 import sqlite3
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -100,6 +102,18 @@ class Journal:
         with self._lock:
             self._db.close()
 
+    @contextmanager
+    def _tx(self) -> Iterator[sqlite3.Connection]:
+        """One write transaction (call with the lock held); rolled back on any error, so a
+        failed write never leaves the connection inside a transaction."""
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            yield self._db
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+        self._db.execute("COMMIT")
+
     def recover(self) -> tuple[list[JobRecord], list[JobRecord]]:
         """After a restart: mark running jobs interrupted. Returns (interrupted, still queued)."""
         with self._lock:
@@ -122,11 +136,10 @@ class Journal:
         with self._lock:
             row = self._db.execute("SELECT digest FROM jobs WHERE job_id=?", (job_id,)).fetchone()
             if row is None:
-                self._db.execute("BEGIN IMMEDIATE")
-                self._db.execute("INSERT INTO jobs VALUES (?,?,?,?,?,?,?,?,NULL,NULL)",
-                                 (job_id, self.robot_id, d, payload, "queued", t, t, queue_position))
-                self._db.execute("INSERT INTO transitions VALUES (?,?,?,?)", (job_id, "queued", t, None))
-                self._db.execute("COMMIT")
+                with self._tx() as db:
+                    db.execute("INSERT INTO jobs VALUES (?,?,?,?,?,?,?,?,NULL,NULL)",
+                               (job_id, self.robot_id, d, payload, "queued", t, t, queue_position))
+                    db.execute("INSERT INTO transitions VALUES (?,?,?,?)", (job_id, "queued", t, None))
                 created = True
             elif row[0] != d:
                 raise ValidationError(f"job id {job_id!r} was already used for another job",
@@ -142,16 +155,14 @@ class Journal:
         if state not in STATES:
             raise ValueError(f"unknown job state {state!r}")
         t = now_ms()
-        with self._lock:
-            self._db.execute("BEGIN IMMEDIATE")
+        with self._lock, self._tx() as db:
             if result is not None:
-                self._db.execute("UPDATE jobs SET state=?, updated_ms=?, reason=?, result=? WHERE job_id=?",
-                                 (state, t, detail, json.dumps(result), job_id))
+                db.execute("UPDATE jobs SET state=?, updated_ms=?, reason=?, result=? WHERE job_id=?",
+                           (state, t, detail, json.dumps(result), job_id))
             else:
-                self._db.execute("UPDATE jobs SET state=?, updated_ms=?, reason=? WHERE job_id=?",
-                                 (state, t, detail, job_id))
-            self._db.execute("INSERT INTO transitions VALUES (?,?,?,?)", (job_id, state, t, detail))
-            self._db.execute("COMMIT")
+                db.execute("UPDATE jobs SET state=?, updated_ms=?, reason=? WHERE job_id=?",
+                           (state, t, detail, job_id))
+            db.execute("INSERT INTO transitions VALUES (?,?,?,?)", (job_id, state, t, detail))
 
     def payload(self, job_id: str) -> bytes | None:
         with self._lock:

@@ -8,7 +8,6 @@ primitives. Cancel and e-stop set flags the robot checks every control tick.
 
 from __future__ import annotations
 
-import base64
 import collections
 import logging
 import threading
@@ -25,22 +24,21 @@ import msgspec
 from anyuser import transport as tp
 from anyuser.errors import AnyuserError, ValidationError
 from anyuser.job import encode, error_message, parse_job
-from anyuser.journal import Journal, now_ms
+from anyuser.jobrun import photo_message, state_message
+from anyuser.journal import FINAL, Journal, now_ms
 from anyuser.messages import (
     AckMsg,
-    CameraMsg,
     ControlMsg,
     ControlReplyMsg,
     ErrorMsg,
     EventMsg,
-    ImageMsg,
     JobsMsg,
-    PhotoMsg,
-    StateMsg,
 )
 from anyuser.plugins import Catalog, get_catalog
 
 log = logging.getLogger(__name__)
+MAX_PENDING_CALLS = 16  # state/photo requests waiting for the robot thread at once
+MAX_CACHED_JOBS = 1000  # jobs whose latest event is kept in memory (older: from the journal)
 
 
 @dataclass(frozen=True)
@@ -99,8 +97,12 @@ class Worker:
         self._estop = threading.Event()
         self._stopping = threading.Event()
         self._ready = threading.Event()
-        self._seq: dict[str, int] = {}
-        self._latest: dict[str, bytes] = {}
+        self._emit_lock = threading.Lock()
+        self._seq: collections.OrderedDict[str, int] = collections.OrderedDict()
+        self._latest: collections.OrderedDict[str, tuple[int, bytes]] = collections.OrderedDict()
+        # seq numbers grow across restarts too: each boot starts above the last one's
+        self._seq_base = now_ms() * 1000
+        self._pending = threading.BoundedSemaphore(MAX_PENDING_CALLS)
         self._startup_error: BaseException | None = None
         self._pose_cache: list[float] = [0.0, 0.0, 0.0]
         self.estop_log: list[dict[str, Any]] = []
@@ -143,6 +145,9 @@ class Worker:
         self._decls = []
         if self._thread.is_alive():
             self._thread.join(timeout=10)
+        while self._calls:
+            _, fut = self._calls.popleft()
+            fut.set_exception(AnyuserError("the worker is stopping", code="stopping"))
         if self.session is not None:
             self.session.close()
             self.session = None
@@ -150,24 +155,45 @@ class Worker:
 
     # -- events ----------------------------------------------------------------------
     def _emit(self, job_id: str, kind: str, **data: Any) -> None:
-        with self._lock:
-            seq = self._seq.get(job_id, 0)
+        # One lock over numbering, caching and publishing: events leave in seq order.
+        with self._emit_lock:
+            seq = self._seq.get(job_id, self._seq_base)
             self._seq[job_id] = seq + 1
-        payload = encode(EventMsg(job_id, seq, kind, now_ms(), data))
-        self._latest[job_id] = payload
-        if self.session is not None:
-            try:
-                self.session.put(tp.event_key(self.id, job_id), payload)
-            except Exception as exc:  # a closing session must not kill the job
-                log.warning("event %s of %s not published: %s", kind, job_id, exc)
+            payload = encode(EventMsg(job_id, seq, kind, now_ms(), data))
+            self._latest[job_id] = (seq, payload)
+            self._latest.move_to_end(job_id)
+            self._seq.move_to_end(job_id)
+            while len(self._latest) > MAX_CACHED_JOBS:  # memory stays bounded on long runs
+                old, _ = self._latest.popitem(last=False)
+                self._seq.pop(old, None)
+            if self.session is not None:
+                try:
+                    self.session.put(tp.event_key(self.id, job_id), payload)
+                except Exception as exc:  # a closing session must not kill the job
+                    log.warning("event %s of %s not published: %s", kind, job_id, exc)
 
     def _on_event_query(self, query: Any) -> None:
         with query:
             job_id = str(query.key_expr).split("/")[-2]
-            ids = list(self._latest) if job_id == "*" else [job_id]
+            with self._emit_lock:
+                cached = dict(self._latest)
+            ids = list(cached) if job_id == "*" else [job_id]
             for j in ids:
-                if j in self._latest:
-                    query.reply(tp.event_key(self.id, j), self._latest[j])
+                payload = cached[j][1] if j in cached else self._final_event_from_journal(j)
+                if payload is not None:
+                    query.reply(tp.event_key(self.id, j), payload)
+
+    def _final_event_from_journal(self, job_id: str) -> bytes | None:
+        """A job that ended before this boot (or fell out of the cache): its final event."""
+        try:
+            rec = self.journal.get(job_id)
+        except Exception:
+            return None
+        if rec is None or rec.state not in FINAL:
+            return None
+        kind = "finished" if rec.state in ("completed", "partial") else rec.state
+        data = {"state": rec.state} if kind == "finished" else {"reason": rec.reason or rec.state}
+        return encode(EventMsg(job_id, self._seq_base, kind, rec.updated_ms, {**data, "from_journal": True}))
 
     # -- queryables (zenoh threads: never touch the robot here) ------------------------
     def _on_job(self, query: Any) -> None:
@@ -177,13 +203,13 @@ class Worker:
                 reply = self._submit(payload)
             except ValidationError as exc:
                 reply = error_message(exc)
+            except Exception as exc:  # every query gets one reply, whatever went wrong
+                log.exception("submission failed")
+                reply = ErrorMsg("worker_error", f"{type(exc).__name__}: {exc}", None)
             tp.reply_json(query, tp.job_key(self.id), reply)
 
     def _submit(self, payload: bytes) -> AckMsg | ErrorMsg:
-        job = parse_job(payload, catalog=self.catalog)
-        if job.robot is not None and job.robot not in (self.id, self.config.robot):
-            raise ValidationError(f"this is robot {self.id!r}, the job names {job.robot!r}",
-                                  code="wrong_robot", field="robot")
+        job = parse_job(payload, catalog=self.catalog, robot_names=(self.id, self.config.robot))
         served = self.spec.cameras[:1]
         if job.snapshot is not None and job.snapshot[0] not in served:
             raise ValidationError(f"robot {self.id!r} serves no camera {job.snapshot[0]!r} "
@@ -197,11 +223,10 @@ class Worker:
                                 f"(at most {self.config.queue_max}); try again later", None, job_id)
             ahead = len(self._queue) + (self._current is not None)  # waiting or running before it
             rec, created = self.journal.accept(job_id, payload, ahead)
-            if created:
+            if created:  # "accepted" goes out before the robot thread can see the job
+                self._emit(job_id, "accepted", queue_position=rec.queue_position)
                 self._queue.append(job_id)
                 self._wake.notify_all()
-        if created:
-            self._emit(job_id, "accepted", queue_position=rec.queue_position)
         return AckMsg(job_id, rec.queue_position, rec.accepted_ms)
 
     def _on_control(self, query: Any) -> None:
@@ -212,44 +237,53 @@ class Worker:
                 reply: Any = self._control(msg)
             except (msgspec.ValidationError, msgspec.DecodeError) as exc:
                 reply = ErrorMsg("invalid_control", f"not an anyuser.control/1 message: {exc}", "command")
+            except Exception as exc:
+                log.exception("control failed")
+                reply = ErrorMsg("worker_error", f"{type(exc).__name__}: {exc}", None)
             tp.reply_json(query, tp.control_key(self.id), reply)
 
     def _control(self, msg: ControlMsg) -> ControlReplyMsg:
         if msg.command == "estop":
             self._estop.set()
             self.estop_log.append({"t_ms": now_ms(), "pose_at_request": list(self._pose_cache)})
+            del self.estop_log[:-100]
             return ControlReplyMsg("estop", True, True, self._current, "halting; motion refused until resume")
         if msg.command == "resume":
             self._estop.clear()
             with self._wake:
                 self._wake.notify_all()
             return ControlReplyMsg("resume", True, False, None, "motion allowed")
-        target = msg.job_id or self._current
-        with self._lock:
-            if target is not None and target in self._queue:
+        with self._lock:  # the check and the flag together: the running job cannot change between
+            target = msg.job_id or self._current
+            queued = target is not None and target in self._queue
+            running = not queued and target is not None and target == self._current
+            if queued:
                 self._queue.remove(target)
-                queued = True
-            else:
-                queued = False
+            elif running:
+                self._cancel.set()
         if queued:
             self.journal.transition(target, "cancelled", "cancelled before it started")
             self._emit(target, "cancelled", reason="cancelled before it started")
             return ControlReplyMsg("cancel", True, self._estop.is_set(), target, "removed from the queue")
-        if target is not None and target == self._current:
-            self._cancel.set()
+        if running:
             return ControlReplyMsg("cancel", True, self._estop.is_set(), target, "stopping at the next step")
         return ControlReplyMsg("cancel", False, self._estop.is_set(), target,
                                "no such job waiting or running" if target else "no job is running")
 
     def _on_state(self, query: Any) -> None:
-        threading.Thread(target=self._answer_later, args=(query, tp.state_key(self.id), self._state),
-                         daemon=True).start()
+        self._later(query, tp.state_key(self.id), lambda: state_message(self))
 
     def _on_camera(self, query: Any) -> None:
         name = str(query.key_expr).rsplit("/", 1)[-1]
-        threading.Thread(target=self._answer_later,
-                         args=(query, tp.camera_key(self.id, name), lambda: self._photo(name)),
-                         daemon=True).start()
+        self._later(query, tp.camera_key(self.id, name), lambda: photo_message(self, name))
+
+    def _later(self, query: Any, key: str, fn: Callable[[], Any]) -> None:
+        """Answer from the robot thread, on a helper thread; at most MAX_PENDING_CALLS at once."""
+        if not self._pending.acquire(blocking=False):
+            with query:
+                tp.reply_json(query, key, ErrorMsg("busy", "too many requests waiting for the robot", None))
+            return
+        threading.Thread(target=self._answer_later, args=(query, key, fn), daemon=True).start()
 
     def _on_jobs(self, query: Any) -> None:
         with query:
@@ -263,14 +297,19 @@ class Worker:
             tp.reply_json(query, tp.jobs_key(self.id), JobsMsg(self.id, jobs))
 
     def _answer_later(self, query: Any, key: str, fn: Callable[[], Any]) -> None:
-        with query:
-            try:
-                reply = self._on_robot_thread(fn).result(timeout=30)
-            except AnyuserError as exc:
-                reply = ErrorMsg(exc.code, exc.message, exc.field)
-            except Exception as exc:
-                reply = ErrorMsg("worker_error", f"{type(exc).__name__}: {exc}", None)
-            tp.reply_json(query, key, reply)
+        try:
+            with query:
+                try:
+                    reply = self._on_robot_thread(fn).result(timeout=30)
+                except AnyuserError as exc:
+                    reply = ErrorMsg(exc.code, exc.message, exc.field)
+                except Exception as exc:
+                    reply = ErrorMsg("worker_error", f"{type(exc).__name__}: {exc}", None)
+                tp.reply_json(query, key, reply)
+        except Exception as exc:  # the session closed meanwhile
+            log.debug("late reply dropped: %s", exc)
+        finally:
+            self._pending.release()
 
     # -- the robot thread ------------------------------------------------------------
     def _on_robot_thread(self, fn: Callable[[], Any]) -> Future:
@@ -287,26 +326,6 @@ class Worker:
                 fut.set_result(fn())
             except BaseException as exc:
                 fut.set_exception(exc)
-
-    def _state(self) -> StateMsg:
-        p = self.robot.pose()
-        s = self.spec
-        with self._lock:
-            queue = list(self._queue)
-        return StateMsg(self.id, s.name, s.platform, s.work_plane, self._estop.is_set(), self._current,
-                        queue, self.config.queue_max, [p.x_m, p.y_m, p.yaw_rad], list(s.cameras[:1]),
-                        dict(s.default_params))
-
-    def _photo(self, name: str) -> PhotoMsg:
-        if name not in self.spec.cameras[:1] or not hasattr(self.robot, "photo_png"):
-            raise ValidationError(f"robot {self.id!r} serves no camera {name!r}", code="unknown_camera",
-                                  field="camera")
-        png = self.robot.photo_png()
-        cam = self.robot.camera_model()
-        d = cam.to_dict()
-        d.pop("schema", None)
-        return PhotoMsg(uuid.uuid4().hex[:12], msgspec.convert(d, CameraMsg),
-                        ImageMsg(base64.b64encode(png).decode(), "image/png"), now_ms())
 
     def _robot_loop(self) -> None:
         try:
@@ -330,19 +349,25 @@ class Worker:
                     self._wake.wait(0.5)
                 job_id = self._queue.popleft() if self._queue and not self._estop.is_set() else None
                 self._current = job_id
-            self._service()
-            if job_id is not None:
-                try:
+                self._cancel.clear()  # with the job switch: a cancel is for the job it named
+            try:
+                self._service()
+                if job_id is not None:
                     self._run(job_id)
-                except Exception as exc:  # the robot thread must outlive any job
-                    log.exception("job %s", job_id)
-                    self.journal.transition(job_id, "failed", f"worker error: {exc}")
-                    self._emit(job_id, "failed", reason=f"worker error: {exc}", code="worker_error")
+            except Exception as exc:  # the robot thread must outlive any job
+                log.exception("robot thread: job %s", job_id)
+                if job_id is not None:
+                    try:
+                        self.journal.transition(job_id, "failed", f"worker error: {exc}")
+                        self._emit(job_id, "failed", reason=f"worker error: {exc}", code="worker_error")
+                    except Exception:
+                        log.exception("could not record the failure of %s", job_id)
+            with self._lock:
                 self._current = None
 
     def _halt_check(self) -> bool:
         """Per control tick, on the robot thread: cache the pose, and say whether to halt."""
-        if self._estop.is_set() or self._cancel.is_set():
+        if self._estop.is_set() or self._cancel.is_set() or self._stopping.is_set():
             return True
         p = self.robot.pose()
         self._pose_cache = [p.x_m, p.y_m, p.yaw_rad]
@@ -355,7 +380,6 @@ class Worker:
     def _run(self, job_id: str) -> None:
         from anyuser.jobrun import execute
 
-        self._cancel.clear()
         execute(self, job_id)
 
     def _pose_now(self) -> list[float]:
@@ -364,6 +388,13 @@ class Worker:
 
 
 def wait_forever(worker: Worker, poll_s: float = 0.5) -> None:
-    """Block until the worker is stopped (the CLI installs signal handlers around this)."""
+    """Block until the worker is stopped (the CLI installs signal handlers around this).
+
+    Raises:
+        AnyuserError: The robot thread died: the worker must not go on acking jobs.
+    """
     while not worker._stopping.is_set():
+        if not worker._thread.is_alive():
+            raise AnyuserError("the robot thread stopped unexpectedly (see the log)",
+                               code="robot_thread_died")
         time.sleep(poll_s)

@@ -135,7 +135,7 @@ class _Handler(BaseHTTPRequestHandler):
 
     def _body(self) -> Any:
         n = int(self.headers.get("Content-Length") or 0)
-        if n > MAX_BODY:
+        if n < 0 or n > MAX_BODY:
             raise AnyuserError(f"request body over {MAX_BODY} bytes", code="too_large", field="body")
         try:
             return json.loads(self.rfile.read(n) or b"{}")

@@ -149,6 +149,8 @@ def test_sigkill_mid_job_then_restart_reports_interrupted(tmp_path):
     wp = start_worker("kinematic", "crashy", tmp_path, extra=["--option", "time_scale=0.2"])
     try:
         with Client(wp.endpoint) as c:
+            c.submit("crashy", {**_kinematic_job("early"), "robot": "crashy"})  # the worker's id names it
+            assert c.wait("crashy", "early", timeout_s=120)["state"] == "completed"
             c.submit("crashy", _kinematic_job("victim"))
             c.submit("crashy", _kinematic_job("next"))
             for ev in c.events("crashy", "victim", timeout_s=60):
@@ -164,6 +166,10 @@ def test_sigkill_mid_job_then_restart_reports_interrupted(tmp_path):
             assert last["type"] == "interrupted"
             # the job still queued at the crash was not lost: it runs after the restart
             assert c.wait("crashy", "next", timeout_s=120)["state"] == "completed"
+            # a job that ended before the crash still answers a late watcher, from the journal
+            t0 = time.monotonic()
+            (final,) = list(c.events("crashy", "early", timeout_s=10))
+            assert final["type"] == "finished" and final["data"]["from_journal"] and time.monotonic() - t0 < 5
     finally:
         wp.stop()
 

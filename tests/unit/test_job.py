@@ -43,6 +43,16 @@ def with_(path: str, value):
 
 DELETE = object()
 
+
+def _png_header_only(w: int, h: int) -> str:
+    """A PNG whose header claims w × h pixels (a decompression bomb's shape), no pixel data."""
+    import struct
+    import zlib
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    chunk = struct.pack(">I", len(ihdr)) + b"IHDR" + ihdr + struct.pack(">I", zlib.crc32(b"IHDR" + ihdr))
+    return base64.b64encode(b"\x89PNG\r\n\x1a\n" + chunk).decode()
+
 BAD = [
     ("not json", "{\"schema\": ", "invalid_json", "$"),
     ("list not object", "[1, 2]", "invalid_type", "$"),
@@ -84,6 +94,9 @@ BAD = [
     ("unknown top-level field", with_("colour", "red"), "unknown_field", "colour"),
     ("wrong type", with_("sketch.strokes", [[[1, "a"], [3, 4]]]), "invalid_type", "sketch.strokes[0][0][1]"),
     ("bad job id", with_("job_id", "a b"), "invalid_value", "job_id"),
+    ("nested 5000 deep", '{"a": ' + "[" * 5000 + "]" * 5000 + "}", "invalid_json", "$"),
+    ("decompression bomb", with_("image", {"data_b64": _png_header_only(20000, 20000)}), "image_invalid",
+     "image.data_b64"),
 ]
 
 

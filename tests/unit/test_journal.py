@@ -39,3 +39,14 @@ def test_transitions_results_and_recovery_after_a_crash(tmp_path):
     assert Journal(path, "other").list() == []  # one journal file may hold several robots
     with pytest.raises(ValueError):
         j2.transition("done", "exploded")
+
+
+def test_a_failed_write_rolls_back_and_the_journal_keeps_working(tmp_path):
+    j = Journal(tmp_path / "j.sqlite", "r1")
+    j.accept("a", b"x", 0)
+    with pytest.raises(RuntimeError), j._lock, j._tx() as db:
+        db.execute("UPDATE jobs SET state='running' WHERE job_id='a'")
+        raise RuntimeError("disk on fire")
+    assert j.get("a").state == "queued"  # rolled back
+    j.transition("a", "running")  # and the connection is not stuck inside a transaction
+    assert j.get("a").state == "running"
