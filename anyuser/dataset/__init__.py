@@ -1,0 +1,136 @@
+"""HouseholdSketch-Sim: the procedural training and benchmark dataset.
+
+    from anyuser.dataset import generate, load
+    generate("hs-500", n=500, seed=1)              # parallel shards, progress, DATASET.md
+    ds = load("hs-500", split="train")
+    for batch in ds.batches(32): ...               # torch tensors
+
+Heavy imports (SAPIEN, torch) happen inside the functions that need them.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from anyuser.dataset.storage import FORMAT, HouseholdSketch, Sample, load
+
+__all__ = ["FORMAT", "HouseholdSketch", "Sample", "generate", "generate_one_shard", "load", "shard_quota"]
+
+
+def shard_quota(n: int, shard: int, n_shards: int) -> int:
+    """Tasks of shard ``shard`` when ``n`` tasks are split over ``n_shards``."""
+    return n // n_shards + (1 if shard < n % n_shards else 0)
+
+
+def generate_one_shard(
+    out: str | Path,
+    n: int,
+    seed: int,
+    shard: int,
+    n_shards: int,
+    *,
+    image_size: int = 224,
+    split: str | None = None,
+    progress: Callable[[int], None] | None = None,
+    finish: bool = True,
+) -> int:
+    """Generate one shard of an ``n``-task dataset into ``out`` (the other shards may run
+    elsewhere); when every shard is present, the meta file and the card are written."""
+    from anyuser.dataset.generate import GenConfig, generate_shard
+    from anyuser.dataset.storage import ShardWriter
+
+    root = Path(out)
+    quota = shard_quota(n, shard, n_shards)
+    writer = ShardWriter(root, shard, n_shards, quota, image_size)
+    try:
+        done = generate_shard(
+            GenConfig(seed, image_size, split=split), quota, shard, n_shards, writer.add, progress
+        )
+    finally:
+        writer.close()
+    (writer.dir / "done.json").write_text(json.dumps({"n": done, "quota": quota}))
+    if finish:
+        _finish(root, n, seed, n_shards, image_size, split)
+    return done
+
+
+def _finish(root: Path, n: int, seed: int, n_shards: int, image_size: int, split: str | None) -> None:
+    shards = [f"shard-{i:03d}-of-{n_shards:03d}" for i in range(n_shards)]
+    if not all((root / s / "done.json").is_file() for s in shards):
+        return
+    meta = {
+        "format": FORMAT,
+        "n": n,
+        "seed": seed,
+        "split": split,
+        "image_size": image_size,
+        "photo_size": [640, 480],
+        "shards": shards,
+    }
+    (root / "meta.json").write_text(json.dumps(meta, indent=1))
+    from anyuser.dataset.card import write_card
+
+    write_card(root, meta)
+
+
+def _worker(args: tuple[Any, ...]) -> int:
+    out, n, seed, shard, n_shards, image_size, split, q = args
+    return generate_one_shard(
+        out,
+        n,
+        seed,
+        shard,
+        n_shards,
+        image_size=image_size,
+        split=split,
+        progress=lambda k: q.put(k),
+        finish=False,
+    )
+
+
+def generate(
+    out: str | Path,
+    n: int,
+    seed: int = 0,
+    *,
+    workers: int | None = None,
+    image_size: int = 224,
+    split: str | None = None,
+    shard: tuple[int, int] | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> Path:
+    """Generate ``n`` tasks into ``out``: ``shard=(i, k)`` for one shard of k (run the others
+    elsewhere), else ``workers`` parallel shards on this machine (default: one per core)."""
+    root = Path(out)
+    root.mkdir(parents=True, exist_ok=True)
+    if shard is not None:
+        generate_one_shard(
+            root, n, seed, shard[0], shard[1], image_size=image_size, split=split, progress=progress
+        )
+        return root
+    k = max(1, min(workers or os.cpu_count() or 1, n))
+    if k == 1:
+        generate_one_shard(root, n, seed, 0, 1, image_size=image_size, split=split, progress=progress)
+        return root
+    ctx = mp.get_context("spawn")  # SAPIEN and threads: never fork
+    with ctx.Manager() as manager:
+        q = manager.Queue()
+        with ctx.Pool(k) as pool:
+            res = pool.map_async(
+                _worker, [(str(root), n, seed, i, k, image_size, split, q) for i in range(k)]
+            )
+            while not res.ready() or not q.empty():
+                try:
+                    got = q.get(timeout=0.2)
+                except Exception:
+                    continue
+                if progress is not None:
+                    progress(got)
+            res.get()
+    _finish(root, n, seed, k, image_size, split)  # once, after every shard
+    return root

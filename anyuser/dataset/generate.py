@@ -1,0 +1,432 @@
+"""HouseholdSketch-Sim generation: scenes → viewpoints → intents → human-like strokes → labels →
+photos, written as shards (see :mod:`anyuser.dataset.storage`).
+
+One SAPIEN world per process is reused for every scene (a new scene's first picture costs
+seconds; a reused one's ~50 ms). Everything is seeded: the same ``seed`` gives the same
+dataset, shard by shard. Scenes are split by seed (``split_of``), so a test scene is
+never a training scene.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+
+from anyuser.camera import CameraModel
+from anyuser.dataset import intents as it
+from anyuser.dataset.language import phrase
+from anyuser.dataset.strokes import StrokeModel, draw
+from anyuser.sim.household import CATEGORIES, plan_household
+from anyuser.sketch import SegmentationConfig, Sketch, segment_sketch
+
+SCENE_KINDS = (*CATEGORIES, "tabletop")
+CLASSES = ("path", "area", "interaction")
+TASKS_PER_SCENE = 3
+PHOTO_WH = (640, 480)
+H_CLEARANCE_M = 1.0
+
+
+def split_of(scene_seed: int) -> str:
+    """Split by scene seed: 80 % train, 10 % val, 10 % test."""
+    r = (scene_seed * 2654435761) % 100
+    return "train" if r < 80 else ("val" if r < 90 else "test")
+
+
+@dataclass(frozen=True)
+class GenConfig:
+    """Generation settings.
+
+    Attributes:
+        seed: Dataset seed.
+        image_size: Stored image side (square), px.
+        text_fraction: Share of samples with words.
+        split: Only scenes of this split (None: all, each scene in its own split).
+    """
+
+    seed: int = 0
+    image_size: int = 224
+    text_fraction: float = 0.67
+    split: str | None = None
+
+
+class SceneRenderer:
+    """One reused SAPIEN world: clear, build a scene, point the user's camera, render."""
+
+    def __init__(self) -> None:
+        from anyuser.sim.world import SimWorld
+
+        self.world = SimWorld()
+        self.world.add_ground()
+        w, h = PHOTO_WH
+        # rendered at half resolution, stored smaller still; the camera model stays full-res
+        self.cam = self.world.add_camera(
+            "user", width=w // 2, height=h // 2, fovy_deg=60, eye=(0, 0, 1.5), target=(1, 0, 0)
+        )
+        self._base = set(self.world.scene.entities)
+
+    def build(self, kind: str, scene_seed: int) -> Any:
+        for e in list(self.world.scene.entities):
+            if e not in self._base:
+                self.world.scene.remove_entity(e)
+        if kind == "tabletop":
+            from anyuser.sim.tabletop import build_tabletop
+
+            rng = np.random.default_rng(scene_seed)
+            self.world.scene.set_ambient_light([float(rng.uniform(0.25, 0.7))] * 3)
+            return build_tabletop(
+                self.world, scene_seed, center_xy=(0.0, 0.0), clutter=int(rng.integers(1, 4))
+            )
+        scene = plan_household(kind, scene_seed)
+        scene.build(self.world)
+        return scene
+
+    def render(
+        self, eye: np.ndarray, target: np.ndarray, fovy_deg: float, plane_z: float
+    ) -> tuple[Any, CameraModel]:
+        from anyuser.sim.world import look_at_pose
+
+        c = self.cam.camera
+        c.set_fovy(math.radians(fovy_deg), compute_x=True)
+        c.set_entity_pose(look_at_pose(eye, target))
+        self.cam.capture()
+        pts = self.cam.points_world()
+        self.sees_plane = np.abs(np.nan_to_num(pts[..., 2], nan=1e3) - plane_z) < 0.02
+        small = self.cam.model(plane_z)
+        s = PHOTO_WH[0] / small.width  # the same camera at full resolution
+        full = CameraModel(
+            PHOTO_WH[0],
+            PHOTO_WH[1],
+            small.fx * s,
+            small.fy * s,
+            (small.cx + 0.5) * s - 0.5,
+            (small.cy + 0.5) * s - 0.5,
+            small.T_world_camera,
+            plane_z,
+            "user",
+        )
+        return self.cam.rgb(), full
+
+
+def _viewpoint(kind: str, scene: Any, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float]:
+    """A person photographing the room (or the table): eye 1.2–1.8 m, looking down at the floor."""
+    if kind == "tabletop":
+        c = scene.table.centroid
+        a = rng.uniform(-math.pi, math.pi)
+        d = rng.uniform(0.9, 1.6)
+        eye = np.array([c.x + d * math.cos(a), c.y + d * math.sin(a), rng.uniform(1.2, 1.8)])
+        return (
+            eye,
+            np.array([c.x, c.y, scene.top_z_m]) + np.r_[rng.normal(0, 0.08, 2), 0],
+            rng.uniform(50, 70),
+        )
+    W, D = scene.room_xy
+    free = scene.room.buffer(-0.3)
+    for f in scene.obstacles():
+        free = free.difference(f.footprint.buffer(0.25))
+    for _ in range(50):
+        p = np.array([rng.uniform(0.3, W - 0.3), rng.uniform(0.3, D - 0.3)])
+        if not free.contains(shapely.Point(p)):
+            continue
+        a = math.atan2(D / 2 - p[1], W / 2 - p[0]) + rng.normal(0, 0.5)
+        dist = rng.uniform(1.5, 3.5)
+        tgt = p + dist * np.array([math.cos(a), math.sin(a)])
+        if scene.room.buffer(-0.2).contains(shapely.Point(tgt)):
+            return np.array([*p, rng.uniform(1.2, 1.8)]), np.array([*tgt, 0.0]), rng.uniform(50, 75)
+    return np.array([W / 2, 0.2, 1.6]), np.array([W / 2, D / 2, 0.0]), 62.0
+
+
+def _free_space(kind: str, scene: Any) -> Any:
+    if kind == "tabletop":
+        free = scene.table.buffer(-0.06)
+        for k in scene.keepouts(0.05):
+            free = free.difference(k)
+        return free
+    free = scene.room.buffer(-it.ROBOT_HALF_WIDTH_M)
+    for f in scene.obstacles():
+        free = free.difference(f.footprint.buffer(it.ROBOT_HALF_WIDTH_M))
+    return free
+
+
+def _intent(
+    kind: str, scene: Any, space: it.Space, cls: str, rng: np.random.Generator, length: str
+) -> it.Intent | None:
+    table = kind == "tabletop"
+    seg_m = (0.08, 0.22) if table else (0.4, 1.1)
+    lo, hi = it.LENGTHS[length]
+    if cls == "path":
+        k = int(rng.integers(lo, hi + 1))
+        path = it.sample_path(space, rng, k, seg_m)
+        return None if path is None else it.Intent("path", path=path, corners=it.count_corners(path))
+    if cls == "area":
+        poly = it.sample_area(space, rng, (0.12, 0.35) if table else (0.8, 2.0))
+        if poly is None:
+            return None
+        intent = it.Intent("area", region=poly, drawn_region=poly, corners=0)
+        rugs = (
+            [] if table else [f for f in scene.furniture if f.kind == "rug" and f.footprint.intersects(poly)]
+        )
+        if rugs and rng.random() < 0.7:
+            intent.constraint, intent.keepouts = "avoid", [rugs[0].footprint.intersection(poly)]
+            intent.region = poly.difference(rugs[0].footprint)
+            intent.target = {"name": rugs[0].name, "kind": "rug", "clearance_m": 0.0}
+        elif rng.random() < 0.15:
+            intent.constraint = "half"
+        return intent
+    # interaction: a path that ends under furniture with some free height under it
+    under = [f for f in scene.obstacles() if 0.05 < f.clearance_m < H_CLEARANCE_M]
+    if table or not under:
+        return None
+    seen = [f for f in under if space.visible(np.asarray([f.center_xy]), occlusion=False)[0]] or under
+    f = seen[int(rng.integers(len(seen)))]
+    inside = f.footprint.buffer(-0.15)
+    if inside.is_empty:
+        return None
+    c = np.asarray(f.footprint.centroid.coords[0])
+    eye = space.camera.T_world_camera[:2, 3]
+    toward = math.atan2(eye[1] - c[1], eye[0] - c[0])  # approach from the photographer's side: in view
+    for _ in range(40):
+        a = toward + rng.normal(0, 0.8)
+        u = np.array([math.cos(a), math.sin(a)])  # from the end, out from under the furniture
+        end = c + rng.uniform(0.0, 0.4) * u
+        if not inside.contains(shapely.Point(end)):
+            continue
+        hit = shapely.LineString([end, end + 10 * u]).intersection(f.footprint.boundary)
+        if hit.is_empty:
+            continue
+        edge = np.asarray(shapely.get_coordinates(hit)[0])
+        start = edge + rng.uniform(0.7, 1.4) * u
+        # under the furniture the floor is hidden in the photo: the end only has to be in frame
+        if (
+            not space.ok_segment(edge + 0.45 * u, start)
+            or not space.visible(np.array([end]), occlusion=False)[0]
+        ):
+            continue
+        k = int(rng.integers(lo, hi + 1))
+        head = np.array([start])
+        if k > 0:
+            back = it.sample_path(space, rng, k - 1, seg_m, start=start, heading=a + rng.normal(0, 0.8))
+            if back is None:
+                continue
+            head = back[::-1]
+        path = np.vstack([head, end])
+        intent = it.Intent(
+            "interaction",
+            path=path,
+            corners=it.count_corners(path),
+            target={"name": f.name, "kind": f.kind, "clearance_m": round(f.clearance_m, 4)},
+        )
+        if rng.random() < 0.2:
+            intent.constraint = "no_under"
+            intent.path = np.vstack([head, edge + 0.45 * u])
+        return intent
+    return None
+
+
+def make_task(
+    renderer: SceneRenderer,
+    kind: str,
+    scene: Any,
+    scene_seed: int,
+    t: int,
+    cfg: GenConfig,
+    stroke_model: StrokeModel | None = None,
+) -> dict[str, Any] | None:
+    """One sample (annotation dict + its photo), or None if this viewpoint/intent failed."""
+    rng = np.random.default_rng([cfg.seed, scene_seed, t])
+    split = split_of(scene_seed)
+    plane_z = scene.top_z_m if kind == "tabletop" else 0.0
+    eye, target, fovy = _viewpoint(kind, scene, rng)
+    rgb, cam = renderer.render(eye, target, fovy, plane_z)
+    space = it.Space(_free_space(kind, scene), cam, renderer.sees_plane)
+    classes = ("path", "area") if kind == "tabletop" else CLASSES
+    cls = classes[int(rng.integers(len(classes)))]
+    length = ("short", "medium", "long")[int(rng.integers(3))]
+    intent = None
+    for _ in range(4):
+        intent = _intent(kind, scene, space, cls, rng, length)
+        if intent is not None:
+            break
+        length = "short"
+    if intent is None:
+        return None
+    # draw it
+    model = stroke_model or StrokeModel()
+    strokes, times, bounds = [], [], []
+    if intent.path is not None:
+        line = shapely.LineString(intent.path).segmentize(0.05)
+        px = cam.plane_to_pixel(np.asarray(line.coords))
+        diag = float(np.linalg.norm(np.ptp(px, axis=0))) or 1.0  # the drawing's own size, as people scale
+        pieces = [px]
+        if len(px) > 30 and rng.random() < 0.08:  # the finger lifts once and goes on
+            cut = int(rng.integers(10, len(px) - 10))
+            pieces = [px[: cut + 1], px[cut + 1 :]]
+        for piece in pieces:
+            pts, tt, b = draw(_simplify(piece), rng, model, diag)
+            strokes.append(pts)
+            times.append(tt)
+            bounds.append(b)
+    else:
+        ring = np.asarray(intent.drawn_region.exterior.coords)[:-1]
+        ring = np.asarray(shapely.LineString(np.vstack([ring, ring[:1]])).segmentize(0.05).coords)[:-1]
+        ring_px = cam.plane_to_pixel(ring)
+        pts, tt, b = draw(
+            _simplify(ring_px), rng, model, float(np.linalg.norm(np.ptp(ring_px, axis=0))), closed=True
+        )
+        strokes.append(pts)
+        times.append(tt)
+        bounds.append(b)
+    w, h = PHOTO_WH
+    strokes = [np.clip(s, 0, [w, h]) for s in strokes]
+    sketch = Sketch(w, h, tuple(strokes), tuple(times))
+    seg = segment_sketch(sketch, SegmentationConfig(), cam)
+    areas = [s.is_area for s in seg.segments]
+    if not seg.segments or (any(areas) != (intent.instruction_class == "area")):
+        return None  # the drawing reads as another kind of instruction than meant: redraw
+    labels = it.chord_labels(list(seg.segments), intent)
+    if intent.instruction_class == "area":
+        labels = ["cover_area" if s.is_area else lab for s, lab in zip(seg.segments, labels, strict=True)]
+    # words
+    has_text = rng.random() < cfg.text_fraction or intent.constraint is not None
+    text = tid = None
+    if has_text:
+        obj = (intent.target or {}).get("kind", "table")
+        p = phrase(
+            intent.instruction_class,
+            rng,
+            split=split,
+            plane="table" if kind == "tabletop" else "floor",
+            obj=obj,
+            room=kind,
+        )
+        text, tid = p.text, p.template_id
+        if intent.constraint is not None:
+            side = "left"
+            if intent.constraint == "half":
+                side = str(rng.choice(["left", "right"]))
+                intent.region = _half(intent.drawn_region, cam, side)
+            c = phrase(intent.constraint, rng, split=split, obj=obj, side=side)
+            text, tid = f"{text}, {c.text}", f"{tid}+{c.template_id}"
+    in_view = sorted(
+        {
+            f.kind
+            for f in getattr(scene, "furniture", ())
+            if space.visible(np.asarray([f.center_xy]), occlusion=False)[0]
+        }
+        | ({c.kind for c in scene.clutter} | {"table"} if kind == "tabletop" else set())
+    )
+    return {
+        "rgb": rgb,
+        "sample": {
+            "id": f"{cfg.seed}-{scene_seed}-{t}",
+            "split": split,
+            "scene": {"category": kind, "seed": scene_seed},
+            "camera": cam.to_dict(),
+            "sketch": sketch.to_dict(),
+            "text": text,
+            "text_template": tid,
+            "instruction_class": intent.instruction_class,
+            "constraint": intent.constraint,
+            "length_category": seg.length_category,
+            "corners": seg.corners,
+            "intended_corners": intent.corners,
+            "noise_bound_px": round(float(max(bounds)), 2),
+            "objects_in_view": in_view,
+            "target": intent.target,
+            "intended": {
+                "path": None if intent.path is None else np.round(intent.path, 4).tolist(),
+                "region": _coords(intent.region),
+                "drawn_region": _coords(intent.drawn_region),
+                "keepouts": [_coords(k) for k in intent.keepouts],
+            },
+            "segments": [
+                {
+                    "index": s.index,
+                    "stroke": s.stroke,
+                    "macro": lab,
+                    "is_area": s.is_area,
+                    "dpsi_deg": round(s.dpsi_deg, 2),
+                    "length_m": None if s.length_m is None else round(s.length_m, 4),
+                    "points": np.round(s.normalized, 4).tolist(),
+                    "point_range": [s.start, s.stop],
+                    "keypoints": [{"type": k.type, "xy": _norm(k.xy, s)} for k in s.keypoints],
+                }
+                for s, lab in zip(seg.segments, labels, strict=True)
+            ],
+        },
+    }
+
+
+def _simplify(px: np.ndarray) -> np.ndarray:
+    """The intended line's corners (the stroke model rounds them itself)."""
+    return np.asarray(shapely.LineString(px).simplify(0.5).coords)
+
+
+def _half(poly: Any, cam: CameraModel, side: str) -> Any:
+    """The left/right half of an area as the user sees it (split at its centroid's image column)."""
+    ring = np.asarray(poly.exterior.coords)
+    uv = cam.plane_to_pixel(ring)
+    u0 = float(uv[:, 0].mean())
+    big = 1e4
+    box = shapely.box(-big, -big, u0, big) if side == "left" else shapely.box(u0, -big, big, big)
+    half_px = shapely.Polygon(uv).intersection(box)
+    if half_px.is_empty or half_px.geom_type != "Polygon":
+        return poly
+    return shapely.Polygon(cam.pixel_to_plane(np.asarray(half_px.exterior.coords)))
+
+
+def _coords(g: Any) -> list[list[float]] | None:
+    if g is None or g.is_empty:
+        return None
+    g = g if g.geom_type == "Polygon" else max(getattr(g, "geoms", [g]), key=lambda x: x.area)
+    return np.round(np.asarray(g.exterior.coords), 4).tolist()
+
+
+def _norm(xy: Any, s: Any) -> list[float]:
+    p = np.asarray(s.points, float)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    c, r = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-9)
+    return [round(float((xy[0] - c[0]) / r), 4), round(float((xy[1] - c[1]) / r), 4)]
+
+
+def scene_seeds(cfg: GenConfig, shard: int, n_shards: int) -> Any:
+    """This shard's scene seeds, in order, only those of the requested split."""
+    j = shard
+    while True:
+        s = cfg.seed * 1_000_003 + j
+        if cfg.split is None or split_of(s) == cfg.split:
+            yield s
+        j += n_shards
+
+
+def generate_shard(
+    cfg: GenConfig,
+    n_tasks: int,
+    shard: int,
+    n_shards: int,
+    on_task: Callable[[dict[str, Any], np.ndarray], None],
+    progress: Callable[[int], None] | None = None,
+) -> int:
+    """Generate ``n_tasks`` samples of one shard, calling ``on_task(sample, rgb)`` for each."""
+    renderer = SceneRenderer()
+    done = 0
+    for scene_seed in scene_seeds(cfg, shard, n_shards):
+        kind = SCENE_KINDS[scene_seed % len(SCENE_KINDS)]
+        scene = renderer.build(kind, scene_seed)
+        for t in range(TASKS_PER_SCENE):
+            if done >= n_tasks:
+                return done
+            task = make_task(renderer, kind, scene, scene_seed, t, cfg)
+            if task is None:
+                continue
+            on_task(task["sample"], task["rgb"])
+            done += 1
+            if progress is not None:
+                progress(1)
+        if done >= n_tasks:
+            return done
+    return done

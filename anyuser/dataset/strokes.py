@@ -1,0 +1,208 @@
+"""Human-like strokes: draw an intended pixel polyline as a person's finger would, and the
+statistics used to fit that model to real drawings (../shared/data/human_strokes).
+
+The model, in drawing order: corners rounded with a fillet, points resampled at a finger
+speed that slows into corners, low-pass tremor across the stroke, an occasional hook at the
+end, and per-point timestamps. Every length is relative to the drawing's diagonal, which is
+how the human statistics are measured, so the fit transfers across image sizes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StrokeModel:
+    """Noise parameters (lengths as fractions of the drawing's diagonal).
+
+    Defaults are the fit to the Quick, Draw! development drawings (``fit_report``).
+    """
+
+    spacing_median: float = 0.023  # point spacing along the stroke
+    spacing_sigma: float = 0.35  # log-normal spread of the spacing
+    corner_slowdown: float = 0.45  # spacing factor at a corner (fingers slow down)
+    tremor: float = 0.0032  # lateral tremor (std, after low-pass)
+    tremor_window: int = 5  # points in the low-pass window
+    corner_radius_median: float = 0.024
+    corner_radius_sigma: float = 0.5
+    hook_prob: float = 0.25
+    hook_len: float = 0.025
+    dt_median_ms: float = 14.0
+    dt_sigma: float = 0.45
+
+
+def _turning(p: np.ndarray) -> np.ndarray:
+    d = np.diff(p, axis=0)
+    a = np.arctan2(d[:, 1], d[:, 0])
+    return np.angle(np.exp(1j * np.diff(a)))
+
+
+def fillet(poly: np.ndarray, radius: np.ndarray, n_arc: int = 8) -> np.ndarray:
+    """Round each interior vertex with a circular fillet of its radius (clipped to 40% of
+    the shorter adjacent side)."""
+    if len(poly) < 3:
+        return poly
+    out = [poly[0]]
+    for i in range(1, len(poly) - 1):
+        a, b, c = poly[i - 1], poly[i], poly[i + 1]
+        u, v = a - b, c - b
+        lu, lv = np.linalg.norm(u), np.linalg.norm(v)
+        if lu < 1e-9 or lv < 1e-9:
+            continue
+        u, v = u / lu, v / lv
+        theta = math.acos(float(np.clip(u @ v, -1, 1)))  # interior angle
+        if theta > math.radians(170):  # nearly straight: nothing to round
+            out.append(b)
+            continue
+        t = min(radius[i] / math.tan(theta / 2), 0.4 * min(lu, lv))  # tangent length
+        p0, p1 = b + u * t, b + v * t
+        # quadratic Bézier through the corner: a smooth fillet without a circle solve
+        s = np.linspace(0, 1, n_arc)[:, None]
+        out.extend((1 - s) ** 2 * p0 + 2 * s * (1 - s) * b + s**2 * p1)
+    out.append(poly[-1])
+    return np.asarray(out)
+
+
+def _resample(
+    p: np.ndarray, spacing: float, rng: np.random.Generator, m: StrokeModel, corners: np.ndarray
+) -> np.ndarray:
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    total = s[-1]
+    if total <= 0:
+        return p[:1].repeat(2, axis=0)
+    # slower (denser) near corners: distance to the nearest corner in arc length
+    out_s = [0.0]
+    while out_s[-1] < total:
+        here = out_s[-1]
+        near = np.min(np.abs(corners - here)) if len(corners) else np.inf
+        slow = m.corner_slowdown + (1 - m.corner_slowdown) * min(1.0, near / (3 * spacing))
+        out_s.append(here + spacing * slow * float(rng.lognormal(0.0, m.spacing_sigma)))
+    out_s[-1] = total
+    return np.column_stack([np.interp(out_s, s, p[:, 0]), np.interp(out_s, s, p[:, 1])])
+
+
+def draw(
+    poly_px: np.ndarray,
+    rng: np.random.Generator,
+    model: StrokeModel | None = None,
+    diag_px: float | None = None,
+    closed: bool = False,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Draw one intended polyline (pixels) as a human stroke.
+
+    Returns:
+        (points N×2, t_ms N, noise bound in px): the bound is how far the drawn stroke may
+        stray from the intended line (fillet cut + 4σ tremor + hook).
+    """
+    m = model or StrokeModel()
+    poly = np.asarray(poly_px, float)
+    if closed:
+        poly = np.vstack([poly, poly[:1]])
+    diag = diag_px or float(np.linalg.norm(np.ptp(poly, axis=0))) or 1.0
+    radii = diag * m.corner_radius_median * rng.lognormal(0.0, m.corner_radius_sigma, len(poly))
+    rounded = fillet(poly, radii)
+    # corner positions (arc length) on the rounded line, for the slow-down
+    seg = np.linalg.norm(np.diff(rounded, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    turn = np.abs(_turning(rounded)) if len(rounded) > 2 else np.zeros(0)
+    corners = s[1:-1][turn > math.radians(8)] if len(turn) else np.zeros(0)
+    pts = _resample(rounded, diag * m.spacing_median, rng, m, corners)
+    # tremor: low-pass Gaussian noise along the normal
+    if len(pts) > 2:
+        d = np.gradient(pts, axis=0)
+        nrm = np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(np.linalg.norm(d, axis=1), 1e-9)[:, None]
+        w = max(1, m.tremor_window)
+        raw = rng.normal(0.0, 1.0, len(pts) + w)
+        smooth = np.convolve(raw, np.ones(w) / math.sqrt(w), mode="valid")[: len(pts)]
+        pts = pts + nrm * (smooth * diag * m.tremor)[:, None]
+    hook = 0.0
+    if not closed and len(pts) > 4 and rng.random() < m.hook_prob:
+        # the finger curls off at the end: a short bend of 40–100°
+        d = pts[-1] - pts[-2]
+        ang = math.atan2(d[1], d[0]) + rng.choice([-1, 1]) * math.radians(rng.uniform(40, 100))
+        hook = diag * m.hook_len * rng.uniform(0.5, 1.0)
+        k = int(rng.integers(2, 5))
+        tail = pts[-1] + np.outer(np.arange(1, k + 1) / k, [math.cos(ang), math.sin(ang)]) * hook
+        pts = np.vstack([pts, tail])
+    dt = rng.lognormal(math.log(m.dt_median_ms), m.dt_sigma, len(pts))
+    dt[0] = 0.0
+    t = np.round(np.cumsum(dt), 1)
+    cut = float(np.max(radii)) * 0.5 if len(poly) > 2 else 0.0
+    bound = cut + 4 * diag * m.tremor + hook + 1.0
+    return pts, t, bound
+
+
+# -- statistics (the same for human and synthetic strokes) -----------------------------------
+def stroke_stats(drawings: Sequence[Sequence[np.ndarray]]) -> dict[str, float]:
+    """Point spacing, jitter and curvature spectrum of drawings (each a list of N×2 strokes),
+    lengths relative to each drawing's diagonal."""
+    spacing, jitter, hf = [], [], []
+    for strokes in drawings:
+        allp = np.vstack(strokes)
+        diag = float(np.linalg.norm(np.ptp(allp, axis=0))) or 1.0
+        for p in strokes:
+            if len(p) < 8:
+                continue
+            spacing.extend(np.linalg.norm(np.diff(p, axis=0), axis=1) / diag)
+            sm = np.column_stack([np.convolve(p[:, k], np.ones(5) / 5, mode="valid") for k in (0, 1)])
+            jitter.extend(np.linalg.norm(p[2:-2] - sm, axis=1) / diag)
+            # curvature spectrum: turning angle per 1% of the diagonal, high-frequency share
+            seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+            s = np.concatenate([[0], np.cumsum(seg)])
+            if s[-1] < 0.2 * diag:
+                continue
+            u = np.arange(0, s[-1], 0.01 * diag)
+            q = np.column_stack([np.interp(u, s, p[:, 0]), np.interp(u, s, p[:, 1])])
+            k = _turning(q)
+            if len(k) < 16:
+                continue
+            psd = np.abs(np.fft.rfft(k - k.mean())) ** 2
+            f = np.fft.rfftfreq(len(k))
+            hf.append(float(psd[f > 0.2].sum() / max(psd.sum(), 1e-12)))
+    return {
+        "spacing_median": float(np.median(spacing)),
+        "spacing_iqr": float(np.subtract(*np.percentile(spacing, [75, 25]))),
+        "jitter_median": float(np.median(jitter)),
+        "curvature_hf_share": float(np.median(hf)) if hf else float("nan"),
+    }
+
+
+def corner_radius(strokes: Sequence[np.ndarray], min_turn_deg: float = 45.0) -> list[float]:
+    """Rounding radius of each corner (arc length over which 80 % of the turn happens,
+    divided by that turn), relative to the drawing's diagonal."""
+    allp = np.vstack(strokes)
+    diag = float(np.linalg.norm(np.ptp(allp, axis=0))) or 1.0
+    out = []
+    for p in strokes:
+        if len(p) < 6:
+            continue
+        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        s = np.concatenate([[0], np.cumsum(seg)])
+        u = np.arange(0, s[-1], 0.005 * diag)
+        if len(u) < 10:
+            continue
+        q = np.column_stack([np.interp(u, s, p[:, 0]), np.interp(u, s, p[:, 1])])
+        k = _turning(q)
+        w = 12  # window of 6 % of the diagonal
+        acc = np.convolve(k, np.ones(w), mode="same")
+        i = 0
+        while i < len(acc):
+            if abs(acc[i]) >= math.radians(min_turn_deg):
+                j = min(len(k), i + w)
+                lo = max(0, i - w)
+                part = np.abs(k[lo:j])
+                c = np.cumsum(part)
+                a, b = np.searchsorted(c, 0.1 * c[-1]), np.searchsorted(c, 0.9 * c[-1])
+                turn = 0.8 * c[-1]
+                if turn > 0:
+                    out.append(float((b - a + 1) * 0.005 / turn))
+                i = j + w
+            else:
+                i += 1
+    return out
