@@ -287,7 +287,7 @@ def make_task(
     areas = [s.is_area for s in seg.segments]
     if not seg.segments or (any(areas) != (intent.instruction_class == "area")):
         return None  # the drawing reads as another kind of instruction than meant: redraw
-    labels = it.chord_labels(list(seg.segments), intent)
+    labels, intended_dpsi = it.chord_labels(list(seg.segments), intent)
     if intent.instruction_class == "area":
         labels = ["cover_area" if s.is_area else lab for s, lab in zip(seg.segments, labels, strict=True)]
     # words
@@ -350,12 +350,13 @@ def make_task(
                     "macro": lab,
                     "is_area": s.is_area,
                     "dpsi_deg": round(s.dpsi_deg, 2),
+                    "intended_dpsi_deg": idp,
                     "length_m": None if s.length_m is None else round(s.length_m, 4),
                     "points": np.round(s.normalized, 4).tolist(),
                     "point_range": [s.start, s.stop],
                     "keypoints": [{"type": k.type, "xy": _norm(k.xy, s)} for k in s.keypoints],
                 }
-                for s, lab in zip(seg.segments, labels, strict=True)
+                for s, lab, idp in zip(seg.segments, labels, intended_dpsi, strict=True)
             ],
         },
     }

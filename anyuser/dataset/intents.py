@@ -204,29 +204,33 @@ def sample_area(space: Space, rng: np.random.Generator, size_m: tuple[float, flo
     return None
 
 
-def chord_labels(segments: list[Any], intent: Intent) -> list[str]:
+def chord_labels(segments: list[Any], intent: Intent) -> tuple[list[str], list[float | None]]:
     """Per drawn segment, the macro its intended geometry calls for (rules 1 and 2 applied to the
-    intended chords, not the noisy ones), and ``check_under`` for an interaction's last segment."""
+    intended chords, not the noisy ones), and ``check_under`` for an interaction's last segment.
+
+    Returns:
+        (labels, intended dψ in degrees per segment; None for areas).
+    """
     line = shapely.LineString(intent.path) if intent.path is not None and len(intent.path) > 1 else None
     labels: list[str] = []
+    dpsis: list[float | None] = []
     prev_dir: dict[int, np.ndarray] = {}
     for s in segments:
-        if s.is_area:
-            labels.append("cover_area")
+        if s.is_area or line is None:
+            labels.append("cover_area" if s.is_area else "forward")
+            dpsis.append(None if s.is_area else 0.0)
             continue
         g = np.asarray(s.ground, float)
-        if line is None:
-            labels.append("forward")
-            continue
         a, b = line.project(shapely.Point(g[0])), line.project(shapely.Point(g[-1]))
         pa, pb = np.asarray(line.interpolate(a).coords[0]), np.asarray(line.interpolate(b).coords[0])
         d = pb - pa
         d = d / (np.linalg.norm(d) or 1.0)
-        prev = prev_dir.get(s.stroke)
+        prev = prev_dir.get(s.stroke)  # a stroke's first segment turns by 0, as in the segmenter
         dpsi = 0.0 if prev is None else math.degrees(math.atan2(prev[0] * d[1] - prev[1] * d[0], prev @ d))
         prev_dir[s.stroke] = d
         labels.append(turn_for(dpsi)[0])
+        dpsis.append(round(dpsi, 2))
     if intent.instruction_class == "interaction" and intent.constraint != "no_under":
         last = max(i for i, s in enumerate(segments) if not s.is_area)
         labels[last] = "check_under"
-    return labels
+    return labels, dpsis

@@ -40,6 +40,7 @@ class SegmentLabel(msgspec.Struct):
     macro: str
     is_area: bool
     dpsi_deg: float
+    intended_dpsi_deg: float | None
     length_m: float | None
     points: list[list[float]]
     keypoints: list[Keypoint]

@@ -42,11 +42,13 @@ def _turning(p: np.ndarray) -> np.ndarray:
     return np.angle(np.exp(1j * np.diff(a)))
 
 
-def fillet(poly: np.ndarray, radius: np.ndarray, n_arc: int = 8) -> np.ndarray:
-    """Round each interior vertex with a circular fillet of its radius (clipped to 40% of
-    the shorter adjacent side)."""
+def fillet(poly: np.ndarray, radius: np.ndarray, n_arc: int = 8) -> tuple[np.ndarray, float]:
+    """Round each interior vertex with a fillet of about its radius (tangent length clipped to
+    40 % of the shorter adjacent side). Returns the line and how far it passes from the
+    farthest-cut vertex."""
     if len(poly) < 3:
-        return poly
+        return poly, 0.0
+    cut = 0.0
     out = [poly[0]]
     for i in range(1, len(poly) - 1):
         a, b, c = poly[i - 1], poly[i], poly[i + 1]
@@ -60,12 +62,13 @@ def fillet(poly: np.ndarray, radius: np.ndarray, n_arc: int = 8) -> np.ndarray:
             out.append(b)
             continue
         t = min(radius[i] / math.tan(theta / 2), 0.4 * min(lu, lv))  # tangent length
+        cut = max(cut, 0.5 * t * math.cos(theta / 2))  # the Bézier's midpoint, its closest to b
         p0, p1 = b + u * t, b + v * t
         # quadratic Bézier through the corner: a smooth fillet without a circle solve
         s = np.linspace(0, 1, n_arc)[:, None]
         out.extend((1 - s) ** 2 * p0 + 2 * s * (1 - s) * b + s**2 * p1)
     out.append(poly[-1])
-    return np.asarray(out)
+    return np.asarray(out), cut
 
 
 def _resample(
@@ -106,7 +109,7 @@ def draw(
         poly = np.vstack([poly, poly[:1]])
     diag = diag_px or float(np.linalg.norm(np.ptp(poly, axis=0))) or 1.0
     radii = diag * m.corner_radius_median * rng.lognormal(0.0, m.corner_radius_sigma, len(poly))
-    rounded = fillet(poly, radii)
+    rounded, cut = fillet(poly, radii)
     # corner positions (arc length) on the rounded line, for the slow-down
     seg = np.linalg.norm(np.diff(rounded, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -133,7 +136,6 @@ def draw(
     dt = rng.lognormal(math.log(m.dt_median_ms), m.dt_sigma, len(pts))
     dt[0] = 0.0
     t = np.round(np.cumsum(dt), 1)
-    cut = float(np.max(radii)) * 0.5 if len(poly) > 2 else 0.0
     bound = cut + 4 * diag * m.tremor + hook + 1.0
     return pts, t, bound
 
