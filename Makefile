@@ -26,6 +26,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/segment.py
 	$(BIN)/python bench/sim.py
 	$(BIN)/python bench/transport.py
+	$(BIN)/python bench/dataset.py
 
 clean:
 	rm -rf anyuser-demo .pytest_cache .ruff_cache
