@@ -38,12 +38,7 @@ def human_stats(path: Path = HUMAN) -> dict[str, float] | None:
 def synthetic_stats(ds: HouseholdSketch, limit: int = 400) -> dict[str, float]:
     drawings = [[np.asarray(s, float) for s in x.sketch["strokes"]] for x in ds.samples[:limit]]
     st = stroke_stats(drawings)
-    radii = [
-        r
-        for x, d in zip(ds.samples[:limit], drawings, strict=True)
-        if x.instruction_class == "area"
-        for r in corner_radius(d)
-    ]
+    radii = [r for d in drawings for r in corner_radius(d)]
     st["corner_radius_median"] = float(np.median(radii)) if radii else float("nan")
     return st
 

@@ -25,10 +25,10 @@ class StrokeModel:
 
     spacing_median: float = 0.023  # point spacing along the stroke
     spacing_sigma: float = 0.35  # log-normal spread of the spacing
-    corner_slowdown: float = 0.45  # spacing factor at a corner (fingers slow down)
+    corner_slowdown: float = 0.2  # spacing factor at a corner (fingers slow down)
     tremor: float = 0.0032  # lateral tremor (std, after low-pass)
     tremor_window: int = 5  # points in the low-pass window
-    corner_radius_median: float = 0.024
+    corner_radius_median: float = 0.010
     corner_radius_sigma: float = 0.5
     hook_prob: float = 0.25
     hook_len: float = 0.025
