@@ -41,7 +41,7 @@ def generate_one_shard(
 ) -> int:
     """Generate one shard of an ``n``-task dataset into ``out`` (the other shards may run
     elsewhere); when every shard is present, the meta file and the card are written."""
-    from anyuser.dataset.generate import GenConfig, generate_shard
+    from anyuser.dataset.generator import GenConfig, generate_shard
     from anyuser.dataset.storage import ShardWriter
 
     root = Path(out)

@@ -9,6 +9,7 @@ never a training scene.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ from anyuser.dataset.strokes import StrokeModel, draw
 from anyuser.sim.household import CATEGORIES, plan_household
 from anyuser.sketch import SegmentationConfig, Sketch, segment_sketch
 
+log = logging.getLogger(__name__)
 SCENE_KINDS = (*CATEGORIES, "tabletop")
 CLASSES = ("path", "area", "interaction")
 TASKS_PER_SCENE = 3
@@ -388,7 +390,7 @@ def _coords(g: Any) -> list[list[float]] | None:
 
 
 def _norm(xy: Any, s: Any) -> list[float]:
-    p = np.asarray(s.points, float)
+    p = np.asarray(s.polyline, float)  # (a segment may own no input point; its polyline has two)
     lo, hi = p.min(axis=0), p.max(axis=0)
     c, r = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-9)
     return [round(float((xy[0] - c[0]) / r), 4), round(float((xy[1] - c[1]) / r), 4)]
@@ -421,7 +423,11 @@ def generate_shard(
         for t in range(TASKS_PER_SCENE):
             if done >= n_tasks:
                 return done
-            task = make_task(renderer, kind, scene, scene_seed, t, cfg)
+            try:
+                task = make_task(renderer, kind, scene, scene_seed, t, cfg)
+            except Exception:  # a geometry corner case costs one task, not the shard (deterministic)
+                log.warning("task %s-%s-%s skipped", cfg.seed, scene_seed, t, exc_info=True)
+                task = None
             if task is None:
                 continue
             on_task(task["sample"], task["rgb"])
