@@ -136,9 +136,13 @@ class Client:
         return self._get(key, what="jobs")["jobs"]
 
     # -- events ----------------------------------------------------------------------
-    def events(self, robot_id: str, job_id: str, timeout_s: float | None = None) -> Iterator[dict[str, Any]]:
+    def events(self, robot_id: str, job_id: str, timeout_s: float | None = None,
+               idle_s: float | None = None) -> Iterator[dict[str, Any] | None]:
         """Every event of a job from now on, starting with the latest one already published,
-        until its final event (``finished``, ``failed``, ``cancelled``, ``interrupted``)."""
+        until its final event (``finished``, ``failed``, ``cancelled``, ``interrupted``).
+
+        With ``idle_s``, yields None after every ``idle_s`` without an event: a heartbeat for
+        bridges, which find out that way when their own client has gone."""
         inbox: queue.Queue = queue.Queue()
         sub = self.session.declare_subscriber(tp.event_key(robot_id, job_id),
                                               lambda s: inbox.put(bytes(s.payload.to_bytes())))
@@ -151,11 +155,15 @@ class Client:
             deadline = None if timeout_s is None else time.monotonic() + timeout_s
             while True:
                 left = None if deadline is None else max(0.0, deadline - time.monotonic())
+                wait = left if idle_s is None else (idle_s if left is None else min(left, idle_s))
                 try:
-                    ev = json.loads(inbox.get(timeout=left))
+                    ev = json.loads(inbox.get(timeout=wait))
                 except queue.Empty:
-                    raise tp.TransportError(f"no final event for job {job_id} within {timeout_s} s",
-                                            code="timeout", field="job_id") from None
+                    if deadline is not None and time.monotonic() >= deadline:
+                        raise tp.TransportError(f"no final event for job {job_id} within {timeout_s} s",
+                                                code="timeout", field="job_id") from None
+                    yield None  # idle: a heartbeat
+                    continue
                 if ev["seq"] <= seen and ev["type"] not in FINAL_EVENTS:
                     continue  # the cached latest event can arrive twice
                 seen = ev["seq"]

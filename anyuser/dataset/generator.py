@@ -158,8 +158,11 @@ def _intent(
     kind: str, scene: Any, space: it.Space, cls: str, rng: np.random.Generator, length: str
 ) -> it.Intent | None:
     table = kind == "tabletop"
-    seg_m = (0.08, 0.22) if table else (0.4, 1.1)
     lo, hi = it.LENGTHS[length]
+    # many corners fit a photo's free floor only with shorter legs (people draw them smaller too)
+    seg_m = {"short": (0.4, 1.1), "medium": (0.35, 0.9), "long": (0.3, 0.6)}[length]
+    if table:
+        seg_m = (seg_m[0] / 5, seg_m[1] / 5)
     if cls == "path":
         k = int(rng.integers(lo, hi + 1))
         path = it.sample_path(space, rng, k, seg_m)
@@ -249,11 +252,14 @@ def make_task(
     cls = classes[int(rng.integers(len(classes)))]
     length = ("short", "medium", "long")[int(rng.integers(3))]
     intent = None
-    for _ in range(4):
+    # when the photo has no room for that many corners, step down one length class at a time
+    order = ("long", "medium", "short")
+    for attempt in range(6):
         intent = _intent(kind, scene, space, cls, rng, length)
         if intent is not None:
             break
-        length = "short"
+        if attempt % 2 == 1:
+            length = order[min(order.index(length) + 1, 2)]
     if intent is None:
         return None
     # draw it

@@ -225,8 +225,9 @@ class _Handler(BaseHTTPRequestHandler):
         self.send_header("Cache-Control", "no-store")
         self.end_headers()
         try:
-            for ev in self.bridge.client.events(rid, job_id, timeout_s=3600):
-                self.wfile.write(f"data: {json.dumps(ev)}\n\n".encode())
+            for ev in self.bridge.client.events(rid, job_id, timeout_s=3600, idle_s=10):
+                # a comment line every 10 s without events: a closed page shows up as a broken pipe
+                self.wfile.write(b": ping\n\n" if ev is None else f"data: {json.dumps(ev)}\n\n".encode())
                 self.wfile.flush()
         except (BrokenPipeError, ConnectionResetError):
             pass  # the page went away

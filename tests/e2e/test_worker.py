@@ -135,6 +135,9 @@ def test_cancel_a_running_and_a_queued_job(slow_worker):
         a = c.submit("slow", _kinematic_job("a"))
         b = c.submit("slow", _kinematic_job("b"))
         assert b["queue_position"] == 1
+        watch = c.events("slow", "b", idle_s=0.2)  # b waits behind a: its latest event, then heartbeats
+        assert next(watch)["type"] == "accepted" and next(watch) is None
+        watch.close()
         assert c.cancel("slow", "b")["ok"]
         for ev in c.events("slow", "a", timeout_s=60):
             if ev["type"] == "segment_finished":
