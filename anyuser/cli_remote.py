@@ -53,7 +53,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         options["seed"] = args.seed
     rid = args.id or args.robot
     cfg = WorkerConfig(args.robot, rid, options, args.journal or _state_dir() / f"{rid}.sqlite",
-                       args.queue, tuple(args.listen or ()), tuple(args.connect or ()), args.zenoh_config)
+                       args.queue, tuple(args.listen or ()), tuple(args.connect or ()), args.zenoh_config,
+                       args.record)
     worker = Worker(cfg)
     worker.start()
     print(f"serving robot {rid!r} ({args.robot}); journal {cfg.journal_path}; Ctrl-C to stop", flush=True)
@@ -251,6 +252,7 @@ def add_remote_commands(sub: Any) -> None:
     s.add_argument("--listen", action="append", help="Zenoh listen endpoint (repeatable)")
     s.add_argument("--connect", action="append", help="Zenoh connect endpoint (repeatable)")
     s.add_argument("--zenoh-config", help="a Zenoh JSON5 config file instead of the loopback defaults")
+    s.add_argument("--record", metavar="DIR", help="write a rerun recording of every job into DIR")
     s.set_defaults(func=cmd_serve)
 
     r = sub.add_parser("robots", help="list the robots serving now")

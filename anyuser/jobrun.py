@@ -65,6 +65,8 @@ def execute(worker: Worker, job_id: str) -> None:
         worker._emit(job_id, "failed", reason=f"{type(exc).__name__}: {exc}", code="execution_error")
         return
     result = msgspec.to_builtins(result_message(job_id, run))
+    if worker.config.record_dir:
+        _record(worker, job_id, job, run, camera)
     state = run.result.status
     if state == "cancelled" and worker._stopping.is_set():  # shut down mid-job: not the user's cancel
         journal.transition(job_id, "interrupted", "the worker stopped while the job ran", result=result)
@@ -84,6 +86,20 @@ def execute(worker: Worker, job_id: str) -> None:
                  length_category=result["length_category"], n_segments=len(result["segments"]),
                  metrics=result["metrics"],
                  macros=[s["macro"] for s in result["segments"]])
+
+
+def _record(worker: Worker, job_id: str, job: Any, run: Any, camera: Any) -> None:
+    """The job's rerun recording (the photo it was drawn on, when it came with the job)."""
+    from pathlib import Path
+
+    from anyuser.recording import write_recording
+
+    try:
+        path = Path(worker.config.record_dir) / f"{job_id}.rrd"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_recording(run, path, photo_png=job.image_png, camera=job.camera or camera, name=job_id)
+    except Exception:  # a recording must never fail the job
+        log.exception("recording of %s failed", job_id)
 
 
 def _snapshot_camera(worker: Worker) -> Any:

@@ -54,6 +54,7 @@ class WorkerConfig:
         listen: Zenoh listen endpoints (default: the loopback hub, see :mod:`anyuser.transport`).
         connect: Zenoh connect endpoints.
         zenoh_config: A Zenoh JSON5 config file instead of the defaults.
+        record_dir: Write a rerun recording of every job here (``<job_id>.rrd``).
     """
 
     robot: str
@@ -64,6 +65,7 @@ class WorkerConfig:
     listen: tuple[str, ...] = ()
     connect: tuple[str, ...] = ()
     zenoh_config: str | None = None
+    record_dir: str | None = None
 
     @property
     def id(self) -> str:

@@ -15,7 +15,7 @@ EX = Path(__file__).resolve().parents[2] / "examples" / "living_room"
 
 
 def test_raw_zenoh_client_follows_the_protocol_document(tmp_path):
-    wp = start_worker("kinematic", "raw", tmp_path)
+    wp = start_worker("kinematic", "raw", tmp_path, extra=["--record", str(tmp_path / "rec")])
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([wp.endpoint]))
@@ -48,6 +48,7 @@ def test_raw_zenoh_client_follows_the_protocol_document(tmp_path):
             (jr,) = s.get("anyuser/@v1/robot/raw/jobs?job_id=raw-1")
             (rec,) = json.loads(jr.ok.payload.to_bytes())["jobs"]
             assert rec["state"] == "completed" and rec["result"]["schema"] == "anyuser.result/1"
+            assert (tmp_path / "rec" / "raw-1.rrd").stat().st_size > 1000  # the worker's rerun recording
             (cr,) = s.get("anyuser/@v1/robot/raw/control",
                           payload=json.dumps({"schema": "anyuser.control/1", "command": "estop"}))
             assert json.loads(cr.ok.payload.to_bytes())["estopped"] is True
