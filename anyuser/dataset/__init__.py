@@ -19,6 +19,8 @@ from typing import Any
 
 from anyuser.dataset.storage import FORMAT, HouseholdSketch, Sample, load
 
+DEFAULT_SHARDS = 8
+
 __all__ = ["FORMAT", "HouseholdSketch", "Sample", "generate", "generate_one_shard", "load", "shard_quota"]
 
 
@@ -93,6 +95,12 @@ def _worker(args: tuple[Any, ...]) -> int:
     )
 
 
+def default_shards(n: int) -> int:
+    """The shard count of an ``n``-task dataset: fixed (not the machine's core count), so the
+    same ``n`` and seed give the same dataset on any machine, whatever ``workers`` is."""
+    return max(1, min(DEFAULT_SHARDS, n))
+
+
 def generate(
     out: str | Path,
     n: int,
@@ -104,8 +112,9 @@ def generate(
     shard: tuple[int, int] | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> Path:
-    """Generate ``n`` tasks into ``out``: ``shard=(i, k)`` for one shard of k (run the others
-    elsewhere), else ``workers`` parallel shards on this machine (default: one per core)."""
+    """Generate ``n`` tasks into ``out`` in :func:`default_shards` shards: all of them here on
+    ``workers`` processes (default: one per core), or ``shard=(i, k)``: shard i of k only (run
+    the others elsewhere; the dataset is then the k-shard one)."""
     root = Path(out)
     root.mkdir(parents=True, exist_ok=True)
     if shard is not None:
@@ -113,24 +122,28 @@ def generate(
             root, n, seed, shard[0], shard[1], image_size=image_size, split=split, progress=progress
         )
         return root
-    k = max(1, min(workers or os.cpu_count() or 1, n))
-    if k == 1:
-        generate_one_shard(root, n, seed, 0, 1, image_size=image_size, split=split, progress=progress)
-        return root
-    ctx = mp.get_context("spawn")  # SAPIEN and threads: never fork
-    with ctx.Manager() as manager:
-        q = manager.Queue()
-        with ctx.Pool(k) as pool:
-            res = pool.map_async(
-                _worker, [(str(root), n, seed, i, k, image_size, split, q) for i in range(k)]
+    k = default_shards(n)
+    w = max(1, min(workers or os.cpu_count() or 1, k))
+    if w == 1:
+        for i in range(k):
+            generate_one_shard(
+                root, n, seed, i, k, image_size=image_size, split=split, progress=progress, finish=False
             )
-            while not res.ready() or not q.empty():
-                try:
-                    got = q.get(timeout=0.2)
-                except Exception:
-                    continue
-                if progress is not None:
-                    progress(got)
-            res.get()
+    else:
+        ctx = mp.get_context("spawn")  # SAPIEN and threads: never fork
+        with ctx.Manager() as manager:
+            q = manager.Queue()
+            with ctx.Pool(w) as pool:
+                res = pool.map_async(
+                    _worker, [(str(root), n, seed, i, k, image_size, split, q) for i in range(k)]
+                )
+                while not res.ready() or not q.empty():
+                    try:
+                        got = q.get(timeout=0.2)
+                    except Exception:
+                        continue
+                    if progress is not None:
+                        progress(got)
+                res.get()
     _finish(root, n, seed, k, image_size, split)  # once, after every shard
     return root

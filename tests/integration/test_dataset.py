@@ -99,10 +99,11 @@ def test_splits_never_share_a_scene_and_held_out_phrasings_stay_in_test(hs500):
 def test_generation_is_deterministic_and_the_loader_round_trips(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     generate(a, 6, seed=3, workers=1, image_size=32)
-    generate(b, 6, seed=3, workers=1, image_size=32)
-    sa, sb = (a / "shard-000-of-001"), (b / "shard-000-of-001")
-    assert (sa / "samples.jsonl").read_bytes() == (sb / "samples.jsonl").read_bytes()
-    assert np.array_equal(np.load(sa / "images.npy"), np.load(sb / "images.npy"))
+    generate(b, 6, seed=3, workers=2, image_size=32)  # the worker count does not change the dataset
+    for shard in ("shard-000-of-006", "shard-005-of-006"):
+        sa, sb = a / shard, b / shard
+        assert (sa / "samples.jsonl").read_bytes() == (sb / "samples.jsonl").read_bytes()
+        assert np.array_equal(np.load(sa / "images.npy"), np.load(sb / "images.npy"))
     ds = load(a)
     assert len(ds) == 6 and ds.image(ds[0]).shape == (32, 32, 3)
     batch = next(ds.batches(4, shuffle=False))
