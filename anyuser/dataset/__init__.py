@@ -49,13 +49,15 @@ def generate_one_shard(
     root = Path(out)
     quota = shard_quota(n, shard, n_shards)
     writer = ShardWriter(root, shard, n_shards, quota, image_size)
+    done_file = writer.dir / "done.json"
+    done_file.unlink(missing_ok=True)  # a rerun into the folder: this shard is not done until it is
     try:
         done = generate_shard(
             GenConfig(seed, image_size, split=split), quota, shard, n_shards, writer.add, progress
         )
     finally:
         writer.close()
-    (writer.dir / "done.json").write_text(json.dumps({"n": done, "quota": quota}))
+    done_file.write_text(json.dumps({"n": done, "quota": quota, "seed": seed, "of": n}))
     if finish:
         _finish(root, n, seed, n_shards, image_size, split)
     return done
@@ -63,7 +65,15 @@ def generate_one_shard(
 
 def _finish(root: Path, n: int, seed: int, n_shards: int, image_size: int, split: str | None) -> None:
     shards = [f"shard-{i:03d}-of-{n_shards:03d}" for i in range(n_shards)]
-    if not all((root / s / "done.json").is_file() for s in shards):
+
+    def finished(s: str) -> bool:
+        f = root / s / "done.json"
+        if not f.is_file():
+            return False
+        d = json.loads(f.read_text())
+        return d.get("seed") == seed and d.get("of") == n
+
+    if not all(finished(s) for s in shards):
         return
     meta = {
         "format": FORMAT,
@@ -74,7 +84,9 @@ def _finish(root: Path, n: int, seed: int, n_shards: int, image_size: int, split
         "photo_size": [640, 480],
         "shards": shards,
     }
-    (root / "meta.json").write_text(json.dumps(meta, indent=1))
+    tmp = root / "meta.json.tmp"
+    tmp.write_text(json.dumps(meta, indent=1))
+    os.replace(tmp, root / "meta.json")  # atomic: a reader never sees half a file
     from anyuser.dataset.card import write_card
 
     write_card(root, meta)

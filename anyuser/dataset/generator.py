@@ -9,6 +9,7 @@ never a training scene.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 from collections.abc import Callable
@@ -22,6 +23,7 @@ from anyuser.camera import CameraModel
 from anyuser.dataset import intents as it
 from anyuser.dataset.language import phrase
 from anyuser.dataset.strokes import StrokeModel, draw
+from anyuser.errors import AnyuserError
 from anyuser.sim.household import CATEGORIES, plan_household
 from anyuser.sketch import SegmentationConfig, Sketch, segment_sketch
 
@@ -31,6 +33,7 @@ CLASSES = ("path", "area", "interaction")
 TASKS_PER_SCENE = 3
 PHOTO_WH = (640, 480)
 H_CLEARANCE_M = 1.0
+MAX_FAILURES_IN_A_ROW = 300
 
 
 def split_of(scene_seed: int) -> str:
@@ -172,8 +175,15 @@ def _intent(
         if poly is None:
             return None
         intent = it.Intent("area", region=poly, drawn_region=poly, corners=0)
+        # a rug that takes a real share of the area and leaves most of it: "avoid the rug"
         rugs = (
-            [] if table else [f for f in scene.furniture if f.kind == "rug" and f.footprint.intersects(poly)]
+            []
+            if table
+            else [
+                f
+                for f in scene.furniture
+                if f.kind == "rug" and 0.05 < f.footprint.intersection(poly).area / poly.area < 0.7
+            ]
         )
         if rugs and rng.random() < 0.7:
             intent.constraint, intent.keepouts = "avoid", [rugs[0].footprint.intersection(poly)]
@@ -317,7 +327,14 @@ def make_task(
             if intent.constraint == "half":
                 side = str(rng.choice(["left", "right"]))
                 intent.region = _half(intent.drawn_region, cam, side)
-            c = phrase(intent.constraint, rng, split=split, obj=obj, side=side)
+            c = phrase(
+                intent.constraint,
+                rng,
+                split=split,
+                plane="table" if kind == "tabletop" else "floor",
+                obj=obj,
+                side=side,
+            )
             text, tid = f"{text}, {c.text}", f"{tid}+{c.template_id}"
     in_view = sorted(
         {
@@ -347,9 +364,9 @@ def make_task(
             "target": intent.target,
             "intended": {
                 "path": None if intent.path is None else np.round(intent.path, 4).tolist(),
-                "region": _coords(intent.region),
+                "region": None if intent.region is None else shapely.geometry.mapping(intent.region),
                 "drawn_region": _coords(intent.drawn_region),
-                "keepouts": [_coords(k) for k in intent.keepouts],
+                "keepouts": [shapely.geometry.mapping(k) for k in intent.keepouts],
             },
             "segments": [
                 {
@@ -379,7 +396,7 @@ def _half(poly: Any, cam: CameraModel, side: str) -> Any:
     """The left/right half of an area as the user sees it (split at its centroid's image column)."""
     ring = np.asarray(poly.exterior.coords)
     uv = cam.plane_to_pixel(ring)
-    u0 = float(uv[:, 0].mean())
+    u0 = float(shapely.Polygon(uv).centroid.x)
     big = 1e4
     box = shapely.box(-big, -big, u0, big) if side == "left" else shapely.box(u0, -big, big, big)
     half_px = shapely.Polygon(uv).intersection(box)
@@ -403,13 +420,16 @@ def _norm(xy: Any, s: Any) -> list[float]:
 
 
 def scene_seeds(cfg: GenConfig, shard: int, n_shards: int) -> Any:
-    """This shard's scene seeds, in order, only those of the requested split."""
-    j = shard
-    while True:
+    """This shard's scene seeds, in order: of the seeds in the requested split (all, if none),
+    every ``n_shards``-th one, so every shard gets its share of any split."""
+    m = 0
+    for j in itertools.count():
         s = cfg.seed * 1_000_003 + j
-        if cfg.split is None or split_of(s) == cfg.split:
+        if cfg.split is not None and split_of(s) != cfg.split:
+            continue
+        if m % n_shards == shard:
             yield s
-        j += n_shards
+        m += 1
 
 
 def generate_shard(
@@ -422,7 +442,7 @@ def generate_shard(
 ) -> int:
     """Generate ``n_tasks`` samples of one shard, calling ``on_task(sample, rgb)`` for each."""
     renderer = SceneRenderer()
-    done = 0
+    done = failed = 0
     for scene_seed in scene_seeds(cfg, shard, n_shards):
         kind = SCENE_KINDS[scene_seed % len(SCENE_KINDS)]
         scene = renderer.build(kind, scene_seed)
@@ -435,7 +455,15 @@ def generate_shard(
                 log.warning("task %s-%s-%s skipped", cfg.seed, scene_seed, t, exc_info=True)
                 task = None
             if task is None:
+                failed += 1
+                if failed > MAX_FAILURES_IN_A_ROW:
+                    raise AnyuserError(
+                        f"{failed} tasks in a row could not be made (last scene {scene_seed})",
+                        code="generation_failed",
+                        field="seed",
+                    )
                 continue
+            failed = 0
             on_task(task["sample"], task["rgb"])
             done += 1
             if progress is not None:

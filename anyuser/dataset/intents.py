@@ -168,16 +168,22 @@ def _curve_some_corners(pts: np.ndarray, rng: np.random.Generator, p: float = 0.
 
 
 def count_corners(path: np.ndarray, min_deg: float = 30.0) -> int:
-    """Corners of an intended path: turns of at least ``min_deg`` (a curve counts once)."""
+    """Corners of an intended path: each turn of at least ``min_deg``, and each run of small
+    turns (a curve) that adds up to at least ``min_deg``, counted once."""
     d = np.diff(path, axis=0)
-    a = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-    turns = np.diff(a)
-    n, acc = 0, 0.0
-    for t in turns:
-        acc = acc + t if abs(t) < math.radians(min_deg) and abs(t) > 1e-6 else t
-        if abs(acc) >= math.radians(min_deg):
-            n, acc = n + 1, 0.0
-    return n
+    turns = np.diff(np.unwrap(np.arctan2(d[:, 1], d[:, 0])))
+    lim = math.radians(min_deg)
+    n, run = 0, 0.0
+    for t in [*turns, 0.0]:  # a trailing 0 closes the last run
+        if abs(t) >= lim:
+            n += 1 + (abs(run) >= lim)
+            run = 0.0
+        elif abs(t) > 1e-6 and (run == 0.0 or np.sign(t) == np.sign(run)):
+            run += t
+        else:
+            n += abs(run) >= lim
+            run = t if abs(t) > 1e-6 else 0.0
+    return int(n)
 
 
 def sample_area(space: Space, rng: np.random.Generator, size_m: tuple[float, float]) -> BaseGeometry | None:
@@ -224,7 +230,11 @@ def chord_labels(segments: list[Any], intent: Intent) -> tuple[list[str], list[f
         a, b = line.project(shapely.Point(g[0])), line.project(shapely.Point(g[-1]))
         pa, pb = np.asarray(line.interpolate(a).coords[0]), np.asarray(line.interpolate(b).coords[0])
         d = pb - pa
-        d = d / (np.linalg.norm(d) or 1.0)
+        if np.linalg.norm(d) < 1e-6:  # both ends project to one point: no direction of its own
+            labels.append("forward")
+            dpsis.append(0.0)
+            continue
+        d = d / np.linalg.norm(d)
         prev = prev_dir.get(s.stroke)  # a stroke's first segment turns by 0, as in the segmenter
         dpsi = 0.0 if prev is None else math.degrees(math.atan2(prev[0] * d[1] - prev[1] * d[0], prev @ d))
         prev_dir[s.stroke] = d

@@ -147,13 +147,16 @@ class HouseholdSketch(Sequence[Sample]):
         shuffle: bool = True,
         seed: int = 0,
         points_per_segment: int = 32,
-        max_segments: int = 24,
+        max_segments: int | None = None,
     ) -> Iterator[dict[str, Any]]:
         """Torch-ready batches: ``image`` B×3×S×S float in [0, 1], ``seg_points``
         B×M×P×2 (segments resampled to P points), ``seg_mask`` B×M, ``labels`` B×M (macro ids in
         :data:`MACROS`, −100 on padding), ``length`` B (index in :data:`LENGTH_CATEGORIES`),
         ``has_text`` B, and ``text`` (list of str or None)."""
         import torch
+
+        # every segment fits (default: the most any sample has), so no label is ever dropped
+        max_segments = max_segments or max((len(x.segments) for x in self.samples), default=1)
 
         order = np.arange(len(self))
         if shuffle:

@@ -167,6 +167,10 @@ def stroke_stats(drawings: Sequence[Sequence[np.ndarray]]) -> dict[str, float]:
             psd = np.abs(np.fft.rfft(k - k.mean())) ** 2
             f = np.fft.rfftfreq(len(k))
             hf.append(float(psd[f > 0.2].sum() / max(psd.sum(), 1e-12)))
+    if not spacing:  # no stroke long enough to measure
+        return {
+            k: float("nan") for k in ("spacing_median", "spacing_iqr", "jitter_median", "curvature_hf_share")
+        }
     return {
         "spacing_median": float(np.median(spacing)),
         "spacing_iqr": float(np.subtract(*np.percentile(spacing, [75, 25]))),
