@@ -306,35 +306,20 @@ def make_task(
     if not seg.segments or (any(areas) != (intent.instruction_class == "area")):
         return None  # the drawing reads as another kind of instruction than meant: redraw
     labels, intended_dpsi = it.chord_labels(list(seg.segments), intent)
-    if intent.instruction_class == "area":
-        labels = ["cover_area" if s.is_area else lab for s, lab in zip(seg.segments, labels, strict=True)]
     # words
     has_text = rng.random() < cfg.text_fraction or intent.constraint is not None
     text = tid = None
     if has_text:
         obj = (intent.target or {}).get("kind", "table")
-        p = phrase(
-            intent.instruction_class,
-            rng,
-            split=split,
-            plane="table" if kind == "tabletop" else "floor",
-            obj=obj,
-            room=kind,
-        )
+        plane = "table" if kind == "tabletop" else "floor"
+        p = phrase(intent.instruction_class, rng, split=split, plane=plane, obj=obj, room=kind)
         text, tid = p.text, p.template_id
         if intent.constraint is not None:
             side = "left"
             if intent.constraint == "half":
                 side = str(rng.choice(["left", "right"]))
                 intent.region = _half(intent.drawn_region, cam, side)
-            c = phrase(
-                intent.constraint,
-                rng,
-                split=split,
-                plane="table" if kind == "tabletop" else "floor",
-                obj=obj,
-                side=side,
-            )
+            c = phrase(intent.constraint, rng, split=split, plane=plane, obj=obj, side=side)
             text, tid = f"{text}, {c.text}", f"{tid}+{c.template_id}"
     in_view = sorted(
         {
