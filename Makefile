@@ -1,11 +1,14 @@
-# make demo — set up (first time) and run the example job end to end.
-# make test — set up (first time), lint, run the whole test suite.
+# make demo      — set up (first time) and run the example jobs end to end.
+# make test      — set up (first time), lint, run the whole test suite (what CI runs).
+# make test-fast — the unit lane only (no SAPIEN, no network), for the edit-run loop.
+# make lint      — ruff, the import-layer contracts (import-linter), mypy on the core.
+# make dist      — wheels and sdists of the core and every plugin into dist/, metadata checked.
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.anyuser-setup
 SETUP_INPUTS := pyproject.toml scripts/setup.sh $(wildcard plugins/*/*/pyproject.toml)
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test test-fast lint dist bench clean
 
 $(STAMP): $(SETUP_INPUTS)
 	VENV=$(VENV) bash scripts/setup.sh
@@ -18,9 +21,21 @@ demo: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/lint-imports
+	$(BIN)/mypy
 
 test: lint
 	$(BIN)/python -m pytest
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest tests/unit -q
+
+dist: $(STAMP)
+	rm -rf dist
+	$(BIN)/python -m build --no-isolation --outdir dist .
+	for p in $$(find plugins -mindepth 3 -maxdepth 3 -name pyproject.toml -printf '%h\n' | sort); do \
+		$(BIN)/python -m build --no-isolation --outdir dist $$p || exit 1; done
+	$(BIN)/twine check --strict dist/*
 
 bench: $(STAMP)
 	$(BIN)/python bench/segment.py
@@ -29,4 +44,4 @@ bench: $(STAMP)
 	$(BIN)/python bench/dataset.py
 
 clean:
-	rm -rf anyuser-demo .pytest_cache .ruff_cache
+	rm -rf anyuser-demo dist build .pytest_cache .ruff_cache .mypy_cache

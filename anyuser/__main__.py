@@ -1,4 +1,4 @@
-"""``python -m anyuser``."""
+"""``python -m anyuser``: the CLI."""
 
 import sys
 

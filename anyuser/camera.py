@@ -198,11 +198,11 @@ class CameraModel:
                     raise CameraError(f"missing camera field {key!r}", code="missing_field",
                                       field=key)
             T = np.asarray(d["T_world_camera"], dtype=float)
-            vals = [float(d[k]) for k in ("fx", "fy", "cx", "cy")]
+            fx, fy, cx, cy = (float(d[k]) for k in ("fx", "fy", "cx", "cy"))
             plane = float(d.get("plane_z_m", 0.0))
-            if not all(math.isfinite(v) for v in [*vals, plane]):
+            if not all(math.isfinite(v) for v in (fx, fy, cx, cy, plane)):
                 raise CameraError("camera numbers must be finite", code="non_finite", field="fx")
-            return cls(int(d["width"]), int(d["height"]), *vals, T, plane, str(d.get("name",
-                                                                                     "camera")))
+            return cls(int(d["width"]), int(d["height"]), fx, fy, cx, cy, T, plane,
+                       str(d.get("name", "camera")))
         except (TypeError, ValueError) as exc:
             raise CameraError(f"malformed camera: {exc}", field="camera") from exc

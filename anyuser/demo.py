@@ -1,12 +1,18 @@
 """``make demo``: example jobs end to end, each through the full pipeline.
 
-Each example folder has a ``scene.json``. Two kinds:
+Each example folder has a ``scene.json`` naming a ``robot`` and its ``robot_options``
+(built with :meth:`anyuser.specs.RobotSpec.create`, the same path ``anyuser serve`` takes).
+What the sketch is drawn on depends on the files, never on the robot's name:
 
-* a photo example (``photo.png``, ``camera.json``, ``sketch.json``) run on the kinematic
-  robot with the scene's box obstacles;
-* a simulated example (``"robot"`` names a SAPIEN robot plugin): the robot's own camera
-  takes the photo, the sketch is drawn on it by projecting ``sketch_world`` strokes
-  (work-plane metres) through that camera with hand jitter, and the job runs in SAPIEN.
+* a photo example (``photo.png``, ``camera.json``, ``sketch.json`` beside ``scene.json``):
+  the sketch was drawn on that photo;
+* otherwise the robot's own camera takes the photo (it must have :class:`~anyuser.robot.HasCamera`)
+  and the sketch is drawn on it by projecting ``sketch_world`` strokes (work-plane metres)
+  through that camera with hand jitter.
+
+The examples ship inside the package (``anyuser/demos/``), so ``anyuser demo`` works
+from an installed wheel. Robots with :class:`~anyuser.robot.HasScenery` have what stands
+on their work plane drawn in the top-down plot and the recording.
 
 Every job writes the photo with the plan overlaid, a top-down plot of sketched vs
 executed path, a rerun recording, and the ``anyuser.result/1`` JSON.
@@ -19,6 +25,7 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -26,15 +33,36 @@ import msgspec
 import numpy as np
 
 from anyuser.errors import ValidationError
-from anyuser.job import Job, parse_camera, parse_sketch
 from anyuser.pipeline import JobRun, result_message, run_job
 from anyuser.plugins import get_catalog
-from anyuser.recording import write_recording
+from anyuser.robot import HasCamera, HasScenery
 from anyuser.sketch import Sketch
 from anyuser.viz import plan_overlay, topdown_plot
+from anyuser.viz.recording import write_recording
+from anyuser.wire import Job, parse_camera, parse_sketch
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 DEFAULT_EXAMPLES = ("aidal_living_room", "table_wipe")
+
+
+def example_names() -> list[str]:
+    """The examples shipped with the package."""
+    root = resources.files("anyuser") / "demos"
+    return sorted(p.name for p in root.iterdir() if (p / "scene.json").is_file())
+
+
+def example_dir(name: str) -> Path:
+    """A shipped example's folder, or ``name`` itself when it is a folder.
+
+    Raises:
+        ValidationError: No such example (code ``unknown_example``, lists the shipped ones).
+    """
+    if Path(name).is_dir():
+        return Path(name)
+    root = resources.files("anyuser") / "demos" / name
+    if not (root / "scene.json").is_file():
+        raise ValidationError(f"unknown example {name!r}; shipped: {', '.join(example_names())}",
+                              code="unknown_example", field="example")
+    return Path(str(root))
 
 
 @dataclass(frozen=True)
@@ -68,18 +96,6 @@ def draw_on_camera(sketch_world: dict[str, Any], camera: Any) -> Sketch:
     return Sketch(camera.width, camera.height, tuple(strokes))
 
 
-def _kinematic_robot(scene: dict[str, Any]) -> tuple[Any, list[Any]]:
-    from anyuser.testing.kinematic import Box
-
-    boxes = [Box(b["name"], tuple(b["center_xy"]), tuple(b["size_xy"]),
-                 height_m=b.get("height_m", 0.75), clearance_m=b.get("clearance_m", 0.0))
-             for b in scene.get("boxes", [])]
-    robot = get_catalog().robot("kinematic").factory(
-        start=tuple(scene.get("robot_start", (0.0, 0.0, 0.0))), boxes=boxes,
-        bounds_m=tuple(scene.get("room_m", (-10, -10, 10, 10))))
-    return robot, [b.footprint() for b in boxes]
-
-
 def run_example(example_dir: str | Path, out_dir: str | Path, *, mode: str = "paper",
                 on_event: Callable[[dict[str, Any]], None] | None = None) -> DemoReport:
     """Run one example job and write its outputs into ``out_dir``."""
@@ -88,22 +104,27 @@ def run_example(example_dir: str | Path, out_dir: str | Path, *, mode: str = "pa
         raise ValidationError(f"{ex} has no scene.json", code="file_not_found", field="example")
     out.mkdir(parents=True, exist_ok=True)
     scene = json.loads((ex / "scene.json").read_text())
-    robot_name = scene.get("robot", "kinematic")
+    if "robot" not in scene:
+        raise ValidationError(f"{ex / 'scene.json'} names no robot", code="missing_field",
+                              field="robot")
+    robot_name = scene["robot"]
     spec = get_catalog().robot(robot_name)
     t0 = time.perf_counter()
-    if robot_name == "kinematic":
-        robot, obstacles = _kinematic_robot(scene)
+    robot = spec.create(**scene.get("robot_options", {}))
+    if (ex / "photo.png").is_file():
         camera = parse_camera((ex / "camera.json").read_bytes())
         sketch = parse_sketch((ex / "sketch.json").read_bytes())
         photo = (ex / "photo.png").read_bytes()
-    else:
-        robot = spec.factory(**scene.get("robot_options", {}))
+    elif isinstance(robot, HasCamera):
         camera = robot.camera_model()
         photo = robot.photo_png()
         sketch = draw_on_camera(scene["sketch_world"], camera)
-        scene_items = getattr(robot.scene, "clutter", None) or robot.scene.obstacles()
-        obstacles = [c.footprint for c in scene_items]
         (out / "sketch.json").write_text(json.dumps(sketch.to_dict()) + "\n")
+    else:
+        raise ValidationError(f"example {ex.name}: robot {robot_name!r} has no camera, so the "
+                              "example needs photo.png, camera.json and sketch.json",
+                              code="no_camera", field="example")
+    obstacles = robot.scenery_footprints() if isinstance(robot, HasScenery) else []
     job = Job(sketch, job_id=ex.name, robot=robot_name, camera=camera, text=scene.get("text"),
               params={"mode": mode})
     run = run_job(job, robot, robot_defaults=dict(spec.default_params), on_event=on_event)
@@ -124,10 +145,10 @@ def run_example(example_dir: str | Path, out_dir: str | Path, *, mode: str = "pa
 def run_demo(out_dir: str | Path = "anyuser-demo", *, examples: tuple[str, ...] = DEFAULT_EXAMPLES,
              mode: str = "paper", on_event: Callable[[str, dict[str, Any]], None] | None = None
              ) -> list[DemoReport]:
-    """Run the example jobs (names under ``examples/`` or folders), one output folder each."""
+    """Run the example jobs (shipped example names or folders), one output folder each."""
     reports = []
     for name in examples:
-        ex = Path(name) if Path(name).is_dir() else EXAMPLES / name
+        ex = example_dir(name)
         cb = None if on_event is None else (lambda ev, n=ex.name: on_event(n, ev))
         reports.append(run_example(ex, Path(out_dir) / ex.name, mode=mode, on_event=cb))
     return reports

@@ -24,13 +24,13 @@ from anyuser.macro import (
     MacroOutcome,
     RecordingRobot,
     drive_to,
-    point_at_arclength,
-    project_on_polyline,
     require_ground,
 )
+from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog
 from anyuser.policy.base import Decision, DecisionContext, Policy
-from anyuser.robot import ExecutionParams, Pose2D, Robot
+from anyuser.polyline import arclength, project, split_at
+from anyuser.robot import Pose2D, Robot
 from anyuser.sketch import Segment, Segmentation, wrap_deg
 
 log = logging.getLogger(__name__)
@@ -127,11 +127,9 @@ def remainder(seg: Segment, pose: Pose2D) -> Segment:
     ground = require_ground(seg)
     if seg.is_area or len(ground) < 2:
         return seg
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ground, axis=0).T))])
-    s = project_on_polyline(ground, cum, np.array(pose.xy))
-    rest = np.vstack([point_at_arclength(ground, cum, s), ground[cum > s + 1e-9]])
-    if len(rest) < 2:
-        rest = np.vstack([rest, ground[-1:]])
+    cum = arclength(ground)
+    s = project(ground, np.array(pose.xy), cum)
+    rest = split_at(ground, s, cum)
     chord = math.degrees(math.atan2(rest[-1, 1] - rest[0, 1], rest[-1, 0] - rest[0, 0]))
     return replace(seg, ground=rest, length_m=float(cum[-1] - s),
                    dpsi_deg=wrap_deg(chord - math.degrees(pose.yaw_rad)))
@@ -183,6 +181,7 @@ class Executor:
         self.keepouts = tuple(keepouts)
         self._on_event = on_event
         self._macros: dict[str, Macro] = {}
+        self._turns = catalog.turns()  # once per job, not per segment
         self.memory = ClearanceMemory()
 
     def _emit(self, event: dict[str, Any]) -> None:
@@ -220,7 +219,7 @@ class Executor:
         n = len(segmentation.segments)
         status = "completed"
         try:
-            stopped_at: SegmentOutcome | None = None  # a check_under the base cannot pass
+            stopped_at: SegmentOutcome | None = None  # a macro said the base cannot go on
             for seg in segmentation.segments:
                 require_ground(seg)
                 first = seg.index == 0 or segmentation.segments[seg.index - 1].stroke != seg.stroke
@@ -231,9 +230,9 @@ class Executor:
                     continue
                 if seg.is_path and first:
                     self._approach(seg)
-                rec = self._run_segment(seg, overrides.get(seg.index))
+                rec, blocks = self._run_segment(seg, overrides.get(seg.index))
                 outcomes.append(rec)
-                if rec.macro == "check_under" and rec.traversable is False:
+                if blocks:
                     stopped_at = rec
                 self._emit({"type": "progress", "percent": round(100.0 * len(outcomes) / n, 1)})
         except JobCancelled:
@@ -250,7 +249,7 @@ class Executor:
         pose = self.robot.pose().to_list()
         n = len(self.robot.trajectory)
         rec = SegmentOutcome(
-            index=seg.index, macro="none", confidence=1.0, rule="after check_under",
+            index=seg.index, macro="none", confidence=1.0, rule=f"after {at.macro}",
             status="skipped", detail=f"past the obstacle of segment {at.index}, which the base "
                                      f"cannot pass under ({at.status})",
             start_pose=pose, end_pose=pose, success=at.status == "completed", adherent=True,
@@ -261,7 +260,7 @@ class Executor:
 
     def _approach(self, seg: Segment) -> None:
         ground = require_ground(seg)
-        ctx = MacroContext(self.robot, self.params, Decision("approach", 1.0), self.keepouts)
+        ctx = MacroContext(self.robot, self.params, Decision("approach", 1.0), self.keepouts, self._turns)
         out = drive_to(ctx, ground[0], heading_rad=math.radians(seg.heading_in_deg))
         if out.status != "completed":
             log.info("approach to segment %d: %s %s", seg.index, out.status, out.detail)
@@ -271,7 +270,8 @@ class Executor:
             return Decision(override, 1.0, "user", "chosen by the user")
         return self.policy.decide(seg, self.observe())
 
-    def _run_segment(self, seg: Segment, override: str | None) -> SegmentOutcome:
+    def _run_segment(self, seg: Segment, override: str | None) -> tuple[SegmentOutcome, bool]:
+        """Decide, run and score one segment; also whether its macro blocked the stroke."""
         original = seg
         start_i = len(self.robot.trajectory) - 1
         ev0 = len(self.robot.events)
@@ -301,16 +301,16 @@ class Executor:
         self._score(rec, original)
         self._emit({"type": "segment_finished", "index": seg.index, "status": rec.status,
                     "success": rec.success, "adherent": rec.adherent})
-        return rec
+        return rec, outcome.blocks_stroke
 
     def _run_macro(self, decision: Decision, seg: Segment) -> MacroOutcome:
         try:
             macro = self._macro(decision.macro)
         except Exception as exc:
             raise ExecutionError(f"segment {seg.index}: {exc}", field="macro") from exc
-        ctx = MacroContext(self.robot, self.params, decision, self.keepouts)
+        ctx = MacroContext(self.robot, self.params, decision, self.keepouts, self._turns)
         outcome = macro.run(ctx, seg)
-        if outcome.clearance_m is not None or decision.macro == "check_under":
+        if outcome.clearance_m is not None:
             self.memory.remember(_ahead(self.robot, self.params.look_ahead_m), outcome.clearance_m)
         return outcome
 

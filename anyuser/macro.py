@@ -10,15 +10,17 @@ use them too.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
 import numpy as np
 
 from anyuser.errors import AnyuserError
+from anyuser.params import ExecutionParams
 from anyuser.policy.base import Decision
-from anyuser.robot import ExecutionParams, ManeuverResult, MotionResult, Pose2D, Robot
+from anyuser.polyline import arclength, point_at, project
+from anyuser.robot import HasToolFootprint, ManeuverResult, MotionResult, Pose2D, Robot
 from anyuser.sketch import Segment
 
 OutcomeStatus = Literal["completed", "blocked", "refused", "not_traversable", "cancelled",
@@ -42,7 +44,12 @@ class MacroOutcome:
         clearance_m: Clearance measured by check_under.
         traversable: Whether the measured clearance allows driving under.
         covered_fraction: Fraction of the area swept (cover_area).
+        blocks_stroke: The base cannot go on along this stroke (an obstacle it cannot pass
+            under): the executor skips the stroke's remaining path segments.
         extra: Macro-specific facts (coverage plan size, maneuver reach, ...).
+
+    A measured ``clearance_m`` is remembered by the executor where the robot looked, so
+    a later decision near the same obstacle knows it (no prior map).
     """
 
     status: OutcomeStatus = "completed"
@@ -50,6 +57,7 @@ class MacroOutcome:
     clearance_m: float | None = None
     traversable: bool | None = None
     covered_fraction: float | None = None
+    blocks_stroke: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -66,10 +74,10 @@ class RecordingRobot:
                  on_event: Callable[[dict[str, Any]], None] | None = None):
         self.inner = robot
         self.name = robot.name
-        self.tool_footprint = getattr(robot, "tool_footprint", None)
+        self.tool_footprint = robot.tool_footprint if isinstance(robot, HasToolFootprint) else None
         self.should_stop = should_stop
         self.on_event = on_event
-        self.trajectory: list[tuple[float, float, float]] = [tuple(robot.pose().to_list())]
+        self.trajectory: list[tuple[float, ...]] = [tuple(robot.pose().to_list())]
         self.events: list[dict[str, Any]] = []
 
     def _event(self, kind: str, **data: Any) -> None:
@@ -133,12 +141,15 @@ class MacroContext:
         params: Execution parameters in force.
         decision: The policy decision that chose this macro.
         keepouts: Work-plane polygons (shapely) the robot must not clean or enter.
+        turns: The admissible heading changes: signed angle (deg) per registered macro of
+            category ``path`` or ``turn`` (``forward``: 0).
     """
 
     robot: RecordingRobot
     params: ExecutionParams
     decision: Decision
     keepouts: Sequence[Any] = ()
+    turns: Mapping[str, float] = field(default_factory=dict)
 
 
 class Macro(Protocol):
@@ -149,6 +160,18 @@ class Macro(Protocol):
     def run(self, ctx: MacroContext, segment: Segment) -> MacroOutcome:
         """Execute ``segment``; return what happened."""
         ...
+
+
+def nearest_turn(dpsi_deg: float, turns: Mapping[str, float]) -> tuple[str, float]:
+    """The admissible heading change nearest to ``dpsi_deg``: (token, angle in degrees).
+
+    A tie goes to the larger angle, so with the paper's 0°/±45°/±90° this is rule R2's
+    bands exactly (67.5° is a 90° turn, 22.5° a 45° one).
+    """
+    if not turns:
+        return "forward", 0.0
+    token = min(turns, key=lambda t: (abs(dpsi_deg - turns[t]), -abs(turns[t])))
+    return token, float(turns[token])
 
 
 def wrap_rad(a: float) -> float:
@@ -187,18 +210,18 @@ def follow_segment(ctx: MacroContext, segment: Segment, *, check_obstacles: bool
     if length <= 1e-9:
         return MacroOutcome()
     closed = p.mode == "closed_loop"
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poly, axis=0).T))])
+    cum = arclength(poly)
     travelled = 0.0
     max_steps = int(2 * length / p.d_step_m) + 20
     max_res = math.radians(p.max_heading_residual_deg)
     for _ in range(max_steps):
         pose = robot.pose()
         if closed:
-            progress = project_on_polyline(poly, cum, np.array(pose.xy))
+            progress = project(poly, np.array(pose.xy), cum)
             remaining = length - progress
             if remaining <= p.d_step_m / 2:
                 break
-            target = point_at_arclength(poly, cum, min(length, progress + max(2 * p.d_step_m, 0.15)))
+            target = point_at(poly, min(length, progress + max(2 * p.d_step_m, 0.15)), cum)
             want = math.atan2(target[1] - pose.y_m, target[0] - pose.x_m)
             res = max(-max_res, min(max_res, wrap_rad(want - pose.yaw_rad)))
             if abs(res) > 1e-4:
@@ -258,19 +281,3 @@ def drive_to(ctx: MacroContext, xy: Sequence[float], *, heading_rad: float | Non
     if heading_rad is not None and (bad := rotate_to(ctx, heading_rad)) is not None:
         return bad
     return MacroOutcome()
-
-
-def project_on_polyline(poly: np.ndarray, cum: np.ndarray, q: np.ndarray) -> float:
-    """Arc length of the point of ``poly`` nearest to ``q`` (``cum``: cumulative lengths)."""
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    L2 = np.maximum((ab * ab).sum(axis=1), 1e-18)
-    t = np.clip(((q - a) * ab).sum(axis=1) / L2, 0.0, 1.0)
-    d = np.hypot(*(a + t[:, None] * ab - q).T)
-    i = int(np.argmin(d))
-    return float(cum[i] + t[i] * math.sqrt(L2[i]))
-
-
-def point_at_arclength(poly: np.ndarray, cum: np.ndarray, s: float) -> np.ndarray:
-    """The point at arc length ``s`` along ``poly``."""
-    return np.array([np.interp(s, cum, poly[:, 0]), np.interp(s, cum, poly[:, 1])])

@@ -8,11 +8,12 @@ from typing import Any
 
 from anyuser.camera import CameraModel
 from anyuser.executor import ExecutionResult, Executor
-from anyuser.job import Job
+from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import Decision, DecisionContext, get_policy
-from anyuser.robot import ExecutionParams, Robot
+from anyuser.robot import Robot
 from anyuser.sketch import Segmentation, SegmentationConfig, Sketch, segment_sketch
+from anyuser.wire import Job
 
 
 def segmentation_config(params: ExecutionParams) -> SegmentationConfig:
@@ -107,7 +108,7 @@ def run_job(job: Job, robot: Robot, *, camera: CameraModel | None = None,
 
 def result_message(job_id: str, run: JobRun) -> Any:
     """The ``anyuser.result/1`` message of an executed job."""
-    from anyuser.job import ResultMsg
+    from anyuser.wire import ResultMsg
 
     res = run.result
     segments = []

@@ -16,9 +16,9 @@ from typing import Any
 import pluggy
 
 from anyuser import hookspecs
-from anyuser.errors import PluginError
+from anyuser.errors import DuplicateNameError, PluginError
 from anyuser.registry import Registry
-from anyuser.specs import EncoderSpec, MacroSpec, Registration, RobotSpec
+from anyuser.specs import EncoderSpec, MacroSpec, Registration, RobotSpec, SpecT
 
 log = logging.getLogger(__name__)
 
@@ -97,12 +97,22 @@ def create_plugin_manager(
                     f"plugin {ep.name!r} from {dist} {version} failed to load: {exc}",
                     field=ep.name,
                 ) from exc
-            pm.register(module, name=ep.name)
+            _register(pm, module, ep.name, f"{dist} {version}")
             infos[ep.name] = PluginInfo(ep.name, dist, version)
     for name, obj in plugins:
-        pm.register(obj, name=name)
+        _register(pm, obj, name, "this process")
         infos[name] = PluginInfo(name, "(registered in process)", "")
     return pm, infos
+
+
+def _register(pm: pluggy.PluginManager, obj: object, name: str, origin: str) -> None:
+    # pluggy says ValueError for a plugin name (or module) registered twice: two
+    # distributions advertising the same entry-point name. Say which, in our hierarchy.
+    try:
+        pm.register(obj, name=name)
+    except ValueError as exc:
+        raise DuplicateNameError(f"plugin {name!r} (from {origin}) is registered twice: {exc}",
+                                 field=name) from None
 
 
 class Catalog:
@@ -116,11 +126,11 @@ class Catalog:
     def __init__(self, pm: pluggy.PluginManager, infos: Mapping[str, PluginInfo]):
         self.pm = pm
         self.infos = dict(infos)
-        self.robots: Registry[Registration] = self._collect(
+        self.robots: Registry[Registration[RobotSpec]] = self._collect(
             "robot", pm.hook.anyuser_register_robots, RobotSpec)
-        self.macros: Registry[Registration] = self._collect(
+        self.macros: Registry[Registration[MacroSpec]] = self._collect(
             "macro", pm.hook.anyuser_register_macros, MacroSpec)
-        self.encoders: Registry[Registration] = self._collect(
+        self.encoders: Registry[Registration[EncoderSpec]] = self._collect(
             "encoder", pm.hook.anyuser_register_encoders, EncoderSpec)
 
     @classmethod
@@ -128,11 +138,11 @@ class Catalog:
         """Create a plugin manager (see :func:`create_plugin_manager`) and collect it."""
         return cls(*create_plugin_manager(**kwargs))
 
-    def _collect(self, family: str, hook: Any, spec_type: type) -> Registry[Registration]:
-        registry: Registry[Registration] = Registry(family)
+    def _collect(self, family: str, hook: Any, spec_type: type[SpecT]) -> Registry[Registration[SpecT]]:
+        registry: Registry[Registration[SpecT]] = Registry(family)
         # Calling each implementation ourselves tells us which plugin registered what.
         for impl in reversed(hook.get_hookimpls()):
-            info = self.infos.get(impl.plugin_name, PluginInfo(impl.plugin_name, "?", "?"))
+            info: PluginInfo = self.infos.get(impl.plugin_name, PluginInfo(impl.plugin_name, "?", "?"))
 
             def register(spec: Any, _info: PluginInfo = info) -> None:
                 if not isinstance(spec, spec_type):
@@ -155,11 +165,16 @@ class Catalog:
         """The macro spec called ``name``."""
         return self.macros.get(name).spec
 
-    def encoders_of(self, kind: str | None = None) -> Registry[Registration]:
+    def turns(self) -> dict[str, float]:
+        """The admissible heading changes: turn angle (deg) per macro of category ``path``
+        or ``turn`` (what :attr:`anyuser.macro.MacroContext.turns` carries)."""
+        return {n: r.spec.turn_deg for n, r in self.macros.items() if r.spec.category in ("path", "turn")}
+
+    def encoders_of(self, kind: str | None = None) -> Registry[Registration[EncoderSpec]]:
         """Encoders, optionally only those of one kind."""
         if kind is None:
             return self.encoders
-        sub: Registry[Registration] = Registry(f"{kind} encoder")
+        sub: Registry[Registration[EncoderSpec]] = Registry(f"{kind} encoder")
         for name, reg in self.encoders.items():
             if reg.spec.kind == kind:
                 sub.add(name, reg)
@@ -183,17 +198,17 @@ def reset_catalog() -> None:
     _default = None
 
 
-def get_robots() -> Registry[Registration]:
+def get_robots() -> Registry[Registration[RobotSpec]]:
     """All registered robots."""
     return get_catalog().robots
 
 
-def get_macros() -> Registry[Registration]:
+def get_macros() -> Registry[Registration[MacroSpec]]:
     """All registered macros."""
     return get_catalog().macros
 
 
-def get_encoders(kind: str | None = None) -> Registry[Registration]:
+def get_encoders(kind: str | None = None) -> Registry[Registration[EncoderSpec]]:
     """Registered encoders, optionally of one kind (``sketch``, ``vision``, ``text``)."""
     return get_catalog().encoders_of(kind)
 

@@ -1,6 +1,7 @@
-"""Polyline math for segmentation: arc length, interpolation, turning angles, corners.
+"""Polyline math: arc length, interpolation, resampling, projection, turning angles, corners.
 
-Pure numpy on (N, 2) arrays; no sketch or camera types.
+Every polyline computation of the project lives here (segmentation, the executor, macros,
+the dataset), so each is written once. Pure numpy on (N, 2) arrays; no sketch or camera types.
 """
 
 from __future__ import annotations
@@ -38,6 +39,44 @@ def interp(q: np.ndarray, s: np.ndarray, P: np.ndarray, period: float | None) ->
     span = s[i + 1] - s[i]
     t = np.clip(np.divide(q - s[i], span, out=np.zeros_like(q), where=span > 0), 0.0, 1.0)
     return P[i] + t[:, None] * (P[i + 1] - P[i])
+
+
+def resample(P: np.ndarray, n: int) -> np.ndarray:
+    """``P`` resampled to ``n`` points evenly spaced along its length (a point or a
+    zero-length polyline repeats its first point)."""
+    P = np.asarray(P, dtype=float)
+    s = arclength(P)
+    if len(P) == 1 or s[-1] <= 0:
+        return np.repeat(P[:1], n, axis=0)
+    return interp(np.linspace(0.0, s[-1], n), s, P, None)
+
+
+def project(P: np.ndarray, q: np.ndarray, s: np.ndarray | None = None) -> float:
+    """Arc length along ``P`` of the point of ``P`` nearest to ``q`` (``s``: its cumulative
+    lengths, computed when omitted)."""
+    s = arclength(P) if s is None else s
+    if len(P) == 1:
+        return 0.0
+    a, b = P[:-1], P[1:]
+    ab = b - a
+    L2 = np.maximum((ab * ab).sum(axis=1), 1e-18)
+    t = np.clip(((q - a) * ab).sum(axis=1) / L2, 0.0, 1.0)
+    d = np.hypot(*(a + t[:, None] * ab - q).T)
+    i = int(np.argmin(d))
+    return float(s[i] + t[i] * math.sqrt(L2[i]))
+
+
+def point_at(P: np.ndarray, at: float, s: np.ndarray | None = None) -> np.ndarray:
+    """The point at arc length ``at`` along ``P`` (clamped to its ends)."""
+    s = arclength(P) if s is None else s
+    return interp(np.array([at]), s, P, None)[0]
+
+
+def split_at(P: np.ndarray, at: float, s: np.ndarray | None = None) -> np.ndarray:
+    """The part of ``P`` after arc length ``at``: the point there, then the vertices beyond it."""
+    s = arclength(P) if s is None else s
+    rest = np.vstack([point_at(P, at, s), P[s > at + 1e-9]])
+    return rest if len(rest) >= 2 else np.vstack([rest, P[-1:]])
 
 
 def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,

@@ -9,13 +9,12 @@ a command outside limits is clamped or refused, and the returned
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields, replace
-from typing import Any, Literal, Protocol, runtime_checkable
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
-from anyuser.errors import ValidationError
-
-ExecutorMode = Literal["paper", "closed_loop"]
+if TYPE_CHECKING:
+    from anyuser.camera import CameraModel
 
 
 @dataclass(frozen=True)
@@ -68,96 +67,13 @@ class ManeuverResult:
     reason: str = ""
 
 
-# Physical ranges (inclusive) of every execution parameter; jobs are validated
-# against these before anything runs.
-PARAM_RANGES: dict[str, tuple[float, float]] = {
-    "d_step_m": (0.005, 0.5),
-    "d_safety_m": (0.02, 3.0),
-    "h_clearance_m": (0.02, 3.0),
-    "l_max_m": (0.05, 5.0),
-    "theta_turn_deg": (5.0, 90.0),
-    "tool_width_m": (0.01, 2.0),
-    "coverage_overlap": (0.0, 0.9),
-    "adherence_band_m": (0.005, 2.0),
-    "max_heading_residual_deg": (0.0, 45.0),
-    "merge_short_m": (0.0, 2.0),
-}
-
-
-@dataclass(frozen=True)
-class ExecutionParams:
-    """Execution parameters (paper defaults; robots override some).
-
-    Attributes:
-        d_step_m: Forward step length.
-        d_safety_m: Obstacle distance that stops forward motion.
-        h_clearance_m: Free height needed to drive under an obstacle.
-        l_max_m: Longest segment on the ground.
-        theta_turn_deg: Turning angle that cuts a segment.
-        perception: η_t: use live perception (obstacle and clearance checks).
-        mode: ``paper`` (heading follows the discrete macros only) or ``closed_loop``
-            (bounded heading residual toward the grounded segment).
-        tool_width_m: Cleaning tool width; coverage lanes are this wide.
-        coverage_overlap: Fraction by which coverage lanes overlap.
-        adherence_band_m: A segment adheres when its executed path stays this close to
-            the grounded segment (±25 cm floor, ±5 cm table in the paper).
-        max_heading_residual_deg: Bound of the closed-loop heading correction per step.
-        merge_short_m: Merge segments shorter than this (None: no merge pass).
-    """
-
-    d_step_m: float = 0.05
-    d_safety_m: float = 0.30
-    h_clearance_m: float = 1.00
-    l_max_m: float = 0.5
-    theta_turn_deg: float = 30.0
-    perception: bool = True
-    mode: ExecutorMode = "paper"
-    tool_width_m: float = 0.30
-    coverage_overlap: float = 0.10
-    adherence_band_m: float = 0.25
-    max_heading_residual_deg: float = 15.0
-    merge_short_m: float | None = None
-
-    def __post_init__(self) -> None:
-        for name, (lo, hi) in PARAM_RANGES.items():
-            value = getattr(self, name)
-            if value is None:
-                continue
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or \
-                    not lo <= value <= hi:
-                raise ValidationError(f"{name} must be within [{lo}, {hi}], got {value!r}",
-                                      code="param_out_of_range", field=f"params.{name}")
-        if self.mode not in ("paper", "closed_loop"):
-            raise ValidationError(f"mode must be 'paper' or 'closed_loop', got {self.mode!r}",
-                                  code="invalid_value", field="params.mode")
-
-    def updated(self, **changes: Any) -> ExecutionParams:
-        """A copy with some fields changed (validated)."""
-        known = {f.name for f in fields(self)}
-        unknown = sorted(set(changes) - known)
-        if unknown:
-            raise ValidationError(f"unknown parameter {unknown[0]!r}", code="unknown_field",
-                                  field=f"params.{unknown[0]}")
-        return replace(self, **changes)
-
-    @property
-    def look_ahead_m(self) -> float:
-        """How far obstacle checks look: d_safety plus one step, so no step ends inside d_safety."""
-        return self.d_safety_m + self.d_step_m
-
-    @property
-    def lane_spacing_m(self) -> float:
-        return self.tool_width_m * (1.0 - self.coverage_overlap)
-
-
 @runtime_checkable
 class Robot(Protocol):
     """The primitives macros may call. Every robot plugin implements them.
 
-    A robot whose tool translates without turning may also expose ``tool_footprint``: the
-    tool's contact shape (a shapely polygon, world-aligned, centred on the pose point).
-    Coverage is then measured as that shape's sweep; otherwise as a disc of
-    ``tool_width_m``.
+    Optional abilities are the small protocols below (:class:`HasCamera`,
+    :class:`HasHaltHook`, :class:`HasToolFootprint`, :class:`HasScenery`); the core checks
+    them with ``isinstance``, never by attribute name.
     """
 
     name: str
@@ -188,4 +104,58 @@ class Robot(Protocol):
 
     def halt(self) -> None:
         """Stop now."""
+        ...
+
+
+# -- optional abilities -------------------------------------------------------------
+
+
+@runtime_checkable
+class HasCamera(Protocol):
+    """The robot takes photos users sketch on (its first ``RobotSpec.cameras`` entry).
+
+    A worker serves them on ``camera/<name>``, and a snapshot job is grounded through
+    :meth:`camera_model`. Without it a job must carry its own image and camera model.
+    """
+
+    def photo_png(self) -> bytes:
+        """A fresh photo from the user camera, PNG-encoded."""
+        ...
+
+    def camera_model(self) -> CameraModel:
+        """The user camera's model: intrinsics, ``T_world_camera`` and the work plane."""
+        ...
+
+
+@runtime_checkable
+class HasHaltHook(Protocol):
+    """The translator polls ``halt_requested`` every control tick (not only between
+    primitives), so e-stop and cancel stop a long motion within one tick.
+
+    The worker sets it to a callable returning True when the robot must stop; a
+    primitive that sees True stops the platform and returns a refused
+    :class:`MotionResult`.
+    """
+
+    halt_requested: Callable[[], bool] | None
+
+
+@runtime_checkable
+class HasToolFootprint(Protocol):
+    """The tool translates without turning: coverage is the sweep of this contact shape
+    (a shapely polygon, world-aligned, centred on the pose point) instead of a disc of
+    ``tool_width_m``."""
+
+    @property
+    def tool_footprint(self) -> Any:
+        ...
+
+
+@runtime_checkable
+class HasScenery(Protocol):
+    """The robot knows what stands on its work plane, for pictures only (top-down plots,
+    recordings): macros never read it; they sense with :meth:`Robot.obstacle_ahead`."""
+
+    def scenery_footprints(self) -> list[Any]:
+        """Footprints (shapely polygons, work-plane metres) of the things to draw."""
         ...

@@ -61,7 +61,7 @@ class Sketch:
     @classmethod
     def from_points(cls, width: int, height: int, strokes: Sequence[Sequence[Sequence[float]]],
                     t_ms: Sequence[Sequence[float]] | None = None) -> Sketch:
-        """Build from nested lists (no validation: use :func:`anyuser.job.parse_sketch`)."""
+        """Build from nested lists (no validation: use :func:`anyuser.wire.parse_sketch`)."""
         arrs = tuple(np.asarray(s, dtype=float).reshape(-1, 2) for s in strokes)
         ts = None if t_ms is None else tuple(np.asarray(t, dtype=float) for t in t_ms)
         return cls(int(width), int(height), arrs, ts)

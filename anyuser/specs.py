@@ -5,7 +5,9 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Literal
+from typing import Any, Generic, Literal, TypeVar
+
+from anyuser.errors import ValidationError
 
 PlatformKind = Literal["mobile", "arm"]
 EncoderKind = Literal["sketch", "vision", "text"]
@@ -30,6 +32,8 @@ class RobotSpec:
         default_params: Overrides of :class:`anyuser.robot.ExecutionParams` fields.
         urdf_path: Absolute path of the robot's URDF, if it has one.
         cameras: Names of the cameras the robot serves photos from.
+        options: The options a user may pass (``anyuser serve --option K=V``, a demo scene's
+            ``robot_options``): name → one-line description. :meth:`create` refuses others.
     """
 
     name: str
@@ -41,10 +45,31 @@ class RobotSpec:
     default_params: Mapping[str, Any] = field(default_factory=dict)
     urdf_path: str | None = None
     cameras: tuple[str, ...] = ()
+    options: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "default_params", _frozen_mapping(self.default_params))
         object.__setattr__(self, "cameras", tuple(self.cameras))
+        object.__setattr__(self, "options", _frozen_mapping(self.options))
+
+    def create(self, **options: Any) -> Any:
+        """Build the robot from user options, each checked against :attr:`options` first.
+
+        Raises:
+            ValidationError: An option this robot does not declare (code ``unknown_option``,
+                the message lists the valid ones), or the factory rejected a value
+                (code ``invalid_option``).
+        """
+        for key in options:
+            if key not in self.options:
+                valid = ", ".join(sorted(self.options)) or "(none)"
+                raise ValidationError(f"robot {self.name!r} has no option {key!r}; valid: {valid}",
+                                      code="unknown_option", field=f"options.{key}")
+        try:
+            return self.factory(**options)
+        except (TypeError, ValueError) as exc:
+            raise ValidationError(f"robot {self.name!r}: {exc}", code="invalid_option",
+                                  field="options") from exc
 
 
 @dataclass(frozen=True)
@@ -56,7 +81,11 @@ class MacroSpec:
         description: One line.
         factory: ``factory() -> Macro``.
         category: ``path``, ``turn``, ``interaction`` or ``area``.
-        turn_deg: Signed discrete rotation the macro starts with (0 for non-turns).
+        turn_deg: Signed discrete rotation the macro starts with (0 for non-turns). The
+            macros of category ``path`` and ``turn`` are the robot's admissible headings
+            changes (``MacroContext.turns``).
+        color: RGB the macro is drawn in (overlays, plots, recordings, the tablet); None:
+            a stable colour derived from the name.
     """
 
     name: str
@@ -64,6 +93,7 @@ class MacroSpec:
     factory: Callable[[], Any]
     category: MacroCategory = "path"
     turn_deg: float = 0.0
+    color: tuple[int, int, int] | None = None
 
 
 @dataclass(frozen=True)
@@ -85,8 +115,11 @@ class EncoderSpec:
     output_dim: int
 
 
+SpecT = TypeVar("SpecT", RobotSpec, MacroSpec, EncoderSpec)
+
+
 @dataclass(frozen=True)
-class Registration:
+class Registration(Generic[SpecT]):
     """A spec together with where it came from.
 
     Attributes:
@@ -96,7 +129,7 @@ class Registration:
         version: That distribution's version.
     """
 
-    spec: Any
+    spec: SpecT
     plugin: str
     distribution: str
     version: str

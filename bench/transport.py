@@ -14,11 +14,11 @@ import threading
 import time
 from pathlib import Path
 
-from anyuser.client import Client
 from anyuser.demo import draw_on_camera
+from anyuser.service.client import Client
 from anyuser.testing.workers import start_worker
 
-EX = Path(__file__).resolve().parents[1] / "examples"
+EX = Path(__file__).resolve().parents[1] / "anyuser" / "demos"
 
 
 def acks_and_events(n: int, workdir: Path) -> None:

@@ -1,4 +1,4 @@
-"""Regenerate examples/living_room/: a synthetic photo, its camera model and a sketch.
+"""Regenerate anyuser/demos/living_room/: a synthetic photo, its camera model and a sketch.
 
 The photo is rendered from the same camera model the job carries, so the sketch
 grounds exactly onto the scene the kinematic robot drives in. Deterministic.
@@ -17,7 +17,7 @@ from PIL import Image, ImageDraw
 
 from anyuser.camera import CameraModel
 
-HERE = Path(__file__).parent / "living_room"
+HERE = Path(__file__).resolve().parents[1] / "anyuser" / "demos" / "living_room"
 W, H = 640, 480
 ROOM = (0.0, 0.0, 5.0, 4.0)
 CAMERA = CameraModel.look_at((2.6, -1.6, 2.3), (2.6, 2.0, 0.0), width=W, height=H,
@@ -113,7 +113,8 @@ def main() -> None:
     sketch = {"schema": "anyuser.sketch/1", "width": W, "height": H, "strokes": [s1, s2],
               "t_ms": [t1, [t + t1[-1] + 400 for t in t2]]}
     (HERE / "sketch.json").write_text(json.dumps(sketch) + "\n")
-    scene = {"room_m": list(ROOM), "robot_start": [0.6, 0.6, 0.0], "boxes": BOXES,
+    scene = {"robot": "kinematic",
+             "robot_options": {"start": [0.6, 0.6, 0.0], "boxes": BOXES, "bounds_m": list(ROOM)},
              "text": "mop along here, check under the coffee table, then mop this corner"}
     (HERE / "scene.json").write_text(json.dumps(scene, indent=1) + "\n")
 

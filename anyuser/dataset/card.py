@@ -11,9 +11,9 @@ from typing import Any
 import numpy as np
 
 from anyuser.dataset.storage import HouseholdSketch
-from anyuser.dataset.strokes import corner_radius, stroke_stats
+from anyuser.dataset.strokes import HUMAN_STROKES, corner_radius, stroke_stats
 
-HUMAN = Path(__file__).resolve().parents[3] / "shared" / "data" / "human_strokes" / "quickdraw_dev.jsonl"
+HUMAN = HUMAN_STROKES
 
 
 def _table(title: str, counts: Counter, total: int | None = None) -> str:

@@ -97,7 +97,7 @@ class SceneRenderer:
 
         c = self.cam.camera
         c.set_fovy(math.radians(fovy_deg), compute_x=True)
-        c.set_entity_pose(look_at_pose(eye, target))
+        c.set_entity_pose(look_at_pose(list(eye), list(target)))
         self.cam.capture()
         pts = self.cam.points_world()
         self.sees_plane = np.abs(np.nan_to_num(pts[..., 2], nan=1e3) - plane_z) < 0.02
@@ -289,6 +289,7 @@ def make_task(
             times.append(tt)
             bounds.append(b)
     else:
+        assert intent.drawn_region is not None, "an area intent has the region it outlines"
         ring = np.asarray(intent.drawn_region.exterior.coords)[:-1]
         ring = np.asarray(shapely.LineString(np.vstack([ring, ring[:1]])).segmentize(0.05).coords)[:-1]
         ring_px = cam.plane_to_pixel(ring)

@@ -15,7 +15,7 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from anyuser.camera import CameraModel
-from anyuser.policy.rules import turn_for
+from anyuser.policy.vocab import turn_for
 
 LENGTHS = {"short": (0, 2), "medium": (3, 5), "long": (6, 12)}
 ROBOT_HALF_WIDTH_M = 0.3

@@ -20,9 +20,11 @@ import msgspec
 import numpy as np
 
 from anyuser.errors import ValidationError
+from anyuser.policy.vocab import VOCABULARY
+from anyuser.polyline import resample
 
 FORMAT = "anyuser.dataset/1"
-MACROS = ("forward", "turn_p45", "turn_n45", "turn_p90", "turn_n90", "check_under", "cover_area")
+MACROS = VOCABULARY  # label ids index the policy vocabulary
 KEYPOINT_TYPES = ("start", "end", "corner")
 LENGTH_CATEGORIES = ("short", "medium", "long")
 
@@ -87,7 +89,7 @@ class ShardWriter:
     def add(self, sample: dict[str, Any], rgb: np.ndarray) -> None:
         from PIL import Image
 
-        self.images[self.n] = np.asarray(Image.fromarray(rgb).resize((self.size, self.size), Image.BILINEAR))
+        self.images[self.n] = np.asarray(Image.fromarray(rgb).resize((self.size, self.size), Image.Resampling.BILINEAR))
         self.lines.write(msgspec.json.encode({**sample, "image_index": self.n}) + b"\n")
         self.n += 1
 
@@ -183,18 +185,6 @@ class HouseholdSketch(Sequence[Sample]):
                 "text": [s.text for s in batch],
                 "ids": [s.id for s in batch],
             }
-
-
-def resample(points: np.ndarray, n: int) -> np.ndarray:
-    """A polyline resampled to n points evenly spaced along its length."""
-    if len(points) == 1:
-        return np.repeat(points, n, axis=0)
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    if s[-1] <= 0:
-        return np.repeat(points[:1], n, axis=0)
-    u = np.linspace(0, s[-1], n)
-    return np.column_stack([np.interp(u, s, points[:, 0]), np.interp(u, s, points[:, 1])])
 
 
 def load(root: str | Path, split: str | None = None) -> HouseholdSketch:

@@ -1,5 +1,5 @@
 """Human-like strokes: draw an intended pixel polyline as a person's finger would, and the
-statistics used to fit that model to real drawings (../shared/data/human_strokes).
+statistics used to fit that model to real drawings (:data:`HUMAN_STROKES`).
 
 The model, in drawing order: corners rounded with a fillet, points resampled at a finger
 speed that slows into corners, low-pass tremor across the stroke, an occasional hook at the
@@ -12,8 +12,15 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
+
+from anyuser.polyline import arclength, interp
+
+# Real Quick, Draw! drawings (CC BY 4.0) shipped with the package; see anyuser/data/QUICKDRAW.md.
+HUMAN_STROKES = Path(str(resources.files("anyuser") / "data" / "quickdraw_dev.jsonl"))
 
 
 @dataclass(frozen=True)
@@ -74,8 +81,7 @@ def fillet(poly: np.ndarray, radius: np.ndarray, n_arc: int = 8) -> tuple[np.nda
 def _resample(
     p: np.ndarray, spacing: float, rng: np.random.Generator, m: StrokeModel, corners: np.ndarray
 ) -> np.ndarray:
-    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
+    s = arclength(p)
     total = s[-1]
     if total <= 0:
         return p[:1].repeat(2, axis=0)
@@ -87,7 +93,7 @@ def _resample(
         slow = m.corner_slowdown + (1 - m.corner_slowdown) * min(1.0, near / (3 * spacing))
         out_s.append(here + spacing * slow * float(rng.lognormal(0.0, m.spacing_sigma)))
     out_s[-1] = total
-    return np.column_stack([np.interp(out_s, s, p[:, 0]), np.interp(out_s, s, p[:, 1])])
+    return interp(np.asarray(out_s, float), s, p, None)
 
 
 def draw(
@@ -111,8 +117,7 @@ def draw(
     radii = diag * m.corner_radius_median * rng.lognormal(0.0, m.corner_radius_sigma, len(poly))
     rounded, cut = fillet(poly, radii)
     # corner positions (arc length) on the rounded line, for the slow-down
-    seg = np.linalg.norm(np.diff(rounded, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
+    s = arclength(rounded)
     turn = np.abs(_turning(rounded)) if len(rounded) > 2 else np.zeros(0)
     corners = s[1:-1][turn > math.radians(8)] if len(turn) else np.zeros(0)
     pts = _resample(rounded, diag * m.spacing_median, rng, m, corners)
@@ -144,23 +149,24 @@ def draw(
 def stroke_stats(drawings: Sequence[Sequence[np.ndarray]]) -> dict[str, float]:
     """Point spacing, jitter and curvature spectrum of drawings (each a list of N×2 strokes),
     lengths relative to each drawing's diagonal."""
-    spacing, jitter, hf = [], [], []
+    spacing: list[float] = []
+    jitter: list[float] = []
+    hf: list[float] = []
     for strokes in drawings:
         allp = np.vstack(strokes)
         diag = float(np.linalg.norm(np.ptp(allp, axis=0))) or 1.0
         for p in strokes:
             if len(p) < 8:
                 continue
-            spacing.extend(np.linalg.norm(np.diff(p, axis=0), axis=1) / diag)
+            spacing.extend(np.diff(arclength(p)) / diag)
             sm = np.column_stack([np.convolve(p[:, k], np.ones(5) / 5, mode="valid") for k in (0, 1)])
             jitter.extend(np.linalg.norm(p[2:-2] - sm, axis=1) / diag)
             # curvature spectrum: turning angle per 1% of the diagonal, high-frequency share
-            seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-            s = np.concatenate([[0], np.cumsum(seg)])
+            s = arclength(p)
             if s[-1] < 0.2 * diag:
                 continue
             u = np.arange(0, s[-1], 0.01 * diag)
-            q = np.column_stack([np.interp(u, s, p[:, 0]), np.interp(u, s, p[:, 1])])
+            q = interp(np.asarray(u, float), s, p, None)
             k = _turning(q)
             if len(k) < 16:
                 continue
@@ -188,12 +194,11 @@ def corner_radius(strokes: Sequence[np.ndarray], min_turn_deg: float = 45.0) -> 
     for p in strokes:
         if len(p) < 6:
             continue
-        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-        s = np.concatenate([[0], np.cumsum(seg)])
+        s = arclength(p)
         u = np.arange(0, s[-1], 0.005 * diag)
         if len(u) < 10:
             continue
-        q = np.column_stack([np.interp(u, s, p[:, 0]), np.interp(u, s, p[:, 1])])
+        q = interp(np.asarray(u, float), s, p, None)
         k = _turning(q)
         w = 12  # window of 6 % of the diagonal
         acc = np.convolve(k, np.ones(w), mode="same")

@@ -11,12 +11,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from anyuser.policy.base import DecisionContext
-
-VOCABULARY: tuple[str, ...] = (
-    "forward", "turn_p45", "turn_n45", "turn_p90", "turn_n90", "check_under", "cover_area",
-)
-TURN_BIG_DEG = 67.5
-TURN_SMALL_DEG = 22.5
+from anyuser.policy.vocab import TURN_BIG_DEG, TURN_SMALL_DEG, VOCABULARY
 
 
 @dataclass(frozen=True)

@@ -1,30 +1,15 @@
 """The rules policy: the decision rules of the default prompt L_0, exactly.
 
 Each decision cites the rule (``R1``..``R6`` of :mod:`anyuser.policy.prompt`) that made
-it. Confidence reflects the margin to the nearest decision boundary: a dpsi of 66° is
-a far less certain ``turn_p45`` than one of 45°.
+it; rule R2 and its confidence are :func:`anyuser.policy.vocab.turn_for`.
 """
 
 from __future__ import annotations
 
 from anyuser.policy.base import Decision, DecisionContext
-from anyuser.policy.prompt import RULE_TEXT, TURN_BIG_DEG, TURN_SMALL_DEG
+from anyuser.policy.prompt import RULE_TEXT
+from anyuser.policy.vocab import turn_for
 from anyuser.sketch import Segment
-
-
-def _margin_confidence(margin_deg: float, scale_deg: float = TURN_SMALL_DEG) -> float:
-    return 0.5 + 0.5 * min(1.0, max(0.0, margin_deg) / scale_deg)
-
-
-def turn_for(dpsi_deg: float) -> tuple[str, float]:
-    """Rule R2: the macro for a path segment with heading change dpsi, and its confidence."""
-    a = abs(dpsi_deg)
-    sign = "p" if dpsi_deg >= 0 else "n"
-    if a >= TURN_BIG_DEG:
-        return f"turn_{sign}90", _margin_confidence(a - TURN_BIG_DEG)
-    if a >= TURN_SMALL_DEG:
-        return f"turn_{sign}45", _margin_confidence(min(a - TURN_SMALL_DEG, TURN_BIG_DEG - a))
-    return "forward", _margin_confidence(TURN_SMALL_DEG - a)
 
 
 class RulesPolicy:

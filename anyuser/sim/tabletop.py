@@ -130,7 +130,7 @@ class TableSensing:
         the bare table). Robot links in the way are looked past."""
         top = self.top_z_m
         origin = np.array([xy[0], xy[1], top + 1.0])
-        hit = self.world.raycast(origin, (0, 0, -1), 1.2)
+        hit = self.world.raycast(origin.tolist(), (0, 0, -1), 1.2)
         while hit is not None and hit[1] in self.skip:
             origin = origin - np.array([0, 0, hit[0] + 1e-3])
             hit = self.world.raycast(origin, (0, 0, -1), max(origin[2] - top + 0.1, 0.0))

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import shapely
 from shapely.geometry.base import BaseGeometry
@@ -40,6 +41,14 @@ class Box:
     height_m: float = 0.75
     clearance_m: float = 0.0
 
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Box:
+        """A box from JSON (``name``, ``center_xy``, ``size_xy``, optional ``yaw_rad``,
+        ``height_m``, ``clearance_m``), as ``--option boxes=[...]`` or a demo scene gives it."""
+        return cls(str(d.get("name", "box")), tuple(d["center_xy"]), tuple(d["size_xy"]),
+                   float(d.get("yaw_rad", 0.0)), float(d.get("height_m", 0.75)),
+                   float(d.get("clearance_m", 0.0)))
+
     def footprint(self) -> BaseGeometry:
         w, h = self.size_xy[0] / 2, self.size_xy[1] / 2
         c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
@@ -53,7 +62,7 @@ class KinematicRobot:
 
     Args:
         start: Initial pose.
-        boxes: Obstacles.
+        boxes: Obstacles (:class:`Box` or its JSON dict).
         bounds_m: Workspace (xmin, ymin, xmax, ymax) the robot's centre must stay in.
         radius_m: Footprint radius.
         height_m: Robot height: boxes with less free height under them block it.
@@ -70,14 +79,14 @@ class KinematicRobot:
     name = "kinematic"
 
     def __init__(self, start: Pose2D | Sequence[float] = (0.0, 0.0, 0.0),
-                 boxes: Sequence[Box] = (), *,
+                 boxes: Sequence[Box | Mapping[str, Any]] = (), *,
                  bounds_m: tuple[float, float, float, float] = (-10.0, -10.0, 10.0, 10.0),
                  radius_m: float = 0.25, height_m: float = 1.2, v_max_mps: float = 0.30,
                  w_max_rps: float = 1.0, max_step_m: float = 0.10, sensor_range_m: float = 3.0,
                  tool_height_m: float = 0.10, tool_reach_m: float = 0.40, time_scale: float = 0.0):
         p = start if isinstance(start, Pose2D) else Pose2D(*map(float, start))
         self._x, self._y, self._yaw = p.x_m, p.y_m, p.yaw_rad
-        self.boxes = tuple(boxes)
+        self.boxes = tuple(b if isinstance(b, Box) else Box.from_dict(b) for b in boxes)
         self._prints = [(b, b.footprint()) for b in self.boxes]
         for _, fp in self._prints:
             shapely.prepare(fp)
@@ -94,6 +103,10 @@ class KinematicRobot:
         self.time_scale = float(time_scale)
         self.halts = 0
         self.under_swept: list[BaseGeometry] = []
+
+    def scenery_footprints(self) -> list[BaseGeometry]:
+        """The boxes' footprints (for plots and recordings)."""
+        return [fp for _, fp in self._prints]
 
     def _spend(self, motion_s: float) -> None:
         self.elapsed_s += motion_s

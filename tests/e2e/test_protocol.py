@@ -11,7 +11,7 @@ import zenoh
 from anyuser.testing.workers import start_worker
 
 pytestmark = pytest.mark.e2e
-EX = Path(__file__).resolve().parents[2] / "examples" / "living_room"
+EX = Path(__file__).resolve().parents[2] / "anyuser" / "demos" / "living_room"
 
 
 def test_raw_zenoh_client_follows_the_protocol_document(tmp_path):

@@ -9,12 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from anyuser.client import Client, RemoteError
+from anyuser.service.client import Client, RemoteError
+from anyuser.service.transport import TransportError
 from anyuser.testing.workers import free_port, start_worker
-from anyuser.transport import TransportError
 
 pytestmark = pytest.mark.e2e
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+DEMOS = Path(__file__).resolve().parents[2] / "anyuser" / "demos"
 
 
 def _certs(d: Path) -> None:
@@ -48,8 +49,8 @@ def test_only_authenticated_tablets_can_submit(tmp_path, monkeypatch):
     wp = start_worker("kinematic", "secure", tmp_path, endpoint=endpoint,
                       extra=["--zenoh-config", "secure-worker.json5"])
     job = {"schema": "anyuser.job/1", "job_id": "from-a-tablet",
-           "sketch": json.loads((EXAMPLES / "living_room" / "sketch.json").read_text()),
-           "camera": json.loads((EXAMPLES / "living_room" / "camera.json").read_text())}
+           "sketch": json.loads((DEMOS / "living_room" / "sketch.json").read_text()),
+           "camera": json.loads((DEMOS / "living_room" / "camera.json").read_text())}
     try:
         # no credentials, or a wrong password: the session is refused
         with pytest.raises(TransportError):

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from anyuser.client import Client
+from anyuser.service.client import Client
 from anyuser.testing.workers import free_port, start_worker
 
 pytestmark = pytest.mark.e2e

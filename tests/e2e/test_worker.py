@@ -11,13 +11,13 @@ from pathlib import Path
 
 import pytest
 
-from anyuser.client import Client, RemoteError
 from anyuser.demo import draw_on_camera
+from anyuser.service.client import Client, RemoteError
 from anyuser.testing.workers import restart, start_worker
 
 pytestmark = pytest.mark.e2e
 ROOT = Path(__file__).resolve().parents[2]
-EX = ROOT / "examples"
+EX = ROOT / "anyuser" / "demos"
 LINE = {"schema": "anyuser.sketch/1", "width": 640, "height": 480,
         "strokes": [[[100, 400], [300, 400], [500, 400]]]}
 

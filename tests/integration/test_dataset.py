@@ -11,7 +11,7 @@ import shapely
 from anyuser.camera import CameraModel
 from anyuser.dataset import generate, load
 from anyuser.dataset.storage import LENGTH_CATEGORIES, MACROS
-from anyuser.policy.rules import turn_for
+from anyuser.policy.vocab import turn_for
 from anyuser.sim.household import CATEGORIES, plan_household
 
 pytestmark = pytest.mark.sim

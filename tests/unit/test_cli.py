@@ -11,7 +11,7 @@ from PIL import Image
 from anyuser.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
-EX = ROOT / "examples" / "living_room"
+EX = ROOT / "anyuser" / "demos" / "living_room"
 
 
 def test_version(capsys):

@@ -7,12 +7,12 @@ import pytest
 import shapely
 
 from anyuser.executor import Executor
-from anyuser.job import Job
+from anyuser.params import ExecutionParams
 from anyuser.pipeline import plan, run_job
 from anyuser.policy import get_policy
-from anyuser.robot import ExecutionParams
 from anyuser.sketch import Sketch
 from anyuser.testing.kinematic import Box, KinematicRobot
+from anyuser.wire import Job
 from tests.conftest import densify
 
 PATH = [(0.8, 1.0), (2.6, 1.0), (2.6, 2.4), (1.4, 2.4), (1.4, 3.2)]

@@ -1,17 +1,16 @@
-"""Segmentation against real human drawings (Quick, Draw!, CC BY 4.0) from ../shared."""
+"""Segmentation against real human drawings (Quick, Draw!, CC BY 4.0) shipped in anyuser/data/."""
 
 from __future__ import annotations
 
 import json
 from collections import defaultdict
-from pathlib import Path
 
 import numpy as np
-import pytest
 
+from anyuser.dataset.strokes import HUMAN_STROKES
 from anyuser.sketch import Sketch, segment_sketch
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "human_strokes" / "quickdraw_dev.jsonl"
+DATA = HUMAN_STROKES
 
 
 def _drawings():
@@ -26,7 +25,6 @@ def _drawings():
         yield d["category"], Sketch(int(w), int(h), tuple(strokes))
 
 
-@pytest.mark.skipif(not DATA.exists(), reason="../shared/data/human_strokes is not present")
 def test_human_stroke_rates():
     by = defaultdict(list)
     for cat, sk in _drawings():

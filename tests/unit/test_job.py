@@ -10,7 +10,7 @@ import pytest
 from PIL import Image
 
 from anyuser.cli import main
-from anyuser.job import MESSAGES, JobError, json_schema, parse_job, parse_sketch
+from anyuser.wire import MESSAGES, JobError, json_schema, parse_job, parse_sketch
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -141,9 +141,9 @@ def test_example_jobs(capsys):
 
 def test_committed_json_schemas_match_the_structs():
     for sid in MESSAGES:
-        f = ROOT / "anyuser" / "schemas" / f"{sid.replace('/', '-')}.json"
+        f = ROOT / "anyuser" / "wire" / "schemas" / f"{sid.replace('/', '-')}.json"
         assert json.loads(f.read_text()) == json_schema(sid), \
-            "regenerate with: anyuser schema --write anyuser/schemas"
+            "regenerate with: anyuser schema --write anyuser/wire/schemas"
 
 
 def test_json_schema_validates_the_example_job():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from anyuser.errors import ValidationError
-from anyuser.journal import Journal
+from anyuser.service.journal import Journal
 
 
 def test_accept_is_idempotent_and_conflicts_are_refused(tmp_path):

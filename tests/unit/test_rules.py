@@ -5,8 +5,9 @@ from dataclasses import replace
 import pytest
 
 from anyuser.policy import DecisionContext, get_policy
-from anyuser.policy.prompt import RULES, VOCABULARY, build_prompt, describe_input
+from anyuser.policy.prompt import RULES, build_prompt, describe_input
 from anyuser.policy.rules import RulesPolicy
+from anyuser.policy.vocab import VOCABULARY
 from anyuser.sketch import Sketch, segment_sketch
 from tests.conftest import densify
 

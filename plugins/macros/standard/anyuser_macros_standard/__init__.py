@@ -10,6 +10,12 @@ from anyuser.specs import MacroSpec
 __version__ = "0.1.0"
 
 _TURNS = {"turn_p45": 45.0, "turn_n45": -45.0, "turn_p90": 90.0, "turn_n90": -90.0}
+# Colours drawn in overlays, plots, recordings and on the tablet (left turns blue, right purple).
+_COLORS: dict[str, tuple[int, int, int]] = {
+    "forward": (46, 204, 113), "turn_p45": (52, 152, 219), "turn_n45": (155, 89, 182),
+    "turn_p90": (41, 128, 185), "turn_n90": (142, 68, 173), "check_under": (230, 126, 34),
+    "cover_area": (231, 76, 60),
+}
 
 
 def _forward() -> Any:
@@ -42,14 +48,17 @@ def _cover_area() -> Any:
 @hookimpl
 def anyuser_register_macros(register: Any) -> None:
     register(MacroSpec("forward", "Follow the segment straight ahead in d_step increments, "
-                                  "stopping for obstacles within d_safety.", _forward, "path"))
+                                  "stopping for obstacles within d_safety.", _forward, "path",
+                       color=_COLORS["forward"]))
     for token, deg in _TURNS.items():
         side = "left" if deg > 0 else "right"
         register(MacroSpec(token, f"Rotate {abs(deg):.0f}° to the {side}, then follow the "
-                                  "segment to its end.", _turn(token), "turn", deg))
+                                  "segment to its end.", _turn(token), "turn", deg,
+                           color=_COLORS[token]))
     register(MacroSpec("check_under", "Measure the free height under the obstacle ahead; drive "
                                       "under if it is at least h_clearance, else work under it "
-                                      "with the tool if it fits.", _check_under, "interaction"))
+                                      "with the tool if it fits.", _check_under, "interaction",
+                       color=_COLORS["check_under"]))
     register(MacroSpec("cover_area", "Sweep the sketched area with a boustrophedon of forward "
                                      "runs and ±90° turns, keep-outs respected.", _cover_area,
-                       "area"))
+                       "area", color=_COLORS["cover_area"]))

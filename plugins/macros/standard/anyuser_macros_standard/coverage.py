@@ -20,6 +20,8 @@ import shapely
 from shapely import affinity
 from shapely.geometry.base import BaseGeometry
 
+from anyuser.polyline import arclength
+
 EPS = 1e-6
 
 
@@ -47,7 +49,7 @@ class CoveragePlan:
     def length_m(self) -> float:
         if len(self.waypoints) < 2:
             return 0.0
-        return float(np.hypot(*np.diff(self.waypoints, axis=0).T).sum())
+        return float(arclength(self.waypoints)[-1])
 
 
 def allowed_region(area: BaseGeometry, keepouts: Iterable[BaseGeometry] = ()) -> BaseGeometry:

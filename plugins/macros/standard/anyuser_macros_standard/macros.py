@@ -7,13 +7,16 @@ import math
 import numpy as np
 import shapely
 
-from anyuser.macro import MacroContext, MacroOutcome, drive_to, follow_segment, require_ground
-from anyuser.policy.rules import turn_for
+from anyuser.macro import (
+    MacroContext,
+    MacroOutcome,
+    drive_to,
+    follow_segment,
+    nearest_turn,
+    require_ground,
+)
 from anyuser.sketch import Segment
 from anyuser_macros_standard.coverage import covered_fraction, plan_coverage
-
-_TURN_DEG = {"turn_p45": 45.0, "turn_n45": -45.0, "turn_p90": 90.0, "turn_n90": -90.0,
-             "forward": 0.0}
 
 
 class Forward:
@@ -57,8 +60,8 @@ class CheckUnder:
             return MacroOutcome("blocked", "clearance under the obstacle could not be measured",
                                 clearance_m=None, traversable=None)
         if clearance >= h:
-            token, _ = turn_for(segment.dpsi_deg)
-            if (deg := _TURN_DEG[token]) != 0.0:
+            _, deg = nearest_turn(segment.dpsi_deg, ctx.turns)
+            if deg != 0.0:
                 r = ctx.robot.rotate(math.radians(deg))
                 if r.refused:
                     return MacroOutcome("refused", r.reason, clearance, True)
@@ -69,7 +72,8 @@ class CheckUnder:
         status = "completed" if m.ok else "not_traversable"
         detail = (f"clearance {clearance:.2f} m < h_clearance {h:.2f} m; "
                   + (f"tool worked {m.reach_m:.2f} m under it" if m.ok else m.reason))
-        return MacroOutcome(status, detail, clearance, False, extra={"reach_m": m.reach_m})
+        return MacroOutcome(status, detail, clearance, False, blocks_stroke=True,
+                            extra={"reach_m": m.reach_m})
 
 
 class CoverArea:
@@ -110,7 +114,7 @@ def _with_coverage(out: MacroOutcome, plan, ctx: MacroContext, first: int,
                    skipped: dict[str, int]) -> MacroOutcome:
     path = np.asarray(ctx.robot.trajectory[first:], float)[:, :2]
     out.covered_fraction = covered_fraction(plan.region, path, ctx.params.tool_width_m,
-                                            getattr(ctx.robot, "tool_footprint", None))
+                                            ctx.robot.tool_footprint)
     out.extra.update({"lanes": plan.n_lanes, "sweep_deg": round(plan.sweep_deg, 2),
                       "plan_length_m": round(plan.length_m, 3), "skipped_legs": skipped})
     covered = f"covered {100 * out.covered_fraction:.1f}% in {plan.n_lanes} lanes"

@@ -34,4 +34,14 @@ def anyuser_register_robots(register: Any) -> None:
         name="kuka_iiwa",
         description="KUKA LBR iiwa 7 R800 with a round wiping pad beside a table (SAPIEN + placo)",
         factory=_make, platform="arm", work_plane="table", tool_width_m=2 * PAD_RADIUS_M,
-        default_params=DEFAULT_PARAMS, urdf_path=str(URDF_PATH), cameras=("overhead",)))
+        default_params=DEFAULT_PARAMS, urdf_path=str(URDF_PATH), cameras=("overhead",),
+        options={
+            "seed": "table scene seed (size, clutter, light)",
+            "start_xy": "initial pad position on the table [x, y] (m)",
+            "base_xyz": "arm base position [x, y, z] (m)",
+            "cup_at": "put a cup at [x, y] on the table (m)",
+            "clutter": "number of seeded clutter objects",
+            "table_size_xy": "table size [x, y] (m)",
+            "origin_xy": "where the cell stands in the world [x, y] (m)",
+            "time_scale": "wall seconds per second of motion (0: as fast as possible, 1: real time)",
+        }))

@@ -2,7 +2,7 @@
 
 Joint origins, axes and limits: KUKA LBR iiwa 7 R800 as in lbr-stack/lbr_fri_ros2_stack
 ``lbr_description/urdf/iiwa7/iiwa7_description.xacro`` and ``joint_limits.yaml``
-(Apache-2.0, commit 218d723f), gathered in ../shared/robots/kuka_iiwa7_r800_joints.json.
+(Apache-2.0, commit 218d723f), gathered in tests/data/kuka_iiwa7_r800_joints.json.
 Geometry is cylinders (no meshes); masses are approximate (KUKA gives ~22.3 kg total).
 A wiping tool (shaft + round pad) hangs under the flange; ``tool_tip`` is the pad's
 contact centre. The pad is a disc, so its footprint does not depend on the tool's yaw.

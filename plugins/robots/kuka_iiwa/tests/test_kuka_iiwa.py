@@ -12,9 +12,9 @@ from anyuser_robot_kuka_iiwa import DEFAULT_PARAMS
 from anyuser_robot_kuka_iiwa.kinematics import JOINT_NAMES, JOINT_VEL_RAD_S, ToolIK
 from anyuser_robot_kuka_iiwa.urdf_gen import JOINTS, URDF_PATH
 
-from anyuser.job import Job
 from anyuser.pipeline import run_job
 from anyuser.sketch import Sketch
+from anyuser.wire import Job
 
 pytestmark = pytest.mark.sim
 
@@ -22,7 +22,7 @@ pytestmark = pytest.mark.sim
 def at(iiwa, x: float, y: float) -> tuple[float, float]:
     """A point given in the arm's cell (base at its origin) in the shared world."""
     return (x + iiwa.origin_xy[0], y + iiwa.origin_xy[1])
-FACTS = Path(__file__).resolve().parents[5] / "shared" / "robots" / "kuka_iiwa7_r800_joints.json"
+FACTS = Path(__file__).resolve().parent / "data" / "kuka_iiwa7_r800_joints.json"
 
 
 def test_urdf_forward_kinematics_matches_the_facts():
@@ -35,7 +35,6 @@ def test_urdf_forward_kinematics_matches_the_facts():
     assert chain == pytest.approx([np.linalg.norm(j[3]) for j in JOINTS], abs=1e-9)
 
 
-@pytest.mark.skipif(not FACTS.exists(), reason="../shared/robots is not present")
 def test_urdf_joints_equal_the_public_facts():
     import xml.etree.ElementTree as ET
 

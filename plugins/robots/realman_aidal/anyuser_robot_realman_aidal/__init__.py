@@ -35,12 +35,28 @@ def anyuser_register_robots(register: Any) -> None:
         description="Realman AIDAL dual-arm lifting mobile manipulator in a household scene (SAPIEN)",
         factory=_make, platform="mobile", work_plane="floor", tool_width_m=0.45,
         default_params=DEFAULT_PARAMS, urdf_path=str(URDF_PATH),
-        cameras=("room", "head", "front", "front_up")))
+        cameras=("room", "head", "front", "front_up"),
+        options={
+            "category": "household scene category (living_room, bedroom, kitchen, ...)",
+            "seed": "scene seed",
+            "start": "initial base pose [x, y, yaw] (m, m, rad)",
+            "time_scale": "wall seconds per second of motion (0: as fast as possible, 1: real time)",
+        }))
     register(RobotSpec(
         name="realman_aidal_table",
         description="Realman AIDAL parked at a table: right arm wipes, left arm tucked (SAPIEN + placo)",
         factory=_make_table, platform="arm", work_plane="table", tool_width_m=0.15,
-        default_params=TABLE_PARAMS, urdf_path=str(URDF_PATH), cameras=("overhead",)))
+        default_params=TABLE_PARAMS, urdf_path=str(URDF_PATH), cameras=("overhead",),
+        options={
+            "seed": "table scene seed",
+            "top_z_m": "table top height (m)",
+            "table_size_xy": "table size [x, y] (m)",
+            "clutter": "number of seeded clutter objects",
+            "cup_at": "put a cup at [x, y] on the table (m)",
+            "start_xy": "initial pad position on the table [x, y] (m)",
+            "origin_xy": "where the cell stands in the world [x, y] (m)",
+            "time_scale": "wall seconds per second of motion (0: as fast as possible, 1: real time)",
+        }))
 
 
 def _make_table(**options: Any) -> Any:

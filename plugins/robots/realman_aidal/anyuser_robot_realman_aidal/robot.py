@@ -106,6 +106,10 @@ class AidalRobot:
         self.camera.capture()
         return self.camera.png()
 
+    def scenery_footprints(self) -> list[Any]:
+        """The furniture's footprints on the floor (for plots and recordings)."""
+        return [f.footprint for f in self.scene.obstacles()]
+
     def reset(self, pose: tuple[float, float, float]) -> None:
         """Teleport the base to a pose, at rest, holding the mop posture."""
         self._x, self._y, self._yaw = (float(v) for v in pose)

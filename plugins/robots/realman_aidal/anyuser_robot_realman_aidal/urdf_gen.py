@@ -3,7 +3,7 @@
 RM65-B arm: joint origins/rpy/axes/limits from RealManRobot/rm_models
 ``RM65/urdf/RM65-B/urdf/RM65-B.urdf`` (Apache-2.0, commit bdb12ca3), velocity limits from
 Realman's data (the URDF carries a placeholder), as gathered in
-../shared/robots/realman_rm65b_joints.json. Platform: differential base ≈ 0.64 × 0.45 m,
+tests/data/realman_rm65b_joints.json. Platform: differential base ≈ 0.64 × 0.45 m,
 drive wheels 0.296 m apart, r ≈ 0.085 m; prismatic lift (800 mm travel, paper); two arms on
 the lift platform 0.20 m apart, tilted 45° outward; 2-DoF head with a D435 (community
 ``aidal_description`` package, Apache-2.0, and Realman's Warehouse_handling_robot README).

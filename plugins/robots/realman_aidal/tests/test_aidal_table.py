@@ -10,9 +10,9 @@ import shapely
 from anyuser_robot_realman_aidal import TABLE_PARAMS
 from anyuser_robot_realman_aidal.table import TableLimits
 
-from anyuser.job import Job
 from anyuser.pipeline import run_job
 from anyuser.sketch import Sketch
+from anyuser.wire import Job
 
 pytestmark = pytest.mark.sim
 

@@ -12,7 +12,7 @@ from anyuser_robot_realman_aidal.urdf_gen import LIFT_TRAVEL_M, RM65B, URDF_PATH
 from anyuser_robot_realman_aidal.wholebody import MOP_X_M, MOP_Y_M, MOP_Z_M
 
 pytestmark = pytest.mark.sim
-FACTS = Path(__file__).resolve().parents[5] / "shared" / "robots" / "realman_rm65b_joints.json"
+FACTS = Path(__file__).resolve().parent / "data" / "realman_rm65b_joints.json"
 
 
 def _placo():
@@ -38,7 +38,6 @@ def test_rm65b_flange_at_zero_pose_and_lift_travel():
     assert math.degrees(math.acos(axis_l @ [0, 0, 1])) == pytest.approx(45, abs=0.1) and axis_l[1] > 0
 
 
-@pytest.mark.skipif(not FACTS.exists(), reason="../shared/robots is not present")
 def test_rm65b_joints_equal_the_public_facts():
     facts = {j["name"]: j for j in json.loads(FACTS.read_text())}
     for name, xyz, rpy, lim, vel in RM65B:
@@ -170,8 +169,8 @@ def test_floor_coverage_over_1_m2(aidal):
     from anyuser_robot_realman_aidal import DEFAULT_PARAMS
 
     from anyuser.demo import draw_on_camera
-    from anyuser.job import Job
     from anyuser.pipeline import run_job
+    from anyuser.wire import Job
 
     aidal.reset((2.0, 1.6, 0.0))
     rect = [[2.4, 1.2], [3.6, 1.2], [3.6, 2.1], [2.4, 2.1]]

@@ -8,6 +8,7 @@ primitives. Cancel and e-stop set flags the robot checks every control tick.
 
 from __future__ import annotations
 
+import base64
 import collections
 import logging
 import threading
@@ -21,20 +22,24 @@ from typing import Any
 
 import msgspec
 
-from anyuser import transport as tp
 from anyuser.errors import AnyuserError, ValidationError
-from anyuser.job import encode, error_message, parse_job
-from anyuser.jobrun import photo_message, state_message
-from anyuser.journal import FINAL, Journal, now_ms
-from anyuser.messages import (
+from anyuser.plugins import Catalog, get_catalog
+from anyuser.robot import HasCamera, HasHaltHook
+from anyuser.service import transport as tp
+from anyuser.service.journal import FINAL, Journal, now_ms
+from anyuser.wire import encode, error_message, parse_job
+from anyuser.wire.messages import (
     AckMsg,
+    CameraMsg,
     ControlMsg,
     ControlReplyMsg,
     ErrorMsg,
     EventMsg,
+    ImageMsg,
     JobsMsg,
+    PhotoMsg,
+    StateMsg,
 )
-from anyuser.plugins import Catalog, get_catalog
 
 log = logging.getLogger(__name__)
 MAX_PENDING_CALLS = 16  # state/photo requests waiting for the robot thread at once
@@ -51,7 +56,7 @@ class WorkerConfig:
         options: Keyword options for the robot's factory (scene, seed, ...).
         journal_path: SQLite journal file.
         queue_max: Jobs waiting at most; one more is answered ``busy``.
-        listen: Zenoh listen endpoints (default: the loopback hub, see :mod:`anyuser.transport`).
+        listen: Zenoh listen endpoints (default: the loopback hub, see :mod:`anyuser.service.transport`).
         connect: Zenoh connect endpoints.
         zenoh_config: A Zenoh JSON5 config file instead of the defaults.
         record_dir: Write a rerun recording of every job here (``<job_id>.rrd``).
@@ -109,6 +114,7 @@ class Worker:
         self._pose_cache: list[float] = [0.0, 0.0, 0.0]
         self.estop_log: list[dict[str, Any]] = []
         self.robot: Any = None
+        self.record_dir = config.record_dir
         self.session: Any = None
         self._decls: list[Any] = []
         self._thread = threading.Thread(target=self._robot_loop, name=f"robot-{self.id}", daemon=True)
@@ -135,7 +141,28 @@ class Worker:
         self._decls.append(s.liveliness().declare_token(tp.presence_key(rid)))
         log.info("serving %s (%s)", rid, c.robot)
 
+    def request_stop(self) -> None:
+        """Ask the worker to stop (safe from a signal handler): the running job is
+        interrupted at its next control tick; :meth:`stop` then closes everything."""
+        self._stopping.set()
+
+    @property
+    def stopping(self) -> bool:
+        """A stop was requested."""
+        return self._stopping.is_set()
+
+    @property
+    def alive(self) -> bool:
+        """Serving: started, no stop requested, and the robot thread is running."""
+        return not self._stopping.is_set() and self._thread.is_alive()
+
+    @property
+    def estopped(self) -> bool:
+        """An e-stop is in force (until ``resume``)."""
+        return self._estop.is_set()
+
     def stop(self) -> None:
+        """Stop serving: interrupt the running job, close the keys, the session and the journal."""
         self._stopping.set()
         with self._wake:
             self._wake.notify_all()
@@ -156,7 +183,8 @@ class Worker:
         self.journal.close()
 
     # -- events ----------------------------------------------------------------------
-    def _emit(self, job_id: str, kind: str, **data: Any) -> None:
+    def emit(self, job_id: str, kind: str, **data: Any) -> None:
+        """Publish an ``anyuser.event/1`` of ``job_id`` (numbered, cached for late joiners)."""
         # One lock over numbering, caching and publishing: events leave in seq order.
         with self._emit_lock:
             seq = self._seq.get(job_id, self._seq_base)
@@ -226,7 +254,7 @@ class Worker:
             ahead = len(self._queue) + (self._current is not None)  # waiting or running before it
             rec, created = self.journal.accept(job_id, payload, ahead)
             if created:  # "accepted" goes out before the robot thread can see the job
-                self._emit(job_id, "accepted", queue_position=rec.queue_position)
+                self.emit(job_id, "accepted", queue_position=rec.queue_position)
                 self._queue.append(job_id)
                 self._wake.notify_all()
         return AckMsg(job_id, rec.queue_position, rec.accepted_ms)
@@ -260,12 +288,13 @@ class Worker:
             queued = target is not None and target in self._queue
             running = not queued and target is not None and target == self._current
             if queued:
+                assert target is not None
                 self._queue.remove(target)
             elif running:
                 self._cancel.set()
-        if queued:
+        if queued and target is not None:
             self.journal.transition(target, "cancelled", "cancelled before it started")
-            self._emit(target, "cancelled", reason="cancelled before it started")
+            self.emit(target, "cancelled", reason="cancelled before it started")
             return ControlReplyMsg("cancel", True, self._estop.is_set(), target, "removed from the queue")
         if running:
             return ControlReplyMsg("cancel", True, self._estop.is_set(), target, "stopping at the next step")
@@ -273,11 +302,31 @@ class Worker:
                                "no such job waiting or running" if target else "no job is running")
 
     def _on_state(self, query: Any) -> None:
-        self._later(query, tp.state_key(self.id), lambda: state_message(self))
+        self._later(query, tp.state_key(self.id), self._state_message)
 
     def _on_camera(self, query: Any) -> None:
         name = str(query.key_expr).rsplit("/", 1)[-1]
-        self._later(query, tp.camera_key(self.id, name), lambda: photo_message(self, name))
+        self._later(query, tp.camera_key(self.id, name), lambda: self._photo_message(name))
+
+    def _state_message(self) -> StateMsg:
+        p = self.robot.pose()
+        s = self.spec
+        with self._lock:
+            queue, current = list(self._queue), self._current
+        return StateMsg(self.id, s.name, s.platform, s.work_plane, self._estop.is_set(), current, queue,
+                        self.config.queue_max, [p.x_m, p.y_m, p.yaw_rad], list(s.cameras[:1]),
+                        dict(s.default_params))
+
+    def _photo_message(self, name: str) -> PhotoMsg:
+        """A fresh photo from the robot's user camera (its first camera), with the camera model."""
+        if name not in self.spec.cameras[:1] or not isinstance(self.robot, HasCamera):
+            raise ValidationError(f"robot {self.id!r} serves no camera {name!r}", code="unknown_camera",
+                                  field="camera")
+        png = self.robot.photo_png()
+        d = self.robot.camera_model().to_dict()
+        d.pop("schema", None)
+        return PhotoMsg(uuid.uuid4().hex[:12], msgspec.convert(d, CameraMsg),
+                        ImageMsg(base64.b64encode(png).decode(), "image/png"), now_ms())
 
     def _later(self, query: Any, key: str, fn: Callable[[], Any]) -> None:
         """Answer from the robot thread, on a helper thread; at most MAX_PENDING_CALLS at once."""
@@ -331,8 +380,8 @@ class Worker:
 
     def _robot_loop(self) -> None:
         try:
-            self.robot = self.spec.factory(**self.config.options)
-            if hasattr(self.robot, "halt_requested"):
+            self.robot = self.spec.create(**self.config.options)
+            if isinstance(self.robot, HasHaltHook):
                 self.robot.halt_requested = self._halt_check  # checked every control tick
             interrupted, queued = self.journal.recover()
         except BaseException as exc:
@@ -343,7 +392,7 @@ class Worker:
             self._queue.extend(r.job_id for r in queued)
         self._ready.set()
         for rec in interrupted:
-            self._emit(rec.job_id, "interrupted", reason=rec.reason or "worker restarted")
+            self.emit(rec.job_id, "interrupted", reason=rec.reason or "worker restarted")
         while not self._stopping.is_set():
             with self._wake:
                 while not self._stopping.is_set() and not self._calls and (
@@ -361,7 +410,7 @@ class Worker:
                 if job_id is not None:
                     try:
                         self.journal.transition(job_id, "failed", f"worker error: {exc}")
-                        self._emit(job_id, "failed", reason=f"worker error: {exc}", code="worker_error")
+                        self.emit(job_id, "failed", reason=f"worker error: {exc}", code="worker_error")
                     except Exception:
                         log.exception("could not record the failure of %s", job_id)
             with self._lock:
@@ -375,18 +424,29 @@ class Worker:
         self._pose_cache = [p.x_m, p.y_m, p.yaw_rad]
         return False
 
-    def _should_stop(self) -> bool:
-        self._service()  # serve photos and state between primitives
+    # -- what the running job may use (anyuser.service.jobrun.JobHost) -----------------
+    def should_stop(self) -> bool:
+        """Between primitives, on the robot thread: serve waiting photo and state requests,
+        then say whether the job must stop (cancel, e-stop, shutdown)."""
+        self._service()
         return self._cancel.is_set() or self._estop.is_set() or self._stopping.is_set()
 
-    def _run(self, job_id: str) -> None:
-        from anyuser.jobrun import execute
-
-        execute(self, job_id)
-
-    def _pose_now(self) -> list[float]:
+    def pose_now(self) -> list[float]:
+        """The robot's pose [x, y, yaw] (robot thread only)."""
         p = self.robot.pose()
         return [p.x_m, p.y_m, p.yaw_rad]
+
+    def estop_halted(self) -> dict[str, Any] | None:
+        """Note where the robot stopped after the latest e-stop; that e-stop's record."""
+        if not self.estop_log:
+            return None
+        self.estop_log[-1]["pose_halted"] = self.pose_now()
+        return self.estop_log[-1]
+
+    def _run(self, job_id: str) -> None:
+        from anyuser.service.jobrun import execute
+
+        execute(self, job_id)
 
 
 def wait_forever(worker: Worker, poll_s: float = 0.5) -> None:
@@ -395,8 +455,8 @@ def wait_forever(worker: Worker, poll_s: float = 0.5) -> None:
     Raises:
         AnyuserError: The robot thread died: the worker must not go on acking jobs.
     """
-    while not worker._stopping.is_set():
-        if not worker._thread.is_alive():
+    while not worker.stopping:
+        if not worker.alive:
             raise AnyuserError("the robot thread stopped unexpectedly (see the log)",
                                code="robot_thread_died")
         time.sleep(poll_s)

@@ -19,10 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from anyuser import transport as tp
 from anyuser.camera import CameraModel
 from anyuser.errors import AnyuserError
-from anyuser.journal import FINAL
+from anyuser.service import transport as tp
+from anyuser.service.journal import FINAL
 
 FINAL_EVENTS = frozenset({"finished", "failed", "cancelled", "interrupted"})
 
@@ -173,13 +173,15 @@ class Client:
         finally:
             sub.undeclare()
 
-    def wait(self, robot_id: str, job_id: str, timeout_s: float = 600.0) -> dict[str, Any]:
-        """Block until the job ends; returns its journal record with the result."""
+    def wait(self, robot_id: str, job_id: str, timeout_s: float = 600.0) -> dict[str, Any] | None:
+        """Block until the job ends; returns its journal record with the result (None: the
+        robot does not know the job)."""
         for _ in self.events(robot_id, job_id, timeout_s=timeout_s):
             pass
         deadline = time.monotonic() + 5.0
         while True:  # the journal is written before the final event; re-read if a reply raced it
-            (rec,) = self.jobs(robot_id, job_id) or [None]
+            found = self.jobs(robot_id, job_id)
+            rec = found[0] if found else None
             if (rec is not None and rec["state"] in FINAL) or time.monotonic() > deadline:
                 return rec
             time.sleep(0.05)

@@ -1,36 +1,17 @@
-"""The ``anyuser`` command: parse, build config, call one library function, render."""
+"""Commands that need no robot on the network: ``version``, ``plugins``, ``segment``,
+``validate``, ``plan``, ``schema``, ``prompt``, ``demo``."""
 
 from __future__ import annotations
 
 import argparse
 import json
-import logging
-import os
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from anyuser import __version__
-from anyuser.errors import AnyuserError, ValidationError
-
-log = logging.getLogger("anyuser")
-
-EXIT_OK, EXIT_FAIL, EXIT_INVALID = 0, 1, 2
-
-
-def _read(path: str, field: str) -> bytes:
-    if path == "-":
-        return sys.stdin.buffer.read()
-    try:
-        return Path(path).read_bytes()
-    except OSError as exc:
-        raise ValidationError(f"cannot read {path}: {exc.strerror}", code="file_not_found",
-                              field=field) from None
-
-
-def _print_json(obj: Any) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2) + "\n")
+from anyuser.cli._common import EXIT_OK, print_json, read_input
+from anyuser.errors import ValidationError
 
 
 def cmd_version(args: argparse.Namespace) -> int:
@@ -40,33 +21,35 @@ def cmd_version(args: argparse.Namespace) -> int:
 
 def cmd_plugins(args: argparse.Namespace) -> int:
     from anyuser.plugins import get_catalog
+    from anyuser.specs import EncoderSpec, RobotSpec
 
     cat = get_catalog()
-    rows = []
+    rows: list[dict[str, Any]] = []
     for family, reg in (("robot", cat.robots), ("macro", cat.macros), ("encoder", cat.encoders)):
         for name, r in reg.items():
-            row = {"family": family, "name": name, "plugin": r.plugin,
-                   "distribution": r.distribution, "version": r.version,
-                   "description": r.spec.description}
-            if family == "robot":
-                row.update(platform=r.spec.platform, work_plane=r.spec.work_plane,
-                           urdf_path=r.spec.urdf_path)
-            if family == "encoder":
-                row.update(kind=r.spec.kind, output_dim=r.spec.output_dim)
+            spec = r.spec
+            row: dict[str, Any] = {"family": family, "name": name, "plugin": r.plugin,
+                                   "distribution": r.distribution, "version": r.version,
+                                   "description": spec.description}
+            if isinstance(spec, RobotSpec):
+                row.update(platform=spec.platform, work_plane=spec.work_plane,
+                           urdf_path=spec.urdf_path, options=dict(spec.options))
+            if isinstance(spec, EncoderSpec):
+                row.update(kind=spec.kind, output_dim=spec.output_dim)
             rows.append(row)
     if args.json:
-        _print_json({"plugins": rows})
+        print_json({"plugins": rows})
         return EXIT_OK
     from rich.console import Console
     from rich.table import Table
 
     table = Table("family", "name", "distribution", "version", "details")
-    for r in rows:
-        details = f"{r['platform']}, {r['work_plane']}" if r["family"] == "robot" else \
-            r["description"]
-        if r.get("urdf_path"):
-            details += f", urdf {r['urdf_path']}"
-        table.add_row(r["family"], r["name"], r["distribution"], r["version"], details)
+    for row in rows:
+        details = f"{row['platform']}, {row['work_plane']}" if row["family"] == "robot" else \
+            row["description"]
+        if row.get("urdf_path"):
+            details += f", urdf {row['urdf_path']}"
+        table.add_row(row["family"], row["name"], row["distribution"], row["version"], details)
     Console().print(table)
     return EXIT_OK
 
@@ -74,20 +57,20 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 def _camera(path: str | None) -> Any:
     if path is None:
         return None
-    from anyuser.job import parse_camera
+    from anyuser.wire import parse_camera
 
-    return parse_camera(_read(path, "camera"))
+    return parse_camera(read_input(path, "camera"))
 
 
 def cmd_segment(args: argparse.Namespace) -> int:
-    from anyuser.job import parse_sketch
     from anyuser.sketch import SegmentationConfig, segment_sketch
+    from anyuser.wire import parse_sketch
 
-    sketch = parse_sketch(_read(args.sketch, "sketch"))
+    sketch = parse_sketch(read_input(args.sketch, "sketch"))
     cfg = SegmentationConfig(merge_short_m=args.merge_short)
     seg = segment_sketch(sketch, cfg, _camera(args.camera))
     if args.json:
-        _print_json(seg.to_dict())
+        print_json(seg.to_dict())
         return EXIT_OK
     print(f"{len(seg.segments)} segments, {seg.corners} corners ({seg.length_category}), "
           f"{'metric' if seg.metric else f'pixel proxy L_max {seg.l_max_px:.1f} px'}")
@@ -100,26 +83,26 @@ def cmd_segment(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from anyuser.job import parse_job
+    from anyuser.wire import parse_job
 
-    job = parse_job(_read(args.job, "job"))
-    _print_json({"ok": True, "job_id": job.job_id, "strokes": len(job.sketch.strokes),
+    job = parse_job(read_input(args.job, "job"))
+    print_json({"ok": True, "job_id": job.job_id, "strokes": len(job.sketch.strokes),
                  "points": job.sketch.n_points, "policy": job.policy, "robot": job.robot})
     return EXIT_OK
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from anyuser.job import parse_sketch
     from anyuser.pipeline import plan
     from anyuser.viz import plan_overlay
+    from anyuser.wire import parse_sketch
 
-    sketch = parse_sketch(_read(args.sketch, "sketch"))
-    image = _read(args.image, "image") if args.image else None
+    sketch = parse_sketch(read_input(args.sketch, "sketch"))
+    image = read_input(args.image, "image") if args.image else None
     p = plan(sketch, camera=_camera(args.camera), text=args.text, policy=args.policy)
     out = Path(args.out)
     plan_overlay(p, image, path=out)
     if args.json:
-        _print_json({**p.to_dict(), "overlay": str(out)})
+        print_json({**p.to_dict(), "overlay": str(out)})
         return EXIT_OK
     print(" ".join(p.macros))
     print(f"overlay: {out}")
@@ -127,7 +110,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
-    from anyuser.job import MESSAGES, json_schema
+    from anyuser.wire import MESSAGES, json_schema
 
     if args.write:
         d = Path(args.write)
@@ -140,7 +123,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
     if args.name not in MESSAGES:
         raise ValidationError(f"unknown schema {args.name!r}; known: {', '.join(MESSAGES)}",
                               code="unknown_schema", field="name")
-    _print_json(json_schema(args.name))
+    print_json(json_schema(args.name))
     return EXIT_OK
 
 
@@ -188,11 +171,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="anyuser", description="Instruct robots by drawing on a photo.")
-    p.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
-    sub = p.add_subparsers(dest="command", required=True)
-
+def add_local_commands(sub: Any) -> None:
+    """Add the local subcommands to the main parser's subparsers."""
     sub.add_parser("version", help="print the version").set_defaults(func=cmd_version)
 
     s = sub.add_parser("plugins", help="list registered robots, macros and encoders")
@@ -236,34 +216,3 @@ def build_parser() -> argparse.ArgumentParser:
                    help="example name under examples/ or a folder (repeatable; default: all)")
     s.add_argument("--mode", choices=["paper", "closed_loop"], default="paper")
     s.set_defaults(func=cmd_demo)
-    from anyuser.cli_remote import add_remote_commands
-
-    add_remote_commands(sub)
-    return p
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``anyuser`` console script."""
-    args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
-                        format="%(levelname)s %(name)s: %(message)s")
-    try:
-        return args.func(args)
-    except AnyuserError as exc:
-        if getattr(args, "json", False) or args.command == "validate":
-            _print_json({"schema": "anyuser.error/1", **exc.to_dict()})
-        else:
-            print(f"error: {exc}", file=sys.stderr)
-        return EXIT_INVALID
-    except KeyboardInterrupt:
-        return 130
-    except Exception as exc:  # never a traceback for users; ANYUSER_DEBUG=1 shows it
-        if os.environ.get("ANYUSER_DEBUG"):
-            raise
-        print(f"internal error: {type(exc).__name__}: {exc} (set ANYUSER_DEBUG=1 for details)",
-              file=sys.stderr)
-        return EXIT_FAIL
-
-
-if __name__ == "__main__":
-    sys.exit(main())

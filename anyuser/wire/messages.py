@@ -1,19 +1,21 @@
 """Versioned wire messages (DESIGN §6) as msgspec structs: the one source of the formats.
 
-The JSON Schema files in ``anyuser/schemas/`` are generated from these structs
-(``anyuser schema --write anyuser/schemas``); a test checks the committed files match.
-Validation with structured errors is in :mod:`anyuser.job`.
+The JSON Schema files in ``anyuser/wire/schemas/`` are generated from these structs
+(``anyuser schema --write anyuser/wire/schemas``); a test checks the committed files match.
+Validation with structured errors is in :mod:`anyuser.wire`.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import typing
 from typing import Annotated, Any, Literal
 
 import msgspec
 from msgspec import Meta
 
 from anyuser.camera import CAMERA_SCHEMA
-from anyuser.robot import PARAM_RANGES
+from anyuser.params import PARAM_RANGES, ExecutionParams
 from anyuser.sketch import SKETCH_SCHEMA
 
 JOB_SCHEMA = "anyuser.job/1"
@@ -51,7 +53,7 @@ class SketchMsg(msgspec.Struct, forbid_unknown_fields=True):
     height: Side
     strokes: Annotated[list[Stroke], Meta(min_length=1, max_length=MAX_STROKES)]
     t_ms: list[list[float]] | None = None
-    schema: Literal["anyuser.sketch/1"] = SKETCH_SCHEMA
+    schema: Literal["anyuser.sketch/1"] = "anyuser.sketch/1"
 
 
 class ImageMsg(msgspec.Struct, forbid_unknown_fields=True):
@@ -81,24 +83,27 @@ class CameraMsg(msgspec.Struct, forbid_unknown_fields=True):
                               Meta(min_length=4, max_length=4)]
     plane_z_m: float = 0.0
     name: str = "camera"
-    schema: Literal["anyuser.camera/1"] = CAMERA_SCHEMA
+    schema: Literal["anyuser.camera/1"] = "anyuser.camera/1"
 
 
-class ParamsMsg(msgspec.Struct, forbid_unknown_fields=True):
-    """Execution parameters; omitted or null fields take the robot's defaults."""
+def _params_struct() -> type[msgspec.Struct]:
+    """``ParamsMsg`` derived from :class:`~anyuser.params.ExecutionParams`: every field optional
+    (null or omitted: the robot's default), ranged fields bounded by ``PARAM_RANGES``."""
+    hints = typing.get_type_hints(ExecutionParams)
+    out: list[tuple[str, Any, Any]] = []
+    for f in dataclasses.fields(ExecutionParams):
+        if f.name in PARAM_RANGES:
+            t: Any = Annotated[float, _rng(f.name)]
+        else:
+            t = hints[f.name]
+        out.append((f.name, t | None, None))
+    return msgspec.defstruct(
+        "ParamsMsg", out, forbid_unknown_fields=True, module=__name__,
+        namespace={"__doc__": "Execution parameters; omitted or null fields take the robot's defaults."})
 
-    d_step_m: Annotated[float, _rng("d_step_m")] | None = None
-    d_safety_m: Annotated[float, _rng("d_safety_m")] | None = None
-    h_clearance_m: Annotated[float, _rng("h_clearance_m")] | None = None
-    l_max_m: Annotated[float, _rng("l_max_m")] | None = None
-    theta_turn_deg: Annotated[float, _rng("theta_turn_deg")] | None = None
-    tool_width_m: Annotated[float, _rng("tool_width_m")] | None = None
-    coverage_overlap: Annotated[float, _rng("coverage_overlap")] | None = None
-    adherence_band_m: Annotated[float, _rng("adherence_band_m")] | None = None
-    max_heading_residual_deg: Annotated[float, _rng("max_heading_residual_deg")] | None = None
-    merge_short_m: Annotated[float, _rng("merge_short_m")] | None = None
-    perception: bool | None = None
-    mode: Literal["paper", "closed_loop"] | None = None
+
+# mypy cannot see a struct made at run time; to it, ParamsMsg is any Struct.
+ParamsMsg: Any = _params_struct()
 
 
 class OverrideMsg(msgspec.Struct, forbid_unknown_fields=True):
@@ -131,7 +136,7 @@ class AckMsg(msgspec.Struct):
     job_id: str
     queue_position: int
     accepted_at_ms: int
-    schema: Literal["anyuser.ack/1"] = ACK_SCHEMA
+    schema: Literal["anyuser.ack/1"] = "anyuser.ack/1"
 
 
 class ErrorMsg(msgspec.Struct):
@@ -141,7 +146,7 @@ class ErrorMsg(msgspec.Struct):
     message: str
     field: str | None
     job_id: str | None = None
-    schema: Literal["anyuser.error/1"] = ERROR_SCHEMA
+    schema: Literal["anyuser.error/1"] = "anyuser.error/1"
 
 
 class EventMsg(msgspec.Struct):
@@ -152,7 +157,7 @@ class EventMsg(msgspec.Struct):
     type: str
     t_ms: int
     data: dict[str, Any] = msgspec.field(default_factory=dict)
-    schema: Literal["anyuser.event/1"] = EVENT_SCHEMA
+    schema: Literal["anyuser.event/1"] = "anyuser.event/1"
 
 
 class ResultMsg(msgspec.Struct):
@@ -165,7 +170,7 @@ class ResultMsg(msgspec.Struct):
     segments: list[dict[str, Any]]
     trajectory: list[list[float]]
     metrics: dict[str, Any] = msgspec.field(default_factory=dict)
-    schema: Literal["anyuser.result/1"] = RESULT_SCHEMA
+    schema: Literal["anyuser.result/1"] = "anyuser.result/1"
 
 
 class ControlMsg(msgspec.Struct, forbid_unknown_fields=True):
@@ -184,7 +189,7 @@ class ControlReplyMsg(msgspec.Struct):
     estopped: bool
     job_id: str | None = None
     detail: str = ""
-    schema: Literal["anyuser.control_reply/1"] = CONTROL_REPLY_SCHEMA
+    schema: Literal["anyuser.control_reply/1"] = "anyuser.control_reply/1"
 
 
 class StateMsg(msgspec.Struct):
@@ -201,7 +206,7 @@ class StateMsg(msgspec.Struct):
     pose: list[float]
     cameras: list[str]
     default_params: dict[str, Any]
-    schema: Literal["anyuser.state/1"] = STATE_SCHEMA
+    schema: Literal["anyuser.state/1"] = "anyuser.state/1"
 
 
 class PhotoMsg(msgspec.Struct):
@@ -212,7 +217,7 @@ class PhotoMsg(msgspec.Struct):
     camera: CameraMsg
     image: ImageMsg
     t_ms: int
-    schema: Literal["anyuser.photo/1"] = PHOTO_SCHEMA
+    schema: Literal["anyuser.photo/1"] = "anyuser.photo/1"
 
 
 class JobsMsg(msgspec.Struct):
@@ -220,7 +225,7 @@ class JobsMsg(msgspec.Struct):
 
     robot_id: str
     jobs: list[dict[str, Any]]
-    schema: Literal["anyuser.jobs/1"] = JOBS_SCHEMA
+    schema: Literal["anyuser.jobs/1"] = "anyuser.jobs/1"
 
 
 MESSAGES: dict[str, type[msgspec.Struct]] = {

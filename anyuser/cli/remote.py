@@ -1,58 +1,35 @@
 """The networked commands of the CLI: ``serve``, ``robots``, ``submit``, ``jobs``, ``cancel``,
-``estop``, ``resume``. Thin: parse, call :class:`anyuser.worker.Worker` or
-:class:`anyuser.client.Client`, render."""
+``estop``, ``resume``. Thin: parse, call :class:`anyuser.service.worker.Worker` or
+:class:`anyuser.service.client.Client`, render."""
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 from pathlib import Path
 from typing import Any
 
-from anyuser.errors import ValidationError
-
-
-def _kv(items: list[str] | None, what: str) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items or []:
-        key, sep, raw = item.partition("=")
-        if not sep or not key:
-            raise ValidationError(f"--{what} takes KEY=VALUE, got {item!r}", code="bad_option", field=what)
-        try:
-            out[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key] = raw
-    return out
-
-
-def _print_json(obj: Any) -> None:
-    print(json.dumps(obj, indent=1, default=str))
-
-
-def _state_dir() -> Path:
-    base = os.environ.get("ANYUSER_STATE_DIR") or os.path.join(
-        os.environ.get("XDG_STATE_HOME") or os.path.expanduser("~/.local/state"), "anyuser")
-    return Path(base)
+from anyuser.cli._common import parse_kv, print_json, state_dir
+from anyuser.errors import AnyuserError
 
 
 def _client(args: argparse.Namespace) -> Any:
-    from anyuser.client import Client
+    from anyuser.service.client import Client
 
     return Client(args.connect, args.zenoh_config, timeout_s=args.timeout)
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    from anyuser.worker import Worker, WorkerConfig, wait_forever
+    from anyuser.service.worker import Worker, WorkerConfig, wait_forever
 
-    options = _kv(args.option, "option")
+    options = parse_kv(args.option, "option")
     if args.scene is not None:
         options["category"] = args.scene
     if args.seed is not None:
         options["seed"] = args.seed
     rid = args.id or args.robot
-    cfg = WorkerConfig(args.robot, rid, options, args.journal or _state_dir() / f"{rid}.sqlite",
+    cfg = WorkerConfig(args.robot, rid, options, args.journal or state_dir() / f"{rid}.sqlite",
                        args.queue, tuple(args.listen or ()), tuple(args.connect or ()), args.zenoh_config,
                        args.record)
     worker = Worker(cfg)
@@ -60,7 +37,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     print(f"serving robot {rid!r} ({args.robot}); journal {cfg.journal_path}; Ctrl-C to stop", flush=True)
 
     def _stop(*_: Any) -> None:
-        worker._stopping.set()
+        worker.request_stop()
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
@@ -80,7 +57,7 @@ def cmd_robots(args: argparse.Namespace) -> int:
             except Exception as exc:  # listed but not answering: say so
                 rows.append({"robot_id": rid, "error": str(exc)})
     if args.json:
-        _print_json(rows)
+        print_json(rows)
         return 0
     if not rows:
         print("no robots are serving (start one: anyuser serve --robot kinematic)")
@@ -95,11 +72,11 @@ def cmd_robots(args: argparse.Namespace) -> int:
 
 
 def cmd_submit(args: argparse.Namespace) -> int:
-    from anyuser.job import parse_camera
+    from anyuser.wire import parse_camera
 
     sketch = json.loads(Path(args.sketch).read_text())
     parts: dict[str, Any] = {"sketch": sketch, "text": args.text, "job_id": args.job_id,
-                             "params": _kv(args.param, "param") or None}
+                             "params": parse_kv(args.param, "param") or None}
     with _client(args) as c:
         if args.snapshot:
             parts["snapshot"] = c.photo(args.robot, args.snapshot)
@@ -109,12 +86,12 @@ def cmd_submit(args: argparse.Namespace) -> int:
                 parts["camera"] = parse_camera(Path(args.camera).read_bytes())
         ack = c.submit(args.robot, **parts)
         if not args.wait:
-            _print_json(ack) if args.json else print(f"accepted job {ack['job_id']} "
+            print_json(ack) if args.json else print(f"accepted job {ack['job_id']} "
                                                      f"(queue position {ack['queue_position']})")
             return 0
         rec = _watch(c, args.robot, ack["job_id"], quiet=args.json, timeout_s=args.wait_timeout)
     if args.json:
-        _print_json(rec)
+        print_json(rec)
     return 0 if rec and rec["state"] in ("completed",) else 1
 
 
@@ -136,6 +113,9 @@ def _watch(c: Any, robot: str, job_id: str, *, quiet: bool, timeout_s: float) ->
                 console.print(f"check_under: clearance {d.get('clearance_m')} m, traversable "
                               f"{d.get('traversable')}")
     rec = c.wait(robot, job_id, timeout_s=timeout_s)
+    if rec is None:
+        raise AnyuserError(f"robot {robot!r} has no job {job_id!r} in its journal", code="unknown_job",
+                           field="job_id")
     if not quiet:
         res = rec.get("result") or {}
         console.print(f"job {job_id}: {rec['state']}" + (f" ({rec['reason']})" if rec.get("reason") else ""))
@@ -149,7 +129,7 @@ def cmd_jobs(args: argparse.Namespace) -> int:
     with _client(args) as c:
         jobs = c.jobs(args.robot, args.job)
     if args.json:
-        _print_json(jobs)
+        print_json(jobs)
         return 0
     for j in jobs:
         print(f"{j['job_id']}: {j['state']}" + (f" ({j['reason']})" if j.get("reason") else ""))
@@ -160,7 +140,7 @@ def cmd_control(args: argparse.Namespace) -> int:
     with _client(args) as c:
         reply = c.control(args.robot, args.command, getattr(args, "job", None))
     if args.json:
-        _print_json(reply)
+        print_json(reply)
     else:
         print(f"{args.command}: {'done' if reply['ok'] else 'nothing to do'} - {reply['detail']}")
     return 0 if reply["ok"] else 1
@@ -171,7 +151,7 @@ def _raise_interrupt(*_: Any) -> None:
 
 
 def cmd_tablet(args: argparse.Namespace) -> int:
-    from anyuser.tablet import TabletServer
+    from anyuser.service.tablet import TabletServer
 
     with _client(args) as c:
         server = TabletServer(c, args.host, args.port)
@@ -192,7 +172,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     import zenoh
 
-    from anyuser.transport import make_config
+    from anyuser.service.transport import make_config
 
     cfg = make_config(mode="router", listen=args.listen or (), config_file=args.zenoh_config)
     cfg.insert_json5("mode", '"router"')
@@ -206,29 +186,6 @@ def cmd_router(args: argparse.Namespace) -> int:
         pass
     finally:
         session.close()
-    return 0
-
-
-def cmd_dataset(args: argparse.Namespace) -> int:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
-
-    from anyuser.dataset import generate
-
-    shard = None
-    if args.shard:
-        i, _, k = args.shard.partition("/")
-        if not (i.isdigit() and k.isdigit() and 0 <= int(i) < int(k)):
-            raise ValidationError(f"--shard takes i/n with 0 <= i < n, got {args.shard!r}",
-                                  code="bad_option", field="shard")
-        shard = (int(i), int(k))
-    with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
-                  TimeRemainingColumn(), transient=False) as progress:
-        n_here = args.n if shard is None else args.n // shard[1] + (shard[0] < args.n % shard[1])
-        task = progress.add_task(f"generating {args.out}", total=n_here)
-        generate(args.out, args.n, args.seed, workers=args.workers, image_size=args.image_size,
-                 split=args.split, shard=shard, progress=lambda k: progress.advance(task, k))
-    card = Path(args.out) / "DATASET.md"
-    print(f"wrote {card}" if card.is_file() else f"shard written to {args.out}; run the other shards too")
     return 0
 
 
@@ -285,18 +242,6 @@ def add_remote_commands(sub: Any) -> None:
     t.add_argument("--port", type=int, default=8080, help="HTTP port (0: any free one)")
     t.add_argument("--host", default="127.0.0.1", help="interface to bind (0.0.0.0: the whole network)")
     t.set_defaults(func=cmd_tablet)
-
-    ds = sub.add_parser("dataset", help="HouseholdSketch-Sim: generate the procedural dataset")
-    dsub = ds.add_subparsers(dest="dataset_command", required=True)
-    g = dsub.add_parser("generate", help="generate N tasks into a folder (shards in parallel)")
-    g.add_argument("--out", required=True)
-    g.add_argument("--n", type=int, required=True)
-    g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--shard", help="i/n: only shard i of n (run the others elsewhere)")
-    g.add_argument("--split", choices=["train", "val", "test"], help="only scenes of this split")
-    g.add_argument("--workers", type=int, help="parallel shards on this machine (default: one per core)")
-    g.add_argument("--image-size", type=int, default=224)
-    g.set_defaults(func=cmd_dataset)
 
     ro = sub.add_parser("router", help="run a Zenoh router for a fleet (see examples/zenoh/router.json5)")
     ro.add_argument("--zenoh-config", help="router config (JSON5)")

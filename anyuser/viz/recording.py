@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from anyuser.errors import AnyuserError
-from anyuser.viz import macro_color
+from anyuser.viz.plots import macro_color
 
 log = logging.getLogger(__name__)
 

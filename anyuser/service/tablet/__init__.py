@@ -1,8 +1,8 @@
 """``anyuser tablet``: a touch-first web page for sketching jobs, bridged to Zenoh.
 
 A small HTTP server (standard library, threads) serves the static page from
-``anyuser/tablet/static`` (no build step) and a JSON API that forwards to the robots
-through one :class:`anyuser.client.Client`:
+``anyuser/service/tablet/static`` (no build step) and a JSON API that forwards to the robots
+through one :class:`anyuser.service.client.Client`:
 
 * ``GET  /api/robots`` — live robots with their state
 * ``GET  /api/robots/<id>/photo`` — a fresh ``anyuser.photo/1`` from the robot's camera
@@ -40,10 +40,10 @@ MAX_BODY = 12 * 1024 * 1024
 
 def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -> dict[str, Any]:
     """The plan overlay for a sketch on a photo: segments (px polylines) and their macros."""
-    from anyuser.job import parse_camera, parse_sketch
+    from anyuser.params import ExecutionParams
     from anyuser.pipeline import plan
-    from anyuser.robot import ExecutionParams
     from anyuser.viz import macro_color
+    from anyuser.wire import parse_camera, parse_sketch
 
     sketch = parse_sketch(json.dumps(body["sketch"]))
     camera = parse_camera(json.dumps({**body["camera"], "schema": "anyuser.camera/1"})) \
@@ -61,7 +61,7 @@ class TabletServer:
     """The HTTP bridge.
 
     Args:
-        client: An open :class:`anyuser.client.Client`.
+        client: An open :class:`anyuser.service.client.Client`.
         host: Interface to bind.
         port: TCP port (0: a free one; see :attr:`port`).
     """
@@ -81,7 +81,8 @@ class TabletServer:
 
     @property
     def url(self) -> str:
-        return f"http://{self.host}:{self.port}/"
+        host = self.host.decode() if isinstance(self.host, bytes) else self.host
+        return f"http://{host}:{self.port}/"
 
     def serve_forever(self) -> None:
         self.httpd.serve_forever(poll_interval=0.2)
@@ -191,7 +192,7 @@ class _Handler(BaseHTTPRequestHandler):
         if name is None:
             self._error(HTTPStatus.NOT_FOUND, "no_camera", f"robot {rid} serves no camera", "camera")
             return
-        from anyuser import transport as tp
+        from anyuser.service import transport as tp
 
         self._json(c._get(tp.camera_key(rid, name), what="photo") | {"camera_name": name})
 
@@ -201,7 +202,7 @@ class _Handler(BaseHTTPRequestHandler):
         self._json(plan_payload(body, defaults))
 
     def _api_submit(self, rid: str) -> None:
-        from anyuser.client import RemoteError
+        from anyuser.service.client import RemoteError
 
         try:
             self._json(self.bridge.client.submit(rid, self._body()))

@@ -2,28 +2,26 @@
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-MACRO_COLORS: dict[str, tuple[int, int, int]] = {
-    "forward": (46, 204, 113),
-    "turn_p45": (52, 152, 219),
-    "turn_n45": (155, 89, 182),
-    "turn_p90": (41, 128, 185),
-    "turn_n90": (142, 68, 173),
-    "check_under": (230, 126, 34),
-    "cover_area": (231, 76, 60),
-}
-_OTHER = (127, 140, 141)
+from anyuser.plugins import Catalog, get_catalog
+
 _KP = {"start": (255, 255, 255), "end": (20, 20, 20), "corner": (241, 196, 15)}
 
 
-def macro_color(name: str) -> tuple[int, int, int]:
-    """The colour a macro is drawn in."""
-    return MACRO_COLORS.get(name, _OTHER)
+def macro_color(name: str, catalog: Catalog | None = None) -> tuple[int, int, int]:
+    """The colour a macro is drawn in: its :class:`~anyuser.specs.MacroSpec` ``color``, or a
+    stable colour made from its name (an unregistered token, a ``none`` outcome)."""
+    cat = catalog or get_catalog()
+    if name in cat.macros and (c := cat.macro(name).color) is not None:
+        return c
+    h = zlib.crc32(name.encode())
+    return (80 + h % 120, 80 + (h >> 8) % 120, 80 + (h >> 16) % 120)
 
 
 def plan_overlay(plan: Any, image: Any = None, *, path: str | Path | None = None) -> Any:

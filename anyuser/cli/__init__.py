@@ -1,0 +1,61 @@
+"""The ``anyuser`` command: parse, build config, call one library function, render.
+
+One module per command group: :mod:`~anyuser.cli.local` (no network),
+:mod:`~anyuser.cli.remote` (robots on Zenoh), :mod:`~anyuser.cli.dataset`. Only the CLI
+configures logging and maps :class:`~anyuser.errors.AnyuserError` to exit codes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+from collections.abc import Sequence
+
+from anyuser.cli._common import EXIT_FAIL, EXIT_INVALID, print_json
+from anyuser.errors import AnyuserError
+
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    from anyuser.cli.dataset import add_dataset_commands
+    from anyuser.cli.local import add_local_commands
+    from anyuser.cli.remote import add_remote_commands
+
+    p = argparse.ArgumentParser(prog="anyuser", description="Instruct robots by drawing on a photo.")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
+    sub = p.add_subparsers(dest="command", required=True)
+    add_local_commands(sub)
+    add_remote_commands(sub)
+    add_dataset_commands(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``anyuser`` console script."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.func(args)
+    except AnyuserError as exc:
+        if getattr(args, "json", False) or args.command == "validate":
+            print_json({"schema": "anyuser.error/1", **exc.to_dict()})
+        else:
+            print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # never a traceback for users; ANYUSER_DEBUG=1 shows it
+        if os.environ.get("ANYUSER_DEBUG"):
+            raise
+        print(f"internal error: {type(exc).__name__}: {exc} (set ANYUSER_DEBUG=1 for details)",
+              file=sys.stderr)
+        return EXIT_FAIL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

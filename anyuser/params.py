@@ -1,0 +1,97 @@
+"""Execution parameters: the paper's defaults, their physical ranges, one frozen dataclass.
+
+The wire message ``ParamsMsg`` (:mod:`anyuser.wire.messages`) is derived from
+:class:`ExecutionParams`, so the field list is written once, here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Any, Literal
+
+from anyuser.errors import ValidationError
+
+ExecutorMode = Literal["paper", "closed_loop"]
+
+
+# Physical ranges (inclusive) of every execution parameter; jobs are validated
+# against these before anything runs.
+PARAM_RANGES: dict[str, tuple[float, float]] = {
+    "d_step_m": (0.005, 0.5),
+    "d_safety_m": (0.02, 3.0),
+    "h_clearance_m": (0.02, 3.0),
+    "l_max_m": (0.05, 5.0),
+    "theta_turn_deg": (5.0, 90.0),
+    "tool_width_m": (0.01, 2.0),
+    "coverage_overlap": (0.0, 0.9),
+    "adherence_band_m": (0.005, 2.0),
+    "max_heading_residual_deg": (0.0, 45.0),
+    "merge_short_m": (0.0, 2.0),
+}
+
+
+@dataclass(frozen=True)
+class ExecutionParams:
+    """Execution parameters (paper defaults; robots override some).
+
+    Attributes:
+        d_step_m: Forward step length.
+        d_safety_m: Obstacle distance that stops forward motion.
+        h_clearance_m: Free height needed to drive under an obstacle.
+        l_max_m: Longest segment on the ground.
+        theta_turn_deg: Turning angle that cuts a segment.
+        perception: η_t: use live perception (obstacle and clearance checks).
+        mode: ``paper`` (heading follows the discrete macros only) or ``closed_loop``
+            (bounded heading residual toward the grounded segment).
+        tool_width_m: Cleaning tool width; coverage lanes are this wide.
+        coverage_overlap: Fraction by which coverage lanes overlap.
+        adherence_band_m: A segment adheres when its executed path stays this close to
+            the grounded segment (±25 cm floor, ±5 cm table in the paper).
+        max_heading_residual_deg: Bound of the closed-loop heading correction per step.
+        merge_short_m: Merge segments shorter than this (None: no merge pass).
+    """
+
+    d_step_m: float = 0.05
+    d_safety_m: float = 0.30
+    h_clearance_m: float = 1.00
+    l_max_m: float = 0.5
+    theta_turn_deg: float = 30.0
+    perception: bool = True
+    mode: ExecutorMode = "paper"
+    tool_width_m: float = 0.30
+    coverage_overlap: float = 0.10
+    adherence_band_m: float = 0.25
+    max_heading_residual_deg: float = 15.0
+    merge_short_m: float | None = None
+
+    def __post_init__(self) -> None:
+        for name, (lo, hi) in PARAM_RANGES.items():
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or \
+                    not lo <= value <= hi:
+                raise ValidationError(f"{name} must be within [{lo}, {hi}], got {value!r}",
+                                      code="param_out_of_range", field=f"params.{name}")
+        if self.mode not in ("paper", "closed_loop"):
+            raise ValidationError(f"mode must be 'paper' or 'closed_loop', got {self.mode!r}",
+                                  code="invalid_value", field="params.mode")
+
+    def updated(self, **changes: Any) -> ExecutionParams:
+        """A copy with some fields changed (validated)."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ValidationError(f"unknown parameter {unknown[0]!r}", code="unknown_field",
+                                  field=f"params.{unknown[0]}")
+        return replace(self, **changes)
+
+    @property
+    def look_ahead_m(self) -> float:
+        """How far obstacle checks look: d_safety plus one step, so no step ends inside d_safety."""
+        return self.d_safety_m + self.d_step_m
+
+    @property
+    def lane_spacing_m(self) -> float:
+        return self.tool_width_m * (1.0 - self.coverage_overlap)

@@ -1,0 +1,141 @@
+"""One journaled job on a worker's robot thread: plan, execute, publish events, journal.
+
+It sees the worker only through :class:`JobHost`, the small interface a worker offers
+the job it runs (no private members).
+
+The executor's events become ``anyuser.event/1`` messages: ``started``, ``segment_started``
+(macro, confidence), ``obstacle``, ``check_under`` (measured clearance, traversable),
+``safety``, ``segment_finished`` (outcome), ``progress`` (percent), and one final
+``finished`` (result summary), ``cancelled`` or ``failed`` (reason).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any, Protocol
+
+import msgspec
+
+from anyuser.errors import AnyuserError
+from anyuser.pipeline import result_message, run_job
+from anyuser.plugins import Catalog
+from anyuser.robot import HasCamera
+from anyuser.service.journal import Journal
+from anyuser.specs import RobotSpec
+from anyuser.wire import parse_job
+
+log = logging.getLogger(__name__)
+_PASS = ("segment_started", "segment_finished", "progress", "obstacle", "safety", "under_obstacle")
+
+
+class JobHost(Protocol):
+    """What a worker offers the job running on its robot thread."""
+
+    id: str
+    catalog: Catalog
+    spec: RobotSpec
+    journal: Journal
+    robot: Any
+    record_dir: str | None
+
+    @property
+    def stopping(self) -> bool:
+        """The worker is shutting down (a job stopped now is interrupted, not cancelled)."""
+        ...
+
+    @property
+    def estopped(self) -> bool:
+        """An e-stop is in force."""
+        ...
+
+    def emit(self, job_id: str, kind: str, **data: Any) -> None:
+        """Publish an ``anyuser.event/1`` of the job."""
+        ...
+
+    def pose_now(self) -> list[float]:
+        """The robot's planar pose [x, y, yaw] (on the robot thread)."""
+        ...
+
+    def should_stop(self) -> bool:
+        """Between primitives: serve waiting requests, then say whether to stop the job."""
+        ...
+
+    def estop_halted(self) -> dict[str, Any] | None:
+        """Record where the robot halted after the latest e-stop; that e-stop's record."""
+        ...
+
+
+def execute(host: JobHost, job_id: str) -> None:
+    """Run a queued job to its end state; never raises."""
+    journal = host.journal
+    payload = journal.payload(job_id)
+    if payload is None:
+        return
+    journal.transition(job_id, "running")
+    host.emit(job_id, "started", pose=host.pose_now())
+    try:
+        job = parse_job(payload, catalog=host.catalog, robot_names=(host.id, host.spec.name))
+        defaults = dict(host.spec.default_params)
+        h_clear = job.execution_params(defaults).h_clearance_m
+        camera = None if job.camera is not None else _snapshot_camera(host)
+
+        def on_event(ev: dict[str, Any]) -> None:
+            kind = ev.get("type")
+            data = {k: v for k, v in ev.items() if k != "type"}
+            if kind == "clearance":  # a measured clearance is the protocol's check_under event
+                c = ev.get("clearance_m")
+                host.emit(job_id, "check_under", clearance_m=c,
+                             traversable=None if c is None else bool(c >= h_clear), pose=ev.get("pose"))
+            elif kind in _PASS:
+                host.emit(job_id, kind, **data)
+
+        run = run_job(job, host.robot, camera=camera, catalog=host.catalog, robot_defaults=defaults,
+                      should_stop=host.should_stop, on_event=on_event)
+    except AnyuserError as exc:
+        journal.transition(job_id, "failed", exc.message)
+        host.emit(job_id, "failed", reason=exc.message, code=exc.code, field=exc.field)
+        return
+    except Exception as exc:  # a broken plugin must not take the worker down
+        log.exception("job %s failed", job_id)
+        journal.transition(job_id, "failed", f"{type(exc).__name__}: {exc}")
+        host.emit(job_id, "failed", reason=f"{type(exc).__name__}: {exc}", code="execution_error")
+        return
+    result = msgspec.to_builtins(result_message(job_id, run))
+    if host.record_dir:
+        _record(host.record_dir, job_id, job, run, camera)
+    state = run.result.status
+    if state == "cancelled" and host.stopping:  # shut down mid-job: not the user's cancel
+        journal.transition(job_id, "interrupted", "the worker stopped while the job ran", result=result)
+        host.emit(job_id, "interrupted", reason="the worker stopped while the job ran")
+        return
+    if state == "cancelled":
+        estop = host.estop_halted() if host.estopped else None
+        reason = "e-stop" if host.estopped else "cancelled by a client"
+        journal.transition(job_id, "cancelled", reason, result=result)
+        host.emit(job_id, "cancelled", reason=reason, pose=host.pose_now(), estop=estop)
+        return
+    journal.transition(job_id, state, None, result=result)
+    host.emit(job_id, "finished", state=state, corners=result["corners"],
+                 length_category=result["length_category"], n_segments=len(result["segments"]),
+                 metrics=result["metrics"],
+                 macros=[s["macro"] for s in result["segments"]])
+
+
+def _record(record_dir: str, job_id: str, job: Any, run: Any, camera: Any) -> None:
+    """The job's rerun recording (the photo it was drawn on, when it came with the job)."""
+    from anyuser.viz.recording import write_recording
+
+    try:
+        path = Path(record_dir) / f"{job_id}.rrd"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_recording(run, path, photo_png=job.image_png, camera=job.camera or camera, name=job_id)
+    except Exception:  # a recording must never fail the job
+        log.exception("recording of %s failed", job_id)
+
+
+def _snapshot_camera(host: JobHost) -> Any:
+    if not isinstance(host.robot, HasCamera):
+        raise AnyuserError(f"robot {host.id!r} has no camera: send the image and its camera model",
+                           code="no_camera", field="snapshot")
+    return host.robot.camera_model()

@@ -1,0 +1,346 @@
+"""Job validation: wire JSON → a validated :class:`Job`, or a structured error.
+
+The message structs live in :mod:`anyuser.wire.messages` (re-exported here). Validation
+turns every problem into a :class:`JobError` with ``code``, ``message`` and the
+offending ``field``; nothing is changed by a rejected job.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import io
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgspec
+import numpy as np
+
+from anyuser.camera import CAMERA_SCHEMA, CameraModel
+from anyuser.errors import CameraError, ValidationError
+from anyuser.params import ExecutionParams
+from anyuser.sketch import SKETCH_SCHEMA, Sketch
+from anyuser.wire.messages import (
+    ACK_SCHEMA,
+    ERROR_SCHEMA,
+    EVENT_SCHEMA,
+    JOB_SCHEMA,
+    MAX_IMAGE_BYTES,
+    MAX_IMAGE_SIDE_PX,
+    MAX_POINTS_PER_STROKE,
+    MAX_STROKES,
+    MAX_TEXT_CHARS,
+    MESSAGES,
+    RESULT_SCHEMA,
+    AckMsg,
+    CameraMsg,
+    ErrorMsg,
+    EventMsg,
+    ImageMsg,
+    JobMsg,
+    ResultMsg,
+    SketchMsg,
+    json_schema,
+)
+
+__all__ = [
+    "ACK_SCHEMA", "ERROR_SCHEMA", "EVENT_SCHEMA", "JOB_SCHEMA", "MAX_IMAGE_BYTES",
+    "MAX_IMAGE_SIDE_PX", "MAX_POINTS_PER_STROKE", "MAX_STROKES", "MAX_TEXT_CHARS", "MESSAGES",
+    "RESULT_SCHEMA", "AckMsg", "CameraMsg", "ErrorMsg", "EventMsg", "Job", "JobError", "JobMsg",
+    "ResultMsg", "SketchMsg", "encode", "error_message", "json_schema", "parse_camera", "parse_job",
+    "parse_sketch",
+]
+
+class JobError(ValidationError):
+    """A job (or sketch) failed validation; see ``code`` and ``field``."""
+
+    code = "invalid_job"
+
+
+@dataclass(frozen=True)
+class Job:
+    """A validated job.
+
+    Attributes:
+        sketch: The strokes.
+        job_id: Client job id, if the client gave one.
+        robot: Robot type the job names, if any.
+        camera: Camera model of the image, if given.
+        image_png: The photo as given (PNG/JPEG bytes), if any.
+        snapshot: Snapshot reference (camera name, id), if the photo is the robot's.
+        text: The language cue.
+        policy: Policy name.
+        params: Parameter overrides given by the job (only the fields it set).
+        overrides: Macro per segment index chosen by the user.
+    """
+
+    sketch: Sketch
+    job_id: str | None = None
+    robot: str | None = None
+    camera: CameraModel | None = None
+    image_png: bytes | None = None
+    snapshot: tuple[str, str | None] | None = None
+    text: str | None = None
+    policy: str = "rules"
+    params: dict[str, Any] = field(default_factory=dict)
+    overrides: dict[int, str] = field(default_factory=dict)
+
+    def execution_params(self, defaults: dict[str, Any] | None = None) -> ExecutionParams:
+        """ExecutionParams: paper defaults, then ``defaults`` (the robot's), then the job's."""
+        return ExecutionParams().updated(**{**(defaults or {}), **self.params})
+
+
+_AT = re.compile(r" - at `\$(?P<path>[^`]*)`$")
+_FIELD = re.compile(r"field `(?P<name>[^`]+)`")
+
+
+def _path(path: str) -> str:
+    return path.lstrip(".") or "$"
+
+
+_HUMAN = [
+    (re.compile(r"Expected `array` of length >= (\d+)"), r"needs at least \1 items"),
+    (re.compile(r"Expected `array` of length <= (\d+)"), r"allows at most \1 items"),
+    (re.compile(r"Expected `str` of length <= (\d+)"), r"allows at most \1 characters"),
+    (re.compile(r"Expected `(?:float|int)` (<=|>=|<|>) (\S+)"), r"must be \1 \2"),
+    (re.compile(r"Object missing required field `([^`]+)`"), r"missing required field '\1'"),
+    (re.compile(r"Object contains unknown field `([^`]+)`"), r"unknown field '\1'"),
+]
+
+
+def _humanize(text: str) -> str:
+    for pattern, repl in _HUMAN:
+        text = pattern.sub(repl, text)
+    return text
+
+
+def _error_from_msgspec(exc: msgspec.ValidationError, prefix: str = "") -> JobError:
+    msg = str(exc)
+    m = _AT.search(msg)
+    path = _path(m.group("path")) if m else ""
+    text = _AT.sub("", msg)
+    if (f := _FIELD.search(text)) is not None and ("missing required" in text or "unknown" in text):
+        path = f"{path}.{f.group('name')}" if path and path != "$" else f.group("name")
+    full = ".".join(p for p in (prefix, path) if p and p != "$") or "$"
+    leaf = re.sub(r"\[\d+\]", "[]", full)
+    if "missing required" in text:
+        code = "missing_field"
+    elif "unknown field" in text:
+        code = "unknown_field"
+    elif "Number out of range" in text:
+        code = "non_finite"
+    elif leaf.endswith("sketch.strokes") or leaf == "strokes":
+        code = "empty_sketch" if ">=" in text else "too_many_strokes"
+    elif leaf.endswith("strokes[]") and "length" in text:
+        code = "stroke_too_short" if ">=" in text else "stroke_too_long"
+    elif leaf.endswith("text") and "length" in text:
+        code = "text_too_long"
+    elif (".params." in f".{leaf}" or leaf.startswith("params.")) and ("<=" in text or ">=" in text):
+        code = "param_out_of_range"
+    elif leaf.endswith(("width", "height")) and ("<=" in text or ">=" in text):
+        code = "image_too_large" if "<=" in text else "invalid_value"
+    elif text.startswith("Expected `") and ("`, got `" in text):
+        code = "invalid_type"
+    else:
+        code = "invalid_value"
+    return JobError(f"{full}: {_humanize(text)}", code=code, field=full)
+
+
+def _first_non_finite(obj: Any, path: str = "") -> str | None:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return path or "$"
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if (p := _first_non_finite(v, f"{path}.{k}" if path else k)) is not None:
+                return p
+    if isinstance(obj, list):
+        for i, v in enumerate(obj):
+            if (p := _first_non_finite(v, f"{path}[{i}]")) is not None:
+                return p
+    return None
+
+
+def _decode_json(data: bytes | str) -> Any:
+    try:
+        return msgspec.json.decode(data)
+    except RecursionError:
+        raise JobError("JSON is nested too deeply", code="invalid_json", field="$") from None
+    except msgspec.DecodeError as exc:
+        # JSON has no NaN/Infinity; Python clients send them anyway. Name the field.
+        try:
+            loose = json.loads(data)
+        except (ValueError, RecursionError):
+            raise JobError(f"not valid JSON: {exc}", code="invalid_json", field="$") from None
+        where = _first_non_finite(loose)
+        raise JobError("numbers must be finite (no NaN or Infinity)", code="non_finite",
+                       field=where or "$") from None
+
+
+def _check_strokes(sk: SketchMsg, prefix: str) -> Sketch:
+    strokes = []
+    for i, s in enumerate(sk.strokes):
+        arr = np.asarray(s, dtype=float)
+        bad = ~np.isfinite(arr).all(axis=1)
+        if bad.any():
+            j = int(np.argmax(bad))
+            raise JobError("numbers must be finite", code="non_finite",
+                           field=f"{prefix}strokes[{i}][{j}]")
+        out = (arr[:, 0] < 0) | (arr[:, 0] > sk.width) | (arr[:, 1] < 0) | (arr[:, 1] > sk.height)
+        if out.any():
+            j = int(np.argmax(out))
+            raise JobError(f"point {arr[j].tolist()} lies outside the {sk.width}x{sk.height} "
+                           f"image", code="point_outside_image", field=f"{prefix}strokes[{i}][{j}]")
+        strokes.append(arr)
+    ts = None
+    if sk.t_ms is not None:
+        if len(sk.t_ms) != len(sk.strokes):
+            raise JobError("t_ms needs one array per stroke", code="invalid_value",
+                           field=f"{prefix}t_ms")
+        ts = []
+        for i, (t, s) in enumerate(zip(sk.t_ms, sk.strokes, strict=True)):
+            tt = np.asarray(t, dtype=float)
+            if len(tt) != len(s) or not np.isfinite(tt).all() or np.any(np.diff(tt) < 0):
+                raise JobError("t_ms must have one finite, non-decreasing time per point",
+                               code="invalid_value", field=f"{prefix}t_ms[{i}]")
+            ts.append(tt)
+    return Sketch(sk.width, sk.height, tuple(strokes), None if ts is None else tuple(ts))
+
+
+def _schema_check(obj: Any, expected: str, *, required: bool) -> None:
+    if not isinstance(obj, dict):
+        raise JobError("expected a JSON object", code="invalid_type", field="$")
+    if "schema" not in obj:
+        if required:
+            raise JobError("missing field 'schema'", code="missing_field", field="schema")
+        return
+    if obj["schema"] != expected:
+        raise JobError(f"unsupported schema {obj['schema']!r}; this version reads {expected!r}",
+                       code="unsupported_schema", field="schema")
+
+
+def parse_sketch(data: bytes | str) -> Sketch:
+    """Parse and validate an ``anyuser.sketch/1`` document.
+
+    Raises:
+        JobError: With ``code`` and ``field``.
+    """
+    obj = _decode_json(data)
+    _schema_check(obj, SKETCH_SCHEMA, required=False)
+    try:
+        msg = msgspec.convert(obj, SketchMsg)
+    except msgspec.ValidationError as exc:
+        raise _error_from_msgspec(exc, "sketch") from None
+    return _check_strokes(msg, "sketch.")
+
+
+def parse_camera(data: bytes | str) -> CameraModel:
+    """Parse and validate an ``anyuser.camera/1`` document."""
+    obj = _decode_json(data)
+    _schema_check(obj, CAMERA_SCHEMA, required=False)
+    try:
+        msgspec.convert(obj, CameraMsg)
+    except msgspec.ValidationError as exc:
+        raise _error_from_msgspec(exc, "camera") from None
+    return CameraModel.from_dict(obj)
+
+
+def _decode_image(img: ImageMsg) -> tuple[bytes, tuple[int, int]]:
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        raw = base64.b64decode(img.data_b64, validate=True)
+    except (binascii.Error, ValueError):
+        raise JobError("image.data_b64 is not valid base64", code="image_invalid",
+                       field="image.data_b64") from None
+    if len(raw) > MAX_IMAGE_BYTES:
+        raise JobError(f"image is {len(raw)} bytes; the limit is {MAX_IMAGE_BYTES}",
+                       code="image_too_large", field="image.data_b64")
+    try:
+        with Image.open(io.BytesIO(raw)) as im:
+            size = im.size
+            if max(size) > MAX_IMAGE_SIDE_PX:
+                raise JobError(f"image is {size[0]}x{size[1]} px; the limit is "
+                               f"{MAX_IMAGE_SIDE_PX} px a side", code="image_too_large",
+                               field="image.data_b64")
+            if im.format not in ("PNG", "JPEG"):
+                raise JobError(f"image format {im.format} is not PNG or JPEG",
+                               code="image_invalid", field="image.data_b64")
+            im.load()
+    except JobError:
+        raise
+    except (UnidentifiedImageError, Image.DecompressionBombError, OSError, SyntaxError, ValueError) as exc:
+        raise JobError(f"image does not decode: {exc}", code="image_invalid",
+                       field="image.data_b64") from None
+    return raw, size
+
+
+def parse_job(data: bytes | str, *, catalog: Any = None, robot_names: Any = None) -> Job:
+    """Parse and validate an ``anyuser.job/1`` message.
+
+    Args:
+        data: The JSON text.
+        catalog: Plugin catalog to check robot and macro names against (the process
+            catalog if omitted).
+        robot_names: Names the ``robot`` field may take (a worker: its id and robot name);
+            default the catalog's robot names.
+
+    Raises:
+        JobError: The first problem found, with ``code``, ``message`` and ``field``.
+    """
+    obj = _decode_json(data)
+    _schema_check(obj, JOB_SCHEMA, required=True)
+    try:
+        msg = msgspec.convert(obj, JobMsg)
+    except msgspec.ValidationError as exc:
+        raise _error_from_msgspec(exc) from None
+    _schema_check(obj["sketch"], SKETCH_SCHEMA, required=False)
+    sketch = _check_strokes(msg.sketch, "sketch.")
+    from anyuser.plugins import get_catalog
+    from anyuser.policy.base import policy_names
+
+    cat = catalog or get_catalog()
+    names = list(robot_names) if robot_names is not None else cat.robots.names()
+    if msg.robot is not None and msg.robot not in names:
+        raise JobError(f"unknown robot {msg.robot!r}; known: {', '.join(names)}",
+                       code="unknown_robot", field="robot")
+    if msg.policy not in policy_names():
+        raise JobError(f"unknown policy {msg.policy!r}; known: {', '.join(policy_names())}",
+                       code="unknown_policy", field="policy")
+    overrides: dict[int, str] = {}
+    for i, o in enumerate(msg.macro_overrides):
+        if o.macro not in cat.macros:
+            raise JobError(f"unknown macro {o.macro!r}; known: {', '.join(cat.macros.names())}",
+                           code="unknown_macro", field=f"macro_overrides[{i}].macro")
+        overrides[o.segment] = o.macro
+    image, camera = None, None
+    if msg.image is not None:
+        image, size = _decode_image(msg.image)
+        if size != (sketch.width, sketch.height):
+            raise JobError(f"sketch is {sketch.width}x{sketch.height} but the image is "
+                           f"{size[0]}x{size[1]}", code="size_mismatch", field="sketch.width")
+    if msg.camera is not None:
+        try:
+            camera = CameraModel.from_dict(obj["camera"])
+        except CameraError as exc:
+            raise JobError(exc.message, code=exc.code, field=f"camera.{exc.field}") from None
+        if (camera.width, camera.height) != (sketch.width, sketch.height):
+            raise JobError("camera resolution differs from the sketch's image",
+                           code="size_mismatch", field="camera.width")
+    params = {k: getattr(msg.params, k) for k in msg.params.__struct_fields__
+              if getattr(msg.params, k) is not None}
+    snapshot = None if msg.snapshot is None else (msg.snapshot.camera, msg.snapshot.id)
+    return Job(sketch, msg.job_id, msg.robot, camera, image, snapshot, msg.text, msg.policy,
+               params, overrides)
+
+
+def encode(msg: msgspec.Struct) -> bytes:
+    """Serialise a wire message to JSON bytes."""
+    return msgspec.json.encode(msg)
+
+
+def error_message(exc: ValidationError, job_id: str | None = None) -> ErrorMsg:
+    """The ``anyuser.error/1`` message for an error."""
+    return ErrorMsg(exc.code, exc.message, exc.field, job_id)
