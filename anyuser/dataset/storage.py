@@ -89,7 +89,8 @@ class ShardWriter:
     def add(self, sample: dict[str, Any], rgb: np.ndarray) -> None:
         from PIL import Image
 
-        self.images[self.n] = np.asarray(Image.fromarray(rgb).resize((self.size, self.size), Image.Resampling.BILINEAR))
+        small = Image.fromarray(rgb).resize((self.size, self.size), Image.Resampling.BILINEAR)
+        self.images[self.n] = np.asarray(small)
         self.lines.write(msgspec.json.encode({**sample, "image_index": self.n}) + b"\n")
         self.n += 1
 

@@ -1,18 +1,25 @@
-"""SAPIEN simulation: one world wrapper, cameras, and seeded scene builders.
+"""SAPIEN simulation: one world wrapper, cameras, seeded scene builders, and the planar tool
+translator table robots share (:class:`PlanarToolTranslator`).
 
 Importing this package does not import SAPIEN; :class:`SimWorld` does when created.
 """
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
-__all__ = ["SimCamera", "SimWorld"]
+_LAZY = {
+    "SimCamera": "anyuser.sim.world",
+    "SimWorld": "anyuser.sim.world",
+    "PlanarToolLimits": "anyuser.sim.planar",
+    "PlanarToolTranslator": "anyuser.sim.planar",
+}
+
+__all__ = list(_LAZY)
 
 
 def __getattr__(name: str) -> Any:
-    if name in __all__:
-        from anyuser.sim import world
-
-        return getattr(world, name)
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(name)

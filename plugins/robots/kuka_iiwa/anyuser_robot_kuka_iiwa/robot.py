@@ -9,7 +9,6 @@ tool speed and yaw-rate caps and the joint velocity limits.
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -18,6 +17,7 @@ import numpy as np
 import shapely
 
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
+from anyuser.sim.planar import PlanarToolLimits, PlanarToolTranslator, named_keepouts
 from anyuser_robot_kuka_iiwa.kinematics import JOINT_NAMES, JOINT_VEL_RAD_S, ToolIK
 from anyuser_robot_kuka_iiwa.urdf_gen import PAD_RADIUS_M, PAD_THICK_M, URDF_PATH
 
@@ -67,6 +67,12 @@ class IiwaRobot:
         table_size_xy: Table size (default: seeded).
         origin_xy: Where the arm's base stands (the table is 0.48 m ahead along +x);
             several robots can share one world this way.
+        time_scale: Wall-clock seconds per simulated second of motion (0: as fast as the
+            machine goes; 1: real time, as a served robot's users would see it).
+
+    The planar primitives (``move_step``, ``rotate``, sensing, refusals, halting, pacing)
+    are :class:`anyuser.sim.planar.PlanarToolTranslator`'s (``self.planar``); this class
+    brings placo and the SAPIEN drives (``_tick``, ``halt``).
     """
 
     name = "kuka_iiwa"
@@ -77,7 +83,7 @@ class IiwaRobot:
                  limits: IiwaLimits | None = None, control_dt_s: float = 1 / 60,
                  cup_at: tuple[float, float] | None = None, clutter: int | None = None,
                  table_size_xy: tuple[float, float] | None = None,
-                 origin_xy: tuple[float, float] = (0.0, 0.0)):
+                 origin_xy: tuple[float, float] = (0.0, 0.0), time_scale: float = 0.0):
         from anyuser.sim.tabletop import TableSensing, build_tabletop
         from anyuser.sim.world import SimWorld
 
@@ -109,8 +115,6 @@ class IiwaRobot:
         self.control_dt_s = control_dt_s
         self.substeps = max(1, round(control_dt_s / self.world.timestep_s))
         self.ik = ToolIK(T, control_dt_s)
-        self.allowed = self._workspace()
-        self.keepouts = self.scene.keepouts(self.limits.keepout_margin_m)
         tc = self.scene.table.centroid
         top = self.scene.top_z_m
         self.camera = self.world.add_camera("overhead", width=640, height=480, fovy_deg=58.0,
@@ -120,6 +124,14 @@ class IiwaRobot:
         self.tracking_errors_m: list[float] = []
         self.contacts: list[str] = []
         self.max_tool_speed_mps = 0.0
+        L = self.limits
+        self.planar = PlanarToolTranslator(
+            PlanarToolLimits(L.tool_speed_mps, L.yaw_rate_rps, control_dt_s=control_dt_s,
+                             tool_half_width_m=PAD_RADIUS_M, time_scale=float(time_scale)),
+            allowed=self._workspace(), keepouts=named_keepouts(self.scene, L.keepout_margin_m),
+            sensing=self.sensing, tick=lambda xy: self._tick(self._target_xyz(xy)), halt=self.halt,
+            halt_requested=lambda: self.halt_requested is not None and self.halt_requested(),
+            workspace_reason="workspace: outside the table or the arm's reach")
         c = self.allowed.centroid
         self.reset(start_xy or (c.x, c.y), 0.0)
 
@@ -127,10 +139,9 @@ class IiwaRobot:
         """Teleport the pad to ``xy`` on the table (IK from the seed posture), at rest."""
         from anyuser_robot_kuka_iiwa.kinematics import SEED_Q
 
-        self._cmd = np.array(xy, float)
-        self._yaw = float(yaw_rad)
+        self.planar.place(xy, yaw_rad)
         self.ik.set_q(SEED_Q)
-        q, err = self.ik.solve(self._target_xyz(self._cmd))
+        q, err = self.ik.solve(self._target_xyz(self.planar.cmd_xy))
         if err > self.limits.ik_tol_m:
             raise ValueError(f"start {xy} is out of the arm's reach ({err * 1e3:.1f} mm)")
         self._set_qpos(q)
@@ -144,6 +155,24 @@ class IiwaRobot:
         """A fresh photo from the overhead camera (the image users sketch on)."""
         self.camera.capture()
         return self.camera.png()
+
+    def scenery_footprints(self) -> list[Any]:
+        """The clutter's footprints on the table (for plots and recordings)."""
+        return [c.footprint for c in self.scene.clutter]
+
+    @property
+    def allowed(self) -> Any:
+        """Where the pad centre may go: the table less its edge margin, within reach."""
+        return self.planar.allowed
+
+    @property
+    def keepouts(self) -> list[Any]:
+        """The clutter footprints grown by the keep-out margin."""
+        return [k for _, k in self.planar.keepouts]
+
+    @property
+    def time_scale(self) -> float:
+        return self.planar.limits.time_scale
 
     # -- geometry --------------------------------------------------------------------
     def _workspace(self) -> Any:
@@ -201,61 +230,24 @@ class IiwaRobot:
     def tip_xyz(self) -> np.ndarray:
         return np.asarray(self._tip.entity_pose.p, float)
 
-    def _run_to(self, xy: np.ndarray, yaw: float, duration_s: float) -> bool:
-        """Move the pad to xy over duration_s; False if ``halt_requested`` stopped it."""
-        n = max(1, math.ceil(duration_s / self.control_dt_s - 1e-9))
-        start_xy = self._cmd.copy()
-        for k in range(1, n + 1):
-            if self.halt_requested():
-                self._cmd = start_xy + (k - 1) / n * (xy - start_xy)
-                self.halt()
-                return False
-            t = k / n
-            p = start_xy + t * (xy - start_xy)
-            self._tick(self._target_xyz(p))
-        for _ in range(6):  # settle onto the final target
-            self._tick(self._target_xyz(xy))
-        self._cmd, self._yaw = xy.copy(), math.remainder(yaw, math.tau)
-        return True
-
-    def _refusal(self, xy: np.ndarray) -> str | None:
-        p = shapely.Point(*xy)
-        if not self.allowed.covers(p):
-            return "workspace: outside the table or the arm's reach"
-        for k, c in zip(self.keepouts, self.scene.clutter, strict=True):
-            if k.contains(p):
-                return f"keep-out: too close to {c.name}"
-        return None
-
     # -- primitives ----------------------------------------------------------------
     def pose(self) -> Pose2D:
         # Contact point as simulated; the heading is the tool's working direction (the
         # round pad wipes the same whatever its yaw about the normal).
         p = self.tip_xyz()
-        return Pose2D(float(p[0]), float(p[1]), self._yaw)
+        return Pose2D(float(p[0]), float(p[1]), self.planar.yaw_rad)
 
     def move_step(self, d_m: float) -> MotionResult:
-        d = float(d_m)
-        target = self._cmd + d * np.array([math.cos(self._yaw), math.sin(self._yaw)])
-        if (why := self._refusal(target)) is not None:
-            return MotionResult(0.0, d, refused=True, reason=why)
-        start = self._cmd.copy()
-        if not self._run_to(target, self._yaw, abs(d) / self.limits.tool_speed_mps):
-            done = float(np.linalg.norm(self._cmd - start)) * math.copysign(1, d)
-            return MotionResult(done, d, refused=True, reason="halted: e-stop or cancel")
-        return MotionResult(d, d)
+        return self.planar.move_step(d_m)
 
     def rotate(self, dtheta_rad: float) -> MotionResult:
-        d = float(dtheta_rad)
-        if not self._run_to(self._cmd, self._yaw + d, abs(d) / self.limits.yaw_rate_rps):
-            return MotionResult(0.0, d, refused=True, reason="halted: e-stop or cancel")
-        return MotionResult(d, d)
+        return self.planar.rotate(dtheta_rad)
 
     def obstacle_ahead(self, d_m: float) -> bool:
-        return self.sensing.obstacle_ahead(self._cmd, self._yaw, PAD_RADIUS_M, d_m)
+        return self.planar.obstacle_ahead(d_m)
 
     def clearance_under(self, region: Any = None) -> float | None:
-        return self.sensing.clearance_under(self._cmd, self._yaw, PAD_RADIUS_M)
+        return self.planar.clearance_under()
 
     def under_obstacle_maneuver(self) -> ManeuverResult:
         c = self.clearance_under()

@@ -11,7 +11,6 @@ the right pad's contact point on the table and the working heading; the pad keep
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,6 +22,7 @@ import shapely
 from shapely import affinity
 
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
+from anyuser.sim.planar import PlanarToolLimits, PlanarToolTranslator, named_keepouts
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, LIFT_LOW_Z_M, MOP_PAD_SIZE, URDF_PATH
 from anyuser_robot_realman_aidal.wholebody import (
     ARM_JOINTS,
@@ -146,6 +146,12 @@ class AidalTableRobot:
         limits: Translator limits.
         control_dt_s: Control period (4 physics substeps each).
         origin_xy: Where the parked base stands (facing +x); the table is ahead of it.
+        time_scale: Wall-clock seconds per simulated second of motion (0: as fast as the
+            machine goes; 1: real time, as a served robot's users would see it).
+
+    The planar primitives (``move_step``, ``rotate``, sensing, refusals, halting, pacing)
+    are :class:`anyuser.sim.planar.PlanarToolTranslator`'s (``self.planar``); this class
+    brings the right arm's placo stream, the arm-clearance check and the SAPIEN drives.
     """
 
     name = "realman_aidal_table"
@@ -154,7 +160,7 @@ class AidalTableRobot:
                  table_size_xy: tuple[float, float] = (0.7, 0.9), clutter: int | None = 0,
                  cup_at: tuple[float, float] | None = None, start_xy: tuple[float, float] | None = None,
                  limits: TableLimits | None = None, control_dt_s: float = 1 / 60,
-                 origin_xy: tuple[float, float] = (0.0, 0.0)):
+                 origin_xy: tuple[float, float] = (0.0, 0.0), time_scale: float = 0.0):
         from anyuser.sim.tabletop import TableSensing, build_tabletop
         from anyuser.sim.world import SimWorld
 
@@ -180,8 +186,6 @@ class AidalTableRobot:
         self.control_dt_s = control_dt_s
         self.substeps = max(1, round(control_dt_s / self.world.timestep_s))
         self.wb = WholeBody()
-        self.allowed = self._workspace()
-        self.keepouts = self.scene.keepouts(self.limits.keepout_margin_m)
         tc = self.scene.table.centroid
         self.camera = self.world.add_camera("overhead", width=640, height=480, fovy_deg=58.0,
                                             eye=(tc.x + 0.35, tc.y, top + 1.1), target=(tc.x, tc.y, top))
@@ -194,6 +198,15 @@ class AidalTableRobot:
         self.arm_clearances_m: list[float] = []
         self.contacts: list[str] = []
         self.max_tool_speed_mps = 0.0
+        L = self.limits
+        self.planar = PlanarToolTranslator(
+            PlanarToolLimits(L.tool_speed_mps, L.yaw_rate_rps, control_dt_s=control_dt_s,
+                             tool_half_width_m=TABLE_TOOL_WIDTH_M / 2, time_scale=float(time_scale)),
+            allowed=self._workspace(), keepouts=named_keepouts(self.scene, L.keepout_margin_m),
+            sensing=self.sensing, tick=self._tick, halt=self.halt,
+            halt_requested=lambda: self.halt_requested is not None and self.halt_requested(),
+            extra_refusal=self._clearance_refusal,
+            workspace_reason="workspace: outside the table or the right arm's reach")
         c = self.allowed.centroid
         if not self.allowed.covers(c):  # the reach is not convex
             c = self.allowed.representative_point()
@@ -222,6 +235,25 @@ class AidalTableRobot:
         self.camera.capture()
         return self.camera.png()
 
+    def scenery_footprints(self) -> list[Any]:
+        """The clutter's footprints on the table (for plots and recordings)."""
+        return [c.footprint for c in self.scene.clutter]
+
+    @property
+    def allowed(self) -> Any:
+        """Where the pad centre may go: the table less the pad and its edge margin, within
+        the right arm's reach map."""
+        return self.planar.allowed
+
+    @property
+    def keepouts(self) -> list[Any]:
+        """The clutter footprints grown by the keep-out margin."""
+        return [k for _, k in self.planar.keepouts]
+
+    @property
+    def time_scale(self) -> float:
+        return self.planar.limits.time_scale
+
     def reset(self, xy: tuple[float, float], yaw_rad: float = 0.0) -> None:
         """Teleport the pad to ``xy`` on the table (left arm tucked), at rest."""
         xy_a = np.asarray(xy, float)
@@ -244,7 +276,7 @@ class AidalTableRobot:
             j.set_drive_target(float(qpos[self._names.index(n)]))
             j.set_drive_velocity_target(0.0)
         self._q = q
-        self._cmd, self._yaw = xy_a, float(yaw_rad)
+        self.planar.place(xy_a, yaw_rad)
         self.world.step(self.substeps * 4)
         self.contacts.clear()
 
@@ -278,28 +310,8 @@ class AidalTableRobot:
                 self.contacts += [e.name for e in ents
                                   if e not in self._robot_entities and e.name not in _EXPECTED]
 
-    def _run_to(self, xy: np.ndarray, yaw: float, duration_s: float) -> bool:
-        """Move the pad to xy over duration_s; False if ``halt_requested`` stopped it."""
-        n = max(1, math.ceil(duration_s / self.control_dt_s - 1e-9))
-        start = self._cmd.copy()
-        for k in range(1, n + 1):
-            if self.halt_requested():
-                self._cmd = start + (k - 1) / n * (xy - start)
-                self.halt()
-                return False
-            self._tick(start + k / n * (xy - start))
-        for _ in range(6):
-            self._tick(xy)
-        self._cmd, self._yaw = xy.copy(), math.remainder(yaw, math.tau)
-        return True
-
-    def _refusal(self, xy: np.ndarray) -> str | None:
-        p = shapely.Point(*xy)
-        if not self.allowed.covers(p):
-            return "workspace: outside the table or the right arm's reach"
-        for k, c in zip(self.keepouts, self.scene.clutter, strict=True):
-            if k.contains(p):
-                return f"keep-out: too close to {c.name}"
+    def _clearance_refusal(self, xy: np.ndarray) -> str | None:
+        """The translator's last check of a target (after workspace and keep-outs)."""
         # the posture there must keep the arms apart (the reach map holds only such cells)
         q = {**self._q, **self._nearest_posture(xy).q}
         if arm_clearance_m(self.wb, q) < self.limits.min_arm_clearance_m:
@@ -309,31 +321,20 @@ class AidalTableRobot:
     # -- primitives ------------------------------------------------------------------
     def pose(self) -> Pose2D:
         p = self.pad_xyz()
-        return Pose2D(float(p[0]), float(p[1]), self._yaw)
+        return Pose2D(float(p[0]), float(p[1]), self.planar.yaw_rad)
 
     def move_step(self, d_m: float) -> MotionResult:
-        d = float(d_m)
-        target = self._cmd + d * np.array([math.cos(self._yaw), math.sin(self._yaw)])
-        if (why := self._refusal(target)) is not None:
-            return MotionResult(0.0, d, refused=True, reason=why)
-        start = self._cmd.copy()
-        if not self._run_to(target, self._yaw, abs(d) / self.limits.tool_speed_mps):
-            done = float(np.linalg.norm(self._cmd - start)) * math.copysign(1, d)
-            return MotionResult(done, d, refused=True, reason="halted: e-stop or cancel")
-        return MotionResult(d, d)
+        return self.planar.move_step(d_m)
 
     def rotate(self, dtheta_rad: float) -> MotionResult:
         # The pad keeps its yaw: turning changes the working heading, in place.
-        d = float(dtheta_rad)
-        if not self._run_to(self._cmd, self._yaw + d, abs(d) / self.limits.yaw_rate_rps):
-            return MotionResult(0.0, d, refused=True, reason="halted: e-stop or cancel")
-        return MotionResult(d, d)
+        return self.planar.rotate(dtheta_rad)
 
     def obstacle_ahead(self, d_m: float) -> bool:
-        return self.sensing.obstacle_ahead(self._cmd, self._yaw, TABLE_TOOL_WIDTH_M / 2, d_m)
+        return self.planar.obstacle_ahead(d_m)
 
     def clearance_under(self, region: Any = None) -> float | None:
-        return self.sensing.clearance_under(self._cmd, self._yaw, TABLE_TOOL_WIDTH_M / 2)
+        return self.planar.clearance_under()
 
     def under_obstacle_maneuver(self) -> ManeuverResult:
         return ManeuverResult(False, 0.0, "the pad does not reach under table objects")
