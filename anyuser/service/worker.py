@@ -26,15 +26,15 @@ from anyuser.errors import AnyuserError, ValidationError
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.robot import HasCamera, HasHaltHook
 from anyuser.service import transport as tp
-from anyuser.service.journal import FINAL, Journal, now_ms
-from anyuser.wire import encode, error_message, parse_job
+from anyuser.service.events import EventLog
+from anyuser.service.journal import Journal, now_ms
+from anyuser.wire import error_message, parse_job
 from anyuser.wire.messages import (
     AckMsg,
     CameraMsg,
     ControlMsg,
     ControlReplyMsg,
     ErrorMsg,
-    EventMsg,
     ImageMsg,
     JobsMsg,
     PhotoMsg,
@@ -43,7 +43,6 @@ from anyuser.wire.messages import (
 
 log = logging.getLogger(__name__)
 MAX_PENDING_CALLS = 16  # state/photo requests waiting for the robot thread at once
-MAX_CACHED_JOBS = 1000  # jobs whose latest event is kept in memory (older: from the journal)
 
 
 @dataclass(frozen=True)
@@ -104,11 +103,7 @@ class Worker:
         self._estop = threading.Event()
         self._stopping = threading.Event()
         self._ready = threading.Event()
-        self._emit_lock = threading.Lock()
-        self._seq: collections.OrderedDict[str, int] = collections.OrderedDict()
-        self._latest: collections.OrderedDict[str, tuple[int, bytes]] = collections.OrderedDict()
-        # seq numbers grow across restarts too: each boot starts above the last one's
-        self._seq_base = now_ms() * 1000
+        self.events = EventLog(self.id, self.journal, lambda: self.session)
         self._pending = threading.BoundedSemaphore(MAX_PENDING_CALLS)
         self._startup_error: BaseException | None = None
         self._pose_cache: list[float] = [0.0, 0.0, 0.0]
@@ -136,7 +131,7 @@ class Worker:
             s.declare_queryable(tp.state_key(rid), self._on_state),
             s.declare_queryable(tp.camera_key(rid), self._on_camera),
             s.declare_queryable(tp.jobs_key(rid), self._on_jobs),
-            s.declare_queryable(tp.event_key(rid), self._on_event_query),
+            s.declare_queryable(tp.event_key(rid), self.events.on_query),
         ]
         self._decls.append(s.liveliness().declare_token(tp.presence_key(rid)))
         log.info("serving %s (%s)", rid, c.robot)
@@ -185,45 +180,7 @@ class Worker:
     # -- events ----------------------------------------------------------------------
     def emit(self, job_id: str, kind: str, **data: Any) -> None:
         """Publish an ``anyuser.event/1`` of ``job_id`` (numbered, cached for late joiners)."""
-        # One lock over numbering, caching and publishing: events leave in seq order.
-        with self._emit_lock:
-            seq = self._seq.get(job_id, self._seq_base)
-            self._seq[job_id] = seq + 1
-            payload = encode(EventMsg(job_id, seq, kind, now_ms(), data))
-            self._latest[job_id] = (seq, payload)
-            self._latest.move_to_end(job_id)
-            self._seq.move_to_end(job_id)
-            while len(self._latest) > MAX_CACHED_JOBS:  # memory stays bounded on long runs
-                old, _ = self._latest.popitem(last=False)
-                self._seq.pop(old, None)
-            if self.session is not None:
-                try:
-                    self.session.put(tp.event_key(self.id, job_id), payload)
-                except Exception as exc:  # a closing session must not kill the job
-                    log.warning("event %s of %s not published: %s", kind, job_id, exc)
-
-    def _on_event_query(self, query: Any) -> None:
-        with query:
-            job_id = str(query.key_expr).split("/")[-2]
-            with self._emit_lock:
-                cached = dict(self._latest)
-            ids = list(cached) if job_id == "*" else [job_id]
-            for j in ids:
-                payload = cached[j][1] if j in cached else self._final_event_from_journal(j)
-                if payload is not None:
-                    query.reply(tp.event_key(self.id, j), payload)
-
-    def _final_event_from_journal(self, job_id: str) -> bytes | None:
-        """A job that ended before this boot (or fell out of the cache): its final event."""
-        try:
-            rec = self.journal.get(job_id)
-        except Exception:
-            return None
-        if rec is None or rec.state not in FINAL:
-            return None
-        kind = "finished" if rec.state in ("completed", "partial") else rec.state
-        data = {"state": rec.state} if kind == "finished" else {"reason": rec.reason or rec.state}
-        return encode(EventMsg(job_id, self._seq_base, kind, rec.updated_ms, {**data, "from_journal": True}))
+        self.events.emit(job_id, kind, **data)
 
     # -- queryables (zenoh threads: never touch the robot here) ------------------------
     def _on_job(self, query: Any) -> None:

@@ -68,8 +68,9 @@ def start_worker(robot: str, robot_id: str, workdir: Path, *, endpoint: str | No
             "--journal", str(journal), "--listen", endpoint, *(["--connect", connect] if connect else []),
             *(extra or [])]
     log_path = workdir / f"{robot_id}.log"
-    proc = subprocess.Popen(args, stdout=log_path.open("ab"), stderr=subprocess.STDOUT,
-                            env={**os.environ, **(env or {})})
+    with log_path.open("ab") as log_file:  # the child has its own copy of the descriptor
+        proc = subprocess.Popen(args, stdout=log_file, stderr=subprocess.STDOUT,
+                                env={**os.environ, **(env or {})})
     wp = WorkerProcess(robot_id, endpoint, journal, args, proc, log_path)
     deadline = time.monotonic() + ready_timeout_s
     while "serving robot" not in wp.log():
