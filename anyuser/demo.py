@@ -25,13 +25,13 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import msgspec
 import numpy as np
 
+from anyuser.demos import DEFAULT_EXAMPLES, example_dir
 from anyuser.errors import ValidationError
 from anyuser.pipeline import JobRun, result_message, run_job
 from anyuser.plugins import get_catalog
@@ -40,29 +40,6 @@ from anyuser.sketch import Sketch
 from anyuser.viz import plan_overlay, topdown_plot
 from anyuser.viz.recording import write_recording
 from anyuser.wire import Job, parse_camera, parse_sketch
-
-DEFAULT_EXAMPLES = ("aidal_living_room", "table_wipe")
-
-
-def example_names() -> list[str]:
-    """The examples shipped with the package."""
-    root = resources.files("anyuser") / "demos"
-    return sorted(p.name for p in root.iterdir() if (p / "scene.json").is_file())
-
-
-def example_dir(name: str) -> Path:
-    """A shipped example's folder, or ``name`` itself when it is a folder.
-
-    Raises:
-        ValidationError: No such example (code ``unknown_example``, lists the shipped ones).
-    """
-    if Path(name).is_dir():
-        return Path(name)
-    root = resources.files("anyuser") / "demos" / name
-    if not (root / "scene.json").is_file():
-        raise ValidationError(f"unknown example {name!r}; shipped: {', '.join(example_names())}",
-                              code="unknown_example", field="example")
-    return Path(str(root))
 
 
 @dataclass(frozen=True)

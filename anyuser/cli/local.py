@@ -139,7 +139,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from rich.progress import Progress
     from rich.table import Table
 
-    from anyuser.demo import DEFAULT_EXAMPLES, run_demo
+    from anyuser.demo import run_demo
+    from anyuser.demos import DEFAULT_EXAMPLES
 
     console = Console()
     examples = tuple(args.example) if args.example else DEFAULT_EXAMPLES
@@ -210,9 +211,13 @@ def add_local_commands(sub: Any) -> None:
     s.add_argument("--one-shot", action="store_true", help="the variant with a worked example")
     s.set_defaults(func=cmd_prompt)
 
-    s = sub.add_parser("demo", help="plan and execute the example job on the kinematic robot")
-    s.add_argument("--out", default="anyuser-demo")
+    from anyuser.demos import DEFAULT_EXAMPLES, example_names
+
+    s = sub.add_parser("demo", help="run example jobs end to end (SAPIEN robots, or the kinematic one) "
+                                    "and write overlays, plots, recordings and results")
+    s.add_argument("--out", default="anyuser-demo", help="output folder (one subfolder per example)")
     s.add_argument("--example", action="append",
-                   help="example name under examples/ or a folder (repeatable; default: all)")
+                   help=f"a shipped example ({', '.join(example_names())}) or a folder with a "
+                        f"scene.json (repeatable; default: {', '.join(DEFAULT_EXAMPLES)})")
     s.add_argument("--mode", choices=["paper", "closed_loop"], default="paper")
     s.set_defaults(func=cmd_demo)

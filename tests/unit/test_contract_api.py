@@ -148,3 +148,28 @@ def test_no_module_outside_the_layering_contract():
            if (p.suffix == ".py" or (p.is_dir() and (p / "__init__.py").exists()))}
     top -= {"__init__", "__main__", "job"}  # the package itself, python -m, the deprecated alias
     assert top <= layered, f"not in any layer: {sorted(top - layered)}"
+
+
+def test_examples_are_found_as_package_data_and_unknown_ones_are_refused(tmp_path):
+    from anyuser.demos import DEFAULT_EXAMPLES, example_dir, example_names
+
+    assert set(DEFAULT_EXAMPLES) | {"living_room"} <= set(example_names())
+    assert (example_dir("living_room") / "photo.png").is_file()
+    assert example_dir(str(tmp_path)) == tmp_path
+    with pytest.raises(ValidationError) as e:
+        example_dir("no_such_example")
+    assert e.value.code == "unknown_example" and "living_room" in e.value.message
+
+
+def test_demo_refuses_a_scene_without_a_robot_and_a_robot_without_a_camera(tmp_path):
+    import json
+
+    from anyuser.demo import run_example
+
+    (tmp_path / "scene.json").write_text(json.dumps({"text": "no robot"}))
+    with pytest.raises(ValidationError, match="names no robot"):
+        run_example(tmp_path, tmp_path / "out")
+    (tmp_path / "scene.json").write_text(json.dumps({"robot": "kinematic", "sketch_world": {"strokes": []}}))
+    with pytest.raises(ValidationError) as e:
+        run_example(tmp_path, tmp_path / "out")
+    assert e.value.code == "no_camera"
