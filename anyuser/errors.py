@@ -80,3 +80,25 @@ class ExecutionError(AnyuserError):
     """Executing a job failed in a way the outcome records cannot express."""
 
     code = "execution_error"
+
+
+class JobError(ValidationError):
+    """A job (or sketch) failed validation; see ``code`` and ``field``."""
+
+    code = "invalid_job"
+
+
+class JobCancelled(AnyuserError):
+    """The job was cancelled or e-stopped while a macro ran."""
+
+    code = "cancelled"
+
+
+class TransportError(AnyuserError):
+    """A Zenoh session could not be opened, or a robot did not answer."""
+
+    code = "transport_error"
+
+
+class RemoteError(AnyuserError):
+    """A robot answered with an ``anyuser.error/1`` message (its code, message, field)."""

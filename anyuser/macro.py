@@ -16,7 +16,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from anyuser.errors import AnyuserError
+from anyuser.errors import AnyuserError, JobCancelled
 from anyuser.params import ExecutionParams
 from anyuser.policy.base import Decision
 from anyuser.polyline import arclength, point_at, project
@@ -25,12 +25,6 @@ from anyuser.sketch import Segment
 
 OutcomeStatus = Literal["completed", "blocked", "refused", "not_traversable", "cancelled",
                         "failed"]
-
-
-class JobCancelled(AnyuserError):
-    """The job was cancelled or e-stopped while a macro ran."""
-
-    code = "cancelled"
 
 
 @dataclass

@@ -20,15 +20,11 @@ from pathlib import Path
 from typing import Any
 
 from anyuser.camera import CameraModel
-from anyuser.errors import AnyuserError
+from anyuser.errors import RemoteError
 from anyuser.service import transport as tp
 from anyuser.service.journal import FINAL
 
 FINAL_EVENTS = frozenset({"finished", "failed", "cancelled", "interrupted"})
-
-
-class RemoteError(AnyuserError):
-    """A robot answered with an ``anyuser.error/1`` message (its code, message, field)."""
 
 
 @dataclass(frozen=True)

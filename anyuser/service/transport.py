@@ -18,18 +18,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from anyuser.errors import AnyuserError
+from anyuser.errors import TransportError
 
 log = logging.getLogger(__name__)
 
 PREFIX = "anyuser/@v1"
 HUB_ENDPOINT = "tcp/127.0.0.1:7447"
-
-
-class TransportError(AnyuserError):
-    """A Zenoh session could not be opened, or a robot did not answer."""
-
-    code = "transport_error"
 
 
 # -- key space --------------------------------------------------------------------------

@@ -20,7 +20,7 @@ import msgspec
 import numpy as np
 
 from anyuser.camera import CAMERA_SCHEMA, CameraModel
-from anyuser.errors import CameraError, ValidationError
+from anyuser.errors import CameraError, JobError, ValidationError
 from anyuser.params import ExecutionParams
 from anyuser.sketch import SKETCH_SCHEMA, Sketch
 from anyuser.wire.messages import (
@@ -53,12 +53,6 @@ __all__ = [
     "ResultMsg", "SketchMsg", "encode", "error_message", "json_schema", "parse_camera", "parse_job",
     "parse_sketch",
 ]
-
-class JobError(ValidationError):
-    """A job (or sketch) failed validation; see ``code`` and ``field``."""
-
-    code = "invalid_job"
-
 
 @dataclass(frozen=True)
 class Job:

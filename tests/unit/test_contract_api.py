@@ -173,3 +173,19 @@ def test_demo_refuses_a_scene_without_a_robot_and_a_robot_without_a_camera(tmp_p
     with pytest.raises(ValidationError) as e:
         run_example(tmp_path, tmp_path / "out")
     assert e.value.code == "no_camera"
+
+
+def test_every_error_class_lives_in_errors_py():
+    import pkgutil
+
+    import anyuser
+    from anyuser.errors import AnyuserError
+
+    skip = {"anyuser.job", "anyuser.__main__"}
+    for m in pkgutil.walk_packages(anyuser.__path__, "anyuser."):
+        if m.name in skip:
+            continue
+        mod = importlib.import_module(m.name)
+        for obj in vars(mod).values():
+            if isinstance(obj, type) and issubclass(obj, AnyuserError):
+                assert obj.__module__ == "anyuser.errors", f"{obj.__qualname__} is defined in {obj.__module__}"
