@@ -104,7 +104,7 @@ def run_example(example_dir: str | Path, out_dir: str | Path, *, mode: str = "pa
     obstacles = robot.scenery_footprints() if isinstance(robot, HasScenery) else []
     job = Job(sketch, job_id=ex.name, robot=robot_name, camera=camera, text=scene.get("text"),
               params={"mode": mode})
-    run = run_job(job, robot, robot_defaults=dict(spec.default_params), on_event=on_event)
+    run = run_job(job, robot, robot_defaults=spec.execution_defaults, on_event=on_event)
     elapsed = time.perf_counter() - t0
     files = {"overlay": out / "overlay.png", "topdown": out / "topdown.png",
              "result": out / "result.json"}

@@ -92,7 +92,7 @@ def run_job(job: Job, robot: Robot, *, camera: CameraModel | None = None,
         robot: The robot to run it on.
         camera: Camera model, if the job did not carry one (a robot's snapshot camera).
         catalog: Plugin catalog for macros (the process catalog if omitted).
-        robot_defaults: The robot's parameter overrides (RobotSpec.default_params).
+        robot_defaults: The robot's parameter overrides (``RobotSpec.execution_defaults``).
         keepouts: Work-plane polygons not to enter.
         should_stop: Polled before every motion; True cancels.
         on_event: Receives every execution event.

@@ -174,7 +174,7 @@ class Catalog:
         """Encoders, optionally only those of one kind."""
         if kind is None:
             return self.encoders
-        sub: Registry[Registration[EncoderSpec]] = Registry(f"{kind} encoder")
+        sub: Registry[Registration[EncoderSpec]] = Registry("encoder")
         for name, reg in self.encoders.items():
             if reg.spec.kind == kind:
                 sub.add(name, reg)

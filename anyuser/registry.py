@@ -27,10 +27,12 @@ class Registry(Generic[T]):
     def add(self, name: str, item: T, *, origin: str = "") -> None:
         """Register ``item`` under ``name``."""
         if not name or not isinstance(name, str):
-            raise DuplicateNameError(f"{self.family} name must be a non-empty string, got {name!r}")
+            raise DuplicateNameError(f"{self.family} name must be a non-empty string, got {name!r}",
+                                     field=self.family)
         if name in self._items:
             extra = f" (again by {origin})" if origin else ""
-            raise DuplicateNameError(f"{self.family} {name!r} is registered twice{extra}")
+            raise DuplicateNameError(f"{self.family} {name!r} is registered twice{extra}",
+                                     field=self.family)
         self._items[name] = item
 
     def get(self, name: str) -> T:

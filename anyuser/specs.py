@@ -52,6 +52,12 @@ class RobotSpec:
         object.__setattr__(self, "cameras", tuple(self.cameras))
         object.__setattr__(self, "options", _frozen_mapping(self.options))
 
+    @property
+    def execution_defaults(self) -> dict[str, Any]:
+        """The robot's execution parameters over the paper's: ``tool_width_m``, then
+        :attr:`default_params` (which may refine it)."""
+        return {"tool_width_m": self.tool_width_m, **self.default_params}
+
     def create(self, **options: Any) -> Any:
         """Build the robot from user options, each checked against :attr:`options` first.
 

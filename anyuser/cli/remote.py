@@ -7,11 +7,10 @@ from __future__ import annotations
 import argparse
 import json
 import signal
-from pathlib import Path
 from typing import Any
 
-from anyuser.cli._common import parse_kv, print_json, state_dir
-from anyuser.errors import AnyuserError
+from anyuser.cli._common import parse_kv, print_json, read_input, state_dir
+from anyuser.errors import AnyuserError, ValidationError
 
 
 def _client(args: argparse.Namespace) -> Any:
@@ -74,16 +73,21 @@ def cmd_robots(args: argparse.Namespace) -> int:
 def cmd_submit(args: argparse.Namespace) -> int:
     from anyuser.wire import parse_camera
 
-    sketch = json.loads(Path(args.sketch).read_text())
+    raw = read_input(args.sketch, "sketch")
+    try:
+        sketch = json.loads(raw)
+    except ValueError as exc:
+        raise ValidationError(f"{args.sketch} is not JSON: {exc}", code="invalid_json",
+                              field="sketch") from None
     parts: dict[str, Any] = {"sketch": sketch, "text": args.text, "job_id": args.job_id,
                              "params": parse_kv(args.param, "param") or None}
     with _client(args) as c:
         if args.snapshot:
             parts["snapshot"] = c.photo(args.robot, args.snapshot)
         else:
-            parts["image_png"] = Path(args.image).read_bytes()
+            parts["image_png"] = read_input(args.image, "image")
             if args.camera:
-                parts["camera"] = parse_camera(Path(args.camera).read_bytes())
+                parts["camera"] = parse_camera(read_input(args.camera, "camera"))
         ack = c.submit(args.robot, **parts)
         if not args.wait:
             print_json(ack) if args.json else print(f"accepted job {ack['job_id']} "

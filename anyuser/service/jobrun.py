@@ -76,7 +76,7 @@ def execute(host: JobHost, job_id: str) -> None:
     host.emit(job_id, "started", pose=host.pose_now())
     try:
         job = parse_job(payload, catalog=host.catalog, robot_names=(host.id, host.spec.name))
-        defaults = dict(host.spec.default_params)
+        defaults = host.spec.execution_defaults
         h_clear = job.execution_params(defaults).h_clearance_m
         camera = None if job.camera is not None else _snapshot_camera(host)
 

@@ -272,7 +272,7 @@ class Worker:
             queue, current = list(self._queue), self._current
         return StateMsg(self.id, s.name, s.platform, s.work_plane, self._estop.is_set(), current, queue,
                         self.config.queue_max, [p.x_m, p.y_m, p.yaw_rad], list(s.cameras[:1]),
-                        dict(s.default_params))
+                        s.execution_defaults)
 
     def _photo_message(self, name: str) -> PhotoMsg:
         """A fresh photo from the robot's user camera (its first camera), with the camera model."""

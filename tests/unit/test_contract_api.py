@@ -188,4 +188,4 @@ def test_every_error_class_lives_in_errors_py():
         mod = importlib.import_module(m.name)
         for obj in vars(mod).values():
             if isinstance(obj, type) and issubclass(obj, AnyuserError):
-                assert obj.__module__ == "anyuser.errors", f"{obj.__qualname__} is defined in {obj.__module__}"
+                assert obj.__module__ == "anyuser.errors", f"{obj.__qualname__} is in {obj.__module__}"

@@ -24,4 +24,8 @@ def anyuser_register_robots(register: Any) -> None:
         name="diffdrive",
         description="Planar differential-drive robot, pure kinematics (plugin template)",
         factory=_make, platform="mobile", work_plane="floor", tool_width_m=0.35,
-        default_params={"d_step_m": 0.05}))
+        default_params={"d_step_m": 0.05},
+        # What `anyuser serve --option K=V` may set; anything else is refused with this list.
+        options={"start": "initial pose [x, y, yaw] (m, m, rad)",
+                 "bounds_m": "workspace [xmin, ymin, xmax, ymax] (m)",
+                 "v_max_mps": "linear velocity cap", "w_max_rps": "yaw-rate cap"}))
