@@ -1,5 +1,7 @@
-"""Transport figures over loopback: ack latency (p50, p99), event throughput, and the time from
-submit to first motion on the SAPIEN AIDAL. Prints figures; asserts nothing.
+"""Transport figures over loopback: ack latency (p50, p99), event throughput, how fast a late
+watcher of a job that ended before a restart is answered from the journal, and the ack
+latency and time from submit to first motion on the SAPIEN AIDAL. Prints figures; asserts
+nothing (the e2e tests check the behaviour, these figures are what they no longer time).
 
     .venv/bin/python bench/transport.py [--jobs 300] [--no-sim]
 """
@@ -16,7 +18,7 @@ from pathlib import Path
 
 from anyuser.demo import draw_on_camera
 from anyuser.service.client import Client
-from anyuser.testing.workers import start_worker
+from anyuser.testing.workers import restart, start_worker
 
 EX = Path(__file__).resolve().parents[1] / "anyuser" / "demos"
 
@@ -48,6 +50,18 @@ def acks_and_events(n: int, workdir: Path) -> None:
             k = len(events)
         print(f"events: {k} received by one subscriber in {t_end - t_start:.2f} s "
               f"({k / (t_end - t_start):.0f} events/s; {k / n:.0f} per 12-segment job)")
+        wp.stop()
+        wp = restart(wp)
+        with Client(wp.endpoint) as c:
+            late, from_journal = [], 0
+            for i in range(min(n, 20)):
+                t0 = time.perf_counter()
+                finals = list(c.events("bench", f"b{i}", timeout_s=30))
+                late.append((time.perf_counter() - t0) * 1e3)
+                from_journal += bool(finals[-1]["data"].get("from_journal"))
+        print(f"late watcher after a restart (final event of a job done before it, {from_journal} of "
+              f"{len(late)} from the journal): median {statistics.median(late):.1f} ms, "
+              f"max {max(late):.1f} ms")
     finally:
         wp.stop()
 

@@ -43,15 +43,20 @@ def test_jacobian_matches_finite_differences(room_camera):
     uv = np.array([[320.0, 300.0], [100.0, 400.0]])
     J = room_camera.jacobian_plane_from_pixel(uv)
     h = 1e-3
+    J_fd = np.zeros_like(J)
     for i, p in enumerate(uv):
         for c in range(2):
             d = np.zeros(2)
             d[c] = h
             fd = (room_camera.pixel_to_plane([p + d]) - room_camera.pixel_to_plane([p - d]))[0] / (2 * h)
             assert np.allclose(J[i, :, c], fd, rtol=1e-5, atol=1e-9)
+            J_fd[i, :, c] = fd
     s = room_camera.local_scale_m_per_px(uv)
-    assert np.all(s > 0)
-    assert s[0] < s[0] * 10  # finite
+    assert s.shape == (2,) and np.all(np.isfinite(s)) and np.all(s > 0)
+    # metres per pixel: the side of the floor square one pixel covers, from the
+    # finite-difference Jacobian (a few mm per pixel for this camera)
+    assert s == pytest.approx(np.sqrt(np.abs(np.linalg.det(J_fd))), rel=1e-5)
+    assert np.all((1e-3 < s) & (s < 5e-2))
     # farther pixels (higher in the image) cover more floor
     far, near = room_camera.local_scale_m_per_px([[320, 150], [320, 450]])
     assert far > near

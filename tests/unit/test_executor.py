@@ -10,6 +10,7 @@ from anyuser.executor import Executor
 from anyuser.params import ExecutionParams
 from anyuser.pipeline import plan, run_job
 from anyuser.policy import get_policy
+from anyuser.robot import MotionResult, Pose2D
 from anyuser.sketch import Sketch
 from anyuser.testing.kinematic import Box, KinematicRobot
 from anyuser.wire import Job
@@ -158,7 +159,70 @@ def test_unground_segmentation_is_refused():
     sk = Sketch.from_points(640, 480, [densify([(10, 10), (200, 10)])])
     from anyuser.errors import AnyuserError
 
+    robot = KinematicRobot()
     with pytest.raises(AnyuserError) as e:
-        run_job(Job(sk), KinematicRobot())
-    assert e.value.code == "not_grounded"
-    assert math.isfinite(0.0)
+        run_job(Job(sk), robot)
+    assert e.value.code == "not_grounded" and e.value.field == "camera"
+    # refused before anything ran: the robot was neither moved nor turned
+    assert robot.pose() == Pose2D(0.0, 0.0, 0.0) and robot.elapsed_s == 0.0
+
+
+class DriftingRobot(KinematicRobot):
+    """A kinematic robot whose wheels slip: every metre driven also slides it ``drift``
+    metres to its left, whatever the heading (paper mode does not correct it)."""
+
+    def __init__(self, *args, drift: float, **kw):
+        super().__init__(*args, **kw)
+        self.drift = drift
+
+    def move_step(self, d_m: float) -> MotionResult:
+        r = super().move_step(d_m)
+        if not r.refused:
+            self._x -= self.drift * abs(r.done) * math.sin(self._yaw)
+            self._y += self.drift * abs(r.done) * math.cos(self._yaw)
+        return r
+
+
+@pytest.mark.parametrize(("band_m", "adherent"), [(0.25, True), (0.05, False)])
+def test_adherence_scores_the_path_actually_driven(top_camera, band_m, adherent):
+    # A 0.4 m line driven in paper mode by a robot sliding 0.25 m sideways per metre: it
+    # ends 0.10 m to the left of the line's end. That is inside the paper's ±25 cm band,
+    # and outside a ±5 cm one.
+    start, end = (1.0, 2.0), (1.4, 2.0)
+    sk = sketch_of(top_camera, [start, end])
+    robot = DriftingRobot((*start, 0.0), drift=0.25)
+    run = run_job(Job(sk, camera=top_camera, params={"mode": "paper", "adherence_band_m": band_m}), robot)
+    (o,) = run.result.segments
+    assert o.macro == "forward" and o.status == "completed" and o.success
+    assert robot.pose().y_m == pytest.approx(2.10, abs=1e-3)  # the drift really happened
+    assert o.max_deviation_m == pytest.approx(0.10, abs=2e-3)
+    assert o.end_error_m == pytest.approx(0.10, abs=2e-3)
+    assert o.adherent is adherent
+    assert run.result.adherence_rate == (1.0 if adherent else 0.0)
+    assert run.result.status == "completed"  # adherence is scored, not a failure
+
+
+def test_adherent_straight_run_has_no_deviation(top_camera):
+    sk = sketch_of(top_camera, [(1.0, 2.0), (1.4, 2.0)])
+    run = run_job(Job(sk, camera=top_camera, params={"adherence_band_m": 0.01}),
+                  KinematicRobot((1.0, 2.0, 0.0)))
+    (o,) = run.result.segments
+    assert o.adherent is True and o.max_deviation_m <= 1e-6 and o.end_error_m <= 1e-6
+
+
+def test_one_failed_segment_makes_the_run_partial(top_camera):
+    # Three one-segment strokes; the middle one runs past the workspace's east edge
+    # (x = 2.0), so the translator refuses it there. The first and the last are driven.
+    strokes = [[(1.0, 1.0), (1.4, 1.0)], [(1.7, 1.0), (2.1, 1.0)], [(1.0, 2.0), (1.4, 2.0)]]
+    sk = sketch_of(top_camera, *strokes)
+    robot = KinematicRobot((1.0, 1.0, 0.0), bounds_m=(0.5, 0.5, 2.0, 3.0))
+    run = run_job(Job(sk, camera=top_camera), robot)
+    res = run.result
+    assert [o.index for o in res.segments] == [0, 1, 2]
+    assert res.status == "partial"
+    assert [o.success for o in res.segments] == [True, False, True]
+    bad = res.segments[1]
+    assert bad.status == "refused" and "workspace" in bad.detail
+    assert 2.0 - 0.1 <= bad.end_pose[0] <= 2.0  # driven up to the edge, never past it
+    assert res.success_rate == pytest.approx(2 / 3)
+    assert robot.pose().xy == pytest.approx((1.4, 2.0), abs=0.01)  # the last stroke was driven

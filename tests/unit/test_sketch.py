@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from anyuser.polyline import corner_indices
 from anyuser.sketch import SegmentationConfig, Sketch, length_category, segment_sketch, wrap_deg
 from tests.conftest import densify
 
@@ -82,8 +83,40 @@ def test_hysteresis_stops_chatter_on_a_noisy_30_degree_bend():
     noisy = pts + rng.normal(0, 0.4, pts.shape)
     with_h = seg([noisy])
     assert with_h.corners == 1
-    without = seg([noisy], hysteresis_deg=0.0)
-    assert without.corners >= with_h.corners
+
+
+# Two 32.5° bends 23 px apart (800 × 600 image: a 20 px turning window). Measured over
+# the window, the turning angle rises to 32.5° at each bend and dips to 27.5° between
+# them: above theta_turn twice, never below theta_turn − 5° in between.
+DOUBLE_BEND = [(100.0, 300.0), (300.0, 300.0), (319.4, 287.64), (403.92, 106.38)]
+
+
+def test_hysteresis_merges_two_crossings_of_theta_turn_into_one_corner():
+    pts = densify(DOUBLE_BEND, 4.0)
+    r = seg([pts])  # the defaults: theta_turn 30°, hysteresis 5°
+    assert SegmentationConfig().hysteresis_deg == 5.0
+    assert r.corners == 1
+    assert [s.cut for s in r.segments].count("corner") == 1
+    # without hysteresis the dip between the bends closes the first corner: two
+    for h in (0.0, 2.0):
+        assert seg([pts], hysteresis_deg=h).corners == 2
+    assert seg([pts], hysteresis_deg=3.0).corners == 1  # the dip stays above 27°
+
+
+def test_corner_indices_hysteresis():
+    theta = np.array([0.0, 10.0, 31.0, 28.0, 33.0, 12.0, 0.0, 26.0, 29.0, 24.0, 40.0, 5.0])
+    # on 30 / off 25: [31, 28, 33] is one run (largest at index 4); [26, 29] never
+    # reaches 30; [40] is a run of its own
+    assert corner_indices(theta, 30.0, 25.0, closed=False) == [4, 10]
+    # no hysteresis: the dip to 28 splits the first run
+    assert corner_indices(theta, 30.0, 30.0, closed=False) == [2, 4, 10]
+    # a wider band joins [26, 29] with nothing: still not a corner
+    assert corner_indices(theta, 30.0, 20.0, closed=False) == [4, 10]
+    assert corner_indices(np.zeros(5), 30.0, 25.0, closed=False) == []
+    # closed: a run across the seam is one corner
+    seam = np.array([32.0, 27.0, 0.0, 0.0, 0.0, 26.0, 35.0])
+    assert corner_indices(seam, 30.0, 25.0, closed=True) == [6]
+    assert corner_indices(seam, 30.0, 25.0, closed=False) == [0, 6]
 
 
 def test_sparse_polyline_is_cut_between_points():
