@@ -169,7 +169,6 @@ class KinematicRobot:
 
     def halt(self) -> None:
         self.halts += 1
-        self._x += 0.05  # FAULT: halt lets it roll on
 
     # -- sensing --------------------------------------------------------------------
     def _blocks(self, box: Box) -> bool:
