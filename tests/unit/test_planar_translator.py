@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -189,50 +188,67 @@ def test_named_keepouts_pairs_each_margin_with_its_object():
     assert k0.equals(scene.keepouts(0.03)[0]) and k1.equals(scene.keepouts(0.03)[1])
 
 
+class FakeClock:
+    """time.monotonic/time.sleep for the translator: sleeping and ticking advance it, so
+    pacing is checked exactly, with no wall-clock bound that a loaded machine could break."""
+
+    def __init__(self):
+        self.now = 100.0
+        self.slept: list[float] = []
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def sleep(self, s: float) -> None:
+        assert s >= 0
+        self.slept.append(s)
+        self.now += s
+
+
+@pytest.fixture
+def clock(monkeypatch):
+    c = FakeClock()
+    monkeypatch.setattr(planar, "time", c)
+    return c
+
+
 @pytest.mark.parametrize("time_scale", [1.0, 0.25])
-def test_time_scale_paces_wall_time_to_simulated_time(time_scale):
+def test_time_scale_paces_wall_time_to_simulated_time(clock, time_scale):
     tr, arm, _ = make(time_scale=time_scale, settle_ticks=2)
-    t0 = time.monotonic()
+    t0 = clock.now
     assert not tr.move_step(0.05).refused  # 50 + 2 periods of 10 ms: 0.52 s simulated
-    wall = time.monotonic() - t0
     assert len(arm.targets) == 52
-    assert wall >= 0.52 * time_scale - 1e-3
-    assert wall < 0.52 * time_scale + 0.2  # to a schedule: sleep overshoots do not add up
+    assert clock.now - t0 == pytest.approx(0.52 * time_scale)  # to a schedule, not per-sleep
 
 
 class StampedArm(FakeArm):
-    def __init__(self):
+    def __init__(self, clock: FakeClock, work_s: float = 0.0):
         super().__init__()
+        self.clock, self.work_s = clock, work_s
         self.stamps: list[float] = []
 
     def tick(self, target_xy):
-        self.stamps.append(time.monotonic())
+        self.stamps.append(self.clock.now)
+        self.clock.now += self.work_s  # the physics takes this long
         super().tick(target_xy)
 
 
-def test_time_scale_paces_every_tick_not_just_the_total():
-    arm = StampedArm()
+def test_time_scale_paces_every_tick_not_just_the_total(clock):
+    arm = StampedArm(clock)
     tr, _, _ = make(arm, time_scale=1.0, settle_ticks=0)
-    t0 = time.monotonic()
+    t0 = clock.now
     tr.move_step(0.01)  # 10 periods
-    assert len(arm.stamps) == 10
-    for k, s in enumerate(arm.stamps):
-        assert s - t0 >= k * DT - 1e-3  # period k starts no earlier than k × dt
+    assert [round(s - t0, 9) for s in arm.stamps] == [round(k * DT, 9) for k in range(10)]
 
 
-class SlowArm(FakeArm):
-    def tick(self, target_xy):
-        time.sleep(0.006)  # the physics takes 6 of each 10 ms period
-        super().tick(target_xy)
-
-
-def test_time_scale_counts_the_ticks_own_time():
-    tr, arm, _ = make(SlowArm(), time_scale=1.0, settle_ticks=2)
-    t0 = time.monotonic()
+def test_time_scale_counts_the_ticks_own_time(clock):
+    arm = StampedArm(clock, work_s=0.006)  # 6 of each 10 ms period are physics
+    tr, _, _ = make(arm, time_scale=1.0, settle_ticks=2)
+    t0 = clock.now
     tr.move_step(0.05)
-    wall = time.monotonic() - t0
     assert len(arm.targets) == 52
-    assert 0.52 - 1e-3 <= wall < 0.52 + 0.2  # not 0.52 s of sleep on top of 0.31 s of ticks
+    assert clock.now - t0 == pytest.approx(0.52)  # not 0.52 s of sleep on top of 0.31 s of ticks
+    assert sum(clock.slept) == pytest.approx(0.52 - 52 * 0.006)
 
 
 def test_time_scale_zero_does_not_sleep(monkeypatch):

@@ -171,7 +171,7 @@ class AidalRobot:
         for k in range(ticks):
             if self.time_scale > 0:  # pace the simulation against the wall clock
                 time.sleep(max(0.0, t0 + k * dt * self.time_scale - time.monotonic()))
-            if self.halt_requested():
+            if self.halt_requested is not None and self.halt_requested():
                 self.halt()
                 return "halted: e-stop or cancel"
             self._yaw += w * dt
