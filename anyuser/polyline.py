@@ -79,16 +79,48 @@ def split_at(P: np.ndarray, at: float, s: np.ndarray | None = None) -> np.ndarra
     return rest if len(rest) >= 2 else np.vstack([rest, P[-1:]])
 
 
+def smooth(P: np.ndarray, sigma: float, closed: bool = False) -> np.ndarray:
+    """Gaussian smoothing of an evenly sampled polyline, ``sigma`` in samples.
+
+    Open polylines are padded by point reflection about their ends, so the end points stay
+    where they are and a straight end stays straight; closed ones wrap around.
+    """
+    if sigma <= 0 or len(P) < 3:
+        return P.copy()
+    half = math.ceil(3 * sigma)
+    k = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma) ** 2)
+    k /= k.sum()
+    if closed:
+        pad = np.pad(P, ((half, half), (0, 0)), mode="wrap")
+    else:
+        pad = np.pad(P, ((half, half), (0, 0)), mode="reflect", reflect_type="odd")
+    return np.column_stack([np.convolve(pad[:, 0], k, mode="valid"),
+                            np.convolve(pad[:, 1], k, mode="valid")])
+
+
+def vertex_turning(P: np.ndarray) -> np.ndarray:
+    """Absolute turning angle (rad) at each vertex of a polyline (0 at both ends)."""
+    out = np.zeros(len(P))
+    if len(P) < 3:
+        return out
+    d = np.diff(P, axis=0)
+    h = np.arctan2(d[:, 1], d[:, 0])
+    out[1:-1] = np.abs((np.diff(h) + np.pi) % (2 * np.pi) - np.pi)
+    return out
+
+
 def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,
-                   closed: bool) -> np.ndarray:
+                   closed: bool, gap: float = 0.0) -> np.ndarray:
     """Unsigned turning angle (deg) at arc lengths ``q`` over ±window of arc length.
 
     Args:
         Pd: Polyline without repeated consecutive points.
         sd: Its cumulative arc length.
         q: Arc lengths to evaluate at.
-        window: Half window, same units as ``sd``.
+        window: Length of the leg measured on each side, same units as ``sd``.
         closed: Treat the polyline as a loop (angles wrap over the seam).
+        gap: The legs start this far from the point on either side: a smoothed corner is
+            rounded within about two sigmas, and the legs beyond it keep the drawn angle.
 
     Points within one window of an open stroke's ends get 0: a hook at the very end
     is not a corner.
@@ -98,13 +130,14 @@ def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,
     if closed:
         total = sd[-1] + float(np.hypot(*(Pd[0] - Pd[-1])))
         w, period = min(window, total / 4), total
+        g = min(gap, total / 8)
         valid = np.ones(len(q), bool)
     else:
         w, period = min(window, sd[-1] / 4), None
-        valid = (q - w >= -1e-9) & (q + w <= sd[-1] + 1e-9)
-    here = interp(q, sd, Pd, period)
-    v1 = here - interp(q - w, sd, Pd, period)
-    v2 = interp(q + w, sd, Pd, period) - here
+        g = min(gap, sd[-1] / 8)
+        valid = (q - w - g >= -1e-9) & (q + w + g <= sd[-1] + 1e-9)
+    v1 = interp(q - g, sd, Pd, period) - interp(q - g - w, sd, Pd, period)
+    v2 = interp(q + g + w, sd, Pd, period) - interp(q + g, sd, Pd, period)
     cross = v1[:, 0] * v2[:, 1] - v1[:, 1] * v2[:, 0]
     dot = (v1 * v2).sum(axis=1)
     ang = np.degrees(np.abs(np.arctan2(cross, dot)))

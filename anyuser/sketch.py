@@ -25,16 +25,16 @@ from typing import Any, Literal
 
 import numpy as np
 
+from anyuser import pen
 from anyuser.camera import CameraModel
 from anyuser.polyline import (
     arclength,
     area_px,
-    chord_heading_deg,
     corner_indices,
     interp,
-    mean_curvature,
     normalize,
     turning_angles,
+    vertex_turning,
 )
 
 SKETCH_SCHEMA = "anyuser.sketch/1"
@@ -92,8 +92,20 @@ class SegmentationConfig:
         hysteresis_deg: A corner closes once the angle falls below theta_turn - hysteresis.
         window_frac: Turning-angle window (arc length each side) as a fraction of the
             image diagonal.
+        resample_frac: Strokes are resampled along their arc length at this fraction of
+            the image diagonal before anything is measured...
+        smooth_frac: ...and smoothed with a Gaussian of this standard deviation (same
+            unit), so sampling rate and pen jitter do not change the geometry.
+        gap_frac: The turning angle at a point compares the legs that start this far
+            from it (two smoothing sigmas: beyond the rounding, so a drawn 31° bend
+            measures 31°).
+        min_smooth_px: Floor of the smoothing sigma in pixels (the gap is at least two of
+            them, the window four): on a small picture one pixel of digitiser noise is a
+            large angle.
         l_max_m: Longest segment on the ground, metres (metric mode).
         kappa: Pixel proxy: L_max_px = kappa * sqrt(H² + W²) (no camera).
+        join_frac: Strokes whose ends are this near (a fraction of their joined size) and
+            that together close a loop are one closed stroke.
         merge_short_m: If set, merge segments shorter than this on the ground (0.20 in the
             paper) into a neighbour of the same stroke.
         close_gap_frac: A stroke is closed when its end is within this fraction of its
@@ -105,6 +117,11 @@ class SegmentationConfig:
     theta_turn_deg: float = 30.0
     hysteresis_deg: float = 5.0
     window_frac: float = 0.02
+    resample_frac: float = 0.0025
+    smooth_frac: float = 0.0075
+    gap_frac: float = 0.015
+    min_smooth_px: float = 2.0
+    join_frac: float = 0.15
     l_max_m: float = 0.5
     kappa: float = 0.08
     merge_short_m: float | None = None
@@ -132,8 +149,8 @@ class Segment:
         stop: One past the last owned input point index.
         points: The owned input points, ``stroke[start:stop]`` (px). Every input point is
             owned by exactly one segment.
-        polyline: Drawn geometry in px: from the cut where the segment begins, through
-            the input points inside, to the cut where it ends (cuts are interpolated).
+        polyline: Drawn geometry in px, in the stroke's resolution-relative form (resampled
+            and smoothed): from the cut where the segment begins to the cut where it ends.
         normalized: ``polyline`` scaled into [-1, 1]² (aspect kept).
         ground: ``polyline`` on the work plane in metres, when a camera was given.
         length_px: Polyline length in px.
@@ -143,7 +160,7 @@ class Segment:
             this segment's own chord for the first segment of a stroke (the approach
             aligns the robot with it).
         dpsi_deg: Signed heading change, wrap(heading - heading_in); 0 for areas.
-        mean_curvature: Mean absolute turning per unit length, rad/px.
+        mean_curvature: Mean absolute turning per unit length of the polyline, rad/px.
         corners: Turning-angle corners this segment holds: the cut at its end, or the
             corners of an area.
         cut: Why the segment ends: ``corner``, ``l_max`` or ``stroke_end``.
@@ -151,6 +168,10 @@ class Segment:
         is_area: Closed and large enough to cover.
         is_path: Not an area: a path to follow.
         keypoints: Start, corners, end.
+        t_ms: Timestamps of the owned input points, when the sketch has them.
+        strokes: The input strokes the segment is drawn from: its own, or every piece of
+            a loop drawn in several strokes (``stroke`` is the first; the points follow
+            the loop, a piece drawn the other way round reversed).
     """
 
     index: int
@@ -173,11 +194,14 @@ class Segment:
     is_area: bool
     is_path: bool
     keypoints: tuple[Keypoint, ...]
+    t_ms: np.ndarray | None = None
+    strokes: tuple[int, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (DESIGN §6)."""
         return {
-            "index": self.index, "stroke": self.stroke, "point_range": [self.start, self.stop],
+            "index": self.index, "stroke": self.stroke, "strokes": list(self.strokes or (self.stroke,)),
+            "point_range": [self.start, self.stop],
             "points": self.points.tolist(), "length_px": round(self.length_px, 3),
             "length_m": None if self.length_m is None else round(self.length_m, 4),
             "heading_deg": round(self.heading_deg, 3), "dpsi_deg": round(self.dpsi_deg, 3),
@@ -227,16 +251,6 @@ def wrap_deg(a: float) -> float:
     return a - 180.0
 
 
-def _is_closed(P: np.ndarray, cfg: SegmentationConfig) -> bool:
-    if len(P) < 4:
-        return False
-    L = float(arclength(P)[-1])
-    if L <= 0:
-        return False
-    gap = float(np.hypot(*(P[-1] - P[0])))
-    return gap <= cfg.close_gap_frac * L and area_px(P) >= cfg.loop_area_frac * L * L
-
-
 def _split_intervals(cuts_w: list[float], total_w: float, l_max: float) -> list[tuple[float, float, str]]:
     """Intervals of work-frame arc length: split at corners, then by l_max into equal parts."""
     out: list[tuple[float, float, str]] = []
@@ -267,46 +281,22 @@ def _merge_short(iv: list[tuple[float, float, str]], min_len: float) -> list[tup
     return out
 
 
-@dataclass
-class _Stroke:
-    """Per-stroke arrays computed once: deduplicated points and their arc lengths."""
-
-    P: np.ndarray  # input points (n, 2) px
-    s_px: np.ndarray  # cumulative px arc length per input point
-    Pd: np.ndarray  # deduplicated points
-    sd_px: np.ndarray  # their px arc length
-    sd_w: np.ndarray  # their work-frame arc length (m with a camera, else px)
-
-    def at_px(self, q: np.ndarray) -> np.ndarray:
-        return interp(q, self.sd_px, self.Pd, None)
-
-    def px_of_w(self, q_w: np.ndarray) -> np.ndarray:
-        return np.interp(q_w, self.sd_w, self.sd_px)
-
-    def w_of_px(self, q_px: np.ndarray) -> np.ndarray:
-        return np.interp(q_px, self.sd_px, self.sd_w)
-
-
-def _prepare(P: np.ndarray, camera: CameraModel | None, si: int) -> _Stroke:
-    n = len(P)
-    keep = np.ones(n, bool)
-    if n > 1:
-        keep[1:] = np.hypot(*np.diff(P, axis=0).T) > 1e-9
-    Pd = P[keep]
-    sd_px = arclength(Pd)
-    s_px = np.zeros(n)
-    s_px[np.flatnonzero(keep)] = sd_px
-    s_px = np.maximum.accumulate(s_px)  # repeated points share their predecessor's s
-    if camera is not None:
-        sd_w = arclength(camera.pixel_to_plane(Pd, field_name=f"strokes[{si}]"))
-    else:
-        sd_w = sd_px
-    return _Stroke(P, s_px, Pd, sd_px, sd_w)
+def _slice(S: np.ndarray, s: np.ndarray, a: float, b: float, pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
+    """The samples of S strictly inside arc lengths (a, b), between the points pa and pb."""
+    lo = int(np.searchsorted(s, a + 1e-9, side="right"))
+    hi = int(np.searchsorted(s, b - 1e-9, side="left"))
+    return np.vstack([pa, S[lo:max(lo, hi)], pb])
 
 
 def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
                    camera: CameraModel | None = None) -> Segmentation:
     """Segment a sketch into its ordered atomic segments.
+
+    Each stroke is first brought to a resolution-relative form (resampled along its arc
+    length every ``resample_frac`` of the image diagonal and smoothed with a Gaussian of
+    ``smooth_frac``), so that a 240 Hz stylus, a 30 Hz finger and the same drawing at
+    another size segment alike; corners, cuts, lengths and headings are measured on that
+    form. The input points (and their timestamps) are partitioned among the segments.
 
     Args:
         sketch: The strokes.
@@ -322,73 +312,102 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
     """
     cfg = config or SegmentationConfig()
     diag = sketch.diagonal_px
-    window = max(cfg.window_frac * diag, 1.0)
-    spacing = window / 4  # dense enough that two corners one window apart separate
+    # Scales relative to the image, with floors in pixels: a digitiser's own noise is about
+    # a pixel, however small the picture.
+    sigma_px = max(cfg.smooth_frac * diag, cfg.min_smooth_px)
+    gap_px = max(cfg.gap_frac * diag, 2 * sigma_px)
+    window = max(cfg.window_frac * diag, 4 * cfg.min_smooth_px)
+    step_px = max(min(cfg.resample_frac * diag, sigma_px / 2), 0.25)
     l_max_px = None if camera is not None else cfg.kappa * diag
     l_max = cfg.l_max_m if l_max_px is None else l_max_px
     min_len = None
     if cfg.merge_short_m:
         min_len = cfg.merge_short_m if l_max_px is None else cfg.merge_short_m / cfg.l_max_m * l_max_px
     on, off = cfg.theta_turn_deg, cfg.theta_turn_deg - cfg.hysteresis_deg
+    area_min_px2 = (0.02 * diag) ** 2
     segments: list[Segment] = []
     total_corners = 0
-    for si, stroke in enumerate(sketch.strokes):
-        st = _prepare(np.asarray(stroke, dtype=float).reshape(-1, 2), camera, si)
-        L_px = float(st.sd_px[-1])
-        closed = _is_closed(st.Pd, cfg)
-        q = np.union1d(st.sd_px, np.arange(0.0, L_px, spacing)) if L_px > 0 else st.sd_px
-        theta = turning_angles(st.Pd, st.sd_px, q, window, closed)
-        corners_px = [float(q[i]) for i in corner_indices(theta, on, off, closed)]
+
+    def prep(P: np.ndarray, si: int) -> tuple[pen.Stroke, bool]:
+        return pen.prepare(P, camera, si, step_px, sigma_px, cfg.close_gap_frac, cfg.loop_area_frac)
+
+    raw = [np.asarray(s, dtype=float).reshape(-1, 2) for s in sketch.strokes]
+    prepared = [prep(P, si) for si, P in enumerate(raw)]
+    work = pen.assemble_loops(raw, sketch.t_ms, alone=[c for _, c in prepared], join_frac=cfg.join_frac,
+                              closes=lambda P: prep(P, -1)[1])
+    for ws in work:
+        si = ws.stroke
+        P, T = ws.points, ws.t_ms
+        st, closed = prepared[si] if len(ws.members) == 1 else prep(P, si)
+        members = tuple(j for j, _ in ws.members)
+        L_px = float(st.s_px[-1])
+        theta = (turning_angles(st.S, st.s_px, st.s_px, window, closed, gap=gap_px)
+                 if L_px > 0 else np.zeros(0))
+        corners_px = st.s_px[corner_indices(theta, on, off, closed)] if len(theta) else np.zeros(0)
         if closed:
-            intervals = [(0.0, float(st.sd_w[-1]), "stroke_end")]
+            intervals = [(0.0, float(st.s_w[-1]), "stroke_end")]
         else:
-            intervals = _split_intervals([float(x) for x in st.w_of_px(np.array(corners_px))]
-                                         if corners_px else [], float(st.sd_w[-1]), l_max)
+            intervals = _split_intervals([float(x) for x in st.w_of_px(corners_px)],
+                                         float(st.s_w[-1]), l_max)
             if min_len is not None:
                 intervals = _merge_short(intervals, min_len)
+        # Everything per cut at once: positions on S, on the plane, raw arc length, owners.
+        cuts_w = np.array([intervals[0][0], *(b for _, b, _ in intervals)])
+        cuts_px = st.px_of_w(cuts_w)
+        cuts_raw = st.raw_of_px(cuts_px)
+        # Cuts sit on the stroke as drawn (a corner's vertex, not the inside of its rounded
+        # copy), so chords and headings are the drawn ones.
+        cut_xy = interp(cuts_raw, st.s_raw, P, None)
+        cut_wxy = (camera.pixel_to_plane(cut_xy, field_name=f"sketch.strokes[{si}]") if camera is not None
+                   else np.column_stack([cut_xy[:, 0], -cut_xy[:, 1]]))
+        owner = np.searchsorted(st.s_raw, cuts_raw, "left")
+        owner[0], owner[-1] = 0, len(P)
+        chord = np.diff(cut_wxy, axis=0)
+        chord_len = np.hypot(chord[:, 0], chord[:, 1])
+        headings = np.degrees(np.arctan2(chord[:, 1], chord[:, 0]))
+        turn_cum = np.concatenate([[0.0], np.cumsum(vertex_turning(st.S))])
         prev_heading: float | None = None
-        last = len(intervals) - 1
-        for k, (a_w, b_w, reason) in enumerate(intervals):
-            a, b = (float(x) for x in st.px_of_w(np.array([a_w, b_w])))
+        for k, (_, _, reason) in enumerate(intervals):
+            a, b = float(cuts_px[k]), float(cuts_px[k + 1])
             if closed:
-                poly = st.Pd if np.hypot(*(st.Pd[-1] - st.Pd[0])) <= 1e-9 else \
-                    np.vstack([st.Pd, st.Pd[:1]])
+                # An area keeps the outline as drawn (smoothing would round off the region
+                # to clean); its corners and closure were measured on the smoothed form.
+                poly = P if np.hypot(*(P[-1] - P[0])) <= 1e-9 else np.vstack([P, P[:1]])
+                ground = None if camera is None else camera.pixel_to_plane(
+                    poly, field_name=f"sketch.strokes[{si}]")
             else:
-                # Input points strictly inside (a, b), found by bisection: O(log n) per segment.
-                lo = int(np.searchsorted(st.sd_px, a + 1e-9, side="right"))
-                hi = int(np.searchsorted(st.sd_px, b - 1e-9, side="left"))
-                inner = st.Pd[lo:max(lo, hi)]
-                poly = np.vstack([st.at_px(np.array([a])), inner, st.at_px(np.array([b]))])
-            i0 = int(np.searchsorted(st.s_px, a, "left"))
-            i1 = len(st.P) if k == last else int(np.searchsorted(st.s_px, b, "left"))
-            ground = None if camera is None else camera.pixel_to_plane(poly, field_name=f"strokes[{si}]")
-            wpoly = ground if ground is not None else np.column_stack([poly[:, 0], -poly[:, 1]])
-            ws = arclength(wpoly)
-            heading = chord_heading_deg(wpoly[0], wpoly[-1]) if ws[-1] > 0 else (prev_heading or 0.0)
+                poly = _slice(st.S, st.s_px, a, b, cut_xy[k], cut_xy[k + 1])
+                ground = None if st.G is None else _slice(st.G, st.s_px, a, b, cut_wxy[k], cut_wxy[k + 1])
+            heading = float(headings[k]) if chord_len[k] > 0 else (prev_heading or 0.0)
             # The approach to a stroke aligns the robot with its first segment, so that
             # segment turns by nothing; later ones turn from the previous chord.
             heading_in = heading if prev_heading is None else prev_heading
-            area_corners = [c for c in corners_px] if closed else []
+            area_corners = corners_px if closed else np.zeros(0)
             seg_corners = len(area_corners) if closed else int(reason == "corner")
             total_corners += seg_corners
-            is_area = closed and area_px(poly) >= (0.02 * diag) ** 2
+            is_area = closed and area_px(poly) >= area_min_px2
+            length_px = b - a if not closed else float(arclength(poly)[-1])
+            i_a = int(np.searchsorted(st.s_px, a, "right"))
+            i_b = max(i_a, int(np.searchsorted(st.s_px, b, "left")))
+            turning = float(turn_cum[i_b] - turn_cum[i_a])  # at the samples inside (a, b)
             normed, center, scale = normalize(poly)
-
-            def kp(kind: KeypointType, xy: np.ndarray, c: np.ndarray = center,
-                   sc: float = scale) -> Keypoint:
-                nxy = np.clip((xy - c) * sc, -1, 1)
-                return Keypoint(kind, (float(xy[0]), float(xy[1])), (float(nxy[0]), float(nxy[1])))
-
-            corner_xy = st.at_px(np.array(area_corners)) if area_corners else np.zeros((0, 2))
-            kps = (kp("start", poly[0]), *(kp("corner", c) for c in corner_xy), kp("end", poly[-1]))
+            kp_xy = np.vstack([poly[:1], st.at_px(area_corners), poly[-1:]])
+            kp_norm = np.clip((kp_xy - center) * scale, -1, 1)
+            corner: list[KeypointType] = ["corner"] * len(area_corners)
+            types: list[KeypointType] = ["start", *corner, "end"]
+            kps = tuple(Keypoint(t, (float(x), float(y)), (float(nx), float(ny)))
+                        for t, (x, y), (nx, ny) in zip(types, kp_xy, kp_norm, strict=True))
+            i0, i1 = int(owner[k]), int(owner[k + 1])
             segments.append(Segment(
-                index=len(segments), stroke=si, start=i0, stop=i1, points=st.P[i0:i1],
-                polyline=poly, normalized=normed, ground=ground, length_px=float(arclength(poly)[-1]),
-                length_m=None if ground is None else float(ws[-1]), heading_deg=heading,
-                heading_in_deg=heading_in,
+                index=len(segments), stroke=si, start=i0, stop=i1, points=P[i0:i1],
+                polyline=poly, normalized=normed, ground=ground, length_px=length_px,
+                length_m=None if ground is None else float(cuts_w[k + 1] - cuts_w[k]) if not closed
+                else float(arclength(ground)[-1]),
+                heading_deg=heading, heading_in_deg=heading_in,
                 dpsi_deg=0.0 if closed else wrap_deg(heading - heading_in),
-                mean_curvature=mean_curvature(poly, spacing * 2), corners=seg_corners, cut=reason,
-                is_closed=closed, is_area=is_area, is_path=not is_area, keypoints=kps))
+                mean_curvature=turning / length_px if length_px > 0 else 0.0, corners=seg_corners,
+                cut=reason, is_closed=closed, is_area=is_area, is_path=not is_area, keypoints=kps,
+                t_ms=None if T is None else T[i0:i1], strokes=members))
             prev_heading = heading
     return Segmentation(tuple(segments), total_corners, length_category(total_corners),
                         camera is not None, l_max_px, sketch.width, sketch.height)

@@ -25,18 +25,31 @@ def _drawings():
         yield d["category"], Sketch(int(w), int(h), tuple(strokes))
 
 
+def closed(r) -> bool:
+    return any(s.is_closed for s in r.segments)
+
+
+# What a person meant by each category, as the segmenter should see it.
+EXPECTED = {
+    "line": lambda r: r.corners <= 1 and not closed(r),
+    "square": lambda r: closed(r) and 3 <= r.corners <= 6,
+    "triangle": lambda r: closed(r) and 2 <= r.corners <= 4,
+    "zigzag": lambda r: r.corners >= 3 and not closed(r),
+    "star": lambda r: closed(r) and 4 <= r.corners <= 8,
+    "circle": lambda r: closed(r),
+}
+# The rates measured with this segmenter (a regression guard; the stars' outlines with ten
+# points and the triangles with a wobbly side are what is left).
+FLOOR = {"line": 0.9, "square": 0.9, "triangle": 0.8, "zigzag": 0.9, "star": 0.4, "circle": 0.9}
+
+
 def test_human_stroke_rates():
     by = defaultdict(list)
     for cat, sk in _drawings():
-        by[cat].append(segment_sketch(sk))
-    lines = by["line"]
-    no_corner = np.mean([r.corners == 0 for r in lines])
-    squares = by["square"]
-    closed_sq = np.mean([any(s.is_closed for s in r.segments) and 3 <= r.corners <= 6 for r in squares])
-    zig = np.mean([r.corners >= 3 for r in by["zigzag"]])
-    print(f"\nhuman strokes: lines without a corner {no_corner:.0%} ({len(lines)}), "
-          f"squares closed with 3-6 corners {closed_sq:.0%} ({len(squares)}), "
-          f"zigzags with >= 3 corners {zig:.0%} ({len(by['zigzag'])})")
-    assert no_corner > 0.5
-    assert closed_sq > 0.5
-    assert zig > 0.5
+        if cat in EXPECTED:
+            by[cat].append(EXPECTED[cat](segment_sketch(sk)))
+    rates = {c: float(np.mean(v)) for c, v in by.items()}
+    print("\nhuman strokes as expected: " + ", ".join(f"{c} {r:.0%} (of {len(by[c])})"
+                                                    for c, r in sorted(rates.items())))
+    for cat, floor in FLOOR.items():
+        assert rates[cat] >= floor, (cat, rates[cat])

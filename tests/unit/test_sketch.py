@@ -85,10 +85,11 @@ def test_hysteresis_stops_chatter_on_a_noisy_30_degree_bend():
     assert with_h.corners == 1
 
 
-# Two 32.5° bends 23 px apart (800 × 600 image: a 20 px turning window). Measured over
-# the window, the turning angle rises to 32.5° at each bend and dips to 27.5° between
-# them: above theta_turn twice, never below theta_turn − 5° in between.
-DOUBLE_BEND = [(100.0, 300.0), (300.0, 300.0), (319.4, 287.64), (403.92, 106.38)]
+# Two 32.5° bends 55 px apart (800 × 600 image). Measured as the segmenter does (legs of
+# 20 px beyond a 15 px gap on either side of the smoothed stroke), the turning angle
+# rises above theta_turn at each bend and dips below it, but not below theta_turn − 5°,
+# in between. Found by a search over bend angle and spacing.
+DOUBLE_BEND = [(100.0, 300.0), (300.0, 300.0), (346.39, 270.45), (430.91, 89.19)]
 
 
 def test_hysteresis_merges_two_crossings_of_theta_turn_into_one_corner():
@@ -97,10 +98,10 @@ def test_hysteresis_merges_two_crossings_of_theta_turn_into_one_corner():
     assert SegmentationConfig().hysteresis_deg == 5.0
     assert r.corners == 1
     assert [s.cut for s in r.segments].count("corner") == 1
-    # without hysteresis the dip between the bends closes the first corner: two
+    # without (enough) hysteresis the dip between the bends closes the first corner: two
     for h in (0.0, 2.0):
         assert seg([pts], hysteresis_deg=h).corners == 2
-    assert seg([pts], hysteresis_deg=3.0).corners == 1  # the dip stays above 27°
+    assert seg([pts], hysteresis_deg=4.0).corners == 1
 
 
 def test_corner_indices_hysteresis():
@@ -168,17 +169,60 @@ def test_properties_partition_order_normalisation_determinism(strokes):
     sk = Sketch.from_points(640, 480, strokes)
     r1, r2 = segment_sketch(sk), segment_sketch(sk)
     assert r1.to_dict() == r2.to_dict()  # deterministic
-    for si, stroke in enumerate(strokes):
-        mine = [s for s in r1.segments if s.stroke == si]
-        # every input point in exactly one segment, in order
-        assert mine[0].start == 0 and mine[-1].stop == len(stroke)
+    # every input point in exactly one segment, in order (a loop drawn in several strokes
+    # owns them all, along the loop)
+    groups: dict[tuple[int, ...], list] = {}
+    for s in r1.segments:
+        groups.setdefault(s.strokes, []).append(s)
+    assert sorted(i for g in groups for i in g) == list(range(len(strokes)))
+    for members, mine in groups.items():
+        assert mine[0].start == 0 and mine[0].stroke == members[0]
         for a, b in itertools.pairwise(mine):
             assert a.stop == b.start
         owned = np.vstack([s.points for s in mine if len(s.points)])
-        assert np.array_equal(owned, np.asarray(stroke, float))
+        if len(members) == 1:
+            assert mine[-1].stop == len(strokes[members[0]])
+            assert np.array_equal(owned, np.asarray(strokes[members[0]], float))
+        else:
+            assert len(mine) == 1 and mine[0].is_closed
+            pieces = [np.asarray(strokes[i], float) for i in members]
+            assert len(owned) == sum(map(len, pieces))
+            for p in pieces:  # each piece forwards or backwards
+                assert any(np.array_equal(owned[k:k + len(p)], q) for q in (p, p[::-1])
+                           for k in range(len(owned) - len(p) + 1))
     for s in r1.segments:
         assert np.all(np.abs(s.normalized) <= 1.0 + 1e-12)
         for k in s.keypoints:
             assert abs(k.xy_norm[0]) <= 1 and abs(k.xy_norm[1]) <= 1
     assert [s.index for s in r1.segments] == list(range(len(r1.segments)))
     assert r1.corners == sum(s.corners for s in r1.segments)
+
+
+def test_timestamps_follow_the_points():
+    pts = densify([(100, 300), (150, 300), (150, 250)])
+    t = np.arange(len(pts)) * 8.0
+    r = segment_sketch(Sketch.from_points(800, 600, [pts], [t]))
+    assert np.array_equal(np.concatenate([s.t_ms for s in r.segments]), t)
+    for s in r.segments:
+        assert len(s.t_ms) == len(s.points)
+
+
+def test_a_triangle_drawn_as_three_sides_is_one_closed_area():
+    a, b, c = (100.0, 400.0), (300.0, 400.0), (200.0, 230.0)
+    sides = [densify([a, b]), densify([a, c]), densify([b, c])]  # sides in any direction
+    r = seg(sides)
+    assert len(r.segments) == 1
+    s = r.segments[0]
+    assert s.is_closed and s.is_area and s.strokes[0] == 0 and sorted(s.strokes) == [0, 1, 2]
+    assert s.corners == 3 and r.corners == 3
+    # the same sides, far apart, are three paths
+    r = seg([densify([a, b]), densify([(500, 100), (600, 100)]), densify([(100, 100), (150, 50)])])
+    assert not any(s.is_closed for s in r.segments) and {s.strokes for s in r.segments} == {(0,), (1,), (2,)}
+
+
+def test_a_path_drawn_in_two_strokes_stays_two_paths_in_order():
+    first, second = densify([(100, 300), (300, 300)]), densify([(302, 300), (500, 300)])
+    r = seg([first, second])
+    assert [s.strokes for s in r.segments] == [(0,)] * sum(s.stroke == 0 for s in r.segments) + \
+        [(1,)] * sum(s.stroke == 1 for s in r.segments)
+    assert not any(s.is_closed for s in r.segments)

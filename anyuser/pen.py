@@ -1,0 +1,212 @@
+"""What a pen delivers, brought to the drawing it means, before anything is measured.
+
+* **The resolution-relative form** (:func:`prepare`): every stroke resampled along its arc
+  length at a fixed fraction of the image diagonal and smoothed with a Gaussian of a fixed
+  fraction, repeated while that still shortens the stroke (pen jitter on densely sampled
+  input makes arc length grow without the drawing changing). A 240 Hz stylus and a 30 Hz
+  finger, a photo at 640 px and at 4000 px, give the same geometry. The raw arc length of
+  each sample is kept, so the input points (and their timestamps) can be partitioned.
+* **Loops drawn in several strokes** (:func:`assemble_loops`): people draw a triangle as
+  three sides, a square as two halves. Strokes whose ends meet in a chain that closes on
+  itself become one closed stroke (some taken backwards); strokes that do not close a
+  loop are left as they were drawn (a path's direction matters).
+
+Pure numpy; no sketch types (the segmenter in :mod:`anyuser.sketch` uses these).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from anyuser.camera import CameraModel
+from anyuser.polyline import arclength, area_px, interp, smooth
+
+
+def is_closed(P: np.ndarray, close_gap_frac: float, loop_area_frac: float) -> bool:
+    """The polyline ends within ``close_gap_frac`` of its length from its start and encloses
+    at least ``loop_area_frac`` of length² (a loop, not a line drawn there and back)."""
+    if len(P) < 4:
+        return False
+    L = float(arclength(P)[-1])
+    if L <= 0:
+        return False
+    gap = float(np.hypot(*(P[-1] - P[0])))
+    return gap <= close_gap_frac * L and area_px(P) >= loop_area_frac * L * L
+
+
+@dataclass
+class Stroke:
+    """One stroke in its resolution-relative form, computed once.
+
+    ``S`` is the stroke resampled every ``resample_frac`` of the image diagonal along its
+    raw arc length and smoothed with a Gaussian of ``smooth_frac``: pen noise and the
+    sampling rate no longer change its geometry. ``u`` is the raw arc length of each
+    sample of ``S``, which maps positions on ``S`` back to the input points they own.
+    """
+
+    P: np.ndarray  # input points (n, 2) px
+    s_raw: np.ndarray  # raw cumulative arc length per input point
+    S: np.ndarray  # smoothed samples (m, 2) px
+    u: np.ndarray  # raw arc length of each sample
+    s_px: np.ndarray  # arc length along S (px)
+    s_w: np.ndarray  # arc length along S in the work frame (m with a camera, else px)
+    G: np.ndarray | None  # S on the work plane (m), with a camera
+
+    def at_px(self, q: np.ndarray) -> np.ndarray:
+        return interp(q, self.s_px, self.S, None)
+
+    def px_of_w(self, q_w: np.ndarray) -> np.ndarray:
+        return np.interp(q_w, self.s_w, self.s_px)
+
+    def w_of_px(self, q_px: np.ndarray) -> np.ndarray:
+        return np.interp(q_px, self.s_px, self.s_w)
+
+    def raw_of_px(self, q_px: np.ndarray) -> np.ndarray:
+        return np.interp(q_px, self.s_px, self.u)
+
+
+def prepare(P: np.ndarray, camera: CameraModel | None, si: int, step_px: float, sigma_px: float,
+            close_gap_frac: float, loop_area_frac: float) -> tuple[Stroke, bool]:
+    """A stroke in its resolution-relative form, and whether it is closed."""
+    s_raw = arclength(P)
+    L_raw = float(s_raw[-1])
+    closed = False
+    if L_raw <= 1e-9:  # a dot: one sample twice, length 0
+        S, u = np.vstack([P[:1], P[:1]]), np.zeros(2)
+    else:
+        # Resample along the arc and smooth; again while that shortens the stroke by more
+        # than 10 %: then the arc length was pen jitter (dense samples wandering about the
+        # line), which each pass removes, until what is left is the drawing.
+        S, s, u = P, s_raw, s_raw
+        for _ in range(MAX_SMOOTHING_PASSES):
+            L_before = float(s[-1])
+            S, s, u = _resample_smooth(S, s, u, step_px, sigma_px)
+            if s[-1] > 0.9 * L_before:
+                break
+        closed = is_closed(S, close_gap_frac, loop_area_frac)
+        if closed:  # a loop has no ends: one more pass, around the seam
+            S, s, u = _resample_smooth(S, s, u, step_px, sigma_px, closed=True)
+    s_px = arclength(S)
+    if camera is not None:
+        G = camera.pixel_to_plane(S, field_name=f"sketch.strokes[{si}]")
+        s_w = arclength(G)
+    else:
+        G, s_w = None, s_px
+    return Stroke(P, s_raw, S, u, s_px, s_w, G), closed
+
+
+MAX_SMOOTHING_PASSES = 4
+
+
+def _resample_smooth(S: np.ndarray, s: np.ndarray, u: np.ndarray, step_px: float, sigma_px: float,
+                     closed: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """S resampled every ``step_px`` of its arc length ``s`` and smoothed (sigma in px); the
+    raw arc length ``u`` of the input carried along to the new samples."""
+    L = float(s[-1])
+    if L <= 1e-9:  # smoothed away (a there-and-back scribble): nothing left to resample
+        return S, s, u
+    m = max(2, math.ceil(L / step_px) + 1)
+    q = np.linspace(0.0, L, m)
+    R = np.column_stack([np.interp(q, s, S[:, 0]), np.interp(q, s, S[:, 1])])
+    if closed and np.hypot(*(R[-1] - R[0])) <= 1e-9:
+        R = R[:-1]
+        q = q[:-1]
+    out = smooth(R, sigma_px / (L / (m - 1)), closed=closed)
+    return out, arclength(out), np.interp(q, s, u)
+
+
+
+
+@dataclass(frozen=True)
+class WorkStroke:
+    """A stroke as segmentation sees it: one drawn stroke, or a loop joined from several.
+
+    Attributes:
+        members: The input strokes it is made of, in order along it, with whether each
+            was taken backwards.
+        points: Their points, joined (N, 2).
+        t_ms: Their timestamps, joined, when the sketch has them.
+    """
+
+    members: tuple[tuple[int, bool], ...]
+    points: np.ndarray
+    t_ms: np.ndarray | None
+
+    @property
+    def stroke(self) -> int:
+        return self.members[0][0]
+
+
+LOOKAHEAD_STROKES = 8  # a loop's pieces are drawn one after another, not across the sketch
+
+
+def assemble_loops(strokes: Sequence[np.ndarray], t_ms: Sequence[np.ndarray] | None, *, alone: Sequence[bool],
+                   join_frac: float, closes: Callable[[np.ndarray], bool]) -> list[WorkStroke]:
+    """Join strokes whose ends meet into closed loops; leave every other stroke alone.
+
+    From each stroke not yet used (and not closed by itself), a chain grows at its tail by
+    the nearest end of a later stroke (among the next :data:`LOOKAHEAD_STROKES`) within
+    ``join_frac`` of the chain's size (bounding-box diagonal); a stroke whose end meets
+    the tail is taken backwards. When the tail comes back to the head and ``closes`` says
+    the joined polyline is a loop, the chain is one stroke; otherwise nothing is joined.
+
+    Args:
+        strokes: The input strokes (px).
+        t_ms: Their timestamps, if any.
+        alone: Which strokes are closed by themselves (never joined).
+        join_frac: How near two ends must be, as a fraction of the chain's size.
+        closes: Whether a joined polyline is a loop (the segmenter's own closure test).
+
+    Returns:
+        The work strokes in drawing order (a loop at the place of its first stroke).
+    """
+    n = len(strokes)
+    used = [False] * n
+    out: list[WorkStroke] = []
+    for i in range(n):
+        if used[i]:
+            continue
+        used[i] = True
+        chain = [(i, False)]
+        if not alone[i] and len(strokes[i]) >= 2:
+            chain = _grow(strokes, i, used, alone, join_frac, closes) or chain
+        for j, _ in chain:
+            used[j] = True
+        pts = np.vstack([strokes[j][::-1] if rev else strokes[j] for j, rev in chain])
+        ts = None if t_ms is None else np.concatenate(
+            [np.asarray(t_ms[j])[::-1] if rev else np.asarray(t_ms[j]) for j, rev in chain])
+        out.append(WorkStroke(tuple(chain), np.asarray(pts, float), ts))
+    return out
+
+
+def _grow(strokes: Sequence[np.ndarray], i: int, used: list[bool], alone: Sequence[bool], join_frac: float,
+          closes: Callable[[np.ndarray], bool]) -> list[tuple[int, bool]] | None:
+    head, tail = np.asarray(strokes[i][0], float), np.asarray(strokes[i][-1], float)
+    lo, hi = np.min(strokes[i], axis=0), np.max(strokes[i], axis=0)
+    chain = [(i, False)]
+    free = [j for j in range(i + 1, min(len(strokes), i + 1 + LOOKAHEAD_STROKES))
+            if not used[j] and not alone[j] and len(strokes[j]) >= 2]
+    while free:
+        best: tuple[float, int, bool] | None = None
+        for j in free:
+            for rev, end in ((False, strokes[j][0]), (True, strokes[j][-1])):
+                d = float(np.hypot(*(np.asarray(end, float) - tail)))
+                lo_j = np.minimum(lo, np.min(strokes[j], axis=0))
+                hi_j = np.maximum(hi, np.max(strokes[j], axis=0))
+                if d <= join_frac * float(np.hypot(*(hi_j - lo_j))) and (best is None or d < best[0]):
+                    best = (d, j, rev)
+        if best is None:
+            return None
+        _, j, rev = best
+        chain.append((j, rev))
+        free.remove(j)
+        lo, hi = np.minimum(lo, np.min(strokes[j], axis=0)), np.maximum(hi, np.max(strokes[j], axis=0))
+        tail = np.asarray(strokes[j][0] if rev else strokes[j][-1], float)
+        if float(np.hypot(*(tail - head))) <= join_frac * float(np.hypot(*(hi - lo))):
+            pts = np.vstack([strokes[k][::-1] if r else strokes[k] for k, r in chain])
+            return chain if closes(np.asarray(pts, float)) else None
+    return None
