@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -55,6 +56,7 @@ class Stroke:
     s_px: np.ndarray  # arc length along S (px)
     s_w: np.ndarray  # arc length along S in the work frame (m with a camera, else px)
     G: np.ndarray | None  # S on the work plane (m), with a camera
+    sigma_px: float  # the smoothing used: the configured one, or more for a noisy pen
 
     def at_px(self, q: np.ndarray) -> np.ndarray:
         return interp(q, self.s_px, self.S, None)
@@ -75,48 +77,68 @@ def prepare(P: np.ndarray, camera: CameraModel | None, si: int, step_px: float, 
     s_raw = arclength(P)
     L_raw = float(s_raw[-1])
     closed = False
+    sigma = sigma_px
     if L_raw <= 1e-9:  # a dot: one sample twice, length 0
         S, u = np.vstack([P[:1], P[:1]]), np.zeros(2)
     else:
-        # Resample along the arc and smooth; again while that shortens the stroke by more
-        # than 10 %: then the arc length was pen jitter (dense samples wandering about the
-        # line), which each pass removes, until what is left is the drawing.
-        S, s, u = P, s_raw, s_raw
-        for _ in range(MAX_SMOOTHING_PASSES):
-            L_before = float(s[-1])
-            S, s, u = _resample_smooth(S, s, u, step_px, sigma_px)
-            if s[-1] > 0.9 * L_before:
-                break
+        S, s, u, noise = _smooth_passes(P, s_raw, step_px, sigma)
+        if NOISE_SIGMAS * noise > sigma:
+            # A noisy pen (jitter comparable to the point spacing): smooth at its own scale,
+            # so that what is measured afterwards is the drawing, not the noise.
+            sigma = NOISE_SIGMAS * noise
+            S, s, u, _ = _smooth_passes(P, s_raw, max(step_px, sigma / 3), sigma)
         closed = is_closed(S, close_gap_frac, loop_area_frac)
         if closed:  # a loop has no ends: one more pass, around the seam
-            S, s, u = _resample_smooth(S, s, u, step_px, sigma_px, closed=True)
+            S, s, u = _resample_smooth(S, s, u, step_px, sigma, closed=True)
     s_px = arclength(S)
     if camera is not None:
         G = camera.pixel_to_plane(S, field_name=f"sketch.strokes[{si}]")
         s_w = arclength(G)
     else:
         G, s_w = None, s_px
-    return Stroke(P, s_raw, S, u, s_px, s_w, G), closed
+    return Stroke(P, s_raw, S, u, s_px, s_w, G, sigma), closed
 
 
 MAX_SMOOTHING_PASSES = 4
+NOISE_SIGMAS = 3.0  # smoothing sigma per sigma of measured pen noise
+
+
+def _smooth_passes(P: np.ndarray, s_raw: np.ndarray, step_px: float, sigma_px: float,
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Resample along the arc and smooth; again while that shortens the stroke by more than
+    10 %: then the arc length was pen jitter (dense samples wandering about the line), which
+    each pass removes, until what is left is the drawing. Also the pen noise: the median
+    distance of the first resampled points from their smoothed copy (Rayleigh: 1.18 σ)."""
+    S, s, u = P, s_raw, s_raw
+    noise = 0.0
+    for k in range(MAX_SMOOTHING_PASSES):
+        L_before = float(s[-1])
+        R, S, s, u = _resample_smooth(S, s, u, step_px, sigma_px, keep_resampled=True)
+        if k == 0 and len(R) == len(S):
+            noise = float(np.median(np.hypot(*(R - S).T))) / 1.18
+        if s[-1] > 0.9 * L_before:
+            break
+    return S, s, u, noise
 
 
 def _resample_smooth(S: np.ndarray, s: np.ndarray, u: np.ndarray, step_px: float, sigma_px: float,
-                     closed: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     closed: bool = False, keep_resampled: bool = False) -> Any:
     """S resampled every ``step_px`` of its arc length ``s`` and smoothed (sigma in px); the
-    raw arc length ``u`` of the input carried along to the new samples."""
+    raw arc length ``u`` of the input carried along to the new samples. With
+    ``keep_resampled`` the resampled points before smoothing come first."""
     L = float(s[-1])
     if L <= 1e-9:  # smoothed away (a there-and-back scribble): nothing left to resample
-        return S, s, u
+        return (S, S, s, u) if keep_resampled else (S, s, u)
     m = max(2, math.ceil(L / step_px) + 1)
     q = np.linspace(0.0, L, m)
-    R = np.column_stack([np.interp(q, s, S[:, 0]), np.interp(q, s, S[:, 1])])
+    z = np.interp(q, s, S[:, 0] + 1j * S[:, 1])  # both coordinates in one pass
+    R = np.column_stack((z.real, z.imag))
     if closed and np.hypot(*(R[-1] - R[0])) <= 1e-9:
         R = R[:-1]
         q = q[:-1]
     out = smooth(R, sigma_px / (L / (m - 1)), closed=closed)
-    return out, arclength(out), np.interp(q, s, u)
+    res = (out, arclength(out), np.interp(q, s, u))
+    return (R, *res) if keep_resampled else res
 
 
 
@@ -135,6 +157,7 @@ class WorkStroke:
     members: tuple[tuple[int, bool], ...]
     points: np.ndarray
     t_ms: np.ndarray | None
+    form: object | None = None  # what ``closes`` returned for a joined loop (reused, not redone)
 
     @property
     def stroke(self) -> int:
@@ -145,7 +168,7 @@ LOOKAHEAD_STROKES = 8  # a loop's pieces are drawn one after another, not across
 
 
 def assemble_loops(strokes: Sequence[np.ndarray], t_ms: Sequence[np.ndarray] | None, *, alone: Sequence[bool],
-                   join_frac: float, closes: Callable[[np.ndarray], bool]) -> list[WorkStroke]:
+                   join_frac: float, closes: Callable[[np.ndarray], object | None]) -> list[WorkStroke]:
     """Join strokes whose ends meet into closed loops; leave every other stroke alone.
 
     From each stroke not yet used (and not closed by itself), a chain grows at its tail by
@@ -159,54 +182,72 @@ def assemble_loops(strokes: Sequence[np.ndarray], t_ms: Sequence[np.ndarray] | N
         t_ms: Their timestamps, if any.
         alone: Which strokes are closed by themselves (never joined).
         join_frac: How near two ends must be, as a fraction of the chain's size.
-        closes: Whether a joined polyline is a loop (the segmenter's own closure test).
+        closes: Whether a joined polyline is a loop (the segmenter's own closure test):
+            None if not, else anything worth keeping (the segmenter's prepared form).
 
     Returns:
         The work strokes in drawing order (a loop at the place of its first stroke).
     """
     n = len(strokes)
     used = [False] * n
+    # per stroke, once: bounding box (lo, hi) and ends (first, last)
+    box = np.array([[np.min(p, axis=0), np.max(p, axis=0)] for p in strokes]).reshape(n, 2, 2)
+    ends = np.array([[p[0], p[-1]] for p in strokes]).reshape(n, 2, 2)
     out: list[WorkStroke] = []
+    # which strokes have any end near another's (within join_frac of the two together): only
+    # those can start a loop; one vectorised pass instead of growing chains from every stroke
+    near = np.zeros(n, bool)
+    if n > 1:
+        d = np.hypot(*(ends[:, None, :, None, :] - ends[None, :, None, :, :]).transpose(4, 0, 1, 2, 3))
+        size = np.hypot(*(np.maximum(box[:, None, 1], box[None, :, 1])
+                          - np.minimum(box[:, None, 0], box[None, :, 0])).transpose(2, 0, 1))
+        close = d.min(axis=(2, 3)) <= join_frac * size
+        np.fill_diagonal(close, False)
+        near = close.any(axis=1)
     for i in range(n):
         if used[i]:
             continue
         used[i] = True
         chain = [(i, False)]
-        if not alone[i] and len(strokes[i]) >= 2:
-            chain = _grow(strokes, i, used, alone, join_frac, closes) or chain
+        form = None
+        if near[i] and not alone[i] and len(strokes[i]) >= 2:
+            grown = _grow(strokes, i, used, alone, join_frac, closes, box, ends)
+            if grown is not None:
+                chain, form = grown
         for j, _ in chain:
             used[j] = True
         pts = np.vstack([strokes[j][::-1] if rev else strokes[j] for j, rev in chain])
         ts = None if t_ms is None else np.concatenate(
             [np.asarray(t_ms[j])[::-1] if rev else np.asarray(t_ms[j]) for j, rev in chain])
-        out.append(WorkStroke(tuple(chain), np.asarray(pts, float), ts))
+        out.append(WorkStroke(tuple(chain), np.asarray(pts, float), ts, form))
     return out
 
 
 def _grow(strokes: Sequence[np.ndarray], i: int, used: list[bool], alone: Sequence[bool], join_frac: float,
-          closes: Callable[[np.ndarray], bool]) -> list[tuple[int, bool]] | None:
-    head, tail = np.asarray(strokes[i][0], float), np.asarray(strokes[i][-1], float)
-    lo, hi = np.min(strokes[i], axis=0), np.max(strokes[i], axis=0)
+          closes: Callable[[np.ndarray], object | None], box: np.ndarray,
+          ends: np.ndarray) -> tuple[list[tuple[int, bool]], object] | None:
+    head, tail = ends[i, 0], ends[i, 1]
+    lo, hi = box[i, 0], box[i, 1]
     chain = [(i, False)]
     free = [j for j in range(i + 1, min(len(strokes), i + 1 + LOOKAHEAD_STROKES))
             if not used[j] and not alone[j] and len(strokes[j]) >= 2]
     while free:
         best: tuple[float, int, bool] | None = None
         for j in free:
-            for rev, end in ((False, strokes[j][0]), (True, strokes[j][-1])):
-                d = float(np.hypot(*(np.asarray(end, float) - tail)))
-                lo_j = np.minimum(lo, np.min(strokes[j], axis=0))
-                hi_j = np.maximum(hi, np.max(strokes[j], axis=0))
-                if d <= join_frac * float(np.hypot(*(hi_j - lo_j))) and (best is None or d < best[0]):
+            size = float(np.hypot(*(np.maximum(hi, box[j, 1]) - np.minimum(lo, box[j, 0]))))
+            for rev in (False, True):
+                d = float(np.hypot(*(ends[j, 1 if rev else 0] - tail)))
+                if d <= join_frac * size and (best is None or d < best[0]):
                     best = (d, j, rev)
         if best is None:
             return None
         _, j, rev = best
         chain.append((j, rev))
         free.remove(j)
-        lo, hi = np.minimum(lo, np.min(strokes[j], axis=0)), np.maximum(hi, np.max(strokes[j], axis=0))
-        tail = np.asarray(strokes[j][0] if rev else strokes[j][-1], float)
+        lo, hi = np.minimum(lo, box[j, 0]), np.maximum(hi, box[j, 1])
+        tail = ends[j, 0 if rev else 1]
         if float(np.hypot(*(tail - head))) <= join_frac * float(np.hypot(*(hi - lo))):
             pts = np.vstack([strokes[k][::-1] if r else strokes[k] for k, r in chain])
-            return chain if closes(np.asarray(pts, float)) else None
+            form = closes(np.asarray(pts, float))
+            return None if form is None else (chain, form)
     return None

@@ -90,12 +90,16 @@ def smooth(P: np.ndarray, sigma: float, closed: bool = False) -> np.ndarray:
     half = math.ceil(3 * sigma)
     k = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma) ** 2)
     k /= k.sum()
-    if closed:
-        pad = np.pad(P, ((half, half), (0, 0)), mode="wrap")
+    z = P[:, 0] + 1j * P[:, 1]  # one convolution for both coordinates
+    n = len(z)
+    if half >= n - 1:  # a kernel as long as the polyline: numpy's padding repeats as needed
+        pad = np.pad(z, half, mode="wrap") if closed else np.pad(z, half, mode="reflect", reflect_type="odd")
+    elif closed:
+        pad = np.concatenate((z[n - half:], z, z[:half]))
     else:
-        pad = np.pad(P, ((half, half), (0, 0)), mode="reflect", reflect_type="odd")
-    return np.column_stack([np.convolve(pad[:, 0], k, mode="valid"),
-                            np.convolve(pad[:, 1], k, mode="valid")])
+        pad = np.concatenate((2 * z[0] - z[half:0:-1], z, 2 * z[-1] - z[n - 2:n - 2 - half:-1]))
+    out = np.convolve(pad, k, mode="valid")
+    return np.column_stack((out.real, out.imag))
 
 
 def vertex_turning(P: np.ndarray) -> np.ndarray:
@@ -136,8 +140,10 @@ def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,
         w, period = min(window, sd[-1] / 4), None
         g = min(gap, sd[-1] / 8)
         valid = (q - w - g >= -1e-9) & (q + w + g <= sd[-1] + 1e-9)
-    v1 = interp(q - g, sd, Pd, period) - interp(q - g - w, sd, Pd, period)
-    v2 = interp(q + g + w, sd, Pd, period) - interp(q + g, sd, Pd, period)
+    n = len(q)
+    X = interp(np.concatenate([q - g, q - g - w, q + g + w, q + g]), sd, Pd, period)  # one pass
+    v1 = X[:n] - X[n:2 * n]
+    v2 = X[2 * n:3 * n] - X[3 * n:]
     cross = v1[:, 0] * v2[:, 1] - v1[:, 1] * v2[:, 0]
     dot = (v1 * v2).sum(axis=1)
     ang = np.degrees(np.abs(np.arctan2(cross, dot)))

@@ -18,6 +18,7 @@ turn in both.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -151,7 +152,6 @@ class Segment:
             owned by exactly one segment.
         polyline: Drawn geometry in px, in the stroke's resolution-relative form (resampled
             and smoothed): from the cut where the segment begins to the cut where it ends.
-        normalized: ``polyline`` scaled into [-1, 1]² (aspect kept).
         ground: ``polyline`` on the work plane in metres, when a camera was given.
         length_px: Polyline length in px.
         length_m: Ground length in metres, or None without a camera.
@@ -180,7 +180,6 @@ class Segment:
     stop: int
     points: np.ndarray
     polyline: np.ndarray
-    normalized: np.ndarray
     ground: np.ndarray | None
     length_px: float
     length_m: float | None
@@ -196,6 +195,11 @@ class Segment:
     keypoints: tuple[Keypoint, ...]
     t_ms: np.ndarray | None = None
     strokes: tuple[int, ...] = ()
+
+    @functools.cached_property
+    def normalized(self) -> np.ndarray:
+        """``polyline`` scaled into [-1, 1]² about its bounding-box centre (aspect kept)."""
+        return normalize(self.polyline)[0]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (DESIGN §6)."""
@@ -281,11 +285,122 @@ def _merge_short(iv: list[tuple[float, float, str]], min_len: float) -> list[tup
     return out
 
 
-def _slice(S: np.ndarray, s: np.ndarray, a: float, b: float, pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
-    """The samples of S strictly inside arc lengths (a, b), between the points pa and pb."""
-    lo = int(np.searchsorted(s, a + 1e-9, side="right"))
-    hi = int(np.searchsorted(s, b - 1e-9, side="left"))
-    return np.vstack([pa, S[lo:max(lo, hi)], pb])
+@dataclass(frozen=True)
+class _StrokeCtx:
+    """What the segment builders of one work stroke share."""
+
+    si: int
+    members: tuple[int, ...]
+    P: np.ndarray
+    T: np.ndarray | None
+    st: pen.Stroke
+    camera: CameraModel | None
+    first_index: int
+
+
+def _keypoints(poly: np.ndarray, corners_xy: np.ndarray) -> tuple[Keypoint, ...]:
+    """Start, corners and end of a polyline, with positions normalised as ``normalized`` is."""
+    lo, hi = np.minimum.reduce(poly, axis=0), np.maximum.reduce(poly, axis=0)
+    cx, cy = (lo + hi) / 2
+    half = float(max(hi[0] - lo[0], hi[1] - lo[1])) / 2
+    sc = 1.0 / half if half > 0 else 0.0
+
+    def kp(t: KeypointType, x: float, y: float) -> Keypoint:
+        return Keypoint(t, (x, y), (min(1.0, max(-1.0, (x - cx) * sc)), min(1.0, max(-1.0, (y - cy) * sc))))
+
+    kps = (kp("start", float(poly[0, 0]), float(poly[0, 1])),
+           *(kp("corner", float(x), float(y)) for x, y in corners_xy),
+           kp("end", float(poly[-1, 0]), float(poly[-1, 1])))
+    return kps
+
+
+def _area_segment(c: _StrokeCtx, corners_px: np.ndarray, area_min_px2: float) -> Segment:
+    # An area keeps the outline as drawn (smoothing would round off the region to clean);
+    # its corners and closure were measured on the smoothed form.
+    P, st = c.P, c.st
+    poly = P if np.hypot(*(P[-1] - P[0])) <= 1e-9 else np.vstack([P, P[:1]])
+    ground = None if c.camera is None else c.camera.pixel_to_plane(poly, field_name=f"sketch.strokes[{c.si}]")
+    length_px = float(arclength(poly)[-1])
+    wpoly = ground if ground is not None else np.column_stack([poly[:, 0], -poly[:, 1]])
+    heading = float(np.degrees(np.arctan2(*(wpoly[-1] - wpoly[0])[::-1]))) if len(wpoly) > 1 else 0.0
+    kps = _keypoints(poly, st.at_px(corners_px) if len(corners_px) else np.zeros((0, 2)))
+    is_area = area_px(poly) >= area_min_px2
+    turning = float(vertex_turning(st.S).sum())
+    return Segment(
+        index=c.first_index, stroke=c.si, start=0, stop=len(P), points=P, polyline=poly, ground=ground,
+        length_px=length_px, length_m=None if ground is None else float(arclength(ground)[-1]),
+        heading_deg=heading, heading_in_deg=heading, dpsi_deg=0.0,
+        mean_curvature=turning / float(st.s_px[-1]) if st.s_px[-1] > 0 else 0.0, corners=len(corners_px),
+        cut="stroke_end", is_closed=True, is_area=is_area, is_path=not is_area, keypoints=kps, t_ms=c.T,
+        strokes=c.members)
+
+
+def _path_segments(c: _StrokeCtx, intervals: list[tuple[float, float, str]]) -> list[Segment]:
+    """The segments of an open stroke, everything per cut computed at once."""
+    P, st, camera = c.P, c.st, c.camera
+    cuts_w = np.array([intervals[0][0], *(b for _, b, _ in intervals)])
+    cuts_px = st.px_of_w(cuts_w)
+    cuts_raw = st.raw_of_px(cuts_px)
+    # Cuts sit on the stroke as drawn (a corner's vertex, not the inside of its rounded
+    # copy), so chords and headings are the drawn ones.
+    cut_xy = interp(cuts_raw, st.s_raw, P, None)
+    cut_wxy = (camera.pixel_to_plane(cut_xy, field_name=f"sketch.strokes[{c.si}]") if camera is not None
+               else np.column_stack([cut_xy[:, 0], -cut_xy[:, 1]]))
+    owner = np.searchsorted(st.s_raw, cuts_raw, "left")
+    owner[0], owner[-1] = 0, len(P)
+    chord = np.diff(cut_wxy, axis=0)
+    chord_len = np.hypot(chord[:, 0], chord[:, 1])
+    headings = np.degrees(np.arctan2(chord[:, 1], chord[:, 0]))
+    # samples of S strictly inside each (cut_k, cut_k+1), and the turning at them
+    lo = np.searchsorted(st.s_px, cuts_px[:-1] + 1e-9, side="right")
+    hi = np.maximum(np.searchsorted(st.s_px, cuts_px[1:] - 1e-9, side="left"), lo)
+    turn_cum = np.concatenate([[0.0], np.cumsum(vertex_turning(st.S))])
+    lengths_px = np.diff(cuts_px)
+    curvature = np.divide(turn_cum[hi] - turn_cum[lo], lengths_px, out=np.zeros(len(lengths_px)),
+                          where=lengths_px > 0)
+    lengths_w = np.diff(cuts_w)
+    # bounding boxes of every segment at once (inner samples and both cuts): normalisation
+    S_pad = np.vstack([st.S, st.S[-1:]])  # reduceat needs an index past the last sample
+    pairs = np.column_stack([lo, hi]).ravel()
+    has_inner = (hi > lo)[:, None]
+    big = np.inf
+    box_lo = np.minimum(np.minimum(cut_xy[:-1], cut_xy[1:]),
+                        np.where(has_inner, np.minimum.reduceat(S_pad, pairs)[::2], big))
+    box_hi = np.maximum(np.maximum(cut_xy[:-1], cut_xy[1:]),
+                        np.where(has_inner, np.maximum.reduceat(S_pad, pairs)[::2], -big))
+    center = (box_lo + box_hi) / 2
+    half = np.max(box_hi - box_lo, axis=1) / 2
+    scale = np.divide(1.0, half, out=np.zeros(len(half)), where=half > 0)[:, None]
+    start_n = np.clip((cut_xy[:-1] - center) * scale, -1, 1).tolist()
+    end_n = np.clip((cut_xy[1:] - center) * scale, -1, 1).tolist()
+    start_xy, end_xy = cut_xy[:-1].tolist(), cut_xy[1:].tolist()
+    # headings: a degenerate chord keeps the previous segment's; the first of a stroke
+    # arrives aligned with its own chord (the approach turns the robot onto it)
+    head = headings.tolist()
+    for k in range(len(head)):
+        if chord_len[k] <= 0:
+            head[k] = head[k - 1] if k > 0 else 0.0
+    head_in = [head[0], *head[:-1]]
+    dpsi = [wrap_deg(h - hi_) for h, hi_ in zip(head, head_in, strict=True)]
+    lo_l, hi_l, own = lo.tolist(), hi.tolist(), owner.tolist()
+    len_px, len_w, curv = lengths_px.tolist(), lengths_w.tolist(), curvature.tolist()
+    G, T, metric = st.G, c.T, st.G is not None
+    out: list[Segment] = []
+    for k, (_, _, reason) in enumerate(intervals):
+        poly = np.concatenate((cut_xy[k:k + 1], st.S[lo_l[k]:hi_l[k]], cut_xy[k + 1:k + 2]))
+        ground = None if G is None else np.concatenate((cut_wxy[k:k + 1], G[lo_l[k]:hi_l[k]],
+                                                        cut_wxy[k + 1:k + 2]))
+        kps = (Keypoint("start", tuple(start_xy[k]), tuple(start_n[k])),
+               Keypoint("end", tuple(end_xy[k]), tuple(end_n[k])))
+        i0, i1 = own[k], own[k + 1]
+        out.append(Segment(
+            index=c.first_index + k, stroke=c.si, start=i0, stop=i1, points=P[i0:i1], polyline=poly,
+            ground=ground, length_px=len_px[k],
+            length_m=len_w[k] if metric else None, heading_deg=head[k], heading_in_deg=head_in[k],
+            dpsi_deg=dpsi[k], mean_curvature=curv[k], corners=int(reason == "corner"), cut=reason,
+            is_closed=False, is_area=False, is_path=True, keypoints=kps,
+            t_ms=None if T is None else T[i0:i1], strokes=c.members))
+    return out
 
 
 def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
@@ -333,81 +448,36 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
 
     raw = [np.asarray(s, dtype=float).reshape(-1, 2) for s in sketch.strokes]
     prepared = [prep(P, si) for si, P in enumerate(raw)]
+    def loop(P: np.ndarray) -> pen.Stroke | None:
+        st, closed = prep(P, -1)
+        return st if closed else None
+
     work = pen.assemble_loops(raw, sketch.t_ms, alone=[c for _, c in prepared], join_frac=cfg.join_frac,
-                              closes=lambda P: prep(P, -1)[1])
+                              closes=loop)
     for ws in work:
         si = ws.stroke
         P, T = ws.points, ws.t_ms
-        st, closed = prepared[si] if len(ws.members) == 1 else prep(P, si)
+        if len(ws.members) == 1:
+            st, closed = prepared[si]
+        else:
+            st, closed = ws.form, True  # type: ignore[assignment]
         members = tuple(j for j, _ in ws.members)
         L_px = float(st.s_px[-1])
-        theta = (turning_angles(st.S, st.s_px, st.s_px, window, closed, gap=gap_px)
+        # a noisy pen was smoothed more: its gap and legs grow in proportion
+        grow = st.sigma_px / sigma_px
+        theta = (turning_angles(st.S, st.s_px, st.s_px, window * grow, closed, gap=gap_px * grow)
                  if L_px > 0 else np.zeros(0))
         corners_px = st.s_px[corner_indices(theta, on, off, closed)] if len(theta) else np.zeros(0)
+        ctx = _StrokeCtx(si, members, P, T, st, camera, len(segments))
         if closed:
-            intervals = [(0.0, float(st.s_w[-1]), "stroke_end")]
+            new = [_area_segment(ctx, corners_px, area_min_px2)]
         else:
             intervals = _split_intervals([float(x) for x in st.w_of_px(corners_px)],
                                          float(st.s_w[-1]), l_max)
             if min_len is not None:
                 intervals = _merge_short(intervals, min_len)
-        # Everything per cut at once: positions on S, on the plane, raw arc length, owners.
-        cuts_w = np.array([intervals[0][0], *(b for _, b, _ in intervals)])
-        cuts_px = st.px_of_w(cuts_w)
-        cuts_raw = st.raw_of_px(cuts_px)
-        # Cuts sit on the stroke as drawn (a corner's vertex, not the inside of its rounded
-        # copy), so chords and headings are the drawn ones.
-        cut_xy = interp(cuts_raw, st.s_raw, P, None)
-        cut_wxy = (camera.pixel_to_plane(cut_xy, field_name=f"sketch.strokes[{si}]") if camera is not None
-                   else np.column_stack([cut_xy[:, 0], -cut_xy[:, 1]]))
-        owner = np.searchsorted(st.s_raw, cuts_raw, "left")
-        owner[0], owner[-1] = 0, len(P)
-        chord = np.diff(cut_wxy, axis=0)
-        chord_len = np.hypot(chord[:, 0], chord[:, 1])
-        headings = np.degrees(np.arctan2(chord[:, 1], chord[:, 0]))
-        turn_cum = np.concatenate([[0.0], np.cumsum(vertex_turning(st.S))])
-        prev_heading: float | None = None
-        for k, (_, _, reason) in enumerate(intervals):
-            a, b = float(cuts_px[k]), float(cuts_px[k + 1])
-            if closed:
-                # An area keeps the outline as drawn (smoothing would round off the region
-                # to clean); its corners and closure were measured on the smoothed form.
-                poly = P if np.hypot(*(P[-1] - P[0])) <= 1e-9 else np.vstack([P, P[:1]])
-                ground = None if camera is None else camera.pixel_to_plane(
-                    poly, field_name=f"sketch.strokes[{si}]")
-            else:
-                poly = _slice(st.S, st.s_px, a, b, cut_xy[k], cut_xy[k + 1])
-                ground = None if st.G is None else _slice(st.G, st.s_px, a, b, cut_wxy[k], cut_wxy[k + 1])
-            heading = float(headings[k]) if chord_len[k] > 0 else (prev_heading or 0.0)
-            # The approach to a stroke aligns the robot with its first segment, so that
-            # segment turns by nothing; later ones turn from the previous chord.
-            heading_in = heading if prev_heading is None else prev_heading
-            area_corners = corners_px if closed else np.zeros(0)
-            seg_corners = len(area_corners) if closed else int(reason == "corner")
-            total_corners += seg_corners
-            is_area = closed and area_px(poly) >= area_min_px2
-            length_px = b - a if not closed else float(arclength(poly)[-1])
-            i_a = int(np.searchsorted(st.s_px, a, "right"))
-            i_b = max(i_a, int(np.searchsorted(st.s_px, b, "left")))
-            turning = float(turn_cum[i_b] - turn_cum[i_a])  # at the samples inside (a, b)
-            normed, center, scale = normalize(poly)
-            kp_xy = np.vstack([poly[:1], st.at_px(area_corners), poly[-1:]])
-            kp_norm = np.clip((kp_xy - center) * scale, -1, 1)
-            corner: list[KeypointType] = ["corner"] * len(area_corners)
-            types: list[KeypointType] = ["start", *corner, "end"]
-            kps = tuple(Keypoint(t, (float(x), float(y)), (float(nx), float(ny)))
-                        for t, (x, y), (nx, ny) in zip(types, kp_xy, kp_norm, strict=True))
-            i0, i1 = int(owner[k]), int(owner[k + 1])
-            segments.append(Segment(
-                index=len(segments), stroke=si, start=i0, stop=i1, points=P[i0:i1],
-                polyline=poly, normalized=normed, ground=ground, length_px=length_px,
-                length_m=None if ground is None else float(cuts_w[k + 1] - cuts_w[k]) if not closed
-                else float(arclength(ground)[-1]),
-                heading_deg=heading, heading_in_deg=heading_in,
-                dpsi_deg=0.0 if closed else wrap_deg(heading - heading_in),
-                mean_curvature=turning / length_px if length_px > 0 else 0.0, corners=seg_corners,
-                cut=reason, is_closed=closed, is_area=is_area, is_path=not is_area, keypoints=kps,
-                t_ms=None if T is None else T[i0:i1], strokes=members))
-            prev_heading = heading
+            new = _path_segments(ctx, intervals)
+        total_corners += sum(x.corners for x in new)
+        segments.extend(new)
     return Segmentation(tuple(segments), total_corners, length_category(total_corners),
                         camera is not None, l_max_px, sketch.width, sketch.height)
