@@ -36,7 +36,7 @@ def is_closed(P: np.ndarray, close_gap_frac: float, loop_area_frac: float) -> bo
     if L <= 0:
         return False
     gap = float(np.hypot(*(P[-1] - P[0])))
-    return gap <= close_gap_frac * L and area_px(P) >= loop_area_frac * L * L
+    return gap <= close_gap_frac * L and area_px(P) >= loop_area_frac * L * L  # area only if needed
 
 
 @dataclass
@@ -115,7 +115,8 @@ def _smooth_passes(P: np.ndarray, s_raw: np.ndarray, step_px: float, sigma_px: f
         L_before = float(s[-1])
         R, S, s, u = _resample_smooth(S, s, u, step_px, sigma_px, keep_resampled=True)
         if k == 0 and len(R) == len(S):
-            noise = float(np.median(np.hypot(*(R - S).T))) / 1.18
+            d = np.abs((R[:, 0] - S[:, 0]) + 1j * (R[:, 1] - S[:, 1]))
+            noise = float(np.partition(d, len(d) // 2)[len(d) // 2]) / 1.18  # the median
         if s[-1] > 0.9 * L_before:
             break
     return S, s, u, noise
@@ -168,7 +169,8 @@ LOOKAHEAD_STROKES = 8  # a loop's pieces are drawn one after another, not across
 
 
 def assemble_loops(strokes: Sequence[np.ndarray], t_ms: Sequence[np.ndarray] | None, *, alone: Sequence[bool],
-                   join_frac: float, closes: Callable[[np.ndarray], object | None]) -> list[WorkStroke]:
+                   join_frac: float,
+                   closes: Callable[[np.ndarray, list[tuple[int, bool]]], object | None]) -> list[WorkStroke]:
     """Join strokes whose ends meet into closed loops; leave every other stroke alone.
 
     From each stroke not yet used (and not closed by itself), a chain grows at its tail by
@@ -182,8 +184,9 @@ def assemble_loops(strokes: Sequence[np.ndarray], t_ms: Sequence[np.ndarray] | N
         t_ms: Their timestamps, if any.
         alone: Which strokes are closed by themselves (never joined).
         join_frac: How near two ends must be, as a fraction of the chain's size.
-        closes: Whether a joined polyline is a loop (the segmenter's own closure test):
-            None if not, else anything worth keeping (the segmenter's prepared form).
+        closes: Whether a joined polyline (and the chain it joins) is a loop, by the
+            segmenter's own closure test: None if not, else anything worth keeping (the
+            segmenter's prepared form).
 
     Returns:
         The work strokes in drawing order (a loop at the place of its first stroke).
@@ -224,7 +227,7 @@ def assemble_loops(strokes: Sequence[np.ndarray], t_ms: Sequence[np.ndarray] | N
 
 
 def _grow(strokes: Sequence[np.ndarray], i: int, used: list[bool], alone: Sequence[bool], join_frac: float,
-          closes: Callable[[np.ndarray], object | None], box: np.ndarray,
+          closes: Callable[[np.ndarray, list[tuple[int, bool]]], object | None], box: np.ndarray,
           ends: np.ndarray) -> tuple[list[tuple[int, bool]], object] | None:
     head, tail = ends[i, 0], ends[i, 1]
     lo, hi = box[i, 0], box[i, 1]
@@ -248,6 +251,6 @@ def _grow(strokes: Sequence[np.ndarray], i: int, used: list[bool], alone: Sequen
         tail = ends[j, 0 if rev else 1]
         if float(np.hypot(*(tail - head))) <= join_frac * float(np.hypot(*(hi - lo))):
             pts = np.vstack([strokes[k][::-1] if r else strokes[k] for k, r in chain])
-            form = closes(np.asarray(pts, float))
+            form = closes(np.asarray(pts, float), chain)
             return None if form is None else (chain, form)
     return None

@@ -161,10 +161,21 @@ def corner_indices(theta: np.ndarray, on_deg: float, off_deg: float, closed: boo
         return []
     edges = np.diff(np.concatenate([[0], above.astype(np.int8), [0]]))
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    runs = [np.arange(a, b) for a, b in zip(starts, stops, strict=True)]
-    if closed and len(runs) > 1 and runs[0][0] == 0 and runs[-1][-1] == len(theta) - 1:
-        runs = [np.concatenate([runs[-1], runs[0]]), *runs[1:-1]]  # a corner at the seam
-    return sorted(int(r[np.argmax(theta[r])]) for r in runs if theta[r].max() >= on_deg)
+    peaks = np.maximum.reduceat(theta, starts)  # the largest angle of each run, all at once
+    seam = closed and len(starts) > 1 and starts[0] == 0 and stops[-1] == len(theta)
+    out = []
+    for j in np.flatnonzero(peaks >= on_deg).tolist() if not seam else range(len(starts)):
+        if seam and j == 0:
+            continue  # the run across the seam is the last one, joined with the first
+        a, b = int(starts[j]), int(stops[j])
+        if seam and j == len(starts) - 1:  # a corner at the seam
+            r = np.concatenate([np.arange(a, b), np.arange(0, int(stops[0]))])
+            if theta[r].max() >= on_deg:
+                out.append(int(r[np.argmax(theta[r])]))
+            continue
+        if peaks[j] >= on_deg:
+            out.append(a + int(np.argmax(theta[a:b])))
+    return sorted(out)
 
 
 def chord_heading_deg(a: np.ndarray, b: np.ndarray) -> float:

@@ -32,7 +32,6 @@ from anyuser.polyline import (
     arclength,
     area_px,
     corner_indices,
-    interp,
     normalize,
     turning_angles,
     vertex_turning,
@@ -343,7 +342,8 @@ def _path_segments(c: _StrokeCtx, intervals: list[tuple[float, float, str]]) -> 
     cuts_raw = st.raw_of_px(cuts_px)
     # Cuts sit on the stroke as drawn (a corner's vertex, not the inside of its rounded
     # copy), so chords and headings are the drawn ones.
-    cut_xy = interp(cuts_raw, st.s_raw, P, None)
+    z = np.interp(cuts_raw, st.s_raw, P[:, 0] + 1j * P[:, 1])
+    cut_xy = np.column_stack((z.real, z.imag))
     cut_wxy = (camera.pixel_to_plane(cut_xy, field_name=f"sketch.strokes[{c.si}]") if camera is not None
                else np.column_stack([cut_xy[:, 0], -cut_xy[:, 1]]))
     owner = np.searchsorted(st.s_raw, cuts_raw, "left")
@@ -448,8 +448,12 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
 
     raw = [np.asarray(s, dtype=float).reshape(-1, 2) for s in sketch.strokes]
     prepared = [prep(P, si) for si, P in enumerate(raw)]
-    def loop(P: np.ndarray) -> pen.Stroke | None:
-        st, closed = prep(P, -1)
+    def loop(P: np.ndarray, chain: list[tuple[int, bool]]) -> pen.Stroke | None:
+        # cheap first: the pieces' own smoothed forms, joined, must close; then the real thing
+        joined = np.vstack([prepared[j][0].S[::-1] if rev else prepared[j][0].S for j, rev in chain])
+        if not pen.is_closed(joined, cfg.close_gap_frac, cfg.loop_area_frac):
+            return None
+        st, closed = prep(P, chain[0][0])
         return st if closed else None
 
     work = pen.assemble_loops(raw, sketch.t_ms, alone=[c for _, c in prepared], join_frac=cfg.join_frac,

@@ -1,6 +1,10 @@
-"""Segmentation throughput. Prints figures; asserts nothing.
+"""Segmentation throughput, today's segmenter beside the one before the resolution-relative
+form (bench/segment_v0.py, commit 54e601b), in the same run. Prints figures; asserts nothing.
 
     .venv/bin/python bench/segment.py
+
+Targets (issue 10): the 64 × 10 000-point job maximum and the 100 000-point stroke at
+≥ 2 × 10⁶ points/s, a typical sketch (8 strokes × 300 points) in ≤ 3 ms.
 """
 
 from __future__ import annotations
@@ -9,6 +13,7 @@ import statistics
 import time
 
 import numpy as np
+import segment_v0
 
 from anyuser.camera import CameraModel
 from anyuser.sketch import Sketch, segment_sketch
@@ -36,7 +41,8 @@ def timeit(fn, repeat: int = 5) -> tuple[float, float]:
 def main() -> None:
     w, h = 1920, 1080
     cam = CameraModel.look_at((2.0, 2.0, 3.0), (2.0, 2.0, 0.0), width=w, height=h, hfov_deg=70)
-    print(f"{'case':<42} {'points':>8} {'segments':>9} {'median':>9} {'best':>9} {'Mpts/s':>8}")
+    print(f"{'case':<42} {'points':>8} {'segments':>9} {'median':>9} {'best':>9} {'Mpts/s':>8}"
+          f"   {'before: segs':>12} {'median':>9} {'Mpts/s':>7}")
     cases = [
         ("100 000-point stroke, pixel proxy", Sketch(w, h, (random_walk(100_000, w, h),)), None),
         ("100 000-point stroke, metric (camera)", Sketch(w, h, (random_walk(100_000, w, h),)), cam),
@@ -46,11 +52,15 @@ def main() -> None:
             random_walk(10_000, w, h, seed=s) for s in range(64))), None),
     ]
     for name, sk, camera in cases:
+        repeat = 3 if sk.n_points > 200_000 else 11
         res = segment_sketch(sk, camera=camera)
-        med, best = timeit(lambda sk=sk, camera=camera: segment_sketch(sk, camera=camera),
-                           repeat=3 if sk.n_points > 200_000 else 5)
+        med, best = timeit(lambda sk=sk, camera=camera: segment_sketch(sk, camera=camera), repeat=repeat)
+        old = segment_v0.segment_sketch(sk, camera=camera)
+        med0, _ = timeit(lambda sk=sk, camera=camera: segment_v0.segment_sketch(sk, camera=camera),
+                         repeat=repeat)
         print(f"{name:<42} {sk.n_points:>8} {len(res.segments):>9} {med * 1e3:>7.1f}ms "
-              f"{best * 1e3:>7.1f}ms {sk.n_points / med / 1e6:>8.2f}")
+              f"{best * 1e3:>7.1f}ms {sk.n_points / med / 1e6:>8.2f}   {len(old.segments):>12} "
+              f"{med0 * 1e3:>7.1f}ms {sk.n_points / med0 / 1e6:>7.2f}")
 
 
 if __name__ == "__main__":
