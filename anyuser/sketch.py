@@ -21,12 +21,13 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
 
-from anyuser import pen
+from anyuser import arrowhead, pen
+from anyuser.arrowhead import Arrowhead
 from anyuser.camera import CameraModel
 from anyuser.polyline import (
     arclength,
@@ -171,6 +172,8 @@ class Segment:
         strokes: The input strokes the segment is drawn from: its own, or every piece of
             a loop drawn in several strokes (``stroke`` is the first; the points follow
             the loop, a piece drawn the other way round reversed).
+        arrowhead: The arrowhead that ends this path, on its last segment (its barbs are
+            not segments: an arrowhead is a direction mark, not a place to go).
     """
 
     index: int
@@ -194,6 +197,7 @@ class Segment:
     keypoints: tuple[Keypoint, ...]
     t_ms: np.ndarray | None = None
     strokes: tuple[int, ...] = ()
+    arrowhead: Arrowhead | None = None
 
     @functools.cached_property
     def normalized(self) -> np.ndarray:
@@ -213,6 +217,7 @@ class Segment:
             "is_path": self.is_path,
             "keypoints": [{"type": k.type, "xy": [round(k.xy[0], 2), round(k.xy[1], 2)]}
                           for k in self.keypoints],
+            **({"arrowhead": self.arrowhead.to_dict()} if self.arrowhead is not None else {}),
         }
 
 
@@ -226,6 +231,7 @@ class Segmentation:
         length_category: ``short`` (≤ 2 corners), ``medium`` (3–5) or ``long`` (≥ 6).
         metric: Whether lengths are metric (a camera was given).
         l_max_px: The pixel proxy of L_max used (None in metric mode).
+        arrowheads: The arrowheads that end paths (each also on its path's last segment).
     """
 
     segments: tuple[Segment, ...]
@@ -235,6 +241,7 @@ class Segmentation:
     l_max_px: float | None
     width: int
     height: int
+    arrowheads: tuple[Arrowhead, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {"corners": self.corners, "length_category": self.length_category,
@@ -458,7 +465,20 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
 
     work = pen.assemble_loops(raw, sketch.t_ms, alone=[c for _, c in prepared], join_frac=cfg.join_frac,
                               closes=loop)
-    for ws in work:
+    def corners_of(st: pen.Stroke, closed: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Corner positions (arc length on S) and the turning angle at every sample."""
+        # a noisy pen was smoothed more: its gap and legs grow in proportion
+        grow = st.sigma_px / sigma_px
+        if st.s_px[-1] <= 0:
+            return np.zeros(0), np.zeros(len(st.S))
+        theta = turning_angles(st.S, st.s_px, st.s_px, window * grow, closed, gap=gap_px * grow)
+        return st.s_px[corner_indices(theta, on, off, closed)], theta
+
+    heads: list[Arrowhead] = []
+    taken: set[int] = set()  # work strokes that are another path's arrowhead
+    for wi, ws in enumerate(work):
+        if wi in taken:
+            continue
         si = ws.stroke
         P, T = ws.points, ws.t_ms
         if len(ws.members) == 1:
@@ -466,12 +486,30 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         else:
             st, closed = ws.form, True  # type: ignore[assignment]
         members = tuple(j for j, _ in ws.members)
-        L_px = float(st.s_px[-1])
-        # a noisy pen was smoothed more: its gap and legs grow in proportion
-        grow = st.sigma_px / sigma_px
-        theta = (turning_angles(st.S, st.s_px, st.s_px, window * grow, closed, gap=gap_px * grow)
-                 if L_px > 0 else np.zeros(0))
-        corners_px = st.s_px[corner_indices(theta, on, off, closed)] if len(theta) else np.zeros(0)
+        corners_px, _ = corners_of(st, closed)
+        head = None
+        if not closed and len(P) > 2:
+            hook = arrowhead.hook_in_stroke(P, st.s_raw, st.S, st.s_px, st.u, diag)
+            if hook is not None:  # the path ends at the tip; the barbs after it are the arrowhead
+                k, d, barbs = hook
+                cut = k + 1  # the path keeps the tip; the arrowhead owns what follows
+                head = Arrowhead((float(P[k, 0]), float(P[k, 1])), (float(d[0]), float(d[1])), barbs, "hook",
+                                 (si,), start=cut)
+                P, T = P[:cut], None if T is None else T[:cut]
+                st, closed = prep(P, si)
+                corners_px, _ = corners_of(st, closed)
+            else:
+                nxt = [j for j in (wi + 1, wi + 2) if j < len(work) and len(work[j].members) == 1
+                       and not prepared[work[j].stroke][1]]
+                shaft = arrowhead.shaft_direction(st.S, st.s_px, float(st.s_px[-1]), diag)
+                found = None if shaft is None else arrowhead.barb_strokes(
+                    P[-1], shaft, float(st.s_px[-1]), [work[j].points for j in nxt], diag)
+                if found is not None and shaft is not None:
+                    n, barbs = found
+                    taken.update(nxt[:n])
+                    head = Arrowhead((float(P[-1, 0]), float(P[-1, 1])), (float(shaft[0]), float(shaft[1])),
+                                     barbs, "stroke" if n == 1 else "strokes",
+                                     tuple(work[j].stroke for j in nxt[:n]))
         ctx = _StrokeCtx(si, members, P, T, st, camera, len(segments))
         if closed:
             new = [_area_segment(ctx, corners_px, area_min_px2)]
@@ -481,7 +519,21 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
             if min_len is not None:
                 intervals = _merge_short(intervals, min_len)
             new = _path_segments(ctx, intervals)
+        if head is not None:
+            head = replace(head, heading_deg=_heading_of(head, camera, si))
+            new[-1] = replace(new[-1], arrowhead=head)
+            heads.append(head)
         total_corners += sum(x.corners for x in new)
         segments.extend(new)
     return Segmentation(tuple(segments), total_corners, length_category(total_corners),
-                        camera is not None, l_max_px, sketch.width, sketch.height)
+                        camera is not None, l_max_px, sketch.width, sketch.height, tuple(heads))
+
+
+def _heading_of(head: Arrowhead, camera: CameraModel | None, si: int) -> float:
+    """The arrow's heading in the work frame (on the plane with a camera, else image y up)."""
+    tip = np.array(head.tip)
+    back = tip - 5.0 * np.array(head.direction)
+    if camera is not None:
+        a, b = camera.pixel_to_plane(np.vstack([back, tip]), field_name=f"sketch.strokes[{si}]")
+        return math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
+    return math.degrees(math.atan2(-head.direction[1], head.direction[0]))

@@ -171,18 +171,22 @@ def test_properties_partition_order_normalisation_determinism(strokes):
     assert r1.to_dict() == r2.to_dict()  # deterministic
     # every input point in exactly one segment, in order (a loop drawn in several strokes
     # owns them all, along the loop)
+    # (or to the arrowhead that ends a path: the rest of a hooked stroke, or whole strokes)
     groups: dict[tuple[int, ...], list] = {}
     for s in r1.segments:
         groups.setdefault(s.strokes, []).append(s)
-    assert sorted(i for g in groups for i in g) == list(range(len(strokes)))
+    barb_strokes = {i for h in r1.arrowheads if h.style != "hook" for i in h.strokes}
+    assert sorted([*(i for g in groups for i in g), *barb_strokes]) == list(range(len(strokes)))
+    hooked = {h.strokes[0]: h.start for h in r1.arrowheads if h.style == "hook"}
     for members, mine in groups.items():
         assert mine[0].start == 0 and mine[0].stroke == members[0]
         for a, b in itertools.pairwise(mine):
             assert a.stop == b.start
         owned = np.vstack([s.points for s in mine if len(s.points)])
         if len(members) == 1:
-            assert mine[-1].stop == len(strokes[members[0]])
-            assert np.array_equal(owned, np.asarray(strokes[members[0]], float))
+            end = hooked.get(members[0], len(strokes[members[0]]))
+            assert mine[-1].stop == end
+            assert np.array_equal(owned, np.asarray(strokes[members[0]], float)[:end])
         else:
             assert len(mine) == 1 and mine[0].is_closed
             pieces = [np.asarray(strokes[i], float) for i in members]
