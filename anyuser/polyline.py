@@ -151,10 +151,15 @@ def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,
     return np.where(ok, ang, 0.0)
 
 
-def corner_indices(theta: np.ndarray, on_deg: float, off_deg: float, closed: bool) -> list[int]:
+def corner_indices(theta: np.ndarray, on_deg: float, off_deg: float, closed: bool,
+                   prominence_deg: float | None = None) -> list[int]:
     """Hysteresis corner picking: one corner per run of angles ≥ off that reaches ≥ on.
 
-    Returns the index of the largest angle of each such run, sorted.
+    Returns the index of the largest angle of each such run, sorted. With
+    ``prominence_deg``, a run holds several corners where it has several peaks ≥ on
+    separated by valleys at least that much below the lower of two neighbouring peaks: two
+    real corners close together (a short side) stay two, while an angle hovering about
+    ``on`` still gives one.
     """
     above = theta >= off_deg
     if not above.any():
@@ -163,19 +168,41 @@ def corner_indices(theta: np.ndarray, on_deg: float, off_deg: float, closed: boo
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     peaks = np.maximum.reduceat(theta, starts)  # the largest angle of each run, all at once
     seam = closed and len(starts) > 1 and starts[0] == 0 and stops[-1] == len(theta)
-    out = []
-    for j in np.flatnonzero(peaks >= on_deg).tolist() if not seam else range(len(starts)):
+    runs: list[np.ndarray] = []
+    for j in range(len(starts)):
         if seam and j == 0:
             continue  # the run across the seam is the last one, joined with the first
         a, b = int(starts[j]), int(stops[j])
         if seam and j == len(starts) - 1:  # a corner at the seam
             r = np.concatenate([np.arange(a, b), np.arange(0, int(stops[0]))])
             if theta[r].max() >= on_deg:
-                out.append(int(r[np.argmax(theta[r])]))
-            continue
-        if peaks[j] >= on_deg:
-            out.append(a + int(np.argmax(theta[a:b])))
+                runs.append(r)
+        elif peaks[j] >= on_deg:
+            runs.append(np.arange(a, b))
+    out: list[int] = []
+    for r in runs:
+        out.extend(int(r[i]) for i in _peaks(theta[r], on_deg, prominence_deg))
     return sorted(out)
+
+
+def _peaks(t: np.ndarray, on_deg: float, prominence_deg: float | None) -> list[int]:
+    """The corners of one run: its largest angle, or its prominent peaks."""
+    best = [int(np.argmax(t))]
+    if prominence_deg is None or len(t) < 3:
+        return best
+    interior = (t[1:-1] >= t[:-2]) & (t[1:-1] > t[2:]) & (t[1:-1] >= on_deg)
+    cand = (np.flatnonzero(interior) + 1).tolist()
+    if len(cand) < 2:
+        return best
+    kept = [cand[0]]
+    for p in cand[1:]:
+        q = kept[-1]
+        valley = float(t[q:p + 1].min())
+        if min(t[q], t[p]) - valley >= prominence_deg:
+            kept.append(p)
+        elif t[p] > t[q]:
+            kept[-1] = p  # not separated: the larger peak of the two is the corner
+    return kept
 
 
 def chord_heading_deg(a: np.ndarray, b: np.ndarray) -> float:

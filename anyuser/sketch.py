@@ -105,6 +105,9 @@ class SegmentationConfig:
             large angle.
         l_max_m: Longest segment on the ground, metres (metric mode).
         kappa: Pixel proxy: L_max_px = kappa * sqrt(H² + W²) (no camera).
+        prominence_deg: Within one hysteresis run, peaks of turning separated by a valley
+            this much below both are separate corners (two corners of a short side), while
+            an angle hovering about theta_turn stays one corner (θ_turn / 2).
         join_frac: Strokes whose ends are this near (a fraction of their joined size) and
             that together close a loop are one closed stroke.
         merge_short_m: If set, merge segments shorter than this on the ground (0.20 in the
@@ -123,6 +126,7 @@ class SegmentationConfig:
     gap_frac: float = 0.015
     min_smooth_px: float = 2.0
     join_frac: float = 0.15
+    prominence_deg: float = 15.0
     l_max_m: float = 0.5
     kappa: float = 0.08
     merge_short_m: float | None = None
@@ -472,7 +476,7 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         if st.s_px[-1] <= 0:
             return np.zeros(0), np.zeros(len(st.S))
         theta = turning_angles(st.S, st.s_px, st.s_px, window * grow, closed, gap=gap_px * grow)
-        return st.s_px[corner_indices(theta, on, off, closed)], theta
+        return st.s_px[corner_indices(theta, on, off, closed, cfg.prominence_deg)], theta
 
     heads: list[Arrowhead] = []
     taken: set[int] = set()  # work strokes that are another path's arrowhead

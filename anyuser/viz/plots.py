@@ -64,6 +64,12 @@ def plan_overlay(plan: Any, image: Any = None, *, path: str | Path | None = None
             draw.ellipse((x - r, y - r, x + r, y + r), fill=_KP[k.type], outline=(0, 0, 0))
         x, y = s.polyline[len(s.polyline) // 2]
         draw.text((float(x) + r, float(y) + r), str(s.index), fill=(0, 0, 0))
+    for head in getattr(seg, "arrowheads", ()):
+        # a direction mark, not a place to go: drawn as a filled arrowhead at the path's end
+        tip = head.tip
+        draw.polygon([head.barbs[0], tip, head.barbs[1]], fill=(20, 20, 20, 200))
+        for b in head.barbs:
+            draw.line([b, tip], fill=(20, 20, 20, 255), width=max(2, lw // 2))
     used = list(dict.fromkeys(d.macro for d in plan.decisions))
     pad, row = 6, 14
     box_h = pad * 2 + row * len(used)

@@ -230,3 +230,21 @@ def test_a_path_drawn_in_two_strokes_stays_two_paths_in_order():
     assert [s.strokes for s in r.segments] == [(0,)] * sum(s.stroke == 0 for s in r.segments) + \
         [(1,)] * sum(s.stroke == 1 for s in r.segments)
     assert not any(s.is_closed for s in r.segments)
+
+
+def test_two_corners_of_a_short_side_stay_two():
+    # a 95 × 60 px rectangle on a 640 × 480 photo: the turning between the two corners of a
+    # short side never falls below theta_turn − 5°, but it drops far below both peaks
+    rect = densify([(260, 157), (355, 157), (355, 217), (260, 217), (260, 158)], 3.0)
+    r = segment_sketch(Sketch.from_points(640, 480, [rect]))
+    assert r.corners == 4 and r.segments[0].is_area
+    assert segment_sketch(Sketch.from_points(640, 480, [rect]),
+                          SegmentationConfig(prominence_deg=None)).corners < 4  # type: ignore[arg-type]
+
+
+def test_corner_indices_split_prominent_peaks_only():
+    theta = np.array([0.0, 40.0, 90.0, 40.0, 28.0, 45.0, 85.0, 40.0, 0.0])
+    assert corner_indices(theta, 30.0, 25.0, closed=False) == [2]  # one hysteresis run
+    assert corner_indices(theta, 30.0, 25.0, closed=False, prominence_deg=15.0) == [2, 6]
+    hover = np.array([0.0, 31.0, 28.0, 32.0, 27.0, 31.5, 0.0])  # hovering about theta_turn
+    assert corner_indices(hover, 30.0, 25.0, closed=False, prominence_deg=15.0) == [3]

@@ -39,7 +39,8 @@ MAX_BODY = 12 * 1024 * 1024
 
 
 def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The plan overlay for a sketch on a photo: segments (px polylines) and their macros."""
+    """The plan overlay for a sketch on a photo: segments (px polylines) and their macros, and
+    the arrowheads that end paths (drawn as direction marks, not driven)."""
     from anyuser.params import ExecutionParams
     from anyuser.pipeline import plan
     from anyuser.viz import macro_color
@@ -54,7 +55,8 @@ def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -
                                                        for u, v in s.polyline],
                           "is_area": s.is_area, "macro": d.macro, "confidence": round(d.confidence, 3),
                           "color": "rgb({},{},{})".format(*macro_color(d.macro))}
-                         for s, d in zip(p.segmentation.segments, p.decisions, strict=True)]}
+                         for s, d in zip(p.segmentation.segments, p.decisions, strict=True)],
+            "arrowheads": [h.to_dict() for h in p.segmentation.arrowheads]}
 
 
 class TabletServer:

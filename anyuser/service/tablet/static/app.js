@@ -89,6 +89,11 @@ function redraw() {
   const dpr = window.devicePixelRatio || 1;
   if (st.plan) {
     for (const seg of st.plan.segments) line(seg.points, seg.color, 7 * dpr);
+    for (const h of st.plan.arrowheads || []) {  // a direction mark: a filled head at the path's end
+      g.fillStyle = "rgba(20,20,20,.85)"; g.beginPath();
+      [h.barbs[0], h.tip, h.barbs[1]].forEach(([x, y], i) => (i ? g.lineTo(x * s, y * s) : g.moveTo(x * s, y * s)));
+      g.closePath(); g.fill();
+    }
   } else {
     for (const pts of st.strokes) line(pts, "rgba(255,255,255,.9)", 5 * dpr);
   }
