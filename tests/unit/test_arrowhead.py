@@ -82,7 +82,7 @@ def test_a_zigzag_continuing_is_not_an_arrowhead():
 
 
 def test_strokes_far_from_the_end_are_not_barbs():
-    strokes, tip, d = arrow("caret", barb=40.0)
+    strokes, _, _ = arrow("caret", barb=40.0)
     strokes[1] = strokes[1] + np.array([0.0, 200.0])  # the caret drawn elsewhere
     r = segment_sketch(Sketch.from_points(1000, 800, strokes))
     assert r.arrowheads == () and {s.stroke for s in r.segments} == {0, 1}
