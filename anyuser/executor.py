@@ -178,7 +178,7 @@ class Executor:
         self.policy = policy
         self.catalog = catalog
         self.params = params or ExecutionParams()
-        self.keepouts = tuple(keepouts)
+        self.keepouts = self._given_keepouts = tuple(keepouts)
         self._on_event = on_event
         self._macros: dict[str, Macro] = {}
         self._turns = catalog.turns()  # once per job, not per segment
@@ -218,6 +218,10 @@ class Executor:
         outcomes: list[SegmentOutcome] = []
         n = len(segmentation.segments)
         status = "completed"
+        # the user's keep-outs join the robot's: coverage never enters them, paths never cross
+        drawn = [shapely.Polygon(k.ground).buffer(0) for k in segmentation.keepouts if k.ground is not None]
+        self.keepouts = (*self._given_keepouts, *drawn)
+        no_go = shapely.union_all(drawn) if drawn else None
         try:
             stopped_at: SegmentOutcome | None = None  # a macro said the base cannot go on
             for seg in segmentation.segments:
@@ -227,6 +231,10 @@ class Executor:
                     stopped_at = None
                 if stopped_at is not None and seg.is_path:
                     outcomes.append(self._skip(seg, stopped_at))
+                    continue
+                if seg.is_path and no_go is not None and (k := self._crossed(seg, no_go)) is not None:
+                    outcomes.append(k)
+                    stopped_at = k  # the rest of this stroke lies beyond the keep-out
                     continue
                 if seg.is_path and first:
                     self._approach(seg)
@@ -250,10 +258,30 @@ class Executor:
         n = len(self.robot.trajectory)
         rec = SegmentOutcome(
             index=seg.index, macro="none", confidence=1.0, rule=f"after {at.macro}",
-            status="skipped", detail=f"past the obstacle of segment {at.index}, which the base "
-                                     f"cannot pass under ({at.status})",
+            status="skipped",
+            detail=(f"past the keep-out segment {at.index} would enter" if at.status == "keepout"
+                    else f"past the obstacle of segment {at.index}, which the base cannot pass under "
+                         f"({at.status})"),
             start_pose=pose, end_pose=pose, success=at.status == "completed", adherent=True,
             trajectory_range=(n, n))
+        self._emit({"type": "segment_finished", "index": seg.index, "status": rec.status,
+                    "success": rec.success, "adherent": rec.adherent})
+        return rec
+
+    def _crossed(self, seg: Segment, no_go: Any) -> SegmentOutcome | None:
+        """A path segment that enters a keep-out the user drew is not driven: refused, with
+        where it would have entered."""
+        line = shapely.LineString(require_ground(seg))
+        if not line.intersects(no_go):
+            return None
+        inside = line.intersection(no_go)
+        at = shapely.get_coordinates(inside)[0].round(3).tolist() if not inside.is_empty else None
+        pose = self.robot.pose().to_list()
+        n = len(self.robot.trajectory)
+        rec = SegmentOutcome(
+            index=seg.index, macro="none", confidence=1.0, rule="keepout", status="keepout",
+            detail=f"the path enters a keep-out the user drew at {at}; not driven", start_pose=pose,
+            end_pose=pose, success=False, adherent=False, trajectory_range=(n, n))
         self._emit({"type": "segment_finished", "index": seg.index, "status": rec.status,
                     "success": rec.success, "adherent": rec.adherent})
         return rec

@@ -22,7 +22,7 @@ import shapely
 from anyuser.camera import CameraModel
 from anyuser.dataset import intents as it
 from anyuser.dataset.language import phrase
-from anyuser.dataset.strokes import StrokeModel, draw
+from anyuser.dataset.strokes import StrokeModel, arrowhead, draw
 from anyuser.errors import AnyuserError
 from anyuser.sim.household import CATEGORIES, plan_household
 from anyuser.sketch import SegmentationConfig, Sketch, segment_sketch
@@ -275,6 +275,7 @@ def make_task(
     # draw it
     model = stroke_model or StrokeModel()
     strokes, times, bounds = [], [], []
+    arrow = None
     if intent.path is not None:
         line = shapely.LineString(intent.path).segmentize(0.05)
         px = cam.plane_to_pixel(np.asarray(line.coords))
@@ -288,6 +289,7 @@ def make_task(
             strokes.append(pts)
             times.append(tt)
             bounds.append(b)
+        arrow = arrowhead(strokes, times, rng, model, diag)
     else:
         assert intent.drawn_region is not None, "an area intent has the region it outlines"
         ring = np.asarray(intent.drawn_region.exterior.coords)[:-1]
@@ -346,6 +348,8 @@ def make_task(
             "corners": seg.corners,
             "intended_corners": intent.corners,
             "noise_bound_px": round(float(max(bounds)), 2),
+            "arrowhead": arrow,
+            "arrowhead_read": bool(seg.arrowheads),
             "objects_in_view": in_view,
             "target": intent.target,
             "intended": {

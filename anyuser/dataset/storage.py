@@ -71,6 +71,8 @@ class Sample(msgspec.Struct):
     segments: list[SegmentLabel]
     image_index: int = -1
     shard: str = ""
+    arrowhead: str | None = None  # the style the path's arrowhead was drawn in, if any
+    arrowhead_read: bool = False  # the segmenter recognised an arrowhead on this sketch
 
 
 class ShardWriter:

@@ -39,6 +39,9 @@ class StrokeModel:
     corner_radius_sigma: float = 0.5
     hook_prob: float = 0.25
     hook_len: float = 0.025
+    arrow_prob: float = 0.2  # paths ending in an arrowhead (hook back, caret, or two strokes)
+    arrow_barb: tuple[float, float] = (0.05, 0.12)  # barb length (of the drawing's diagonal)
+    arrow_spread_deg: tuple[float, float] = (20.0, 45.0)  # barb angle from the shaft
     dt_median_ms: float = 14.0
     dt_sigma: float = 0.45
 
@@ -217,3 +220,53 @@ def corner_radius(strokes: Sequence[np.ndarray], min_turn_deg: float = 45.0) -> 
             else:
                 i += 1
     return out
+
+
+ARROW_STYLES = ("hook", "caret", "two")
+
+
+def arrowhead(strokes: list[np.ndarray], times: list[np.ndarray], rng: np.random.Generator,
+              model: StrokeModel | None = None, diag_px: float | None = None) -> str | None:
+    """Maybe end the last stroke of a path with an arrowhead, as people do: the barbs drawn
+    back from the tip in the same stroke, as a caret stroke, or as two short strokes.
+
+    Appends to ``strokes``/``times`` in place; returns the style drawn (None: no arrowhead).
+    """
+    m = model or StrokeModel()
+    if not strokes or rng.random() >= m.arrow_prob:
+        return None
+    P = strokes[-1]
+    if len(P) < 6:
+        return None
+    diag = diag_px or float(np.linalg.norm(np.ptp(np.vstack(strokes), axis=0))) or 1.0
+    shaft = float(arclength(P)[-1])
+    tip = P[-1]
+    back_i = int(np.searchsorted(arclength(P), shaft - min(0.3 * shaft, 0.15 * diag)))
+    d = tip - P[min(back_i, len(P) - 2)]
+    if float(np.hypot(*d)) <= 1e-9:
+        return None
+    d = d / np.hypot(*d)
+    barb = min(diag * rng.uniform(*m.arrow_barb), 0.3 * shaft)
+    spread = math.radians(rng.uniform(*m.arrow_spread_deg))
+    back = math.atan2(-d[1], -d[0])
+    left = tip + barb * np.array([math.cos(back - spread), math.sin(back - spread)])
+    right = tip + barb * np.array([math.cos(back + spread), math.sin(back + spread)])
+    if rng.random() < 0.5:
+        left, right = right, left  # either barb first
+    quiet = StrokeModel(**{**m.__dict__, "hook_prob": 0.0})
+    style = ARROW_STYLES[int(rng.integers(len(ARROW_STYLES)))]
+    t_end = float(times[-1][-1])
+    if style == "hook":
+        pts, t, _ = draw(np.array([tip, left, tip, right]), rng, quiet, diag)
+        strokes[-1] = np.vstack([P, pts[1:]])
+        times[-1] = np.concatenate([times[-1], t_end + t[1:]])
+        return style
+    lifts = ([np.array([left, tip, right])] if style == "caret"
+             else [np.array([tip, left]), np.array([right, tip])])
+    for line in lifts:
+        pts, t, _ = draw(line, rng, quiet, diag)
+        t_end += float(rng.uniform(150, 400))  # the pen lifts and comes back
+        strokes.append(pts)
+        times.append(t_end + t)
+        t_end = float(times[-1][-1])
+    return style

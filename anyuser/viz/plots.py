@@ -24,6 +24,29 @@ def macro_color(name: str, catalog: Catalog | None = None) -> tuple[int, int, in
     return (80 + h % 120, 80 + (h >> 8) % 120, 80 + (h >> 16) % 120)
 
 
+NO_GO = (214, 48, 49)
+
+
+def _hatched(draw: Any, pts: list[tuple[float, float]], lw: int) -> None:
+    """A keep-out: red outline, light red fill, diagonal hatching clipped to the outline."""
+    import shapely
+
+    if len(pts) < 3:
+        return
+    draw.polygon(pts, fill=(*NO_GO, 45))
+    poly = shapely.Polygon(pts).buffer(0)
+    x0, y0, x1, y1 = poly.bounds
+    step = max(6.0, 2.5 * lw)
+    t = x0 - (y1 - y0)
+    while t < x1:
+        cut = poly.intersection(shapely.LineString([(t, y0), (t + (y1 - y0), y1)]))
+        for g in getattr(cut, "geoms", [cut]):
+            if g.geom_type == "LineString" and not g.is_empty:
+                draw.line(list(g.coords), fill=(*NO_GO, 200), width=max(1, lw // 2))
+        t += step
+    draw.line([*pts, pts[0]], fill=(*NO_GO, 255), width=lw)
+
+
 def plan_overlay(plan: Any, image: Any = None, *, path: str | Path | None = None) -> Any:
     """Draw each segment over the photo in its macro's colour, with keypoints and a legend.
 
@@ -64,6 +87,8 @@ def plan_overlay(plan: Any, image: Any = None, *, path: str | Path | None = None
             draw.ellipse((x - r, y - r, x + r, y + r), fill=_KP[k.type], outline=(0, 0, 0))
         x, y = s.polyline[len(s.polyline) // 2]
         draw.text((float(x) + r, float(y) + r), str(s.index), fill=(0, 0, 0))
+    for k in getattr(seg, "keepouts", ()):
+        _hatched(draw, [tuple(map(float, p)) for p in k.polygon], lw)
     for head in getattr(seg, "arrowheads", ()):
         # a direction mark, not a place to go: drawn as a filled arrowhead at the path's end
         tip = head.tip

@@ -47,12 +47,15 @@ Side = Annotated[int, Meta(ge=1, le=MAX_IMAGE_SIDE_PX)]
 
 
 class SketchMsg(msgspec.Struct, forbid_unknown_fields=True):
-    """``anyuser.sketch/1``: strokes in image pixels, drawing order, optional timestamps."""
+    """``anyuser.sketch/1``: strokes in image pixels, drawing order, optional timestamps, and
+    optionally what each stroke is (``path``, the default; ``area``; ``keepout``: a closed
+    outline the robot must never enter or clean)."""
 
     width: Side
     height: Side
     strokes: Annotated[list[Stroke], Meta(min_length=1, max_length=MAX_STROKES)]
     t_ms: list[list[float]] | None = None
+    kinds: list[Literal["path", "area", "keepout"]] | None = None
     schema: Literal["anyuser.sketch/1"] = "anyuser.sketch/1"
 
 

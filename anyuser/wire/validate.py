@@ -22,7 +22,7 @@ import numpy as np
 from anyuser.camera import CAMERA_SCHEMA, CameraModel
 from anyuser.errors import CameraError, JobError, ValidationError
 from anyuser.params import ExecutionParams
-from anyuser.sketch import SKETCH_SCHEMA, Sketch
+from anyuser.sketch import SKETCH_SCHEMA, SegmentationConfig, Sketch
 from anyuser.wire.messages import (
     ACK_SCHEMA,
     ERROR_SCHEMA,
@@ -200,7 +200,41 @@ def _check_strokes(sk: SketchMsg, prefix: str) -> Sketch:
                 raise JobError("t_ms must have one finite, non-decreasing time per point",
                                code="invalid_value", field=f"{prefix}t_ms[{i}]")
             ts.append(tt)
-    return Sketch(sk.width, sk.height, tuple(strokes), None if ts is None else tuple(ts))
+    kinds = None
+    if sk.kinds is not None:
+        if len(sk.kinds) != len(sk.strokes):
+            raise JobError("kinds needs one entry per stroke", code="invalid_value", field=f"{prefix}kinds")
+        kinds = tuple(sk.kinds)
+        _check_keepouts(strokes, kinds, prefix)
+    return Sketch(sk.width, sk.height, tuple(strokes), None if ts is None else tuple(ts), kinds)
+
+
+def _check_keepouts(strokes: list[np.ndarray], kinds: tuple[str, ...], prefix: str) -> None:
+    """A keep-out is a closed outline, and it may not cover the whole of an area to clean."""
+    import shapely
+
+    from anyuser.pen import is_closed
+
+    cfg = SegmentationConfig()
+    keep = []
+    for i, (P, kind) in enumerate(zip(strokes, kinds, strict=True)):
+        if kind != "keepout":
+            continue
+        if not is_closed(P, cfg.close_gap_frac, cfg.loop_area_frac):
+            raise JobError(f"keep-out stroke {i} is not a closed outline (its end must come back near "
+                           f"its start)", code="keepout_not_closed", field=f"{prefix}strokes[{i}]")
+        keep.append(shapely.Polygon(P).buffer(0))
+    if not keep:
+        return
+    no_go = shapely.union_all(keep)
+    for i, (P, kind) in enumerate(zip(strokes, kinds, strict=True)):
+        if kind == "keepout" or len(P) < 3:
+            continue
+        region = shapely.Polygon(P).buffer(0)
+        if (kind == "area" or is_closed(P, cfg.close_gap_frac, cfg.loop_area_frac)) and region.area > 0 \
+                and no_go.covers(region):
+            raise JobError(f"the keep-outs cover all of area stroke {i}: nothing would be cleaned",
+                           code="keepout_covers_area", field=f"{prefix}kinds")
 
 
 def _schema_check(obj: Any, expected: str, *, required: bool) -> None:

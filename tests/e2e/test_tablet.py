@@ -84,3 +84,42 @@ def test_draw_submit_watch_and_estop_in_headless_chromium(stack):
             expect(page.locator("#resume")).to_be_hidden()
             assert c.state("iiwa")["estopped"] is False
         browser.close()
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (scripts/setup.sh)")
+def test_the_no_go_pen_draws_a_keepout_the_plan_respects(stack, tmp_path):
+    from playwright.sync_api import expect, sync_playwright
+
+    wp, url = stack
+    with Client(wp.endpoint) as c:
+        cam = c.photo("iiwa").camera
+    plans: list[dict] = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1024, "height": 768}, has_touch=True)
+        page.on("response", lambda r: plans.append({"req": r.request.post_data_json, "res": r.json()})
+                if r.url.endswith("/api/plan") and r.ok else None)
+        page.goto(url)
+        expect(page.locator("body")).to_have_attribute("data-state", "ready", timeout=30_000)
+        box = page.locator("#ink").bounding_box()
+        s = box["width"] / cam.width
+
+        def draw(world):
+            pts = cam.plane_to_pixel(np.asarray(world, float))
+            page.mouse.move(box["x"] + pts[0, 0] * s, box["y"] + pts[0, 1] * s)
+            page.mouse.down()
+            for u, v in pts[1:]:
+                page.mouse.move(box["x"] + u * s, box["y"] + v * s, steps=6)
+            page.mouse.up()
+
+        page.click("#nogo")
+        expect(page.locator("#nogo")).to_have_attribute("aria-pressed", "true")
+        draw([(0.40, -0.12), (0.50, -0.12), (0.50, 0.0), (0.40, 0.0), (0.40, -0.115)])  # a keep-out
+        page.click("#nogo")
+        draw([(0.30, -0.20), (0.60, -0.20), (0.60, 0.10), (0.30, 0.10), (0.30, -0.195)])  # the area
+        expect(page.locator("#legend li[data-macro=cover_area]")).to_have_count(1, timeout=10_000)
+        page.screenshot(path=str(tmp_path / "nogo.png"))
+        browser.close()
+    last = plans[-1]
+    assert last["req"]["sketch"]["kinds"] == ["keepout", "path"]
+    assert len(last["res"]["keepouts"]) == 1 and [s["macro"] for s in last["res"]["segments"]] == ["cover_area"]

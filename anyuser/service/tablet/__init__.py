@@ -56,7 +56,9 @@ def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -
                           "is_area": s.is_area, "macro": d.macro, "confidence": round(d.confidence, 3),
                           "color": "rgb({},{},{})".format(*macro_color(d.macro))}
                          for s, d in zip(p.segmentation.segments, p.decisions, strict=True)],
-            "arrowheads": [h.to_dict() for h in p.segmentation.arrowheads]}
+            "arrowheads": [h.to_dict() for h in p.segmentation.arrowheads],
+            "keepouts": [[[round(float(u), 1), round(float(v), 1)] for u, v in k.polygon]
+                         for k in p.segmentation.keepouts]}
 
 
 class TabletServer:

@@ -6,9 +6,12 @@ const $ = (id) => document.getElementById(id);
 const ui = {
   robot: $("robot"), status: $("status"), progress: $("progress"), photo: $("photo"), ink: $("ink"),
   legend: $("legend"), undo: $("undo"), clear: $("clear"), cue: $("cue"), submit: $("submit"),
-  cancel: $("cancel"), resume: $("resume"), estop: $("estop"),
+  cancel: $("cancel"), resume: $("resume"), estop: $("estop"), nogo: $("nogo"),
 };
-const st = { robot: null, photo: null, strokes: [], times: [], drawing: null, plan: null, job: null, events: null };
+const st = { robot: null, photo: null, strokes: [], times: [], kinds: [], nogo: false, drawing: null, plan: null,
+             job: null, events: null };
+const NOGO = "rgba(214,48,49,.95)";  // keep-out strokes: red, as on the plan overlay
+ui.nogo.onclick = () => { st.nogo = !st.nogo; ui.nogo.setAttribute("aria-pressed", String(st.nogo)); };
 
 function setStatus(text, state) {
   ui.status.textContent = text;
@@ -88,6 +91,11 @@ function redraw() {
   };
   const dpr = window.devicePixelRatio || 1;
   if (st.plan) {
+    for (const k of st.plan.keepouts || []) {  // hatched red, never entered
+      g.fillStyle = "rgba(214,48,49,.25)"; g.beginPath();
+      k.forEach(([x, y], i) => (i ? g.lineTo(x * s, y * s) : g.moveTo(x * s, y * s)));
+      g.closePath(); g.fill(); line([...k, k[0]], NOGO, 5 * dpr);
+    }
     for (const seg of st.plan.segments) line(seg.points, seg.color, 7 * dpr);
     for (const h of st.plan.arrowheads || []) {  // a direction mark: a filled head at the path's end
       g.fillStyle = "rgba(20,20,20,.85)"; g.beginPath();
@@ -95,9 +103,9 @@ function redraw() {
       g.closePath(); g.fill();
     }
   } else {
-    for (const pts of st.strokes) line(pts, "rgba(255,255,255,.9)", 5 * dpr);
+    st.strokes.forEach((pts, i) => line(pts, st.kinds[i] === "keepout" ? NOGO : "rgba(255,255,255,.9)", 5 * dpr));
   }
-  if (st.drawing) line(st.drawing.pts, "#fdcb6e", 5 * dpr);
+  if (st.drawing) line(st.drawing.pts, st.nogo ? NOGO : "#fdcb6e", 5 * dpr);
 }
 
 function showLegend() {
@@ -129,7 +137,7 @@ function endStroke(ev) {
   const d = st.drawing;
   if (!d || ev.pointerId !== d.id) return;
   st.drawing = null;
-  if (d.pts.length >= 2) { st.strokes.push(d.pts); st.times.push(d.t); }
+  if (d.pts.length >= 2) { st.strokes.push(d.pts); st.times.push(d.t); st.kinds.push(st.nogo ? "keepout" : "path"); }
   redraw(); previewPlan();
 }
 ui.ink.addEventListener("pointerup", endStroke);
@@ -137,7 +145,8 @@ ui.ink.addEventListener("pointercancel", endStroke);
 
 function sketch() {
   return { schema: "anyuser.sketch/1", width: ui.photo.naturalWidth, height: ui.photo.naturalHeight,
-           strokes: st.strokes, t_ms: st.times };
+           strokes: st.strokes, t_ms: st.times,
+           ...(st.kinds.includes("keepout") ? { kinds: st.kinds } : {}) };
 }
 
 async function previewPlan() {
@@ -149,8 +158,8 @@ async function previewPlan() {
   showLegend(); redraw();
 }
 
-function clearAll() { st.strokes = []; st.times = []; st.plan = null; showLegend(); fitCanvas(); }
-ui.undo.onclick = () => { st.strokes.pop(); st.times.pop(); previewPlan(); };
+function clearAll() { st.strokes = []; st.times = []; st.kinds = []; st.plan = null; showLegend(); fitCanvas(); }
+ui.undo.onclick = () => { st.strokes.pop(); st.times.pop(); st.kinds.pop(); previewPlan(); };
 ui.clear.onclick = () => clearAll();
 
 // -- jobs ----------------------------------------------------------------------------------
