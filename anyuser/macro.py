@@ -182,7 +182,8 @@ def _motion_failed(r: MotionResult) -> MacroOutcome | None:
 def require_ground(segment: Segment) -> np.ndarray:
     """The segment's work-plane polyline; macros need grounded segments."""
     if segment.ground is None:
-        raise AnyuserError("segment is not grounded: a camera model is needed to execute",
+        raise AnyuserError("segment is not grounded on the work plane: sketch on the robot's snapshot, "
+                           "send the photo's camera model, or give plane_points to execute",
                            code="not_grounded", field="camera")
     return segment.ground
 

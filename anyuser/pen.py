@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from anyuser.camera import CameraModel
+from anyuser.homography import Grounding
 from anyuser.polyline import arclength, area_px, interp, smooth
 
 
@@ -71,7 +71,7 @@ class Stroke:
         return np.interp(q_px, self.s_px, self.u)
 
 
-def prepare(P: np.ndarray, camera: CameraModel | None, si: int, step_px: float, sigma_px: float,
+def prepare(P: np.ndarray, camera: Grounding | None, si: int, step_px: float, sigma_px: float,
             close_gap_frac: float, loop_area_frac: float) -> tuple[Stroke, bool]:
     """A stroke in its resolution-relative form, and whether it is closed."""
     s_raw = arclength(P)

@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
-from anyuser.camera import CameraModel
+from anyuser.errors import AnyuserError
 from anyuser.executor import ExecutionResult, Executor
+from anyuser.homography import Grounding, PlaneHomography
 from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import Decision, DecisionContext, get_policy
 from anyuser.robot import Robot
 from anyuser.sketch import Segmentation, SegmentationConfig, Sketch, segment_sketch
 from anyuser.wire import Job
+
+NOT_GROUNDED = ("the sketch is not grounded on the work plane, so it cannot be executed: sketch on the "
+                "robot's own photo (snapshot), send the photo's camera model (camera), or give four "
+                "or more points of the photo with their plane coordinates (plane_points)")
 
 
 def segmentation_config(params: ExecutionParams) -> SegmentationConfig:
@@ -36,6 +41,7 @@ class Plan:
     segmentation: Segmentation
     decisions: tuple[Decision, ...]
     text: str | None = None
+    grounding: dict[str, Any] = field(default_factory=lambda: {"method": "pixel_proxy", "quality": None})
 
     @property
     def macros(self) -> list[str]:
@@ -45,21 +51,40 @@ class Plan:
         seg = self.segmentation.to_dict()
         for s, d in zip(seg["segments"], self.decisions, strict=True):
             s["decision"] = d.to_dict()
-        return {"macros": self.macros, "text": self.text, **seg}
+        return {"macros": self.macros, "text": self.text, "grounding": self.grounding, **seg}
 
 
-def plan(sketch: Sketch, *, camera: CameraModel | None = None, text: str | None = None,
+def grounding_report(camera: Grounding | None, method: str | None = None) -> dict[str, Any]:
+    """How a sketch is grounded: ``{"method", "quality"}``.
+
+    Methods: ``camera`` (a calibrated camera model came with the photo), ``snapshot`` (the
+    robot's own photo and camera), ``plane_points`` (four or more points of known plane
+    coordinates; quality: their reprojection error), ``pixel_proxy`` (none: lengths by the
+    pixel proxy, planning only, not executable).
+    """
+    if camera is None:
+        return {"method": "pixel_proxy", "quality": None}
+    if isinstance(camera, PlaneHomography):
+        return {"method": "plane_points",
+                "quality": {"points": len(camera.pixels), "rms_px": round(camera.rms_px, 3)}}
+    return {"method": method or "camera", "quality": "calibrated"}
+
+
+def plan(sketch: Sketch, *, camera: Grounding | None = None, text: str | None = None,
          policy: str = "rules", params: ExecutionParams | None = None,
-         overrides: dict[int, str] | None = None) -> Plan:
+         overrides: dict[int, str] | None = None, grounding_method: str | None = None) -> Plan:
     """Segment a sketch and choose one macro per segment.
 
     Args:
         sketch: The strokes.
-        camera: Camera model of the image (metric segmentation and grounding).
+        camera: How the image maps to the work plane: its camera model, or a
+            :class:`~anyuser.homography.PlaneHomography` from plane points (metric
+            segmentation and grounding); None: the pixel proxy, planning only.
         text: Optional language cue (kept with the plan; the rules policy does not read it).
         policy: Policy name.
         params: Execution parameters (segmentation thresholds come from them).
         overrides: Macro per segment index chosen by the user.
+        grounding_method: How the camera came (``snapshot`` for the robot's own photo).
     """
     params = params or ExecutionParams()
     segmentation = segment_sketch(sketch, segmentation_config(params), camera)
@@ -69,7 +94,7 @@ def plan(sketch: Sketch, *, camera: CameraModel | None = None, text: str | None 
     decisions = tuple(
         Decision(overrides[s.index], 1.0, "user", "chosen by the user") if s.index in overrides
         else pol.decide(s, ctx) for s in segmentation.segments)
-    return Plan(segmentation, decisions, text)
+    return Plan(segmentation, decisions, text, grounding_report(camera, grounding_method))
 
 
 @dataclass(frozen=True)
@@ -81,7 +106,7 @@ class JobRun:
     params: ExecutionParams
 
 
-def run_job(job: Job, robot: Robot, *, camera: CameraModel | None = None,
+def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
             catalog: Catalog | None = None, robot_defaults: dict[str, Any] | None = None,
             keepouts: Sequence[Any] = (), should_stop: Callable[[], bool] = lambda: False,
             on_event: Callable[[dict[str, Any]], None] | None = None) -> JobRun:
@@ -90,7 +115,8 @@ def run_job(job: Job, robot: Robot, *, camera: CameraModel | None = None,
     Args:
         job: The validated job.
         robot: The robot to run it on.
-        camera: Camera model, if the job did not carry one (a robot's snapshot camera).
+        camera: Camera model, if the job carried neither one nor plane points (a robot's
+            snapshot camera).
         catalog: Plugin catalog for macros (the process catalog if omitted).
         robot_defaults: The robot's parameter overrides (``RobotSpec.execution_defaults``).
         keepouts: Work-plane polygons not to enter.
@@ -98,9 +124,11 @@ def run_job(job: Job, robot: Robot, *, camera: CameraModel | None = None,
         on_event: Receives every execution event.
     """
     params = job.execution_params(robot_defaults)
-    cam = job.camera or camera
+    cam = job.grounding or camera
+    if cam is None:
+        raise AnyuserError(NOT_GROUNDED, code="not_grounded", field="camera")
     p = plan(job.sketch, camera=cam, text=job.text, policy=job.policy, params=params,
-             overrides=job.overrides)
+             overrides=job.overrides, grounding_method=None if job.grounding is not None else "snapshot")
     ex = Executor(robot, get_policy(job.policy), catalog or get_catalog(), params,
                   keepouts=keepouts, should_stop=should_stop, on_event=on_event)
     return JobRun(p, ex.run(p.segmentation, job.overrides), params)
@@ -117,7 +145,8 @@ def result_message(job_id: str, run: JobRun) -> Any:
         s = by_index[o.index]
         segments.append({**o.to_dict(), "is_area": s.is_area, "length_m": s.length_m,
                          "dpsi_deg": round(s.dpsi_deg, 3)})
-    metrics = {"segment_success_rate": round(res.success_rate, 4),
+    metrics = {"grounding": run.plan.grounding,
+               "segment_success_rate": round(res.success_rate, 4),
                "segment_adherence_rate": round(res.adherence_rate, 4),
                "mode": run.params.mode, "perception": run.params.perception}
     return ResultMsg(job_id, res.status, run.plan.segmentation.corners,  # type: ignore[arg-type]

@@ -16,7 +16,7 @@ import numpy as np
 
 from anyuser import arrowhead, pen
 from anyuser.arrowhead import Arrowhead
-from anyuser.camera import CameraModel
+from anyuser.homography import Grounding
 from anyuser.polyline import (
     arclength,
     area_px,
@@ -76,7 +76,7 @@ class _StrokeCtx:
     P: np.ndarray
     T: np.ndarray | None
     st: pen.Stroke
-    camera: CameraModel | None
+    camera: Grounding | None
     first_index: int
 
 
@@ -187,7 +187,7 @@ def _path_segments(c: _StrokeCtx, intervals: list[tuple[float, float, str]]) -> 
 
 
 def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
-                   camera: CameraModel | None = None) -> Segmentation:
+                   camera: Grounding | None = None) -> Segmentation:
     """Segment a sketch into its ordered atomic segments.
 
     Each stroke is first brought to a resolution-relative form (resampled along its arc
@@ -319,7 +319,7 @@ def _closed_outline(P: np.ndarray) -> np.ndarray:
     return P if len(P) and np.hypot(*(P[-1] - P[0])) <= 1e-9 else np.vstack([P, P[:1]])
 
 
-def _heading_of(head: Arrowhead, camera: CameraModel | None, si: int) -> float:
+def _heading_of(head: Arrowhead, camera: Grounding | None, si: int) -> float:
     """The arrow's heading in the work frame (on the plane with a camera, else image y up)."""
     tip = np.array(head.tip)
     back = tip - 5.0 * np.array(head.direction)

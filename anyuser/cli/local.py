@@ -98,7 +98,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     sketch = parse_sketch(read_input(args.sketch, "sketch"))
     image = read_input(args.image, "image") if args.image else None
-    p = plan(sketch, camera=_camera(args.camera), text=args.text, policy=args.policy)
+    grounding = _camera(args.camera)
+    if args.plane_points:
+        from anyuser.wire import parse_plane_points
+
+        if grounding is not None:
+            raise ValidationError("give --camera or --plane-points, not both", code="bad_option",
+                                  field="plane_points")
+        pts = read_input(args.plane_points, "plane_points")
+        grounding = parse_plane_points(pts, sketch.width, sketch.height)
+    p = plan(sketch, camera=grounding, text=args.text, policy=args.policy)
     out = Path(args.out)
     plan_overlay(p, image, path=out)
     if args.json:
@@ -196,6 +205,9 @@ def add_local_commands(sub: Any) -> None:
     s.add_argument("--sketch", required=True)
     s.add_argument("--image", help="the photo the sketch was drawn on (PNG/JPEG)")
     s.add_argument("--camera", help="camera model JSON of the photo")
+    s.add_argument("--plane-points", metavar="FILE",
+                   help="instead of --camera: 4+ points of the photo with their plane coordinates, "
+                        'JSON [{"px": [u, v], "plane": [x, y]}, ...]')
     s.add_argument("--text", help="optional language cue")
     s.add_argument("--policy", default="rules")
     s.add_argument("--out", default="plan.png", help="overlay PNG to write (default plan.png)")

@@ -88,6 +88,8 @@ def cmd_submit(args: argparse.Namespace) -> int:
             parts["image_png"] = read_input(args.image, "image")
             if args.camera:
                 parts["camera"] = parse_camera(read_input(args.camera, "camera"))
+            if args.plane_points:
+                parts["plane_points"] = json.loads(read_input(args.plane_points, "plane_points"))
         ack = c.submit(args.robot, **parts)
         if not args.wait:
             print_json(ack) if args.json else print(f"accepted job {ack['job_id']} "
@@ -227,6 +229,9 @@ def add_remote_commands(sub: Any) -> None:
     src.add_argument("--image", help="the photo the sketch was drawn on (PNG/JPEG)")
     src.add_argument("--snapshot", metavar="CAMERA", help="sketch on the robot's current photo from CAMERA")
     m.add_argument("--camera", help="camera model JSON of --image (anyuser.camera/1)")
+    m.add_argument("--plane-points", metavar="FILE",
+                   help="instead of --camera: 4+ points of --image with their plane coordinates, "
+                        'JSON [{"px": [u, v], "plane": [x, y]}, ...]')
     m.add_argument("--sketch", required=True, help="anyuser.sketch/1 JSON")
     m.add_argument("--text", help="optional language cue")
     m.add_argument("--job-id", help="client job id (resubmitting it is idempotent)")

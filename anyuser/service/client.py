@@ -92,7 +92,8 @@ class Client:
                sketch: dict[str, Any] | None = None, snapshot: Photo | None = None,
                image_png: bytes | None = None, camera: CameraModel | None = None,
                text: str | None = None, job_id: str | None = None,
-               params: dict[str, Any] | None = None) -> dict[str, Any]:
+               params: dict[str, Any] | None = None,
+               plane_points: list[dict[str, Any]] | None = None) -> dict[str, Any]:
         """Submit a job: a complete ``anyuser.job/1`` message, or its parts. Returns the ack.
 
         Raises:
@@ -106,7 +107,8 @@ class Client:
                 job["image"] = {"data_b64": base64.b64encode(image_png).decode(), "media_type": "image/png"}
             if camera is not None:
                 job["camera"] = camera.to_dict()
-            for k, v in (("text", text), ("job_id", job_id), ("params", params)):
+            extra = (("text", text), ("job_id", job_id), ("params", params), ("plane_points", plane_points))
+            for k, v in extra:
                 if v is not None:
                     job[k] = v
         payload = job if isinstance(job, bytes) else json.dumps(job).encode()

@@ -78,7 +78,7 @@ def execute(host: JobHost, job_id: str) -> None:
         job = parse_job(payload, catalog=host.catalog, robot_names=(host.id, host.spec.name))
         defaults = host.spec.execution_defaults
         h_clear = job.execution_params(defaults).h_clearance_m
-        camera = None if job.camera is not None else _snapshot_camera(host)
+        camera = None if job.grounding is not None else _snapshot_camera(host)
 
         def on_event(ev: dict[str, Any]) -> None:
             kind = ev.get("type")
@@ -129,13 +129,14 @@ def _record(record_dir: str, job_id: str, job: Any, run: Any, camera: Any) -> No
     try:
         path = Path(record_dir) / f"{job_id}.rrd"
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_recording(run, path, photo_png=job.image_png, camera=job.camera or camera, name=job_id)
+        write_recording(run, path, photo_png=job.image_png, camera=job.grounding or camera, name=job_id)
     except Exception:  # a recording must never fail the job
         log.exception("recording of %s failed", job_id)
 
 
 def _snapshot_camera(host: JobHost) -> Any:
     if not isinstance(host.robot, HasCamera):
-        raise AnyuserError(f"robot {host.id!r} has no camera: send the image and its camera model",
-                           code="no_camera", field="snapshot")
+        raise AnyuserError(f"robot {host.id!r} has no camera to ground the sketch with: send the photo's "
+                           "camera model (camera) or four or more of its points with their plane "
+                           "coordinates (plane_points)", code="no_camera", field="snapshot")
     return host.robot.camera_model()

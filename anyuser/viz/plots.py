@@ -88,7 +88,7 @@ def plan_overlay(plan: Any, image: Any = None, *, path: str | Path | None = None
         x, y = s.polyline[len(s.polyline) // 2]
         draw.text((float(x) + r, float(y) + r), str(s.index), fill=(0, 0, 0))
     for k in getattr(seg, "keepouts", ()):
-        _hatched(draw, [tuple(map(float, p)) for p in k.polygon], lw)
+        _hatched(draw, [(float(x), float(y)) for x, y in k.polygon], lw)
     for head in getattr(seg, "arrowheads", ()):
         # a direction mark, not a place to go: drawn as a filled arrowhead at the path's end
         tip = head.tip

@@ -56,7 +56,7 @@ def write_recording(run: Any, path: str | Path, *, photo_png: bytes | None = Non
             xyz = np.column_stack([g, np.full(len(g), getattr(camera, "plane_z_m", 0.0))])
             rec.log(f"world/sketch/{s.index}", rr.LineStrips3D([xyz], colors=[color],
                                                                labels=[f"{s.index} {d.macro}"]), static=True)
-    if camera is not None:
+    if camera is not None and hasattr(camera, "T_world_camera"):  # a calibrated camera, not plane points
         T = np.asarray(camera.T_world_camera, float)
         rec.log("world/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), static=True)
         K = [[camera.fx, 0, camera.cx], [0, camera.fy, camera.cy], [0, 0, 1]]

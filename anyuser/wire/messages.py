@@ -109,6 +109,13 @@ def _params_struct() -> type[msgspec.Struct]:
 ParamsMsg: Any = _params_struct()
 
 
+class PlanePointMsg(msgspec.Struct, forbid_unknown_fields=True):
+    """One point of the photo whose work-plane coordinates are known (metres, world x, y)."""
+
+    px: Point
+    plane: Point
+
+
 class OverrideMsg(msgspec.Struct, forbid_unknown_fields=True):
     """The user's choice of macro for one segment, instead of the policy's."""
 
@@ -126,6 +133,7 @@ class JobMsg(msgspec.Struct, forbid_unknown_fields=True):
     image: ImageMsg | None = None
     snapshot: SnapshotMsg | None = None
     camera: CameraMsg | None = None
+    plane_points: Annotated[list[PlanePointMsg], Meta(min_length=4, max_length=64)] | None = None
     text: Annotated[str, Meta(max_length=MAX_TEXT_CHARS)] | None = None
     policy: str = "rules"
     params: ParamsMsg = msgspec.field(default_factory=ParamsMsg)

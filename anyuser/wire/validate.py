@@ -21,6 +21,7 @@ import numpy as np
 
 from anyuser.camera import CAMERA_SCHEMA, CameraModel
 from anyuser.errors import CameraError, JobError, ValidationError
+from anyuser.homography import Grounding, PlaneHomography
 from anyuser.params import ExecutionParams
 from anyuser.sketch import SKETCH_SCHEMA, SegmentationConfig, Sketch
 from anyuser.wire.messages import (
@@ -41,6 +42,7 @@ from anyuser.wire.messages import (
     EventMsg,
     ImageMsg,
     JobMsg,
+    PlanePointMsg,
     ResultMsg,
     SketchMsg,
     json_schema,
@@ -50,8 +52,8 @@ __all__ = [
     "ACK_SCHEMA", "ERROR_SCHEMA", "EVENT_SCHEMA", "JOB_SCHEMA", "MAX_IMAGE_BYTES",
     "MAX_IMAGE_SIDE_PX", "MAX_POINTS_PER_STROKE", "MAX_STROKES", "MAX_TEXT_CHARS", "MESSAGES",
     "RESULT_SCHEMA", "AckMsg", "CameraMsg", "ErrorMsg", "EventMsg", "Job", "JobError", "JobMsg",
-    "ResultMsg", "SketchMsg", "encode", "error_message", "json_schema", "parse_camera", "parse_job",
-    "parse_sketch",
+    "PlanePointMsg", "ResultMsg", "SketchMsg", "encode", "error_message", "json_schema", "parse_camera",
+    "parse_job", "parse_plane_points", "parse_sketch",
 ]
 
 @dataclass(frozen=True)
@@ -69,6 +71,7 @@ class Job:
         policy: Policy name.
         params: Parameter overrides given by the job (only the fields it set).
         overrides: Macro per segment index chosen by the user.
+        plane: The photo's plane mapping from four or more ``plane_points`` (no camera model).
     """
 
     sketch: Sketch
@@ -81,6 +84,12 @@ class Job:
     policy: str = "rules"
     params: dict[str, Any] = field(default_factory=dict)
     overrides: dict[int, str] = field(default_factory=dict)
+    plane: PlaneHomography | None = None
+
+    @property
+    def grounding(self) -> Grounding | None:
+        """What the job itself grounds its sketch through (a camera model, or point pairs)."""
+        return self.camera if self.camera is not None else self.plane
 
     def execution_params(self, defaults: dict[str, Any] | None = None) -> ExecutionParams:
         """ExecutionParams: paper defaults, then ``defaults`` (the robot's), then the job's."""
@@ -275,6 +284,36 @@ def parse_camera(data: bytes | str) -> CameraModel:
     return CameraModel.from_dict(obj)
 
 
+def parse_plane_points(data: bytes | str, width: int, height: int) -> PlaneHomography:
+    """Parse a plane-points file (the job's ``plane_points``: a JSON list of
+    ``{"px": [u, v], "plane": [x, y]}``, four or more) into the photo's plane mapping.
+
+    Raises:
+        JobError: Malformed, outside the image, or degenerate (``degenerate_plane_points``).
+    """
+    obj = _decode_json(data)
+    try:
+        pts = msgspec.convert(obj, list[PlanePointMsg])
+    except msgspec.ValidationError as exc:
+        raise _error_from_msgspec(exc, "plane_points") from None
+    return _plane(pts, width, height)
+
+
+def _plane(pts: list[PlanePointMsg], width: int, height: int) -> PlaneHomography:
+    if len(pts) < 4:
+        raise JobError(f"four or more plane points are needed, got {len(pts)}",
+                       code="degenerate_plane_points", field="plane_points")
+    uv = np.array([p.px for p in pts], float)
+    out = (uv[:, 0] < 0) | (uv[:, 0] > width) | (uv[:, 1] < 0) | (uv[:, 1] > height)
+    if out.any():
+        raise JobError("a plane point lies outside the image", code="point_outside_image",
+                       field=f"plane_points[{int(np.argmax(out))}].px")
+    try:
+        return PlaneHomography(width, height, uv, np.array([p.plane for p in pts], float))
+    except CameraError as exc:
+        raise JobError(exc.message, code=exc.code, field="plane_points") from None
+
+
 def _decode_image(img: ImageMsg) -> tuple[bytes, tuple[int, int]]:
     from PIL import Image, UnidentifiedImageError
 
@@ -357,11 +396,17 @@ def parse_job(data: bytes | str, *, catalog: Any = None, robot_names: Any = None
         if (camera.width, camera.height) != (sketch.width, sketch.height):
             raise JobError("camera resolution differs from the sketch's image",
                            code="size_mismatch", field="camera.width")
+    plane = None
+    if msg.plane_points is not None:
+        if camera is not None:
+            raise JobError("give a camera model or plane points, not both", code="invalid_value",
+                           field="plane_points")
+        plane = _plane(msg.plane_points, sketch.width, sketch.height)
     params = {k: getattr(msg.params, k) for k in msg.params.__struct_fields__
               if getattr(msg.params, k) is not None}
     snapshot = None if msg.snapshot is None else (msg.snapshot.camera, msg.snapshot.id)
     return Job(sketch, msg.job_id, msg.robot, camera, image, snapshot, msg.text, msg.policy,
-               params, overrides)
+               params, overrides, plane)
 
 
 def encode(msg: msgspec.Struct) -> bytes:

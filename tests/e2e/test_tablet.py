@@ -122,4 +122,5 @@ def test_the_no_go_pen_draws_a_keepout_the_plan_respects(stack, tmp_path):
         browser.close()
     last = plans[-1]
     assert last["req"]["sketch"]["kinds"] == ["keepout", "path"]
-    assert len(last["res"]["keepouts"]) == 1 and [s["macro"] for s in last["res"]["segments"]] == ["cover_area"]
+    assert len(last["res"]["keepouts"]) == 1
+    assert [s["macro"] for s in last["res"]["segments"]] == ["cover_area"]
