@@ -69,7 +69,7 @@ def test_a_job_with_plane_points_executes_metrically():
     assert run.plan.grounding["method"] == "plane_points"
     assert run.plan.segmentation.metric and run.result.status == "completed"
     assert np.hypot(*(run.result.trajectory[-1, :2] - (2.0, 2.0))) < 0.1
-    bad = {**job, "plane_points": pairs()[:2] + [{"px": [700, 10], "plane": [0, 0]}] + pairs()[3:]}
+    bad = {**job, "plane_points": [*pairs()[:2], {"px": [700, 10], "plane": [0, 0]}, *pairs()[3:]]}
     with pytest.raises(JobError) as e:
         parse_job(json.dumps(bad))
     assert (e.value.code, e.value.field) == ("point_outside_image", "plane_points[2].px")
