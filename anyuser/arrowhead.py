@@ -87,9 +87,17 @@ def _barbs(points: np.ndarray, tip: np.ndarray, d: np.ndarray, bmin: float, bmax
     return out[0], out[1]
 
 
-def shaft_direction(S: np.ndarray, s: np.ndarray, at: float, diag_px: float) -> np.ndarray | None:
-    """Unit direction of a path arriving at arc length ``at`` (over the last barb limit of it)."""
-    return _shaft_direction(S, s, at, min(at / 2, 2 * barb_limits(at, diag_px)[1]))
+def shaft_direction(S: np.ndarray, s: np.ndarray, at: float, diag_px: float,
+                    corners_at: Sequence[float] = ()) -> np.ndarray | None:
+    """Unit direction of a path arriving at arc length ``at``: over its last straight run
+    (back to the last corner before it), at most two barb limits long."""
+    return _shaft_direction(S, s, at, _probe(at, diag_px, corners_at))
+
+
+def _probe(at: float, diag_px: float, corners_at: Sequence[float]) -> float:
+    before = [c for c in corners_at if c < at - 1e-6]
+    run = at - max(before) if before else at
+    return max(1e-3, min(at / 2, 2 * barb_limits(at, diag_px)[1], 0.8 * run))
 
 
 def _shaft_direction(S: np.ndarray, s: np.ndarray, at: float, probe: float) -> np.ndarray | None:
@@ -100,7 +108,8 @@ def _shaft_direction(S: np.ndarray, s: np.ndarray, at: float, probe: float) -> n
 
 
 def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarray, u: np.ndarray,
-                   diag_px: float) -> tuple[int, np.ndarray, tuple] | None:
+                   diag_px: float, corners_at: Sequence[float] = (), reach_px: float = 0.0,
+                   ) -> tuple[int, np.ndarray, tuple] | None:
     """An arrowhead drawn in the path's own stroke: the index of its tip among the input
     points, the shaft direction and the barbs; None if the stroke ends without one.
 
@@ -113,6 +122,10 @@ def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarra
         P: The stroke's input points; ``s_raw`` their arc length.
         S: Its smoothed samples, ``s`` their arc length, ``u`` their raw arc length.
         diag_px: The image diagonal.
+        corners_at: Arc lengths (on ``S``) of the stroke's corners: the shaft's direction is
+            measured on its last straight run.
+        reach_px: How far a corner's measurement reaches (gap + legs): a corner that near the
+            tip is the fold of the hook itself, not a corner of the shaft.
     """
     L = float(s[-1])
     # barbs drawn out and back take at most 3.5 barb limits, so the shaft is at least this
@@ -120,7 +133,7 @@ def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarra
     c0 = L / (1 + 3.5 * BARB_SHAFT_FRAC)
     if c0 <= 0 or len(P) < 4:
         return None
-    d = _shaft_direction(S, s, c0, c0 / 2)  # the shaft, before its end
+    d = _shaft_direction(S, s, c0, _probe(c0, diag_px, corners_at))  # the shaft, before its end
     if d is None:
         return None
     i0 = int(np.searchsorted(s_raw, float(np.interp(c0, s, u))))
@@ -129,7 +142,8 @@ def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarra
         return None  # the stroke ends at its farthest point: no barbs after it
     shaft = float(np.interp(s_raw[k], u, s))
     bmin, bmax = barb_limits(shaft, diag_px)
-    d_tip = _shaft_direction(S, s, shaft, min(shaft / 2, 2 * bmax))
+    shaft_corners = [c for c in corners_at if c < shaft - reach_px]
+    d_tip = _shaft_direction(S, s, shaft, _probe(shaft, diag_px, shaft_corners))
     if d_tip is None:
         return None
     barbs = _barbs(P[k + 1:], P[k], d_tip, bmin, bmax)

@@ -274,7 +274,9 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         corners_px, _ = corners_of(st, closed)
         head = None
         if not closed and len(P) > 2:
-            hook = arrowhead.hook_in_stroke(P, st.s_raw, st.S, st.s_px, st.u, diag)
+            reach = (gap_px + window) * st.sigma_px / sigma_px
+            corners_l = corners_px.tolist()
+            hook = arrowhead.hook_in_stroke(P, st.s_raw, st.S, st.s_px, st.u, diag, corners_l, reach)
             if hook is not None:  # the path ends at the tip; the barbs after it are the arrowhead
                 k, d, barbs = hook
                 cut = k + 1  # the path keeps the tip; the arrowhead owns what follows
@@ -286,7 +288,7 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
             else:
                 nxt = [j for j in (wi + 1, wi + 2) if j < len(work) and len(work[j].members) == 1
                        and not prepared[work[j].stroke][1]]
-                shaft = arrowhead.shaft_direction(st.S, st.s_px, float(st.s_px[-1]), diag)
+                shaft = arrowhead.shaft_direction(st.S, st.s_px, float(st.s_px[-1]), diag, corners_l)
                 found = None if shaft is None else arrowhead.barb_strokes(
                     P[-1], shaft, float(st.s_px[-1]), [work[j].points for j in nxt], diag)
                 if found is not None and shaft is not None:

@@ -289,7 +289,9 @@ def make_task(
             strokes.append(pts)
             times.append(tt)
             bounds.append(b)
-        arrow = arrowhead(strokes, times, rng, model, diag)
+        last = _simplify(pieces[-1])  # the barbs follow the intended path's last leg
+        arrow = arrowhead(strokes, times, rng, model, diag,
+                          direction=last[-1] - last[-2] if len(last) > 1 else None)
     else:
         assert intent.drawn_region is not None, "an area intent has the region it outlines"
         ring = np.asarray(intent.drawn_region.exterior.coords)[:-1]

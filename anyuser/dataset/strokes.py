@@ -226,11 +226,13 @@ ARROW_STYLES = ("hook", "caret", "two")
 
 
 def arrowhead(strokes: list[np.ndarray], times: list[np.ndarray], rng: np.random.Generator,
-              model: StrokeModel | None = None, diag_px: float | None = None) -> str | None:
+              model: StrokeModel | None = None, diag_px: float | None = None,
+              direction: np.ndarray | None = None) -> str | None:
     """Maybe end the last stroke of a path with an arrowhead, as people do: the barbs drawn
     back from the tip in the same stroke, as a caret stroke, or as two short strokes.
 
     Appends to ``strokes``/``times`` in place; returns the style drawn (None: no arrowhead).
+    ``direction`` is the intended path's last leg (px); by default the drawn end's.
     """
     m = model or StrokeModel()
     if not strokes or rng.random() >= m.arrow_prob:
@@ -242,7 +244,7 @@ def arrowhead(strokes: list[np.ndarray], times: list[np.ndarray], rng: np.random
     shaft = float(arclength(P)[-1])
     tip = P[-1]
     back_i = int(np.searchsorted(arclength(P), shaft - min(0.3 * shaft, 0.15 * diag)))
-    d = tip - P[min(back_i, len(P) - 2)]
+    d = tip - P[min(back_i, len(P) - 2)] if direction is None else np.asarray(direction, float)
     if float(np.hypot(*d)) <= 1e-9:
         return None
     d = d / np.hypot(*d)
