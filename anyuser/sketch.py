@@ -1,15 +1,17 @@
-"""Strokes → ordered atomic segments, deterministically (DESIGN §5).
+"""Sketches and their segmentation: the types (:class:`Sketch`, :class:`Segment`,
+:class:`Segmentation`, :class:`KeepOut`) and :func:`segment_sketch` (in
+:mod:`anyuser.segmenter`), strokes → ordered atomic segments, deterministically.
 
-A boundary is cut where the turning angle measured over a short arc-length window
-exceeds ``theta_turn_deg`` (with hysteresis, so a noisy bend near the threshold gives
-one cut, not a chatter of cuts), and wherever a segment would be longer than
-``l_max_m`` (metric through the camera model, or the pixel proxy κ·√(H²+W²)).
-Closed strokes are kept whole as one area segment; their corners become keypoints.
+Each stroke is first brought to a resolution-relative form (:mod:`anyuser.pen`). A
+boundary is cut where the turning angle exceeds ``theta_turn_deg`` (with hysteresis, so a
+noisy bend near the threshold gives one cut, not a chatter of cuts), and wherever a segment
+would be longer than ``l_max_m`` (metric through the camera model or plane points, or the
+pixel proxy κ·√(H²+W²)). Closed strokes (and loops drawn in pieces) are kept whole as one
+area segment; their corners become keypoints. Arrowheads end paths and are not segments;
+keep-out strokes are not segments either.
 
-Segments partition the input: every point of every stroke belongs to exactly one
-segment, in drawing order. Cuts fall at arc lengths along the stroke (interpolated
-between input points), so a segment's geometry (its ``polyline``) runs from cut to cut
-without gaps even when the input points are sparse.
+Segments partition the input: every point of every stroke belongs to exactly one segment
+(or to an arrowhead), in drawing order.
 
 Angles are in the work frame: the ground plane when a camera is given, otherwise the
 image with y flipped up, so that a positive ``dpsi_deg`` is a left (counter-clockwise)
