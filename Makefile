@@ -39,6 +39,7 @@ dist: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/segment.py
+	$(BIN)/python bench/segment_robustness.py
 	$(BIN)/python bench/grounding.py
 	$(BIN)/python bench/sim.py
 	$(BIN)/python bench/transport.py

@@ -1,0 +1,79 @@
+"""Dense pen input: the example sketches upsampled ×8/×16 with Gaussian jitter (what a
+120–240 Hz stylus or coalesced pointer events deliver), corner counts before the
+resolution-relative form (bench/segment_v0.py) and now; and the human Quick, Draw! drawings
+per category as expected. Prints figures; asserts nothing.
+
+    .venv/bin/python bench/segment_robustness.py
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import segment_v0
+
+from anyuser.dataset.strokes import HUMAN_STROKES
+from anyuser.sketch import Sketch, segment_sketch
+
+EX = Path(__file__).resolve().parents[1] / "examples" / "sketches"
+
+
+def upsample(P: np.ndarray, k: int) -> np.ndarray:
+    t = np.arange(k) / k
+    seg = P[:-1, None, :] + t[None, :, None] * (P[1:] - P[:-1])[:, None, :]
+    return np.vstack([seg.reshape(-1, 2), P[-1:]])
+
+
+def closed(r) -> bool:
+    return any(s.is_closed for s in r.segments)
+
+
+EXPECTED = {
+    "line": lambda r: r.corners <= 1 and not closed(r),
+    "square": lambda r: closed(r) and 3 <= r.corners <= 6,
+    "triangle": lambda r: closed(r) and 2 <= r.corners <= 4,
+    "zigzag": lambda r: r.corners >= 3 and not closed(r),
+    "star": lambda r: closed(r) and 4 <= r.corners <= 8,
+    "circle": lambda r: closed(r),
+}
+
+
+def main() -> None:
+    rng = np.random.default_rng(0)
+    print(f"{'sketch':<12} {'as drawn':>8}   {'x8, 1 px':>16}   {'x16, 1 px':>16}   {'x16, 0.3 % diag':>16}")
+    print(f"{'':<12} {'':>8}   {'before / now':>16}   {'before / now':>16}   {'before / now':>16}")
+    for f in sorted(EX.glob("*.json")):
+        d = json.loads(f.read_text())
+        sk = Sketch.from_points(d["width"], d["height"], d["strokes"])
+        cells = []
+        for k, sigma in ((8, 1.0), (16, 1.0), (16, 0.003 * sk.diagonal_px)):
+            before, now = [], []
+            for _ in range(5):
+                ups = [upsample(np.asarray(s, float), k) for s in sk.strokes]
+                strokes = tuple(np.clip(u + rng.normal(0, sigma, u.shape), 0, [sk.width, sk.height]) for u in ups)
+                dense = Sketch(sk.width, sk.height, strokes)
+                before.append(segment_v0.segment_sketch(dense).corners)
+                now.append(segment_sketch(dense).corners)
+            cells.append(f"{int(np.median(before)):>6} / {int(np.median(now)):<3}")
+        print(f"{f.stem:<12} {segment_sketch(sk).corners:>8}   " + "   ".join(f"{c:>16}" for c in cells))
+    by: dict[str, list[bool]] = defaultdict(list)
+    for line in HUMAN_STROKES.read_text().splitlines():
+        d = json.loads(line)
+        if d["category"] not in EXPECTED:
+            continue
+        strokes = [np.column_stack(s[:2]).astype(float) for s in d["strokes"]]
+        pts = np.vstack(strokes)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        m = 0.1 * float((hi - lo).max())
+        w, h = (hi - lo + 2 * m).astype(int) + 1
+        sk = Sketch(int(w), int(h), tuple(s - lo + m for s in strokes))
+        by[d["category"]].append(EXPECTED[d["category"]](segment_sketch(sk)))
+    print("human drawings as expected (median corners of 5 jittered copies above; here: as drawn):")
+    print("  " + ", ".join(f"{c} {np.mean(v):.0%} of {len(v)}" for c, v in sorted(by.items())))
+
+
+if __name__ == "__main__":
+    main()
