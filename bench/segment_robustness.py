@@ -53,7 +53,8 @@ def main() -> None:
             before, now = [], []
             for _ in range(5):
                 ups = [upsample(np.asarray(s, float), k) for s in sk.strokes]
-                strokes = tuple(np.clip(u + rng.normal(0, sigma, u.shape), 0, [sk.width, sk.height]) for u in ups)
+                size = [sk.width, sk.height]
+                strokes = tuple(np.clip(u + rng.normal(0, sigma, u.shape), 0, size) for u in ups)
                 dense = Sketch(sk.width, sk.height, strokes)
                 before.append(segment_v0.segment_sketch(dense).corners)
                 now.append(segment_sketch(dense).corners)
