@@ -232,7 +232,7 @@ class Executor:
                 if stopped_at is not None and seg.is_path:
                     outcomes.append(self._skip(seg, stopped_at))
                     continue
-                if seg.is_path and no_go is not None and (k := self._crossed(seg, no_go)) is not None:
+                if seg.is_path and no_go is not None and (k := self._crossed(seg, no_go, first)) is not None:
                     outcomes.append(k)
                     stopped_at = k  # the rest of this stroke lies beyond the keep-out
                     continue
@@ -268,10 +268,14 @@ class Executor:
                     "success": rec.success, "adherent": rec.adherent})
         return rec
 
-    def _crossed(self, seg: Segment, no_go: Any) -> SegmentOutcome | None:
+    def _crossed(self, seg: Segment, no_go: Any, first: bool) -> SegmentOutcome | None:
         """A path segment that enters a keep-out the user drew is not driven: refused, with
-        where it would have entered."""
-        line = shapely.LineString(require_ground(seg))
+        where it would have entered (for a stroke's first segment, the straight approach to
+        its start counts too)."""
+        ground = require_ground(seg)
+        if first:
+            ground = np.vstack([np.array(self.robot.pose().xy), ground])
+        line = shapely.LineString(ground)
         if not line.intersects(no_go):
             return None
         inside = line.intersection(no_go)

@@ -101,3 +101,12 @@ def test_the_overlay_draws_keepouts_hatched_in_red(top_camera):
     red = (np.abs(patch - np.array(NO_GO)).sum(axis=2) < 90).mean()
     assert red > 0.05, red  # the hatching, inside the outline
     assert c[0] > 0
+
+
+def test_the_approach_to_a_stroke_does_not_cross_a_keepout(top_camera):
+    # the robot stands left of the rug, the path starts right of it: the drive there would cross it
+    path = [(2.6, 2.0), (3.3, 2.0)]
+    run = run_job(Job(sketch(top_camera, (path, "path"), (RUG, "keepout")), camera=top_camera),
+                  KinematicRobot((1.2, 2.0, 0.0)))
+    assert run.result.segments[0].status == "keepout"
+    assert len(run.result.trajectory) == 1  # not moved at all
