@@ -91,8 +91,8 @@ function redraw() {
   };
   const dpr = window.devicePixelRatio || 1;
   if (st.plan) {
-    for (const k of st.plan.keepouts || []) {  // hatched red, never entered
-      g.fillStyle = "rgba(214,48,49,.25)"; g.beginPath();
+    for (const k of st.plan.keepouts || []) {  // hatched red, never entered (as on the plan overlay)
+      g.fillStyle = hatch(g, dpr); g.beginPath();
       k.forEach(([x, y], i) => (i ? g.lineTo(x * s, y * s) : g.moveTo(x * s, y * s)));
       g.closePath(); g.fill(); line([...k, k[0]], NOGO, 5 * dpr);
     }
@@ -106,6 +106,16 @@ function redraw() {
     st.strokes.forEach((pts, i) => line(pts, st.kinds[i] === "keepout" ? NOGO : "rgba(255,255,255,.9)", 5 * dpr));
   }
   if (st.drawing) line(st.drawing.pts, st.nogo ? NOGO : "#fdcb6e", 5 * dpr);
+}
+
+function hatch(g, dpr) {  // a red diagonal hatch: keep-outs read apart from a red cover_area
+  const c = document.createElement("canvas"), n = Math.round(10 * dpr);
+  c.width = c.height = n;
+  const h = c.getContext("2d");
+  h.fillStyle = "rgba(214,48,49,.18)"; h.fillRect(0, 0, n, n);
+  h.strokeStyle = "rgba(214,48,49,.9)"; h.lineWidth = Math.max(1, dpr * 1.5);
+  h.beginPath(); h.moveTo(0, n); h.lineTo(n, 0); h.stroke();
+  return g.createPattern(c, "repeat");
 }
 
 function showLegend() {
