@@ -98,6 +98,9 @@ def write_card(root: Path, meta: dict[str, Any]) -> Path:
     )
     card.append(_table("Macro (per segment)", Counter(seg.macro for seg in segs)))
     card.append(_table("Language constraint", Counter(s.constraint or "none" for s in S)))
+    card.append(_table("Arrowhead at the path's end (style; read: the segmenter recognised it)",
+                       Counter(f"{s.arrowhead}, {'read' if s.arrowhead_read else 'not read'}" if s.arrowhead
+                               else "none" for s in S)))
     with_text = sum(s.text is not None for s in S)
     from anyuser.dataset.language import held_out
 
