@@ -65,6 +65,10 @@ class JobHost(Protocol):
         """Record where the robot halted after the latest e-stop; that e-stop's record."""
         ...
 
+    def snapshot(self, photo_id: str) -> tuple[bytes, Any] | None:
+        """A photo the worker served (PNG, camera model), if it still keeps it."""
+        ...
+
 
 def execute(host: JobHost, job_id: str) -> None:
     """Run a queued job to its end state; never raises."""
@@ -78,7 +82,12 @@ def execute(host: JobHost, job_id: str) -> None:
         job = parse_job(payload, catalog=host.catalog, robot_names=(host.id, host.spec.name))
         defaults = host.spec.execution_defaults
         h_clear = job.execution_params(defaults).h_clearance_m
-        camera = None if job.grounding is not None else _snapshot_camera(host)
+        photo = host.snapshot(job.snapshot[1]) if job.snapshot is not None and job.snapshot[1] else None
+        if photo is None and job.snapshot is not None and job.snapshot[1]:
+            # accepted before a restart: the photo is gone, the robot's camera is still there
+            log.warning("job %s: photo %s no longer kept; grounding with the camera as it is now", job_id,
+                        job.snapshot[1])
+        camera = None if job.grounding is not None else (photo[1] if photo else _snapshot_camera(host))
 
         def on_event(ev: dict[str, Any]) -> None:
             kind = ev.get("type")
@@ -103,7 +112,7 @@ def execute(host: JobHost, job_id: str) -> None:
         return
     result = msgspec.to_builtins(result_message(job_id, run))
     if host.record_dir:
-        _record(host.record_dir, job_id, job, run, camera)
+        _record(host.record_dir, job_id, job, run, camera, photo[0] if photo else job.image_png)
     state = run.result.status
     if state == "cancelled" and host.stopping:  # shut down mid-job: not the user's cancel
         journal.transition(job_id, "interrupted", "the worker stopped while the job ran", result=result)
@@ -122,14 +131,14 @@ def execute(host: JobHost, job_id: str) -> None:
                  macros=[s["macro"] for s in result["segments"]])
 
 
-def _record(record_dir: str, job_id: str, job: Any, run: Any, camera: Any) -> None:
-    """The job's rerun recording (the photo it was drawn on, when it came with the job)."""
+def _record(record_dir: str, job_id: str, job: Any, run: Any, camera: Any, png: bytes | None) -> None:
+    """The job's rerun recording, with the photo it was drawn on (sent, or the snapshot)."""
     from anyuser.viz.recording import write_recording
 
     try:
         path = Path(record_dir) / f"{job_id}.rrd"
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_recording(run, path, photo_png=job.image_png, camera=job.grounding or camera, name=job_id)
+        write_recording(run, path, photo_png=png, camera=job.grounding or camera, name=job_id)
     except Exception:  # a recording must never fail the job
         log.exception("recording of %s failed", job_id)
 

@@ -42,6 +42,7 @@ from anyuser.wire.messages import (
 )
 
 log = logging.getLogger(__name__)
+MAX_PHOTOS = 32  # served photos kept for the snapshot jobs drawn on them (~0.3 MB each)
 MAX_PENDING_CALLS = 16  # state/photo requests waiting for the robot thread at once
 
 
@@ -104,6 +105,7 @@ class Worker:
         self._stopping = threading.Event()
         self._ready = threading.Event()
         self.events = EventLog(self.id, self.journal, lambda: self.session)
+        self._photos: collections.OrderedDict[str, tuple[bytes, Any]] = collections.OrderedDict()
         self._pending = threading.BoundedSemaphore(MAX_PENDING_CALLS)
         self._startup_error: BaseException | None = None
         self._pose_cache: list[float] = [0.0, 0.0, 0.0]
@@ -202,6 +204,11 @@ class Worker:
             raise ValidationError(f"robot {self.id!r} serves no camera {job.snapshot[0]!r} "
                                   f"(cameras: {', '.join(served) or 'none'})",
                                   code="unknown_camera", field="snapshot.camera")
+        wanted = None if job.snapshot is None else job.snapshot[1]
+        if wanted is not None and self.snapshot(wanted) is None:
+            raise ValidationError(f"robot {self.id!r} has no photo {job.snapshot[1]!r} (it keeps its last "
+                                  f"{MAX_PHOTOS}): fetch a fresh one from camera/{job.snapshot[0]}",
+                                  code="unknown_snapshot", field="snapshot.id")
         job_id = job.job_id or uuid.uuid4().hex[:16]
         with self._lock:
             existing = self.journal.get(job_id)
@@ -280,10 +287,21 @@ class Worker:
             raise ValidationError(f"robot {self.id!r} serves no camera {name!r}", code="unknown_camera",
                                   field="camera")
         png = self.robot.photo_png()
-        d = self.robot.camera_model().to_dict()
+        camera = self.robot.camera_model()
+        d = camera.to_dict()
         d.pop("schema", None)
-        return PhotoMsg(uuid.uuid4().hex[:12], msgspec.convert(d, CameraMsg),
+        photo_id = uuid.uuid4().hex[:12]
+        with self._lock:  # kept, so a job on this photo gets the photo and the camera it was taken with
+            self._photos[photo_id] = (png, camera)
+            while len(self._photos) > MAX_PHOTOS:
+                self._photos.popitem(last=False)
+        return PhotoMsg(photo_id, msgspec.convert(d, CameraMsg),
                         ImageMsg(base64.b64encode(png).decode(), "image/png"), now_ms())
+
+    def snapshot(self, photo_id: str) -> tuple[bytes, Any] | None:
+        """A photo this worker served (PNG, camera model), if it still keeps it."""
+        with self._lock:
+            return self._photos.get(photo_id)
 
     def _later(self, query: Any, key: str, fn: Callable[[], Any]) -> None:
         """Answer from the robot thread, on a helper thread; at most MAX_PENDING_CALLS at once."""

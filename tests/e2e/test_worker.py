@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import threading
@@ -57,6 +58,12 @@ def test_submit_ack_events_result_on_the_sapien_aidal(aidal_worker):
         assert photo.png[:4] == b"\x89PNG" and photo.camera.name == "room"
         sketch = draw_on_camera(scene["sketch_world"], photo.camera).to_dict()
         # (its latency is a figure of bench/transport.py, not a check on a loaded machine)
+        # a photo the worker never served (or no longer keeps) is refused, and nothing is journaled
+        stale = dataclasses.replace(photo, id="0123456789ab")
+        with pytest.raises(RemoteError) as e:
+            c.submit("aidal", sketch=sketch, snapshot=stale)
+        assert (e.value.code, e.value.field) == ("unknown_snapshot", "snapshot.id")
+        assert c.jobs("aidal") == []
         ack = c.submit("aidal", sketch=sketch, snapshot=photo, text=scene["text"])
         assert ack["schema"] == "anyuser.ack/1" and ack["queue_position"] == 0
         events = list(c.events("aidal", ack["job_id"], timeout_s=300))
