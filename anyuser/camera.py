@@ -26,6 +26,17 @@ from anyuser.errors import CameraError
 CAMERA_SCHEMA = "anyuser.camera/1"
 
 
+def homography_jacobian(H: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """d(x, y)/d(u, v) of the projective map ``H`` at points ``U`` (N, 2): shape (N, 2, 2)."""
+    p = np.column_stack([U, np.ones(len(U))]) @ H.T
+    w = p[:, 2]
+    J = np.empty((len(U), 2, 2))
+    for r in range(2):
+        for c in range(2):
+            J[:, r, c] = (H[r, c] * w - p[:, r] * H[2, c]) / (w * w)
+    return J
+
+
 def _as_points(a: Any, dim: int = 2) -> np.ndarray:
     arr = np.asarray(a, dtype=float)
     if arr.ndim == 1:
@@ -141,15 +152,7 @@ class CameraModel:
 
     def jacobian_plane_from_pixel(self, uv: Any) -> np.ndarray:
         """d(x, y)/d(u, v) of the pixel→plane map at each pixel: shape (N, 2, 2), m/px."""
-        U = _as_points(uv)
-        Hi = self._H_plane_image
-        p = np.column_stack([U, np.ones(len(U))]) @ Hi.T
-        w = p[:, 2]
-        J = np.empty((len(U), 2, 2))
-        for r in range(2):
-            for c in range(2):
-                J[:, r, c] = (Hi[r, c] * w - p[:, r] * Hi[2, c]) / (w * w)
-        return J
+        return homography_jacobian(self._H_plane_image, _as_points(uv))
 
     def local_scale_m_per_px(self, uv: Any) -> np.ndarray:
         """Local metric scale (metres per pixel, the square root of the Jacobian's area factor)."""

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from anyuser.camera import CameraModel
+from anyuser.camera import CameraModel, homography_jacobian
 from anyuser.errors import CameraError
 
 MIN_POINTS = 4
@@ -150,15 +150,7 @@ class PlaneHomography:
 
     def jacobian_plane_from_pixel(self, uv: Any) -> np.ndarray:
         """d(x, y)/d(u, v) at each pixel, shape (N, 2, 2), m/px."""
-        U = np.asarray(uv, float).reshape(-1, 2)
-        H = self._H
-        p = np.column_stack([U, np.ones(len(U))]) @ H.T
-        w = p[:, 2]
-        J = np.empty((len(U), 2, 2))
-        for r in range(2):
-            for c in range(2):
-                J[:, r, c] = (H[r, c] * w - p[:, r] * H[2, c]) / (w * w)
-        return J
+        return homography_jacobian(self._H, np.asarray(uv, float).reshape(-1, 2))
 
     def local_scale_m_per_px(self, uv: Any) -> np.ndarray:
         """Metres per pixel at each pixel (square root of the Jacobian's area factor)."""

@@ -206,8 +206,8 @@ class Worker:
                                   code="unknown_camera", field="snapshot.camera")
         wanted = None if job.snapshot is None else job.snapshot[1]
         if wanted is not None and self.snapshot(wanted) is None:
-            raise ValidationError(f"robot {self.id!r} has no photo {job.snapshot[1]!r} (it keeps its last "
-                                  f"{MAX_PHOTOS}): fetch a fresh one from camera/{job.snapshot[0]}",
+            raise ValidationError(f"robot {self.id!r} has no photo {wanted!r} (it keeps its last "
+                                  f"{MAX_PHOTOS}): fetch a fresh one from camera/{served[0]}",
                                   code="unknown_snapshot", field="snapshot.id")
         job_id = job.job_id or uuid.uuid4().hex[:16]
         with self._lock:
