@@ -254,16 +254,20 @@ class Executor:
     def _skip(self, seg: Segment, at: SegmentOutcome) -> SegmentOutcome:
         """The rest of a stroke lies past an obstacle the base cannot pass under: it is not
         driven. It counts as done when the tool worked under the obstacle instead."""
+        detail = (f"past the keep-out segment {at.index} would enter" if at.status == "keepout"
+                  else f"past the obstacle of segment {at.index}, which the base cannot pass under "
+                       f"({at.status})")
+        return self._not_driven(seg, f"after {at.macro}", "skipped", detail,
+                                success=at.status == "completed", adherent=True)
+
+    def _not_driven(self, seg: Segment, rule: str, status: str, detail: str, *, success: bool,
+                    adherent: bool) -> SegmentOutcome:
+        """The record of a segment the robot does not drive (macro ``none``, no motion)."""
         pose = self.robot.pose().to_list()
         n = len(self.robot.trajectory)
         rec = SegmentOutcome(
-            index=seg.index, macro="none", confidence=1.0, rule=f"after {at.macro}",
-            status="skipped",
-            detail=(f"past the keep-out segment {at.index} would enter" if at.status == "keepout"
-                    else f"past the obstacle of segment {at.index}, which the base cannot pass under "
-                         f"({at.status})"),
-            start_pose=pose, end_pose=pose, success=at.status == "completed", adherent=True,
-            trajectory_range=(n, n))
+            index=seg.index, macro="none", confidence=1.0, rule=rule, status=status, detail=detail,
+            start_pose=pose, end_pose=pose, success=success, adherent=adherent, trajectory_range=(n, n))
         self._emit({"type": "segment_finished", "index": seg.index, "status": rec.status,
                     "success": rec.success, "adherent": rec.adherent})
         return rec
@@ -280,15 +284,8 @@ class Executor:
             return None
         inside = line.intersection(no_go)
         at = shapely.get_coordinates(inside)[0].round(3).tolist() if not inside.is_empty else None
-        pose = self.robot.pose().to_list()
-        n = len(self.robot.trajectory)
-        rec = SegmentOutcome(
-            index=seg.index, macro="none", confidence=1.0, rule="keepout", status="keepout",
-            detail=f"the path enters a keep-out the user drew at {at}; not driven", start_pose=pose,
-            end_pose=pose, success=False, adherent=False, trajectory_range=(n, n))
-        self._emit({"type": "segment_finished", "index": seg.index, "status": rec.status,
-                    "success": rec.success, "adherent": rec.adherent})
-        return rec
+        detail = f"the path enters a keep-out the user drew at {at}; not driven"
+        return self._not_driven(seg, "keepout", "keepout", detail, success=False, adherent=False)
 
     def _approach(self, seg: Segment) -> None:
         ground = require_ground(seg)

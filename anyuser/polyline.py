@@ -205,25 +205,6 @@ def _peaks(t: np.ndarray, on_deg: float, prominence_deg: float | None) -> list[i
     return kept
 
 
-def chord_heading_deg(a: np.ndarray, b: np.ndarray) -> float:
-    """Heading of the chord a → b, degrees CCW from +x."""
-    return math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
-
-
-def mean_curvature(poly: np.ndarray, spacing: float) -> float:
-    """Mean absolute turning per unit length, measured on the polyline resampled at ``spacing``."""
-    s = arclength(poly)
-    L = s[-1]
-    if L <= spacing or spacing <= 0:
-        return 0.0
-    q = np.linspace(0.0, L, max(3, int(L / spacing) + 1))
-    R = interp(q, s, poly, None)
-    d = np.diff(R, axis=0)
-    h = np.arctan2(d[:, 1], d[:, 0])
-    turn = np.abs((np.diff(h) + np.pi) % (2 * np.pi) - np.pi)
-    return float(turn.sum() / L)
-
-
 def normalize(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """Scale into [-1, 1]² about the bounding-box centre, aspect kept: (points, centre, scale)."""
     lo, hi = poly.min(axis=0), poly.max(axis=0)

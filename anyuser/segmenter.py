@@ -100,7 +100,7 @@ def _area_segment(c: _StrokeCtx, corners_px: np.ndarray, area_min_px2: float) ->
     # An area keeps the outline as drawn (smoothing would round off the region to clean);
     # its corners and closure were measured on the smoothed form.
     P, st = c.P, c.st
-    poly = P if np.hypot(*(P[-1] - P[0])) <= 1e-9 else np.vstack([P, P[:1]])
+    poly = _closed_outline(P)
     ground = None if c.camera is None else c.camera.pixel_to_plane(poly, field_name=f"sketch.strokes[{c.si}]")
     length_px = float(arclength(poly)[-1])
     wpoly = ground if ground is not None else np.column_stack([poly[:, 0], -poly[:, 1]])
@@ -286,8 +286,9 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
                 st, closed = prep(P, si)
                 corners_px, _ = corners_of(st, closed)
             else:
+                # barbs are open path strokes drawn right after this one (never a keep-out or an area)
                 nxt = [j for j in (wi + 1, wi + 2) if j < len(work) and len(work[j].members) == 1
-                       and not prepared[work[j].stroke][1]]
+                       and not alone[work[j].stroke]]
                 shaft = arrowhead.shaft_direction(st.S, st.s_px, float(st.s_px[-1]), diag, corners_l)
                 found = None if shaft is None else arrowhead.barb_strokes(
                     P[-1], shaft, float(st.s_px[-1]), [work[j].points for j in nxt], diag)

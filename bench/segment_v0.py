@@ -33,13 +33,32 @@ from anyuser.camera import CameraModel
 from anyuser.polyline import (
     arclength,
     area_px,
-    chord_heading_deg,
     corner_indices,
     interp,
-    mean_curvature,
     normalize,
     turning_angles,
 )
+
+
+# Two helpers only the old segmenter used (no longer in anyuser.polyline).
+def chord_heading_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Heading of the chord a → b, degrees CCW from +x."""
+    return math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
+
+
+def mean_curvature(poly: np.ndarray, spacing: float) -> float:
+    """Mean absolute turning per unit length, measured on the polyline resampled at ``spacing``."""
+    s = arclength(poly)
+    L = s[-1]
+    if L <= spacing or spacing <= 0:
+        return 0.0
+    q = np.linspace(0.0, L, max(3, int(L / spacing) + 1))
+    R = interp(q, s, poly, None)
+    d = np.diff(R, axis=0)
+    h = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.abs((np.diff(h) + np.pi) % (2 * np.pi) - np.pi)
+    return float(turn.sum() / L)
+
 
 SKETCH_SCHEMA = "anyuser.sketch/1"
 LengthCategory = Literal["short", "medium", "long"]

@@ -82,11 +82,12 @@ def execute(host: JobHost, job_id: str) -> None:
         job = parse_job(payload, catalog=host.catalog, robot_names=(host.id, host.spec.name))
         defaults = host.spec.execution_defaults
         h_clear = job.execution_params(defaults).h_clearance_m
-        photo = host.snapshot(job.snapshot[1]) if job.snapshot is not None and job.snapshot[1] else None
-        if photo is None and job.snapshot is not None and job.snapshot[1]:
+        photo_id = job.snapshot[1] if job.snapshot is not None else None
+        photo = host.snapshot(photo_id) if photo_id else None
+        if photo_id and photo is None:
             # accepted before a restart: the photo is gone, the robot's camera is still there
             log.warning("job %s: photo %s no longer kept; grounding with the camera as it is now", job_id,
-                        job.snapshot[1])
+                        photo_id)
         camera = None if job.grounding is not None else (photo[1] if photo else _snapshot_camera(host))
 
         def on_event(ev: dict[str, Any]) -> None:

@@ -34,6 +34,7 @@ def test_500_tasks_cover_every_category_macro_and_length(hs500):
     assert 0.2 < np.mean([s.text is None for s in hs500]) < 0.45  # about a third without words
     card = (hs500.root / "DATASET.md").read_text()
     assert "| check_under |" in card and "human" in card and (hs500.root / "examples.png").is_file()
+    assert "Arrowhead at the path's end" in card and any(s.arrowhead for s in hs500)
 
 
 def test_the_intended_path_lies_on_the_drawn_stroke_within_the_noise_bound(hs500):
