@@ -95,6 +95,12 @@ class PlaneHomography:
         plane: Their work-plane coordinates (N, 2), metres.
         plane_z_m: Height of the work plane (0: the floor).
         name: Where the photo came from.
+        source: How the pairs were found: ``plane_points`` (given by the user) or
+            ``registration`` (matched to a robot snapshot, :mod:`anyuser.registration`).
+        quality: The registration's figures (``source == "registration"``).
+        H: The pixel → plane mapping when it was estimated elsewhere (a registration's
+            robust fit); ``pixels``/``plane`` are then its support points. None: fitted
+            to the pairs here.
     """
 
     width: int
@@ -103,12 +109,22 @@ class PlaneHomography:
     plane: np.ndarray
     plane_z_m: float = 0.0
     name: str = "photo"
+    source: str = "plane_points"
+    quality: dict[str, Any] | None = field(default=None, compare=False)
+    H: np.ndarray | None = field(default=None, repr=False, compare=False)
     _H: np.ndarray = field(init=False, repr=False, compare=False)
     _Hinv: np.ndarray = field(init=False, repr=False, compare=False)
     _side: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        H = fit_homography(self.pixels, self.plane)
+        if self.H is None:
+            H = fit_homography(self.pixels, self.plane)
+        else:
+            H = np.asarray(self.H, float)
+            if H.shape != (3, 3) or not np.isfinite(H).all() or abs(np.linalg.det(H)) < 1e-15:
+                raise CameraError("the plane mapping must be a finite, invertible 3x3 matrix",
+                                  code="degenerate_plane_points", field="plane_points")
+            H = H / H[2, 2] if abs(H[2, 2]) > 1e-12 else H
         object.__setattr__(self, "_H", H)
         object.__setattr__(self, "_Hinv", np.linalg.inv(H))
         # the sign of w at the given points: the side of the horizon the plane is on

@@ -59,11 +59,14 @@ def grounding_report(camera: Grounding | None, method: str | None = None) -> dic
 
     Methods: ``camera`` (a calibrated camera model came with the photo), ``snapshot`` (the
     robot's own photo and camera), ``plane_points`` (four or more points of known plane
-    coordinates; quality: their reprojection error), ``pixel_proxy`` (none: lengths by the
-    pixel proxy, planning only, not executable).
+    coordinates; quality: their reprojection error), ``registration`` (the user's photo
+    matched to a robot snapshot; quality: inliers, reprojection error, spread),
+    ``pixel_proxy`` (none: lengths by the pixel proxy, planning only, not executable).
     """
     if camera is None:
         return {"method": "pixel_proxy", "quality": None}
+    if isinstance(camera, PlaneHomography) and camera.source == "registration":
+        return {"method": "registration", "quality": dict(camera.quality or {})}
     if isinstance(camera, PlaneHomography):
         return {"method": "plane_points",
                 "quality": {"points": len(camera.pixels), "rms_px": round(camera.rms_px, 3)}}

@@ -16,10 +16,16 @@ import shapely
 from shapely import affinity
 from shapely.geometry.base import BaseGeometry
 
+from anyuser.sim import textures
+
 CATEGORIES = ("bedroom", "kitchen", "living_room", "bathroom", "corridor", "staircase",
               "open_region", "other_room")
 FLOORS = {"wood": (0.62, 0.45, 0.30), "oak": (0.74, 0.58, 0.40), "tile": (0.82, 0.82, 0.80),
           "slate": (0.35, 0.36, 0.38), "carpet": (0.55, 0.52, 0.60), "concrete": (0.6, 0.6, 0.58)}
+# floor name: texture kind and its options (oak: narrower planks; slate: big dark tiles)
+FLOOR_TEXTURES: dict[str, tuple[str, dict[str, Any]]] = {
+    "wood": ("wood", {}), "oak": ("wood", {"plank_m": (0.07, 0.12)}), "tile": ("tiles", {}),
+    "slate": ("tiles", {"tile_m": (0.5, 0.8)}), "carpet": ("carpet", {}), "concrete": ("concrete", {})}
 WALL_H_M = 2.5
 WALL_T_M = 0.1
 
@@ -100,18 +106,26 @@ class HouseholdScene:
         at = _Shifted(world, ox, oy)
         world.scene.set_ambient_light([self.ambient] * 3)
         world.add_ground()  # collision; the room's floor material is a visual slab on it
+        kind, kw = FLOOR_TEXTURES[self.floor]
         at.add_box("floor", (W / 2, D / 2, 0.00025), (W / 2, D / 2, 0.00025), FLOORS[self.floor],
-                   collision=False)
-        wall = (0.85, 0.83, 0.78)
+                   collision=False, texture=textures.make(kind, self._tex_seed(0), (W, D),
+                                                          FLOORS[self.floor], **kw))
+        wall = self.extra.get("wall_color", (0.85, 0.83, 0.78))
+        paint = textures.make("paint", self._tex_seed(1), (2.0, 2.0), tuple(wall))
         t, h = WALL_T_M / 2, WALL_H_M / 2
         for name, center, half in [("wall_s", (W / 2, -t, h), (W / 2, t, h)),
                                    ("wall_n", (W / 2, D + t, h), (W / 2, t, h)),
                                    ("wall_w", (-t, D / 2, h), (t, D / 2, h)),
                                    ("wall_e", (W + t, D / 2, h), (t, D / 2, h))]:
-            at.add_box(name, center, half, wall)
+            at.add_box(name, center, half, wall, texture=paint)
         world.scene.add_point_light([ox + W / 2, oy + D / 2, WALL_H_M - 0.1], [2.0 * self.ambient + 0.3] * 3)
-        for f in self.furniture:
-            _build_piece(at, f)
+        for i, f in enumerate(self.furniture):
+            _build_piece(at, f, self._tex_seed(2 + i))
+
+    def _tex_seed(self, i: int) -> int:
+        """The seed of the scene's i-th texture (same scene, same textures)."""
+        seq = np.random.SeedSequence([self.seed, CATEGORIES.index(self.category), i])
+        return int(seq.generate_state(1)[0])
 
 
 class _Shifted:
@@ -128,7 +142,20 @@ class _Shifted:
                                        *args, **kw)
 
 
-def _build_piece(world: Any, f: Furniture) -> None:
+def _piece_texture(f: Furniture, seed: int) -> textures.Texture:
+    """Wood for tops and cases, cloth for beds, sofas and pet beds, a patterned rug."""
+    if f.traversable:
+        size = (float(f.size_xy[0]), float(f.size_xy[1]))
+        return textures.make("fabric", seed, size, f.color, pattern=True)
+    if f.kind in ("bed", "sofa", "pet_bed"):
+        return textures.make("fabric", seed, (1.0, 1.0), f.color)
+    if f.kind in ("bathtub", "plant"):
+        return textures.make("concrete", seed, (1.0, 1.0), f.color)
+    return textures.make("wood", seed, (1.0, 1.0), f.color, plank_m=(0.08, 0.16))
+
+
+def _build_piece(world: Any, f: Furniture, seed: int = 0) -> None:
+    tex = _piece_texture(f, seed)
     cx, cy = f.center_xy
     w, d = f.size_xy
     yaw = f.yaw_rad
@@ -138,34 +165,36 @@ def _build_piece(world: Any, f: Furniture) -> None:
         return (cx + dx * c - dy * s, cy + dx * s + dy * c)
 
     if f.traversable:  # rugs: flat, visual only
-        world.add_box(f.name, (cx, cy, 0.003), (w / 2, d / 2, 0.003), f.color, yaw_rad=yaw, collision=False)
+        world.add_box(f.name, (cx, cy, 0.003), (w / 2, d / 2, 0.003), f.color, yaw_rad=yaw, collision=False,
+                       texture=tex)
     elif f.kind == "plant":
         # pot and leaves stay inside the planned footprint (w × d), which the robots' maps use
         world.add_cylinder(f.name, (cx, cy, f.height_m * 0.2), min(w, d) / 2, f.height_m * 0.2,
                            (0.5, 0.3, 0.2))
         world.add_box(f"{f.name}_leaves", (cx, cy, f.height_m * 0.7), (w / 2, d / 2, f.height_m * 0.3),
-                      f.color, yaw_rad=yaw)
+                      f.color, yaw_rad=yaw, texture=tex)
     elif f.kind == "stairs":
         steps = 5
         for i in range(steps):
             h = f.height_m * (i + 1) / steps
             world.add_box(f"{f.name}_{i}", (*at(-w / 2 + (i + 0.5) * w / steps, 0), h / 2),
-                          (w / steps / 2, d / 2, h / 2), f.color, yaw_rad=yaw)
+                          (w / steps / 2, d / 2, h / 2), f.color, yaw_rad=yaw, texture=tex)
     elif f.clearance_m > 0:  # a top on legs (tables, desks, beds, consoles, chairs)
         slab = min(0.06, f.height_m - f.clearance_m)
         world.add_box(f.name, (cx, cy, f.clearance_m + slab / 2), (w / 2, d / 2, slab / 2), f.color,
-                      yaw_rad=yaw)
+                      yaw_rad=yaw, texture=tex)
         if f.height_m - f.clearance_m > slab + 0.02:  # bed mattress / chair back above the frame
             world.add_box(f"{f.name}_upper", (cx, cy, (f.clearance_m + slab + f.height_m) / 2),
                           (w / 2 - 0.02, d / 2 - 0.02, (f.height_m - f.clearance_m - slab) / 2),
-                          tuple(min(1.0, k * 1.2) for k in f.color), yaw_rad=yaw)
+                          tuple(min(1.0, k * 1.2) for k in f.color), yaw_rad=yaw, texture=tex)
         leg = 0.025
         for i, (sx, sy) in enumerate([(-1, -1), (1, -1), (1, 1), (-1, 1)]):
             foot = at(sx * (w / 2 - leg), sy * (d / 2 - leg))
             world.add_box(f"{f.name}_leg{i}", (*foot, f.clearance_m / 2), (leg, leg, f.clearance_m / 2),
-                          tuple(0.7 * k for k in f.color))
+                          tuple(0.7 * k for k in f.color), texture=tex)
     else:
-        world.add_box(f.name, (cx, cy, f.height_m / 2), (w / 2, d / 2, f.height_m / 2), f.color, yaw_rad=yaw)
+        world.add_box(f.name, (cx, cy, f.height_m / 2), (w / 2, d / 2, f.height_m / 2), f.color, yaw_rad=yaw,
+                      texture=tex)
 
 
 # kind: (size range w, size range d, height range, clearance range, along a wall)

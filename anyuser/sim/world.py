@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from anyuser.camera import CameraModel
+from anyuser.sim.textures import Texture
 
 log = logging.getLogger(__name__)
 
@@ -116,6 +117,7 @@ class SimWorld:
         self.time_s = 0.0
         self._articulations: list[Any] = []
         self._ground: Any = None
+        self._textures: dict[int, tuple[np.ndarray, Any]] = {}  # uploaded once per world
 
     # -- geometry -------------------------------------------------------------------
     def add_ground(self, color: Sequence[float] = (0.62, 0.48, 0.34)) -> Any:
@@ -127,16 +129,65 @@ class SimWorld:
 
     def add_box(self, name: str, center: Sequence[float], half_size: Sequence[float],
                 color: Sequence[float], *, yaw_rad: float = 0.0, static: bool = True,
-                collision: bool = True) -> Any:
-        """A box actor (furniture part, clutter, wall)."""
+                collision: bool = True, texture: Texture | None = None) -> Any:
+        """A box actor (furniture part, clutter, wall).
+
+        Args:
+            texture: Drawn on every face at its physical size (``Texture.size_m``, repeating),
+                instead of the flat ``color``.
+        """
         b = self.scene.create_actor_builder()
         if collision:
             b.add_box_collision(half_size=list(half_size))
-        b.add_box_visual(half_size=list(half_size), material=list(color)[:3])
+        if texture is None:
+            b.add_box_visual(half_size=list(half_size), material=list(color)[:3])
         actor = b.build_static(name=name) if static else b.build(name=name)
+        if texture is not None:
+            render = self.sapien.render.RenderBodyComponent()
+            render.attach(self._textured_box(half_size, texture))
+            actor.add_component(render)
         q = [math.cos(yaw_rad / 2), 0, 0, math.sin(yaw_rad / 2)]
         actor.set_pose(self.sapien.Pose(list(center), q))
         return actor
+
+    def _textured_box(self, half_size: Sequence[float], tex: Texture) -> Any:
+        """A box mesh whose UVs are its faces' coordinates in metres over the texture's size.
+
+        SAPIEN's own box visual maps a texture as a cube atlas (a sixth of it per face), so
+        the mesh is built here: 4 vertices per face, UV = (a, b) / size_m.
+        """
+        key = id(tex.rgb)
+        if key not in self._textures:
+            img = np.concatenate([tex.rgb, np.full((*tex.rgb.shape[:2], 1), 255, np.uint8)], axis=2)
+            levels = max(1, int(math.log2(max(img.shape[:2]))) - 2)  # mipmaps: no shimmer far away
+            self._textures[key] = (tex.rgb, self.sapien.render.RenderTexture2D(
+                np.ascontiguousarray(img), "R8G8B8A8Unorm", mipmap_levels=levels))
+        mat = self.sapien.render.RenderMaterial(base_color=[1.0, 1.0, 1.0, 1.0], roughness=0.8)
+        mat.base_color_texture = self._textures[key][1]
+        h = np.asarray(half_size, float)
+        V: list[np.ndarray] = []
+        N: list[np.ndarray] = []
+        UV: list[tuple[float, float]] = []
+        F: list[tuple[int, int, int]] = []
+        for k in range(3):
+            i, j = [a for a in range(3) if a != k]
+            for s in (-1.0, 1.0):
+                base = len(V)
+                for a, b in [(-1, -1), (1, -1), (1, 1), (-1, 1)]:
+                    p = np.zeros(3)
+                    p[k], p[i], p[j] = s * h[k], a * h[i], b * h[j]
+                    V.append(p)
+                    n = np.zeros(3)
+                    n[k] = s
+                    N.append(n)
+                    UV.append(((p[i] + h[i]) / tex.size_m[0], (p[j] + h[j]) / tex.size_m[1]))
+                # counter-clockwise seen from outside
+                outward = np.cross(np.eye(3)[i], np.eye(3)[j])[k] * s > 0
+                F += [(base, base + 1, base + 2), (base, base + 2, base + 3)] if outward else \
+                     [(base, base + 2, base + 1), (base, base + 3, base + 2)]
+        return self.sapien.render.RenderShapeTriangleMesh(
+            np.asarray(V, np.float32), np.asarray(F, np.uint32), np.asarray(N, np.float32),
+            np.asarray(UV, np.float32), mat)
 
     def add_cylinder(self, name: str, center: Sequence[float], radius: float, half_length: float,
                      color: Sequence[float], *, static: bool = True) -> Any:
