@@ -29,28 +29,10 @@ from typing import Any
 import numpy as np
 
 from anyuser.camera import CameraModel
-from anyuser.errors import ValidationError
+from anyuser.errors import RegistrationError
 from anyuser.homography import PlaneHomography
 
 log = logging.getLogger(__name__)
-
-
-class RegistrationError(ValidationError):
-    """The user's photo could not be registered to the robot's; ``figures`` says how far off.
-
-    Attributes:
-        figures: What the attempt measured (keypoints, matches, inliers, rms_px, spread).
-    """
-
-    code = "registration_failed"
-
-    def __init__(self, message: str, *, figures: dict[str, Any] | None = None, code: str | None = None,
-                 field: str | None = "image"):
-        super().__init__(message, code=code, field=field)
-        self.figures = dict(figures or {})
-
-    def to_dict(self) -> dict[str, Any]:
-        return {**super().to_dict(), "details": self.figures}
 
 
 @dataclass(frozen=True)

@@ -128,6 +128,20 @@ class HasCamera(Protocol):
 
 
 @runtime_checkable
+class HasPhotoDepth(Protocol):
+    """The user camera also measures depth (a depth camera, or the simulator's render).
+
+    The worker keeps, with each photo it serves, which of its pixels lie on the work plane
+    (:func:`anyuser.registration.plane_mask`), so a photo from another camera can be
+    registered to it on the plane only (furniture does not fit one plane homography).
+    """
+
+    def photo_depth_m(self) -> Any:
+        """H×W depth along the optical axis (metres, 0: no return) of the latest photo."""
+        ...
+
+
+@runtime_checkable
 class HasHaltHook(Protocol):
     """The translator polls ``halt_requested`` every control tick (not only between
     primitives), so e-stop and cancel stop a long motion within one tick.

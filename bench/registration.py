@@ -28,9 +28,9 @@ import time
 
 import numpy as np
 
-from anyuser.errors import AnyuserError
+from anyuser.errors import AnyuserError, RegistrationError
 from anyuser.homography import PlaneHomography
-from anyuser.registration import RegistrationError, plane_mask, register
+from anyuser.registration import plane_mask, register
 from anyuser.sim.household import CATEGORIES, plan_household
 from anyuser.sim.world import SimWorld
 

@@ -65,8 +65,17 @@ class JobHost(Protocol):
         """Record where the robot halted after the latest e-stop; that e-stop's record."""
         ...
 
-    def snapshot(self, photo_id: str) -> tuple[bytes, Any] | None:
-        """A photo the worker served (PNG, camera model), if it still keeps it."""
+    def snapshot(self, photo_id: str) -> Any:
+        """A photo the worker served (:class:`anyuser.service.photos.Snapshot`: PNG, camera
+        model, plane mask), or None if it no longer keeps it."""
+        ...
+
+    def register_photo(self, image: bytes, photo_id: str | None) -> Any:
+        """The user's photo registered to a served photo (an :class:`anyuser.registration.Registration`).
+
+        Raises:
+            RegistrationError: The photos do not register.
+        """
         ...
 
 
@@ -83,12 +92,16 @@ def execute(host: JobHost, job_id: str) -> None:
         defaults = host.spec.execution_defaults
         h_clear = job.execution_params(defaults).h_clearance_m
         photo_id = job.snapshot[1] if job.snapshot is not None else None
-        photo = host.snapshot(photo_id) if photo_id else None
-        if photo_id and photo is None:
-            # accepted before a restart: the photo is gone, the robot's camera is still there
-            log.warning("job %s: photo %s no longer kept; grounding with the camera as it is now", job_id,
-                        photo_id)
-        camera = None if job.grounding is not None else (photo[1] if photo else _snapshot_camera(host))
+        photo = host.snapshot(photo_id) if photo_id and not job.registers else None
+        if job.registers:  # the user's own photo, grounded through the robot's
+            assert job.image_png is not None
+            camera = host.register_photo(job.image_png, photo_id).grounding
+        else:
+            if photo_id and photo is None:
+                # accepted before a restart: the photo is gone, the robot's camera is still there
+                log.warning("job %s: photo %s no longer kept; grounding with the camera as it is now",
+                            job_id, photo_id)
+            camera = None if job.grounding is not None else (photo[1] if photo else _snapshot_camera(host))
 
         def on_event(ev: dict[str, Any]) -> None:
             kind = ev.get("type")
@@ -104,7 +117,8 @@ def execute(host: JobHost, job_id: str) -> None:
                       should_stop=host.should_stop, on_event=on_event)
     except AnyuserError as exc:
         journal.transition(job_id, "failed", exc.message)
-        host.emit(job_id, "failed", reason=exc.message, code=exc.code, field=exc.field)
+        extra = {"details": d} if (d := exc.to_dict().get("details")) else {}
+        host.emit(job_id, "failed", reason=exc.message, code=exc.code, field=exc.field, **extra)
         return
     except Exception as exc:  # a broken plugin must not take the worker down
         log.exception("job %s failed", job_id)

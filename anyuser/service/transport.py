@@ -55,6 +55,10 @@ def jobs_key(robot_id: str) -> str:
     return f"{PREFIX}/robot/{robot_id}/jobs"
 
 
+def register_key(robot_id: str) -> str:
+    return f"{PREFIX}/robot/{robot_id}/register"
+
+
 # -- sessions ---------------------------------------------------------------------------
 def _endpoints(value: str | Sequence[str] | None, env: str) -> list[str]:
     if value is None:

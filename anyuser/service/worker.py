@@ -24,11 +24,12 @@ import msgspec
 
 from anyuser.errors import AnyuserError, ValidationError
 from anyuser.plugins import Catalog, get_catalog
-from anyuser.robot import HasCamera, HasHaltHook
+from anyuser.robot import HasCamera, HasHaltHook, HasPhotoDepth
 from anyuser.service import transport as tp
 from anyuser.service.events import EventLog
 from anyuser.service.journal import Journal, now_ms
-from anyuser.wire import error_message, parse_job
+from anyuser.service.photos import MAX_PHOTOS, PhotoStore, Snapshot, registration_message
+from anyuser.wire import error_message, parse_job, parse_register
 from anyuser.wire.messages import (
     AckMsg,
     CameraMsg,
@@ -42,8 +43,8 @@ from anyuser.wire.messages import (
 )
 
 log = logging.getLogger(__name__)
-MAX_PHOTOS = 32  # served photos kept for the snapshot jobs drawn on them (~0.3 MB each)
-MAX_PENDING_CALLS = 16  # state/photo requests waiting for the robot thread at once
+MAX_PENDING_CALLS = 16  # state/photo/register requests waiting at once
+__all__ = ["MAX_PHOTOS", "Worker", "WorkerConfig", "wait_forever"]
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,7 @@ class Worker:
         self._stopping = threading.Event()
         self._ready = threading.Event()
         self.events = EventLog(self.id, self.journal, lambda: self.session)
-        self._photos: collections.OrderedDict[str, tuple[bytes, Any]] = collections.OrderedDict()
+        self.photos = PhotoStore(self.id)
         self._pending = threading.BoundedSemaphore(MAX_PENDING_CALLS)
         self._startup_error: BaseException | None = None
         self._pose_cache: list[float] = [0.0, 0.0, 0.0]
@@ -133,6 +134,7 @@ class Worker:
             s.declare_queryable(tp.state_key(rid), self._on_state),
             s.declare_queryable(tp.camera_key(rid), self._on_camera),
             s.declare_queryable(tp.jobs_key(rid), self._on_jobs),
+            s.declare_queryable(tp.register_key(rid), self._on_register),
             s.declare_queryable(tp.event_key(rid), self.events.on_query),
         ]
         self._decls.append(s.liveliness().declare_token(tp.presence_key(rid)))
@@ -205,10 +207,8 @@ class Worker:
                                   f"(cameras: {', '.join(served) or 'none'})",
                                   code="unknown_camera", field="snapshot.camera")
         wanted = None if job.snapshot is None else job.snapshot[1]
-        if wanted is not None and self.snapshot(wanted) is None:
-            raise ValidationError(f"robot {self.id!r} has no photo {wanted!r} (it keeps its last "
-                                  f"{MAX_PHOTOS}): fetch a fresh one from camera/{served[0]}",
-                                  code="unknown_snapshot", field="snapshot.id")
+        if wanted is not None:
+            self.photos.require(wanted, served[0])
         job_id = job.job_id or uuid.uuid4().hex[:16]
         with self._lock:
             existing = self.journal.get(job_id)
@@ -286,22 +286,74 @@ class Worker:
         if name not in self.spec.cameras[:1] or not isinstance(self.robot, HasCamera):
             raise ValidationError(f"robot {self.id!r} serves no camera {name!r}", code="unknown_camera",
                                   field="camera")
+        photo_id, snap = self._take_photo()
+        d = snap.camera.to_dict()
+        d.pop("schema", None)
+        return PhotoMsg(photo_id, msgspec.convert(d, CameraMsg),
+                        ImageMsg(base64.b64encode(snap.png).decode(), "image/png"), now_ms())
+
+    def _take_photo(self) -> tuple[str, Snapshot]:
+        """On the robot thread: a fresh photo, kept with its camera (and plane pixels, when the
+        robot measures depth), so a job on it is grounded as the photo was taken."""
+        from anyuser.registration import plane_mask
+
         png = self.robot.photo_png()
         camera = self.robot.camera_model()
-        d = camera.to_dict()
-        d.pop("schema", None)
-        photo_id = uuid.uuid4().hex[:12]
-        with self._lock:  # kept, so a job on this photo gets the photo and the camera it was taken with
-            self._photos[photo_id] = (png, camera)
-            while len(self._photos) > MAX_PHOTOS:
-                self._photos.popitem(last=False)
-        return PhotoMsg(photo_id, msgspec.convert(d, CameraMsg),
-                        ImageMsg(base64.b64encode(png).decode(), "image/png"), now_ms())
+        depth = self.robot.photo_depth_m() if isinstance(self.robot, HasPhotoDepth) else None
+        mask = None if depth is None else plane_mask(camera, depth)
+        photo_id = self.photos.add(png, camera, mask)
+        return photo_id, Snapshot(png, camera, mask)
 
-    def snapshot(self, photo_id: str) -> tuple[bytes, Any] | None:
-        """A photo this worker served (PNG, camera model), if it still keeps it."""
-        with self._lock:
-            return self._photos.get(photo_id)
+    def snapshot(self, photo_id: str) -> Snapshot | None:
+        """A photo this worker served (PNG, camera model, plane mask), if it still keeps it."""
+        return self.photos.get(photo_id)
+
+    def register_photo(self, image: bytes, photo_id: str | None) -> Any:
+        """On the robot thread (a job): the user's photo registered to the snapshot it names.
+
+        A snapshot no longer kept (the worker restarted since) is replaced by a fresh photo
+        from the same camera, logged: the job is grounded on the robot's view as it is now.
+        """
+        snap = self.photos.get(photo_id) if photo_id else None
+        if snap is None:
+            if not isinstance(self.robot, HasCamera):
+                raise ValidationError(f"robot {self.id!r} has no camera to register the photo to",
+                                      code="no_camera", field="snapshot")
+            log.warning("photo %s no longer kept: registering to a fresh photo", photo_id)
+            photo_id, snap = self._take_photo()
+        assert photo_id is not None
+        return self.photos.register(image, photo_id, snap)
+
+    def _on_register(self, query: Any) -> None:
+        """``register``: a preview of a user photo's registration, on a helper thread (it
+        needs no robot, only the kept photo; matching takes a second or two)."""
+        if not self._pending.acquire(blocking=False):
+            with query:
+                tp.reply_json(query, tp.register_key(self.id),
+                              ErrorMsg("busy", "too many requests waiting", None))
+            return
+        payload = bytes(query.payload.to_bytes()) if query.payload is not None else b""
+
+        def answer() -> None:
+            try:
+                with query:
+                    try:
+                        image, (cam, photo_id) = parse_register(payload)
+                        snap = self.photos.require(photo_id, cam)
+                        reply: Any = registration_message(self.photos.register(image, str(photo_id), snap),
+                                                          str(photo_id))
+                    except ValidationError as exc:
+                        reply = error_message(exc)
+                    except Exception as exc:
+                        log.exception("registration failed")
+                        reply = ErrorMsg("worker_error", f"{type(exc).__name__}: {exc}", None)
+                    tp.reply_json(query, tp.register_key(self.id), reply)
+            except Exception as exc:  # the session closed meanwhile
+                log.debug("late reply dropped: %s", exc)
+            finally:
+                self._pending.release()
+
+        threading.Thread(target=answer, daemon=True, name="register").start()
 
     def _later(self, query: Any, key: str, fn: Callable[[], Any]) -> None:
         """Answer from the robot thread, on a helper thread; at most MAX_PENDING_CALLS at once."""

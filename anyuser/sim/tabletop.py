@@ -8,6 +8,7 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
+from anyuser.sim import textures
 from anyuser.sim.world import SimWorld
 
 TABLE_COLORS = [(0.55, 0.38, 0.22), (0.85, 0.82, 0.76), (0.35, 0.35, 0.38), (0.72, 0.58, 0.40)]
@@ -69,7 +70,10 @@ def build_tabletop(world: SimWorld, seed: int = 0, *, center_xy: tuple[float, fl
     cx, cy = center_xy
     color = TABLE_COLORS[int(rng.integers(len(TABLE_COLORS)))]
     thick = 0.04
-    world.add_box("table_top", (cx, cy, top - thick / 2), (sx / 2, sy / 2, thick / 2), color)
+    # wood grain drawn from its own seed (the layout's random stream stays as it was)
+    grain = textures.make("wood", int(np.random.SeedSequence([seed, 7]).generate_state(1)[0]), (sx, sy),
+                          tuple(color), m_per_px=2e-3, plank_m=(0.06, 0.12))
+    world.add_box("table_top", (cx, cy, top - thick / 2), (sx / 2, sy / 2, thick / 2), color, texture=grain)
     for i, (dx, dy) in enumerate([(-1, -1), (1, -1), (1, 1), (-1, 1)]):
         world.add_box(f"table_leg_{i}", (cx + dx * (sx / 2 - 0.04), cy + dy * (sy / 2 - 0.04),
                                          (top - thick) / 2), (0.025, 0.025, (top - thick) / 2),

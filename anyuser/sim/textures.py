@@ -40,7 +40,8 @@ class Texture:
 def _upsample(a: np.ndarray, h: int, w: int) -> np.ndarray:
     from PIL import Image
 
-    return np.asarray(Image.fromarray(a.astype(np.float32), mode="F").resize((w, h), Image.Resampling.BICUBIC))
+    im = Image.fromarray(a.astype(np.float32), mode="F")
+    return np.asarray(im.resize((w, h), Image.Resampling.BICUBIC))
 
 
 def fbm(rng: np.random.Generator, h: int, w: int, m_per_px: float, scales_m: Sequence[float],

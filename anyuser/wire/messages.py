@@ -28,6 +28,8 @@ CONTROL_REPLY_SCHEMA = "anyuser.control_reply/1"
 STATE_SCHEMA = "anyuser.state/1"
 PHOTO_SCHEMA = "anyuser.photo/1"
 JOBS_SCHEMA = "anyuser.jobs/1"
+REGISTER_SCHEMA = "anyuser.register/1"
+REGISTRATION_SCHEMA = "anyuser.registration/1"
 
 MAX_STROKES = 64
 MAX_POINTS_PER_STROKE = 10_000
@@ -157,6 +159,7 @@ class ErrorMsg(msgspec.Struct):
     message: str
     field: str | None
     job_id: str | None = None
+    details: dict[str, Any] | None = None  # figures behind the refusal (registration_failed)
     schema: Literal["anyuser.error/1"] = "anyuser.error/1"
 
 
@@ -239,11 +242,39 @@ class JobsMsg(msgspec.Struct):
     schema: Literal["anyuser.jobs/1"] = "anyuser.jobs/1"
 
 
+class RegisterMsg(msgspec.Struct, forbid_unknown_fields=True):
+    """``anyuser.register/1``: register a user's photo to a robot snapshot (a preview of what a
+    job with ``image`` + ``snapshot`` would be grounded through)."""
+
+    image: ImageMsg
+    snapshot: SnapshotMsg
+    schema: Literal["anyuser.register/1"] = "anyuser.register/1"
+
+
+class RegistrationMsg(msgspec.Struct):
+    """``anyuser.registration/1``: the user photo's mapping to the robot's work plane.
+
+    ``quality`` holds the figures the thresholds were checked against (inliers, rms_px,
+    rms_m, spread, ...); ``robot_outline_px`` is the robot photo's view of the plane drawn
+    into the user photo (user px), to show what was matched."""
+
+    snapshot_id: str
+    width: int
+    height: int
+    method: Literal["registration"]
+    quality: dict[str, Any]
+    H_robot_user: list[list[float]]
+    H_plane_user: list[list[float]]
+    robot_outline_px: list[list[float]]
+    schema: Literal["anyuser.registration/1"] = "anyuser.registration/1"
+
+
 MESSAGES: dict[str, type[msgspec.Struct]] = {
     SKETCH_SCHEMA: SketchMsg, CAMERA_SCHEMA: CameraMsg, JOB_SCHEMA: JobMsg, ACK_SCHEMA: AckMsg,
     ERROR_SCHEMA: ErrorMsg, EVENT_SCHEMA: EventMsg, RESULT_SCHEMA: ResultMsg,
     CONTROL_SCHEMA: ControlMsg, CONTROL_REPLY_SCHEMA: ControlReplyMsg, STATE_SCHEMA: StateMsg,
-    PHOTO_SCHEMA: PhotoMsg, JOBS_SCHEMA: JobsMsg,
+    PHOTO_SCHEMA: PhotoMsg, JOBS_SCHEMA: JobsMsg, REGISTER_SCHEMA: RegisterMsg,
+    REGISTRATION_SCHEMA: RegistrationMsg,
 }
 
 

@@ -43,6 +43,8 @@ from anyuser.wire.messages import (
     ImageMsg,
     JobMsg,
     PlanePointMsg,
+    RegisterMsg,
+    RegistrationMsg,
     ResultMsg,
     SketchMsg,
     json_schema,
@@ -52,8 +54,8 @@ __all__ = [
     "ACK_SCHEMA", "ERROR_SCHEMA", "EVENT_SCHEMA", "JOB_SCHEMA", "MAX_IMAGE_BYTES",
     "MAX_IMAGE_SIDE_PX", "MAX_POINTS_PER_STROKE", "MAX_STROKES", "MAX_TEXT_CHARS", "MESSAGES",
     "RESULT_SCHEMA", "AckMsg", "CameraMsg", "ErrorMsg", "EventMsg", "Job", "JobError", "JobMsg",
-    "PlanePointMsg", "ResultMsg", "SketchMsg", "encode", "error_message", "json_schema", "parse_camera",
-    "parse_job", "parse_plane_points", "parse_sketch",
+    "PlanePointMsg", "RegisterMsg", "RegistrationMsg", "ResultMsg", "SketchMsg", "encode", "error_message",
+    "json_schema", "parse_camera", "parse_job", "parse_plane_points", "parse_register", "parse_sketch",
 ]
 
 @dataclass(frozen=True)
@@ -66,7 +68,9 @@ class Job:
         robot: Robot type the job names, if any.
         camera: Camera model of the image, if given.
         image_png: The photo as given (PNG/JPEG bytes), if any.
-        snapshot: Snapshot reference (camera name, id), if the photo is the robot's.
+        snapshot: Snapshot reference (camera name, id): the photo is the robot's, or,
+            with ``image_png`` (and no camera or plane points), the robot photo the user's
+            own photo is registered to (:attr:`registers`).
         text: The language cue.
         policy: Policy name.
         params: Parameter overrides given by the job (only the fields it set).
@@ -85,6 +89,11 @@ class Job:
     params: dict[str, Any] = field(default_factory=dict)
     overrides: dict[int, str] = field(default_factory=dict)
     plane: PlaneHomography | None = None
+
+    @property
+    def registers(self) -> bool:
+        """The job's photo is the user's own, to be registered to the robot snapshot it names."""
+        return self.image_png is not None and self.snapshot is not None and self.grounding is None
 
     @property
     def grounding(self) -> Grounding | None:
@@ -402,6 +411,10 @@ def parse_job(data: bytes | str, *, catalog: Any = None, robot_names: Any = None
             raise JobError("give a camera model or plane points, not both", code="invalid_value",
                            field="plane_points")
         plane = _plane(msg.plane_points, sketch.width, sketch.height)
+    if msg.snapshot is not None and (camera is not None or plane is not None):
+        raise JobError("a snapshot job is grounded by the robot's photo (or, with an image, by "
+                       "registering it to that photo): give no camera or plane points with it",
+                       code="invalid_value", field="snapshot")
     params = {k: getattr(msg.params, k) for k in msg.params.__struct_fields__
               if getattr(msg.params, k) is not None}
     snapshot = None if msg.snapshot is None else (msg.snapshot.camera, msg.snapshot.id)
@@ -415,5 +428,22 @@ def encode(msg: msgspec.Struct) -> bytes:
 
 
 def error_message(exc: ValidationError, job_id: str | None = None) -> ErrorMsg:
-    """The ``anyuser.error/1`` message for an error."""
-    return ErrorMsg(exc.code, exc.message, exc.field, job_id)
+    """The ``anyuser.error/1`` message for an error (with its ``details``, if it has any)."""
+    details = exc.to_dict().get("details")
+    return ErrorMsg(exc.code, exc.message, exc.field, job_id, details)
+
+
+def parse_register(data: bytes | str) -> tuple[bytes, tuple[str, str | None]]:
+    """Parse an ``anyuser.register/1`` request: (the user's photo, (camera, snapshot id)).
+
+    Raises:
+        JobError: Malformed, or the image is invalid or too large.
+    """
+    obj = _decode_json(data)
+    _schema_check(obj, "anyuser.register/1", required=True)
+    try:
+        msg = msgspec.convert(obj, RegisterMsg)
+    except msgspec.ValidationError as exc:
+        raise _error_from_msgspec(exc) from None
+    image, _ = _decode_image(msg.image)
+    return image, (msg.snapshot.camera, msg.snapshot.id)

@@ -156,6 +156,10 @@ class IiwaRobot:
         self.camera.capture()
         return self.camera.png()
 
+    def photo_depth_m(self) -> Any:
+        """Depth of the latest photo (the same render), metres along the optical axis."""
+        return self.camera.depth_m()
+
     def scenery_footprints(self) -> list[Any]:
         """The clutter's footprints on the table (for plots and recordings)."""
         return [c.footprint for c in self.scene.clutter]

@@ -106,6 +106,10 @@ class AidalRobot:
         self.camera.capture()
         return self.camera.png()
 
+    def photo_depth_m(self) -> Any:
+        """Depth of the latest photo (the same render), metres along the optical axis."""
+        return self.camera.depth_m()
+
     def scenery_footprints(self) -> list[Any]:
         """The furniture's footprints on the floor (for plots and recordings)."""
         return [f.footprint for f in self.scene.obstacles()]
