@@ -119,4 +119,17 @@ class TransportError(AnyuserError):
 
 
 class RemoteError(AnyuserError):
-    """A robot answered with an ``anyuser.error/1`` message (its code, message, field)."""
+    """A robot answered with an ``anyuser.error/1`` message (its code, message, field).
+
+    Attributes:
+        details: The figures behind the refusal, when the robot sent any.
+    """
+
+    def __init__(self, message: str, *, code: str | None = None, field: str | None = None,
+                 details: dict[str, Any] | None = None):
+        super().__init__(message, code=code, field=field)
+        self.details = details
+
+    def to_dict(self) -> dict[str, Any]:
+        d = super().to_dict()
+        return {**d, "details": self.details} if self.details else d

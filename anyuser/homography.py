@@ -138,6 +138,18 @@ class PlaneHomography:
         pixels = np.array([p for p, _ in pairs], float)
         return cls(width, height, pixels, np.array([q for _, q in pairs], float), **kw)
 
+    @classmethod
+    def from_matrix(cls, width: int, height: int, H: Any, support_px: Any, **kw: Any) -> PlaneHomography:
+        """From a pixel → plane matrix estimated elsewhere and pixels known to see the plane
+        (they fix the side of the horizon the plane is on)."""
+        Hm = np.asarray(H, float).reshape(3, 3)
+        S = np.asarray(support_px, float).reshape(-1, 2)
+        if not len(S):
+            raise CameraError("no pixel is known to see the plane", code="degenerate_plane_points",
+                              field="plane_points")
+        h = np.column_stack([S, np.ones(len(S))]) @ Hm.T
+        return cls(width, height, S, h[:, :2] / h[:, 2:3], H=Hm, **kw)
+
     @property
     def H_plane_image(self) -> np.ndarray:
         """Homography taking pixel (u, v, 1) to plane (x, y, 1) up to scale."""

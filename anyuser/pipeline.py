@@ -17,8 +17,9 @@ from anyuser.sketch import Segmentation, SegmentationConfig, Sketch, segment_ske
 from anyuser.wire import Job
 
 NOT_GROUNDED = ("the sketch is not grounded on the work plane, so it cannot be executed: sketch on the "
-                "robot's own photo (snapshot), send the photo's camera model (camera), or give four "
-                "or more points of the photo with their plane coordinates (plane_points)")
+                "robot's own photo (snapshot); send your photo with the id of a recent robot photo to "
+                "register it to (image + snapshot); give four or more points of the photo with their "
+                "plane coordinates (plane_points); or send the photo's camera model (camera)")
 
 
 def segmentation_config(params: ExecutionParams) -> SegmentationConfig:

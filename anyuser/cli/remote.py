@@ -1,5 +1,5 @@
-"""The networked commands of the CLI: ``serve``, ``robots``, ``submit``, ``jobs``, ``cancel``,
-``estop``, ``resume``. Thin: parse, call :class:`anyuser.service.worker.Worker` or
+"""The networked commands of the CLI: ``serve``, ``robots``, ``submit``, ``register``, ``jobs``,
+``cancel``, ``estop``, ``resume``. Thin: parse, call :class:`anyuser.service.worker.Worker` or
 :class:`anyuser.service.client.Client`, render."""
 
 from __future__ import annotations
@@ -81,11 +81,25 @@ def cmd_submit(args: argparse.Namespace) -> int:
                               field="sketch") from None
     parts: dict[str, Any] = {"sketch": sketch, "text": args.text, "job_id": args.job_id,
                              "params": parse_kv(args.param, "param") or None}
+    if args.register_to and not args.image:
+        raise ValidationError("--register-to registers --image: give the photo", code="missing_field",
+                              field="image")
+    if args.register_to and (args.camera or args.plane_points):
+        raise ValidationError("--register-to grounds --image by the robot's photo: give no --camera or "
+                              "--plane-points with it", code="invalid_value", field="register_to")
     with _client(args) as c:
         if args.snapshot:
             parts["snapshot"] = c.photo(args.robot, args.snapshot)
         else:
             parts["image_png"] = read_input(args.image, "image")
+        if args.register_to:  # your own photo, grounded through a fresh robot photo
+            parts["snapshot"] = c.photo(args.robot, args.register_to)
+            reg = c.register(args.robot, parts["image_png"], parts["snapshot"])
+            if not args.json:
+                q = reg["quality"]
+                print(f"registered to {args.register_to} photo {reg['snapshot_id']}: {q['inliers']} inliers, "
+                      f"{q['rms_px']} px rms ({q.get('rms_m', 0) * 100:.1f} cm on the plane)")
+        elif not args.snapshot:
             if args.camera:
                 parts["camera"] = parse_camera(read_input(args.camera, "camera"))
             if args.plane_points:
@@ -99,6 +113,29 @@ def cmd_submit(args: argparse.Namespace) -> int:
     if args.json:
         print_json(rec)
     return 0 if rec and rec["state"] in ("completed",) else 1
+
+
+def cmd_register(args: argparse.Namespace) -> int:
+    from anyuser.viz.plots import registration_overlay
+
+    image = read_input(args.image, "image")
+    with _client(args) as c:
+        photo = c.photo(args.robot, args.camera_name)
+        reg = c.register(args.robot, image, photo)
+    if args.overlay:
+        registration_overlay(image, reg, path=args.overlay)
+    if args.json:
+        print_json(reg)
+        return 0
+    q = reg["quality"]
+    print(f"registered to {photo.camera_name} photo {reg['snapshot_id']}: {q['inliers']} inliers of "
+          f"{q['matches']} matches, {q['rms_px']} px rms ({q.get('rms_m', 0) * 100:.1f} cm on the plane), "
+          f"spread {q['spread']:.0%} of the photo")
+    print(f"submit with: anyuser submit --robot {args.robot} --image {args.image} --register-to "
+          f"{photo.camera_name} --sketch SKETCH.json")
+    if args.overlay:
+        print(f"wrote {args.overlay}")
+    return 0
 
 
 def _watch(c: Any, robot: str, job_id: str, *, quiet: bool, timeout_s: float) -> dict[str, Any]:
@@ -232,6 +269,9 @@ def add_remote_commands(sub: Any) -> None:
     m.add_argument("--plane-points", metavar="FILE",
                    help="instead of --camera: 4+ points of --image with their plane coordinates, "
                         'JSON [{"px": [u, v], "plane": [x, y]}, ...]')
+    m.add_argument("--register-to", metavar="CAMERA",
+                   help="instead of --camera: register --image (your own photo) to a fresh photo from the "
+                        "robot's CAMERA")
     m.add_argument("--sketch", required=True, help="anyuser.sketch/1 JSON")
     m.add_argument("--text", help="optional language cue")
     m.add_argument("--job-id", help="client job id (resubmitting it is idempotent)")
@@ -239,6 +279,14 @@ def add_remote_commands(sub: Any) -> None:
     m.add_argument("--wait", action="store_true", help="stream progress and print the result")
     m.add_argument("--wait-timeout", type=float, default=900.0)
     m.set_defaults(func=cmd_submit)
+
+    g = sub.add_parser("register", help="register your own photo to the robot's view (preview before submit)")
+    common(g)
+    g.add_argument("--robot", required=True)
+    g.add_argument("--image", required=True, help="your photo of the robot's floor or table (PNG/JPEG)")
+    g.add_argument("--camera-name", help="the robot camera to register to (default: its first)")
+    g.add_argument("--overlay", metavar="PNG", help="write your photo with the robot's view outlined")
+    g.set_defaults(func=cmd_register)
 
     j = sub.add_parser("jobs", help="a robot's journal")
     common(j)

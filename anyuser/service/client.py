@@ -68,7 +68,8 @@ class Client:
             if r.ok is not None:
                 msg = json.loads(bytes(r.ok.payload.to_bytes()))
                 if msg.get("schema") == "anyuser.error/1":
-                    raise RemoteError(msg["message"], code=msg["code"], field=msg.get("field"))
+                    raise RemoteError(msg["message"], code=msg["code"], field=msg.get("field"),
+                                      details=msg.get("details"))
                 return msg
         raise tp.TransportError(f"no reply to {what} ({key}): the robot is absent, or access was "
                                 "denied", code="no_reply", field="robot")
@@ -113,6 +114,27 @@ class Client:
                     job[k] = v
         payload = job if isinstance(job, bytes) else json.dumps(job).encode()
         return self._get(tp.job_key(robot_id), payload, what="job submission")
+
+    def register(self, robot_id: str, image_png: bytes, snapshot: Photo | tuple[str, str]) -> dict[str, Any]:
+        """Register your own photo to a robot photo: the ``anyuser.registration/1`` reply
+        (figures, mappings, the robot's view outlined in your photo). A job with the same
+        ``image_png`` and ``snapshot`` is grounded through this mapping.
+
+        Args:
+            robot_id: The robot.
+            image_png: Your photo (PNG or JPEG bytes).
+            snapshot: The robot photo to register to: a :class:`Photo`, or (camera name, id).
+
+        Raises:
+            RemoteError: ``registration_failed`` (its figures in ``details``), ``unknown_snapshot``.
+        """
+        camera_name, photo_id = ((snapshot.camera_name, snapshot.id) if isinstance(snapshot, Photo)
+                                 else snapshot)
+        media = "image/jpeg" if image_png[:3] == b"\xff\xd8\xff" else "image/png"
+        body = {"schema": "anyuser.register/1",
+                "image": {"data_b64": base64.b64encode(image_png).decode(), "media_type": media},
+                "snapshot": {"camera": camera_name, "id": photo_id}}
+        return self._get(tp.register_key(robot_id), json.dumps(body).encode(), what="registration")
 
     def control(self, robot_id: str, command: str, job_id: str | None = None) -> dict[str, Any]:
         body = {"schema": "anyuser.control/1", "command": command}

@@ -161,3 +161,34 @@ def topdown_plot(plan: Any, result: Any, path: str | Path, *, obstacles: Sequenc
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def registration_overlay(photo_png: bytes, registration: dict[str, Any], *, path: str | Path | None = None
+                         ) -> Any:
+    """The user's photo with the robot's view of the work plane outlined on it (green) and
+    the registration's figures: what a user checks before pressing Go.
+
+    Args:
+        photo_png: The user's photo (PNG/JPEG bytes).
+        registration: An ``anyuser.registration/1`` reply (``robot_outline_px``, ``quality``).
+        path: Where to write the PNG, if given.
+    """
+    import io
+
+    from PIL import Image, ImageDraw
+
+    im = Image.open(io.BytesIO(photo_png)).convert("RGB")
+    draw = ImageDraw.Draw(im, "RGBA")
+    lw = max(2, round(0.004 * max(im.size)))
+    outline = [(float(x), float(y)) for x, y in registration.get("robot_outline_px", [])]
+    if len(outline) >= 3:
+        draw.polygon(outline, fill=(46, 204, 113, 50))
+        draw.line([*outline, outline[0]], fill=(39, 174, 96, 255), width=lw)
+    q = registration.get("quality", {})
+    text = (f"registered: {q.get('inliers')} inliers, {q.get('rms_px')} px rms"
+            + (f" ({100 * q['rms_m']:.1f} cm)" if q.get("rms_m") is not None else ""))
+    draw.rectangle((4, 4, 12 + 6 * len(text), 22), fill=(255, 255, 255, 220), outline=(0, 0, 0))
+    draw.text((8, 7), text, fill=(0, 0, 0))
+    if path is not None:
+        im.save(path)
+    return im

@@ -8,6 +8,8 @@ through one :class:`anyuser.service.client.Client`:
 * ``GET  /api/robots/<id>/photo`` — a fresh ``anyuser.photo/1`` from the robot's camera
 * ``POST /api/plan`` — ``{sketch, camera, robot}`` → the segments and the macro the policy picks
   for each (the plan overlay, computed here; nothing moves)
+* ``POST /api/robots/<id>/register`` — ``{image, snapshot}`` → ``anyuser.registration/1``: the
+  user's own photo registered to the robot's (or ``registration_failed`` with its figures)
 * ``POST /api/robots/<id>/jobs`` — an ``anyuser.job/1`` → ack or error, as the robot answered
 * ``GET  /api/robots/<id>/jobs/<job_id>/events`` — the job's events as Server-Sent Events
 * ``GET  /api/robots/<id>/jobs/<job_id>`` — its journal record with the result
@@ -19,6 +21,7 @@ It binds 127.0.0.1 unless told otherwise: to let a tablet on the network in, run
 
 from __future__ import annotations
 
+import base64
 import json
 import logging
 import re
@@ -41,14 +44,19 @@ MAX_BODY = 12 * 1024 * 1024
 def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -> dict[str, Any]:
     """The plan overlay for a sketch on a photo: segments (px polylines) and their macros, and
     the arrowheads that end paths (drawn as direction marks, not driven)."""
+    from anyuser.homography import PlaneHomography
     from anyuser.params import ExecutionParams
     from anyuser.pipeline import plan
     from anyuser.viz import macro_color
     from anyuser.wire import parse_camera, parse_sketch
 
     sketch = parse_sketch(json.dumps(body["sketch"]))
-    camera = parse_camera(json.dumps({**body["camera"], "schema": "anyuser.camera/1"})) \
+    camera: Any = parse_camera(json.dumps({**body["camera"], "schema": "anyuser.camera/1"})) \
         if body.get("camera") else None
+    if camera is None and body.get("registration"):  # the user's own photo, as registered
+        reg = body["registration"]
+        camera = PlaneHomography.from_matrix(sketch.width, sketch.height, reg["H_plane_user"],
+                                             reg["robot_outline_px"], source="registration")
     p = plan(sketch, camera=camera, params=ExecutionParams().updated(**(defaults or {})))
     return {"corners": p.segmentation.corners, "length_category": p.segmentation.length_category,
             "segments": [{"index": s.index, "points": [[round(float(u), 1), round(float(v), 1)]
@@ -110,6 +118,7 @@ _ROUTES = [
     ("GET", re.compile(r"^/api/robots/([^/]+)/photo$"), "photo"),
     ("POST", re.compile(r"^/api/plan$"), "plan"),
     ("POST", re.compile(r"^/api/robots/([^/]+)/jobs$"), "submit"),
+    ("POST", re.compile(r"^/api/robots/([^/]+)/register$"), "register"),
     ("GET", re.compile(r"^/api/robots/([^/]+)/jobs/([^/]+)/events$"), "events"),
     ("GET", re.compile(r"^/api/robots/([^/]+)/jobs/([^/]+)$"), "job"),
     ("POST", re.compile(r"^/api/robots/([^/]+)/control$"), "control"),
@@ -212,6 +221,22 @@ class _Handler(BaseHTTPRequestHandler):
             self._json(self.bridge.client.submit(rid, self._body()))
         except RemoteError as exc:
             self._error(HTTPStatus.UNPROCESSABLE_ENTITY, exc.code, exc.message, exc.field)
+
+    def _api_register(self, rid: str) -> None:
+        from anyuser.service.client import RemoteError
+
+        body = self._body()
+        try:
+            image = base64.b64decode(body["image"]["data_b64"], validate=True)
+            photo = (str(body["snapshot"]["camera"]), str(body["snapshot"]["id"]))
+        except (KeyError, TypeError, ValueError):
+            self._error(HTTPStatus.BAD_REQUEST, "invalid_value", "expected {image: {data_b64}, snapshot: "
+                        "{camera, id}}", "image")
+            return
+        try:
+            self._json(self.bridge.client.register(rid, image, photo))
+        except RemoteError as exc:
+            self._json({"schema": "anyuser.error/1", **exc.to_dict()}, HTTPStatus.UNPROCESSABLE_ENTITY)
 
     def _api_job(self, rid: str, job_id: str) -> None:
         jobs = self.bridge.client.jobs(rid, job_id)

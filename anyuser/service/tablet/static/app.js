@@ -6,10 +6,14 @@ const $ = (id) => document.getElementById(id);
 const ui = {
   robot: $("robot"), status: $("status"), progress: $("progress"), photo: $("photo"), ink: $("ink"),
   legend: $("legend"), undo: $("undo"), clear: $("clear"), cue: $("cue"), submit: $("submit"),
-  cancel: $("cancel"), resume: $("resume"), estop: $("estop"), nogo: $("nogo"),
+  cancel: $("cancel"), resume: $("resume"), estop: $("estop"), nogo: $("nogo"), own: $("own"),
+  robotphoto: $("robotphoto"),
 };
-const st = { robot: null, photo: null, strokes: [], times: [], kinds: [], nogo: false, drawing: null, plan: null,
-             job: null, events: null };
+// photo: the robot's (anyuser.photo/1); own: the user's photo {b64, media} once chosen, with its
+// registration to the robot's photo (anyuser.registration/1) — sketches then go on the own photo.
+const st = { robot: null, photo: null, own: null, registration: null, strokes: [], times: [], kinds: [],
+             nogo: false, drawing: null, plan: null, job: null, events: null };
+const OWN_MAX_SIDE = 1600;  // a phone's 12 MP photo is scaled down here: registration needs no more
 const NOGO = "rgba(214,48,49,.95)";  // keep-out strokes: red, as on the plan overlay
 ui.nogo.onclick = () => { st.nogo = !st.nogo; ui.nogo.setAttribute("aria-pressed", String(st.nogo)); };
 
@@ -53,11 +57,53 @@ async function selectRobot(id) {
   try {
     st.photo = await api("GET", `/api/robots/${encodeURIComponent(id)}/photo`);
   } catch (e) { setStatus(`${id}: ${e.message}`); return; }
-  ui.photo.src = `data:${st.photo.image.media_type || "image/png"};base64,${st.photo.image.data_b64}`;
+  showRobotPhoto();
   await ui.photo.decode().catch(() => {});
   clearAll();
   setStatus(`${id}: draw on the photo`, "ready");
 }
+
+function showRobotPhoto() {
+  st.own = null; st.registration = null; ui.robotphoto.hidden = true;
+  ui.photo.src = `data:${st.photo.image.media_type || "image/png"};base64,${st.photo.image.data_b64}`;
+}
+
+// -- your own photo: scaled down, registered to the robot's photo, shown before Go ----------
+ui.own.onchange = async () => {
+  const file = ui.own.files && ui.own.files[0];
+  ui.own.value = "";
+  if (!file || !st.photo) return;
+  setStatus("reading your photo…");
+  const img = new Image();
+  img.src = URL.createObjectURL(file);
+  try { await img.decode(); } catch (e) { setStatus("that file is not a photo this browser can read"); return; }
+  const k = Math.min(1, OWN_MAX_SIDE / Math.max(img.naturalWidth, img.naturalHeight));
+  const c = document.createElement("canvas");
+  c.width = Math.round(img.naturalWidth * k); c.height = Math.round(img.naturalHeight * k);
+  c.getContext("2d").drawImage(img, 0, 0, c.width, c.height);
+  URL.revokeObjectURL(img.src);
+  const media = file.type === "image/png" ? "image/png" : "image/jpeg";
+  const url = c.toDataURL(media, 0.92);
+  st.own = { b64: url.slice(url.indexOf(",") + 1), media };
+  st.registration = null;
+  ui.photo.src = url; ui.robotphoto.hidden = false;
+  await ui.photo.decode().catch(() => {});
+  clearAll();
+  setStatus("registering your photo to the robot's view…", "registering");
+  try {
+    st.registration = await api("POST", `/api/robots/${encodeURIComponent(st.robot)}/register`, {
+      image: { data_b64: st.own.b64, media_type: media },
+      snapshot: { camera: st.photo.camera_name, id: st.photo.id } });
+    const q = st.registration.quality;
+    setStatus(`registered: ${q.inliers} matches agree, ${q.rms_px} px` +
+              (q.rms_m != null ? ` (${(q.rms_m * 100).toFixed(1)} cm)` : "") +
+              " — the green outline is what the robot sees; draw inside it", "ready");
+  } catch (e) {
+    setStatus(`your photo does not register to the robot's view: ${e.message}`, "refused");
+  }
+  redraw();
+};
+ui.robotphoto.onclick = () => { showRobotPhoto(); clearAll(); setStatus(`${st.robot}: draw on the photo`, "ready"); };
 
 // -- drawing -----------------------------------------------------------------------------
 function fitCanvas() {  // the canvas covers the photo as displayed (object-fit: contain, scaled up)
@@ -90,6 +136,12 @@ function redraw() {
     g.stroke();
   };
   const dpr = window.devicePixelRatio || 1;
+  const outline = st.registration && st.registration.robot_outline_px;
+  if (outline && outline.length > 2) {  // the robot's view of the plane, in the user's photo
+    g.fillStyle = "rgba(46,204,113,.12)"; g.beginPath();
+    outline.forEach(([x, y], i) => (i ? g.lineTo(x * s, y * s) : g.moveTo(x * s, y * s)));
+    g.closePath(); g.fill(); line([...outline, outline[0]], "rgba(39,174,96,.95)", 3 * dpr);
+  }
   if (st.plan) {
     for (const k of st.plan.keepouts || []) {  // hatched red, never entered (as on the plan overlay)
       g.fillStyle = hatch(g, dpr); g.beginPath();
@@ -162,7 +214,8 @@ function sketch() {
 async function previewPlan() {
   if (!st.strokes.length) { st.plan = null; showLegend(); redraw(); return; }
   try {
-    st.plan = await api("POST", "/api/plan", { sketch: sketch(), camera: st.photo.camera, robot: st.robot });
+    const grounding = st.own ? { registration: st.registration } : { camera: st.photo.camera };
+    st.plan = await api("POST", "/api/plan", { sketch: sketch(), robot: st.robot, ...grounding });
     setStatus(`${st.plan.segments.length} segments, ${st.plan.corners} corners: Go to run`, "ready");
   } catch (e) { st.plan = null; setStatus(`plan: ${e.message}`); }
   showLegend(); redraw();
@@ -175,8 +228,10 @@ ui.clear.onclick = () => clearAll();
 // -- jobs ----------------------------------------------------------------------------------
 ui.submit.onclick = async () => {
   if (!st.strokes.length) { setStatus("draw a path or an area first"); return; }
+  if (st.own && !st.registration) { setStatus("your photo is not registered: take another, or use the robot's"); return; }
   const job = { schema: "anyuser.job/1", sketch: sketch(),
                 snapshot: { camera: st.photo.camera_name, id: st.photo.id } };
+  if (st.own) job.image = { data_b64: st.own.b64, media_type: st.own.media };  // registered to the snapshot
   if (ui.cue.value.trim()) job.text = ui.cue.value.trim();
   let ack;
   try { ack = await api("POST", `/api/robots/${encodeURIComponent(st.robot)}/jobs`, job); }
