@@ -24,19 +24,51 @@ from typing import Any
 import numpy as np
 
 from anyuser.homography import Grounding
-from anyuser.polyline import arclength, area_px, interp, smooth
+from anyuser.polyline import arclength, area_px, interp, nearest_pair, smooth
 
 
 def is_closed(P: np.ndarray, close_gap_frac: float, loop_area_frac: float) -> bool:
-    """The polyline ends within ``close_gap_frac`` of its length from its start and encloses
-    at least ``loop_area_frac`` of length² (a loop, not a line drawn there and back)."""
-    if len(P) < 4:
-        return False
-    L = float(arclength(P)[-1])
+    """The polyline comes back to where it began and encloses a region (:func:`loop_span`)."""
+    return loop_span(P, arclength(P), close_gap_frac, loop_area_frac) is not None
+
+
+def loop_span(P: np.ndarray, s: np.ndarray, close_gap_frac: float, loop_area_frac: float,
+              ) -> tuple[int, int] | None:
+    """The vertices ``[a, b]`` of ``P`` (arc lengths ``s``) that close a loop, or None.
+
+    A stroke closes when it comes back to where it began within ``g = close_gap_frac`` of
+    its length, counting what it draws twice: from a point of its last stretch to a point
+    of its first, the gap between them plus the arc from each to its end is at most ``g``.
+    An end that falls short of the start spends it on the gap alone; an end that runs
+    on past the start, along the first side or across the corner, or a start drawn a
+    little before the loop, spends the tolerance on the overlap instead: people overshoot
+    as often as they fall short, and neither says more about the drawing. The loop is the
+    stroke between the two nearest such points, so the overlap leaves no spur at the seam
+    (a spur reads as corners), and it must enclose ``loop_area_frac`` of its length² (a
+    loop, not a line drawn there and back).
+    """
+    n = len(P)
+    if n < 4:
+        return None
+    L = float(s[-1])
     if L <= 0:
-        return False
-    gap = float(np.hypot(*(P[-1] - P[0])))
-    return gap <= close_gap_frac * L and area_px(P) >= loop_area_frac * L * L  # area only if needed
+        return None
+    g = close_gap_frac * L
+    nh = max(1, int(np.searchsorted(s, g, side="right")))  # the first g of arc...
+    nt = min(n - 1, int(np.searchsorted(s, L - g, side="left")))  # ...and the last
+    a_h, a_t = s[:nh], L - s[nt:]
+    # cheap first (most strokes are open): a pair within g needs the end itself within g
+    # of the first stretch, counting the arc (the chord to its partner is no longer)
+    if np.min(a_h + np.hypot(P[:nh, 0] - P[-1, 0], P[:nh, 1] - P[-1, 1])) > g:
+        return None
+    pair = nearest_pair(P[:nh], P[nt:], a_h, a_t, g)
+    if pair is None:
+        return None
+    a, b = pair[0], nt + pair[1]
+    if b - a < 3:
+        return None
+    L_loop = float(s[b] - s[a])
+    return (a, b) if area_px(P[a:b + 1]) >= loop_area_frac * L_loop * L_loop else None
 
 
 @dataclass
@@ -87,9 +119,12 @@ def prepare(P: np.ndarray, camera: Grounding | None, si: int, step_px: float, si
             # so that what is measured afterwards is the drawing, not the noise.
             sigma = NOISE_SIGMAS * noise
             S, s, u, _ = _smooth_passes(P, s_raw, max(step_px, sigma / 3), sigma)
-        closed = is_closed(S, close_gap_frac, loop_area_frac)
-        if closed:  # a loop has no ends: one more pass, around the seam
-            S, s, u = _resample_smooth(S, s, u, step_px, sigma, closed=True)
+        span = loop_span(S, s, close_gap_frac, loop_area_frac)
+        closed = span is not None
+        if span is not None:  # a loop has no ends: one more pass, around the seam
+            a, b = span
+            S, s, u = _resample_smooth(S[a:b + 1], s[a:b + 1] - s[a], u[a:b + 1], step_px, sigma,
+                                       closed=True)
     s_px = arclength(S)
     if camera is not None:
         G = camera.pixel_to_plane(S, field_name=f"sketch.strokes[{si}]")
@@ -142,6 +177,29 @@ def _resample_smooth(S: np.ndarray, s: np.ndarray, u: np.ndarray, step_px: float
     return (R, *res) if keep_resampled else res
 
 
+
+
+def join_pieces(pieces: Sequence[np.ndarray], reach: float) -> np.ndarray:
+    """The outline of a loop drawn in pieces (in order, each the right way round): where
+    one piece meets the next, both are cut at their nearest points within ``reach`` of arc
+    length of the ends (at most half of either piece). Pieces that stop short of each other
+    are joined end to end; pieces that run on across each other (sides drawn past the
+    corner) meet at the crossing, so no spur at a corner reads as corners of its own. The
+    seam (last piece to first) is :func:`loop_span`'s."""
+    cut = [[0, len(p)] for p in pieces]
+    s = [arclength(p) for p in pieces]
+    for k in range(len(pieces) - 1):
+        A, B = pieces[k], pieces[k + 1]
+        ra = min(reach, float(s[k][-1]) / 2)
+        rb = min(reach, float(s[k + 1][-1]) / 2)
+        na = max(cut[k][0], int(np.searchsorted(s[k], s[k][-1] - ra, side="left")))
+        nb = max(1, int(np.searchsorted(s[k + 1], rb, side="right")))
+        pair = nearest_pair(A[na:], B[:nb])
+        if pair is None:
+            continue
+        cut[k][1] = na + pair[0] + 1
+        cut[k + 1][0] = pair[1]
+    return np.vstack([p[a:b] for p, (a, b) in zip(pieces, cut, strict=True)])
 
 
 @dataclass(frozen=True)
@@ -229,28 +287,51 @@ def assemble_loops(strokes: Sequence[np.ndarray], t_ms: Sequence[np.ndarray] | N
 def _grow(strokes: Sequence[np.ndarray], i: int, used: list[bool], alone: Sequence[bool], join_frac: float,
           closes: Callable[[np.ndarray, list[tuple[int, bool]]], object | None], box: np.ndarray,
           ends: np.ndarray) -> tuple[list[tuple[int, bool]], object] | None:
+    """The loop that grows from stroke ``i``, with what ``closes`` made of it, or None.
+
+    The chain's own head competes with the free pieces' ends: it closes when the head is
+    the nearest end to its tail, not merely near enough (a star drawn in five strokes whose
+    fourth piece already ends within reach of the first must not close over the fifth). A
+    chain that then fails to close falls back to the latest place where it could have.
+    """
     head, tail = ends[i, 0], ends[i, 1]
     lo, hi = box[i, 0], box[i, 1]
     chain = [(i, False)]
     free = [j for j in range(i + 1, min(len(strokes), i + 1 + LOOKAHEAD_STROKES))
             if not used[j] and not alone[j] and len(strokes[j]) >= 2]
-    while free:
+    could_close: list[list[tuple[int, bool]]] = []  # chains whose tail came back to the head
+
+    def joined(ch: list[tuple[int, bool]]) -> np.ndarray:
+        return np.asarray(np.vstack([strokes[k][::-1] if r else strokes[k] for k, r in ch]), float)
+
+    while True:
         best: tuple[float, int, bool] | None = None
-        for j in free:
-            size = float(np.hypot(*(np.maximum(hi, box[j, 1]) - np.minimum(lo, box[j, 0]))))
-            for rev in (False, True):
-                d = float(np.hypot(*(ends[j, 1 if rev else 0] - tail)))
-                if d <= join_frac * size and (best is None or d < best[0]):
-                    best = (d, j, rev)
+        if free:  # every free end at once: its distance to the tail, and the reach
+            f = np.array(free)
+            d = np.hypot(*(ends[f] - tail).transpose(2, 0, 1))  # (len(free), 2): first, last point
+            size = np.hypot(*(np.maximum(hi, box[f, 1]) - np.minimum(lo, box[f, 0])).T)
+            d = np.where(d <= join_frac * size[:, None], d, np.inf)
+            k = int(np.argmin(d))
+            if np.isfinite(d.flat[k]):  # a piece whose last point meets the tail is taken backwards
+                best = (float(d.flat[k]), free[k // 2], bool(k % 2))
+        if len(chain) > 1:
+            d_head = float(np.hypot(*(tail - head)))
+            if d_head <= join_frac * float(np.hypot(*(hi - lo))):
+                if best is None or d_head <= best[0]:
+                    form = closes(joined(chain), chain)
+                    if form is not None:
+                        return chain, form
+                    break
+                could_close.append(list(chain))
         if best is None:
-            return None
+            break
         _, j, rev = best
         chain.append((j, rev))
         free.remove(j)
         lo, hi = np.minimum(lo, box[j, 0]), np.maximum(hi, box[j, 1])
         tail = ends[j, 0 if rev else 1]
-        if float(np.hypot(*(tail - head))) <= join_frac * float(np.hypot(*(hi - lo))):
-            pts = np.vstack([strokes[k][::-1] if r else strokes[k] for k, r in chain])
-            form = closes(np.asarray(pts, float), chain)
-            return None if form is None else (chain, form)
+    for ch in reversed(could_close):
+        form = closes(joined(ch), ch)
+        if form is not None:
+            return ch, form
     return None

@@ -205,6 +205,43 @@ def _peaks(t: np.ndarray, on_deg: float, prominence_deg: float | None) -> list[i
     return kept
 
 
+def nearest_pair(A: np.ndarray, B: np.ndarray, wa: np.ndarray | None = None, wb: np.ndarray | None = None,
+                 bound: float = math.inf) -> tuple[int, int, float] | None:
+    """The vertices ``(i, j)`` of ``A`` and ``B`` nearest each other, and their distance.
+
+    With weights ``wa``, ``wb`` (one per vertex), only pairs with ``wa[i] + wb[j] +
+    distance <= bound`` count; None if no pair does. Long polylines are searched on every
+    ``k``-th vertex first, then around the best pair at full resolution (two dense stretches
+    of a stroke are smooth at that scale): about 256² distances however dense they are.
+    """
+    if len(A) == 0 or len(B) == 0:
+        return None
+    k = max(1, math.ceil(max(len(A), len(B)) / 256))
+    r = _closest(A[::k], B[::k], None if wa is None else wa[::k], None if wb is None else wb[::k], bound)
+    if r is None:
+        return None
+    i, j = r[0] * k, r[1] * k
+    if k > 1:
+        i0, j0 = max(0, i - k), max(0, j - k)
+        ia, jb = slice(i0, i + k + 1), slice(j0, j + k + 1)
+        r = _closest(A[ia], B[jb], None if wa is None else wa[ia], None if wb is None else wb[jb], bound)
+        if r is not None:  # (i, j) itself is in the window: always
+            i, j = i0 + r[0], j0 + r[1]
+    return i, j, math.hypot(*(A[i] - B[j]))
+
+
+def _closest(a: np.ndarray, b: np.ndarray, wa: np.ndarray | None, wb: np.ndarray | None,
+             bound: float) -> tuple[int, int] | None:
+    d = np.sqrt((a[:, None, 0] - b[None, :, 0]) ** 2 + (a[:, None, 1] - b[None, :, 1]) ** 2)
+    if wa is not None and wb is not None:
+        d = np.where(wa[:, None] + wb[None, :] + d <= bound, d, np.inf)
+    flat = int(np.argmin(d))
+    if not np.isfinite(d.flat[flat]):
+        return None
+    i, j = divmod(flat, d.shape[1])
+    return i, j
+
+
 def normalize(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """Scale into [-1, 1]² about the bounding-box centre, aspect kept: (points, centre, scale)."""
     lo, hi = poly.min(axis=0), poly.max(axis=0)

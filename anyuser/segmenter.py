@@ -236,7 +236,10 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         joined = np.vstack([prepared[j][0].S[::-1] if rev else prepared[j][0].S for j, rev in chain])
         if not pen.is_closed(joined, cfg.close_gap_frac, cfg.loop_area_frac):
             return None
-        st, closed = prep(P, chain[0][0])
+        pieces = [raw[j][::-1] if rev else raw[j] for j, rev in chain]
+        lo, hi = P.min(axis=0), P.max(axis=0)
+        outline = pen.join_pieces(pieces, cfg.join_frac * float(np.hypot(*(hi - lo))))
+        st, closed = prep(outline, chain[0][0])
         return st if closed else None
 
     kinds = [sketch.kind(i) for i in range(len(raw))]

@@ -1,7 +1,8 @@
 """Dense pen input: the example sketches upsampled ×8/×16 with Gaussian jitter (what a
 120–240 Hz stylus or coalesced pointer events deliver), corner counts before the
 resolution-relative form (bench/segment_v0.py) and now; and the human Quick, Draw! drawings
-per category as expected. Prints figures; asserts nothing.
+per category as expected, as drawn and as a dense stylus, a mouse and a hand that runs on
+past a closed shape's start would give them. Prints figures; asserts nothing.
 
     .venv/bin/python bench/segment_robustness.py
 """
@@ -16,6 +17,7 @@ import numpy as np
 import segment_v0
 
 from anyuser.dataset.strokes import HUMAN_STROKES
+from anyuser.polyline import arclength, interp
 from anyuser.sketch import Sketch, segment_sketch
 
 EX = Path(__file__).resolve().parents[1] / "examples" / "sketches"
@@ -60,7 +62,7 @@ def main() -> None:
                 now.append(segment_sketch(dense).corners)
             cells.append(f"{int(np.median(before)):>6} / {int(np.median(now)):<3}")
         print(f"{f.stem:<12} {segment_sketch(sk).corners:>8}   " + "   ".join(f"{c:>16}" for c in cells))
-    by: dict[str, list[bool]] = defaultdict(list)
+    drawings = []
     for line in HUMAN_STROKES.read_text().splitlines():
         d = json.loads(line)
         if d["category"] not in EXPECTED:
@@ -70,10 +72,62 @@ def main() -> None:
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         m = 0.1 * float((hi - lo).max())
         w, h = (hi - lo + 2 * m).astype(int) + 1
-        sk = Sketch(int(w), int(h), tuple(s - lo + m for s in strokes))
-        by[d["category"]].append(EXPECTED[d["category"]](segment_sketch(sk)))
-    print("human drawings as expected (median corners of 5 jittered copies above; here: as drawn):")
-    print("  " + ", ".join(f"{c} {np.mean(v):.0%} of {len(v)}" for c, v in sorted(by.items())))
+        drawings.append((d["category"], Sketch(int(w), int(h), tuple(s - lo + m for s in strokes))))
+    print("human drawings as expected (median corners of 5 jittered copies above; here: as drawn,")
+    print("and as other pens and hands would give them):")
+    rng = np.random.default_rng(1)
+    for name, pen in PENS.items():
+        by: dict[str, list[bool]] = defaultdict(list)
+        for cat, sk in drawings:
+            drawn = Sketch(sk.width, sk.height, tuple(pen(P, rng, sk.diagonal_px) for P in sk.strokes))
+            by[cat].append(EXPECTED[cat](segment_sketch(drawn)))
+        rates = ", ".join(f"{c} {np.mean(v):.0%}" for c, v in sorted(by.items()))
+        counts = ", ".join(str(len(v)) for _, v in sorted(by.items()))
+        print(f"  {name:<28}{rates}" + (f"  (of {counts})" if name == "as drawn" else ""))
+
+
+def _closed(P: np.ndarray) -> bool:
+    s = arclength(P)
+    return len(P) > 4 and float(np.hypot(*(P[-1] - P[0]))) <= 0.05 * float(s[-1])
+
+
+def run_on(P: np.ndarray, frac: float) -> np.ndarray:
+    """A closed stroke drawn on past its start, retracing its first ``frac`` of length."""
+    if not _closed(P):
+        return P
+    s = arclength(P)
+    return np.vstack([P, interp(np.linspace(0.0, frac * float(s[-1]), 20)[1:], s, P, None)])
+
+
+def stylus(P: np.ndarray, rng: np.random.Generator, diag: float, tremor: float) -> np.ndarray:
+    """A dense pen: a point every 0.2 % of the diagonal along the stroke, low-pass tremor."""
+    s = arclength(P)
+    if s[-1] <= 0:
+        return P
+    Q = interp(np.append(np.arange(0.0, float(s[-1]), 0.002 * diag), s[-1]), s, P, None)
+    n = rng.normal(0.0, tremor * diag, Q.shape)
+    k = np.ones(5) / 5
+    return Q + np.column_stack([np.convolve(n[:, 0], k, "same"), np.convolve(n[:, 1], k, "same")])
+
+
+def mouse(P: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A mouse: whole pixels, a point per pixel moved, and stalls (the same point again)."""
+    s = arclength(P)
+    if s[-1] <= 0:
+        return P
+    Q = np.round(interp(np.append(np.arange(0.0, float(s[-1]), 1.0), s[-1]), s, P, None))
+    Q = Q[np.r_[True, np.any(np.diff(Q, axis=0) != 0, axis=1)]]
+    return np.repeat(Q, rng.integers(1, 3, len(Q)), axis=0)
+
+
+PENS = {
+    "as drawn": lambda P, rng, diag: P,
+    "stylus (0.2 % spacing)": lambda P, rng, diag: stylus(P, rng, diag, 0.001),
+    "noisy stylus": lambda P, rng, diag: stylus(P, rng, diag, 0.003),
+    "mouse (whole pixels)": lambda P, rng, diag: mouse(P, rng),
+    "run on past the start 5 %": lambda P, rng, diag: run_on(P, 0.05),
+    "run on past the start 12 %": lambda P, rng, diag: run_on(P, 0.12),
+}
 
 
 if __name__ == "__main__":

@@ -248,3 +248,45 @@ def test_corner_indices_split_prominent_peaks_only():
     assert corner_indices(theta, 30.0, 25.0, closed=False, prominence_deg=15.0) == [2, 6]
     hover = np.array([0.0, 31.0, 28.0, 32.0, 27.0, 31.5, 0.0])  # hovering about theta_turn
     assert corner_indices(hover, 30.0, 25.0, closed=False, prominence_deg=15.0) == [3]
+
+
+def test_a_closed_stroke_may_run_on_past_its_start():
+    tri = [(200.0, 400.0), (400.0, 400.0), (300.0, 230.0), (200.0, 400.0)]
+    retrace = densify([*tri, (230.0, 400.0)])  # on along the first side (15 % of it)
+    across = densify([*tri, (185.0, 425.0)])  # on past the corner, in the last side's direction
+    for P in (retrace, across):
+        r = seg([P])
+        assert len(r.segments) == 1 and r.segments[0].is_area
+        assert r.corners == 3  # no spur at the seam (it read as a fourth corner)
+        assert len(r.segments[0].points) == len(P)  # the overlap still belongs to the area
+
+
+def test_a_loop_may_begin_with_a_lead_in_but_a_p_is_open():
+    sq = [(300.0, 200.0), (400.0, 200.0), (400.0, 300.0), (300.0, 300.0), (300.0, 200.0)]
+    r = seg([densify([(330.0, 215.0), *sq])])
+    assert r.segments[0].is_area and r.corners == 4
+    # a stem, then a bowl that comes back to its middle: a path, not a loop with a tail
+    p = densify([(300.0, 400.0), (300.0, 200.0), (380.0, 200.0), (380.0, 300.0), (300.0, 300.0)])
+    assert not any(s.is_closed for s in seg([p]).segments)
+
+
+def test_a_loop_in_pieces_takes_the_piece_nearest_its_tail_before_closing():
+    # a square whose left side is drawn in two pieces, the last one short: after four
+    # pieces the tail is already within reach of the head, but the fifth piece is nearer
+    pieces = [densify([(300.0, 200.0), (400.0, 200.0)]), densify([(400.0, 200.0), (400.0, 300.0)]),
+              densify([(400.0, 300.0), (300.0, 300.0)]), densify([(300.0, 300.0), (300.0, 218.0)]),
+              densify([(300.0, 218.0), (300.0, 201.0)])]
+    r = seg(pieces)
+    assert len(r.segments) == 1 and sorted(r.segments[0].strokes) == [0, 1, 2, 3, 4]
+    assert r.corners == 4
+
+
+def test_sides_drawn_on_past_the_corners_meet_at_the_crossing():
+    a, b, c = np.array([200.0, 400.0]), np.array([400.0, 400.0]), np.array([300.0, 230.0])
+
+    def side(p, q, over=0.08):
+        return densify([p - over * (q - p), q + over * (q - p)])
+
+    r = seg([side(a, b), side(b, c), side(c, a)])
+    assert len(r.segments) == 1 and r.segments[0].is_area
+    assert r.corners == 3  # the run-on past each corner is no corner of its own
