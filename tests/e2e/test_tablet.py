@@ -4,6 +4,7 @@ events, submits, watches the job finish, and hits the e-stop."""
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -124,3 +125,69 @@ def test_the_no_go_pen_draws_a_keepout_the_plan_respects(stack, tmp_path):
     assert last["req"]["sketch"]["kinds"] == ["keepout", "path"]
     assert len(last["res"]["keepouts"]) == 1
     assert [s["macro"] for s in last["res"]["segments"]] == ["cover_area"]
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (scripts/setup.sh)")
+def test_my_photo_is_registered_shown_and_drives_the_arm(stack, tmp_path):
+    """A phone photo of the table from another angle (the robot's view re-projected through a
+    plane homography, brighter), chosen in the file input: registered, outlined, sketched on
+    with a keep-out beside the stroke, and run."""
+    import cv2
+    from playwright.sync_api import expect, sync_playwright
+
+    wp, url = stack
+    with Client(wp.endpoint) as c:
+        cam = c.photo("iiwa").camera
+        robot_png = c.photo("iiwa").png
+    robot = cv2.imdecode(np.frombuffer(robot_png, np.uint8), cv2.IMREAD_COLOR)
+    W = cv2.getPerspectiveTransform(np.float32([[0, 0], [640, 0], [640, 480], [0, 480]]),
+                                    np.float32([[140, 60], [780, 20], [880, 690], [30, 640]]))
+    phone = cv2.warpPerspective(robot, W, (900, 700), borderValue=(90, 90, 90))
+    phone = np.clip(phone.astype(float) * 1.15, 0, 255).astype(np.uint8)
+    ok, jpeg = cv2.imencode(".jpg", phone, [cv2.IMWRITE_JPEG_QUALITY, 92])
+    assert ok
+
+    def to_phone(world):
+        px = cam.plane_to_pixel(np.asarray(world, float))
+        h = np.column_stack([px, np.ones(len(px))]) @ W.T
+        return h[:, :2] / h[:, 2:3]
+
+    start, end = np.array([0.30, -0.30]), np.array([0.54, -0.30])
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1024, "height": 768}, has_touch=True)
+        page.goto(url)
+        expect(page.locator("body")).to_have_attribute("data-state", "ready", timeout=30_000)
+        page.set_input_files("#own", files=[{"name": "phone.jpg", "mimeType": "image/jpeg",
+                                             "buffer": jpeg.tobytes()}])
+        expect(page.locator("#status")).to_contain_text("registered:", timeout=60_000)
+        expect(page.locator("#robotphoto")).to_be_visible()
+        assert page.locator("#photo").evaluate("e => e.naturalWidth") == 900
+        box = page.locator("#ink").bounding_box()
+        s = box["width"] / 900
+
+        def draw(world, steps=4):
+            pts = to_phone(world)
+            page.mouse.move(box["x"] + pts[0, 0] * s, box["y"] + pts[0, 1] * s)
+            page.mouse.down()
+            for u, v in pts[1:]:
+                page.mouse.move(box["x"] + u * s, box["y"] + v * s, steps=steps)
+            page.mouse.up()
+
+        page.click("#nogo")
+        draw([(0.40, -0.12), (0.50, -0.12), (0.50, 0.0), (0.40, 0.0), (0.40, -0.115)], steps=6)
+        page.click("#nogo")
+        draw(np.linspace(start, end, 12))
+        expect(page.locator("#legend li[data-macro=forward]")).to_have_count(1, timeout=10_000)
+        expect(page.locator("#status")).to_contain_text("on your photo (registered:")
+        # ANYUSER_SCREENSHOTS=docs/img refreshes the README's picture
+        shots = Path(os.environ.get("ANYUSER_SCREENSHOTS", tmp_path))
+        page.screenshot(path=str(shots / "tablet_registered.png"))
+        page.click("#submit")
+        expect(page.locator("body")).to_have_attribute("data-state", "completed", timeout=120_000)
+        job_id = page.locator("#status").inner_text().split()[1].rstrip(":")
+        browser.close()
+    with Client(wp.endpoint) as c:
+        (rec,) = c.jobs("iiwa", job_id)
+    assert rec["result"]["metrics"]["grounding"]["method"] == "registration"
+    assert math.dist(rec["result"]["trajectory"][-1][:2], end) <= 0.05

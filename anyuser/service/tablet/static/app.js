@@ -216,7 +216,9 @@ async function previewPlan() {
   try {
     const grounding = st.own ? { registration: st.registration } : { camera: st.photo.camera };
     st.plan = await api("POST", "/api/plan", { sketch: sketch(), robot: st.robot, ...grounding });
-    setStatus(`${st.plan.segments.length} segments, ${st.plan.corners} corners: Go to run`, "ready");
+    const q = st.registration && st.registration.quality;
+    const reg = q ? ` on your photo (registered: ${q.inliers} matches, ${q.rms_px} px)` : "";
+    setStatus(`${st.plan.segments.length} segments, ${st.plan.corners} corners${reg}: Go to run`, "ready");
   } catch (e) { st.plan = null; setStatus(`plan: ${e.message}`); }
   showLegend(); redraw();
 }
