@@ -174,7 +174,7 @@ MAKERS = {"wood": wood, "tiles": tiles, "carpet": carpet, "concrete": concrete, 
           "paint": paint}
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=24)  # a room's worth (floor, walls, pieces) twice over; floors are MBs
 def make(kind: str, seed: int, size_m: tuple[float, float], color: tuple[float, ...],
          **kw: object) -> Texture:
     """A texture of one kind (see :data:`MAKERS`), the same for the same arguments."""

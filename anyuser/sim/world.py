@@ -24,6 +24,7 @@ log = logging.getLogger(__name__)
 # CameraModel is x right, y down, z forward. Columns: optical axes in the entity frame.
 _ENTITY_FROM_OPTICAL = np.array([[0, 0, 1, 0], [-1, 0, 0, 0], [0, -1, 0, 0], [0, 0, 0, 1.0]])
 ROBOT_GROUP_BIT = 1 << 1  # collision_groups[2]: links sharing it ignore each other
+MAX_TEXTURES = 48  # uploaded textures kept for reuse (a live material keeps its own reference)
 
 
 def look_at_pose(eye: Sequence[float], target: Sequence[float]) -> Any:
@@ -156,8 +157,10 @@ class SimWorld:
         SAPIEN's own box visual maps a texture as a cube atlas (a sixth of it per face), so
         the mesh is built here: 4 vertices per face, UV = (a, b) / size_m.
         """
-        key = id(tex.rgb)
+        key = id(tex.rgb)  # the entry holds the array, so its id cannot be reused while cached
         if key not in self._textures:
+            while len(self._textures) >= MAX_TEXTURES:  # a reused world (datasets) sees thousands
+                self._textures.pop(next(iter(self._textures)))
             img = np.concatenate([tex.rgb, np.full((*tex.rgb.shape[:2], 1), 255, np.uint8)], axis=2)
             levels = max(1, int(math.log2(max(img.shape[:2]))) - 2)  # mipmaps: no shimmer far away
             self._textures[key] = (tex.rgb, self.sapien.render.RenderTexture2D(
