@@ -28,7 +28,7 @@ from anyuser.macro import (
 )
 from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog
-from anyuser.policy.base import Decision, DecisionContext, Policy
+from anyuser.policy.base import Decision, DecisionContext, TaskPolicy
 from anyuser.polyline import arclength, project, split_at
 from anyuser.robot import Pose2D, Robot
 from anyuser.sketch import Segment, Segmentation, wrap_deg
@@ -162,7 +162,8 @@ class Executor:
 
     Args:
         robot: The platform robot.
-        policy: The policy that picks one macro per segment.
+        policy: The policy bound to this job's task (:meth:`anyuser.policy.Policy.begin`): picks one
+            macro per segment with what the robot perceives.
         catalog: Where macros come from (registered macro plugins).
         params: Execution parameters.
         keepouts: Work-plane polygons never to be cleaned or entered.
@@ -170,7 +171,7 @@ class Executor:
         on_event: Receives every event (segment started/finished, obstacle, ...).
     """
 
-    def __init__(self, robot: Robot, policy: Policy, catalog: Catalog,
+    def __init__(self, robot: Robot, policy: TaskPolicy, catalog: Catalog,
                  params: ExecutionParams | None = None, *, keepouts: Sequence[Any] = (),
                  should_stop: Callable[[], bool] = lambda: False,
                  on_event: Callable[[dict[str, Any]], None] | None = None):

@@ -11,7 +11,7 @@ from anyuser.executor import ExecutionResult, Executor
 from anyuser.homography import Grounding, PlaneHomography
 from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog, get_catalog
-from anyuser.policy.base import Decision, DecisionContext, get_policy
+from anyuser.policy.base import Decision, DecisionContext, Task, TaskPolicy, get_policy
 from anyuser.robot import Robot
 from anyuser.sketch import Segmentation, SegmentationConfig, Sketch, segment_sketch
 from anyuser.wire import Job
@@ -43,6 +43,7 @@ class Plan:
     decisions: tuple[Decision, ...]
     text: str | None = None
     grounding: dict[str, Any] = field(default_factory=lambda: {"method": "pixel_proxy", "quality": None})
+    task_policy: TaskPolicy | None = field(default=None, compare=False, repr=False)
 
     @property
     def macros(self) -> list[str]:
@@ -74,9 +75,24 @@ def grounding_report(camera: Grounding | None, method: str | None = None) -> dic
     return {"method": method or "camera", "quality": "calibrated"}
 
 
+def decode_image(data: bytes | None) -> Any:
+    """PNG/JPEG bytes → H×W×3 uint8 (None stays None): decoded once per job, for the policy."""
+    if data is None:
+        return None
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    with Image.open(io.BytesIO(data)) as im:
+        return np.asarray(im.convert("RGB"))
+
+
 def plan(sketch: Sketch, *, camera: Grounding | None = None, text: str | None = None,
          policy: str = "rules", params: ExecutionParams | None = None,
-         overrides: dict[int, str] | None = None, grounding_method: str | None = None) -> Plan:
+         overrides: dict[int, str] | None = None, grounding_method: str | None = None,
+         image: Any = None, policy_options: dict[str, Any] | None = None,
+         catalog: Catalog | None = None) -> Plan:
     """Segment a sketch and choose one macro per segment.
 
     Args:
@@ -89,16 +105,21 @@ def plan(sketch: Sketch, *, camera: Grounding | None = None, text: str | None = 
         params: Execution parameters (segmentation thresholds come from them).
         overrides: Macro per segment index chosen by the user.
         grounding_method: How the camera came (``snapshot`` for the robot's own photo).
+        image: The photo, H×W×3 uint8 (:func:`decode_image`), for policies that read it.
+        policy_options: The policy's options (``checkpoint``, ``device``).
+        catalog: Plugin catalog (its macros are the vocabulary); the process catalog if omitted.
     """
     params = params or ExecutionParams()
     segmentation = segment_sketch(sketch, segmentation_config(params), camera)
-    pol = get_policy(policy)
+    vocabulary = tuple((catalog or get_catalog()).macros.names())
+    task = Task(segmentation, image, camera, text, vocabulary)
+    decider = get_policy(policy, **(policy_options or {})).begin(task)  # the task is read once
     ctx = DecisionContext(perception=False, h_clearance_m=params.h_clearance_m)
     overrides = overrides or {}
     decisions = tuple(
         Decision(overrides[s.index], 1.0, "user", "chosen by the user") if s.index in overrides
-        else pol.decide(s, ctx) for s in segmentation.segments)
-    return Plan(segmentation, decisions, text, grounding_report(camera, grounding_method))
+        else decider.decide(s, ctx) for s in segmentation.segments)
+    return Plan(segmentation, decisions, text, grounding_report(camera, grounding_method), decider)
 
 
 @dataclass(frozen=True)
@@ -113,7 +134,8 @@ class JobRun:
 def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
             catalog: Catalog | None = None, robot_defaults: dict[str, Any] | None = None,
             keepouts: Sequence[Any] = (), should_stop: Callable[[], bool] = lambda: False,
-            on_event: Callable[[dict[str, Any]], None] | None = None) -> JobRun:
+            on_event: Callable[[dict[str, Any]], None] | None = None, image_png: bytes | None = None,
+            policy_options: dict[str, Any] | None = None) -> JobRun:
     """Plan and execute a validated job on a robot.
 
     Args:
@@ -126,14 +148,22 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
         keepouts: Work-plane polygons not to enter.
         should_stop: Polled before every motion; True cancels.
         on_event: Receives every execution event.
+        image_png: The photo the sketch was drawn on, when the job does not carry it (a
+            snapshot job: the robot's photo), for the policy.
+        policy_options: Options of the job's policy (a worker's ``--policy-option``).
     """
     params = job.execution_params(robot_defaults)
     cam = job.grounding or camera
     if cam is None:
         raise AnyuserError(NOT_GROUNDED, code="not_grounded", field="camera")
+    catalog = catalog or get_catalog()
     p = plan(job.sketch, camera=cam, text=job.text, policy=job.policy, params=params,
-             overrides=job.overrides, grounding_method=None if job.grounding is not None else "snapshot")
-    ex = Executor(robot, get_policy(job.policy), catalog or get_catalog(), params,
+             overrides=job.overrides, grounding_method=None if job.grounding is not None else "snapshot",
+             image=decode_image(job.image_png or image_png), policy_options=policy_options, catalog=catalog)
+    assert p.task_policy is not None
+    # execution decides again, with perception on, through the same task policy: the photo and
+    # the words are not read again
+    ex = Executor(robot, p.task_policy, catalog, params,
                   keepouts=keepouts, should_stop=should_stop, on_event=on_event)
     return JobRun(p, ex.run(p.segmentation, job.overrides), params)
 

@@ -2,6 +2,14 @@
 
 from __future__ import annotations
 
-from anyuser.policy.base import Decision, DecisionContext, Policy, get_policy, policy_names
+from anyuser.policy.base import (
+    Decision,
+    DecisionContext,
+    Policy,
+    Task,
+    TaskPolicy,
+    get_policy,
+    policy_names,
+)
 
-__all__ = ["Decision", "DecisionContext", "Policy", "get_policy", "policy_names"]
+__all__ = ["Decision", "DecisionContext", "Policy", "Task", "TaskPolicy", "get_policy", "policy_names"]

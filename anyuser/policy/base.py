@@ -1,13 +1,23 @@
-"""Policy protocol, decision records and the policy registry."""
+"""Policy protocol, decision records and the policy registry.
+
+A policy sees the whole task once per job (:class:`Task`: the photo, its grounding, all
+segments, the words, the vocabulary) in :meth:`Policy.begin`, which returns the
+:class:`TaskPolicy` that then decides segment by segment with the live perception P_t. Work
+that depends only on the task (encoding the photo and the words) happens once, in ``begin``.
+Policies are created once per process per (name, options) and cached (:func:`get_policy`).
+"""
 
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
-from typing import Protocol
+import json
+import threading
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
 
+from anyuser.errors import ValidationError
 from anyuser.registry import Registry
-from anyuser.sketch import Segment
+from anyuser.sketch import Segment, Segmentation
 
 
 @dataclass(frozen=True)
@@ -25,6 +35,26 @@ class DecisionContext:
     obstacle_ahead: bool = False
     clearance_m: float | None = None
     h_clearance_m: float = 1.0
+    frame: Any = field(default=None, compare=False, repr=False)  # H×W×3 live camera frame (η_t = 1)
+
+
+@dataclass(frozen=True)
+class Task:
+    """What a policy reads once per job.
+
+    Attributes:
+        segmentation: All segments (and keep-outs, arrowheads) of the sketch.
+        image: The photo the sketch was drawn on, H×W×3 uint8, or None.
+        camera: Its grounding (camera model or plane mapping), or None (pixel proxy).
+        text: The user's words, or None (the policy still has the default prompt L_0).
+        vocabulary: The macro tokens it may choose from (the registered macros).
+    """
+
+    segmentation: Segmentation
+    image: Any = field(default=None, compare=False, repr=False)
+    camera: Any = None
+    text: str | None = None
+    vocabulary: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -48,13 +78,22 @@ class Decision:
                 "reason": self.reason}
 
 
-class Policy(Protocol):
-    """Chooses one macro per segment."""
-
-    name: str
+@runtime_checkable
+class TaskPolicy(Protocol):
+    """A policy bound to one task: decides segment by segment."""
 
     def decide(self, segment: Segment, context: DecisionContext) -> Decision:
         """The macro for ``segment`` given what the robot perceives now."""
+        ...
+
+
+class Policy(Protocol):
+    """Chooses one macro per segment, having seen the whole task."""
+
+    name: str
+
+    def begin(self, task: Task) -> TaskPolicy:
+        """Read the task once (photo, words, all segments); the per-segment decider."""
         ...
 
 
@@ -69,11 +108,29 @@ def policy_names() -> list[str]:
     return _POLICIES.names()
 
 
+_CACHE: dict[tuple[str, str], Policy] = {}
+_CACHE_LOCK = threading.Lock()
+
+
 def get_policy(name: str, **options: object) -> Policy:
-    """Instantiate the policy called ``name``.
+    """The policy called ``name`` with ``options`` (``checkpoint``, ``device``, ...), created
+    once per process and cached (a learned policy loads its weights once).
 
     Raises:
         UnknownNameError: No such policy (code ``unknown_policy``).
+        ValidationError: An option the policy does not take (code ``unknown_option``).
     """
     module, _, cls = _POLICIES.get(name).partition(":")
-    return getattr(importlib.import_module(module), cls)(**options)
+    key = (name, json.dumps(options, sort_keys=True, default=str))
+    with _CACHE_LOCK:
+        if key in _CACHE:
+            return _CACHE[key]
+        try:
+            policy = getattr(importlib.import_module(module), cls)(**options)
+        except TypeError as exc:
+            if "argument" not in str(exc):  # an unknown option, not a TypeError inside the policy
+                raise
+            raise ValidationError(f"policy {name!r}: {exc}", code="unknown_option",
+                                  field="policy_options") from None
+        _CACHE[key] = policy
+        return policy

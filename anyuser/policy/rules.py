@@ -6,7 +6,7 @@ it; rule R2 and its confidence are :func:`anyuser.policy.vocab.turn_for`.
 
 from __future__ import annotations
 
-from anyuser.policy.base import Decision, DecisionContext
+from anyuser.policy.base import Decision, DecisionContext, Task, TaskPolicy
 from anyuser.policy.prompt import RULE_TEXT
 from anyuser.policy.vocab import turn_for
 from anyuser.sketch import Segment
@@ -16,6 +16,10 @@ class RulesPolicy:
     """Deterministic policy implementing rules R1–R6."""
 
     name = "rules"
+
+    def begin(self, task: Task) -> TaskPolicy:
+        """The rules read one segment at a time: the photo and the words do not change them."""
+        return self
 
     def decide(self, segment: Segment, context: DecisionContext) -> Decision:
         """One macro for one segment (R5), always a vocabulary token (R6)."""

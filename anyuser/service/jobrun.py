@@ -114,7 +114,8 @@ def execute(host: JobHost, job_id: str) -> None:
                 host.emit(job_id, kind, **data)
 
         run = run_job(job, host.robot, camera=camera, catalog=host.catalog, robot_defaults=defaults,
-                      should_stop=host.should_stop, on_event=on_event)
+                      should_stop=host.should_stop, on_event=on_event,
+                      image_png=photo[0] if photo else None)  # a snapshot job's photo, for the policy
     except AnyuserError as exc:
         journal.transition(job_id, "failed", exc.message)
         extra = {"details": d} if (d := exc.to_dict().get("details")) else {}
