@@ -73,15 +73,15 @@ def _barbs(points: np.ndarray, tip: np.ndarray, d: np.ndarray, bmin: float, bmax
     if len(points) == 0 or r.max() > 1.25 * bmax:
         return None
     back = -d
-    ang = np.degrees(np.arctan2(np.abs(v[:, 0] * back[1] - v[:, 1] * back[0]), v @ back))
-    side = np.sign(d[0] * v[:, 1] - d[1] * v[:, 0])
+    side = d[0] * v[:, 1] - d[1] * v[:, 0]
     out = []
-    for sgn in (-1.0, 1.0):
-        mine = np.flatnonzero(side == sgn)
-        if len(mine) == 0:
+    for mine in (side < 0, side > 0):  # right of the shaft, then left (image y down)
+        if not mine.any():
             return None
-        k = int(mine[np.argmax(r[mine])])
-        if r[k] < bmin or not BARB_ANGLE_DEG[0] <= ang[k] <= BARB_ANGLE_DEG[1]:
+        k = int(np.where(mine, r, -np.inf).argmax())  # the farthest point on this side
+        vk = v[k:k + 1]
+        ang = float(np.degrees(np.arctan2(np.abs(vk[:, 0] * back[1] - vk[:, 1] * back[0]), vk @ back))[0])
+        if r[k] < bmin or not BARB_ANGLE_DEG[0] <= ang <= BARB_ANGLE_DEG[1]:
             return None
         out.append((float(points[k, 0]), float(points[k, 1])))
     return out[0], out[1]
@@ -101,10 +101,11 @@ def _probe(at: float, diag_px: float, corners_at: Sequence[float]) -> float:
 
 
 def _shaft_direction(S: np.ndarray, s: np.ndarray, at: float, probe: float) -> np.ndarray | None:
-    a = np.array([np.interp(at - probe, s, S[:, 0]), np.interp(at - probe, s, S[:, 1])])
-    b = np.array([np.interp(at, s, S[:, 0]), np.interp(at, s, S[:, 1])])
-    n = float(np.hypot(*(b - a)))
-    return None if n <= 1e-9 else (b - a) / n
+    q = (at - probe, at)  # both ends of the probe in one interpolation per coordinate
+    x, y = np.interp(q, s, S[:, 0]), np.interp(q, s, S[:, 1])
+    d = np.array([x[1] - x[0], y[1] - y[0]])
+    n = float(np.hypot(d[0], d[1]))
+    return None if n <= 1e-9 else d / n
 
 
 def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarray, u: np.ndarray,
@@ -171,8 +172,9 @@ def _touches(P: np.ndarray, tip: np.ndarray, bmax: float) -> bool:
     P = np.asarray(P, float)
     if len(P) < 2:
         return False
-    length = float(np.hypot(*np.diff(P, axis=0).T).sum())
-    near = float(np.min(np.hypot(*(P - tip).T)))
+    d, v = P[1:] - P[:-1], P - tip
+    length = float(np.hypot(d[:, 0], d[:, 1]).sum())
+    near = float(np.hypot(v[:, 0], v[:, 1]).min())
     return length <= 2.6 * bmax and near <= TOUCH_FRAC * bmax
 
 

@@ -19,12 +19,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from anyuser.homography import Grounding
-from anyuser.polyline import arclength, area_px, interp, nearest_pair, smooth
+from anyuser.polyline import arclength, area_px, bounds, interp, nearest_pair, smooth_z
 
 
 def is_closed(P: np.ndarray, close_gap_frac: float, loop_area_frac: float) -> bool:
@@ -54,17 +53,21 @@ def loop_span(P: np.ndarray, s: np.ndarray, close_gap_frac: float, loop_area_fra
     if L <= 0:
         return None
     g = close_gap_frac * L
-    nh = max(1, int(np.searchsorted(s, g, side="right")))  # the first g of arc...
-    nt = min(n - 1, int(np.searchsorted(s, L - g, side="left")))  # ...and the last
-    a_h, a_t = s[:nh], L - s[nt:]
-    # cheap first (most strokes are open): a pair within g needs the end itself within g
-    # of the first stretch, counting the arc (the chord to its partner is no longer)
-    if np.min(a_h + np.hypot(P[:nh, 0] - P[-1, 0], P[:nh, 1] - P[-1, 1])) > g:
+    nh = max(1, int(s.searchsorted(g, side="right")))  # the first g of arc...
+    a_h = s[:nh]
+    # A pair within g needs each of its points within g of the other stroke's end, counting
+    # its own arc (the chord from its partner to that end is no longer than the arc): cheap
+    # (most strokes are open and stop here), and it leaves only the points about the seam.
+    head = np.flatnonzero(a_h + np.hypot(P[:nh, 0] - P[-1, 0], P[:nh, 1] - P[-1, 1]) <= g)
+    if len(head) == 0:
         return None
-    pair = nearest_pair(P[:nh], P[nt:], a_h, a_t, g)
+    nt = min(n - 1, int(s.searchsorted(L - g, side="left")))  # ...and the last
+    a_t = L - s[nt:]
+    tail = np.flatnonzero(a_t + np.hypot(P[nt:, 0] - P[0, 0], P[nt:, 1] - P[0, 1]) <= g)
+    pair = nearest_pair(P[head], P[nt + tail], a_h[head], a_t[tail], g)
     if pair is None:
         return None
-    a, b = pair[0], nt + pair[1]
+    a, b = int(head[pair[0]]), nt + int(tail[pair[1]])
     if b - a < 3:
         return None
     L_loop = float(s[b] - s[a])
@@ -112,20 +115,24 @@ def prepare(P: np.ndarray, camera: Grounding | None, si: int, step_px: float, si
     sigma = sigma_px
     if L_raw <= 1e-9:  # a dot: one sample twice, length 0
         S, u = np.vstack([P[:1], P[:1]]), np.zeros(2)
+        s = arclength(S)
     else:
-        S, s, u, noise = _smooth_passes(P, s_raw, step_px, sigma)
+        Z = P[:, 0] + 1j * P[:, 1]  # complex points: both coordinates in one pass of each step
+        z, s, u, noise = _smooth_passes(Z, s_raw, step_px, sigma)
         if NOISE_SIGMAS * noise > sigma:
             # A noisy pen (jitter comparable to the point spacing): smooth at its own scale,
             # so that what is measured afterwards is the drawing, not the noise.
             sigma = NOISE_SIGMAS * noise
-            S, s, u, _ = _smooth_passes(P, s_raw, max(step_px, sigma / 3), sigma)
+            z, s, u, _ = _smooth_passes(Z, s_raw, max(step_px, sigma / 3), sigma)
+        S = _points(z)
         span = loop_span(S, s, close_gap_frac, loop_area_frac)
         closed = span is not None
         if span is not None:  # a loop has no ends: one more pass, around the seam
             a, b = span
-            S, s, u = _resample_smooth(S[a:b + 1], s[a:b + 1] - s[a], u[a:b + 1], step_px, sigma,
-                                       closed=True)
-    s_px = arclength(S)
+            _, z, s, u = _resample_smooth(z[a:b + 1], s[a:b + 1] - s[a], u[a:b + 1], step_px, sigma,
+                                          closed=True)
+            S = _points(z)
+    s_px = s  # the arc length of S, from the pass that made it
     if camera is not None:
         G = camera.pixel_to_plane(S, field_name=f"sketch.strokes[{si}]")
         s_w = arclength(G)
@@ -134,49 +141,61 @@ def prepare(P: np.ndarray, camera: Grounding | None, si: int, step_px: float, si
     return Stroke(P, s_raw, S, u, s_px, s_w, G, sigma), closed
 
 
+def _points(z: np.ndarray) -> np.ndarray:
+    """Complex points as an (N, 2) array of x, y (a view: no copy)."""
+    return np.ascontiguousarray(z).view(np.float64).reshape(-1, 2)
+
+
 MAX_SMOOTHING_PASSES = 4
 NOISE_SIGMAS = 3.0  # smoothing sigma per sigma of measured pen noise
 
 
-def _smooth_passes(P: np.ndarray, s_raw: np.ndarray, step_px: float, sigma_px: float,
+def _smooth_passes(Z: np.ndarray, s_raw: np.ndarray, step_px: float, sigma_px: float,
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Resample along the arc and smooth; again while that shortens the stroke by more than
     10 %: then the arc length was pen jitter (dense samples wandering about the line), which
     each pass removes, until what is left is the drawing. Also the pen noise: the median
-    distance of the first resampled points from their smoothed copy (Rayleigh: 1.18 σ)."""
-    S, s, u = P, s_raw, s_raw
+    distance of the first resampled points from their smoothed copy (Rayleigh: 1.18 σ).
+    Points are complex (x + iy)."""
+    z, s, u = Z, s_raw, s_raw
     noise = 0.0
     for k in range(MAX_SMOOTHING_PASSES):
         L_before = float(s[-1])
-        R, S, s, u = _resample_smooth(S, s, u, step_px, sigma_px, keep_resampled=True)
-        if k == 0 and len(R) == len(S):
-            d = np.abs((R[:, 0] - S[:, 0]) + 1j * (R[:, 1] - S[:, 1]))
+        r, z, s, u = _resample_smooth(z, s, u, step_px, sigma_px)
+        if k == 0 and len(r) == len(z):
+            d = np.abs(r - z)
             noise = float(np.partition(d, len(d) // 2)[len(d) // 2]) / 1.18  # the median
         if s[-1] > 0.9 * L_before:
             break
-    return S, s, u, noise
+    return z, s, u, noise
 
 
-def _resample_smooth(S: np.ndarray, s: np.ndarray, u: np.ndarray, step_px: float, sigma_px: float,
-                     closed: bool = False, keep_resampled: bool = False) -> Any:
-    """S resampled every ``step_px`` of its arc length ``s`` and smoothed (sigma in px); the
-    raw arc length ``u`` of the input carried along to the new samples. With
-    ``keep_resampled`` the resampled points before smoothing come first."""
+def _resample_smooth(z: np.ndarray, s: np.ndarray, u: np.ndarray, step_px: float, sigma_px: float,
+                     closed: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Complex points ``z`` resampled every ``step_px`` of their arc length ``s`` and
+    smoothed (sigma in px): (resampled, smoothed, its arc length, the raw arc length ``u``
+    of the input carried along to the new samples)."""
     L = float(s[-1])
     if L <= 1e-9:  # smoothed away (a there-and-back scribble): nothing left to resample
-        return (S, S, s, u) if keep_resampled else (S, s, u)
+        return z, z, s, u
     m = max(2, math.ceil(L / step_px) + 1)
-    q = np.linspace(0.0, L, m)
-    z = np.interp(q, s, S[:, 0] + 1j * S[:, 1])  # both coordinates in one pass
-    R = np.column_stack((z.real, z.imag))
-    if closed and np.hypot(*(R[-1] - R[0])) <= 1e-9:
-        R = R[:-1]
+    q = np.arange(m, dtype=float) * (L / (m - 1))  # np.linspace(0, L, m), without its overhead
+    q[-1] = L
+    r = np.interp(q, s, z)
+    if closed and abs(r[-1] - r[0]) <= 1e-9:
+        r = r[:-1]
         q = q[:-1]
-    out = smooth(R, sigma_px / (L / (m - 1)), closed=closed)
-    res = (out, arclength(out), np.interp(q, s, u))
-    return (R, *res) if keep_resampled else res
+    out = smooth_z(r, sigma_px / (L / (m - 1)), closed=closed)
+    return r, out, _arclength_z(out), np.interp(q, s, u)
 
 
+def _arclength_z(z: np.ndarray) -> np.ndarray:
+    """:func:`arclength` of complex points (the same hypot of the same differences)."""
+    s = np.zeros(len(z))
+    if len(z) > 1:
+        d = z[1:] - z[:-1]
+        np.cumsum(np.hypot(d.real, d.imag), out=s[1:])
+    return s
 
 
 def join_pieces(pieces: Sequence[np.ndarray], reach: float) -> np.ndarray:
@@ -252,12 +271,18 @@ def assemble_loops(strokes: Sequence[np.ndarray], t_ms: Sequence[np.ndarray] | N
     n = len(strokes)
     used = [False] * n
     # per stroke, once: bounding box (lo, hi) and ends (first, last)
-    box = np.array([[np.min(p, axis=0), np.max(p, axis=0)] for p in strokes]).reshape(n, 2, 2)
+    if all(len(p) for p in strokes):  # every box at once: one pass over all the points
+        at = np.cumsum([0, *(len(p) for p in strokes[:-1])])
+        pts = np.concatenate(strokes)
+        box = np.stack((np.minimum.reduceat(pts, at), np.maximum.reduceat(pts, at)), axis=1)
+    else:
+        box = np.array([bounds(p) for p in strokes]).reshape(n, 2, 2)
     ends = np.array([[p[0], p[-1]] for p in strokes]).reshape(n, 2, 2)
     out: list[WorkStroke] = []
     # which strokes have any end near another's (within join_frac of the two together): only
     # those can start a loop; one vectorised pass instead of growing chains from every stroke
     near = np.zeros(n, bool)
+    d = np.zeros((n, n, 2, 2))  # d[i, j, a, b]: from end a of stroke i to end b of stroke j
     if n > 1:
         d = np.hypot(*(ends[:, None, :, None, :] - ends[None, :, None, :, :]).transpose(4, 0, 1, 2, 3))
         size = np.hypot(*(np.maximum(box[:, None, 1], box[None, :, 1])
@@ -272,7 +297,7 @@ def assemble_loops(strokes: Sequence[np.ndarray], t_ms: Sequence[np.ndarray] | N
         chain = [(i, False)]
         form = None
         if near[i] and not alone[i] and len(strokes[i]) >= 2:
-            grown = _grow(strokes, i, used, alone, join_frac, closes, box, ends)
+            grown = _grow(strokes, i, used, alone, join_frac, closes, box, ends, d)
             if grown is not None:
                 chain, form = grown
         for j, _ in chain:
@@ -286,7 +311,7 @@ def assemble_loops(strokes: Sequence[np.ndarray], t_ms: Sequence[np.ndarray] | N
 
 def _grow(strokes: Sequence[np.ndarray], i: int, used: list[bool], alone: Sequence[bool], join_frac: float,
           closes: Callable[[np.ndarray, list[tuple[int, bool]]], object | None], box: np.ndarray,
-          ends: np.ndarray) -> tuple[list[tuple[int, bool]], object] | None:
+          ends: np.ndarray, dist: np.ndarray) -> tuple[list[tuple[int, bool]], object] | None:
     """The loop that grows from stroke ``i``, with what ``closes`` made of it, or None.
 
     The chain's own head competes with the free pieces' ends: it closes when the head is
@@ -294,7 +319,7 @@ def _grow(strokes: Sequence[np.ndarray], i: int, used: list[bool], alone: Sequen
     fourth piece already ends within reach of the first must not close over the fifth). A
     chain that then fails to close falls back to the latest place where it could have.
     """
-    head, tail = ends[i, 0], ends[i, 1]
+    tail = (i, 1)  # (stroke, which end): its distances to every end are dist[tail]
     lo, hi = box[i, 0], box[i, 1]
     chain = [(i, False)]
     free = [j for j in range(i + 1, min(len(strokes), i + 1 + LOOKAHEAD_STROKES))
@@ -308,14 +333,14 @@ def _grow(strokes: Sequence[np.ndarray], i: int, used: list[bool], alone: Sequen
         best: tuple[float, int, bool] | None = None
         if free:  # every free end at once: its distance to the tail, and the reach
             f = np.array(free)
-            d = np.hypot(*(ends[f] - tail).transpose(2, 0, 1))  # (len(free), 2): first, last point
+            d = dist[tail[0], f, tail[1]]  # (len(free), 2): to their first, last point
             size = np.hypot(*(np.maximum(hi, box[f, 1]) - np.minimum(lo, box[f, 0])).T)
             d = np.where(d <= join_frac * size[:, None], d, np.inf)
             k = int(np.argmin(d))
             if np.isfinite(d.flat[k]):  # a piece whose last point meets the tail is taken backwards
                 best = (float(d.flat[k]), free[k // 2], bool(k % 2))
         if len(chain) > 1:
-            d_head = float(np.hypot(*(tail - head)))
+            d_head = float(dist[tail[0], i, tail[1], 0])
             if d_head <= join_frac * float(np.hypot(*(hi - lo))):
                 if best is None or d_head <= best[0]:
                     form = closes(joined(chain), chain)
@@ -329,7 +354,7 @@ def _grow(strokes: Sequence[np.ndarray], i: int, used: list[bool], alone: Sequen
         chain.append((j, rev))
         free.remove(j)
         lo, hi = np.minimum(lo, box[j, 0]), np.maximum(hi, box[j, 1])
-        tail = ends[j, 0 if rev else 1]
+        tail = (j, 0 if rev else 1)
     for ch in reversed(could_close):
         form = closes(joined(ch), ch)
         if form is not None:

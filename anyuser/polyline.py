@@ -13,9 +13,11 @@ import numpy as np
 
 def arclength(P: np.ndarray) -> np.ndarray:
     """Cumulative arc length at each point of a polyline (0 at the first)."""
+    P = np.asarray(P, dtype=float)
     s = np.zeros(len(P))
     if len(P) > 1:
-        s[1:] = np.cumsum(np.hypot(*np.diff(P, axis=0).T))
+        d = P[1:] - P[:-1]  # np.diff without its overhead: this runs for every stroke, often
+        np.cumsum(np.hypot(d[:, 0], d[:, 1]), out=s[1:])
     return s
 
 
@@ -35,10 +37,20 @@ def interp(q: np.ndarray, s: np.ndarray, P: np.ndarray, period: float | None) ->
         q = np.mod(q, period)
     if len(P) == 1:
         return np.repeat(P, len(q), axis=0)
-    i = np.clip(np.searchsorted(s, q, side="right") - 1, 0, len(s) - 2)
-    span = s[i + 1] - s[i]
-    t = np.clip(np.divide(q - s[i], span, out=np.zeros_like(q), where=span > 0), 0.0, 1.0)
-    return P[i] + t[:, None] * (P[i + 1] - P[i])
+    # np.clip spelled as maximum/minimum: the same numbers without its wrapper's overhead
+    i = np.minimum(np.maximum(s.searchsorted(q, side="right") - 1, 0), len(s) - 2)
+    j = i + 1
+    span = s[j] - s[i]
+    t = np.minimum(np.maximum(np.divide(q - s[i], span, out=np.zeros_like(q), where=span > 0), 0.0), 1.0)
+    a = P[i]
+    return a + t[:, None] * (P[j] - a)
+
+
+def bounds(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The bounding box of the points ``P`` (N ≥ 1): (lo, hi), each (x, y). Column by
+    column: numpy reduces an (N, 2) array along its first axis several times slower."""
+    x, y = P[:, 0], P[:, 1]
+    return np.array([x.min(), y.min()]), np.array([x.max(), y.max()])
 
 
 def resample(P: np.ndarray, n: int) -> np.ndarray:
@@ -87,10 +99,17 @@ def smooth(P: np.ndarray, sigma: float, closed: bool = False) -> np.ndarray:
     """
     if sigma <= 0 or len(P) < 3:
         return P.copy()
+    out = smooth_z(P[:, 0] + 1j * P[:, 1], sigma, closed)
+    return np.column_stack((out.real, out.imag))
+
+
+def smooth_z(z: np.ndarray, sigma: float, closed: bool = False) -> np.ndarray:
+    """:func:`smooth` of complex points (x + iy): one convolution for both coordinates."""
+    if sigma <= 0 or len(z) < 3:
+        return z.copy()
     half = math.ceil(3 * sigma)
     k = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma) ** 2)
     k /= k.sum()
-    z = P[:, 0] + 1j * P[:, 1]  # one convolution for both coordinates
     n = len(z)
     if half >= n - 1:  # a kernel as long as the polyline: numpy's padding repeats as needed
         pad = np.pad(z, half, mode="wrap") if closed else np.pad(z, half, mode="reflect", reflect_type="odd")
@@ -98,8 +117,7 @@ def smooth(P: np.ndarray, sigma: float, closed: bool = False) -> np.ndarray:
         pad = np.concatenate((z[n - half:], z, z[:half]))
     else:
         pad = np.concatenate((2 * z[0] - z[half:0:-1], z, 2 * z[-1] - z[n - 2:n - 2 - half:-1]))
-    out = np.convolve(pad, k, mode="valid")
-    return np.column_stack((out.real, out.imag))
+    return np.convolve(pad, k, mode="valid")
 
 
 def vertex_turning(P: np.ndarray) -> np.ndarray:
@@ -107,7 +125,7 @@ def vertex_turning(P: np.ndarray) -> np.ndarray:
     out = np.zeros(len(P))
     if len(P) < 3:
         return out
-    d = np.diff(P, axis=0)
+    d = P[1:] - P[:-1]
     h = np.arctan2(d[:, 1], d[:, 0])
     out[1:-1] = np.abs((np.diff(h) + np.pi) % (2 * np.pi) - np.pi)
     return out
@@ -141,14 +159,40 @@ def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,
         g = min(gap, sd[-1] / 8)
         valid = (q - w - g >= -1e-9) & (q + w + g <= sd[-1] + 1e-9)
     n = len(q)
-    X = interp(np.concatenate([q - g, q - g - w, q + g + w, q + g]), sd, Pd, period)  # one pass
-    v1 = X[:n] - X[n:2 * n]
-    v2 = X[2 * n:3 * n] - X[3 * n:]
-    cross = v1[:, 0] * v2[:, 1] - v1[:, 1] * v2[:, 0]
-    dot = (v1 * v2).sum(axis=1)
-    ang = np.degrees(np.abs(np.arctan2(cross, dot)))
-    ok = valid & (np.hypot(*v1.T) > 1e-9) & (np.hypot(*v2.T) > 1e-9)
+    Q = np.concatenate([q - g, q - g - w, q + g + w, q + g])  # all four leg ends: one pass
+    if len(Q) > 64:  # interp's sweep, a coordinate at a time (no (N, 2) array in between)
+        x, y = _sweep(Q, sd, Pd, period)
+    else:
+        X = interp(Q, sd, Pd, period)
+        x, y = X[:, 0], X[:, 1]
+    v1x, v1y = x[:n] - x[n:2 * n], y[:n] - y[n:2 * n]
+    v2x, v2y = x[2 * n:3 * n] - x[3 * n:], y[2 * n:3 * n] - y[3 * n:]
+    ang = np.degrees(np.abs(np.arctan2(v1x * v2y - v1y * v2x, v1x * v2x + v1y * v2y)))
+    ok = valid & (np.hypot(v1x, v1y) > 1e-9) & (np.hypot(v2x, v2y) > 1e-9)
     return np.where(ok, ang, 0.0)
+
+
+def _sweep(q: np.ndarray, s: np.ndarray, P: np.ndarray, period: float | None,
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """``np.interp`` of both coordinates; a period's wrapping (what ``np.interp`` does for
+    ``period``, step by step) done once for the two."""
+    if period is None:
+        return np.interp(q, s, P[:, 0]), np.interp(q, s, P[:, 1])
+    period = abs(period)
+    # q % period for q in (-period, 2 period), the leg ends about a loop: what np.remainder
+    # returns there (q, q + period below 0, q - period from period on: exact by Sterbenz),
+    # several times faster
+    if -period < q.min() and q.max() < 2 * period:
+        q = np.where(q < 0, q + period, np.where(q >= period, q - period, q))
+    else:
+        q = q % period
+    s = s % period
+    order = np.argsort(s)
+    s = s[order]
+    s = np.concatenate((s[-1:] - period, s, s[0:1] + period))
+    x, y = P[order, 0], P[order, 1]
+    return (np.interp(q, s, np.concatenate((x[-1:], x, x[0:1]))),
+            np.interp(q, s, np.concatenate((y[-1:], y, y[0:1]))))
 
 
 def corner_indices(theta: np.ndarray, on_deg: float, off_deg: float, closed: bool,
@@ -164,34 +208,49 @@ def corner_indices(theta: np.ndarray, on_deg: float, off_deg: float, closed: boo
     above = theta >= off_deg
     if not above.any():
         return []
-    edges = np.diff(np.concatenate([[0], above.astype(np.int8), [0]]))
-    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    edges = np.flatnonzero(np.diff(np.concatenate((_NO, above.view(np.int8), _NO))))
+    starts, stops = edges[::2], edges[1::2]  # the runs of angles >= off: [start, stop)
     peaks = np.maximum.reduceat(theta, starts)  # the largest angle of each run, all at once
     seam = closed and len(starts) > 1 and starts[0] == 0 and stops[-1] == len(theta)
-    runs: list[np.ndarray] = []
-    for j in range(len(starts)):
-        if seam and j == 0:
-            continue  # the run across the seam is the last one, joined with the first
-        a, b = int(starts[j]), int(stops[j])
-        if seam and j == len(starts) - 1:  # a corner at the seam
-            r = np.concatenate([np.arange(a, b), np.arange(0, int(stops[0]))])
-            if theta[r].max() >= on_deg:
-                runs.append(r)
-        elif peaks[j] >= on_deg:
-            runs.append(np.arange(a, b))
+    # Peaks of turning ≥ on inside a run (not at its first or last sample), all at once: a
+    # run with fewer than two of them is just its largest angle.
+    several = np.zeros(len(starts), bool)
+    if prominence_deg is not None and len(theta) >= 3:
+        interior = np.zeros(len(theta), bool)
+        mid = theta[1:-1]
+        interior[1:-1] = (mid >= theta[:-2]) & (mid > theta[2:]) & (mid >= on_deg)
+        interior[starts] = False
+        interior[stops - 1] = False
+        several = np.add.reduceat(interior, starts) >= 2
     out: list[int] = []
-    for r in runs:
-        out.extend(int(r[i]) for i in _peaks(theta[r], on_deg, prominence_deg))
+    last = len(starts) - 1
+    for j in (range(len(starts)) if seam else np.flatnonzero(peaks >= on_deg).tolist()):
+        a, b = int(starts[j]), int(stops[j])
+        if seam and j in (0, last):
+            if j == last:  # the run across the seam: the last one, joined with the first
+                r = np.concatenate([np.arange(a, b), np.arange(0, int(stops[0]))])
+                t = theta[r]
+                if t.max() >= on_deg:
+                    out.extend(int(r[i]) for i in _peaks(t, on_deg, prominence_deg))
+        elif peaks[j] < on_deg:
+            continue
+        elif several[j]:
+            out.extend(a + i for i in _peaks(theta[a:b], on_deg, prominence_deg))
+        else:
+            out.append(a + int(theta[a:b].argmax()))
     return sorted(out)
+
+
+_NO = np.zeros(1, np.int8)  # the edge before the first sample and after the last: not a run
 
 
 def _peaks(t: np.ndarray, on_deg: float, prominence_deg: float | None) -> list[int]:
     """The corners of one run: its largest angle, or its prominent peaks."""
-    best = [int(np.argmax(t))]
+    best = [int(t.argmax())]
     if prominence_deg is None or len(t) < 3:
         return best
-    interior = (t[1:-1] >= t[:-2]) & (t[1:-1] > t[2:]) & (t[1:-1] >= on_deg)
-    cand = (np.flatnonzero(interior) + 1).tolist()
+    mid = t[1:-1]
+    cand = (np.flatnonzero((mid >= t[:-2]) & (mid > t[2:]) & (mid >= on_deg)) + 1).tolist()
     if len(cand) < 2:
         return best
     kept = [cand[0]]
@@ -254,4 +313,8 @@ def normalize(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
 def area_px(P: np.ndarray) -> float:
     """Area enclosed by the polyline closed on itself (shoelace)."""
     x, y = P[:, 0], P[:, 1]
-    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    if len(P) == 0:
+        return 0.0
+    # np.roll(., -1) by hand: the same products and sums, without its overhead
+    x1, y1 = np.concatenate((x[1:], x[:1])), np.concatenate((y[1:], y[:1]))
+    return 0.5 * abs(float(np.dot(x, y1) - np.dot(y, x1)))

@@ -20,6 +20,7 @@ from anyuser.homography import Grounding
 from anyuser.polyline import (
     arclength,
     area_px,
+    bounds,
     corner_indices,
     turning_angles,
     vertex_turning,
@@ -82,7 +83,7 @@ class _StrokeCtx:
 
 def _keypoints(poly: np.ndarray, corners_xy: np.ndarray) -> tuple[Keypoint, ...]:
     """Start, corners and end of a polyline, with positions normalised as ``normalized`` is."""
-    lo, hi = np.minimum.reduce(poly, axis=0), np.maximum.reduce(poly, axis=0)
+    lo, hi = bounds(poly)
     cx, cy = (lo + hi) / 2
     half = float(max(hi[0] - lo[0], hi[1] - lo[1])) / 2
     sc = 1.0 / half if half > 0 else 0.0
@@ -103,8 +104,9 @@ def _area_segment(c: _StrokeCtx, corners_px: np.ndarray, area_min_px2: float) ->
     poly = _closed_outline(P)
     ground = None if c.camera is None else c.camera.pixel_to_plane(poly, field_name=f"sketch.strokes[{c.si}]")
     length_px = float(arclength(poly)[-1])
-    wpoly = ground if ground is not None else np.column_stack([poly[:, 0], -poly[:, 1]])
-    heading = float(np.degrees(np.arctan2(*(wpoly[-1] - wpoly[0])[::-1]))) if len(wpoly) > 1 else 0.0
+    # the work frame is the image with y up: its chord is (dx, -dy)
+    d = (ground[-1] - ground[0]) if ground is not None else (poly[-1] - poly[0]) * (1.0, -1.0)
+    heading = float(np.degrees(np.arctan2(d[1], d[0]))) if len(poly) > 1 else 0.0
     kps = _keypoints(poly, st.at_px(corners_px) if len(corners_px) else np.zeros((0, 2)))
     is_area = area_px(poly) >= area_min_px2
     turning = float(vertex_turning(st.S).sum())
@@ -131,58 +133,61 @@ def _path_segments(c: _StrokeCtx, intervals: list[tuple[float, float, str]]) -> 
                else np.column_stack([cut_xy[:, 0], -cut_xy[:, 1]]))
     owner = np.searchsorted(st.s_raw, cuts_raw, "left")
     owner[0], owner[-1] = 0, len(P)
-    chord = np.diff(cut_wxy, axis=0)
+    chord = cut_wxy[1:] - cut_wxy[:-1]
     chord_len = np.hypot(chord[:, 0], chord[:, 1])
     headings = np.degrees(np.arctan2(chord[:, 1], chord[:, 0]))
     # samples of S strictly inside each (cut_k, cut_k+1), and the turning at them
-    lo = np.searchsorted(st.s_px, cuts_px[:-1] + 1e-9, side="right")
-    hi = np.maximum(np.searchsorted(st.s_px, cuts_px[1:] - 1e-9, side="left"), lo)
+    lo = st.s_px.searchsorted(cuts_px[:-1] + 1e-9, side="right")
+    hi = np.maximum(st.s_px.searchsorted(cuts_px[1:] - 1e-9, side="left"), lo)
     turn_cum = np.concatenate([[0.0], np.cumsum(vertex_turning(st.S))])
-    lengths_px = np.diff(cuts_px)
+    lengths_px = cuts_px[1:] - cuts_px[:-1]
     curvature = np.divide(turn_cum[hi] - turn_cum[lo], lengths_px, out=np.zeros(len(lengths_px)),
                           where=lengths_px > 0)
-    lengths_w = np.diff(cuts_w)
-    # bounding boxes of every segment at once (inner samples and both cuts): normalisation
-    S_pad = np.vstack([st.S, st.S[-1:]])  # reduceat needs an index past the last sample
-    pairs = np.column_stack([lo, hi]).ravel()
-    has_inner = (hi > lo)[:, None]
-    big = np.inf
-    box_lo = np.minimum(np.minimum(cut_xy[:-1], cut_xy[1:]),
-                        np.where(has_inner, np.minimum.reduceat(S_pad, pairs)[::2], big))
-    box_hi = np.maximum(np.maximum(cut_xy[:-1], cut_xy[1:]),
-                        np.where(has_inner, np.maximum.reduceat(S_pad, pairs)[::2], -big))
+    lengths_w = cuts_w[1:] - cuts_w[:-1]
+    n, m = len(intervals), len(st.S)
+    # Every segment's polyline (its start cut, the samples inside, its end cut) gathered at
+    # once from the samples followed by the cuts: one copy, then a slice per segment.
+    inner = hi - lo
+    ends = np.cumsum(inner + 2)
+    starts = ends - inner - 2
+    idx = np.arange(int(ends[-1])) - np.repeat(starts, inner + 2) + np.repeat(lo - 1, inner + 2)
+    idx[starts] = m + np.arange(n)
+    idx[ends - 1] = m + 1 + np.arange(n)
+    polys = np.concatenate((st.S, cut_xy))[idx]
+    grounds = None if st.G is None else np.concatenate((st.G, cut_wxy))[idx]
+    # bounding boxes of every segment at once (its polyline): normalisation
+    box_lo, box_hi = np.minimum.reduceat(polys, starts), np.maximum.reduceat(polys, starts)
     center = (box_lo + box_hi) / 2
-    half = np.max(box_hi - box_lo, axis=1) / 2
+    size = box_hi - box_lo
+    half = np.maximum(size[:, 0], size[:, 1]) / 2
     scale = np.divide(1.0, half, out=np.zeros(len(half)), where=half > 0)[:, None]
-    start_n = np.clip((cut_xy[:-1] - center) * scale, -1, 1).tolist()
-    end_n = np.clip((cut_xy[1:] - center) * scale, -1, 1).tolist()
-    start_xy, end_xy = cut_xy[:-1].tolist(), cut_xy[1:].tolist()
+    norm = np.minimum(np.maximum((np.array((cut_xy[:-1], cut_xy[1:])) - center) * scale, -1.0), 1.0).tolist()
+    start_n, end_n = norm
+    xy = cut_xy.tolist()
     # headings: a degenerate chord keeps the previous segment's; the first of a stroke
     # arrives aligned with its own chord (the approach turns the robot onto it)
-    head = headings.tolist()
+    head, cl = headings.tolist(), chord_len.tolist()
     for k in range(len(head)):
-        if chord_len[k] <= 0:
+        if cl[k] <= 0:
             head[k] = head[k - 1] if k > 0 else 0.0
     head_in = [head[0], *head[:-1]]
     dpsi = [wrap_deg(h - hi_) for h, hi_ in zip(head, head_in, strict=True)]
-    lo_l, hi_l, own = lo.tolist(), hi.tolist(), owner.tolist()
+    at, own = starts.tolist(), owner.tolist()
     len_px, len_w, curv = lengths_px.tolist(), lengths_w.tolist(), curvature.tolist()
-    G, T, metric = st.G, c.T, st.G is not None
+    T, metric, si, members, first = c.T, st.G is not None, c.si, c.members, c.first_index
     out: list[Segment] = []
     for k, (_, _, reason) in enumerate(intervals):
-        poly = np.concatenate((cut_xy[k:k + 1], st.S[lo_l[k]:hi_l[k]], cut_xy[k + 1:k + 2]))
-        ground = None if G is None else np.concatenate((cut_wxy[k:k + 1], G[lo_l[k]:hi_l[k]],
-                                                        cut_wxy[k + 1:k + 2]))
-        kps = (Keypoint("start", tuple(start_xy[k]), tuple(start_n[k])),
-               Keypoint("end", tuple(end_xy[k]), tuple(end_n[k])))
+        a, b = at[k], at[k] + inner[k] + 2
         i0, i1 = own[k], own[k + 1]
         out.append(Segment(
-            index=c.first_index + k, stroke=c.si, start=i0, stop=i1, points=P[i0:i1], polyline=poly,
-            ground=ground, length_px=len_px[k],
+            index=first + k, stroke=si, start=i0, stop=i1, points=P[i0:i1], polyline=polys[a:b],
+            ground=None if grounds is None else grounds[a:b], length_px=len_px[k],
             length_m=len_w[k] if metric else None, heading_deg=head[k], heading_in_deg=head_in[k],
             dpsi_deg=dpsi[k], mean_curvature=curv[k], corners=int(reason == "corner"), cut=reason,
-            is_closed=False, is_area=False, is_path=True, keypoints=kps,
-            t_ms=None if T is None else T[i0:i1], strokes=c.members))
+            is_closed=False, is_area=False, is_path=True,
+            keypoints=(Keypoint("start", tuple(xy[k]), tuple(start_n[k])),
+                       Keypoint("end", tuple(xy[k + 1]), tuple(end_n[k]))),
+            t_ms=None if T is None else T[i0:i1], strokes=members))
     return out
 
 
@@ -237,7 +242,7 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         if not pen.is_closed(joined, cfg.close_gap_frac, cfg.loop_area_frac):
             return None
         pieces = [raw[j][::-1] if rev else raw[j] for j, rev in chain]
-        lo, hi = P.min(axis=0), P.max(axis=0)
+        lo, hi = bounds(P)
         outline = pen.join_pieces(pieces, cfg.join_frac * float(np.hypot(*(hi - lo))))
         st, closed = prep(outline, chain[0][0])
         return st if closed else None
@@ -252,29 +257,49 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         ground = None if camera is None else camera.pixel_to_plane(outline, field_name=f"sketch.strokes[{i}]")
         keepouts.append(KeepOut(i, outline, ground))
 
-    def corners_of(st: pen.Stroke, closed: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Corner positions (arc length on S) and the turning angle at every sample."""
+    def corners_of(st: pen.Stroke, closed: bool, pick: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Corner positions (arc length on S; with ``pick``) and the turning angle at every
+        sample."""
         # a noisy pen was smoothed more: its gap and legs grow in proportion
         grow = st.sigma_px / sigma_px
         if st.s_px[-1] <= 0:
             return np.zeros(0), np.zeros(len(st.S))
         theta = turning_angles(st.S, st.s_px, st.s_px, window * grow, closed, gap=gap_px * grow)
+        if not pick:
+            return np.zeros(0), theta
         return st.s_px[corner_indices(theta, on, off, closed, cfg.prominence_deg)], theta
+
+    def form_of(ws: pen.WorkStroke) -> tuple[pen.Stroke, bool]:
+        if len(ws.members) > 1:
+            return ws.form, True  # type: ignore[return-value]
+        st, closed = prepared[ws.stroke]
+        return st, closed or kinds[ws.stroke] == "area"  # the user said: the region inside it
+
+    forms = [None if kinds[ws.stroke] == "keepout" else form_of(ws) for ws in work]
+    # The corners of every open stroke in one pass: its turning is 0 within a window of
+    # either end, so the strokes' runs of turning never meet when their angles are joined.
+    batch = [wi for wi, f in enumerate(forms) if f is not None and not f[1] and len(f[0].S) >= 3
+             and f[0].s_px[-1] > 1e-6]
+    corners_at: dict[int, np.ndarray] = {}
+    if batch:
+        thetas = [corners_of(*forms[wi], pick=False)[1] for wi in batch]  # type: ignore[misc]
+        start = np.cumsum([0, *(len(t) for t in thetas)])
+        at = np.array(corner_indices(np.concatenate(thetas), on, off, False, cfg.prominence_deg), int)
+        part = at.searchsorted(start)
+        for k, wi in enumerate(batch):
+            corners_at[wi] = forms[wi][0].s_px[at[part[k]:part[k + 1]] - start[k]]  # type: ignore[index]
 
     heads: list[Arrowhead] = []
     taken: set[int] = set()  # work strokes that are another path's arrowhead
     for wi, ws in enumerate(work):
-        if wi in taken or kinds[ws.stroke] == "keepout":
+        form = forms[wi]
+        if wi in taken or form is None:
             continue
         si = ws.stroke
         P, T = ws.points, ws.t_ms
-        if len(ws.members) == 1:
-            st, closed = prepared[si]
-            closed = closed or kinds[si] == "area"  # the user said: the region inside it
-        else:
-            st, closed = ws.form, True  # type: ignore[assignment]
+        st, closed = form
         members = tuple(j for j, _ in ws.members)
-        corners_px, _ = corners_of(st, closed)
+        corners_px = corners_at[wi] if wi in corners_at else corners_of(st, closed)[0]
         head = None
         if not closed and len(P) > 2:
             reach = (gap_px + window) * st.sigma_px / sigma_px
