@@ -119,8 +119,25 @@ def _area_segment(c: _StrokeCtx, corners_px: np.ndarray, area_min_px2: float) ->
         strokes=c.members)
 
 
-def _path_segments(c: _StrokeCtx, intervals: list[tuple[float, float, str]]) -> list[Segment]:
-    """The segments of an open stroke, everything per cut computed at once."""
+@dataclass(frozen=True)
+class _Cuts:
+    """Where an open stroke is cut, and what of it is measured per stroke (interpolations on
+    its own arrays, the camera): :func:`_path_segments` does the rest for all strokes at once."""
+
+    c: _StrokeCtx
+    intervals: list[tuple[float, float, str]]
+    head: Arrowhead | None
+    cuts_w: np.ndarray  # work-frame arc length of every cut
+    cuts_px: np.ndarray  # the same on S
+    cut_z: np.ndarray  # the cuts as drawn (complex px)
+    cut_wxy: np.ndarray  # ... in the work frame
+    owner: np.ndarray  # the first input point each segment owns (and one past the last)
+    lo: np.ndarray  # samples of S strictly inside each (cut_k, cut_k+1): [lo, hi)
+    hi: np.ndarray
+    turning: np.ndarray  # the turning of S within each interval (rad)
+
+
+def _cuts(c: _StrokeCtx, intervals: list[tuple[float, float, str]], head: Arrowhead | None) -> _Cuts:
     P, st, camera = c.P, c.st, c.camera
     cuts_w = np.array([intervals[0][0], *(b for _, b, _ in intervals)])
     cuts_px = st.px_of_w(cuts_w)
@@ -128,66 +145,90 @@ def _path_segments(c: _StrokeCtx, intervals: list[tuple[float, float, str]]) -> 
     # Cuts sit on the stroke as drawn (a corner's vertex, not the inside of its rounded
     # copy), so chords and headings are the drawn ones.
     z = np.interp(cuts_raw, st.s_raw, P[:, 0] + 1j * P[:, 1])
-    cut_xy = np.column_stack((z.real, z.imag))
-    cut_wxy = (camera.pixel_to_plane(cut_xy, field_name=f"sketch.strokes[{c.si}]") if camera is not None
-               else np.column_stack([cut_xy[:, 0], -cut_xy[:, 1]]))
-    owner = np.searchsorted(st.s_raw, cuts_raw, "left")
+    cut_wxy = (camera.pixel_to_plane(np.column_stack((z.real, z.imag)), field_name=f"sketch.strokes[{c.si}]")
+               if camera is not None else np.column_stack((z.real, -z.imag)))
+    owner = st.s_raw.searchsorted(cuts_raw, "left")
     owner[0], owner[-1] = 0, len(P)
-    chord = cut_wxy[1:] - cut_wxy[:-1]
-    chord_len = np.hypot(chord[:, 0], chord[:, 1])
-    headings = np.degrees(np.arctan2(chord[:, 1], chord[:, 0]))
-    # samples of S strictly inside each (cut_k, cut_k+1), and the turning at them
     lo = st.s_px.searchsorted(cuts_px[:-1] + 1e-9, side="right")
     hi = np.maximum(st.s_px.searchsorted(cuts_px[1:] - 1e-9, side="left"), lo)
     turn_cum = np.concatenate([[0.0], np.cumsum(vertex_turning(st.S))])
-    lengths_px = cuts_px[1:] - cuts_px[:-1]
-    curvature = np.divide(turn_cum[hi] - turn_cum[lo], lengths_px, out=np.zeros(len(lengths_px)),
-                          where=lengths_px > 0)
-    lengths_w = cuts_w[1:] - cuts_w[:-1]
-    n, m = len(intervals), len(st.S)
+    return _Cuts(c, intervals, head, cuts_w, cuts_px, z, cut_wxy, owner, lo, hi, turn_cum[hi] - turn_cum[lo])
+
+
+def _path_segments(strokes: list[_Cuts]) -> list[list[Segment]]:
+    """The segments of the open strokes, everything per cut computed at once for all of them
+    (a typical sketch cuts a few strokes into a few segments each: numpy's overhead per call,
+    not its arithmetic, is what a stroke at a time would cost)."""
+    ncut = np.array([len(k.cuts_w) for k in strokes])
+    c0 = np.concatenate(([0], np.cumsum(ncut)))  # each stroke's first cut
+    begins = np.ones(int(c0[-1]), bool)
+    begins[c0[1:] - 1] = False  # every cut but a stroke's last begins a segment; the next ends it
+    seg = np.flatnonzero(begins)
+    cz = np.concatenate([k.cut_z for k in strokes])
+    cut_xy = np.column_stack((cz.real, cz.imag))
+    wxy = np.concatenate([k.cut_wxy for k in strokes])
+    cpx, cw = np.concatenate([k.cuts_px for k in strokes]), np.concatenate([k.cuts_w for k in strokes])
+    chord = wxy[seg + 1] - wxy[seg]
+    chord_len = np.hypot(chord[:, 0], chord[:, 1])
+    headings = np.degrees(np.arctan2(chord[:, 1], chord[:, 0]))
+    lengths_px = cpx[seg + 1] - cpx[seg]
+    turning = np.concatenate([k.turning for k in strokes])
+    curvature = np.divide(turning, lengths_px, out=np.zeros(len(lengths_px)), where=lengths_px > 0)
+    lengths_w = cw[seg + 1] - cw[seg]
     # Every segment's polyline (its start cut, the samples inside, its end cut) gathered at
-    # once from the samples followed by the cuts: one copy, then a slice per segment.
-    inner = hi - lo
+    # once from all samples followed by all cuts: one copy, then a slice per segment.
+    m = np.array([len(k.c.st.S) for k in strokes])
+    s0 = np.concatenate(([0], np.cumsum(m)))  # each stroke's first sample
+    lo = np.concatenate([k.lo + s0[i] for i, k in enumerate(strokes)])
+    inner = np.concatenate([k.hi - k.lo for k in strokes])
     ends = np.cumsum(inner + 2)
     starts = ends - inner - 2
     idx = np.arange(int(ends[-1])) - np.repeat(starts, inner + 2) + np.repeat(lo - 1, inner + 2)
-    idx[starts] = m + np.arange(n)
-    idx[ends - 1] = m + 1 + np.arange(n)
-    polys = np.concatenate((st.S, cut_xy))[idx]
-    grounds = None if st.G is None else np.concatenate((st.G, cut_wxy))[idx]
+    idx[starts] = s0[-1] + seg
+    idx[ends - 1] = s0[-1] + seg + 1
+    polys = np.concatenate([*(k.c.st.S for k in strokes), cut_xy])[idx]
+    metric = strokes[0].c.st.G is not None
+    grounds = np.concatenate([*(k.c.st.G for k in strokes), wxy])[idx] if metric else None
     # bounding boxes of every segment at once (its polyline): normalisation
     box_lo, box_hi = np.minimum.reduceat(polys, starts), np.maximum.reduceat(polys, starts)
     center = (box_lo + box_hi) / 2
     size = box_hi - box_lo
     half = np.maximum(size[:, 0], size[:, 1]) / 2
     scale = np.divide(1.0, half, out=np.zeros(len(half)), where=half > 0)[:, None]
-    norm = np.minimum(np.maximum((np.array((cut_xy[:-1], cut_xy[1:])) - center) * scale, -1.0), 1.0).tolist()
-    start_n, end_n = norm
+    start_n, end_n = np.minimum(np.maximum((np.array((cut_xy[seg], cut_xy[seg + 1])) - center) * scale, -1.0),
+                                1.0).tolist()
     xy = cut_xy.tolist()
-    # headings: a degenerate chord keeps the previous segment's; the first of a stroke
-    # arrives aligned with its own chord (the approach turns the robot onto it)
     head, cl = headings.tolist(), chord_len.tolist()
-    for k in range(len(head)):
-        if cl[k] <= 0:
-            head[k] = head[k - 1] if k > 0 else 0.0
-    head_in = [head[0], *head[:-1]]
-    dpsi = [wrap_deg(h - hi_) for h, hi_ in zip(head, head_in, strict=True)]
-    at, own = starts.tolist(), owner.tolist()
-    len_px, len_w, curv = lengths_px.tolist(), lengths_w.tolist(), curvature.tolist()
-    T, metric, si, members, first = c.T, st.G is not None, c.si, c.members, c.first_index
-    out: list[Segment] = []
-    for k, (_, _, reason) in enumerate(intervals):
-        a, b = at[k], at[k] + inner[k] + 2
-        i0, i1 = own[k], own[k + 1]
-        out.append(Segment(
-            index=first + k, stroke=si, start=i0, stop=i1, points=P[i0:i1], polyline=polys[a:b],
-            ground=None if grounds is None else grounds[a:b], length_px=len_px[k],
-            length_m=len_w[k] if metric else None, heading_deg=head[k], heading_in_deg=head_in[k],
-            dpsi_deg=dpsi[k], mean_curvature=curv[k], corners=int(reason == "corner"), cut=reason,
-            is_closed=False, is_area=False, is_path=True,
-            keypoints=(Keypoint("start", tuple(xy[k]), tuple(start_n[k])),
-                       Keypoint("end", tuple(xy[k + 1]), tuple(end_n[k]))),
-            t_ms=None if T is None else T[i0:i1], strokes=members))
+    at, inn, own = starts.tolist(), inner.tolist(), [k.owner.tolist() for k in strokes]
+    len_px, len_w, curv, sg = lengths_px.tolist(), lengths_w.tolist(), curvature.tolist(), seg.tolist()
+    out: list[list[Segment]] = []
+    g = 0  # segments so far, over all strokes
+    for i, k in enumerate(strokes):
+        c, n = k.c, len(k.intervals)
+        P, T, si, members, first, mine = c.P, c.T, c.si, c.members, c.first_index, own[i]
+        # headings: a degenerate chord keeps the previous segment's; the first of a stroke
+        # arrives aligned with its own chord (the approach turns the robot onto it)
+        h = head[g:g + n]
+        for j in range(n):
+            if cl[g + j] <= 0:
+                h[j] = h[j - 1] if j > 0 else 0.0
+        h_in = [h[0], *h[:-1]]
+        new = []
+        for j, (_, _, reason) in enumerate(k.intervals):
+            e = g + j
+            a, b, i0, i1 = at[e], at[e] + inn[e] + 2, mine[j], mine[j + 1]
+            new.append(Segment(
+                index=first + j, stroke=si, start=i0, stop=i1, points=P[i0:i1], polyline=polys[a:b],
+                ground=None if grounds is None else grounds[a:b], length_px=len_px[e],
+                length_m=len_w[e] if metric else None, heading_deg=h[j], heading_in_deg=h_in[j],
+                dpsi_deg=wrap_deg(h[j] - h_in[j]), mean_curvature=curv[e], corners=int(reason == "corner"),
+                cut=reason, is_closed=False, is_area=False, is_path=True,
+                keypoints=(Keypoint("start", tuple(xy[sg[e]]), tuple(start_n[e])),
+                           Keypoint("end", tuple(xy[sg[e] + 1]), tuple(end_n[e]))),
+                t_ms=None if T is None else T[i0:i1], strokes=members,
+                arrowhead=k.head if j == n - 1 else None))
+        out.append(new)
+        g += n
     return out
 
 
@@ -228,8 +269,9 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         min_len = cfg.merge_short_m if l_max_px is None else cfg.merge_short_m / cfg.l_max_m * l_max_px
     on, off = cfg.theta_turn_deg, cfg.theta_turn_deg - cfg.hysteresis_deg
     area_min_px2 = (0.02 * diag) ** 2
-    segments: list[Segment] = []
-    total_corners = 0
+    order: list[Segment | _Cuts] = []  # an area's segment, or a path's cuts: its segments come later
+    paths: list[_Cuts] = []
+    n_segments = total_corners = 0
 
     def prep(P: np.ndarray, si: int) -> tuple[pen.Stroke, bool]:
         return pen.prepare(P, camera, si, step_px, sigma_px, cfg.close_gap_frac, cfg.loop_area_frac)
@@ -326,21 +368,28 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
                     head = Arrowhead((float(P[-1, 0]), float(P[-1, 1])), (float(shaft[0]), float(shaft[1])),
                                      barbs, "stroke" if n == 1 else "strokes",
                                      tuple(work[j].stroke for j in nxt[:n]))
-        ctx = _StrokeCtx(si, members, P, T, st, camera, len(segments))
+        ctx = _StrokeCtx(si, members, P, T, st, camera, n_segments)
         if closed:
-            new = [_area_segment(ctx, corners_px, area_min_px2)]
+            area = _area_segment(ctx, corners_px, area_min_px2)
+            order.append(area)
+            total_corners += area.corners
+            n_segments += 1
         else:
             intervals = _split_intervals([float(x) for x in st.w_of_px(corners_px)],
                                          float(st.s_w[-1]), l_max)
             if min_len is not None:
                 intervals = _merge_short(intervals, min_len)
-            new = _path_segments(ctx, intervals)
-        if head is not None:
-            head = replace(head, heading_deg=_heading_of(head, camera, si))
-            new[-1] = replace(new[-1], arrowhead=head)
-            heads.append(head)
-        total_corners += sum(x.corners for x in new)
-        segments.extend(new)
+            cuts = _cuts(ctx, intervals, head)  # measured now, in drawing order (a camera may refuse)
+            if head is not None:
+                head = replace(head, heading_deg=_heading_of(head, camera, si))
+                heads.append(head)
+                cuts = replace(cuts, head=head)
+            order.append(cuts)
+            paths.append(cuts)
+            total_corners += sum(r == "corner" for _, _, r in intervals)
+            n_segments += len(intervals)
+    built = iter(_path_segments(paths) if paths else [])
+    segments = [s for x in order for s in ([x] if isinstance(x, Segment) else next(built))]
     return Segmentation(tuple(segments), total_corners, length_category(total_corners),
                         camera is not None, l_max_px, sketch.width, sketch.height, tuple(heads),
                         tuple(keepouts))
