@@ -7,6 +7,7 @@ the dataset), so each is written once. Pure numpy on (N, 2) arrays; no sketch or
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -149,6 +150,29 @@ def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,
     """
     if len(Pd) < 3:
         return np.zeros(len(q))
+    legs, valid = _legs(Pd, sd, q, window, closed, gap)
+    return _angles(*legs, valid)
+
+
+def open_turning_angles(strokes: Sequence[tuple[np.ndarray, np.ndarray, float, float]]) -> np.ndarray:
+    """:func:`turning_angles` of open polylines at each of their vertices, ``(Pd, sd,
+    window, gap)`` each, joined end to end: the legs stroke by stroke, the angles of all at
+    once (the same numbers; numpy's overhead per call is what a sketch's few strokes cost)."""
+    legs: list[list[np.ndarray]] = [[], [], [], [], []]
+    for Pd, sd, window, gap in strokes:
+        if len(Pd) < 3:
+            part: tuple[np.ndarray, ...] = (*(np.zeros(len(sd)),) * 4, np.zeros(len(sd), bool))
+        else:
+            four, valid = _legs(Pd, sd, sd, window, False, gap)
+            part = (*four, valid)
+        for store, x in zip(legs, part, strict=True):
+            store.append(x)
+    return _angles(*(np.concatenate(x) for x in legs))
+
+
+def _legs(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float, closed: bool, gap: float,
+          ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """The legs before and after each ``q`` (x, y of each) and where they are measurable."""
     if closed:
         total = sd[-1] + float(np.hypot(*(Pd[0] - Pd[-1])))
         w, period = min(window, total / 4), total
@@ -165,8 +189,12 @@ def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,
     else:
         X = interp(Q, sd, Pd, period)
         x, y = X[:, 0], X[:, 1]
-    v1x, v1y = x[:n] - x[n:2 * n], y[:n] - y[n:2 * n]
-    v2x, v2y = x[2 * n:3 * n] - x[3 * n:], y[2 * n:3 * n] - y[3 * n:]
+    before = (x[:n] - x[n:2 * n], y[:n] - y[n:2 * n])
+    return (*before, x[2 * n:3 * n] - x[3 * n:], y[2 * n:3 * n] - y[3 * n:]), valid
+
+
+def _angles(v1x: np.ndarray, v1y: np.ndarray, v2x: np.ndarray, v2y: np.ndarray, valid: np.ndarray,
+            ) -> np.ndarray:
     ang = np.degrees(np.abs(np.arctan2(v1x * v2y - v1y * v2x, v1x * v2x + v1y * v2y)))
     ok = valid & (np.hypot(v1x, v1y) > 1e-9) & (np.hypot(v2x, v2y) > 1e-9)
     return np.where(ok, ang, 0.0)

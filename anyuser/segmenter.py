@@ -22,6 +22,7 @@ from anyuser.polyline import (
     area_px,
     bounds,
     corner_indices,
+    open_turning_angles,
     turning_angles,
     vertex_turning,
 )
@@ -299,16 +300,13 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         ground = None if camera is None else camera.pixel_to_plane(outline, field_name=f"sketch.strokes[{i}]")
         keepouts.append(KeepOut(i, outline, ground))
 
-    def corners_of(st: pen.Stroke, closed: bool, pick: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """Corner positions (arc length on S; with ``pick``) and the turning angle at every
-        sample."""
+    def corners_of(st: pen.Stroke, closed: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Corner positions (arc length on S) and the turning angle at every sample."""
         # a noisy pen was smoothed more: its gap and legs grow in proportion
         grow = st.sigma_px / sigma_px
         if st.s_px[-1] <= 0:
             return np.zeros(0), np.zeros(len(st.S))
         theta = turning_angles(st.S, st.s_px, st.s_px, window * grow, closed, gap=gap_px * grow)
-        if not pick:
-            return np.zeros(0), theta
         return st.s_px[corner_indices(theta, on, off, closed, cfg.prominence_deg)], theta
 
     def form_of(ws: pen.WorkStroke) -> tuple[pen.Stroke, bool]:
@@ -324,9 +322,12 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
              and f[0].s_px[-1] > 1e-6]
     corners_at: dict[int, np.ndarray] = {}
     if batch:
-        thetas = [corners_of(*forms[wi], pick=False)[1] for wi in batch]  # type: ignore[misc]
-        start = np.cumsum([0, *(len(t) for t in thetas)])
-        at = np.array(corner_indices(np.concatenate(thetas), on, off, False, cfg.prominence_deg), int)
+        sts = [forms[wi][0] for wi in batch]  # type: ignore[index]
+        grows = [st.sigma_px / sigma_px for st in sts]  # as corners_of measures them
+        theta = open_turning_angles([(st.S, st.s_px, window * gr, gap_px * gr) for st, gr in zip(sts, grows,
+                                                                                                strict=True)])
+        start = np.cumsum([0, *(len(st.S) for st in sts)])
+        at = np.array(corner_indices(theta, on, off, False, cfg.prominence_deg), int)
         part = at.searchsorted(start)
         for k, wi in enumerate(batch):
             corners_at[wi] = forms[wi][0].s_px[at[part[k]:part[k + 1]] - start[k]]  # type: ignore[index]

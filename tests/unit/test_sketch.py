@@ -290,3 +290,25 @@ def test_sides_drawn_on_past_the_corners_meet_at_the_crossing():
     r = seg([side(a, b), side(b, c), side(c, a)])
     assert len(r.segments) == 1 and r.segments[0].is_area
     assert r.corners == 3  # the run-on past each corner is no corner of its own
+
+
+def test_open_strokes_segment_the_same_alone_and_together():
+    # the open strokes of a sketch are measured in one pass: each must come out exactly as
+    # it does alone (nothing of one stroke may leak into another's numbers)
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, 1, 120)[:, None]
+    strokes = [densify([(40, 60), (160, 200), (280, 60), (400, 200)], 3.0),  # a zigzag
+               np.hstack([500 + 250 * t, 80 + 40 * np.sin(9 * t)]),  # a wave
+               np.hstack([60 + 300 * t, 420 + 0.5 * rng.normal(size=(120, 1))]),  # a jittery line
+               densify([(480, 300), (700, 300), (700, 520)], 2.0)]  # a right angle
+    together = seg(strokes)
+    for i, P in enumerate(strokes):
+        alone = seg([P])
+        mine = [s for s in together.segments if s.stroke == i]
+        assert len(mine) == len(alone.segments)
+        for a, b in zip(mine, alone.segments, strict=True):
+            assert (a.cut, a.corners, a.start, a.stop) == (b.cut, b.corners, b.start, b.stop)
+            assert (a.length_px, a.heading_deg, a.dpsi_deg, a.mean_curvature) == \
+                (b.length_px, b.heading_deg, b.dpsi_deg, b.mean_curvature)
+            assert np.array_equal(a.polyline, b.polyline)
+            assert [(k.xy, k.xy_norm) for k in a.keypoints] == [(k.xy, k.xy_norm) for k in b.keypoints]
