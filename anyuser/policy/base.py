@@ -101,6 +101,7 @@ class Policy(Protocol):
 # model, torch) import only when chosen.
 _POLICIES: Registry[str] = Registry("policy")
 _POLICIES.add("rules", "anyuser.policy.rules:RulesPolicy")
+_POLICIES.add("learned", "anyuser.policy.learned:LearnedPolicy")
 
 
 def policy_names() -> list[str]:

@@ -42,12 +42,14 @@ class SketchKeypointEncoder(nn.Module):
         super().__init__()
         self.output_dim, self.points, self.frozen = dim, points, frozen
         # dilations 1, 2, 4, 1: a receptive field of ~30 points, a whole resampled segment
-        self.blocks = nn.Sequential(_Block(5, hidden, 1), _Block(hidden, hidden, 2), _Block(hidden, hidden, 4),
+        self.blocks = nn.Sequential(_Block(5, hidden, 1), _Block(hidden, hidden, 2),
+                                    _Block(hidden, hidden, 4),
                                     _Block(hidden, hidden, 1))
         self.kp_type = nn.Conv1d(hidden, len(KP_TYPES), 1)
         self.kp_offset = nn.Conv1d(hidden, 2, 1)
         self.embed = nn.Linear(hidden, hidden)
-        self.aggregate = nn.Sequential(nn.Linear(hidden * (len(KP_TYPES) - 1) + 2 * hidden, 2 * dim), nn.GELU(),
+        n_kp = len(KP_TYPES) - 1  # start, end, corner
+        self.aggregate = nn.Sequential(nn.Linear(hidden * n_kp + 2 * hidden, 2 * dim), nn.GELU(),
                                        nn.Linear(2 * dim, dim))
         if frozen:
             self.requires_grad_(False)

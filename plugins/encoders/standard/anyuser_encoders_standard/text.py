@@ -75,7 +75,8 @@ class MiniLM(nn.Module):
             state = load_file(str(root / "model.safetensors"))
             self.tokenizer = Tokenizer.from_file(str(root / "tokenizer.json"))
         except (OSError, ValueError) as exc:
-            raise ValidationError(f"the packaged MiniLM files are unreadable: {exc}", code="checkpoint_invalid",
+            raise ValidationError(f"the packaged MiniLM files are unreadable: {exc}",
+                                  code="checkpoint_invalid",
                                   field="weights") from None
         d, eps = cfg["hidden_size"], cfg["layer_norm_eps"]
         self.output_dim = d
@@ -96,8 +97,10 @@ class MiniLM(nn.Module):
         names = {"word.weight": "embeddings.word_embeddings.weight",
                  "position.weight": "embeddings.position_embeddings.weight",
                  "token_type.weight": "embeddings.token_type_embeddings.weight",
-                 "emb_norm.weight": "embeddings.LayerNorm.weight", "emb_norm.bias": "embeddings.LayerNorm.bias"}
-        parts = {"query": "attention.self.query", "key": "attention.self.key", "value": "attention.self.value",
+                 "emb_norm.weight": "embeddings.LayerNorm.weight",
+                 "emb_norm.bias": "embeddings.LayerNorm.bias"}
+        parts = {"query": "attention.self.query", "key": "attention.self.key",
+                 "value": "attention.self.value",
                  "attn_out": "attention.output.dense", "attn_norm": "attention.output.LayerNorm",
                  "inter": "intermediate.dense", "out": "output.dense", "out_norm": "output.LayerNorm"}
         for i in range(len(self.layers)):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import pytest
 import torch
 
@@ -20,7 +22,7 @@ class TestHouseholdCNNFresh(EncoderContract):
 
     kind = "vision"
     name = "household_cnn"
-    options = {"pretrained": False}
+    options: ClassVar[dict] = {"pretrained": False}
 
 
 class TestMiniLM(EncoderContract):

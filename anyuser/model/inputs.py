@@ -1,0 +1,114 @@
+"""The network's inputs, built the same way from a dataset sample (training) and from a live
+task (a user's job): per-segment points, geometry and place in the photo; the text channel.
+
+**Text channel.** The paper feeds L_0 with the user's words appended. L_0 is ~380 tokens and
+MiniLM reads 256, so appended words would be cut off; the text feature is therefore the
+encoder's vector of L_0 next to the vector of the words (zeros without words): both always
+present, nothing truncated.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from anyuser.polyline import resample
+
+POINTS = 32  # points per segment given to φ_S
+GEOMETRY_DIM = 10
+
+
+def geometry(dpsi_deg: float, is_area: bool, index: int, n: int, length_m: float | None) -> list[float]:
+    """What φ_S cannot see in a segment's own normalised points: the turn into it, whether
+    it is an area, its place in the sketch, its length on the plane."""
+    r = math.radians(dpsi_deg)
+    return [dpsi_deg / 180.0, abs(dpsi_deg) / 180.0, math.sin(r), math.cos(r), float(is_area),
+            float(index == n - 1), float(index == 0), index / max(n - 1, 1),
+            math.log1p(length_m) if length_m is not None else 0.0, float(length_m is not None)]
+
+
+def segment_arrays(segs: Sequence[dict[str, Any]], width: int, height: int
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(points M×P×2, geometry M×G, ends M×4) from per-segment dicts with ``normalized``
+    (points in [-1, 1]²), ``ends_px`` (start and end, px), ``dpsi_deg``, ``is_area``,
+    ``length_m``."""
+    n = len(segs)
+    pts = np.zeros((n, POINTS, 2), np.float32)
+    geo = np.zeros((n, GEOMETRY_DIM), np.float32)
+    ends = np.zeros((n, 4), np.float32)
+    for j, s in enumerate(segs):
+        p = np.asarray(s["normalized"], np.float32).reshape(-1, 2)
+        pts[j] = resample(p, POINTS) if len(p) > 1 else np.repeat(p[:1], POINTS, axis=0)
+        geo[j] = geometry(float(s["dpsi_deg"]), bool(s["is_area"]), j, n, s.get("length_m"))
+        e = np.asarray(s["ends_px"], np.float32).reshape(2, 2) / np.array([width, height], np.float32)
+        ends[j] = np.clip(e, 0, 1).ravel()
+    return pts, geo, ends
+
+
+def live_segments(segmentation: Any) -> list[dict[str, Any]]:
+    """Per-segment dicts of a :class:`anyuser.sketch.Segmentation` (a user's job)."""
+    out = []
+    for s in segmentation.segments:
+        own = np.asarray(s.points, float).reshape(-1, 2)
+        line = own if len(own) >= 2 else np.asarray(s.polyline, float)
+        out.append({"normalized": s.normalized, "ends_px": [line[0], line[-1]], "dpsi_deg": s.dpsi_deg,
+                    "is_area": s.is_area, "length_m": s.length_m})
+    return out
+
+
+def sample_segments(sample: Any) -> list[dict[str, Any]]:
+    """Per-segment dicts of a dataset sample (its sketch strokes give the place in the photo)."""
+    strokes = [np.asarray(s, float).reshape(-1, 2) for s in sample.sketch["strokes"]]
+    out = []
+    for s in sample.segments:
+        st = strokes[s.stroke]
+        a, b = s.point_range
+        own = st[a:b] if b - a >= 2 else st[max(0, a - 1):min(len(st), max(b, a + 1) + 1)]
+        if len(own) == 0:
+            own = st[-1:]
+        out.append({"normalized": s.points, "ends_px": [own[0], own[-1]], "dpsi_deg": s.dpsi_deg,
+                    "is_area": s.is_area, "length_m": s.length_m})
+    return out
+
+
+def keypoint_targets(sample_segment: Any, kp_types: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-point keypoint class (P) and offset (P×2) targets of one dataset segment: each
+    labelled keypoint goes to its nearest resampled point."""
+    p = np.asarray(sample_segment.points, np.float32).reshape(-1, 2)
+    pts = resample(p, POINTS) if len(p) > 1 else np.repeat(p[:1], POINTS, axis=0)
+    cls = np.zeros(POINTS, np.int64)
+    off = np.zeros((POINTS, 2), np.float32)
+    for k in sample_segment.keypoints:
+        xy = np.asarray(k.xy, np.float32)
+        i = int(np.argmin(((pts - xy) ** 2).sum(axis=1)))
+        cls[i] = kp_types.index(k.type)
+        off[i] = xy - pts[i]
+    return cls, off
+
+
+def text_of(words: str | None) -> tuple[str, str]:
+    """The text channel's two sentences: the prompt L_0 and the user's words ("" if none)."""
+    from anyuser.policy.prompt import build_prompt
+
+    return build_prompt(), (words or "").strip()
+
+
+def patch_mask(polygons_px: Sequence[Any], width: int, height: int, grid: int) -> np.ndarray:
+    """grid×grid share of each patch covered by image-space polygons (shapely), in [0, 1]."""
+    import shapely
+
+    out = np.zeros((grid, grid), np.float32)
+    geoms = [g for g in polygons_px if g is not None and not g.is_empty]
+    if not geoms:
+        return out
+    u = shapely.union_all(geoms)
+    sw, sh = width / grid, height / grid
+    for i in range(grid):
+        for j in range(grid):
+            cell = shapely.box(j * sw, i * sh, (j + 1) * sw, (i + 1) * sh)
+            if u.intersects(cell):
+                out[i, j] = u.intersection(cell).area / cell.area
+    return out

@@ -1,0 +1,244 @@
+"""Training the AnyUser network: ``anyuser model train``.
+
+Two stages, as the paper: ``sketch`` pre-trains φ_S on keypoints alone; ``full`` trains φ_S
+(from the sketch stage when there is one), ψ_fuse and π_HL end to end on the frozen φ_V and
+φ_L features (cached once, :mod:`anyuser.model.features`). Loss: L_task (cross-entropy over
+the vocabulary, classes weighted by 1/√frequency: ``check_under`` is rare) + 0.1·L_kp (type
+cross-entropy + Smooth-L1 offset at the keypoints) + the grounding loss (constraint class
+cross-entropy + region BCE on the patch grid). AdamW (weight decay 1e-2), cosine schedule with
+5 % warm-up; augmentation: point jitter, small rotation and scale of the segment points,
+perception P_t switched on (η = 1) for a share of segments with the observation its label
+implies. A checkpoint per epoch and ``last.pt``; ``metrics.jsonl``; a PNG of the curves;
+``--resume`` continues a killed run from ``last.pt``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from anyuser.model.tasks import IGNORE, TaskArrays
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run.
+
+    Attributes:
+        data: Dataset folder.
+        out: Run folder (checkpoints, metrics, features cache).
+        stage: ``sketch`` or ``full``.
+        epochs: Passes over the training split.
+        batch_size: Tasks per step.
+        lr: Peak learning rate.
+        weight_decay: AdamW weight decay.
+        warmup: Share of the steps spent warming up.
+        seed: Shuffling, initialisation and augmentation seed.
+        device: ``cpu`` or ``cuda``.
+        resume: Continue from ``out/last.pt``.
+        encoders: Encoder name and options per kind.
+        d: Fusion width.
+        limit: Use only the first N training samples (tests).
+    """
+
+    data: str
+    out: str
+    stage: str = "full"
+    epochs: int = 30
+    batch_size: int = 32
+    lr: float = 1e-3
+    weight_decay: float = 1e-2
+    warmup: float = 0.05
+    seed: int = 0
+    device: str = "cpu"
+    resume: bool = False
+    encoders: dict[str, dict[str, Any]] = field(default_factory=lambda: {
+        "sketch": {"name": "sketch_conv", "options": {}}, "vision": {"name": "household_cnn", "options": {}},
+        "text": {"name": "minilm", "options": {}}})
+    d: int = 256
+    limit: int | None = None
+
+
+def _torch_batch(a: TaskArrays, idx: np.ndarray, feats: Any, rng: np.random.Generator | None, device: str
+                 ) -> dict[str, Any]:
+    import torch
+
+    pts = a.points[idx].copy()
+    if rng is not None:  # the paper's augmentation: jitter, rotation ±5°, scale ±10 %
+        th = rng.uniform(-math.radians(5), math.radians(5), (len(idx), 1, 1))
+        sc = rng.uniform(0.9, 1.1, (len(idx), 1, 1))
+        c, s = np.cos(th), np.sin(th)
+        x, y = pts[..., 0], pts[..., 1]
+        pts = np.stack([sc * (c * x - s * y), sc * (s * x + c * y)], axis=-1).astype(np.float32)
+        pts += rng.normal(0, 0.01, pts.shape).astype(np.float32)
+    labels = a.labels[idx]
+    eta = np.zeros(labels.shape, np.float32)
+    perc = np.zeros((*labels.shape, 4), np.float32)
+    if rng is not None:
+        # P_t as the executor sees it: an obstacle with unknown clearance ahead on the segments a
+        # person drew under furniture (check_under), a clear way ahead on the others
+        on = (rng.random(labels.shape) < 0.3) & (labels != IGNORE)
+        eta[on] = 1.0
+        under = on & (labels == a.check_under)
+        perc[under, 0] = 1.0
+    cls, patches = feats.vision([a.ids[i] for i in idx])
+    t = {"cls": cls, "patches": patches, "text": feats.text_vectors([a.texts[i] for i in idx]), "points": pts,
+         "geometry": a.geometry[idx], "ends": a.ends[idx], "seg_mask": a.seg_mask[idx], "eta": eta,
+         "perception": perc, "labels": labels, "kp_cls": a.kp_cls[idx], "kp_off": a.kp_off[idx],
+         "constraint": a.constraint[idx], "region": a.region[idx], "has_region": a.has_region[idx]}
+    return {k: torch.from_numpy(np.ascontiguousarray(v)).to(device) for k, v in t.items()}
+
+
+def losses(out: dict[str, Any], b: dict[str, Any], class_weight: Any, stage: str) -> dict[str, Any]:
+    """L_task, L_kp and the grounding loss of one batch (and their weighted sum ``total``)."""
+    import torch
+    from torch.nn import functional as F
+
+    m = b["seg_mask"]
+    kp_w = torch.tensor([0.2, 1.0, 1.0, 1.0], device=m.device)  # "none" is most points
+    l_kp_cls = F.cross_entropy(out["kp_logits"][m].reshape(-1, 4), b["kp_cls"][m].reshape(-1), weight=kp_w)
+    at_kp = (b["kp_cls"] > 0) & m[..., None]
+    l_kp_off = F.smooth_l1_loss(out["kp_offset"][at_kp], b["kp_off"][at_kp], beta=0.05) if at_kp.any() \
+        else out["kp_offset"].sum() * 0
+    l_kp = l_kp_cls + l_kp_off
+    if stage == "sketch":
+        return {"total": l_kp, "kp": l_kp}
+    l_task = F.cross_entropy(out["logits"].reshape(-1, out["logits"].shape[-1]), b["labels"].reshape(-1),
+                             weight=class_weight, ignore_index=IGNORE)
+    l_con = F.cross_entropy(out["constraint"], b["constraint"])
+    hr = b["has_region"]
+    l_mask = F.binary_cross_entropy_with_logits(out["mask"][hr], b["region"][hr]) if hr.any() \
+        else out["mask"].sum() * 0
+    total = l_task + 0.1 * l_kp + 0.5 * (l_con + l_mask)
+    return {"total": total, "task": l_task, "kp": l_kp, "constraint": l_con, "mask": l_mask}
+
+
+def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = None) -> Path:
+    """Run one stage; returns the path of the last checkpoint.
+
+    Args:
+        cfg: The run.
+        progress: ``progress(what, done, total)`` for progress bars.
+    """
+    import torch
+
+    from anyuser.dataset.storage import load as load_dataset
+    from anyuser.model import checkpoint as ckpt
+    from anyuser.model import tasks
+    from anyuser.model.evaluate import accuracy_of
+    from anyuser.model.net import AnyUserNet, NetConfig
+    from anyuser.model.runtime import build_encoders, feature_cache
+    from anyuser.plugins import get_catalog
+
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    vocab = tuple(get_catalog().macros.names())
+    train_set, val_set = load_dataset(cfg.data, "train"), load_dataset(cfg.data, "val")
+    if cfg.limit:
+        train_set.samples = train_set.samples[: cfg.limit]
+    enc = build_encoders(cfg.encoders, cfg.device)
+    feats = feature_cache(out / "features", cfg.data, cfg.encoders, enc, progress)
+    a_train, a_val = tasks.build(train_set.samples, vocab), tasks.build(val_set.samples, vocab)
+    net_cfg = NetConfig(vocab, sketch_dim=enc["sketch"].output_dim, vision_dim=enc["vision"].output_dim,
+                        text_dim=2 * enc["text"].output_dim, d=cfg.d)
+    model = AnyUserNet(net_cfg, enc["sketch"]).to(cfg.device)
+    sketch_stage = out.parent / "sketch" / "last.pt"
+    if cfg.stage == "full" and sketch_stage.is_file() and not cfg.resume:
+        model.sketch.load_state_dict(ckpt.load(sketch_stage, check=False)["sketch_state_dict"])
+        log.info("φ_S from the sketch stage %s", sketch_stage)
+    counts = np.bincount(a_train.labels[a_train.labels != IGNORE], minlength=len(vocab)).astype(float)
+    class_weight = torch.tensor(1.0 / np.sqrt(np.maximum(counts, 1.0)), dtype=torch.float32,
+                                device=cfg.device)
+    class_weight = class_weight / class_weight.mean()
+    params = model.sketch.parameters() if cfg.stage == "sketch" else model.parameters()
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    steps_per_epoch = max(1, math.ceil(len(a_train) / cfg.batch_size))
+    total = cfg.epochs * steps_per_epoch
+    warm = max(1, int(cfg.warmup * total))
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / warm) * 0.5 * (
+        1 + math.cos(math.pi * min(1.0, max(0, s - warm) / max(1, total - warm)))))
+    start_epoch, best = 0, -1.0
+    last = out / "last.pt"
+    if cfg.resume and last.is_file():
+        ck = ckpt.load(last, check=False)
+        model.load_state_dict(ck["state_dict"])
+        opt.load_state_dict(ck["optimizer"])
+        sched.load_state_dict(ck["scheduler"])
+        start_epoch, best = ck["epoch"] + 1, ck.get("best", -1.0)
+        rng = np.random.default_rng([cfg.seed, start_epoch])
+        log.info("resumed at epoch %d", start_epoch)
+    records = {k: ckpt.encoder_record(k, v["name"], v.get("options", {})) for k, v in cfg.encoders.items()}
+    metrics_path = out / "metrics.jsonl"
+    for epoch in range(start_epoch, cfg.epochs):
+        model.train()
+        t0 = time.perf_counter()
+        order = rng.permutation(len(a_train))
+        sums: dict[str, float] = {}
+        for k in range(0, len(order), cfg.batch_size):
+            b = _torch_batch(a_train, order[k:k + cfg.batch_size], feats, rng, cfg.device)
+            ls = losses(model(b), b, class_weight, cfg.stage)
+            opt.zero_grad(set_to_none=True)
+            ls["total"].backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+            opt.step()
+            sched.step()
+            for name, v in ls.items():
+                sums[name] = sums.get(name, 0.0) + float(v) * len(b["labels"])
+            if progress:
+                progress(f"epoch {epoch + 1}/{cfg.epochs}", min(k + cfg.batch_size, len(order)), len(order))
+        row: dict[str, Any] = {"epoch": epoch, "stage": cfg.stage, "s": round(time.perf_counter() - t0, 2),
+               "lr": sched.get_last_lr()[0], **{f"train_{k}": v / len(a_train) for k, v in sums.items()}}
+        if cfg.stage == "full" and len(a_val):
+            row.update(accuracy_of(model, a_val, feats, cfg.device))
+        score = float(row.get("val_macro_accuracy", -row["train_total"]))
+        best = max(best, score)
+        with metrics_path.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+        state = {"optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch, "best": best,
+                 "sketch_state_dict": model.sketch.state_dict(), "train_config": asdict(cfg)}
+        for path in (out / f"epoch-{epoch:03d}.pt", last):
+            ckpt.save(path, net_config=net_cfg.to_dict(), state_dict=model.state_dict(), encoders=records,
+                      metrics=row, extra=state)
+        log.info("epoch %d: %s", epoch, row)
+    _plot(metrics_path, out / "curves.png")
+    return last
+
+
+def _plot(metrics: Path, png: Path) -> None:
+    """Loss and validation accuracy per epoch."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [json.loads(x) for x in metrics.read_text().splitlines() if x.strip()]
+    if not rows:
+        return
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.2))
+    e = [r["epoch"] for r in rows]
+    for k in sorted({k for r in rows for k in r if k.startswith("train_")}):
+        ax[0].plot(e, [r.get(k) for r in rows], label=k[6:])
+    ax[0].set_xlabel("epoch")
+    ax[0].set_title("training loss")
+    ax[0].legend(fontsize=7)
+    if any("val_macro_accuracy" in r for r in rows):
+        ax[1].plot(e, [r.get("val_macro_accuracy") for r in rows], label="macro accuracy")
+        ax[1].plot(e, [r.get("val_task_all_correct") for r in rows], label="all segments right")
+        ax[1].legend(fontsize=7)
+    ax[1].set_title("validation")
+    ax[1].set_xlabel("epoch")
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,120 @@
+"""The learned policy: the AnyUser network deciding one macro per segment from (I, S, L, P_t).
+
+``begin(task)`` encodes the photo (φ_V) and the text channel (φ_L: L_0 and the words) once;
+``decide`` runs φ_S, the fusion and π_HL for one segment with what the robot perceives.
+The network's vocabulary is the checkpoint's; a token it would choose that no installed macro
+plugin registers was refused when the checkpoint loaded (``checkpoint_mismatch``).
+
+Options: ``checkpoint`` (default: the checkpoint shipped in the package, see
+:data:`DEFAULT_CHECKPOINT`), ``device`` (``cpu``/``cuda``).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from anyuser.errors import ValidationError
+from anyuser.policy.base import Decision, DecisionContext, Task, TaskPolicy
+from anyuser.sketch import Segment
+
+log = logging.getLogger(__name__)
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "model" / "checkpoints" / "default.pt"
+
+
+class LearnedPolicy:
+    """Loads a checkpoint and its encoders once (the process caches the policy)."""
+
+    name = "learned"
+
+    def __init__(self, checkpoint: str | None = None, device: str = "cpu"):
+        import torch
+
+        from anyuser.model import checkpoint as ckpt
+        from anyuser.model.net import AnyUserNet, NetConfig
+        from anyuser.model.runtime import build_encoders
+
+        path = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
+        if not checkpoint and not path.is_file():
+            raise ValidationError(f"no default checkpoint at {path}: train one (anyuser model train) and "
+                                  "pass --policy-option checkpoint=FILE", code="checkpoint_invalid",
+                                  field="checkpoint")
+        ck = ckpt.load(path)
+        self.path, self.device = path, device
+        spec = {k: {"name": r["name"], "options": r.get("options", {})} for k, r in ck["encoders"].items()}
+        enc = build_encoders(spec, device)
+        cfg = ck["net_config"]
+        self.cfg = NetConfig(**{**cfg, "vocab": tuple(cfg["vocab"])})
+        self.net = AnyUserNet(self.cfg, enc["sketch"]).to(device)
+        try:
+            self.net.load_state_dict(ck["state_dict"])
+        except RuntimeError as exc:
+            raise ValidationError(f"{path}: the weights do not fit the network: {exc}"[:400],
+                                  code="checkpoint_invalid", field="checkpoint") from None
+        self.net.eval()
+        self.vision, self.text = enc["vision"], enc["text"]
+        self._torch = torch
+        self._blank = None
+        log.info("learned policy from %s", path)
+
+    def begin(self, task: Task) -> TaskPolicy:
+        """Encode the photo and the words once for this job."""
+        return _Bound(self, task)
+
+
+class _Bound:
+    def __init__(self, policy: LearnedPolicy, task: Task):
+        import torch
+
+        from anyuser.model.inputs import live_segments, segment_arrays, text_of
+
+        self.p, self.task = policy, task
+        dev = policy.device
+        with torch.inference_mode():
+            img = task.image
+            if img is None:  # no photo: what the network saw for "no image" in its ablation
+                x = torch.full((1, 3, 224, 224), 0.5, device=dev)
+            else:
+                x = torch.from_numpy(np.ascontiguousarray(img)).to(dev).permute(2, 0, 1)[None].float() / 255.0
+                x = torch.nn.functional.interpolate(x, size=(224, 224), mode="bilinear", align_corners=False)
+            self.cls, self.patches = policy.vision(x)
+            prompt, words = text_of(task.text)
+            vecs = policy.text.encode([prompt, words] if words else [prompt])
+            w = vecs[1] if words else torch.zeros_like(vecs[0])
+            self.text = torch.cat([vecs[0], w])[None]
+        seg = task.segmentation
+        self.index = {s.index: j for j, s in enumerate(seg.segments)}
+        self.points, self.geometry, self.ends = segment_arrays(live_segments(seg), seg.width, seg.height)
+
+    def decide(self, segment: Segment, context: DecisionContext) -> Decision:
+        import torch
+
+        from anyuser.model.net import PERCEPTION_DIM
+
+        j = self.index.get(segment.index)
+        if j is None:  # a remainder of a segment (after an obstacle): decided as the segment it comes from
+            j = min(self.index.values(), key=lambda k: abs(k - segment.index))
+        dev = self.p.device
+        perc = np.zeros(PERCEPTION_DIM, np.float32)
+        if context.perception:
+            c = context.clearance_m
+            perc[:] = [float(context.obstacle_ahead), float(c is not None),
+                       0.0 if c is None else c / max(context.h_clearance_m, 1e-6),
+                       float(c is not None and c < context.h_clearance_m)]
+
+        def t(a: np.ndarray) -> torch.Tensor:
+            return torch.from_numpy(np.ascontiguousarray(a)).to(dev)[None, None]
+
+        with torch.inference_mode():
+            out = self.p.net({"cls": self.cls, "patches": self.patches, "text": self.text,
+                              "points": t(self.points[j]), "geometry": t(self.geometry[j]),
+                              "ends": t(self.ends[j]),
+                              "seg_mask": torch.ones(1, 1, dtype=torch.bool, device=dev),
+                              "eta": torch.full((1, 1), float(context.perception), device=dev),
+                              "perception": t(perc)})
+            prob = torch.softmax(out["logits"][0, 0], dim=-1)
+        k = int(prob.argmax())
+        return Decision(self.p.cfg.vocab[k], float(prob[k]), "learned",
+                        f"the AnyUser network ({self.p.path.name})")
