@@ -23,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     from anyuser.cli.dataset import add_dataset_commands
     from anyuser.cli.local import add_local_commands
+    from anyuser.cli.model import add_model_commands
     from anyuser.cli.remote import add_remote_commands
 
     p = argparse.ArgumentParser(prog="anyuser", description="Instruct robots by drawing on a photo.")
@@ -31,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_local_commands(sub)
     add_remote_commands(sub)
     add_dataset_commands(sub)
+    add_model_commands(sub)
     return p
 
 

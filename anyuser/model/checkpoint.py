@@ -88,3 +88,20 @@ def load(path: str | Path, *, catalog: Any = None, check: bool = True) -> dict[s
         raise ValidationError(f"{p} decides among macros no installed plugin registers: {', '.join(missing)}",
                               code="checkpoint_mismatch", field="checkpoint")
     return ck
+
+
+TRAINING_ONLY = ("optimizer", "scheduler", "sketch_state_dict")
+
+
+def export(src: str | Path, dst: str | Path) -> tuple[Path, int]:
+    """A training checkpoint without its optimiser state: what ships (and what a policy loads)."""
+    import torch
+
+    ck = load(src, check=False)
+    for k in TRAINING_ONLY:
+        ck.pop(k, None)
+    ck["state_dict"] = {k: v.contiguous() for k, v in ck["state_dict"].items()}
+    dst = Path(dst)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(ck, dst)
+    return dst, dst.stat().st_size

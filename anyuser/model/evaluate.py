@@ -63,7 +63,7 @@ def accuracy_of(model: Any, a: TaskArrays, feats: Any, device: str) -> dict[str,
 
 
 def figures(pred: np.ndarray, a: TaskArrays, vocab: tuple[str, ...], policy: str,
-            held_out: set[str], mask: np.ndarray | None = None) -> dict[str, Any]:
+            held_out: Any, mask: np.ndarray | None = None) -> dict[str, Any]:
     """The eval JSON from per-segment predictions (N×M vocabulary ids)."""
     valid = a.labels != IGNORE
     ok = (pred == a.labels) & valid
@@ -82,7 +82,7 @@ def figures(pred: np.ndarray, a: TaskArrays, vocab: tuple[str, ...], policy: str
     out["per_constraint"] = by(lambda m: m["constraint"] or "none")
     out["per_length"] = by(lambda m: m["length"])
     phr = by(lambda m: "none" if not m["template"] else (
-        "held_out" if any(t in held_out for t in m["template"].split("+")) else "seen"))
+        "held_out" if any(held_out(t) for t in m["template"].split("+")) else "seen"))
     out["phrasing"] = {k: phr.get(k) for k in ("seen", "held_out")}
     cu = vocab.index("check_under")
     tp = int(((pred == cu) & (a.labels == cu)).sum())
@@ -145,3 +145,49 @@ def confusion_png(pred: np.ndarray, a: TaskArrays, vocab: tuple[str, ...], path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def evaluate_policy(data: str, split: str = "test", policy: str = "learned",
+                    options: dict[str, Any] | None = None, *, ablate: str | None = None,
+                    out_dir: str | None = None, limit: int | None = None) -> dict[str, Any]:
+    """The eval figures of a policy on a dataset split (see the module docstring)."""
+    import json
+
+    from anyuser.dataset.language import held_out
+    from anyuser.dataset.storage import load
+    from anyuser.errors import ValidationError
+    from anyuser.model import tasks
+    from anyuser.plugins import get_catalog
+
+    ds = load(data, split)
+    samples = ds.samples[:limit] if limit else ds.samples
+    if not samples:
+        raise ValidationError(f"{data} has no {split} tasks", code="empty_split", field="split")
+    vocab = tuple(get_catalog().macros.names())
+    mask = None
+    if policy == "rules":
+        if ablate:
+            raise ValidationError("ablations apply to the learned policy", code="invalid_value",
+                                  field="ablate")
+        a = tasks.build(samples, vocab)
+        pred = rules_predictions(samples, a, vocab)
+    else:
+        from anyuser.model.features import MemoryFeatures
+        from anyuser.policy.base import get_policy
+
+        pol: Any = get_policy(policy, **(options or {}))
+        vocab = pol.cfg.vocab
+        a = tasks.build(samples, vocab)
+        feats = MemoryFeatures(ds, samples, pol.vision, pol.text)
+        p = predict(pol.net, a, feats, pol.device, ablate=ablate)
+        pred, mask = p["macro"], p["mask"]
+    res = figures(pred, a, vocab, policy, held_out, mask)
+    res.update(split=split, ablate=ablate)
+    if out_dir:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        png = out / f"confusion-{policy}{'-no-' + ablate if ablate else ''}.png"
+        confusion_png(pred, a, vocab, png, f"{policy} on {split} ({len(samples)} tasks)")
+        res["confusion_png"] = str(png)
+        (out / png.with_suffix(".json").name).write_text(json.dumps(res, indent=1))
+    return res

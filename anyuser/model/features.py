@@ -93,3 +93,28 @@ def build(root: Path, dataset: Any, vision: Any, text: Any, *, batch: int = 32,
     # the index last: its presence means the cache is complete
     (root / "index.json").write_text(json.dumps({"rows": {s.id: i for i, s in enumerate(samples)}}))
     return FeatureCache(root)
+
+
+class MemoryFeatures:
+    """The frozen features of a few samples, computed now and kept in memory (evaluation)."""
+
+    def __init__(self, dataset: Any, samples: Sequence[Any], vision: Any, text: Any, batch: int = 32):
+        import torch
+
+        self.rows = {s.id: i for i, s in enumerate(samples)}
+        cls, patches = [], []
+        with torch.inference_mode():
+            for k in range(0, len(samples), batch):
+                img = np.stack([dataset.image(s) for s in samples[k:k + batch]]).astype(np.float32) / 255.0
+                c, p = vision(torch.from_numpy(img).permute(0, 3, 1, 2).contiguous())
+                cls.append(c.numpy())
+                patches.append(p.numpy())
+            # the "no image" ablation: a constant grey photo (a heavily blurred one carries no more)
+            self.blank_cls, self.blank_patches = vision(torch.full((1, 3, 224, 224), 0.5))
+        self.cls, self.patches = np.concatenate(cls), np.concatenate(patches)
+        sentences = sorted({text_of(None)[0]} | {text_of(s.text)[1] for s in samples} - {""})
+        vecs = text.encode(sentences).numpy()
+        self.text = dict(zip(sentences, vecs, strict=True))
+
+    vision = FeatureCache.vision
+    text_vectors = FeatureCache.text_vectors
