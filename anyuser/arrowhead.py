@@ -137,8 +137,8 @@ def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarra
     d = _shaft_direction(S, s, c0, _probe(c0, diag_px, corners_at))  # the shaft, before its end
     if d is None:
         return None
-    i0 = int(np.searchsorted(s_raw, float(np.interp(c0, s, u))))
-    k = i0 + int(np.argmax(P[i0:] @ d))
+    i0 = int(s_raw.searchsorted(float(np.interp(c0, s, u))))
+    k = i0 + int((P[i0:] @ d).argmax())
     if k >= len(P) - 2:
         return None  # the stroke ends at its farthest point: no barbs after it
     shaft = float(np.interp(s_raw[k], u, s))

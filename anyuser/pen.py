@@ -28,6 +28,7 @@ from anyuser.polyline import arclength, area_px, bounds, interp, nearest_pair, s
 
 def is_closed(P: np.ndarray, close_gap_frac: float, loop_area_frac: float) -> bool:
     """The polyline comes back to where it began and encloses a region (:func:`loop_span`)."""
+    P = np.asarray(P, dtype=float)
     return loop_span(P, arclength(P), close_gap_frac, loop_area_frac) is not None
 
 
@@ -53,6 +54,11 @@ def loop_span(P: np.ndarray, s: np.ndarray, close_gap_frac: float, loop_area_fra
     if L <= 0:
         return None
     g = close_gap_frac * L
+    # cheapest first (most strokes are open): a pair within g needs the ends themselves
+    # within g (the chord to each end is no longer than the arc); a margin far above
+    # rounding, so this never refuses what the full test below would take
+    if math.hypot(P[-1, 0] - P[0, 0], P[-1, 1] - P[0, 1]) > g * (1 + 1e-9) + 1e-9:
+        return None
     nh = max(1, int(s.searchsorted(g, side="right")))  # the first g of arc...
     a_h = s[:nh]
     # A pair within g needs each of its points within g of the other stroke's end, counting

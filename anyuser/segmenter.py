@@ -120,7 +120,7 @@ def _area_segment(c: _StrokeCtx, corners_px: np.ndarray, area_min_px2: float) ->
         strokes=c.members)
 
 
-@dataclass(frozen=True)
+@dataclass
 class _Cuts:
     """Where an open stroke is cut, and what of it is measured per stroke (interpolations on
     its own arrays, the camera): :func:`_path_segments` does the rest for all strokes at once."""
@@ -376,15 +376,13 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
             total_corners += area.corners
             n_segments += 1
         else:
-            intervals = _split_intervals([float(x) for x in st.w_of_px(corners_px)],
-                                         float(st.s_w[-1]), l_max)
+            intervals = _split_intervals(st.w_of_px(corners_px).tolist(), float(st.s_w[-1]), l_max)
             if min_len is not None:
                 intervals = _merge_short(intervals, min_len)
             cuts = _cuts(ctx, intervals, head)  # measured now, in drawing order (a camera may refuse)
             if head is not None:
-                head = replace(head, heading_deg=_heading_of(head, camera, si))
+                cuts.head = head = replace(head, heading_deg=_heading_of(head, camera, si))
                 heads.append(head)
-                cuts = replace(cuts, head=head)
             order.append(cuts)
             paths.append(cuts)
             total_corners += sum(r == "corner" for _, _, r in intervals)
