@@ -83,7 +83,9 @@ class AnyUserNet(nn.Module):
         # constraint grounding: the text (and the sketch's summary) query the patches
         self.ground_query = nn.Linear(2 * d, d)
         self.constraint = _mlp(2 * d + d, d, len(CONSTRAINTS), cfg.dropout)
-        self.mask = _mlp(2 * d, d, 1, cfg.dropout)
+        # region logit of a patch: its feature against the grounding query (bilinear: cheap per patch)
+        self.mask_k = _mlp(d, d // 2, 64, 0.0)
+        self.mask_q = nn.Linear(d, 64)
 
     def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """Logits per segment and the task's grounding.
@@ -98,9 +100,12 @@ class AnyUserNet(nn.Module):
             ``logits`` B×M×|V|, ``kp_logits`` B×M×P×4, ``kp_offset`` B×M×P×2, ``constraint``
             B×|C|, ``mask`` B×N (patch logits of the grounded region).
         """
-        B, M, P, _ = batch["points"].shape
-        sk = self.sketch(batch["points"].reshape(B * M, P, 2))
-        f_s = sk["feature"].reshape(B, M, -1)
+        B, M = batch["points"].shape[:2]
+        real = batch["seg_mask"]
+        # φ_S only on real segments (a batch is mostly padding: tasks have 1 to ~20 segments)
+        sk_real = self.sketch(batch["points"][real])
+        sk = {k: v.new_zeros((B, M, *v.shape[1:])).index_put((real,), v) for k, v in sk_real.items()}
+        f_s = sk["feature"]
         geo = batch["geometry"]
         ends = batch["ends"]
         q = self.query(torch.cat([f_s, geo, _fourier(ends[..., :2]), _fourier(ends[..., 2:])], dim=-1))
@@ -110,14 +115,15 @@ class AnyUserNet(nn.Module):
         f_l = self.text(batch["text"])
         f_p = batch["eta"][..., None] * self.perception(batch["perception"])
         seg = self.seg_in(torch.cat([f_s, geo], dim=-1))
-        fused = self.fuse(torch.cat([seg, f_att, f_cls, f_l[:, None].expand(-1, M, -1), f_p], dim=-1))
-        logits = self.head(fused)
+        x = torch.cat([seg, f_att, f_cls, f_l[:, None].expand(-1, M, -1), f_p], dim=-1)
+        fused_real = self.fuse(x[real])  # the MLPs only on real segments, scattered back
+        logits = fused_real.new_zeros((B, M, len(self.cfg.vocab))).index_put((real,), self.head(fused_real))
         # task level: the words with the sketch's mean segment feature look for their region
         m = batch["seg_mask"].float()[..., None]
         sketch_summary = (seg * m).sum(1) / m.sum(1).clamp(min=1)
         gq = self.ground_query(torch.cat([f_l, sketch_summary], dim=-1))[:, None]
         g_att, _ = self.attend(gq, kv, kv, need_weights=False)
         constraint = self.constraint(torch.cat([f_l, sketch_summary, g_att[:, 0]], dim=-1))
-        mask = self.mask(torch.cat([kv, gq.expand(-1, kv.shape[1], -1)], dim=-1))[..., 0]
-        return {"logits": logits, "kp_logits": sk["kp_logits"].reshape(B, M, P, -1),
-                "kp_offset": sk["kp_offset"].reshape(B, M, P, 2), "constraint": constraint, "mask": mask}
+        mask = (self.mask_k(kv) * self.mask_q(gq)).sum(-1) / 8.0
+        return {"logits": logits, "kp_logits": sk["kp_logits"], "kp_offset": sk["kp_offset"],
+                "constraint": constraint, "mask": mask}
