@@ -1,0 +1,94 @@
+"""The AnyUser network without a dataset: checkpoints, their checks, the learned policy in a plan."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("anyuser_encoders_standard")
+
+from anyuser.errors import ValidationError  # noqa: E402
+from anyuser.model import checkpoint as ckpt  # noqa: E402
+from anyuser.model.net import AnyUserNet, NetConfig  # noqa: E402
+from anyuser.model.runtime import build_encoders  # noqa: E402
+from anyuser.plugins import get_catalog  # noqa: E402
+
+EX = Path(__file__).resolve().parents[2] / "anyuser" / "demos" / "living_room"
+SPEC = {"sketch": {"name": "sketch_conv", "options": {}},
+        "vision": {"name": "household_cnn", "options": {"pretrained": False, "frozen": True}},
+        "text": {"name": "minilm", "options": {}}}
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    """A checkpoint of an untrained network (the shapes and records are what matter here)."""
+    torch.manual_seed(0)
+    enc = build_encoders(SPEC)
+    vocab = tuple(get_catalog().macros.names())
+    cfg = NetConfig(vocab, vision_dim=enc["vision"].output_dim, text_dim=2 * enc["text"].output_dim)
+    net = AnyUserNet(cfg, enc["sketch"])
+    records = {k: ckpt.encoder_record(k, v["name"], v["options"]) for k, v in SPEC.items()}
+    path = tmp_path_factory.mktemp("ck") / "net.pt"
+    ckpt.save(path, net_config=cfg.to_dict(), state_dict=net.state_dict(), encoders=records)
+    return path
+
+
+def test_a_checkpoint_round_trips_with_its_records(saved):
+    ck = ckpt.load(saved)
+    assert ck["format"] == "anyuser.checkpoint/1"
+    assert ck["encoders"]["text"]["distribution"] == "anyuser-encoders-standard"
+    assert ck["net_config"]["vocab"] == list(get_catalog().macros.names())
+
+
+def test_a_corrupt_or_foreign_file_is_checkpoint_invalid(tmp_path):
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint at all")
+    for bad in (junk, tmp_path / "missing.pt"):
+        with pytest.raises(ValidationError) as e:
+            ckpt.load(bad)
+        assert e.value.code == "checkpoint_invalid" and e.value.field == "checkpoint"
+    other = tmp_path / "other.pt"
+    torch.save({"weights": torch.zeros(2)}, other)
+    with pytest.raises(ValidationError) as e:
+        ckpt.load(other)
+    assert e.value.code == "checkpoint_invalid"
+
+
+@pytest.mark.parametrize("what", ["encoder_missing", "encoder_version", "vocab"])
+def test_a_checkpoint_that_does_not_match_the_installed_plugins_is_refused(saved, tmp_path, what):
+    ck = ckpt.load(saved, check=False)
+    if what == "encoder_missing":
+        ck["encoders"]["vision"]["name"] = "resnet_from_mars"
+    elif what == "encoder_version":
+        ck["encoders"]["text"]["version"] = "99.0"
+    else:
+        ck["net_config"]["vocab"] = [*ck["net_config"]["vocab"], "moonwalk"]
+    bad = tmp_path / f"{what}.pt"
+    torch.save(ck, bad)
+    with pytest.raises(ValidationError) as e:
+        ckpt.load(bad)
+    assert e.value.code == "checkpoint_mismatch"
+
+
+def test_the_learned_policy_plans_a_job_with_its_checkpoint(saved):
+    from anyuser.pipeline import plan
+    from anyuser.wire import parse_camera, parse_sketch
+
+    sketch = parse_sketch((EX / "sketch.json").read_text())
+    camera = parse_camera((EX / "camera.json").read_text())
+    p = plan(sketch, camera=camera, text="mop around the table, not the rug", policy="learned",
+             policy_options={"checkpoint": str(saved)})
+    assert len(p.decisions) == len(p.segmentation.segments)
+    assert all(d.macro in get_catalog().macros for d in p.decisions)
+    assert all(d.rule == "learned" and 0 < d.confidence <= 1 for d in p.decisions)
+
+
+def test_export_drops_the_training_state(saved, tmp_path):
+    ck = ckpt.load(saved, check=False)
+    ck["optimizer"] = {"state": {}, "param_groups": []}
+    full = tmp_path / "full.pt"
+    torch.save(ck, full)
+    out, size = ckpt.export(full, tmp_path / "shipped.pt")
+    assert "optimizer" not in ckpt.load(out) and size == out.stat().st_size
