@@ -159,7 +159,8 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
     catalog = catalog or get_catalog()
     p = plan(job.sketch, camera=cam, text=job.text, policy=job.policy, params=params,
              overrides=job.overrides, grounding_method=None if job.grounding is not None else "snapshot",
-             image=decode_image(job.image_png or image_png), policy_options=policy_options, catalog=catalog)
+             image=decode_image(job.image_png or image_png),
+             policy_options={**(policy_options or {}), **job.policy_options}, catalog=catalog)
     assert p.task_policy is not None
     # execution decides again, with perception on, through the same task policy: the photo and
     # the words are not read again

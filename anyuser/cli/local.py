@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from anyuser import __version__
-from anyuser.cli._common import EXIT_OK, print_json, read_input
+from anyuser.cli._common import EXIT_OK, parse_kv, print_json, read_input
 from anyuser.errors import ValidationError
 
 
@@ -107,7 +107,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
                                   field="plane_points")
         pts = read_input(args.plane_points, "plane_points")
         grounding = parse_plane_points(pts, sketch.width, sketch.height)
-    p = plan(sketch, camera=grounding, text=args.text, policy=args.policy)
+    from anyuser.pipeline import decode_image
+
+    p = plan(sketch, camera=grounding, text=args.text, policy=args.policy, image=decode_image(image),
+             policy_options=parse_kv(args.policy_option, "policy-option"))
     out = Path(args.out)
     plan_overlay(p, image, path=out)
     if args.json:
@@ -209,7 +212,9 @@ def add_local_commands(sub: Any) -> None:
                    help="instead of --camera: 4+ points of the photo with their plane coordinates, "
                         'JSON [{"px": [u, v], "plane": [x, y]}, ...]')
     s.add_argument("--text", help="optional language cue")
-    s.add_argument("--policy", default="rules")
+    s.add_argument("--policy", default="rules", help="rules, or learned (the AnyUser network)")
+    s.add_argument("--policy-option", action="append", metavar="KEY=VALUE",
+                   help="policy option, e.g. checkpoint=FILE, device=cuda")
     s.add_argument("--out", default="plan.png", help="overlay PNG to write (default plan.png)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_plan)

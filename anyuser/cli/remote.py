@@ -30,7 +30,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     rid = args.id or args.robot
     cfg = WorkerConfig(args.robot, rid, options, args.journal or state_dir() / f"{rid}.sqlite",
                        args.queue, tuple(args.listen or ()), tuple(args.connect or ()), args.zenoh_config,
-                       args.record)
+                       args.record, parse_kv(args.policy_option, "policy-option"))
     worker = Worker(cfg)
     worker.start()
     print(f"serving robot {rid!r} ({args.robot}); journal {cfg.journal_path}; Ctrl-C to stop", flush=True)
@@ -80,7 +80,8 @@ def cmd_submit(args: argparse.Namespace) -> int:
         raise ValidationError(f"{args.sketch} is not JSON: {exc}", code="invalid_json",
                               field="sketch") from None
     parts: dict[str, Any] = {"sketch": sketch, "text": args.text, "job_id": args.job_id,
-                             "params": parse_kv(args.param, "param") or None}
+                             "params": parse_kv(args.param, "param") or None, "policy": args.policy,
+                             "policy_options": parse_kv(args.policy_option, "policy-option") or None}
     if args.register_to and not args.image:
         raise ValidationError("--register-to registers --image: give the photo", code="missing_field",
                               field="image")
@@ -253,6 +254,8 @@ def add_remote_commands(sub: Any) -> None:
     s.add_argument("--connect", action="append", help="Zenoh connect endpoint (repeatable)")
     s.add_argument("--zenoh-config", help="a Zenoh JSON5 config file instead of the loopback defaults")
     s.add_argument("--record", metavar="DIR", help="write a rerun recording of every job into DIR")
+    s.add_argument("--policy-option", action="append", metavar="KEY=VALUE",
+                   help="options of the jobs' policies, e.g. checkpoint=FILE for --policy learned jobs")
     s.set_defaults(func=cmd_serve)
 
     r = sub.add_parser("robots", help="list the robots serving now")
@@ -274,6 +277,9 @@ def add_remote_commands(sub: Any) -> None:
                         "robot's CAMERA")
     m.add_argument("--sketch", required=True, help="anyuser.sketch/1 JSON")
     m.add_argument("--text", help="optional language cue")
+    m.add_argument("--policy", help="rules (default) or learned")
+    m.add_argument("--policy-option", action="append", metavar="KEY=VALUE",
+                   help="must match the worker's own --policy-option (it loads only what it was given)")
     m.add_argument("--job-id", help="client job id (resubmitting it is idempotent)")
     m.add_argument("--param", action="append", metavar="KEY=VALUE", help="execution parameter")
     m.add_argument("--wait", action="store_true", help="stream progress and print the result")

@@ -94,7 +94,8 @@ class Client:
                image_png: bytes | None = None, camera: CameraModel | None = None,
                text: str | None = None, job_id: str | None = None,
                params: dict[str, Any] | None = None,
-               plane_points: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+               plane_points: list[dict[str, Any]] | None = None, policy: str | None = None,
+               policy_options: dict[str, Any] | None = None) -> dict[str, Any]:
         """Submit a job: a complete ``anyuser.job/1`` message, or its parts. Returns the ack.
 
         Raises:
@@ -108,7 +109,8 @@ class Client:
                 job["image"] = {"data_b64": base64.b64encode(image_png).decode(), "media_type": "image/png"}
             if camera is not None:
                 job["camera"] = camera.to_dict()
-            extra = (("text", text), ("job_id", job_id), ("params", params), ("plane_points", plane_points))
+            extra = (("text", text), ("job_id", job_id), ("params", params), ("plane_points", plane_points),
+                     ("policy", policy), ("policy_options", policy_options))
             for k, v in extra:
                 if v is not None:
                     job[k] = v

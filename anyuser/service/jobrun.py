@@ -38,6 +38,7 @@ class JobHost(Protocol):
     journal: Journal
     robot: Any
     record_dir: str | None
+    policy_options: dict[str, Any]
 
     @property
     def stopping(self) -> bool:
@@ -115,7 +116,8 @@ def execute(host: JobHost, job_id: str) -> None:
 
         run = run_job(job, host.robot, camera=camera, catalog=host.catalog, robot_defaults=defaults,
                       should_stop=host.should_stop, on_event=on_event,
-                      image_png=photo[0] if photo else None)  # a snapshot job's photo, for the policy
+                      image_png=photo[0] if photo else None,  # a snapshot job's photo, for the policy
+                      policy_options=host.policy_options)
     except AnyuserError as exc:
         journal.transition(job_id, "failed", exc.message)
         extra = {"details": d} if (d := exc.to_dict().get("details")) else {}

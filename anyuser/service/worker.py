@@ -61,6 +61,8 @@ class WorkerConfig:
         connect: Zenoh connect endpoints.
         zenoh_config: A Zenoh JSON5 config file instead of the defaults.
         record_dir: Write a rerun recording of every job here (``<job_id>.rrd``).
+        policy_options: Options of the jobs' policies (``checkpoint``, ``device``): a job may
+            repeat them but not change them (the worker loads only what its operator chose).
     """
 
     robot: str
@@ -72,6 +74,7 @@ class WorkerConfig:
     connect: tuple[str, ...] = ()
     zenoh_config: str | None = None
     record_dir: str | None = None
+    policy_options: dict[str, Any] = field(default_factory=dict)
 
     @property
     def id(self) -> str:
@@ -113,6 +116,7 @@ class Worker:
         self.estop_log: list[dict[str, Any]] = []
         self.robot: Any = None
         self.record_dir = config.record_dir
+        self.policy_options = dict(config.policy_options)
         self.session: Any = None
         self._decls: list[Any] = []
         self._thread = threading.Thread(target=self._robot_loop, name=f"robot-{self.id}", daemon=True)
@@ -209,6 +213,17 @@ class Worker:
         wanted = None if job.snapshot is None else job.snapshot[1]
         if wanted is not None:
             self.photos.require(wanted, served[0])
+        for k, v in job.policy_options.items():
+            if self.policy_options.get(k) != v:
+                mine = self.policy_options or "no options"
+                raise ValidationError(f"this worker runs its policies with {mine}; "
+                                      f"a job may not set {k}={v!r} (start the worker with "
+                                      f"--policy-option {k}=...)", code="policy_option_not_allowed",
+                                      field=f"policy_options.{k}")
+        if job.policy != "rules":  # load it now (once per process): a broken checkpoint is refused here
+            from anyuser.policy.base import get_policy
+
+            get_policy(job.policy, **self.policy_options)
         job_id = job.job_id or uuid.uuid4().hex[:16]
         with self._lock:
             existing = self.journal.get(job_id)

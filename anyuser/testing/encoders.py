@@ -76,7 +76,7 @@ class EncoderContract:
         assert tuple(self.primary(out).shape) == (self.batch, d)
         assert torch.isfinite(self.primary(out)).all()
         if self.kind == "vision":
-            cls, patches = out
+            _, patches = out
             assert patches.ndim == 3 and patches.shape[0] == self.batch and patches.shape[2] == d
             assert patches.shape[1] == encoder.grid ** 2
         if self.kind == "sketch":

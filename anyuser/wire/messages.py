@@ -138,6 +138,7 @@ class JobMsg(msgspec.Struct, forbid_unknown_fields=True):
     plane_points: Annotated[list[PlanePointMsg], Meta(min_length=4, max_length=64)] | None = None
     text: Annotated[str, Meta(max_length=MAX_TEXT_CHARS)] | None = None
     policy: str = "rules"
+    policy_options: dict[str, str | int | float | bool] | None = None
     params: ParamsMsg = msgspec.field(default_factory=ParamsMsg)
     macro_overrides: list[OverrideMsg] = msgspec.field(default_factory=list)
 

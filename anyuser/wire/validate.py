@@ -76,6 +76,8 @@ class Job:
         params: Parameter overrides given by the job (only the fields it set).
         overrides: Macro per segment index chosen by the user.
         plane: The photo's plane mapping from four or more ``plane_points`` (no camera model).
+        policy_options: The options the job asks its policy to run with (a worker accepts
+            only those it was started with: ``anyuser serve --policy-option``).
     """
 
     sketch: Sketch
@@ -89,6 +91,7 @@ class Job:
     params: dict[str, Any] = field(default_factory=dict)
     overrides: dict[int, str] = field(default_factory=dict)
     plane: PlaneHomography | None = None
+    policy_options: dict[str, Any] = field(default_factory=dict)
 
     @property
     def registers(self) -> bool:
@@ -419,7 +422,7 @@ def parse_job(data: bytes | str, *, catalog: Any = None, robot_names: Any = None
               if getattr(msg.params, k) is not None}
     snapshot = None if msg.snapshot is None else (msg.snapshot.camera, msg.snapshot.id)
     return Job(sketch, msg.job_id, msg.robot, camera, image, snapshot, msg.text, msg.policy,
-               params, overrides, plane)
+               params, overrides, plane, dict(msg.policy_options or {}))
 
 
 def encode(msg: msgspec.Struct) -> bytes:
