@@ -18,13 +18,25 @@ FORMAT = "anyuser.checkpoint/1"
 KINDS = ("sketch", "vision", "text")
 
 
-def encoder_record(kind: str, name: str, options: dict[str, Any], catalog: Any = None) -> dict[str, Any]:
-    """How a checkpoint names one encoder: its registration and the options it was built with."""
+def encoder_record(kind: str, name: str, options: dict[str, Any], catalog: Any = None,
+                   encoder: Any = None) -> dict[str, Any]:
+    """How a checkpoint names one encoder: its registration, the options it was built with and,
+    when the encoder says (``weights_digest``), which weights file it loaded."""
     from anyuser.plugins import get_catalog
 
     reg = (catalog or get_catalog()).encoders.get(name)
     return {"kind": kind, "name": name, "distribution": reg.distribution, "version": reg.version,
-            "options": {k: v for k, v in options.items() if k != "device"}}
+            "options": {k: v for k, v in options.items() if k != "device"},
+            "weights_digest": getattr(encoder, "weights_digest", None)}
+
+
+def check_weights(record: dict[str, Any], encoder: Any, path: Any) -> None:
+    """The encoder loaded the weights the checkpoint was trained on (``checkpoint_mismatch``)."""
+    want, have = record.get("weights_digest"), getattr(encoder, "weights_digest", None)
+    if want is not None and want != have:
+        raise ValidationError(f"{path} was trained on {record['name']} weights {want}; the installed encoder "
+                              f"loads {have}: retrain, or install the weights it was trained with",
+                              code="checkpoint_mismatch", field="checkpoint")
 
 
 def save(path: str | Path, *, net_config: dict[str, Any], state_dict: dict[str, Any],

@@ -30,7 +30,7 @@ def feature_cache(root: Path, data: str, spec: dict[str, dict[str, Any]], enc: d
     from anyuser.model.checkpoint import encoder_record
 
     ds = load(data)
-    records = {k: encoder_record(k, v["name"], v.get("options", {}))
+    records = {k: encoder_record(k, v["name"], v.get("options", {}), encoder=enc[k])
                for k, v in spec.items() if k != "sketch"}
     key = features.cache_key({**ds.meta, "root": str(Path(data).resolve())}, records)
     done = [0]

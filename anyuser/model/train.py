@@ -179,7 +179,8 @@ def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = N
         start_epoch, best = ck["epoch"] + 1, ck.get("best", -1.0)
         rng = np.random.default_rng([cfg.seed, start_epoch])
         log.info("resumed at epoch %d", start_epoch)
-    records = {k: ckpt.encoder_record(k, v["name"], v.get("options", {})) for k, v in cfg.encoders.items()}
+    records = {k: ckpt.encoder_record(k, v["name"], v.get("options", {}), encoder=enc[k])
+               for k, v in cfg.encoders.items()}
     metrics_path = out / "metrics.jsonl"
     for epoch in range(start_epoch, cfg.epochs):
         model.train()

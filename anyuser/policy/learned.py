@@ -45,6 +45,8 @@ class LearnedPolicy:
         self.path, self.device = path, device
         spec = {k: {"name": r["name"], "options": r.get("options", {})} for k, r in ck["encoders"].items()}
         enc = build_encoders(spec, device)
+        for kind, rec in ck["encoders"].items():
+            ckpt.check_weights(rec, enc[kind], path)
         cfg = ck["net_config"]
         self.cfg = NetConfig(**{**cfg, "vocab": tuple(cfg["vocab"])})
         self.net = AnyUserNet(self.cfg, enc["sketch"]).to(device)

@@ -88,6 +88,7 @@ def household_cnn(weights: str | None = None, pretrained: bool = True, frozen: b
     """
     frozen = pretrained if frozen is None else frozen
     enc = HouseholdCNN(frozen=frozen)
+    enc.weights_digest = None  # which pre-trained weights (checkpoints record it: features depend on them)
     if pretrained:
         path = Path(weights) if weights else WEIGHTS
         if not path.is_file():
@@ -95,6 +96,9 @@ def household_cnn(weights: str | None = None, pretrained: bool = True, frozen: b
                                   "pretrain-vision` (or pass pretrained=False)", code="checkpoint_invalid",
                                   field="weights")
         try:
+            import hashlib
+
+            enc.weights_digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
             state = torch.load(path, map_location="cpu", weights_only=True)
             enc.load_state_dict(state.get("state_dict", state))
         except (RuntimeError, KeyError, AttributeError, ValueError) as exc:
