@@ -2,13 +2,14 @@
 # make test      — set up (first time), lint, run the whole test suite (what CI runs).
 # make test-fast — the unit lane only (no SAPIEN, no network), for the edit-run loop.
 # make lint      — ruff, the import-layer contracts (import-linter), mypy on the core.
+# make model     — reproduce the shipped AnyUser network (dataset, φ_V, φ_S, full; ~2 h on 2 cores).
 # make dist      — wheels and sdists of the core and every plugin into dist/, metadata checked.
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.anyuser-setup
 SETUP_INPUTS := pyproject.toml scripts/setup.sh $(wildcard plugins/*/*/pyproject.toml)
 
-.PHONY: setup demo test test-fast lint dist bench clean
+.PHONY: setup demo test test-fast lint dist bench clean model
 
 $(STAMP): $(SETUP_INPUTS)
 	VENV=$(VENV) bash scripts/setup.sh
@@ -29,6 +30,9 @@ test: lint
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests/unit -q
+
+model: $(STAMP)
+	VENV=$(VENV) bash scripts/make_model.sh
 
 dist: $(STAMP)
 	rm -rf dist

@@ -149,7 +149,8 @@ def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = N
     if cfg.limit:
         train_set.samples = train_set.samples[: cfg.limit]
     enc = build_encoders(cfg.encoders, cfg.device)
-    feats = feature_cache(out / "features", cfg.data, cfg.encoders, enc, progress)
+    # shared by the runs beside this one (the sketch and full stages): keyed by data and encoders
+    feats = feature_cache(out.parent / "features", cfg.data, cfg.encoders, enc, progress)
     a_train, a_val = tasks.build(train_set.samples, vocab), tasks.build(val_set.samples, vocab)
     net_cfg = NetConfig(vocab, sketch_dim=enc["sketch"].output_dim, vision_dim=enc["vision"].output_dim,
                         text_dim=2 * enc["text"].output_dim, d=cfg.d)
