@@ -122,8 +122,8 @@ def _area_segment(c: _StrokeCtx, corners_px: np.ndarray, area_min_px2: float) ->
 
 @dataclass
 class _Cuts:
-    """Where an open stroke is cut, and what of it is measured per stroke (interpolations on
-    its own arrays, the camera): :func:`_path_segments` does the rest for all strokes at once."""
+    """Where an open stroke is cut, and what of it is measured stroke by stroke (on its own
+    arrays; the camera): :func:`_path_segments` does the rest for all strokes at once."""
 
     c: _StrokeCtx
     intervals: list[tuple[float, float, str]]
@@ -300,14 +300,14 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         ground = None if camera is None else camera.pixel_to_plane(outline, field_name=f"sketch.strokes[{i}]")
         keepouts.append(KeepOut(i, outline, ground))
 
-    def corners_of(st: pen.Stroke, closed: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Corner positions (arc length on S) and the turning angle at every sample."""
+    def corners_of(st: pen.Stroke, closed: bool) -> np.ndarray:
+        """Corner positions (arc length on S)."""
         # a noisy pen was smoothed more: its gap and legs grow in proportion
         grow = st.sigma_px / sigma_px
         if st.s_px[-1] <= 0:
-            return np.zeros(0), np.zeros(len(st.S))
+            return np.zeros(0)
         theta = turning_angles(st.S, st.s_px, st.s_px, window * grow, closed, gap=gap_px * grow)
-        return st.s_px[corner_indices(theta, on, off, closed, cfg.prominence_deg)], theta
+        return st.s_px[corner_indices(theta, on, off, closed, cfg.prominence_deg)]
 
     def form_of(ws: pen.WorkStroke) -> tuple[pen.Stroke, bool]:
         if len(ws.members) > 1:
@@ -323,9 +323,9 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
     corners_at: dict[int, np.ndarray] = {}
     if batch:
         sts = [forms[wi][0] for wi in batch]  # type: ignore[index]
-        grows = [st.sigma_px / sigma_px for st in sts]  # as corners_of measures them
-        theta = open_turning_angles([(st.S, st.s_px, window * gr, gap_px * gr) for st, gr in zip(sts, grows,
-                                                                                                strict=True)])
+        legs = [(st.S, st.s_px, window * g, gap_px * g)  # g: the growth corners_of measures with
+                for st, g in ((st, st.sigma_px / sigma_px) for st in sts)]
+        theta = open_turning_angles(legs)
         start = np.cumsum([0, *(len(st.S) for st in sts)])
         at = np.array(corner_indices(theta, on, off, False, cfg.prominence_deg), int)
         part = at.searchsorted(start)
@@ -342,7 +342,7 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         P, T = ws.points, ws.t_ms
         st, closed = form
         members = tuple(j for j, _ in ws.members)
-        corners_px = corners_at[wi] if wi in corners_at else corners_of(st, closed)[0]
+        corners_px = corners_at[wi] if wi in corners_at else corners_of(st, closed)
         head = None
         if not closed and len(P) > 2:
             reach = (gap_px + window) * st.sigma_px / sigma_px
@@ -355,7 +355,7 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
                                  (si,), start=cut)
                 P, T = P[:cut], None if T is None else T[:cut]
                 st, closed = prep(P, si)
-                corners_px, _ = corners_of(st, closed)
+                corners_px = corners_of(st, closed)
             else:
                 # barbs are open path strokes drawn right after this one (never a keep-out or an area)
                 nxt = [j for j in (wi + 1, wi + 2) if j < len(work) and len(work[j].members) == 1
