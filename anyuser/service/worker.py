@@ -24,6 +24,7 @@ import msgspec
 
 from anyuser.errors import AnyuserError, ValidationError
 from anyuser.plugins import Catalog, get_catalog
+from anyuser.policy.base import policy_names
 from anyuser.robot import HasCamera, HasHaltHook, HasPhotoDepth
 from anyuser.service import transport as tp
 from anyuser.service.events import EventLog
@@ -294,7 +295,7 @@ class Worker:
             queue, current = list(self._queue), self._current
         return StateMsg(self.id, s.name, s.platform, s.work_plane, self._estop.is_set(), current, queue,
                         self.config.queue_max, [p.x_m, p.y_m, p.yaw_rad], list(s.cameras[:1]),
-                        s.execution_defaults)
+                        s.execution_defaults, policy_names())
 
     def _photo_message(self, name: str) -> PhotoMsg:
         """A fresh photo from the robot's user camera (its first camera), with the camera model."""

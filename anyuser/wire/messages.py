@@ -221,6 +221,7 @@ class StateMsg(msgspec.Struct):
     pose: list[float]
     cameras: list[str]
     default_params: dict[str, Any]
+    policies: list[str] = msgspec.field(default_factory=list)  # what a job's ``policy`` may name
     schema: Literal["anyuser.state/1"] = "anyuser.state/1"
 
 

@@ -57,7 +57,8 @@ def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -
         reg = body["registration"]
         camera = PlaneHomography.from_matrix(sketch.width, sketch.height, reg["H_plane_user"],
                                              reg["robot_outline_px"], source="registration")
-    p = plan(sketch, camera=camera, params=ExecutionParams().updated(**(defaults or {})))
+    p = plan(sketch, camera=camera, params=ExecutionParams().updated(**(defaults or {})),
+             policy=str(body.get("policy") or "rules"), text=body.get("text"))
     return {"corners": p.segmentation.corners, "length_category": p.segmentation.length_category,
             "segments": [{"index": s.index, "points": [[round(float(u), 1), round(float(v), 1)]
                                                        for u, v in s.polyline],

@@ -7,7 +7,7 @@ const ui = {
   robot: $("robot"), status: $("status"), progress: $("progress"), photo: $("photo"), ink: $("ink"),
   legend: $("legend"), undo: $("undo"), clear: $("clear"), cue: $("cue"), submit: $("submit"),
   cancel: $("cancel"), resume: $("resume"), estop: $("estop"), nogo: $("nogo"), own: $("own"),
-  robotphoto: $("robotphoto"),
+  robotphoto: $("robotphoto"), policy: $("policy"),
 };
 // photo: the robot's (anyuser.photo/1); own: the user's photo {b64, media} once chosen, with its
 // registration to the robot's photo (anyuser.registration/1) — sketches then go on the own photo.
@@ -46,6 +46,12 @@ async function loadRobots() {
   if (!ids.length) { setStatus("no robots are serving; retrying…"); setTimeout(loadRobots, 2000); return; }
   ui.robot.value = ids.includes(current) ? current : ids[0];
   const r = robots.find((x) => x.robot_id === ui.robot.value);
+  const policies = (r && r.policies && r.policies.length) ? r.policies : ["rules"];
+  if ([...ui.policy.options].map((o) => o.value).join() !== policies.join()) {
+    const keep = ui.policy.value;
+    ui.policy.replaceChildren(...policies.map((p) => new Option(p === "learned" ? "learned (AnyUser net)" : p, p)));
+    ui.policy.value = policies.includes(keep) ? keep : "rules";
+  }
   document.body.dataset.estopped = String(Boolean(r && r.estopped));
   ui.resume.hidden = !(r && r.estopped);
   if (st.robot !== ui.robot.value) await selectRobot(ui.robot.value);
@@ -215,7 +221,8 @@ async function previewPlan() {
   if (!st.strokes.length) { st.plan = null; showLegend(); redraw(); return; }
   try {
     const grounding = st.own ? { registration: st.registration } : { camera: st.photo.camera };
-    st.plan = await api("POST", "/api/plan", { sketch: sketch(), robot: st.robot, ...grounding });
+    st.plan = await api("POST", "/api/plan", { sketch: sketch(), robot: st.robot, policy: ui.policy.value,
+                                               text: ui.cue.value.trim() || null, ...grounding });
     const q = st.registration && st.registration.quality;
     const reg = q ? ` on your photo (registered: ${q.inliers} matches, ${q.rms_px} px)` : "";
     setStatus(`${st.plan.segments.length} segments, ${st.plan.corners} corners${reg}: Go to run`, "ready");
@@ -235,6 +242,7 @@ ui.submit.onclick = async () => {
                 snapshot: { camera: st.photo.camera_name, id: st.photo.id } };
   if (st.own) job.image = { data_b64: st.own.b64, media_type: st.own.media };  // registered to the snapshot
   if (ui.cue.value.trim()) job.text = ui.cue.value.trim();
+  if (ui.policy.value && ui.policy.value !== "rules") job.policy = ui.policy.value;
   let ack;
   try { ack = await api("POST", `/api/robots/${encodeURIComponent(st.robot)}/jobs`, job); }
   catch (e) { setStatus(`refused: ${e.message}${e.field ? ` (${e.field})` : ""}`, "refused"); return; }
@@ -283,6 +291,7 @@ ui.resume.onclick = async () => {
   document.body.dataset.estopped = "false"; ui.resume.hidden = true; setStatus(`${st.robot}: ready`);
 };
 ui.robot.onchange = () => selectRobot(ui.robot.value);
+ui.policy.onchange = () => previewPlan();
 window.addEventListener("resize", fitCanvas);
 ui.photo.addEventListener("load", fitCanvas);
 loadRobots();
