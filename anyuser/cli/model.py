@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -58,8 +59,11 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     cfg = TrainConfig(args.data, args.out, args.stage, args.epochs, args.batch_size, args.lr, seed=args.seed,
                       device=args.device, resume=args.resume, encoders=_encoders(args), limit=args.limit)
-    with _Bars(args.json) as bars:
+    rank = int(os.environ.get("RANK", "0"))  # under torchrun, process 0 reports
+    with _Bars(args.json or rank != 0) as bars:
         last = train(cfg, bars)
+    if rank != 0:
+        return 0
     rows = [json.loads(x) for x in (Path(args.out) / "metrics.jsonl").read_text().splitlines() if x]
     if args.json:
         print_json({"checkpoint": str(last), "metrics": rows[-1] if rows else None})

@@ -9,7 +9,9 @@ cross-entropy + region BCE on the patch grid). AdamW (weight decay 1e-2), cosine
 5 % warm-up; augmentation: point jitter, small rotation and scale of the segment points,
 perception P_t switched on (η = 1) for a share of segments with the observation its label
 implies. A checkpoint per epoch and ``last.pt``; ``metrics.jsonl``; a PNG of the curves;
-``--resume`` continues a killed run from ``last.pt``.
+``--resume`` continues a killed run from ``last.pt``. Under ``torchrun --nproc-per-node N``
+the same command trains with DistributedDataParallel (gloo on CPU, nccl on GPU): process 0
+computes the feature cache, writes checkpoints and metrics.
 """
 
 from __future__ import annotations
@@ -142,6 +144,8 @@ def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = N
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
+    dist = _Distributed(cfg.device)  # under torchrun: one process per core/GPU, DDP; else a no-op
+    progress = progress if dist.rank == 0 else None
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     vocab = tuple(get_catalog().macros.names())
@@ -150,22 +154,26 @@ def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = N
         train_set.samples = train_set.samples[: cfg.limit]
     enc = build_encoders(cfg.encoders, cfg.device)
     # shared by the runs beside this one (the sketch and full stages): keyed by data and encoders
-    feats = feature_cache(out.parent / "features", cfg.data, cfg.encoders, enc, progress)
+    if dist.rank == 0:  # one process computes the cache, the others then read it
+        feats = feature_cache(out.parent / "features", cfg.data, cfg.encoders, enc, progress)
+    dist.barrier()
+    if dist.rank != 0:
+        feats = feature_cache(out.parent / "features", cfg.data, cfg.encoders, enc)
     a_train, a_val = tasks.build(train_set.samples, vocab), tasks.build(val_set.samples, vocab)
     net_cfg = NetConfig(vocab, sketch_dim=enc["sketch"].output_dim, vision_dim=enc["vision"].output_dim,
                         text_dim=2 * enc["text"].output_dim, d=cfg.d)
-    model = AnyUserNet(net_cfg, enc["sketch"]).to(cfg.device)
+    net = AnyUserNet(net_cfg, enc["sketch"]).to(cfg.device)
     sketch_stage = out.parent / "sketch" / "last.pt"
     if cfg.stage == "full" and sketch_stage.is_file() and not cfg.resume:
-        model.sketch.load_state_dict(ckpt.load(sketch_stage, check=False)["sketch_state_dict"])
+        net.sketch.load_state_dict(ckpt.load(sketch_stage, check=False)["sketch_state_dict"])
         log.info("φ_S from the sketch stage %s", sketch_stage)
     counts = np.bincount(a_train.labels[a_train.labels != IGNORE], minlength=len(vocab)).astype(float)
     class_weight = torch.tensor(1.0 / np.sqrt(np.maximum(counts, 1.0)), dtype=torch.float32,
                                 device=cfg.device)
     class_weight = class_weight / class_weight.mean()
-    params = model.sketch.parameters() if cfg.stage == "sketch" else model.parameters()
+    params = net.sketch.parameters() if cfg.stage == "sketch" else net.parameters()
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-    steps_per_epoch = max(1, math.ceil(len(a_train) / cfg.batch_size))
+    steps_per_epoch = max(1, math.ceil(len(a_train) / (cfg.batch_size * dist.world)))
     total = cfg.epochs * steps_per_epoch
     warm = max(1, int(cfg.warmup * total))
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / warm) * 0.5 * (
@@ -174,19 +182,25 @@ def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = N
     last = out / "last.pt"
     if cfg.resume and last.is_file():
         ck = ckpt.load(last, check=False)
-        model.load_state_dict(ck["state_dict"])
+        net.load_state_dict(ck["state_dict"])
         opt.load_state_dict(ck["optimizer"])
         sched.load_state_dict(ck["scheduler"])
         start_epoch, best = ck["epoch"] + 1, ck.get("best", -1.0)
         rng = np.random.default_rng([cfg.seed, start_epoch])
         log.info("resumed at epoch %d", start_epoch)
+    model = dist.wrap(net, find_unused=cfg.stage == "sketch")
     records = {k: ckpt.encoder_record(k, v["name"], v.get("options", {}), encoder=enc[k])
                for k, v in cfg.encoders.items()}
     metrics_path = out / "metrics.jsonl"
+    if dist.rank == 0 and metrics_path.is_file():  # a resumed run rewrites what it repeats
+        kept = [x for x in metrics_path.read_text().splitlines()
+                if x and json.loads(x)["epoch"] < start_epoch]
+        metrics_path.write_text("".join(x + "\n" for x in kept))
     for epoch in range(start_epoch, cfg.epochs):
         model.train()
         t0 = time.perf_counter()
-        order = rng.permutation(len(a_train))
+        # every process draws the same permutation and takes its share of it
+        order = dist.share(rng.permutation(len(a_train)), cfg.batch_size)
         sums: dict[str, float] = {}
         for k in range(0, len(order), cfg.batch_size):
             b = _torch_batch(a_train, order[k:k + cfg.batch_size], feats, rng, cfg.device)
@@ -197,25 +211,80 @@ def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = N
             opt.step()
             sched.step()
             for name, v in ls.items():
-                sums[name] = sums.get(name, 0.0) + float(v) * len(b["labels"])
+                sums[name] = sums.get(name, 0.0) + float(v.detach()) * len(b["labels"])
             if progress:
                 progress(f"epoch {epoch + 1}/{cfg.epochs}", min(k + cfg.batch_size, len(order)), len(order))
+        sums = dist.sum(sums)
+        n_seen = dist.sum({"n": float(len(order))})["n"]
         row: dict[str, Any] = {"epoch": epoch, "stage": cfg.stage, "s": round(time.perf_counter() - t0, 2),
-               "lr": sched.get_last_lr()[0], **{f"train_{k}": v / len(a_train) for k, v in sums.items()}}
+                               "lr": sched.get_last_lr()[0], "processes": dist.world,
+                               **{f"train_{k}": v / n_seen for k, v in sums.items()}}
+        if dist.rank != 0:
+            continue
         if cfg.stage == "full" and len(a_val):
-            row.update(accuracy_of(model, a_val, feats, cfg.device))
+            row.update(accuracy_of(net, a_val, feats, cfg.device))
         score = float(row.get("val_macro_accuracy", -row["train_total"]))
         best = max(best, score)
-        with metrics_path.open("a") as f:
-            f.write(json.dumps(row) + "\n")
         state = {"optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch, "best": best,
-                 "sketch_state_dict": model.sketch.state_dict(), "train_config": asdict(cfg)}
+                 "sketch_state_dict": net.sketch.state_dict(), "train_config": asdict(cfg)}
         for path in (out / f"epoch-{epoch:03d}.pt", last):
-            ckpt.save(path, net_config=net_cfg.to_dict(), state_dict=model.state_dict(), encoders=records,
+            ckpt.save(path, net_config=net_cfg.to_dict(), state_dict=net.state_dict(), encoders=records,
                       metrics=row, extra=state)
+        with metrics_path.open("a") as f:  # after the checkpoint: a killed run never logs an unsaved epoch
+            f.write(json.dumps(row) + "\n")
         log.info("epoch %d: %s", epoch, row)
-    _plot(metrics_path, out / "curves.png")
+    dist.close()
+    if dist.rank == 0:
+        _plot(metrics_path, out / "curves.png")
     return last
+
+
+class _Distributed:
+    """DistributedDataParallel when started by ``torchrun`` (``WORLD_SIZE`` > 1): gloo on CPU,
+    nccl on GPUs; each process takes every ``world``-th batch of the same permutation."""
+
+    def __init__(self, device: str):
+        import os
+
+        self.world = int(os.environ.get("WORLD_SIZE", "1"))
+        self.rank = int(os.environ.get("RANK", "0"))
+        self.dist: Any = None
+        if self.world > 1:
+            import torch.distributed as dist
+
+            dist.init_process_group("nccl" if device.startswith("cuda") else "gloo")
+            self.dist = dist
+
+    def wrap(self, net: Any, *, find_unused: bool) -> Any:
+        if self.dist is None:
+            return net
+        from torch.nn.parallel import DistributedDataParallel
+
+        return DistributedDataParallel(net, find_unused_parameters=find_unused)
+
+    def share(self, order: np.ndarray, batch: int) -> np.ndarray:
+        if self.dist is None:
+            return order
+        per = len(order) // (self.world * batch) * batch or len(order) // self.world  # equal steps for all
+        return order[self.rank::self.world][:per]
+
+    def barrier(self) -> None:
+        if self.dist is not None:
+            self.dist.barrier()
+
+    def sum(self, values: dict[str, float]) -> dict[str, float]:
+        if self.dist is None or not values:
+            return values
+        import torch
+
+        keys = sorted(values)
+        t = torch.tensor([values[k] for k in keys], dtype=torch.float64)
+        self.dist.all_reduce(t)
+        return dict(zip(keys, t.tolist(), strict=True))
+
+    def close(self) -> None:
+        if self.dist is not None:
+            self.dist.destroy_process_group()
 
 
 def _plot(metrics: Path, png: Path) -> None:

@@ -48,3 +48,19 @@ def test_a_100_task_run_learns_and_resumes(hs, tmp_path):
     rows = [json.loads(x) for x in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
     assert [r["epoch"] for r in rows] == list(range(10))
     assert (tmp_path / "run" / "curves.png").stat().st_size > 1000
+
+
+def test_the_same_training_runs_under_torchrun_with_two_processes(hs, tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "ddp" / "full"
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2", "-m", "anyuser", "model",
+           "train", "--data", str(hs), "--out", str(out), "--epochs", "2", "--limit", "48",
+           "--batch-size", "8",
+           "--vision-option", "pretrained=false", "--vision-option", "frozen=true", "--json"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [x["processes"] for x in rows] == [2, 2]  # one line per epoch: process 0 writes
+    assert json.loads(r.stdout)["checkpoint"].endswith("last.pt")
