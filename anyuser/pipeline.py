@@ -11,7 +11,7 @@ from anyuser.executor import ExecutionResult, Executor
 from anyuser.homography import Grounding, PlaneHomography
 from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog, get_catalog
-from anyuser.policy.base import Decision, DecisionContext, Task, TaskPolicy, get_policy
+from anyuser.policy.base import Decision, DecisionContext, GroundsConstraints, Task, TaskPolicy, get_policy
 from anyuser.robot import Robot
 from anyuser.sketch import Segmentation, SegmentationConfig, Sketch, segment_sketch
 from anyuser.wire import Job
@@ -49,11 +49,32 @@ class Plan:
     def macros(self) -> list[str]:
         return [d.macro for d in self.decisions]
 
+    @property
+    def constraint(self) -> dict[str, Any] | None:
+        """The policy's grounding of the words' constraint, if it grounds any (learned)."""
+        return self.task_policy.constraint() if isinstance(self.task_policy, GroundsConstraints) else None
+
+    def constraint_keepouts(self, camera: Grounding | None) -> list[Any]:
+        """The grounded constraint's keep-outs on the work plane (shapely polygons)."""
+        import shapely
+
+        c = self.constraint
+        if camera is None or not c or not c.get("keepouts_px"):
+            return []
+        out = []
+        for ring in c["keepouts_px"]:
+            try:
+                out.append(shapely.Polygon(camera.pixel_to_plane(ring)).buffer(0))
+            except AnyuserError:  # a cell beyond the horizon: not on the work plane
+                continue
+        return [k for k in out if not k.is_empty]
+
     def to_dict(self) -> dict[str, Any]:
         seg = self.segmentation.to_dict()
         for s, d in zip(seg["segments"], self.decisions, strict=True):
             s["decision"] = d.to_dict()
-        return {"macros": self.macros, "text": self.text, "grounding": self.grounding, **seg}
+        extra = {"constraint": self.constraint} if self.constraint is not None else {}
+        return {"macros": self.macros, "text": self.text, "grounding": self.grounding, **extra, **seg}
 
 
 def grounding_report(camera: Grounding | None, method: str | None = None) -> dict[str, Any]:
@@ -164,6 +185,8 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
     assert p.task_policy is not None
     # execution decides again, with perception on, through the same task policy: the photo and
     # the words are not read again
+    # the words' constraint as the policy grounded it ("avoid the rug"): keep-outs like drawn ones
+    keepouts = (*keepouts, *p.constraint_keepouts(cam))
     ex = Executor(robot, p.task_policy, catalog, params,
                   keepouts=keepouts, should_stop=should_stop, on_event=on_event)
     return JobRun(p, ex.run(p.segmentation, job.overrides), params)

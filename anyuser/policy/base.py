@@ -87,6 +87,16 @@ class TaskPolicy(Protocol):
         ...
 
 
+@runtime_checkable
+class GroundsConstraints(Protocol):
+    """A task policy that also grounds the words' constraint (the learned policy): "avoid the
+    rug" as keep-out polygons, "only the left half" as the region outside it, in image px."""
+
+    def constraint(self) -> dict[str, Any]:
+        """``{"class": none|avoid|half|no_under, "confidence", "keepouts_px": [[[u, v], ...], ...]}``."""
+        ...
+
+
 class Policy(Protocol):
     """Chooses one macro per segment, having seen the whole task."""
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -89,6 +90,48 @@ class _Bound:
         seg = task.segmentation
         self.index = {s.index: j for j, s in enumerate(seg.segments)}
         self.points, self.geometry, self.ends = segment_arrays(live_segments(seg), seg.width, seg.height)
+        self._constraint = self._ground(seg) if seg.segments else {"class": "none", "confidence": 1.0,
+                                                                     "keepouts_px": []}
+
+    def _ground(self, seg: Any) -> dict[str, Any]:
+        """The words' constraint, once per task: its class and, for avoid / half, the patch
+        cells to keep out of (avoid: the grounded region; half: what is outside the kept one)."""
+        import shapely
+        import torch
+
+        from anyuser.model.net import CONSTRAINTS, PERCEPTION_DIM
+
+        dev, m = self.p.device, len(seg.segments)
+
+        def t(a: np.ndarray) -> torch.Tensor:
+            return torch.from_numpy(np.ascontiguousarray(a)).to(dev)[None]
+
+        with torch.inference_mode():
+            out = self.p.net({"cls": self.cls, "patches": self.patches, "text": self.text,
+                              "points": t(self.points), "geometry": t(self.geometry), "ends": t(self.ends),
+                              "seg_mask": torch.ones(1, m, dtype=torch.bool, device=dev),
+                              "eta": torch.zeros(1, m, device=dev),
+                              "perception": torch.zeros(1, m, PERCEPTION_DIM, device=dev)})
+            prob = torch.softmax(out["constraint"][0], dim=-1)
+            mask = torch.sigmoid(out["mask"][0]).cpu().numpy()
+        k = int(prob.argmax())
+        cls = CONSTRAINTS[k]
+        g = self.p.cfg.grid
+        cells = mask.reshape(g, g) > 0.5
+        if cls == "half":
+            cells = ~cells
+        elif cls != "avoid":
+            cells = np.zeros_like(cells)
+        sw, sh = seg.width / g, seg.height / g
+        boxes = [shapely.box(j * sw, i * sh, (j + 1) * sw, (i + 1) * sh) for i, j in zip(*np.nonzero(cells),
+                                                                                       strict=True)]
+        u = shapely.union_all(boxes) if boxes else shapely.Polygon()
+        polys = [p for p in getattr(u, "geoms", [u]) if p.geom_type == "Polygon" and not p.is_empty]
+        return {"class": cls, "confidence": round(float(prob[k]), 4),
+                "keepouts_px": [np.round(np.asarray(p.exterior.coords)[:-1], 1).tolist() for p in polys]}
+
+    def constraint(self) -> dict[str, Any]:
+        return self._constraint
 
     def decide(self, segment: Segment, context: DecisionContext) -> Decision:
         import torch

@@ -92,3 +92,28 @@ def test_export_drops_the_training_state(saved, tmp_path):
     torch.save(ck, full)
     out, size = ckpt.export(full, tmp_path / "shipped.pt")
     assert "optimizer" not in ckpt.load(out) and size == out.stat().st_size
+
+
+def test_a_grounded_constraint_becomes_work_plane_keepouts(saved):
+    from anyuser.model.net import CONSTRAINTS
+    from anyuser.pipeline import Plan, plan
+    from anyuser.wire import parse_camera, parse_sketch
+
+    sketch = parse_sketch((EX / "sketch.json").read_text())
+    camera = parse_camera((EX / "camera.json").read_text())
+    p = plan(sketch, camera=camera, text="avoid the rug", policy="learned",
+             policy_options={"checkpoint": str(saved)})
+    c = p.to_dict()["constraint"]
+    assert c["class"] in CONSTRAINTS and 0 < c["confidence"] <= 1
+
+    class Avoids:  # a task policy that grounded "avoid the rug" as one square of the photo
+        def decide(self, segment, context):
+            raise AssertionError("not used")
+
+        def constraint(self):
+            return {"class": "avoid", "confidence": 1.0,
+                    "keepouts_px": [[[300, 380], [340, 380], [340, 420], [300, 420]]]}
+
+    (k,) = Plan(p.segmentation, p.decisions, task_policy=Avoids()).constraint_keepouts(camera)
+    corners = camera.pixel_to_plane([[300, 380], [340, 380], [340, 420], [300, 420]])
+    assert abs(k.area - __import__("shapely").Polygon(corners).area) < 1e-9
