@@ -68,6 +68,11 @@ class LearnedPolicy:
 
 
 class _Bound:
+    """One task: the photo and the words encoded once; every segment decided in one batched
+    pass per perception state (η = 0 at plan time; η = 1 with a clear way ahead, the common
+    case while driving); other observations (an obstacle, a measured clearance) run one
+    segment."""
+
     def __init__(self, policy: LearnedPolicy, task: Task):
         import torch
 
@@ -80,7 +85,8 @@ class _Bound:
             if img is None:  # no photo: what the network saw for "no image" in its ablation
                 x = torch.full((1, 3, 224, 224), 0.5, device=dev)
             else:
-                x = torch.from_numpy(np.ascontiguousarray(img)).to(dev).permute(2, 0, 1)[None].float() / 255.0
+                x = torch.from_numpy(np.array(img[..., :3], np.float32)).to(dev)
+                x = x.permute(2, 0, 1)[None] / 255.0
                 x = torch.nn.functional.interpolate(x, size=(224, 224), mode="bilinear", align_corners=False)
             self.cls, self.patches = policy.vision(x)
             prompt, words = text_of(task.text)
@@ -90,41 +96,54 @@ class _Bound:
         seg = task.segmentation
         self.index = {s.index: j for j, s in enumerate(seg.segments)}
         self.points, self.geometry, self.ends = segment_arrays(live_segments(seg), seg.width, seg.height)
-        self._constraint = self._ground(seg) if seg.segments else {"class": "none", "confidence": 1.0,
-                                                                     "keepouts_px": []}
+        self._probs: dict[bool, Any] = {}
+        self._constraint: dict[str, Any] = {"class": "none", "confidence": 1.0, "keepouts_px": []}
+        if seg.segments:
+            out = self._run(np.arange(len(seg.segments)), eta=0.0, perception=None)
+            self._probs[False] = out["probs"]
+            self._constraint = self._ground(seg, out)
 
-    def _ground(self, seg: Any) -> dict[str, Any]:
-        """The words' constraint, once per task: its class and, for avoid / half, the patch
-        cells to keep out of (avoid: the grounded region; half: what is outside the kept one)."""
-        import shapely
+    def _run(self, idx: np.ndarray, *, eta: float, perception: np.ndarray | None) -> dict[str, Any]:
         import torch
 
-        from anyuser.model.net import CONSTRAINTS, PERCEPTION_DIM
+        from anyuser.model.net import PERCEPTION_DIM
 
-        dev, m = self.p.device, len(seg.segments)
+        dev, m = self.p.device, len(idx)
 
         def t(a: np.ndarray) -> torch.Tensor:
             return torch.from_numpy(np.ascontiguousarray(a)).to(dev)[None]
 
+        perc = (np.zeros((m, PERCEPTION_DIM), np.float32) if perception is None
+                else np.tile(perception, (m, 1)))
         with torch.inference_mode():
             out = self.p.net({"cls": self.cls, "patches": self.patches, "text": self.text,
-                              "points": t(self.points), "geometry": t(self.geometry), "ends": t(self.ends),
+                              "points": t(self.points[idx]), "geometry": t(self.geometry[idx]),
+                              "ends": t(self.ends[idx]),
                               "seg_mask": torch.ones(1, m, dtype=torch.bool, device=dev),
-                              "eta": torch.zeros(1, m, device=dev),
-                              "perception": torch.zeros(1, m, PERCEPTION_DIM, device=dev)})
-            prob = torch.softmax(out["constraint"][0], dim=-1)
-            mask = torch.sigmoid(out["mask"][0]).cpu().numpy()
+                              "eta": torch.full((1, m), eta, device=dev), "perception": t(perc)})
+            return {"probs": torch.softmax(out["logits"][0], dim=-1).cpu().numpy(),
+                    "constraint": torch.softmax(out["constraint"][0], dim=-1).cpu().numpy(),
+                    "mask": torch.sigmoid(out["mask"][0]).cpu().numpy()}
+
+    def _ground(self, seg: Any, out: dict[str, Any]) -> dict[str, Any]:
+        """The words' constraint: its class and, for avoid / half, the patch cells to keep out
+        of (avoid: the grounded region; half: what lies outside the kept one), as image polygons."""
+        import shapely
+
+        from anyuser.model.net import CONSTRAINTS
+
+        prob = out["constraint"]
         k = int(prob.argmax())
         cls = CONSTRAINTS[k]
         g = self.p.cfg.grid
-        cells = mask.reshape(g, g) > 0.5
+        cells = out["mask"].reshape(g, g) > 0.5
         if cls == "half":
             cells = ~cells
         elif cls != "avoid":
             cells = np.zeros_like(cells)
         sw, sh = seg.width / g, seg.height / g
-        boxes = [shapely.box(j * sw, i * sh, (j + 1) * sw, (i + 1) * sh) for i, j in zip(*np.nonzero(cells),
-                                                                                       strict=True)]
+        boxes = [shapely.box(j * sw, i * sh, (j + 1) * sw, (i + 1) * sh)
+                 for i, j in zip(*np.nonzero(cells), strict=True)]
         u = shapely.union_all(boxes) if boxes else shapely.Polygon()
         polys = [p for p in getattr(u, "geoms", [u]) if p.geom_type == "Polygon" and not p.is_empty]
         return {"class": cls, "confidence": round(float(prob[k]), 4),
@@ -134,32 +153,24 @@ class _Bound:
         return self._constraint
 
     def decide(self, segment: Segment, context: DecisionContext) -> Decision:
-        import torch
-
         from anyuser.model.net import PERCEPTION_DIM
 
         j = self.index.get(segment.index)
         if j is None:  # a remainder of a segment (after an obstacle): decided as the segment it comes from
             j = min(self.index.values(), key=lambda k: abs(k - segment.index))
-        dev = self.p.device
-        perc = np.zeros(PERCEPTION_DIM, np.float32)
-        if context.perception:
-            c = context.clearance_m
-            perc[:] = [float(context.obstacle_ahead), float(c is not None),
-                       0.0 if c is None else c / max(context.h_clearance_m, 1e-6),
-                       float(c is not None and c < context.h_clearance_m)]
-
-        def t(a: np.ndarray) -> torch.Tensor:
-            return torch.from_numpy(np.ascontiguousarray(a)).to(dev)[None, None]
-
-        with torch.inference_mode():
-            out = self.p.net({"cls": self.cls, "patches": self.patches, "text": self.text,
-                              "points": t(self.points[j]), "geometry": t(self.geometry[j]),
-                              "ends": t(self.ends[j]),
-                              "seg_mask": torch.ones(1, 1, dtype=torch.bool, device=dev),
-                              "eta": torch.full((1, 1), float(context.perception), device=dev),
-                              "perception": t(perc)})
-            prob = torch.softmax(out["logits"][0, 0], dim=-1)
+        c = context.clearance_m
+        clear = not context.obstacle_ahead and c is None
+        if not context.perception or clear:
+            key = bool(context.perception)
+            if key not in self._probs:  # η = 1, nothing ahead: once for all segments
+                self._probs[key] = self._run(np.arange(len(self.index)), eta=1.0, perception=None)["probs"]
+            prob = self._probs[key][j]
+        else:
+            perc = np.array([float(context.obstacle_ahead), float(c is not None),
+                             0.0 if c is None else c / max(context.h_clearance_m, 1e-6),
+                             float(c is not None and c < context.h_clearance_m)], np.float32)
+            assert len(perc) == PERCEPTION_DIM
+            prob = self._run(np.array([j]), eta=1.0, perception=perc)["probs"][0]
         k = int(prob.argmax())
         return Decision(self.p.cfg.vocab[k], float(prob[k]), "learned",
                         f"the AnyUser network ({self.p.path.name})")
