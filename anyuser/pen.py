@@ -200,7 +200,7 @@ def _arclength_z(z: np.ndarray) -> np.ndarray:
     s = np.zeros(len(z))
     if len(z) > 1:
         d = z[1:] - z[:-1]
-        np.cumsum(np.hypot(d.real, d.imag), out=s[1:])
+        np.hypot(d.real, d.imag).cumsum(out=s[1:])
     return s
 
 

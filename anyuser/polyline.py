@@ -1,4 +1,5 @@
-"""Polyline math: arc length, interpolation, resampling, projection, turning angles, corners.
+"""Polyline math: arc length, interpolation, resampling, projection, turning angles, corners,
+intervals of arc length.
 
 Every polyline computation of the project lives here (segmentation, the executor, macros,
 the dataset), so each is written once. Pure numpy on (N, 2) arrays; no sketch or camera types.
@@ -18,7 +19,7 @@ def arclength(P: np.ndarray) -> np.ndarray:
     s = np.zeros(len(P))
     if len(P) > 1:
         d = P[1:] - P[:-1]  # np.diff without its overhead: this runs for every stroke, often
-        np.cumsum(np.hypot(d[:, 0], d[:, 1]), out=s[1:])
+        np.hypot(d[:, 0], d[:, 1]).cumsum(out=s[1:])
     return s
 
 
@@ -327,6 +328,39 @@ def _closest(a: np.ndarray, b: np.ndarray, wa: np.ndarray | None, wb: np.ndarray
         return None
     i, j = divmod(flat, d.shape[1])
     return i, j
+
+
+def arc_intervals(cuts_w: list[float], total_w: float, l_max: float) -> list[tuple[float, float, str]]:
+    """Intervals of work-frame arc length: split at corners, then by l_max into equal parts."""
+    out: list[tuple[float, float, str]] = []
+    a = 0.0
+    for c, reason in [*((c, "corner") for c in cuts_w), (total_w, "stroke_end")]:
+        if c <= a + 1e-12 and reason == "corner":
+            continue
+        L = max(c - a, 0.0)
+        parts = max(1, math.ceil(L / l_max - 1e-9)) if l_max > 0 else 1
+        for k in range(1, parts):
+            out.append((a + (k - 1) * L / parts, a + k * L / parts, "l_max"))
+        out.append((a + (parts - 1) * L / parts, c, reason))
+        a = c
+    return out
+
+
+def merge_short_intervals(iv: list[tuple[float, float, str]], min_len: float,
+                          ) -> list[tuple[float, float, str]]:
+    """Intervals shorter than ``min_len`` absorbed into their predecessor (the first into its
+    successor)."""
+    out = list(iv)
+    i = 0
+    while len(out) > 1 and i < len(out):
+        a, b, _ = out[i]
+        if b - a >= min_len:
+            i += 1
+        elif i > 0:  # absorb into the predecessor, which now ends where this one did
+            out[i - 1:i + 1] = [(out[i - 1][0], b, out[i][2])]
+        else:
+            out[0:2] = [(a, out[1][1], out[1][2])]
+    return out
 
 
 def normalize(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:

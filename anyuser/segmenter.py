@@ -18,10 +18,12 @@ from anyuser import arrowhead, pen
 from anyuser.arrowhead import Arrowhead
 from anyuser.homography import Grounding
 from anyuser.polyline import (
+    arc_intervals,
     arclength,
     area_px,
     bounds,
     corner_indices,
+    merge_short_intervals,
     open_turning_angles,
     turning_angles,
     vertex_turning,
@@ -35,38 +37,7 @@ from anyuser.sketch import (
     SegmentationConfig,
     Sketch,
     length_category,
-    wrap_deg,
 )
-
-
-def _split_intervals(cuts_w: list[float], total_w: float, l_max: float) -> list[tuple[float, float, str]]:
-    """Intervals of work-frame arc length: split at corners, then by l_max into equal parts."""
-    out: list[tuple[float, float, str]] = []
-    a = 0.0
-    for c, reason in [*((c, "corner") for c in cuts_w), (total_w, "stroke_end")]:
-        if c <= a + 1e-12 and reason == "corner":
-            continue
-        L = max(c - a, 0.0)
-        parts = max(1, math.ceil(L / l_max - 1e-9)) if l_max > 0 else 1
-        for k in range(1, parts):
-            out.append((a + (k - 1) * L / parts, a + k * L / parts, "l_max"))
-        out.append((a + (parts - 1) * L / parts, c, reason))
-        a = c
-    return out
-
-
-def _merge_short(iv: list[tuple[float, float, str]], min_len: float) -> list[tuple[float, float, str]]:
-    out = list(iv)
-    i = 0
-    while len(out) > 1 and i < len(out):
-        a, b, _ = out[i]
-        if b - a >= min_len:
-            i += 1
-        elif i > 0:  # absorb into the predecessor, which now ends where this one did
-            out[i - 1:i + 1] = [(out[i - 1][0], b, out[i][2])]
-        else:
-            out[0:2] = [(a, out[1][1], out[1][2])]
-    return out
 
 
 @dataclass(frozen=True)
@@ -152,7 +123,7 @@ def _cuts(c: _StrokeCtx, intervals: list[tuple[float, float, str]], head: Arrowh
     owner[0], owner[-1] = 0, len(P)
     lo = st.s_px.searchsorted(cuts_px[:-1] + 1e-9, side="right")
     hi = np.maximum(st.s_px.searchsorted(cuts_px[1:] - 1e-9, side="left"), lo)
-    turn_cum = np.concatenate([[0.0], np.cumsum(vertex_turning(st.S))])
+    turn_cum = np.concatenate([[0.0], vertex_turning(st.S).cumsum()])
     return _Cuts(c, intervals, head, cuts_w, cuts_px, z, cut_wxy, owner, lo, hi, turn_cum[hi] - turn_cum[lo])
 
 
@@ -202,18 +173,23 @@ def _path_segments(strokes: list[_Cuts]) -> list[list[Segment]]:
     head, cl = headings.tolist(), chord_len.tolist()
     at, inn, own = starts.tolist(), inner.tolist(), [k.owner.tolist() for k in strokes]
     len_px, len_w, curv, sg = lengths_px.tolist(), lengths_w.tolist(), curvature.tolist(), seg.tolist()
+    # headings: a degenerate chord keeps the previous segment's; the first of a stroke
+    # arrives aligned with its own chord (the approach turns the robot onto it)
+    h_in: list[float] = []
+    g = 0
+    for k in strokes:
+        n = len(k.intervals)
+        for j in range(g, g + n):
+            if cl[j] <= 0:
+                head[j] = head[j - 1] if j > g else 0.0
+        h_in.extend((head[g], *head[g:g + n - 1]))
+        g += n
+    dpsi = _wrap_deg(np.array(head) - np.array(h_in)).tolist()
     out: list[list[Segment]] = []
     g = 0  # segments so far, over all strokes
     for i, k in enumerate(strokes):
         c, n = k.c, len(k.intervals)
         P, T, si, members, first, mine = c.P, c.T, c.si, c.members, c.first_index, own[i]
-        # headings: a degenerate chord keeps the previous segment's; the first of a stroke
-        # arrives aligned with its own chord (the approach turns the robot onto it)
-        h = head[g:g + n]
-        for j in range(n):
-            if cl[g + j] <= 0:
-                h[j] = h[j - 1] if j > 0 else 0.0
-        h_in = [h[0], *h[:-1]]
         new = []
         for j, (_, _, reason) in enumerate(k.intervals):
             e = g + j
@@ -221,8 +197,8 @@ def _path_segments(strokes: list[_Cuts]) -> list[list[Segment]]:
             new.append(Segment(
                 index=first + j, stroke=si, start=i0, stop=i1, points=P[i0:i1], polyline=polys[a:b],
                 ground=None if grounds is None else grounds[a:b], length_px=len_px[e],
-                length_m=len_w[e] if metric else None, heading_deg=h[j], heading_in_deg=h_in[j],
-                dpsi_deg=wrap_deg(h[j] - h_in[j]), mean_curvature=curv[e], corners=int(reason == "corner"),
+                length_m=len_w[e] if metric else None, heading_deg=head[e], heading_in_deg=h_in[e],
+                dpsi_deg=dpsi[e], mean_curvature=curv[e], corners=int(reason == "corner"),
                 cut=reason, is_closed=False, is_area=False, is_path=True,
                 keypoints=(Keypoint("start", tuple(xy[sg[e]]), tuple(start_n[e])),
                            Keypoint("end", tuple(xy[sg[e] + 1]), tuple(end_n[e]))),
@@ -231,6 +207,13 @@ def _path_segments(strokes: list[_Cuts]) -> list[list[Segment]]:
         out.append(new)
         g += n
     return out
+
+
+def _wrap_deg(a: np.ndarray) -> np.ndarray:
+    """:func:`anyuser.sketch.wrap_deg` of every angle at once (the same operations: C's fmod,
+    then the shift into (-180, 180])."""
+    a = np.fmod(a + 180.0, 360.0)
+    return np.where(a <= 0, a + 360.0, a) - 180.0
 
 
 def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
@@ -376,9 +359,9 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
             total_corners += area.corners
             n_segments += 1
         else:
-            intervals = _split_intervals(st.w_of_px(corners_px).tolist(), float(st.s_w[-1]), l_max)
+            intervals = arc_intervals(st.w_of_px(corners_px).tolist(), float(st.s_w[-1]), l_max)
             if min_len is not None:
-                intervals = _merge_short(intervals, min_len)
+                intervals = merge_short_intervals(intervals, min_len)
             cuts = _cuts(ctx, intervals, head)  # measured now, in drawing order (a camera may refuse)
             if head is not None:
                 cuts.head = head = replace(head, heading_deg=_heading_of(head, camera, si))
