@@ -308,9 +308,12 @@ def assemble_loops(strokes: Sequence[np.ndarray], t_ms: Sequence[np.ndarray] | N
                 chain, form = grown
         for j, _ in chain:
             used[j] = True
-        pts = np.vstack([strokes[j][::-1] if rev else strokes[j] for j, rev in chain])
-        ts = None if t_ms is None else np.concatenate(
-            [np.asarray(t_ms[j])[::-1] if rev else np.asarray(t_ms[j]) for j, rev in chain])
+        if len(chain) == 1:  # a stroke by itself: its own points (a copy, as a loop's joined are)
+            pts, ts = np.array(strokes[i], float), None if t_ms is None else np.array(t_ms[i])
+        else:
+            pts = np.vstack([strokes[j][::-1] if rev else strokes[j] for j, rev in chain])
+            ts = None if t_ms is None else np.concatenate(
+                [np.asarray(t_ms[j])[::-1] if rev else np.asarray(t_ms[j]) for j, rev in chain])
         out.append(WorkStroke(tuple(chain), np.asarray(pts, float), ts, form))
     return out
 
