@@ -224,7 +224,8 @@ def _intent(
         k = int(rng.integers(lo, hi + 1))
         head = np.array([start])
         if k > 0:
-            back = it.sample_path(space, rng, k - 1, seg_m, start=start, heading=a + rng.normal(0, 0.8))
+            back = it.sample_path(space, rng, k - 1, seg_m, start=start, heading=a + rng.normal(0, 0.8),
+                                  avoid=shapely.LineString([start, end]))
             if back is None:
                 continue
             head = back[::-1]
