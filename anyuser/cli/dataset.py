@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 from typing import Any
 
@@ -21,14 +22,19 @@ def cmd_dataset(args: argparse.Namespace) -> int:
             raise ValidationError(f"--shard takes i/n with 0 <= i < n, got {args.shard!r}",
                                   code="bad_option", field="shard")
         shard = (int(i), int(k))
+    t0 = time.perf_counter()
     with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
                   TimeRemainingColumn(), transient=False) as progress:
         n_here = args.n if shard is None else args.n // shard[1] + (shard[0] < args.n % shard[1])
         task = progress.add_task(f"generating {args.out}", total=n_here)
         generate(args.out, args.n, args.seed, workers=args.workers, image_size=args.image_size,
                  split=args.split, shard=shard, progress=lambda k: progress.advance(task, k))
+    dt = time.perf_counter() - t0
+    # wall time over the tasks made here (with several workers: the machine's rate, not one core's)
+    rate = f"{n_here} tasks in {dt:.1f} s: {1000 * dt / max(n_here, 1):.0f} ms per task, start-up included"
     card = Path(args.out) / "DATASET.md"
-    print(f"wrote {card}" if card.is_file() else f"shard written to {args.out}; run the other shards too")
+    print(f"wrote {card} ({rate})" if card.is_file()
+          else f"shard written to {args.out}; run the other shards too ({rate})")
     return 0
 
 

@@ -3,6 +3,7 @@
     from anyuser.dataset import generate, load
     generate("hs-500", n=500, seed=1)              # parallel shards, progress, DATASET.md
     ds = load("hs-500", split="train")
+    ds.patch_targets(ds[0])                        # 14×14 class / free height / depth
     for batch in ds.batches(32): ...               # torch tensors
 
 Heavy imports (SAPIEN, torch) happen inside the functions that need them.
@@ -17,11 +18,23 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from anyuser.dataset.storage import FORMAT, HouseholdSketch, Sample, load
+import numpy as np
+
+from anyuser.dataset.storage import (
+    FORMAT,
+    FREE_CAP_M,
+    PATCH_GRID,
+    PATCH_TARGETS,
+    SEMANTIC_CLASSES,
+    HouseholdSketch,
+    Sample,
+    load,
+)
 
 DEFAULT_SHARDS = 8
 
-__all__ = ["FORMAT", "HouseholdSketch", "Sample", "generate", "generate_one_shard", "load", "shard_quota"]
+__all__ = ["FORMAT", "SEMANTIC_CLASSES", "HouseholdSketch", "Sample", "generate", "generate_one_shard",
+           "load", "shard_quota"]
 
 
 def shard_quota(n: int, shard: int, n_shards: int) -> int:
@@ -83,6 +96,11 @@ def _finish(root: Path, n: int, seed: int, n_shards: int, image_size: int, split
         "image_size": image_size,
         "photo_size": [640, 480],
         "shards": shards,
+        # the per-patch targets: files per shard, grid, class names, free-height cap
+        "patch_targets": {k: np.dtype(t).name for k, t in PATCH_TARGETS.items()},
+        "patch_grid": PATCH_GRID,
+        "semantic_classes": list(SEMANTIC_CLASSES),
+        "free_cap_m": FREE_CAP_M,
     }
     tmp = root / "meta.json.tmp"
     tmp.write_text(json.dumps(meta, indent=1))

@@ -1,5 +1,6 @@
-"""The dataset card: DATASET.md with counts, stroke statistics against human drawings, and a
-grid of example photos with their sketches (segments coloured by label)."""
+"""The dataset card: DATASET.md with counts, per-patch target statistics, stroke statistics
+against human drawings, and a grid of example photos with their sketches (segments coloured by
+label)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from anyuser.dataset.storage import HouseholdSketch
+from anyuser.dataset.storage import FREE_CAP_M, PATCH_GRID, SEMANTIC_CLASSES, HouseholdSketch
 from anyuser.dataset.strokes import HUMAN_STROKES, corner_radius, stroke_stats
 
 HUMAN = HUMAN_STROKES
@@ -70,6 +71,33 @@ def example_grid(ds: HouseholdSketch, path: Path, n: int = 12, cols: int = 4) ->
     grid.save(path)
 
 
+def patch_section(ds: HouseholdSketch) -> str:
+    """Counts of the per-patch targets (none in a format-1 dataset)."""
+    tg = [t for t in (ds.patch_targets(s) for s in ds.samples) if t is not None]
+    if not tg:
+        return ""
+    cls = np.concatenate([t["patch_class"].ravel() for t in tg])
+    free = np.concatenate([t["patch_free_m"].ravel() for t in tg]).astype(np.float32)
+    depth = np.concatenate([t["patch_depth_m"].ravel() for t in tg]).astype(np.float32)
+    g = ds.meta.get("patch_grid", PATCH_GRID)
+    out = [
+        f"\n## Per-patch targets\n\nA {g} × {g} grid over every image: `patch_class` (majority "
+        "semantic class), `patch_free_m` (median free height: what stands over the floor point, "
+        f"{FREE_CAP_M} m where nothing does, 0 on solid furniture and walls), `patch_depth_m` "
+        "(median optical-axis depth). `ds.patch_targets(sample)`; in batches `patch_class`, "
+        "`patch_free_m`, `patch_depth_m`.\n",
+        _table("Patch class (share of all patches)", Counter(SEMANTIC_CLASSES[c] for c in cls)),
+        "\n| free height | share of patches |\n|---|---|\n"
+        f"| 0 (solid, wall, void) | {100 * np.mean(free == 0):.1f} % |\n"
+        f"| under something (0 < h < {FREE_CAP_M} m) | "
+        f"{100 * np.mean((free > 0) & (free < FREE_CAP_M)):.1f} % |\n"
+        f"| open ({FREE_CAP_M} m) | {100 * np.mean(free >= FREE_CAP_M):.1f} % |\n",
+        f"\nDepth of the patches that hit something: median {np.median(depth[depth > 0]):.2f} m, "
+        f"95th percentile {np.percentile(depth[depth > 0], 95):.2f} m.\n",
+    ]
+    return "".join(out)
+
+
 def write_card(root: Path, meta: dict[str, Any]) -> Path:
     ds = HouseholdSketch(root)
     S = ds.samples
@@ -79,10 +107,12 @@ def write_card(root: Path, meta: dict[str, Any]) -> Path:
         "Synthetic counterpart of the AnyUser paper's HouseholdSketch: procedural SAPIEN scenes "
         "(eight household categories and tabletops), photos from a person's viewpoint, human-like "
         "strokes, words for two thirds of the tasks, and exact ground truth (intended world path or "
-        "region, per-segment macro labels, keypoints, camera).\n\n",
+        "region, per-segment macro labels, keypoints, camera, per-patch class / free height / depth). "
+        "Intended paths are routes toward a goal around the furniture, not random tangles.\n\n",
         f"Generated with `anyuser dataset generate --n {meta['n']} --seed {meta['seed']}` "
         f"(format `{meta['format']}`, images {meta['image_size']}×{meta['image_size']}, "
-        f"{len(meta['shards'])} shards). Format: `anyuser/dataset/storage.py`; load with "
+        f"{len(meta['shards'])} shards, per-patch targets on a {meta.get('patch_grid', PATCH_GRID)}² "
+        "grid). Format: `anyuser/dataset/storage.py`; load with "
         "`anyuser.dataset.load(DIR)`.\n\n",
         "![examples](examples.png)\n\n",
         "## Counts\n",
@@ -109,6 +139,7 @@ def write_card(root: Path, meta: dict[str, Any]) -> Path:
         f"\nWith words: {with_text} ({100 * with_text / max(len(S), 1):.0f} %); phrasings held out "
         f"for the test split appear in {held} test tasks and in no train or val task.\n"
     )
+    card.append(patch_section(ds))
     syn, hum = synthetic_stats(ds), human_stats()
     card.append(
         "\n## Strokes against real human drawings\n\nLengths relative to each drawing's "

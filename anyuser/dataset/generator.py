@@ -1,10 +1,10 @@
 """HouseholdSketch-Sim generation: scenes → viewpoints → intents → human-like strokes → labels →
 photos, written as shards (see :mod:`anyuser.dataset.storage`).
 
-One SAPIEN world per process is reused for every scene (a new scene's first picture costs
-seconds; a reused one's ~50 ms). Everything is seeded: the same ``seed`` gives the same
-dataset, shard by shard. Scenes are split by seed (``split_of``), so a test scene is
-never a training scene.
+One SAPIEN world per process is reused for every scene (:class:`SceneRenderer`, which also
+reduces each photo to its per-patch targets). Everything is seeded: the same ``seed`` gives
+the same dataset, shard by shard. Scenes are split by seed (``split_of``), so a test scene
+is never a training scene.
 """
 
 from __future__ import annotations
@@ -22,16 +22,16 @@ import shapely
 from anyuser.camera import CameraModel
 from anyuser.dataset import intents as it
 from anyuser.dataset.language import phrase
+from anyuser.dataset.render import PHOTO_WH, SceneRenderer
 from anyuser.dataset.strokes import StrokeModel, arrowhead, draw
 from anyuser.errors import AnyuserError
-from anyuser.sim.household import CATEGORIES, plan_household
+from anyuser.sim.household import CATEGORIES
 from anyuser.sketch import SegmentationConfig, Sketch, segment_sketch
 
 log = logging.getLogger(__name__)
 SCENE_KINDS = (*CATEGORIES, "tabletop")
 CLASSES = ("path", "area", "interaction")
 TASKS_PER_SCENE = 3
-PHOTO_WH = (640, 480)
 H_CLEARANCE_M = 1.0
 MAX_FAILURES_IN_A_ROW = 300
 
@@ -57,64 +57,6 @@ class GenConfig:
     image_size: int = 224
     text_fraction: float = 0.67
     split: str | None = None
-
-
-class SceneRenderer:
-    """One reused SAPIEN world: clear, build a scene, point the user's camera, render."""
-
-    def __init__(self) -> None:
-        from anyuser.sim.world import SimWorld
-
-        self.world = SimWorld()
-        self.world.add_ground()
-        w, h = PHOTO_WH
-        # rendered at half resolution, stored smaller still; the camera model stays full-res
-        self.cam = self.world.add_camera(
-            "user", width=w // 2, height=h // 2, fovy_deg=60, eye=(0, 0, 1.5), target=(1, 0, 0)
-        )
-        self._base = set(self.world.scene.entities)
-
-    def build(self, kind: str, scene_seed: int) -> Any:
-        for e in list(self.world.scene.entities):
-            if e not in self._base:
-                self.world.scene.remove_entity(e)
-        if kind == "tabletop":
-            from anyuser.sim.tabletop import build_tabletop
-
-            rng = np.random.default_rng(scene_seed)
-            self.world.scene.set_ambient_light([float(rng.uniform(0.25, 0.7))] * 3)
-            return build_tabletop(
-                self.world, scene_seed, center_xy=(0.0, 0.0), clutter=int(rng.integers(1, 4))
-            )
-        scene = plan_household(kind, scene_seed)
-        scene.build(self.world)
-        return scene
-
-    def render(
-        self, eye: np.ndarray, target: np.ndarray, fovy_deg: float, plane_z: float
-    ) -> tuple[Any, CameraModel]:
-        from anyuser.sim.world import look_at_pose
-
-        c = self.cam.camera
-        c.set_fovy(math.radians(fovy_deg), compute_x=True)
-        c.set_entity_pose(look_at_pose(list(eye), list(target)))
-        self.cam.capture()
-        pts = self.cam.points_world()
-        self.sees_plane = np.abs(np.nan_to_num(pts[..., 2], nan=1e3) - plane_z) < 0.02
-        small = self.cam.model(plane_z)
-        s = PHOTO_WH[0] / small.width  # the same camera at full resolution
-        full = CameraModel(
-            PHOTO_WH[0],
-            PHOTO_WH[1],
-            small.fx * s,
-            small.fy * s,
-            (small.cx + 0.5) * s - 0.5,
-            (small.cy + 0.5) * s - 0.5,
-            small.T_world_camera,
-            plane_z,
-            "user",
-        )
-        return self.cam.rgb(), full
 
 
 def _viewpoint(kind: str, scene: Any, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float]:
@@ -252,7 +194,8 @@ def make_task(
     cfg: GenConfig,
     stroke_model: StrokeModel | None = None,
 ) -> dict[str, Any] | None:
-    """One sample (annotation dict + its photo), or None if this viewpoint/intent failed."""
+    """One sample (annotation dict, its photo and its per-patch targets), or None if this
+    viewpoint/intent failed."""
     rng = np.random.default_rng([cfg.seed, scene_seed, t])
     split = split_of(scene_seed)
     plane_z = scene.top_z_m if kind == "tabletop" else 0.0
@@ -337,6 +280,7 @@ def make_task(
     )
     return {
         "rgb": rgb,
+        "patches": renderer.patch_targets(),
         "sample": {
             "id": f"{cfg.seed}-{scene_seed}-{t}",
             "split": split,
@@ -430,10 +374,11 @@ def generate_shard(
     n_tasks: int,
     shard: int,
     n_shards: int,
-    on_task: Callable[[dict[str, Any], np.ndarray], None],
+    on_task: Callable[[dict[str, Any], np.ndarray, dict[str, np.ndarray]], None],
     progress: Callable[[int], None] | None = None,
 ) -> int:
-    """Generate ``n_tasks`` samples of one shard, calling ``on_task(sample, rgb)`` for each."""
+    """Generate ``n_tasks`` samples of one shard, calling ``on_task(sample, rgb, patches)`` for
+    each (``patches``: :meth:`SceneRenderer.patch_targets`)."""
     renderer = SceneRenderer()
     done = failed = 0
     for scene_seed in scene_seeds(cfg, shard, n_shards):
@@ -457,7 +402,7 @@ def generate_shard(
                     )
                 continue
             failed = 0
-            on_task(task["sample"], task["rgb"])
+            on_task(task["sample"], task["rgb"], task["patches"])
             done += 1
             if progress is not None:
                 progress(1)

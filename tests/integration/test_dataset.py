@@ -1,7 +1,10 @@
-"""HouseholdSketch-Sim: labels agree with geometry, determinism, loader round trip, coverage."""
+"""HouseholdSketch-Sim: labels agree with geometry, per-patch targets agree with the scenes,
+determinism, loader round trip (formats 1 and 2), coverage."""
 
 from __future__ import annotations
 
+import json
+import shutil
 from collections import Counter
 
 import numpy as np
@@ -10,7 +13,8 @@ import shapely
 
 from anyuser.camera import CameraModel
 from anyuser.dataset import generate, load
-from anyuser.dataset.storage import LENGTH_CATEGORIES, MACROS
+from anyuser.dataset.storage import FREE_CAP_M, LENGTH_CATEGORIES, MACROS, SEMANTIC_CLASSES
+from anyuser.errors import ValidationError
 from anyuser.policy.vocab import turn_for
 from anyuser.sim.household import CATEGORIES, plan_household
 
@@ -104,10 +108,102 @@ def test_generation_is_deterministic_and_the_loader_round_trips(tmp_path):
     for shard in ("shard-000-of-006", "shard-005-of-006"):
         sa, sb = a / shard, b / shard
         assert (sa / "samples.jsonl").read_bytes() == (sb / "samples.jsonl").read_bytes()
-        assert np.array_equal(np.load(sa / "images.npy"), np.load(sb / "images.npy"))
+        for f in ("images.npy", "patch_class.npy", "patch_free_m.npy", "patch_depth_m.npy"):
+            assert np.array_equal(np.load(sa / f), np.load(sb / f)), f
     ds = load(a)
     assert len(ds) == 6 and ds.image(ds[0]).shape == (32, 32, 3)
     batch = next(ds.batches(4, shuffle=False))
     assert tuple(batch["image"].shape) == (4, 3, 32, 32) and batch["image"].dtype.is_floating_point
     assert batch["labels"].shape[0] == 4 and (batch["labels"][batch["seg_mask"]] >= 0).all()
     assert batch["ids"] == [s.id for s in ds.samples[:4]]
+
+
+CLS = {c: i for i, c in enumerate(SEMANTIC_CLASSES)}
+
+
+def test_patch_targets_have_their_shapes_types_and_ranges(hs500):
+    assert hs500.meta["format"] == "anyuser.dataset/2" and hs500.meta["patch_grid"] == 14
+    assert hs500.meta["semantic_classes"] == list(SEMANTIC_CLASSES)
+    seen: Counter[str] = Counter()
+    lower_wall, wall_free, clutter_free = [], [], []
+    for s in hs500:
+        t = hs500.patch_targets(s)
+        assert {k: (v.shape, v.dtype.name) for k, v in t.items()} == {
+            "patch_class": ((14, 14), "uint8"), "patch_free_m": ((14, 14), "float16"),
+            "patch_depth_m": ((14, 14), "float16")}
+        c, free, depth = t["patch_class"], t["patch_free_m"].astype(float), t["patch_depth_m"].astype(float)
+        assert c.max() < len(SEMANTIC_CLASSES) and (0 <= free).all() and (free <= FREE_CAP_M).all()
+        assert (depth >= 0).all() and (depth < 20).all()
+        assert (depth[c != CLS["void"]] > 0).all()
+        wall_free.extend(free[c == CLS["wall"]])  # the class is a plurality, the median may differ
+        lower_wall.append(np.isin(c[7:], [CLS["void"], CLS["wall"]]).mean())
+        seen.update(SEMANTIC_CLASSES[k] for k in c.ravel())
+        if s.scene["category"] == "tabletop":
+            assert not np.isin(c, [CLS["wall"], CLS["bed"], CLS["sofa"]]).any()
+            clutter_free.extend(free[c == CLS["clutter"]])
+    assert {"floor", "wall", "table", "rug", "clutter", "void", "cabinet", "bed", "stairs"} <= set(seen)
+    assert np.mean(np.array(wall_free) == 0) > 0.97 and np.mean(np.array(clutter_free) == 0) > 0.8
+    # photos of the floor: their lower halves show what one stands on, rarely a wall
+    assert np.median(lower_wall) < 0.1 and np.mean(np.array(lower_wall) < 0.5) > 0.95
+    batch = next(hs500.batches(8, shuffle=False))
+    assert tuple(batch["patch_class"].shape) == (8, 14, 14)
+    assert str(batch["patch_class"].dtype) == "torch.int64"
+    assert str(batch["patch_free_m"].dtype) == str(batch["patch_depth_m"].dtype) == "torch.float32"
+    assert np.array_equal(batch["patch_class"][0].numpy(), hs500.patch_targets(hs500[0])["patch_class"])
+
+
+def test_floor_patches_under_furniture_have_its_clearance_and_open_floor_the_cap(hs500):
+    under, open_floor = [], []
+    uv = (np.stack(np.meshgrid(np.arange(14), np.arange(14)), -1).reshape(-1, 2) + 0.5) * [640 / 14, 480 / 14]
+    for s in hs500:
+        if s.scene["category"] == "tabletop":
+            continue
+        scene = plan_household(s.scene["category"], s.scene["seed"])
+        t = hs500.patch_targets(s)
+        cam = CameraModel.from_dict(s.camera)
+        floor = t["patch_class"].ravel() == CLS["floor"]
+        xy = cam.pixel_to_plane(uv[floor])  # floor patches: their centres' rays meet the floor
+        free = t["patch_free_m"].ravel()[floor].astype(float)
+        for p, f in zip(xy, free, strict=True):
+            pt = shapely.Point(p)
+            over = [o for o in scene.obstacles() if o.footprint.buffer(-0.2).contains(pt)]
+            if over and over[0].clearance_m > 0:  # the floor seen under a table, a bed, a desk …
+                under.append((f, over[0].clearance_m, over[0].kind))
+            elif all(o.footprint.distance(pt) > 0.4 for o in scene.obstacles()):
+                open_floor.append(f)
+    got = np.array([u[0] for u in under])
+    want = np.array([u[1] for u in under])
+    assert len(under) >= 30 and {"table"} <= {u[2] for u in under}
+    assert np.mean(np.abs(got - want) < 0.02) >= 0.85, list(zip(got, want, strict=True))
+    assert len(open_floor) > 1000 and np.mean(np.array(open_floor) == FREE_CAP_M) >= 0.98
+
+
+def test_a_format_1_dataset_still_loads_and_other_formats_are_refused(hs500, tmp_path):
+    old = tmp_path / "v1"
+    shard = hs500.meta["shards"][0]
+    (old / shard).mkdir(parents=True)
+    for f in ("images.npy", "samples.jsonl"):  # what a format-1 shard held; no patch files
+        shutil.copy(hs500.root / shard / f, old / shard / f)
+    meta = {k: hs500.meta[k] for k in ("n", "seed", "split", "image_size", "photo_size")}
+    (old / "meta.json").write_text(json.dumps({**meta, "format": "anyuser.dataset/1", "shards": [shard]}))
+    ds = load(old)
+    assert len(ds) > 10 and ds.patch_targets(ds[0]) is None
+    assert np.array_equal(ds.image(ds[0]), hs500.image(hs500[0]))
+    batch = next(ds.batches(4, shuffle=False))
+    assert tuple(batch["image"].shape) == (4, 3, 64, 64) and not any(k.startswith("patch") for k in batch)
+    for bad in ("anyuser.dataset/3", None):
+        (old / "meta.json").write_text(json.dumps({**meta, "format": bad, "shards": [shard]}))
+        with pytest.raises(ValidationError) as e:
+            load(old)
+        assert e.value.code == "unsupported_schema"
+
+
+def test_every_part_a_scene_builder_adds_has_a_class():
+    from anyuser.dataset.generator import SCENE_KINDS
+    from anyuser.dataset.render import SceneRenderer
+
+    r = SceneRenderer()
+    for kind in SCENE_KINDS:
+        for seed in range(2):
+            r.build(kind, seed)
+            assert not r.unlabelled, (kind, seed, r.unlabelled)
