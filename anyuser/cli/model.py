@@ -41,7 +41,7 @@ def _encoders(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
 
 
 def cmd_pretrain(args: argparse.Namespace) -> int:
-    from anyuser.model.pretrain import PretrainConfig, pretrain_vision
+    from anyuser.training.pretrain import PretrainConfig, pretrain_vision
 
     cfg = PretrainConfig(args.data, args.out, args.epochs, args.batch_size, device=args.device,
                          limit=args.limit)
@@ -55,7 +55,7 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from anyuser.model.train import TrainConfig, train
+    from anyuser.training.train import TrainConfig, train
 
     cfg = TrainConfig(args.data, args.out, args.stage, args.epochs, args.batch_size, args.lr, seed=args.seed,
                       device=args.device, resume=args.resume, encoders=_encoders(args), limit=args.limit)
@@ -74,7 +74,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from anyuser.model.evaluate import evaluate_policy
+    from anyuser.training.evaluate import evaluate_policy
 
     res = evaluate_policy(args.data, args.split, args.policy, parse_kv(args.policy_option, "policy-option"),
                           ablate=args.ablate, out_dir=args.out, limit=args.limit)

@@ -9,8 +9,10 @@ id): the tablet's preview and the job that follows it pay for one.
 
 from __future__ import annotations
 
+import base64
 import collections
 import hashlib
+import logging
 import threading
 import uuid
 from typing import Any, NamedTuple
@@ -18,6 +20,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from anyuser.errors import ValidationError
+from anyuser.robot import HasCamera, HasPhotoDepth
+
+log = logging.getLogger(__name__)
 
 MAX_PHOTOS = 32  # served photos kept for the snapshot jobs drawn on them (~0.3 MB each + mask)
 MAX_REGISTRATIONS = 16
@@ -82,6 +87,86 @@ class PhotoStore:
             while len(self._regs) > MAX_REGISTRATIONS:
                 self._regs.popitem(last=False)
         return reg
+
+
+    # -- what the worker serves with them ------------------------------------------------
+    def take(self, robot: Any) -> tuple[str, Snapshot]:
+        """On the robot thread: a fresh photo, kept with its camera (and plane pixels, when the
+        robot measures depth), so a job on it is grounded as the photo was taken."""
+        from anyuser.registration import plane_mask
+
+        png = robot.photo_png()
+        camera = robot.camera_model()
+        depth = robot.photo_depth_m() if isinstance(robot, HasPhotoDepth) else None
+        mask = None if depth is None else plane_mask(camera, depth)
+        return self.add(png, camera, mask), Snapshot(png, camera, mask)
+
+    def photo_message(self, robot: Any, served: tuple[str, ...], name: str) -> Any:
+        """The ``anyuser.photo/1`` reply of ``camera/<name>`` (a fresh photo, kept)."""
+        import msgspec
+
+        from anyuser.service.journal import now_ms
+        from anyuser.wire.messages import CameraMsg, ImageMsg, PhotoMsg
+
+        if name not in served or not isinstance(robot, HasCamera):
+            raise ValidationError(f"robot {self.robot_id!r} serves no camera {name!r}", code="unknown_camera",
+                                  field="camera")
+        photo_id, snap = self.take(robot)
+        d = snap.camera.to_dict()
+        d.pop("schema", None)
+        return PhotoMsg(photo_id, msgspec.convert(d, CameraMsg),
+                        ImageMsg(base64.b64encode(snap.png).decode(), "image/png"), now_ms())
+
+    def register_for_job(self, robot: Any, image: bytes, photo_id: str | None) -> Any:
+        """On the robot thread (a job): the user's photo registered to the snapshot it names.
+
+        A snapshot no longer kept (the worker restarted since) is replaced by a fresh photo
+        from the same camera, logged: the job is grounded on the robot's view as it is now.
+        """
+        snap = self.get(photo_id) if photo_id else None
+        if snap is None:
+            if not isinstance(robot, HasCamera):
+                raise ValidationError(f"robot {self.robot_id!r} has no camera to register the photo to",
+                                      code="no_camera", field="snapshot")
+            log.warning("photo %s no longer kept: registering to a fresh photo", photo_id)
+            photo_id, snap = self.take(robot)
+        assert photo_id is not None
+        return self.register(image, photo_id, snap)
+
+    def answer_register(self, query: Any, pending: threading.BoundedSemaphore) -> None:
+        """``register``: a preview of a user photo's registration, on a helper thread (it
+        needs no robot, only the kept photo; matching takes a second or two)."""
+        from anyuser.service import transport as tp
+        from anyuser.wire import error_message, parse_register
+        from anyuser.wire.messages import ErrorMsg
+
+        key = tp.register_key(self.robot_id)
+        if not pending.acquire(blocking=False):
+            with query:
+                tp.reply_json(query, key, ErrorMsg("busy", "too many requests waiting", None))
+            return
+        payload = bytes(query.payload.to_bytes()) if query.payload is not None else b""
+
+        def answer() -> None:
+            try:
+                with query:
+                    try:
+                        image, (cam, photo_id) = parse_register(payload)
+                        snap = self.require(photo_id, cam)
+                        reply: Any = registration_message(self.register(image, str(photo_id), snap),
+                                                          str(photo_id))
+                    except ValidationError as exc:
+                        reply = error_message(exc)
+                    except Exception as exc:
+                        log.exception("registration failed")
+                        reply = ErrorMsg("worker_error", f"{type(exc).__name__}: {exc}", None)
+                    tp.reply_json(query, key, reply)
+            except Exception as exc:  # the session closed meanwhile
+                log.debug("late reply dropped: %s", exc)
+            finally:
+                pending.release()
+
+        threading.Thread(target=answer, daemon=True, name="register").start()
 
 
 def registration_message(reg: Any, photo_id: str) -> Any:

@@ -8,7 +8,6 @@ primitives. Cancel and e-stop set flags the robot checks every control tick.
 
 from __future__ import annotations
 
-import base64
 import collections
 import logging
 import threading
@@ -25,19 +24,17 @@ import msgspec
 from anyuser.errors import AnyuserError, ValidationError
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import policy_names
-from anyuser.robot import HasCamera, HasHaltHook, HasPhotoDepth
+from anyuser.robot import HasHaltHook
 from anyuser.service import transport as tp
 from anyuser.service.events import EventLog
 from anyuser.service.journal import Journal, now_ms
-from anyuser.service.photos import MAX_PHOTOS, PhotoStore, Snapshot, registration_message
-from anyuser.wire import error_message, parse_job, parse_register
+from anyuser.service.photos import MAX_PHOTOS, PhotoStore, Snapshot
+from anyuser.wire import error_message, parse_job
 from anyuser.wire.messages import (
     AckMsg,
-    CameraMsg,
     ControlMsg,
     ControlReplyMsg,
     ErrorMsg,
-    ImageMsg,
     JobsMsg,
     PhotoMsg,
     StateMsg,
@@ -299,77 +296,18 @@ class Worker:
 
     def _photo_message(self, name: str) -> PhotoMsg:
         """A fresh photo from the robot's user camera (its first camera), with the camera model."""
-        if name not in self.spec.cameras[:1] or not isinstance(self.robot, HasCamera):
-            raise ValidationError(f"robot {self.id!r} serves no camera {name!r}", code="unknown_camera",
-                                  field="camera")
-        photo_id, snap = self._take_photo()
-        d = snap.camera.to_dict()
-        d.pop("schema", None)
-        return PhotoMsg(photo_id, msgspec.convert(d, CameraMsg),
-                        ImageMsg(base64.b64encode(snap.png).decode(), "image/png"), now_ms())
-
-    def _take_photo(self) -> tuple[str, Snapshot]:
-        """On the robot thread: a fresh photo, kept with its camera (and plane pixels, when the
-        robot measures depth), so a job on it is grounded as the photo was taken."""
-        from anyuser.registration import plane_mask
-
-        png = self.robot.photo_png()
-        camera = self.robot.camera_model()
-        depth = self.robot.photo_depth_m() if isinstance(self.robot, HasPhotoDepth) else None
-        mask = None if depth is None else plane_mask(camera, depth)
-        photo_id = self.photos.add(png, camera, mask)
-        return photo_id, Snapshot(png, camera, mask)
+        return self.photos.photo_message(self.robot, self.spec.cameras[:1], name)
 
     def snapshot(self, photo_id: str) -> Snapshot | None:
         """A photo this worker served (PNG, camera model, plane mask), if it still keeps it."""
         return self.photos.get(photo_id)
 
     def register_photo(self, image: bytes, photo_id: str | None) -> Any:
-        """On the robot thread (a job): the user's photo registered to the snapshot it names.
-
-        A snapshot no longer kept (the worker restarted since) is replaced by a fresh photo
-        from the same camera, logged: the job is grounded on the robot's view as it is now.
-        """
-        snap = self.photos.get(photo_id) if photo_id else None
-        if snap is None:
-            if not isinstance(self.robot, HasCamera):
-                raise ValidationError(f"robot {self.id!r} has no camera to register the photo to",
-                                      code="no_camera", field="snapshot")
-            log.warning("photo %s no longer kept: registering to a fresh photo", photo_id)
-            photo_id, snap = self._take_photo()
-        assert photo_id is not None
-        return self.photos.register(image, photo_id, snap)
+        """On the robot thread (a job): the user's photo registered to the snapshot it names."""
+        return self.photos.register_for_job(self.robot, image, photo_id)
 
     def _on_register(self, query: Any) -> None:
-        """``register``: a preview of a user photo's registration, on a helper thread (it
-        needs no robot, only the kept photo; matching takes a second or two)."""
-        if not self._pending.acquire(blocking=False):
-            with query:
-                tp.reply_json(query, tp.register_key(self.id),
-                              ErrorMsg("busy", "too many requests waiting", None))
-            return
-        payload = bytes(query.payload.to_bytes()) if query.payload is not None else b""
-
-        def answer() -> None:
-            try:
-                with query:
-                    try:
-                        image, (cam, photo_id) = parse_register(payload)
-                        snap = self.photos.require(photo_id, cam)
-                        reply: Any = registration_message(self.photos.register(image, str(photo_id), snap),
-                                                          str(photo_id))
-                    except ValidationError as exc:
-                        reply = error_message(exc)
-                    except Exception as exc:
-                        log.exception("registration failed")
-                        reply = ErrorMsg("worker_error", f"{type(exc).__name__}: {exc}", None)
-                    tp.reply_json(query, tp.register_key(self.id), reply)
-            except Exception as exc:  # the session closed meanwhile
-                log.debug("late reply dropped: %s", exc)
-            finally:
-                self._pending.release()
-
-        threading.Thread(target=answer, daemon=True, name="register").start()
+        self.photos.answer_register(query, self._pending)
 
     def _later(self, query: Any, key: str, fn: Callable[[], Any]) -> None:
         """Answer from the robot thread, on a helper thread; at most MAX_PENDING_CALLS at once."""

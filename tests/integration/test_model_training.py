@@ -28,8 +28,8 @@ def hs(tmp_path_factory):
 
 def test_a_100_task_run_learns_and_resumes(hs, tmp_path):
     from anyuser.dataset import load
-    from anyuser.model.evaluate import evaluate_policy
-    from anyuser.model.train import TrainConfig, train
+    from anyuser.training.evaluate import evaluate_policy
+    from anyuser.training.train import TrainConfig, train
 
     cfg = TrainConfig(str(hs), str(tmp_path / "run"), epochs=8, batch_size=16, lr=2e-3, encoders=ENCODERS,
                       limit=100)

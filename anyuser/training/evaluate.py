@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from anyuser.model.tasks import IGNORE, TaskArrays
+from anyuser.training.tasks import IGNORE, TaskArrays
 
 ABLATIONS = ("image", "sketch", "language")
 
@@ -27,7 +27,7 @@ def predict(model: Any, a: TaskArrays, feats: Any, device: str, *, ablate: str |
     """Per-segment macro ids (N×M), constraint ids (N) and region probabilities (N×G²)."""
     import torch
 
-    from anyuser.model.train import _torch_batch
+    from anyuser.training.train import _torch_batch
 
     model.eval()
     macros, cons, masks = [], [], []
@@ -156,8 +156,8 @@ def evaluate_policy(data: str, split: str = "test", policy: str = "learned",
     from anyuser.dataset.language import held_out
     from anyuser.dataset.storage import load
     from anyuser.errors import ValidationError
-    from anyuser.model import tasks
     from anyuser.plugins import get_catalog
+    from anyuser.training import tasks
 
     ds = load(data, split)
     samples = ds.samples[:limit] if limit else ds.samples
@@ -172,8 +172,8 @@ def evaluate_policy(data: str, split: str = "test", policy: str = "learned",
         a = tasks.build(samples, vocab)
         pred = rules_predictions(samples, a, vocab)
     else:
-        from anyuser.model.features import MemoryFeatures
         from anyuser.policy.base import get_policy
+        from anyuser.training.features import MemoryFeatures
 
         pol: Any = get_policy(policy, **(options or {}))
         vocab = pol.cfg.vocab

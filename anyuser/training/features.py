@@ -118,3 +118,25 @@ class MemoryFeatures:
 
     vision = FeatureCache.vision
     text_vectors = FeatureCache.text_vectors
+
+
+def feature_cache(root: Path, data: str, spec: dict[str, dict[str, Any]], enc: dict[str, Any],
+                  progress: Callable[[str, int, int], None] | None = None) -> Any:
+    """The frozen features of every sample of the dataset at ``data`` (computed once)."""
+    from anyuser.dataset.storage import load
+    from anyuser.model.checkpoint import encoder_record
+
+    ds = load(data)
+    records = {k: encoder_record(k, v["name"], v.get("options", {}), encoder=enc[k])
+               for k, v in spec.items() if k != "sketch"}
+    key = cache_key({**ds.meta, "root": str(Path(data).resolve())}, records)
+    done = [0]
+
+    def step(n: int) -> None:
+        done[0] += n
+        if progress:
+            progress("encoding photos", done[0], len(ds))
+
+    cache = build(Path(root) / key, ds, enc["vision"], enc["text"], progress=step)
+    (Path(root) / key / "encoders.json").write_text(json.dumps(records, indent=1))
+    return cache

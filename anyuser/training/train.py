@@ -2,7 +2,7 @@
 
 Two stages, as the paper: ``sketch`` pre-trains φ_S on keypoints alone; ``full`` trains φ_S
 (from the sketch stage when there is one), ψ_fuse and π_HL end to end on the frozen φ_V and
-φ_L features (cached once, :mod:`anyuser.model.features`). Loss: L_task (cross-entropy over
+φ_L features (cached once, :mod:`anyuser.training.features`). Loss: L_task (cross-entropy over
 the vocabulary, classes weighted by 1/√frequency: ``check_under`` is rare) + 0.1·L_kp (type
 cross-entropy + Smooth-L1 offset at the keypoints) + the grounding loss (constraint class
 cross-entropy + region BCE on the patch grid). AdamW (weight decay 1e-2), cosine schedule with
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from anyuser.model.tasks import IGNORE, TaskArrays
+from anyuser.training.tasks import IGNORE, TaskArrays
 
 log = logging.getLogger(__name__)
 
@@ -136,11 +136,12 @@ def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = N
 
     from anyuser.dataset.storage import load as load_dataset
     from anyuser.model import checkpoint as ckpt
-    from anyuser.model import tasks
-    from anyuser.model.evaluate import accuracy_of
     from anyuser.model.net import AnyUserNet, NetConfig
-    from anyuser.model.runtime import build_encoders, feature_cache
+    from anyuser.model.runtime import build_encoders
     from anyuser.plugins import get_catalog
+    from anyuser.training import tasks
+    from anyuser.training.evaluate import accuracy_of
+    from anyuser.training.features import feature_cache
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
