@@ -24,7 +24,7 @@ import msgspec
 from anyuser.errors import AnyuserError, ValidationError
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import policy_names
-from anyuser.robot import HasHaltHook
+from anyuser.robot import HasCamera, HasHaltHook
 from anyuser.service import transport as tp
 from anyuser.service.events import EventLog
 from anyuser.service.journal import Journal, now_ms
@@ -364,6 +364,10 @@ class Worker:
             self.robot = self.spec.create(**self.config.options)
             if isinstance(self.robot, HasHaltHook):
                 self.robot.halt_requested = self._halt_check  # checked every control tick
+            if isinstance(self.robot, HasCamera):
+                # the first render of a textured scene costs seconds (the renderer uploads
+                # everything): paid before serving, not by the first client's photo request
+                self.robot.photo_png()
             interrupted, queued = self.journal.recover()
         except BaseException as exc:
             self._startup_error = exc
