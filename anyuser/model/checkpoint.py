@@ -106,12 +106,16 @@ TRAINING_ONLY = ("optimizer", "scheduler", "sketch_state_dict")
 
 
 def export(src: str | Path, dst: str | Path) -> tuple[Path, int]:
-    """A training checkpoint without its optimiser state: what ships (and what a policy loads)."""
+    """A training checkpoint without its optimiser state and without the paths of the machine it
+    was trained on (an encoder's ``weights`` file: the policy loads the installed weights and
+    checks their ``weights_digest``): what ships."""
     import torch
 
     ck = load(src, check=False)
     for k in TRAINING_ONLY:
         ck.pop(k, None)
+    for rec in ck["encoders"].values():
+        rec.get("options", {}).pop("weights", None)
     ck["state_dict"] = {k: v.contiguous() for k, v in ck["state_dict"].items()}
     dst = Path(dst)
     dst.parent.mkdir(parents=True, exist_ok=True)

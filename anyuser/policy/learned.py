@@ -44,7 +44,12 @@ class LearnedPolicy:
                                   field="checkpoint")
         ck = ckpt.load(path)
         self.path, self.device = path, device
-        spec = {k: {"name": r["name"], "options": r.get("options", {})} for k, r in ck["encoders"].items()}
+        spec = {k: {"name": r["name"], "options": dict(r.get("options", {}))}
+                for k, r in ck["encoders"].items()}
+        for s in spec.values():  # a weights file of the machine it was trained on: the installed ones
+            w = s["options"].get("weights")
+            if w and not Path(w).is_file():
+                s["options"].pop("weights")  # (their weights_digest is checked below)
         enc = build_encoders(spec, device)
         for kind, rec in ck["encoders"].items():
             ckpt.check_weights(rec, enc[kind], path)
