@@ -129,3 +129,26 @@ def run_demo(out_dir: str | Path = "anyuser-demo", *, examples: tuple[str, ...] 
         cb = None if on_event is None else (lambda ev, n=ex.name: on_event(n, ev))
         reports.append(run_example(ex, Path(out_dir) / ex.name, mode=mode, on_event=cb))
     return reports
+
+
+def learned_plan(out_dir: str | Path, example: str = "living_room") -> dict[str, Any] | None:
+    """The example job planned by the learned policy (the shipped checkpoint) next to the rules
+    policy's plan: its overlay and both macro lists. None when no checkpoint ships."""
+    from anyuser.pipeline import decode_image, plan
+    from anyuser.policy.learned import DEFAULT_CHECKPOINT
+
+    if not DEFAULT_CHECKPOINT.is_file():
+        return None
+    ex, out = example_dir(example), Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    scene = json.loads((ex / "scene.json").read_text())
+    camera = parse_camera((ex / "camera.json").read_bytes())
+    sketch = parse_sketch((ex / "sketch.json").read_bytes())
+    photo = (ex / "photo.png").read_bytes()
+    learned = plan(sketch, camera=camera, text=scene.get("text"), policy="learned", image=decode_image(photo))
+    rules = plan(sketch, camera=camera, text=scene.get("text"))
+    path = out / "learned_plan.png"
+    plan_overlay(learned, photo, path=path)
+    return {"example": example, "learned": learned.macros, "rules": rules.macros,
+            "constraint": learned.constraint, "overlay": str(path)}
+

@@ -181,6 +181,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
                       f"wall time {rep.elapsed_s:.1f} s")
         for name, path in rep.files.items():
             console.print(f"  {name}: {path}")
+    from anyuser.demo import learned_plan
+
+    lp = learned_plan(Path(args.out) / "learned")
+    if lp is None:
+        console.print("learned policy: no shipped checkpoint (make model INSTALL=1)")
+    else:
+        constraint = (lp["constraint"] or {}).get("class", "-")
+        console.print(f"{lp['example']} planned by the learned policy: {' '.join(lp['learned'])}\n"
+                      f"  (rules policy: {' '.join(lp['rules'])}); constraint {constraint}; "
+                      f"overlay: {lp['overlay']}")
     return EXIT_OK
 
 
