@@ -119,8 +119,10 @@ class SegmentationConfig:
             that together close a loop are one closed stroke.
         merge_short_m: If set, merge segments shorter than this on the ground (0.20 in the
             paper) into a neighbour of the same stroke.
-        close_gap_frac: A stroke is closed when its end is within this fraction of its
-            length from its start...
+        close_gap_frac: A stroke is closed when a point of its last stretch and a point of
+            its first stretch (each this fraction of its length) are within this fraction of
+            its length of each other, the gap plus what is drawn twice (a person falling
+            short of the start or running on past it: docs/formats.md, Segmentation)...
         loop_area_frac: ...and it encloses at least this fraction of length² (a loop,
             not a line drawn there and back).
     """
