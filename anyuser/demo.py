@@ -133,12 +133,19 @@ def run_demo(out_dir: str | Path = "anyuser-demo", *, examples: tuple[str, ...] 
 
 def learned_plan(out_dir: str | Path, example: str = "living_room") -> dict[str, Any] | None:
     """The example job planned by the learned policy (the shipped checkpoint) next to the rules
-    policy's plan: its overlay and both macro lists. None when no checkpoint ships."""
+    policy's plan: its overlay and both macro lists. None when no checkpoint ships;
+    ``{"skipped": why}`` when the learned policy cannot run here (no torch, no encoder plugin)."""
+    import importlib.util
+
     from anyuser.pipeline import decode_image, plan
     from anyuser.policy.learned import DEFAULT_CHECKPOINT
 
     if not DEFAULT_CHECKPOINT.is_file():
         return None
+    missing = [m for m in ("torch", "anyuser_encoders_standard") if importlib.util.find_spec(m) is None]
+    if missing:
+        return {"skipped": f"the learned policy needs {' and '.join(missing)} (pip install torch, then "
+                           "anyuser-encoders-standard)"}
     ex, out = example_dir(example), Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     scene = json.loads((ex / "scene.json").read_text())

@@ -186,6 +186,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     lp = learned_plan(Path(args.out) / "learned")
     if lp is None:
         console.print("learned policy: no shipped checkpoint (make model INSTALL=1)")
+    elif "skipped" in lp:
+        console.print(f"learned policy: {lp['skipped']}")
     else:
         constraint = (lp["constraint"] or {}).get("class", "-")
         console.print(f"{lp['example']} planned by the learned policy: {' '.join(lp['learned'])}\n"
