@@ -45,6 +45,9 @@ bench: $(STAMP)
 	$(BIN)/python bench/segment.py
 	$(BIN)/python bench/segment_robustness.py
 	$(BIN)/python bench/grounding.py
+	$(BIN)/python bench/registration.py
+	$(BIN)/python bench/plan.py
+	$(BIN)/python bench/routes.py
 	$(BIN)/python bench/sim.py
 	$(BIN)/python bench/transport.py
 	$(BIN)/python bench/dataset.py
