@@ -31,7 +31,6 @@ class LearnedPolicy:
     name = "learned"
 
     def __init__(self, checkpoint: str | None = None, device: str = "cpu"):
-        import torch
 
         from anyuser.model import checkpoint as ckpt
         from anyuser.model.net import AnyUserNet, NetConfig
@@ -63,8 +62,6 @@ class LearnedPolicy:
                                   code="checkpoint_invalid", field="checkpoint") from None
         self.net.eval()
         self.vision, self.text = enc["vision"], enc["text"]
-        self._torch = torch
-        self._blank = None
         log.info("learned policy from %s", path)
 
     def begin(self, task: Task) -> TaskPolicy:

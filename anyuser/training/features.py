@@ -28,8 +28,7 @@ class FeatureCache:
     by sentence.
 
     Args:
-        root: Cache folder (one per key).
-        rows: Sample ids in image-row order.
+        root: Cache folder (one per key; ``index.json`` maps sample ids to image rows).
     """
 
     def __init__(self, root: Path):

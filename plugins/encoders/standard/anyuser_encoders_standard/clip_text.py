@@ -32,7 +32,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from anyuser.errors import ValidationError
-from anyuser_encoders_standard.vit import read_state_dict
+from anyuser_encoders_standard.vit import parse_device, read_state_dict
 
 SOT, EOT = "<|startoftext|>", "<|endoftext|>"
 OUTPUT_DIM = 512  # what `clip_text` is registered with: CLIP ViT-B/16's joint embedding
@@ -268,11 +268,7 @@ def clip_text(weights: str, bpe: str | None = None, device: str = "cpu") -> CLIP
     """
     if not weights:
         raise _invalid("clip_text needs weights=PATH to a local CLIP model (HF directory or state dict)")
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, TypeError) as exc:
-        raise ValidationError(f"clip_text: bad device {device!r}: {exc}", code="invalid_option",
-                              field="device") from None
+    dev = parse_device("clip_text", device)
     path = Path(weights).expanduser()
     folder = path if path.is_dir() else path.parent
     if path.is_dir():

@@ -38,6 +38,15 @@ def _invalid(message: str, field: str = "weights") -> ValidationError:
                            code="checkpoint_invalid", field=field)
 
 
+def parse_device(encoder: str, device: str) -> torch.device:
+    """``device`` as a torch device, or ``invalid_option`` (field ``device``)."""
+    try:
+        return torch.device(device)
+    except (RuntimeError, TypeError) as exc:
+        raise ValidationError(f"{encoder}: bad device {device!r}: {exc}", code="invalid_option",
+                              field="device") from None
+
+
 def read_state_dict(path: str | Path, field: str = "weights") -> dict[str, torch.Tensor]:
     """The tensors of a local ``.safetensors`` or ``torch.save`` file, unwrapped.
 
@@ -238,11 +247,7 @@ def vit_b16(weights: str, frozen: bool = True, device: str = "cpu") -> ViTB16:
     """
     if not weights:
         raise _invalid("vit_b16 needs weights=PATH to a local ViT-B/16 state dict (timm or torchvision)")
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, TypeError) as exc:
-        raise ValidationError(f"vit_b16: bad device {device!r}: {exc}", code="invalid_option",
-                              field="device") from None
+    dev = parse_device("vit_b16", device)
     sd = read_state_dict(weights)
     if any(k.startswith(("encoder.layers.", "conv_proj.")) or k == "class_token" for k in sd):
         sd = _torchvision_to_timm(sd)
