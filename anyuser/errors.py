@@ -100,6 +100,13 @@ class ExecutionError(AnyuserError):
     code = "execution_error"
 
 
+class WorkPlaneError(ExecutionError):
+    """A job's work plane is not one the robot can work on now (no table in front of it, a table
+    it cannot park at): the reason names why, and nothing of the job ran."""
+
+    code = "plane_unreachable"
+
+
 class JobError(ValidationError):
     """A job (or sketch) failed validation; see ``code`` and ``field``."""
 

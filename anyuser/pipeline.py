@@ -6,13 +6,13 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from anyuser.errors import AnyuserError
+from anyuser.errors import AnyuserError, JobCancelled, WorkPlaneError
 from anyuser.executor import ExecutionResult, Executor
 from anyuser.homography import Grounding, PlaneHomography
 from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import Decision, DecisionContext, GroundsConstraints, Task, TaskPolicy, get_policy
-from anyuser.robot import HasJobMetrics, Robot
+from anyuser.robot import HasJobMetrics, HasWorkPlanes, Robot, WorkPlane
 from anyuser.sketch import Segmentation, SegmentationConfig, Sketch, segment_sketch
 from anyuser.sweep import apply_sweeps
 from anyuser.wire import Job
@@ -148,6 +148,34 @@ def plan(sketch: Sketch, *, camera: Grounding | None = None, text: str | None = 
     return Plan(segmentation, decisions, text, grounding_report(camera, grounding_method), decider)
 
 
+PLANE_TOL_M = 0.05  # a photo grounded within this of a plane's height is a sketch on that plane
+
+
+def work_plane_for(robot: Any, camera: Any) -> WorkPlane | None:
+    """The plane a job grounded through ``camera`` is on, for a robot with several
+    (:class:`~anyuser.robot.HasWorkPlanes`); None for a robot with one.
+
+    Raises:
+        WorkPlaneError: The camera's plane is none the robot can work on now.
+    """
+    if not isinstance(robot, HasWorkPlanes) or camera is None:
+        return None
+    z = float(getattr(camera, "plane_z_m", 0.0))
+    planes = robot.work_planes()
+    best = min(planes, key=lambda p: abs(p.z_m - z), default=None)
+    if best is None or abs(best.z_m - z) > PLANE_TOL_M:
+        known = ", ".join(f"{p.name} (z = {p.z_m:.3f} m)" for p in planes) or "none"
+        raise WorkPlaneError(f"the sketch is grounded on a plane at z = {z:.3f} m, and the robot can work "
+                             f"on {known} now", field="camera.plane_z_m")
+    return best
+
+
+def job_defaults(robot: Any, camera: Any, robot_defaults: dict[str, Any] | None) -> dict[str, Any]:
+    """The execution defaults of a job: the robot's, then its work plane's (a table's)."""
+    plane = work_plane_for(robot, camera)
+    return {**(robot_defaults or {}), **(dict(plane.params) if plane is not None else {})}
+
+
 @dataclass(frozen=True)
 class JobRun:
     """A planned and executed job."""
@@ -179,16 +207,24 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
             snapshot job: the robot's photo), for the policy.
         policy_options: Options of the job's policy (a worker's ``--policy-option``).
     """
-    params = job.execution_params(robot_defaults)
     cam = job.grounding or camera
     if cam is None:
         raise AnyuserError(NOT_GROUNDED, code="not_grounded", field="camera")
+    plane = work_plane_for(robot, cam)
+    params = job.execution_params({**(robot_defaults or {}), **(dict(plane.params) if plane else {})})
     catalog = catalog or get_catalog()
     p = plan(job.sketch, camera=cam, text=job.text, policy=job.policy, params=params,
              overrides=job.overrides, grounding_method=None if job.grounding is not None else "snapshot",
              image=decode_image(job.image_png or image_png),
              policy_options={**(policy_options or {}), **job.policy_options}, catalog=catalog)
     assert p.task_policy is not None
+    if plane is not None and not plane.active and isinstance(robot, HasWorkPlanes):
+        # the robot moves to the job's plane by itself (parks at the table, or leaves it); a
+        # cancel meanwhile stops it, and the executor below then ends the job as cancelled
+        try:
+            robot.enter_plane(plane.name)
+        except JobCancelled:
+            pass
     # execution decides again, with perception on, through the same task policy: the photo and
     # the words are not read again
     # the words' constraint as the policy grounded it ("avoid the rug"): keep-outs like drawn ones

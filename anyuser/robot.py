@@ -9,8 +9,8 @@ a command outside limits is clamped or refused, and the returned
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 if TYPE_CHECKING:
@@ -197,4 +197,59 @@ class HasScenery(Protocol):
 
     def scenery_footprints(self) -> list[Any]:
         """Footprints (shapely polygons, work-plane metres) of the things to draw."""
+        ...
+
+
+@dataclass(frozen=True)
+class WorkPlane:
+    """A plane a robot can work on now (:class:`HasWorkPlanes`).
+
+    Attributes:
+        name: ``floor``, ``table``, … (what ``state`` shows).
+        z_m: Its height in the world (a photo grounded at this height is a sketch on it).
+        cameras: The cameras whose photos are grounded on it now (``camera/<name>``).
+        active: The robot works on it now; a job on another plane moves the robot there first.
+        params: Execution defaults of jobs on it (over the robot's own): a table's small step
+            and narrow tool, ``arrow_sweeps`` on.
+        detail: What a person should know (which table, its measured height).
+    """
+
+    name: str
+    z_m: float
+    cameras: tuple[str, ...]
+    active: bool = False
+    params: Mapping[str, Any] = field(default_factory=dict)
+    detail: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "z_m": round(self.z_m, 4), "cameras": list(self.cameras),
+                "active": self.active, "detail": self.detail}
+
+
+@runtime_checkable
+class HasWorkPlanes(Protocol):
+    """The robot works on more than one plane and moves between them by itself (a mobile
+    manipulator mopping the floor that parks at a table to wipe it).
+
+    A job is grounded on the plane its photo's camera says (``plane_z_m``); before it runs,
+    :func:`anyuser.pipeline.run_job` asks the robot to :meth:`enter_plane` it. The worker serves
+    the cameras :meth:`work_planes` lists (``camera/<name>``) and shows the planes in ``state``.
+    """
+
+    def work_planes(self) -> list[WorkPlane]:
+        """The planes the robot can work on now, with their cameras."""
+        ...
+
+    def enter_plane(self, name: str) -> None:
+        """Make ``name`` the active plane (park at the table, or leave it for the floor).
+
+        Raises:
+            WorkPlaneError: ``plane_unreachable`` with the reason (nothing else moved).
+        """
+        ...
+
+    def photo(self, camera: str, *, may_move: bool = False) -> tuple[bytes, CameraModel, Any]:
+        """A fresh photo from a named camera: PNG, its camera model (grounded on the plane it
+        looks at), depth (H×W metres, or None). With ``may_move`` (the robot is idle) the robot
+        may move its head and lift, never its base, to take it (look down at a table)."""
         ...

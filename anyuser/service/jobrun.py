@@ -18,7 +18,7 @@ from typing import Any, Protocol
 import msgspec
 
 from anyuser.errors import AnyuserError
-from anyuser.pipeline import result_message, run_job
+from anyuser.pipeline import job_defaults, result_message, run_job
 from anyuser.plugins import Catalog
 from anyuser.robot import HasCamera
 from anyuser.service.journal import Journal
@@ -95,8 +95,6 @@ def execute(host: JobHost, job_id: str) -> None:
     try:
         job = host.parsed_job(job_id) or parse_job(payload, catalog=host.catalog,
                                                    robot_names=(host.id, host.spec.name))
-        defaults = host.spec.execution_defaults
-        h_clear = job.execution_params(defaults).h_clearance_m
         photo_id = job.snapshot[1] if job.snapshot is not None else None
         photo = host.snapshot(photo_id) if photo_id and not job.registers else None
         if job.registers:  # the user's own photo, grounded through the robot's
@@ -108,6 +106,9 @@ def execute(host: JobHost, job_id: str) -> None:
                 log.warning("job %s: photo %s no longer kept; grounding with the camera as it is now",
                             job_id, photo_id)
             camera = None if job.grounding is not None else (photo[1] if photo else _snapshot_camera(host))
+        # the robot's defaults, then those of the plane the sketch is on (a table's)
+        defaults = job_defaults(host.robot, job.grounding or camera, host.spec.execution_defaults)
+        h_clear = job.execution_params(defaults).h_clearance_m
 
         def on_event(ev: dict[str, Any]) -> None:
             kind = ev.get("type")
@@ -119,7 +120,8 @@ def execute(host: JobHost, job_id: str) -> None:
             elif kind in _PASS:
                 host.emit(job_id, kind, **data)
 
-        run = run_job(job, host.robot, camera=camera, catalog=host.catalog, robot_defaults=defaults,
+        run = run_job(job, host.robot, camera=camera, catalog=host.catalog,
+                      robot_defaults=host.spec.execution_defaults,
                       should_stop=host.should_stop, on_event=on_event,
                       image_png=photo[0] if photo else None,  # a snapshot job's photo, for the policy
                       policy_options=host.policy_options)

@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from anyuser.errors import ValidationError
-from anyuser.robot import HasCamera, HasPhotoDepth
+from anyuser.robot import HasCamera, HasPhotoDepth, HasWorkPlanes
 
 log = logging.getLogger(__name__)
 
@@ -90,28 +90,32 @@ class PhotoStore:
 
 
     # -- what the worker serves with them ------------------------------------------------
-    def take(self, robot: Any) -> tuple[str, Snapshot]:
+    def take(self, robot: Any, name: str | None = None, *, may_move: bool = False) -> tuple[str, Snapshot]:
         """On the robot thread: a fresh photo, kept with its camera (and plane pixels, when the
-        robot measures depth), so a job on it is grounded as the photo was taken."""
+        robot measures depth), so a job on it is grounded as the photo was taken. ``name``: the
+        camera, for a robot with several (:class:`~anyuser.robot.HasWorkPlanes`)."""
         from anyuser.registration import plane_mask
 
-        png = robot.photo_png()
-        camera = robot.camera_model()
-        depth = robot.photo_depth_m() if isinstance(robot, HasPhotoDepth) else None
+        if name is not None and isinstance(robot, HasWorkPlanes):
+            png, camera, depth = robot.photo(name, may_move=may_move)
+        else:
+            png = robot.photo_png()
+            camera = robot.camera_model()
+            depth = robot.photo_depth_m() if isinstance(robot, HasPhotoDepth) else None
         mask = None if depth is None else plane_mask(camera, depth)
         return self.add(png, camera, mask), Snapshot(png, camera, mask)
 
-    def photo_message(self, robot: Any, served: tuple[str, ...], name: str) -> Any:
+    def photo_message(self, robot: Any, served: tuple[str, ...], name: str, *, may_move: bool = False) -> Any:
         """The ``anyuser.photo/1`` reply of ``camera/<name>`` (a fresh photo, kept)."""
         import msgspec
 
         from anyuser.service.journal import now_ms
         from anyuser.wire.messages import CameraMsg, ImageMsg, PhotoMsg
 
-        if name not in served or not isinstance(robot, HasCamera):
+        if name not in served or not isinstance(robot, HasCamera | HasWorkPlanes):
             raise ValidationError(f"robot {self.robot_id!r} serves no camera {name!r}", code="unknown_camera",
                                   field="camera")
-        photo_id, snap = self.take(robot)
+        photo_id, snap = self.take(robot, name, may_move=may_move)
         d = snap.camera.to_dict()
         d.pop("schema", None)
         return PhotoMsg(photo_id, msgspec.convert(d, CameraMsg),

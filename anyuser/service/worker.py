@@ -20,7 +20,7 @@ from typing import Any
 from anyuser.errors import AnyuserError
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import policy_names
-from anyuser.robot import HasCamera, HasHaltHook
+from anyuser.robot import HasCamera, HasHaltHook, HasWorkPlanes
 from anyuser.service import transport as tp
 from anyuser.service.calls import RobotCalls
 from anyuser.service.control import Controls
@@ -304,13 +304,27 @@ class Worker:
         s = self.spec
         with self._lock:
             queue, current = list(self._queue), self._current
-        return StateMsg(self.id, s.name, s.platform, s.work_plane, self._estop.is_set(), current, queue,
-                        self.config.queue_max, [p.x_m, p.y_m, p.yaw_rad], list(s.cameras[:1]),
-                        s.execution_defaults, policy_names())
+        planes = self.robot.work_planes() if isinstance(self.robot, HasWorkPlanes) else []
+        active = next((w.name for w in planes if w.active), s.work_plane)
+        return StateMsg(self.id, s.name, s.platform, active, self._estop.is_set(), current, queue,
+                        self.config.queue_max, [p.x_m, p.y_m, p.yaw_rad], list(self._served_cameras(planes)),
+                        s.execution_defaults, policy_names(), [w.to_dict() for w in planes])
+
+    def _served_cameras(self, planes: list[Any] | None = None) -> tuple[str, ...]:
+        """The cameras ``camera/<name>`` serves now: the user camera (the spec's first), and for
+        a robot with several work planes every camera they list."""
+        if planes is None:
+            planes = self.robot.work_planes() if isinstance(self.robot, HasWorkPlanes) else []
+        names = dict.fromkeys([*self.spec.cameras[:1], *(c for w in planes for c in w.cameras)])
+        return tuple(names)
 
     def _photo_message(self, name: str) -> PhotoMsg:
-        """A fresh photo from the robot's user camera (its first camera), with the camera model."""
-        return self.photos.photo_message(self.robot, self.spec.cameras[:1], name)
+        """A fresh photo from one of the served cameras, with its model. An idle robot may move
+        its head and lift for it (look down at the table it stands at), never its base."""
+        with self._lock:
+            idle = self._current is None and not self._queue
+        return self.photos.photo_message(self.robot, self._served_cameras(), name,
+                                         may_move=idle and not self._estop.is_set())
 
     def snapshot(self, photo_id: str) -> Snapshot | None:
         """A photo this worker served (PNG, camera model, plane mask), if it still keeps it."""

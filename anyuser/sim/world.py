@@ -56,7 +56,8 @@ class SimCamera:
     def model(self, plane_z_m: float = 0.0) -> CameraModel:
         """The calibrated pinhole model (intrinsics + T_world_camera) of this camera."""
         K = np.asarray(self.camera.get_intrinsic_matrix(), float)
-        T_we = np.asarray(self.camera.get_entity_pose().to_transformation_matrix(), float)
+        # the global pose: a camera mounted on a link has a pose of its own on it (a head's tilt)
+        T_we = np.asarray(self.camera.get_global_pose().to_transformation_matrix(), float)
         T = T_we @ _ENTITY_FROM_OPTICAL
         return CameraModel(int(self.camera.width), int(self.camera.height), float(K[0, 0]),
                            float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), T, plane_z_m, self.name)

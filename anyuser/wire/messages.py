@@ -234,6 +234,8 @@ class StateMsg(msgspec.Struct):
     cameras: list[str]
     default_params: dict[str, Any]
     policies: list[str] = msgspec.field(default_factory=list)  # what a job's ``policy`` may name
+    # a robot with several work planes: each {name, z_m, cameras, active, detail}
+    work_planes: list[dict[str, Any]] = msgspec.field(default_factory=list)
     schema: Literal["anyuser.state/1"] = "anyuser.state/1"
 
 

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from anyuser_robot_realman_aidal.urdf_gen import URDF_PATH
-from anyuser_robot_realman_aidal.wholebody import ARM_JOINTS, head_pose
+from anyuser_robot_realman_aidal.wholebody import ARM_JOINTS, ARM_LIMITS_RAD, head_pose
 
 YIELD_CLEARANCE_M = 0.40  # the left pad is pulled away while the arms are closer than this...
 YIELD_MAX_M = 0.15  # ...by as much as they are inside it, at most this (horizontal, base frame)
@@ -105,3 +105,34 @@ def yield_target(tuck_xyz: np.ndarray, right_xyz: np.ndarray, clearance_m: float
         d = float(np.hypot(*v))
         out[:2] += push * (v / d if d > 1e-9 else np.array([0.0, 1.0]))
     return out
+
+
+class PadStream:
+    """placo over one arm, the lift set from outside each tick: frame task ``{side}_mop_head``
+    toward a base-frame point (flat), ``posture``, joint and velocity limits. Used to move a pad
+    along a straight line while the lift travels (between the floor and a table)."""
+
+    def __init__(self, q0: dict[str, float], dt_s: float, side: str, toward: dict[str, float]):
+        self.side = side
+        # the measured joints may sit a hair past a limit: start inside them (a hard constraint)
+        lim = ARM_LIMITS_RAD - 1e-4
+        q0 = {**q0, **{n: float(np.clip(q0[n], -c, c)) for arm in ARM_JOINTS.values()
+                       for n, c in zip(arm, lim, strict=True)}}
+        self.robot, self.solver = one_arm_solver(q0, dt_s, side)
+        self.solver.enable_velocity_limits(False)  # the caller caps each tick's step itself
+        self.task = self.solver.add_frame_task(f"{side}_mop_head", np.eye(4))
+        self.task.configure(f"{side}_mop_head", "soft", 1.0)
+        posture = self.solver.add_joints_task()  # the goal posture's branch, weakly
+        posture.set_joints({n: toward[n] for n in ARM_JOINTS[side]})
+        posture.configure("posture", "soft", 1e-2)
+
+    def head_xyz(self) -> np.ndarray:
+        return np.asarray(self.robot.get_T_world_frame(f"{self.side}_mop_head"), float)[:3, 3]
+
+    def step(self, xyz_base: np.ndarray, lift_m: float, iterations: int = 2) -> dict[str, float]:
+        self.robot.set_joint("lift", float(lift_m))
+        self.task.T_world_frame = head_pose(*xyz_base)
+        for _ in range(iterations):
+            self.solver.solve(True)
+            self.robot.update_kinematics()
+        return {n: float(self.robot.get_joint(n)) for n in ARM_JOINTS[self.side]}

@@ -56,13 +56,19 @@ class AidalRobot:
         control_dt_s: Control period (4 physics substeps each).
         time_scale: Wall-clock seconds per simulated second while driving (0: as fast as the
             machine goes; 1: real time, as a served robot's users would see it).
+        table_clutter: Seeded objects (cups, books, …) to stand on each table of the scene.
+
+    It works on two planes (:class:`anyuser.robot.HasWorkPlanes`, :mod:`.planes`): the floor,
+    and a table in front of it, where it parks and wipes with the right arm while the left
+    yields; the primitives are the base's or, parked, the table translator's.
     """
 
     name = "realman_aidal"
 
     def __init__(self, world: Any = None, scene: Any = None, *, category: str = "living_room",
                  seed: int = 0, start: tuple[float, float, float] | None = None,
-                 limits: BaseLimits | None = None, control_dt_s: float = 1 / 60, time_scale: float = 0.0):
+                 limits: BaseLimits | None = None, control_dt_s: float = 1 / 60, time_scale: float = 0.0,
+                 table_clutter: int = 0):
         from anyuser.sim.household import plan_household
         from anyuser.sim.world import SimWorld
         from anyuser_robot_realman_aidal.sensors import DepthRig
@@ -73,6 +79,7 @@ class AidalRobot:
             scene = plan_household(category, seed)
             scene.build(self.world)
         self.scene = scene
+        self.table_clutter = _clutter_tables(self.world, scene, table_clutter)
         self.art = self.world.load_urdf(str(URDF_PATH), stiffness=2e5, damping=2e4, force_limit=1e6)
         self.joints = {j.name: j for j in self.art.get_active_joints()}
         self._names = list(self.joints)
@@ -95,6 +102,11 @@ class AidalRobot:
         # The user's photo: a person at the room's south wall photographing the floor.
         self.camera = self.world.add_camera("room", width=640, height=480, fovy_deg=62.0,
                                             eye=scene.camera_eye, target=scene.camera_target)
+        from anyuser_robot_realman_aidal import TABLE_PARAMS
+        from anyuser_robot_realman_aidal.planes import AidalPlanes
+
+        # on a table the robot parks at, a straight arrow means a sweep (docs/formats.md)
+        self.planes = AidalPlanes(self, {**TABLE_PARAMS, "arrow_sweeps": True})
         self.reset(start or scene.robot_start)
 
     def camera_model(self) -> Any:
@@ -117,6 +129,7 @@ class AidalRobot:
     def reset(self, pose: tuple[float, float, float]) -> None:
         """Teleport the base to a pose, at rest, holding the mop posture."""
         self._x, self._y, self._yaw = (float(v) for v in pose)
+        self.planes.work = self.planes.plan = self.planes.carrying = None
         q = {**self.posture.q, "base_x": self._x, "base_y": self._y, "base_yaw": self._yaw}
         self.set_joint_targets(q, teleport=True)
         self.world.step(self.substeps * 2)
@@ -186,8 +199,9 @@ class AidalRobot:
                 self.joints[name].set_drive_target(p)
                 self.joints[name].set_drive_velocity_target(vel)
             self.world.step(self.substeps)
-            for head in self.mop_heads_world().values():
-                self.mop_height_err_m = max(self.mop_height_err_m, abs(head[2] - MOP_Z_M))
+            if self.planes.carrying is None:  # pads on the floor (not carried to a table)
+                for head in self.mop_heads_world().values():
+                    self.mop_height_err_m = max(self.mop_height_err_m, abs(head[2] - MOP_Z_M))
             if self._touching():
                 self.halt()
                 return f"collision: contact with {self.contacts[-1]}"
@@ -200,17 +214,24 @@ class AidalRobot:
 
     def _touching(self) -> bool:
         """Record and report contacts between the robot and anything but the floor."""
+        hit = self.contacts_now(_EXPECTED_CONTACT)
+        self.contacts.extend(hit)
+        return bool(hit)
+
+    def contacts_now(self, expected: set[str]) -> list[str]:
+        """What the robot touches now, but the entities named in ``expected``."""
         hit = []
         for c in self.world.contacts():
             ents = [b.entity for b in c.bodies]
             if any(e in self._robot_entities for e in ents):
-                hit += [e.name for e in ents
-                        if e not in self._robot_entities and e.name not in _EXPECTED_CONTACT]
-        self.contacts.extend(hit)
-        return bool(hit)
+                hit += [e.name for e in ents if e not in self._robot_entities and e.name not in expected]
+        return hit
 
     def halt(self) -> None:
-        """Hold the measured pose: zero velocity targets, position targets where the base is."""
+        """Stop now: the arms where they are at a table; else hold the measured base pose."""
+        if self.planes.work is not None:
+            self.planes.work.halt()
+            return
         p = self.pose()
         self._x, self._y, self._yaw = p.x_m, p.y_m, p.yaw_rad
         for name, val in zip(BASE_JOINTS, (self._x, self._y, self._yaw), strict=True):
@@ -218,13 +239,53 @@ class AidalRobot:
             self.joints[name].set_drive_velocity_target(0.0)
         self.world.step(self.substeps)
 
+    # -- the work planes (HasWorkPlanes) ---------------------------------------------
+    def work_planes(self) -> list[Any]:
+        """The floor, and the table in front of the base when there is one (measured)."""
+        return self.planes.planes()
+
+    def enter_plane(self, name: str) -> None:
+        """Park at the table in front (``table``), or leave it for the floor (``floor``)."""
+        self.planes.enter(name)
+
+    def photo(self, camera: str, *, may_move: bool = False) -> tuple[bytes, Any, Any]:
+        """A photo from ``room`` (the floor) or ``head`` (tilted down at the table in front, and
+        grounded on its top; the floor ahead when there is none)."""
+        return self.planes.photo(camera, may_move)
+
+    @property
+    def tool_footprint(self) -> Any:
+        """The right pad's shape while parked at a table (None on the floor: the mop's width)."""
+        return self.planes.work.tool_footprint if self.planes.work is not None else None
+
+    def workspace(self) -> Any:
+        """The table top the right pad reaches while parked (None on the floor)."""
+        return self.planes.work.workspace() if self.planes.work is not None else None
+
+    def start_metrics(self) -> None:
+        if self.planes.work is not None:
+            self.planes.work.start_metrics()
+
+    def job_metrics(self) -> dict[str, float]:
+        """At a table: the arms' smallest clearances and the pad's tracking (:class:`TableWork`)."""
+        return self.planes.work.job_metrics() if self.planes.work is not None else {}
+
     # -- primitives ------------------------------------------------------------------
-    def pose(self) -> Pose2D:
+    def base_pose(self) -> tuple[float, float, float]:
+        """The base's measured planar pose (x, y, yaw)."""
         q = np.asarray(self.art.get_qpos())
         x, y, yaw = (float(q[self._names.index(n)]) for n in BASE_JOINTS)
-        return Pose2D(x, y, math.remainder(yaw, math.tau))
+        return (x, y, math.remainder(yaw, math.tau))
+
+    def pose(self) -> Pose2D:
+        """The base's pose on the floor; parked at a table, the right pad's on the table."""
+        if self.planes.work is not None:
+            return self.planes.work.pose()
+        return Pose2D(*self.base_pose())
 
     def move_step(self, d_m: float) -> MotionResult:
+        if self.planes.work is not None:
+            return self.planes.work.move_step(d_m)
         d = float(d_m)
         x0, y0 = self._x, self._y
         nx, ny = x0 + d * math.cos(self._yaw), y0 + d * math.sin(self._yaw)
@@ -238,6 +299,8 @@ class AidalRobot:
         return MotionResult(d, d)
 
     def rotate(self, dtheta_rad: float) -> MotionResult:
+        if self.planes.work is not None:
+            return self.planes.work.rotate(dtheta_rad)
         d = float(dtheta_rad)
         yaw0 = self._yaw
         # the pads swing on a 0.7 m radius: check the whole sweep, every 10°
@@ -266,6 +329,8 @@ class AidalRobot:
         return None if len(pts) == 0 else float(pts[:, 0].min() - FRONT_X_M)
 
     def obstacle_ahead(self, d_m: float) -> bool:
+        if self.planes.work is not None:
+            return self.planes.work.obstacle_ahead(d_m)
         r = self.range_ahead()
         return r is not None and r <= d_m
 
@@ -273,6 +338,8 @@ class AidalRobot:
         """Free height under the nearest thing ahead, from the points the cameras see on it
         within 25 cm past its front: across the lane, the best opening one pad wide (a
         table leg at one side is not the height under the table)."""
+        if self.planes.work is not None:
+            return self.planes.work.clearance_under(region)
         pts = self._corridor_points()
         if len(pts) == 0:
             return None
@@ -301,4 +368,19 @@ class AidalRobot:
     def under_obstacle_maneuver(self) -> ManeuverResult:
         from anyuser_robot_realman_aidal.maneuver import under_obstacle
 
+        if self.planes.work is not None:
+            return self.planes.work.under_obstacle_maneuver()
         return under_obstacle(self)
+
+
+def _clutter_tables(world: Any, scene: Any, n: int) -> tuple[Any, ...]:
+    """``n`` seeded objects on each table of the scene (a top on legs at table height)."""
+    from anyuser.sim.tabletop import clutter_on
+
+    if n <= 0:
+        return ()
+    out: list[Any] = []
+    for i, f in enumerate(scene.furniture):
+        if f.kind in ("table", "desk") and f.clearance_m > 0:
+            out += clutter_on(world, f.footprint, f.height_m, scene.seed * 1000 + i, n, prefix=f"{f.name}_")
+    return tuple(out)

@@ -77,6 +77,18 @@ class DepthRig:
             out.append(p @ T_base_world[:3, :3].T + T_base_world[:3, 3])
         return np.vstack(out) if out else np.zeros((0, 3))
 
+    def points_world(self, cameras: tuple[str, ...] = ("head",)) -> np.ndarray:
+        """N×3 world points the named cameras see now, robot pixels removed."""
+        self.world.scene.update_render()
+        out = []
+        for name in cameras:
+            cam = self.cameras[name]
+            cam.camera.take_picture()
+            self.renders += 1
+            pts, seg = cam.points_world(), cam.segmentation()
+            out.append(pts[~np.isnan(pts[..., 0]) & ~np.isin(seg, self._robot_ids)])
+        return np.vstack(out) if out else np.zeros((0, 3))
+
     def head_rgbd(self) -> tuple[np.ndarray, np.ndarray]:
         """The head camera's colour and depth pictures (P_t), after a fresh render."""
         cam = self.cameras["head"]

@@ -1,0 +1,451 @@
+"""The AIDAL's two work planes: the floor it mops and the table it parks at
+(:class:`anyuser.robot.HasWorkPlanes`).
+
+On the floor the base drives (:class:`~anyuser_robot_realman_aidal.robot.AidalRobot`). A table
+whose edge is in front of the base (:func:`.parking.find_table`) is a second plane: its height
+is measured from the head depth camera, and the head camera (``head``), tilted down at it,
+serves photos grounded on its top. A job on that plane parks the robot first
+(:meth:`AidalPlanes.enter`): the lift rises for the measured height and the arms are carried
+above the top, the base drives to the park pose at the table's nearest edge (squared to it,
+straight in for the last :data:`.parking.STAGING_M`), and the right pad goes down; then the arm
+work is :class:`~anyuser_robot_realman_aidal.tablework.TableWork`'s. A floor job after it backs
+away and puts both pads back on the floor. Every motion here is capped (arm joints and lift at
+80 % of their limits, the base at the floor translator's caps), checked before it starts, and
+stopped by a contact or a halt request.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from anyuser.errors import JobCancelled, WorkPlaneError
+from anyuser.robot import WorkPlane
+from anyuser_robot_realman_aidal import parking as pk
+from anyuser_robot_realman_aidal.urdf_gen import LIFT_TRAVEL_M, LIFT_VEL_MPS
+from anyuser_robot_realman_aidal.wholebody import ARM_JOINTS, ARM_VEL_RAD_S, MOP_X_M, WholeBody, head_pose
+
+log = logging.getLogger(__name__)
+
+HEAD_FLOOR_TILT_RAD = math.radians(35)  # the head camera's tilt over the floor ahead
+SHORT_M = 0.20  # a way this short may be driven along the heading, without turning to it
+CAP_SHARE = 0.8  # arm and lift moves here run at this share of the joints' velocity limits
+LEAVE_CLEAR_M = 0.18  # leaving a table: the raised pad's way down stays this far off its edge
+PAD_SPEED_MPS = 0.25  # the pads' speed while the arms move between the floor and a table
+_JOINTS = (*ARM_JOINTS["r"], *ARM_JOINTS["l"], "lift")
+
+
+@dataclass(frozen=True)
+class TableView:
+    """A table in front of the base, measured from where the base stood."""
+
+    table: Any
+    top_z_m: float
+    at: tuple[float, float, float]
+
+
+class Prepared(NamedTuple):
+    """How the robot will work at a table it sees: park plan, arm work, start point, postures."""
+
+    plan: pk.ParkPlan
+    work: Any
+    start: tuple[float, float]
+    q_table: dict[str, float]
+    q_carry: dict[str, float]
+    above: float
+
+
+class AidalPlanes:
+    """The floor and the table in front of the AIDAL, and moving between them.
+
+    Args:
+        robot: The :class:`~anyuser_robot_realman_aidal.robot.AidalRobot` (its world, joints,
+            drive and refusals).
+        table_params: Execution defaults of jobs on a table (``TABLE_PARAMS``).
+    """
+
+    def __init__(self, robot: Any, table_params: dict[str, Any]):
+        import sapien
+
+        self.r = robot
+        self.table_params = dict(table_params)
+        self.work: Any = None  # the TableWork while parked
+        self.plan: pk.ParkPlan | None = None
+        self.carrying: dict[str, float] | None = None  # the carry posture the arms hold
+        self._view: TableView | None = None
+        self._prepared: tuple[TableView, Prepared] | None = None
+        head = robot.links["head_camera"].entity
+        self._head = robot.world.scene.add_mounted_camera("head_photo", head, sapien.Pose(), 640, 480,
+                                                          math.radians(58.0), 0.03, 12.0)
+        from anyuser.sim.world import SimCamera
+
+        self.head = SimCamera("head", self._head, robot.world)
+        self._tilt(HEAD_FLOOR_TILT_RAD)
+
+    # -- what there is ---------------------------------------------------------------
+    def view(self) -> TableView | None:
+        """The table in front of the base now, measured (cached while the base stays put)."""
+        at = tuple(round(v, 3) for v in self.r.base_pose())
+        if self._view is not None and self._view.at == at:
+            return self._view
+        if self.work is not None and self.plan is not None:
+            return self._view
+        table = pk.find_table(self.r.scene, at)
+        if table is None:
+            self._view = None
+            return None
+        top = pk.measured_top_m(self.r.sensors.points_world(), table.footprint)
+        self._view = None if top is None else TableView(table, top, at)
+        return self._view
+
+    def planes(self) -> list[WorkPlane]:
+        v = self.view()
+        parked = self.work is not None
+        on_floor = not parked and self.carrying is None  # pads down: a floor job needs no move first
+        floor = WorkPlane("floor", 0.0, ("room",) if v is not None else ("room", "head"), active=on_floor)
+        if v is None:
+            return [floor]
+        what = f"{v.table.name}, top measured at {v.top_z_m:.3f} m" + (" (parked)" if parked else "")
+        return [floor, WorkPlane("table", v.top_z_m, ("head",), active=parked, params=self.table_params,
+                                 detail=what)]
+
+    # -- photos ----------------------------------------------------------------------
+    def photo(self, camera: str, may_move: bool) -> tuple[bytes, Any, Any]:
+        if camera == "room":
+            return self.r.photo_png(), self.r.camera_model(), self.r.photo_depth_m()
+        if camera != "head":
+            raise WorkPlaneError(f"no camera {camera!r}: room, head", code="unknown_camera", field="camera")
+        v = self.view()
+        z = 0.0
+        if v is not None:
+            z = v.top_z_m
+            if self.work is None and self.carrying is None and may_move:
+                # look down at the table from the height the arms will work at (when they can)
+                try:
+                    q = self._prepare(v).q_carry
+                except WorkPlaneError as exc:
+                    log.info("photo from where the head is: %s", exc)
+                else:
+                    self._move_pads_to(q)
+                    self.carrying = dict(q)
+            self._tilt(self._tilt_at(v))
+        else:
+            self._tilt(HEAD_FLOOR_TILT_RAD)
+        self.head.capture()
+        return self.head.png(), self.head.model(plane_z_m=z), self.head.depth_m()
+
+    def _tilt(self, pitch_rad: float) -> None:
+        import sapien
+
+        p = float(np.clip(pitch_rad, math.radians(15), math.radians(80)))
+        self._head.set_local_pose(sapien.Pose([0, 0, 0], [math.cos(p / 2), 0, math.sin(p / 2), 0]))
+
+    def _tilt_at(self, v: TableView) -> float:
+        """The tilt that looks at the middle of the table's near half (where the pad works)."""
+        cam = np.asarray(self.r.links["head_camera"].entity.pose.p, float)
+        if self.work is not None:
+            c = self.work.allowed.centroid
+            target = np.array([c.x, c.y])
+        else:
+            x, y, yaw = self.r.base_pose()
+            ahead = pk.BASE_SIZE[0] / 2 + 0.45
+            target = np.array([x, y]) + ahead * np.array([math.cos(yaw), math.sin(yaw)])
+        d = float(np.hypot(*(target - cam[:2])))
+        return math.atan2(cam[2] - v.top_z_m, max(d, 0.05))
+
+    # -- moving between the planes ----------------------------------------------------
+    def enter(self, name: str) -> None:
+        if name == "table":
+            self._park()
+        elif name == "floor":
+            self._leave()
+        else:
+            raise WorkPlaneError(f"no work plane {name!r}: floor, table", field="plane")
+
+    def _prepare(self, v: TableView) -> Prepared:
+        """The park plan at this table, its arm work and postures (made once per view).
+
+        Raises:
+            WorkPlaneError: The table cannot be worked at from here, and why.
+        """
+        from anyuser_robot_realman_aidal.table import lift_for_top
+
+        if self._prepared is not None and self._prepared[0] is v:
+            return self._prepared[1]
+        r = self.r
+        plan = pk.park_pose(v.table, v.at, r.room, r.blocking)
+        if isinstance(plan, str):
+            raise WorkPlaneError(f"cannot park at {v.table.name}: {plan}")
+        if not 0.0 <= lift_for_top(v.top_z_m) <= LIFT_TRAVEL_M:
+            raise WorkPlaneError(f"{v.table.name}'s top at {v.top_z_m:.3f} m is beyond the lift's range")
+        work = self._work_at(v, plan.pose)
+        start = work.start_point()
+        q_table = work.arm_q(start)
+        above = carry_above_m(work.table.clutter)
+        prep = Prepared(plan, work, start, q_table, _raised(q_table, work, start, above), above)
+        self._prepared = (v, prep)
+        return prep
+
+    def _work_at(self, v: TableView, pose: tuple[float, float, float]) -> Any:
+        """The arm work at this table with the base at ``pose``."""
+        from anyuser_robot_realman_aidal.tablework import ParkedTable, TableWork
+
+        r = self.r
+        top_names = frozenset({v.table.name, f"{v.table.name}_upper"})
+        parked = ParkedTable(v.table.footprint, v.top_z_m, self._clutter_of(v.table), top_names,
+                             (float(pose[0]), float(pose[1])), float(pose[2]), v.table.name)
+        work = TableWork(r.world, r.art, parked, control_dt_s=r.control_dt_s, time_scale=r.time_scale,
+                         halt_requested=lambda: bool(r.halt_requested and r.halt_requested()))
+        if work.allowed.area < 0.01:
+            raise WorkPlaneError(f"the right arm reaches no free part of {v.table.name}'s top from its edge")
+        return work
+
+    def _park(self) -> None:
+        if self.work is not None:
+            return
+        r = self.r
+        v = self.view()
+        if v is None:
+            table = pk.find_table(r.scene, r.base_pose())
+            why = (f"no table within {pk.TABLE_RANGE_M:.1f} m in front of the base" if table is None
+                   else f"the head camera does not see the top of {table.name}")
+            raise WorkPlaneError(f"cannot work on a table: {why}")
+        p = self._prepare(v)
+        log.info("parking at %s (top %.3f m): pose %s", v.table.name, v.top_z_m, np.round(p.plan.pose, 3))
+        if self.carrying is None:
+            self._move_pads_to(p.q_carry)
+        self.carrying = dict(p.q_carry)
+        self._drive_carrying(p.plan.staging, v, p.above)
+        self._drive_carrying(p.plan.pose, v, p.above, straight=True)
+        # the arm work where the base did stop (within the drive's tracking of the plan)
+        work = self._work_at(v, r.base_pose())
+        start = work.start_point()
+        q_table = work.arm_q(start)
+        self._move_pads_to(_raised(q_table, work, start, p.above))
+        self._move_pads_to(q_table, allow={*work.table.top_names})
+        work.begin(start, q_table)
+        self.work, self.plan, self.carrying = work, p.plan, None
+        self._prepared = None
+
+    def _leave(self) -> None:
+        r = self.r
+        if self.work is not None:
+            work, v = self.work, self._view
+            q = work.q()
+            pad = np.asarray(work.planar.cmd_xy, float)
+            above = carry_above_m(work.table.clutter)
+            q_up = _raised(q, work, pad, above)
+            self._move_pads_to(q_up, allow={*work.table.top_names})
+            self.carrying = q_up
+            self.work = None
+            # back away until the raised pad is clear of the edge by more than its way down to the
+            # floor reaches ahead (the pads go down to MOP_X_M): it must not pass through the table
+            pad_x = float(work.table.to_base(pad)[0])
+            edge_x = pk.BASE_SIZE[0] / 2 + pk.TABLE_GAP_M
+            b = max(pk.STAGING_M, max(pad_x, MOP_X_M) + LEAVE_CLEAR_M - edge_x)
+            x, y, yaw = r.base_pose()
+            back = (x - b * math.cos(yaw), y - b * math.sin(yaw), yaw)
+            self._drive_carrying(back, v, above, straight=True)
+            self.plan = None
+        if self.carrying is not None:
+            x, y, yaw = r.base_pose()
+            if (why := r._refusal(r.footprint(x, y, yaw))) is not None:
+                raise WorkPlaneError(f"cannot put the pads on the floor here: {why}")
+            self._move_pads_to({**r.posture.q, **{n: r.posture.q[n] for n in _JOINTS}})
+            self.carrying = None
+
+    # -- motions ---------------------------------------------------------------------
+    def _clutter_of(self, table: Any) -> tuple[Any, ...]:
+        return tuple(c for c in self.r.table_clutter if table.footprint.contains(c.footprint.centroid))
+
+    def _arms_now(self) -> dict[str, float]:
+        q = self.r.joint_positions()
+        return {n: q[n] for n in _JOINTS}
+
+    def _move_pads_to(self, target: dict[str, float], allow: set[str] | None = None) -> None:
+        """Both pads along straight lines (base frame) to where ``target`` has them while the lift
+        travels to its value, solved with placo each tick (:class:`PadStream`), at
+        :data:`PAD_SPEED_MPS` and within the joints' caps; then the last few millimetres and the
+        branch in joint space. Halted or stopped by a contact as :meth:`_move_joints`."""
+        from anyuser_robot_realman_aidal.arms import PadStream
+
+        r = self.r
+        q0 = {**self._arms_now(), "base_x": 0.0, "base_y": 0.0, "base_yaw": 0.0}
+        wb = WholeBody()
+        ends = {s: wb.fk(target, f"{s}_mop_head")[:3, 3] for s in ("l", "r")}
+        starts = {s: wb.fk(q0, f"{s}_mop_head")[:3, 3] for s in ("l", "r")}
+        streams = {s: PadStream(q0, r.control_dt_s, s, target) for s in ("l", "r")}
+        lift0, lift1 = q0["lift"], target["lift"]
+        dist = max(float(np.linalg.norm(ends[s] - starts[s])) for s in ends)
+        dt = r.control_dt_s
+        n = max(1, math.ceil(max(dist / PAD_SPEED_MPS, abs(lift1 - lift0) / (LIFT_VEL_MPS * CAP_SHARE)) / dt))
+        caps = ARM_VEL_RAD_S * CAP_SHARE * dt
+        expected = {"ground", *(allow or set())}
+        q_prev = {k: q0[k] for k in _JOINTS}
+        for k in range(1, n + 1):
+            if r.halt_requested is not None and r.halt_requested():
+                r.set_joint_targets(self._arms_now())
+                raise JobCancelled("halted while moving the arms")
+            lift = lift0 + (lift1 - lift0) * k / n
+            q = {"lift": lift}
+            for s, st in streams.items():
+                want = st.step(starts[s] + (ends[s] - starts[s]) * k / n, lift)
+                q.update({j: q_prev[j] + float(np.clip(want[j] - q_prev[j], -c, c))
+                          for j, c in zip(ARM_JOINTS[s], caps, strict=True)})
+            for name in _JOINTS:
+                r.joints[name].set_drive_target(q[name])
+                r.joints[name].set_drive_velocity_target((q[name] - q_prev[name]) / dt)
+            q_prev = q
+            r.world.step(r.substeps)
+            if hit := r.contacts_now(expected):
+                r.set_joint_targets(self._arms_now())
+                raise WorkPlaneError(f"the arms touched {hit[0]} while moving")
+        residual = max(abs(target[j] - q_prev[j]) for j in _JOINTS)
+        log.debug("pads moved in %d ticks; joint residual to the goal posture %.3f rad", n, residual)
+        self._move_joints(target, allow)
+
+    def _move_joints(self, target: dict[str, float], allow: set[str] | None = None) -> None:
+        """Arms and lift to ``target`` in joint space at :data:`CAP_SHARE` of their caps; halted
+        (JobCancelled) or stopped by a contact (WorkPlaneError) on the tick it happens."""
+        r = self.r
+        q0 = self._arms_now()
+        dq = np.array([target[n] - q0[n] for n in _JOINTS])
+        caps = np.array([*ARM_VEL_RAD_S, *ARM_VEL_RAD_S, LIFT_VEL_MPS]) * CAP_SHARE
+        dt = r.control_dt_s
+        n = max(1, math.ceil(float(np.max(np.abs(dq) / caps)) / dt))
+        vel = dq / (n * dt)
+        expected = {"ground", *(allow or set())}
+        for k in range(1, n + 1):
+            if r.halt_requested is not None and r.halt_requested():
+                r.set_joint_targets(self._arms_now())
+                raise JobCancelled("halted while moving the arms")
+            for i, name in enumerate(_JOINTS):
+                r.joints[name].set_drive_target(q0[name] + dq[i] * k / n)
+                r.joints[name].set_drive_velocity_target(float(vel[i]))
+            r.world.step(r.substeps)
+            hit = r.contacts_now(expected)
+            if hit:
+                r.set_joint_targets(self._arms_now())
+                raise WorkPlaneError(f"the arms touched {hit[0]} while moving")
+        for name in _JOINTS:
+            r.joints[name].set_drive_velocity_target(0.0)
+        r.world.step(r.substeps * 6)
+
+    def _drive_carrying(self, goal: tuple[float, float, float], v: TableView | None, above: float,
+                        straight: bool = False) -> None:
+        """The base to ``goal`` with the arms carried: turn toward it (or away, backing up), drive,
+        turn to its heading. Each motion's swept base and arms are checked first."""
+        r = self.r
+        x, y, yaw = r.base_pose()
+        gx, gy, gyaw = goal
+        d = math.hypot(gx - x, gy - y)
+        name = v.table.name if v is not None else "the table"
+        top = (v.top_z_m if v is not None else 0.0) + above  # the carried pads' height
+        if d > 0.01:
+            bearing = math.atan2(gy - y, gx - x)
+            if straight:  # straight in (or out): along the current heading
+                # the base is low enough to pass under the top: only the legs, at its corners, are
+                # in the way, and a squared approach stays TABLE_GAP_M off the edge
+                along = (gx - x) * math.cos(yaw) + (gy - y) * math.sin(yaw)
+                self._go(along, top, name, under=name)
+            else:
+                # facing the goal or backing to it, the one that needs the smaller turn first; the
+                # other if that turn or drive is refused before anything moved
+                ways = sorted(((bearing, d), (bearing + math.pi, -d)),
+                              key=lambda w: abs(math.remainder(w[0] - yaw, math.tau)))
+                if d < SHORT_M:  # last: no turn, the goal's share along the heading (off by the rest)
+                    ways.append((yaw, d * math.cos(bearing - yaw)))
+                for i, (face, dist) in enumerate(ways):
+                    try:
+                        self._check_turn(face, top, name)
+                        self._check_go(self._after_turn(face), dist, top, name)
+                    except WorkPlaneError:
+                        if i == len(ways) - 1:
+                            raise
+                        continue
+                    self._turn(face, top, name)
+                    self._go(dist, top, name)
+                    break
+        self._turn(gyaw, top, name)
+
+    def _after_turn(self, face: float) -> tuple[float, float, float]:
+        x, y, _ = self.r.base_pose()
+        return (x, y, face)
+
+    def _check_turn(self, yaw_goal: float, top: float, name: str) -> float:
+        x, y, yaw = self.r.base_pose()
+        dth = math.remainder(yaw_goal - yaw, math.tau)
+        k = max(1, math.ceil(abs(dth) / math.radians(10)))
+        self._check([self._carry_shape(x, y, yaw + dth * i / k) for i in range(k + 1)], top, name)
+        return dth
+
+    def _check_go(self, pose: tuple[float, float, float], d: float, top: float, name: str,
+                  under: str | None = None) -> None:
+        x, y, yaw = pose
+        nx, ny = x + d * math.cos(yaw), y + d * math.sin(yaw)
+        self._check([self._carry_shape(x, y, yaw), self._carry_shape(nx, ny, yaw)], top, name, hull=True,
+                    under=under)
+
+    def _turn(self, yaw_goal: float, top: float, name: str) -> None:
+        r = self.r
+        dth = self._check_turn(yaw_goal, top, name)
+        if abs(dth) < 1e-3:
+            return
+        ticks = max(1, math.ceil(abs(dth) / (r.limits.w_max_rps * r.control_dt_s) - 1e-9))
+        self._result(r._drive(0.0, dth / (ticks * r.control_dt_s), ticks), name)
+
+    def _go(self, d: float, top: float, name: str, under: str | None = None) -> None:
+        r = self.r
+        self._check_go(r.base_pose(), d, top, name, under)
+        ticks = max(1, math.ceil(abs(d) / (r.limits.v_max_mps * r.control_dt_s) - 1e-9))
+        self._result(r._drive(d / (ticks * r.control_dt_s), 0.0, ticks), name)
+
+    def _carry_shape(self, x: float, y: float, yaw: float) -> tuple[Any, Any]:
+        return pk.base_box(x, y, yaw), pk.arms_box(x, y, yaw)
+
+    def _check(self, shapes: list[tuple[Any, Any]], top: float, name: str, hull: bool = False,
+               under: str | None = None) -> None:
+        """Refuse (WorkPlaneError) a carried motion whose base leaves the room or meets anything
+        but floor items, or whose arms (pads at ``top``) meet anything taller than they are."""
+        import shapely
+
+        r = self.r
+        base = shapely.union_all([b for b, _ in shapes])
+        arms = shapely.union_all([a for _, a in shapes])
+        if hull:
+            base, arms = base.convex_hull, arms.convex_hull
+        if not r.room.contains(base):
+            raise WorkPlaneError(f"cannot reach {name}: the way leaves the room")
+        tall = {f.name for f in r.scene.obstacles() if f.height_m > top - 0.04}
+        for fname, fp in r.blocking:
+            if (base.intersects(fp) and fname != under) or (fname in tall and arms.intersects(fp)):
+                raise WorkPlaneError(f"cannot reach {name}: {fname} is in the way")
+
+    def _result(self, why: str | None, name: str) -> None:
+        if why is None:
+            return
+        if why.startswith("halted"):
+            raise JobCancelled(why)
+        raise WorkPlaneError(f"stopped on the way to {name}: {why}")
+
+
+def carry_above_m(clutter: tuple[Any, ...]) -> float:
+    """How far above the top the pad is carried: :data:`.parking.CARRY_ABOVE_TOP_M`, or higher than
+    the tallest thing on the table by 6 cm."""
+    return max([pk.CARRY_ABOVE_TOP_M, *(c.height_m + 0.06 for c in clutter)])
+
+
+def _raised(q: dict[str, float], work: Any, xy: Any, above: float) -> dict[str, float]:
+    """``q`` with the right pad ``above`` the table at ``xy``: solved upward in small steps,
+    each from the last, so the arm stays on its IK branch and the move between is short."""
+    bx, by = work.table.to_base(np.asarray(xy, float))
+    wb = WholeBody()
+    qk = dict(q)
+    for z in np.linspace(0.0, above, 8)[1:]:
+        qk, _ = wb._solve_arm("r", head_pose(bx, by, work.pad_z_m + z), qk, 60)
+    return {n: qk[n] if n in ARM_JOINTS["r"] else q[n] for n in _JOINTS}
+
