@@ -126,6 +126,9 @@ class PadStream:
         posture.set_joints({n: toward[n] for n in ARM_JOINTS[side]})
         posture.configure("posture", "soft", 1e-2)
 
+    def set_q(self, q: dict[str, float]) -> None:
+        set_joints(self.robot, q)
+
     def head_xyz(self) -> np.ndarray:
         return np.asarray(self.robot.get_T_world_frame(f"{self.side}_mop_head"), float)[:3, 3]
 

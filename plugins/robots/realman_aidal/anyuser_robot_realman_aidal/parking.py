@@ -28,7 +28,9 @@ TABLE_GAP_M = 0.03  # parked: the base's front this far from the edge
 STAGING_M = 0.45  # the last approach: straight in from this far back, squared to the edge
 REACH_CENTRE_Y_M = -0.30  # the right pad's reach map is centred this far right of the base
 REACH_HALF_M = 0.30  # ...and about this wide each side along the edge
-ARMS_BOX = (BASE_SIZE[0] / 2, 0.62, 0.40)  # carried arms (base frame x from, x to, half width)
+# where the arms are while carried or moving between floor and table (base frame x from, x to,
+# half width): the elbows reach out to ±0.46 m and back over the column
+ARMS_BOX = (-0.25, 0.66, 0.48)
 CARRY_ABOVE_TOP_M = 0.12  # the pad this far above the top while the base moves at the table
 
 

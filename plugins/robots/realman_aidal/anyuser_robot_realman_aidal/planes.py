@@ -35,6 +35,8 @@ HEAD_FLOOR_TILT_RAD = math.radians(35)  # the head camera's tilt over the floor 
 SHORT_M = 0.20  # a way this short may be driven along the heading, without turning to it
 CAP_SHARE = 0.8  # arm and lift moves here run at this share of the joints' velocity limits
 LEAVE_CLEAR_M = 0.18  # leaving a table: the raised pad's way down stays this far off its edge
+LOW_M = 0.25  # furniture lower than this is below the arms but for the pads at the floor
+MAX_RESIDUAL_RAD = 0.10  # after a pad move, the goal posture's joints are taken if this close
 PAD_SPEED_MPS = 0.25  # the pads' speed while the arms move between the floor and a table
 _JOINTS = (*ARM_JOINTS["r"], *ARM_JOINTS["l"], "lift")
 
@@ -113,6 +115,18 @@ class AidalPlanes:
         return [floor, WorkPlane("table", v.top_z_m, ("head",), active=parked, params=self.table_params,
                                  detail=what)]
 
+    def planned_workspace(self) -> Any:
+        """The free top the right pad will reach at the table in front, once parked as planned
+        (parked: the one it reaches); None: no table there.
+
+        Raises:
+            WorkPlaneError: The table cannot be worked at from here, and why.
+        """
+        if self.work is not None:
+            return self.work.workspace()
+        v = self.view()
+        return None if v is None else self._prepare(v).work.workspace()
+
     # -- photos ----------------------------------------------------------------------
     def photo(self, camera: str, may_move: bool) -> tuple[bytes, Any, Any]:
         if camera == "room":
@@ -127,11 +141,15 @@ class AidalPlanes:
                 # look down at the table from the height the arms will work at (when they can)
                 try:
                     q = self._prepare(v).q_carry
+                    self._arms_room("raise the arms", but=v.table.name)
                 except WorkPlaneError as exc:
                     log.info("photo from where the head is: %s", exc)
                 else:
-                    self._move_pads_to(q)
-                    self.carrying = dict(q)
+                    try:
+                        self._move_pads_to(q)
+                    except WorkPlaneError as exc:  # stopped on the way: the photo from there
+                        log.warning("raising the arms for the photo stopped: %s", exc)
+                    self.carrying = self._arms_now()
             self._tilt(self._tilt_at(v))
         else:
             self._tilt(HEAD_FLOOR_TILT_RAD)
@@ -217,8 +235,9 @@ class AidalPlanes:
         p = self._prepare(v)
         log.info("parking at %s (top %.3f m): pose %s", v.table.name, v.top_z_m, np.round(p.plan.pose, 3))
         if self.carrying is None:
+            self._arms_room("raise the arms", but=v.table.name)
             self._move_pads_to(p.q_carry)
-        self.carrying = dict(p.q_carry)
+        self.carrying = self._arms_now()
         self._drive_carrying(p.plan.staging, v, p.above)
         self._drive_carrying(p.plan.pose, v, p.above, straight=True)
         # the arm work where the base did stop (within the drive's tracking of the plan)
@@ -227,7 +246,7 @@ class AidalPlanes:
         q_table = work.arm_q(start)
         self._move_pads_to(_raised(q_table, work, start, p.above))
         self._move_pads_to(q_table, allow={*work.table.top_names})
-        work.begin(start, q_table)
+        work.begin(start, {**q_table, **self._arms_now()})  # from where the arms are
         self.work, self.plan, self.carrying = work, p.plan, None
         self._prepared = None
 
@@ -240,7 +259,7 @@ class AidalPlanes:
             above = carry_above_m(work.table.clutter)
             q_up = _raised(q, work, pad, above)
             self._move_pads_to(q_up, allow={*work.table.top_names})
-            self.carrying = q_up
+            self.carrying = self._arms_now()
             self.work = None
             # back away until the raised pad is clear of the edge by more than its way down to the
             # floor reaches ahead (the pads go down to MOP_X_M): it must not pass through the table
@@ -255,6 +274,7 @@ class AidalPlanes:
             x, y, yaw = r.base_pose()
             if (why := r._refusal(r.footprint(x, y, yaw))) is not None:
                 raise WorkPlaneError(f"cannot put the pads on the floor here: {why}")
+            self._arms_room("lower the arms")
             self._move_pads_to({**r.posture.q, **{n: r.posture.q[n] for n in _JOINTS}})
             self.carrying = None
 
@@ -265,6 +285,20 @@ class AidalPlanes:
     def _arms_now(self) -> dict[str, float]:
         q = self.r.joint_positions()
         return {n: q[n] for n in _JOINTS}
+
+    def _arms_room(self, what: str, but: str | None = None) -> None:
+        """Refuse (WorkPlaneError) to move the arms between the floor and a table where their
+        reach (:data:`.parking.ARMS_BOX` at every height) leaves the room or meets furniture."""
+        r = self.r
+        arms = pk.arms_box(*r.base_pose())
+        if not r.room.contains(arms):
+            raise WorkPlaneError(f"no room to {what} here: a wall is within the arms' reach")
+        # near the floor the arms are only the pads and their sticks, inside the floor footprint
+        # (free already): what is lower than LOW_M is not in their way
+        low = {f.name for f in r.scene.obstacles() if f.height_m < LOW_M}
+        for fname, fp in r.blocking:
+            if fname != but and fname not in low and arms.intersects(fp):
+                raise WorkPlaneError(f"no room to {what} here: {fname} is within the arms' reach")
 
     def _move_pads_to(self, target: dict[str, float], allow: set[str] | None = None) -> None:
         """Both pads along straight lines (base frame) to where ``target`` has them while the lift
@@ -296,6 +330,7 @@ class AidalPlanes:
                 want = st.step(starts[s] + (ends[s] - starts[s]) * k / n, lift)
                 q.update({j: q_prev[j] + float(np.clip(want[j] - q_prev[j], -c, c))
                           for j, c in zip(ARM_JOINTS[s], caps, strict=True)})
+                st.set_q({j: q[j] for j in ARM_JOINTS[s]})  # on from what is commanded, capped
             for name in _JOINTS:
                 r.joints[name].set_drive_target(q[name])
                 r.joints[name].set_drive_velocity_target((q[name] - q_prev[name]) / dt)
@@ -305,8 +340,15 @@ class AidalPlanes:
                 r.set_joint_targets(self._arms_now())
                 raise WorkPlaneError(f"the arms touched {hit[0]} while moving")
         residual = max(abs(target[j] - q_prev[j]) for j in _JOINTS)
-        log.debug("pads moved in %d ticks; joint residual to the goal posture %.3f rad", n, residual)
-        self._move_joints(target, allow)
+        log.debug("pads moved in %d ticks (%s → %s); joint residual to the goal posture %.3f rad", n,
+                  {s: np.round(v, 3).tolist() for s, v in starts.items()},
+                  {s: np.round(v, 3).tolist() for s, v in ends.items()}, residual)
+        if residual <= MAX_RESIDUAL_RAD:
+            self._move_joints(target, allow)
+        else:  # the pads are there on another IK branch: a joint-space swing to it would sweep wide
+            for name in _JOINTS:
+                r.joints[name].set_drive_velocity_target(0.0)
+            r.world.step(r.substeps * 6)
 
     def _move_joints(self, target: dict[str, float], allow: set[str] | None = None) -> None:
         """Arms and lift to ``target`` in joint space at :data:`CAP_SHARE` of their caps; halted
@@ -418,7 +460,7 @@ class AidalPlanes:
         arms = shapely.union_all([a for _, a in shapes])
         if hull:
             base, arms = base.convex_hull, arms.convex_hull
-        if not r.room.contains(base):
+        if not (r.room.contains(base) and r.room.contains(arms)):
             raise WorkPlaneError(f"cannot reach {name}: the way leaves the room")
         tall = {f.name for f in r.scene.obstacles() if f.height_m > top - 0.04}
         for fname, fp in r.blocking:

@@ -253,6 +253,11 @@ class AidalRobot:
         grounded on its top; the floor ahead when there is none)."""
         return self.planes.photo(camera, may_move)
 
+    def table_workspace(self) -> Any:
+        """The free top of the table in front that the right pad reaches once parked (planned;
+        None: no table in front). Raises ``plane_unreachable`` when it cannot park there."""
+        return self.planes.planned_workspace()
+
     @property
     def tool_footprint(self) -> Any:
         """The right pad's shape while parked at a table (None on the floor: the mop's width)."""

@@ -27,6 +27,7 @@ from anyuser_robot_realman_aidal.wholebody import (
     WholeBody,
     arm_clearance_m,
     head_pose,
+    mop_posture,
 )
 
 __all__ = ["TABLE_TOOL_WIDTH_M", "AidalTableRobot", "TableLimits", "lift_for_top", "table_postures"]
@@ -54,8 +55,11 @@ def table_postures(pad_z_base_m: float, lift_m: float) -> tuple[Posture, dict[tu
     and the arms keep their clearance. The grid is flood-filled from a seed cell, each
     cell seeded by the neighbour it was reached from, so the map is one IK branch."""
     wb = WholeBody()
+    # seeded from the mop posture: the table postures are on its IK branches, so the arms move
+    # between the floor and a table without swinging their elbows over to another branch
+    mop = mop_posture().q
     tuck = wb.solve({"l": head_pose(MOP_X_M - 0.25, MOP_Y_M + 0.25, pad_z_base_m + 0.35)}, lift_m=lift_m,
-                    restarts=16)
+                    seed_q=mop, restarts=16)
     start = (round((MOP_X_M - REACH_X0_M) / REACH_STEP_M), -7)
     seed = wb.solve({"r": head_pose(*cell_xy(*start), pad_z_base_m)}, lift_m=lift_m, seed_q=tuck.q,
                     restarts=16)

@@ -196,10 +196,18 @@ class TableWork:
         return [k for _, k in self.planar.keepouts]
 
     def start_point(self) -> tuple[float, float]:
-        """Where the pad starts: the workspace's centre (a point inside it)."""
-        c = self.allowed.centroid
-        if not self.allowed.covers(c):  # the reach is not convex
-            c = self.allowed.representative_point()
+        """Where the pad starts: the middle of the free reach (its centroid, or the point
+        farthest inside it when the centroid is not in it: the reach is not convex), clear of
+        the clutter's keep-outs."""
+        from shapely.ops import polylabel
+
+        free = self.workspace()
+        if free.is_empty:
+            free = self.allowed
+        c = free.centroid
+        if not free.covers(c):
+            part = max(getattr(free, "geoms", [free]), key=lambda g: g.area)
+            c = polylabel(part, 0.005)
         return (c.x, c.y)
 
     def nearest_posture(self, xy: Any) -> Any:

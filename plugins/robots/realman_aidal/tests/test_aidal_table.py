@@ -60,7 +60,7 @@ def test_the_left_arm_yields_to_the_right_and_the_arms_keep_their_clearance(aida
 
 def test_refusals_outside_the_reach_and_near_the_cup(aidal_table):
     r = aidal_table
-    r.reset((8.80, 0.90))
+    r.reset((8.80, 0.80))
     before = r.pose()
     out = r.move_step(0.5)  # off the table's far side, past the arm's reach
     assert out.refused and "workspace" in out.reason
@@ -75,7 +75,7 @@ def test_refusals_outside_the_reach_and_near_the_cup(aidal_table):
 def test_table_coverage_with_the_right_arm(aidal_table):
     r = aidal_table
     cam = r.camera_model()
-    area = [(8.49, 0.53), (8.80, 0.53), (8.80, 0.88), (8.49, 0.88), (8.49, 0.53)]
+    area = [(8.52, 0.50), (8.80, 0.50), (8.80, 0.80), (8.52, 0.80), (8.52, 0.50)]
     assert shapely.Polygon(area).within(r.allowed)
     r.reset((8.52, 0.56))
     r.arm_clearances_m.clear()
