@@ -14,6 +14,10 @@ The examples ship inside the package (``anyuser/demos/``), so ``anyuser demo`` w
 from an installed wheel. Robots with :class:`~anyuser.robot.HasScenery` have what stands
 on their work plane drawn in the top-down plot and the recording.
 
+A chained example (``stages`` in ``scene.json``: :func:`run_stages`) runs several jobs on one
+robot, each sketched on a photo taken after the previous one ended (the AIDAL's floor sketch to
+a table, then a sweeping arrow on its head camera's view of the table).
+
 Every job writes the photo with the plan overlaid, a top-down plot of sketched vs
 executed path, a rerun recording, and the ``anyuser.result/1`` JSON.
 """
@@ -35,7 +39,7 @@ from anyuser.demos import DEFAULT_EXAMPLES, example_dir
 from anyuser.errors import ValidationError
 from anyuser.pipeline import JobRun, result_message, run_job
 from anyuser.plugins import get_catalog
-from anyuser.robot import HasCamera, HasScenery
+from anyuser.robot import HasCamera, HasScenery, HasWorkPlanes
 from anyuser.sketch import Sketch
 from anyuser.viz import plan_overlay, topdown_plot
 from anyuser.viz.recording import write_recording
@@ -88,6 +92,9 @@ def run_example(example_dir: str | Path, out_dir: str | Path, *, mode: str = "pa
     spec = get_catalog().robot(robot_name)
     t0 = time.perf_counter()
     robot = spec.create(**scene.get("robot_options", {}))
+    if "stages" in scene:
+        raise ValidationError(f"example {ex.name} has stages: run it with run_stages", code="staged_example",
+                              field="stages")
     if (ex / "photo.png").is_file():
         camera = parse_camera((ex / "camera.json").read_bytes())
         sketch = parse_sketch((ex / "sketch.json").read_bytes())
@@ -101,11 +108,60 @@ def run_example(example_dir: str | Path, out_dir: str | Path, *, mode: str = "pa
         raise ValidationError(f"example {ex.name}: robot {robot_name!r} has no camera, so the "
                               "example needs photo.png, camera.json and sketch.json",
                               code="no_camera", field="example")
-    obstacles = robot.scenery_footprints() if isinstance(robot, HasScenery) else []
     job = Job(sketch, job_id=ex.name, robot=robot_name, camera=camera, text=scene.get("text"),
               params={"mode": mode})
     run = run_job(job, robot, robot_defaults=spec.execution_defaults, on_event=on_event)
     elapsed = time.perf_counter() - t0
+    files = _outputs(out, ex.name, robot, robot_name, run, photo, camera, mode)
+    return DemoReport(ex.name, robot_name, run, files, elapsed)
+
+
+def run_stages(example_dir: str | Path, out_dir: str | Path, *, mode: str = "paper",
+               on_event: Callable[[dict[str, Any]], None] | None = None) -> list[DemoReport]:
+    """Run a chained example: ``scene.json`` lists ``stages``, each a job sketched (its
+    ``sketch_world`` projected as a hand draws) on a photo the robot takes from the stage's
+    ``camera`` after the previous stage ended, the way a user chains jobs (go there, then wipe
+    this). A robot with several work planes (:class:`~anyuser.robot.HasWorkPlanes`) takes it
+    as an idle robot would, and moves to the stage's plane by itself. Each stage's outputs go
+    into ``<out>/<k>-<name>/``; the reports' ``elapsed_s`` count from the robot's creation."""
+    ex, out = Path(example_dir), Path(out_dir)
+    scene = json.loads((ex / "scene.json").read_text())
+    robot_name = scene["robot"]
+    spec = get_catalog().robot(robot_name)
+    t0 = time.perf_counter()
+    robot = spec.create(**scene.get("robot_options", {}))
+    reports = []
+    for k, stage in enumerate(scene["stages"], 1):
+        name = stage.get("name", f"stage{k}")
+        photo, camera = _stage_photo(robot, stage.get("camera"), ex.name)
+        sketch = draw_on_camera(stage["sketch_world"], camera)
+        sub = out / f"{k}-{name}"
+        sub.mkdir(parents=True, exist_ok=True)
+        (sub / "sketch.json").write_text(json.dumps(sketch.to_dict()) + "\n")
+        (sub / "photo.png").write_bytes(photo)
+        job = Job(sketch, job_id=f"{ex.name}-{name}", robot=robot_name, camera=camera, text=stage.get("text"),
+                  params={"mode": mode})
+        run = run_job(job, robot, robot_defaults=spec.execution_defaults, on_event=on_event)
+        elapsed = time.perf_counter() - t0
+        files = _outputs(sub, f"{ex.name}/{name}", robot, robot_name, run, photo, camera, mode)
+        reports.append(DemoReport(f"{ex.name}/{name}", robot_name, run, files, elapsed))
+    return reports
+
+
+def _stage_photo(robot: Any, camera_name: str | None, example: str) -> tuple[bytes, Any]:
+    if isinstance(robot, HasWorkPlanes) and camera_name:
+        png, camera, _ = robot.photo(camera_name, may_move=True)
+        return png, camera
+    if isinstance(robot, HasCamera):
+        return robot.photo_png(), robot.camera_model()
+    raise ValidationError(f"example {example}: the robot has no camera to take a stage's photo",
+                          code="no_camera", field="stages")
+
+
+def _outputs(out: Path, name: str, robot: Any, robot_name: str, run: JobRun, photo: bytes, camera: Any,
+             mode: str) -> dict[str, Path]:
+    """The overlay, top-down plot, recording and result of one demo job."""
+    obstacles = robot.scenery_footprints() if isinstance(robot, HasScenery) else []
     files = {"overlay": out / "overlay.png", "topdown": out / "topdown.png",
              "result": out / "result.json"}
     plan_overlay(run.plan, photo, path=files["overlay"])
@@ -113,10 +169,10 @@ def run_example(example_dir: str | Path, out_dir: str | Path, *, mode: str = "pa
                  tool_width_m=run.params.tool_width_m,
                  title=f"{robot_name}, {mode} mode: sketched (dashed) vs executed")
     files["recording"] = write_recording(run, out / "recording.rrd", photo_png=photo, camera=camera,
-                                         obstacles=obstacles, name=ex.name)
+                                         obstacles=obstacles, name=name)
     files["result"].write_bytes(msgspec.json.format(msgspec.json.encode(
-        result_message(ex.name, run)), indent=1))
-    return DemoReport(ex.name, robot_name, run, files, elapsed)
+        result_message(name.replace("/", "-"), run)), indent=1))
+    return files
 
 
 def run_demo(out_dir: str | Path = "anyuser-demo", *, examples: tuple[str, ...] = DEFAULT_EXAMPLES,
@@ -127,7 +183,10 @@ def run_demo(out_dir: str | Path = "anyuser-demo", *, examples: tuple[str, ...] 
     for name in examples:
         ex = example_dir(name)
         cb = None if on_event is None else (lambda ev, n=ex.name: on_event(n, ev))
-        reports.append(run_example(ex, Path(out_dir) / ex.name, mode=mode, on_event=cb))
+        if "stages" in json.loads((ex / "scene.json").read_text()):
+            reports += run_stages(ex, Path(out_dir) / ex.name, mode=mode, on_event=cb)
+        else:
+            reports.append(run_example(ex, Path(out_dir) / ex.name, mode=mode, on_event=cb))
     return reports
 
 

@@ -130,9 +130,9 @@ def trial(category: str, seed: int) -> dict:
         out["coverage"] = round(float(o.covered_fraction or 0.0), 4)
         a, b = o.trajectory_range
         legs = np.diff(run.result.trajectory[a:b, :2], axis=0)
-        moved = np.hypot(*legs.T) > 1e-4
+        moved = np.hypot(*legs.T) > 5e-3  # the 2 cm steps, not the settling between them
         heads = np.degrees(np.arctan2(legs[moved, 1], legs[moved, 0]))
-        lane = np.abs((heads - arrow_deg + 90) % 180 - 90)  # along the arrow, either way
+        lane = np.abs((heads - arrow_deg + 90) % 180 - 90)  # along the drawn arrow, either way
         w = np.hypot(*legs[moved].T)
         along = lane <= 10
         out["lane_dir_error_deg"] = (round(float(np.average(lane[along], weights=w[along])), 2)

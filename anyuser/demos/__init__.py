@@ -9,7 +9,7 @@ from pathlib import Path
 
 from anyuser.errors import ValidationError
 
-DEFAULT_EXAMPLES = ("aidal_living_room", "table_wipe")
+DEFAULT_EXAMPLES = ("aidal_living_room", "table_wipe", "aidal_table_sweep")
 
 
 def example_names() -> list[str]:

@@ -1,6 +1,7 @@
 """Realman AIDAL dual-arm lifting mobile manipulator in SAPIEN. Registers robots ``realman_aidal``
-(mopping floors in a household scene) and ``realman_aidal_table`` (parked at a table, wiping
-it with the right arm while the left arm stays tucked).
+(one robot, two work planes: it mops the floor of a household scene, and parks by itself at the
+table in front of it to wipe it with the right arm while the left arm yields) and
+``realman_aidal_table`` (a table cell of its own: the arm work alone, at a table built for it).
 
 Importing this module is cheap: SAPIEN and placo load inside the factory.
 """
@@ -41,6 +42,7 @@ def anyuser_register_robots(register: Any) -> None:
             "seed": "scene seed",
             "start": "initial base pose [x, y, yaw] (m, m, rad)",
             "time_scale": "wall seconds per second of motion (0: as fast as possible, 1: real time)",
+            "table_clutter": "seeded objects (cups, books, ...) to stand on each table of the scene",
         }))
     register(RobotSpec(
         name="realman_aidal_table",

@@ -123,8 +123,9 @@ class AidalRobot:
         return self.camera.depth_m()
 
     def scenery_footprints(self) -> list[Any]:
-        """The furniture's footprints on the floor (for plots and recordings)."""
-        return [f.footprint for f in self.scene.obstacles()]
+        """The furniture's footprints on the floor and what stands on the tables (for plots and
+        recordings)."""
+        return [f.footprint for f in self.scene.obstacles()] + [c.footprint for c in self.table_clutter]
 
     def reset(self, pose: tuple[float, float, float]) -> None:
         """Teleport the base to a pose, at rest, holding the mop posture."""
