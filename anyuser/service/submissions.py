@@ -15,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 from anyuser.errors import ValidationError
+from anyuser.robot import HasWorkPlanes
 from anyuser.service import transport as tp
 from anyuser.wire import MAX_JOB_BYTES, Job, error_message, parse_job
 from anyuser.wire.messages import ErrorMsg
@@ -76,14 +77,15 @@ class Submissions:
         """The job, if this worker can run it (else the first reason it cannot, as an error)."""
         w = self.w
         job = parse_job(payload, catalog=w.catalog, robot_names=(w.id, w.config.robot))
-        served = w.spec.cameras[:1]
+        # a robot with several work planes serves photos from its other cameras too (which ones
+        # changes as it moves: the photo id below is the check that this one was served)
+        served = w.spec.cameras if isinstance(w.robot, HasWorkPlanes) else w.spec.cameras[:1]
         if job.snapshot is not None and job.snapshot[0] not in served:
             raise ValidationError(f"robot {w.id!r} serves no camera {job.snapshot[0]!r} "
                                   f"(cameras: {', '.join(served) or 'none'})",
                                   code="unknown_camera", field="snapshot.camera")
-        wanted = None if job.snapshot is None else job.snapshot[1]
-        if wanted is not None:
-            w.photos.require(wanted, served[0])
+        if job.snapshot is not None and job.snapshot[1] is not None:
+            w.photos.require(job.snapshot[1], job.snapshot[0])
         for k, v in job.policy_options.items():
             if w.policy_options.get(k) != v:
                 mine = w.policy_options or "no options"

@@ -111,10 +111,16 @@ def _routes(server: TabletServer) -> list[Any]:
         return JSONResponse(out)
 
     def photo(p: dict, _: Any) -> Any:
+        """A fresh photo from the camera named in the path (default: the robot's first): one the
+        robot serves now (its state's ``cameras``: a head camera looking at a table, say)."""
         cams = c.state(p["rid"])["cameras"]
         if not cams:
             return _error(404, "no_camera", f"robot {p['rid']} serves no camera", "camera")
-        return JSONResponse(c._get(tp.camera_key(p["rid"], cams[0]), what="photo") | {"camera_name": cams[0]})
+        cam = p.get("camera") or cams[0]
+        if cam not in cams:
+            return _error(404, "unknown_camera", f"robot {p['rid']} serves cameras {', '.join(cams)} now, "
+                          f"not {cam!r}", "camera")
+        return JSONResponse(c._get(tp.camera_key(p["rid"], cam), what="photo") | {"camera_name": cam})
 
     def plan(p: dict, body: Any) -> Any:
         defaults = server.robot_defaults(body["robot"]) if body.get("robot") else {}
@@ -179,6 +185,7 @@ def _routes(server: TabletServer) -> list[Any]:
     return [
         Route("/api/robots", api(robots), methods=["GET"]),
         Route("/api/robots/{rid}/photo", api(photo), methods=["GET"]),
+        Route("/api/robots/{rid}/photo/{camera}", api(photo), methods=["GET"]),
         Route("/api/plan", api(plan), methods=["POST"]),
         Route("/api/robots/{rid}/jobs", api(submit), methods=["POST"]),
         Route("/api/robots/{rid}/register", api(register), methods=["POST"]),

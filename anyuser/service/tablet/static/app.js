@@ -7,7 +7,7 @@ const ui = {
   robot: $("robot"), status: $("status"), progress: $("progress"), photo: $("photo"), ink: $("ink"),
   legend: $("legend"), undo: $("undo"), clear: $("clear"), cue: $("cue"), submit: $("submit"),
   cancel: $("cancel"), resume: $("resume"), fresh: $("fresh"), estop: $("estop"), nogo: $("nogo"), sweep: $("sweep"), own: $("own"),
-  robotphoto: $("robotphoto"), policy: $("policy"),
+  robotphoto: $("robotphoto"), policy: $("policy"), camera: $("camera"),
 };
 // photo: the robot's (anyuser.photo/1); own: the user's photo {b64, media} once chosen, with its
 // registration to the robot's photo (anyuser.registration/1) — sketches then go on the own photo.
@@ -61,16 +61,31 @@ async function loadRobots() {
     ui.policy.replaceChildren(...policies.map((p) => new Option(p === "learned" ? "learned (AnyUser net)" : p, p)));
     ui.policy.value = policies.includes(keep) ? keep : "rules";
   }
+  setCameras(r);
   document.body.dataset.estopped = String(Boolean(r && r.estopped));
   ui.resume.hidden = !(r && r.estopped);
   if (st.robot !== ui.robot.value) await selectRobot(ui.robot.value);
 }
 
+// The cameras a robot serves now, each named with the work plane its photos are grounded on (a
+// robot parked at, or standing at, a table serves its head camera looking down at it).
+function setCameras(r) {
+  const cams = (r && r.cameras) || [];
+  const plane = (c) => ((r.work_planes || []).find((w) => w.cameras.includes(c)) || {}).name;
+  const label = (c) => plane(c) ? `${c} (${plane(c)})` : c;
+  if ([...ui.camera.options].map((o) => o.textContent).join() === cams.map(label).join()) return;
+  const keep = ui.camera.value;
+  ui.camera.replaceChildren(...cams.map((c) => new Option(label(c), c)));
+  ui.camera.value = cams.includes(keep) ? keep : (cams[0] || "");
+  ui.camera.hidden = cams.length < 2;
+}
+
 async function selectRobot(id) {
   st.robot = id;
   setStatus(`${id}: taking a photo…`);
+  const cam = ui.camera.value ? `/${encodeURIComponent(ui.camera.value)}` : "";
   try {
-    st.photo = await api("GET", `/api/robots/${encodeURIComponent(id)}/photo`);
+    st.photo = await api("GET", `/api/robots/${encodeURIComponent(id)}/photo${cam}`);
   } catch (e) { setStatus(`${id}: ${e.message}`); return; }
   showRobotPhoto();
   await ui.photo.decode().catch(() => {});
@@ -297,12 +312,13 @@ async function finish(jobId, ev) {
   if (state === "completed") ui.progress.value = 100;
   const why = ev.data && ev.data.reason ? `: ${ev.data.reason}` : "";
   setStatus(`job ${jobId}: ${state}${why} — New photo to draw the next job on the robot's view now`, state);
-  loadRobots();
+  loadRobots();  // the cameras it serves may have changed (a table in front of it now)
 }
 
 // The next job of a chain ("go there, then wipe this") is drawn on a photo taken after the last one
 // ended: the robot has moved, and so has what its camera sees.
 ui.fresh.onclick = () => st.robot && selectRobot(st.robot);
+ui.camera.onchange = () => st.robot && selectRobot(st.robot);
 
 ui.cancel.onclick = () => st.job && api("POST", `/api/robots/${encodeURIComponent(st.robot)}/control`,
                                          { command: "cancel", job_id: st.job }).catch((e) => setStatus(e.message));
