@@ -45,7 +45,7 @@ def _arrow(ws, cam, rng):
     if rng.random() < 0.5:
         u = -u
     chord = shapely.LineString([c - 2 * u, c + 2 * u]).intersection(poly)
-    half = 0.35 * chord.length if not chord.is_empty else 0.1
+    half = max(0.10, 0.35 * chord.length if not chord.is_empty else 0.0)  # ≥ 20 cm: one a person draws
     tail, tip = c - half * u, c + half * u
     n = np.array([-u[1], u[0]])
     barb = min(0.06, 0.3 * half)

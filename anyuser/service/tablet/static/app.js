@@ -83,7 +83,8 @@ function setCameras(r) {
 async function selectRobot(id) {
   st.robot = id;
   setStatus(`${id}: taking a photo…`);
-  const cam = ui.camera.value ? `/${encodeURIComponent(ui.camera.value)}` : "";
+  // a robot with one camera: its photo route; with several, the one chosen in the menu
+  const cam = (!ui.camera.hidden && ui.camera.value) ? `/${encodeURIComponent(ui.camera.value)}` : "";
   try {
     st.photo = await api("GET", `/api/robots/${encodeURIComponent(id)}/photo${cam}`);
   } catch (e) { setStatus(`${id}: ${e.message}`); return; }
