@@ -221,6 +221,8 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
     if plane is not None and not plane.active and isinstance(robot, HasWorkPlanes):
         # the robot moves to the job's plane by itself (parks at the table, or leaves it); a
         # cancel meanwhile stops it, and the executor below then ends the job as cancelled
+        if on_event is not None:
+            on_event({"type": "work_plane", "plane": plane.name, "detail": plane.detail})
         try:
             robot.enter_plane(plane.name)
         except JobCancelled:

@@ -5,7 +5,8 @@ the job it runs (no private members).
 
 The executor's events become ``anyuser.event/1`` messages: ``started``, ``segment_started``
 (macro, confidence), ``obstacle``, ``check_under`` (measured clearance, traversable),
-``safety``, ``segment_finished`` (outcome), ``progress`` (percent), and one final
+``safety``, ``work_plane`` (the robot moves to the job's plane first: parks at a table, or
+leaves it), ``segment_finished`` (outcome), ``progress`` (percent), and one final
 ``finished`` (result summary), ``cancelled`` or ``failed`` (reason).
 """
 
@@ -26,7 +27,8 @@ from anyuser.specs import RobotSpec
 from anyuser.wire import parse_job
 
 log = logging.getLogger(__name__)
-_PASS = ("segment_started", "segment_finished", "progress", "obstacle", "safety", "under_obstacle")
+_PASS = ("segment_started", "segment_finished", "progress", "obstacle", "safety", "under_obstacle",
+         "work_plane")
 
 
 class JobHost(Protocol):

@@ -87,6 +87,7 @@ def test_a_chain_floor_to_the_table_then_a_sweeping_arrow_on_the_head_photo(stac
         events = [e["type"] for e in c.events("aidal", ack["job_id"], timeout_s=300)]
         rec = c.wait("aidal", ack["job_id"], timeout_s=300)
         assert events[-1] == "finished" and rec["state"] == "completed", rec
+        assert events.index("work_plane") < events.index("segment_started")  # parked first
         (seg,) = rec["result"]["segments"]
         assert seg["macro"] == "cover_area" and seg["covered_fraction"] >= 0.95
         figures = rec["result"]["metrics"]["robot"]

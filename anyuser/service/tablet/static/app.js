@@ -298,6 +298,7 @@ function watch(jobId, position) {
     const ev = JSON.parse(m.data), d = ev.data || {};
     if (ev.type === "progress") ui.progress.value = d.percent;
     else if (ev.type === "started") setStatus(`job ${jobId}: running`, "running");
+    else if (ev.type === "work_plane") setStatus(`moving to the ${d.plane}${d.detail ? ` (${d.detail})` : ""}…`, "running");
     else if (ev.type === "segment_started") setStatus(`segment ${d.index}: ${d.macro} (${(d.confidence || 0).toFixed(2)})`, "running");
     else if (ev.type === "check_under") setStatus(`check under: ${d.clearance_m == null ? "?" : d.clearance_m.toFixed(2)} m free`, "running");
     else if (["finished", "failed", "cancelled", "interrupted"].includes(ev.type)) finish(jobId, ev);

@@ -111,3 +111,25 @@ def test_a_table_job_with_no_table_in_front_is_refused_with_the_reason(kitchen):
     assert "floor (z = 0.000 m)" in e.value.message
     with pytest.raises(WorkPlaneError, match="no table within"):
         r.enter_plane("table")
+
+
+def test_a_halt_while_parking_stops_the_robot_and_the_job_ends_cancelled(kitchen):
+    r = kitchen
+    r.reset((2.3, 1.3, math.pi / 2))
+    _, head, _ = r.photo("head", may_move=True)
+    ticks = {"n": 0}
+
+    def halt_after_a_while() -> bool:  # the worker's e-stop flag, set half a second in
+        ticks["n"] += 1
+        return ticks["n"] > 30
+
+    r.halt_requested = halt_after_a_while
+    try:
+        ws = r.table_workspace()
+        c, dx = np.asarray(ws.representative_point().coords[0]), np.array([0.1, 0.0])
+        run = run_job(Job(_arrow(head, c - dx, c + dx), camera=head), r,
+                      robot_defaults=DEFAULT_PARAMS, should_stop=r.halt_requested)
+    finally:
+        r.halt_requested = lambda: False
+    assert run.result.status == "cancelled" and r.planes.work is None  # stopped on the way
+    assert r.max_v_cmd <= 0.30 + 1e-9 and r.contacts == []
