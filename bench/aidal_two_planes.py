@@ -56,6 +56,42 @@ def _arrow(ws, cam, rng):
     return sk, math.degrees(math.atan2(u[1], u[0]))
 
 
+def lane_error_deg(path: np.ndarray, arrow_deg: float) -> float | None:
+    """The executed lanes' direction against the arrow's: the path cut into runs whose steps head
+    within 20° of the arrow (either way), a line fitted to each run over 5 cm (its principal
+    axis), their angles to the arrow averaged by run length."""
+    legs = np.diff(path, axis=0)
+    step = np.hypot(*legs.T)
+    heads = np.degrees(np.arctan2(legs[:, 1], legs[:, 0]))
+    ok = (step > 1e-4) & (np.abs((heads - arrow_deg + 90) % 180 - 90) <= 20)
+    runs, cur = [], []
+    for i, good in enumerate(ok):
+        if good:
+            cur.append(i)
+        elif cur:
+            runs.append(cur)
+            cur = []
+    if cur:
+        runs.append(cur)
+    errs, weights = [], []
+    for run in runs:
+        pts = path[run[0]:run[-1] + 2]
+        length = float(np.hypot(*(pts[-1] - pts[0])))
+        if length < 0.05:
+            continue
+        c = pts - pts.mean(axis=0)
+        axis = np.linalg.svd(c, full_matrices=False)[2][0]
+        ang = math.degrees(math.atan2(axis[1], axis[0]))
+        errs.append(abs((ang - arrow_deg + 90) % 180 - 90))
+        weights.append(length)
+    return round(float(np.average(errs, weights=weights)), 2) if errs else None
+
+
+def o_sweep(run) -> float:
+    """The heading the robot read from the drawn arrow (the band segment's ``sweep_deg``)."""
+    return float(next(s.sweep_deg for s in run.plan.segmentation.segments if s.sweep_deg is not None))
+
+
 def trial(category: str, seed: int) -> dict:
     from anyuser_robot_realman_aidal import DEFAULT_PARAMS
     from anyuser_robot_realman_aidal import parking as pk
@@ -129,14 +165,8 @@ def trial(category: str, seed: int) -> dict:
         o = segs[0]
         out["coverage"] = round(float(o.covered_fraction or 0.0), 4)
         a, b = o.trajectory_range
-        legs = np.diff(run.result.trajectory[a:b, :2], axis=0)
-        moved = np.hypot(*legs.T) > 5e-3  # the 2 cm steps, not the settling between them
-        heads = np.degrees(np.arctan2(legs[moved, 1], legs[moved, 0]))
-        lane = np.abs((heads - arrow_deg + 90) % 180 - 90)  # along the drawn arrow, either way
-        w = np.hypot(*legs[moved].T)
-        along = lane <= 10
-        out["lane_dir_error_deg"] = (round(float(np.average(lane[along], weights=w[along])), 2)
-                                     if along.any() else None)
+        out["lane_dir_error_deg"] = lane_error_deg(run.result.trajectory[a:b, :2], arrow_deg)
+        out["sweep_deg_error"] = round(abs((o_sweep(run) - arrow_deg + 180) % 360 - 180), 2)
         out["detail"] = o.detail
     out.update(run.robot_metrics)
     out["table_contacts"] = sorted(set(r.planes.work.contacts)) if r.planes.work is not None else None

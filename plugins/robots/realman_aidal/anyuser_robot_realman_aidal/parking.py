@@ -92,6 +92,14 @@ def park_pose(table: Any, pose: tuple[float, float, float], room: Any,
     """Where to park at ``table`` from ``pose``: at its edge nearest the base, squared to it, the
     front :data:`TABLE_GAP_M` away, slid along the edge so the right arm's reach lies over the
     top (and clear of anything beside the table). A string: why there is no such pose."""
+    plans = park_plans(table, pose, room, blocking)
+    return plans[0] if isinstance(plans, list) else plans
+
+
+def park_plans(table: Any, pose: tuple[float, float, float], room: Any,
+               blocking: list[tuple[str, Any]]) -> list[ParkPlan] | str:
+    """Every park pose at ``table`` as :func:`park_pose` makes them, best first: the edges the
+    base is outside of, nearest first, each at its slides (none first). A string: why none."""
     fp = table.footprint
     ring = np.asarray(fp.exterior.coords)[:-1]
     c = np.asarray(fp.centroid.coords[0])
@@ -109,6 +117,7 @@ def park_pose(table: Any, pose: tuple[float, float, float], room: Any,
     if not edges:
         return f"the base stands over {table.name}: no edge to park at"
     reasons: list[str] = []
+    plans: list[ParkPlan] = []
     for _, a, b, e, n in sorted(edges, key=lambda t: t[0]):
         L = float(np.linalg.norm(b - a))
         yaw = math.atan2(-n[1], -n[0])
@@ -124,10 +133,13 @@ def park_pose(table: Any, pose: tuple[float, float, float], room: Any,
             why = _blocked(body, room, blocking, table.name)
             if why is None:
                 st = q + STAGING_M * n
-                return ParkPlan(table, (float(q[0]), float(q[1]), yaw), (float(st[0]), float(st[1]), yaw),
+                plan = ParkPlan(table, (float(q[0]), float(q[1]), yaw), (float(st[0]), float(st[1]), yaw),
                                 (tuple(map(float, a)), tuple(map(float, b))))
-            reasons.append(why)
-    return f"no room to park at {table.name}: {reasons[0]}"
+                if all(math.dist(plan.pose[:2], p.pose[:2]) > 0.02 for p in plans):
+                    plans.append(plan)
+            else:
+                reasons.append(why)
+    return plans or f"no room to park at {table.name}: {reasons[0]}"
 
 
 def _blocked(shape: Any, room: Any, blocking: list[tuple[str, Any]], table: str) -> str | None:

@@ -195,9 +195,10 @@ class AidalPlanes:
         if self._prepared is not None and self._prepared[0] is v:
             return self._prepared[1]
         r = self.r
-        plan = pk.park_pose(v.table, v.at, r.room, r.blocking)
-        if isinstance(plan, str):
-            raise WorkPlaneError(f"cannot park at {v.table.name}: {plan}")
+        plans = pk.park_plans(v.table, v.at, r.room, r.blocking)
+        if isinstance(plans, str):
+            raise WorkPlaneError(f"cannot park at {v.table.name}: {plans}")
+        plan = self._drivable(plans, v)
         if not 0.0 <= lift_for_top(v.top_z_m) <= LIFT_TRAVEL_M:
             raise WorkPlaneError(f"{v.table.name}'s top at {v.top_z_m:.3f} m is beyond the lift's range")
         work = self._work_at(v, plan.pose)
@@ -207,6 +208,22 @@ class AidalPlanes:
         prep = Prepared(plan, work, start, q_table, _raised(q_table, work, start, above), above)
         self._prepared = (v, prep)
         return prep
+
+    def _drivable(self, plans: list[pk.ParkPlan], v: TableView) -> pk.ParkPlan:
+        """The first park plan the base can drive to from where it stands, arms carried (above
+        the top by the most they may need: the tallest object + 6 cm)."""
+        top = v.top_z_m + carry_above_m(self._clutter_of(v.table))
+        first: WorkPlaneError | None = None
+        for plan in plans:
+            try:
+                self._route(v.at, plan.staging, top, v.table.name)
+                self._route(plan.staging, plan.pose, top, v.table.name, straight=True)
+            except WorkPlaneError as exc:
+                first = first or exc
+                continue
+            return plan
+        assert first is not None
+        raise first
 
     def _work_at(self, v: TableView, pose: tuple[float, float, float]) -> Any:
         """The arm work at this table with the base at ``pose``."""
@@ -379,47 +396,63 @@ class AidalPlanes:
 
     def _drive_carrying(self, goal: tuple[float, float, float], v: TableView | None, above: float,
                         straight: bool = False) -> None:
-        """The base to ``goal`` with the arms carried: turn toward it (or away, backing up), drive,
-        turn to its heading. Each motion's swept base and arms are checked first."""
-        r = self.r
-        x, y, yaw = r.base_pose()
-        gx, gy, gyaw = goal
-        d = math.hypot(gx - x, gy - y)
+        """The base to ``goal`` with the arms carried, along :meth:`_route` from where it is (each
+        motion checked again before it starts)."""
         name = v.table.name if v is not None else "the table"
         top = (v.top_z_m if v is not None else 0.0) + above  # the carried pads' height
+        for kind, val in self._route(self.r.base_pose(), goal, top, name, straight):
+            if kind == "turn":
+                self._turn(val, top, name)
+            else:
+                self._go(val, top, name, under=name if kind == "go_under" else None)
+
+    def _route(self, start: tuple[float, float, float], goal: tuple[float, float, float], top: float,
+               name: str, straight: bool = False) -> list[tuple[str, float]]:
+        """The motions from ``start`` to ``goal`` with the arms carried (pads at ``top``): turn
+        toward it (or away, backing to it: whichever needs the smaller turn, the other if that
+        one is refused; a way under :data:`SHORT_M` may be driven along the heading), drive, turn
+        to its heading; ``straight``: along the heading only (in or out of the park pose, the
+        base under the top's edge). Every motion's swept base and arms checked.
+
+        Raises:
+            WorkPlaneError: No way there, and what is in it.
+        """
+        x, y, yaw = start
+        gx, gy, gyaw = goal
+        d = math.hypot(gx - x, gy - y)
+        steps: list[tuple[str, float]] = []
         if d > 0.01:
             bearing = math.atan2(gy - y, gx - x)
-            if straight:  # straight in (or out): along the current heading
+            if straight:
                 # the base is low enough to pass under the top: only the legs, at its corners, are
                 # in the way, and a squared approach stays TABLE_GAP_M off the edge
                 along = (gx - x) * math.cos(yaw) + (gy - y) * math.sin(yaw)
-                self._go(along, top, name, under=name)
+                self._check_go((x, y, yaw), along, top, name, under=name)
+                steps.append(("go_under", along))
+                x, y = x + along * math.cos(yaw), y + along * math.sin(yaw)
             else:
-                # facing the goal or backing to it, the one that needs the smaller turn first; the
-                # other if that turn or drive is refused before anything moved
                 ways = sorted(((bearing, d), (bearing + math.pi, -d)),
                               key=lambda w: abs(math.remainder(w[0] - yaw, math.tau)))
                 if d < SHORT_M:  # last: no turn, the goal's share along the heading (off by the rest)
                     ways.append((yaw, d * math.cos(bearing - yaw)))
                 for i, (face, dist) in enumerate(ways):
                     try:
-                        self._check_turn(face, top, name)
-                        self._check_go(self._after_turn(face), dist, top, name)
+                        self._check_turn((x, y, yaw), face, top, name)
+                        self._check_go((x, y, face), dist, top, name)
                     except WorkPlaneError:
                         if i == len(ways) - 1:
                             raise
                         continue
-                    self._turn(face, top, name)
-                    self._go(dist, top, name)
+                    steps += [("turn", face), ("go", dist)]
+                    yaw = face
+                    x, y = x + dist * math.cos(face), y + dist * math.sin(face)
                     break
-        self._turn(gyaw, top, name)
+        self._check_turn((x, y, yaw), gyaw, top, name)
+        steps.append(("turn", gyaw))
+        return steps
 
-    def _after_turn(self, face: float) -> tuple[float, float, float]:
-        x, y, _ = self.r.base_pose()
-        return (x, y, face)
-
-    def _check_turn(self, yaw_goal: float, top: float, name: str) -> float:
-        x, y, yaw = self.r.base_pose()
+    def _check_turn(self, pose: tuple[float, float, float], yaw_goal: float, top: float, name: str) -> float:
+        x, y, yaw = pose
         dth = math.remainder(yaw_goal - yaw, math.tau)
         k = max(1, math.ceil(abs(dth) / math.radians(10)))
         self._check([self._carry_shape(x, y, yaw + dth * i / k) for i in range(k + 1)], top, name)
@@ -434,7 +467,7 @@ class AidalPlanes:
 
     def _turn(self, yaw_goal: float, top: float, name: str) -> None:
         r = self.r
-        dth = self._check_turn(yaw_goal, top, name)
+        dth = self._check_turn(r.base_pose(), yaw_goal, top, name)
         if abs(dth) < 1e-3:
             return
         ticks = max(1, math.ceil(abs(dth) / (r.limits.w_max_rps * r.control_dt_s) - 1e-9))
