@@ -58,12 +58,13 @@ def _arrow(ws, cam, rng):
 
 def lane_error_deg(path: np.ndarray, arrow_deg: float) -> float | None:
     """The executed lanes' direction against the arrow's: the path cut into runs whose steps head
-    within 20° of the arrow (either way), a line fitted to each run over 5 cm (its principal
-    axis), their angles to the arrow averaged by run length."""
+    within 10° of the arrow (either way: the lanes; not the contour passes around keep-outs, nor
+    the connections between lanes), a line fitted to each run over 5 cm (its principal axis),
+    their angles to the arrow averaged by run length."""
     legs = np.diff(path, axis=0)
     step = np.hypot(*legs.T)
     heads = np.degrees(np.arctan2(legs[:, 1], legs[:, 0]))
-    ok = (step > 1e-4) & (np.abs((heads - arrow_deg + 90) % 180 - 90) <= 20)
+    ok = (step > 1e-4) & (np.abs((heads - arrow_deg + 90) % 180 - 90) <= 10)
     runs, cur = [], []
     for i, good in enumerate(ok):
         if good:
@@ -165,7 +166,12 @@ def trial(category: str, seed: int) -> dict:
         o = segs[0]
         out["coverage"] = round(float(o.covered_fraction or 0.0), 4)
         a, b = o.trajectory_range
-        out["lane_dir_error_deg"] = lane_error_deg(run.result.trajectory[a:b, :2], arrow_deg)
+        path = run.result.trajectory[a:b, :2]
+        out["lane_dir_error_deg"] = lane_error_deg(path, arrow_deg)
+        legs = np.diff(path, axis=0)
+        w = np.hypot(*legs.T)
+        off = np.abs((np.degrees(np.arctan2(legs[:, 1], legs[:, 0])) - arrow_deg + 90) % 180 - 90)
+        out["along_share"] = round(float(w[off <= 5].sum() / max(w.sum(), 1e-9)), 3)  # of the path
         out["sweep_deg_error"] = round(abs((o_sweep(run) - arrow_deg + 180) % 360 - 180), 2)
         out["detail"] = o.detail
     out.update(run.robot_metrics)
@@ -199,7 +205,8 @@ def main() -> None:
             return np.array([r[k] for r in done if r.get(k) is not None], float)
 
         for k, how in [("park_error_m", "max"), ("park_yaw_error_deg", "max"), ("edge_gap_m", "range"),
-                       ("coverage", "min"), ("lane_dir_error_deg", "max"), ("min_arm_clearance_m", "min"),
+                       ("coverage", "min"), ("lane_dir_error_deg", "max"), ("sweep_deg_error", "max"),
+                       ("along_share", "min"), ("min_arm_clearance_m", "min"),
                        ("min_clutter_clearance_m", "min"), ("max_tracking_error_m", "max"),
                        ("wall_s", "mean")]:
             v = col(k)
