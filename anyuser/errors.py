@@ -102,7 +102,8 @@ class ExecutionError(AnyuserError):
 
 class WorkPlaneError(ExecutionError):
     """A job's work plane is not one the robot can work on now (no table in front of it, a table
-    it cannot park at): the reason names why, and nothing of the job ran."""
+    it cannot park at, something in the way there): the reason names why. None of the job's
+    segments ran; the robot may have moved on its way to the plane and stopped where it says."""
 
     code = "plane_unreachable"
 

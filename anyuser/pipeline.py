@@ -225,8 +225,8 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
             on_event({"type": "work_plane", "plane": plane.name, "detail": plane.detail})
         try:
             robot.enter_plane(plane.name)
-        except JobCancelled:
-            pass
+        except JobCancelled:  # stopped on the way: the executor ends the job as cancelled at once
+            should_stop = _always
     # execution decides again, with perception on, through the same task policy: the photo and
     # the words are not read again
     # the words' constraint as the policy grounded it ("avoid the rug"): keep-outs like drawn ones
@@ -238,6 +238,10 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
     result = ex.run(p.segmentation, job.overrides)
     robot_metrics = robot.job_metrics() if isinstance(robot, HasJobMetrics) else {}
     return JobRun(p, result, params, robot_metrics)
+
+
+def _always() -> bool:
+    return True
 
 
 def result_message(job_id: str, run: JobRun) -> Any:

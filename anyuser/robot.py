@@ -244,12 +244,15 @@ class HasWorkPlanes(Protocol):
         """Make ``name`` the active plane (park at the table, or leave it for the floor).
 
         Raises:
-            WorkPlaneError: ``plane_unreachable`` with the reason (nothing else moved).
+            WorkPlaneError: ``plane_unreachable`` with the reason; the robot stops where that
+                happened (on its way, or before it moved when the way is refused up front).
+            JobCancelled: A halt request stopped it on the way.
         """
         ...
 
     def photo(self, camera: str, *, may_move: bool = False) -> tuple[bytes, CameraModel, Any]:
         """A fresh photo from a named camera: PNG, its camera model (grounded on the plane it
         looks at), depth (H×W metres, or None). With ``may_move`` (the robot is idle) the robot
-        may move its head and lift, never its base, to take it (look down at a table)."""
+        may move its head, lift and arms, never its base, to take it (raise itself to look down at
+        a table, the arms lifted out of the way)."""
         ...

@@ -78,7 +78,8 @@ class Submissions:
         w = self.w
         job = parse_job(payload, catalog=w.catalog, robot_names=(w.id, w.config.robot))
         # a robot with several work planes serves photos from its other cameras too (which ones
-        # changes as it moves: the photo id below is the check that this one was served)
+        # changes as it moves; checked here without the robot, off its thread): the photo id
+        # below must be one it served
         served = w.spec.cameras if isinstance(w.robot, HasWorkPlanes) else w.spec.cameras[:1]
         if job.snapshot is not None and job.snapshot[0] not in served:
             raise ValidationError(f"robot {w.id!r} serves no camera {job.snapshot[0]!r} "

@@ -129,9 +129,6 @@ class PadStream:
     def set_q(self, q: dict[str, float]) -> None:
         set_joints(self.robot, q)
 
-    def head_xyz(self) -> np.ndarray:
-        return np.asarray(self.robot.get_T_world_frame(f"{self.side}_mop_head"), float)[:3, 3]
-
     def step(self, xyz_base: np.ndarray, lift_m: float, iterations: int = 2) -> dict[str, float]:
         self.robot.set_joint("lift", float(lift_m))
         self.task.T_world_frame = head_pose(*xyz_base)

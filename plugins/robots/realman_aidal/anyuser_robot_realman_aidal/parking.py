@@ -2,10 +2,10 @@
 the base, measure its height, plan the park pose at its nearest edge, carry the arms over it,
 drive there and put the right pad down (and the reverse).
 
-The geometry is pure (:func:`find_table`, :func:`park_pose`: shapely, no SAPIEN), so it is
-tested on its own; :class:`Parking` runs it on the robot. The table's outline and what stands
-on it come from the simulated scene, as the floor translator's own collision refusals do; its
-height is measured from the head depth camera.
+The geometry is pure (:func:`find_table`, :func:`park_plans`: shapely, no SAPIEN), so it is
+tested on its own; :class:`~anyuser_robot_realman_aidal.planes.AidalPlanes` runs it on the
+robot. The table's outline and what stands on it come from the simulated scene, as the floor
+translator's own collision refusals do; its height is measured from the head depth camera.
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ import shapely
 from shapely import affinity
 from shapely.ops import nearest_points
 
-from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE
+from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE
+from anyuser_robot_realman_aidal.wholebody import MOP_X_M, MOP_Y_M
 
 TABLE_KINDS = ("table", "desk")
 TABLE_RANGE_M = 1.2  # a table whose edge is this close to the base's front is "in front"
@@ -31,6 +32,7 @@ REACH_HALF_M = 0.30  # ...and about this wide each side along the edge
 # where the arms are while carried or moving between floor and table (base frame x from, x to,
 # half width): the elbows reach out to ±0.46 m and back over the column
 ARMS_BOX = (-0.25, 0.66, 0.48)
+MOP_HALF_M = MOP_PAD_SIZE[0] / 2  # a pad's half length along the heading
 CARRY_ABOVE_TOP_M = 0.12  # the pad this far above the top while the base moves at the table
 
 
@@ -62,6 +64,27 @@ def arms_box(x: float, y: float, yaw: float) -> Any:
     x0, x1, h = ARMS_BOX
     box = shapely.box(x0, -h, x1, h)
     return affinity.translate(affinity.rotate(box, yaw, origin=(0, 0), use_radians=True), x, y)
+
+
+def pads_box(x: float, y: float, yaw: float, margin_m: float = 0.02) -> Any:
+    """Where the two pads are on the floor in the mop posture."""
+    x0, x1 = MOP_X_M - MOP_HALF_M - margin_m, MOP_X_M + MOP_HALF_M + margin_m
+    h = MOP_Y_M + MOP_PAD_SIZE[1] / 2 + margin_m
+    box = shapely.box(x0, -h, x1, h)
+    return affinity.translate(affinity.rotate(box, yaw, origin=(0, 0), use_radians=True), x, y)
+
+
+def table_legs(table: Any, leg_m: float = 0.025) -> list[Any]:
+    """The legs of a top on legs as the household scene builds them: a square post of half
+    side ``leg_m`` at each corner, ``leg_m`` in from both sides."""
+    w, d = table.size_xy
+    c, s = math.cos(table.yaw_rad), math.sin(table.yaw_rad)
+    out = []
+    for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+        dx, dy = sx * (w / 2 - leg_m), sy * (d / 2 - leg_m)
+        fx, fy = table.center_xy[0] + dx * c - dy * s, table.center_xy[1] + dx * s + dy * c
+        out.append(shapely.box(fx - leg_m, fy - leg_m, fx + leg_m, fy + leg_m))
+    return out
 
 
 def find_table(scene: Any, pose: tuple[float, float, float]) -> Any | None:

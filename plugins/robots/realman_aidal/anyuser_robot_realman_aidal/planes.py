@@ -10,14 +10,18 @@ above the top, the base drives to the park pose at the table's nearest edge (squ
 straight in for the last :data:`.parking.STAGING_M`), and the right pad goes down; then the arm
 work is :class:`~anyuser_robot_realman_aidal.tablework.TableWork`'s. A floor job after it backs
 away and puts both pads back on the floor. Every motion here is capped (arm joints and lift at
-80 % of their limits, the base at the floor translator's caps), checked before it starts, and
-stopped by a contact or a halt request.
+80 % of their limits, the base at the floor translator's caps) and stopped by a contact or a
+halt request; every base motion's swept shape is checked before it starts, and the arms' room
+(walls and furniture within their reach) before they move between the floor and a table. A
+refusal or a stop on the way leaves the robot where it stopped, with the arms' posture known
+(``carrying``): a floor job then lowers them first.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import time
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -27,7 +31,14 @@ from anyuser.errors import JobCancelled, WorkPlaneError
 from anyuser.robot import WorkPlane
 from anyuser_robot_realman_aidal import parking as pk
 from anyuser_robot_realman_aidal.urdf_gen import LIFT_TRAVEL_M, LIFT_VEL_MPS
-from anyuser_robot_realman_aidal.wholebody import ARM_JOINTS, ARM_VEL_RAD_S, MOP_X_M, WholeBody, head_pose
+from anyuser_robot_realman_aidal.wholebody import (
+    ARM_JOINTS,
+    ARM_VEL_RAD_S,
+    MOP_X_M,
+    MOP_Z_M,
+    WholeBody,
+    head_pose,
+)
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +48,7 @@ CAP_SHARE = 0.8  # arm and lift moves here run at this share of the joints' velo
 LEAVE_CLEAR_M = 0.18  # leaving a table: the raised pad's way down stays this far off its edge
 LOW_M = 0.25  # furniture lower than this is below the arms but for the pads at the floor
 MAX_RESIDUAL_RAD = 0.10  # after a pad move, the goal posture's joints are taken if this close
+ARRIVE_TOL_M = 0.05  # a pad move ending farther than this from its goal is stopped there (IK lost)
 PAD_SPEED_MPS = 0.25  # the pads' speed while the arms move between the floor and a table
 _JOINTS = (*ARM_JOINTS["r"], *ARM_JOINTS["l"], "lift")
 
@@ -55,8 +67,6 @@ class Prepared(NamedTuple):
 
     plan: pk.ParkPlan
     work: Any
-    start: tuple[float, float]
-    q_table: dict[str, float]
     q_carry: dict[str, float]
     above: float
 
@@ -94,7 +104,7 @@ class AidalPlanes:
         at = tuple(round(v, 3) for v in self.r.base_pose())
         if self._view is not None and self._view.at == at:
             return self._view
-        if self.work is not None and self.plan is not None:
+        if self.work is not None:  # parked: the table it works at
             return self._view
         table = pk.find_table(self.r.scene, at)
         if table is None:
@@ -141,7 +151,7 @@ class AidalPlanes:
                 # look down at the table from the height the arms will work at (when they can)
                 try:
                     q = self._prepare(v).q_carry
-                    self._arms_room("raise the arms", but=v.table.name)
+                    self._arms_room("raise the arms", but=v.table.name, table=v.table)
                 except WorkPlaneError as exc:
                     log.info("photo from where the head is: %s", exc)
                 else:
@@ -149,7 +159,8 @@ class AidalPlanes:
                         self._move_pads_to(q)
                     except WorkPlaneError as exc:  # stopped on the way: the photo from there
                         log.warning("raising the arms for the photo stopped: %s", exc)
-                    self.carrying = self._arms_now()
+                    finally:  # an e-stop too: the arms are up (part way), not on the floor
+                        self.carrying = self._arms_now()
             self._tilt(self._tilt_at(v))
         else:
             self._tilt(HEAD_FLOOR_TILT_RAD)
@@ -205,7 +216,7 @@ class AidalPlanes:
         start = work.start_point()
         q_table = work.arm_q(start)
         above = carry_above_m(work.table.clutter)
-        prep = Prepared(plan, work, start, q_table, _raised(q_table, work, start, above), above)
+        prep = Prepared(plan, work, _raised(q_table, work, start, above), above)
         self._prepared = (v, prep)
         return prep
 
@@ -251,18 +262,21 @@ class AidalPlanes:
             raise WorkPlaneError(f"cannot work on a table: {why}")
         p = self._prepare(v)
         log.info("parking at %s (top %.3f m): pose %s", v.table.name, v.top_z_m, np.round(p.plan.pose, 3))
-        if self.carrying is None:
-            self._arms_room("raise the arms", but=v.table.name)
+        self._arms_room("raise the arms", but=v.table.name, table=v.table)
+        try:
+            # this table's carry posture, whatever the arms hold now (the floor's, a photo's raise)
             self._move_pads_to(p.q_carry)
-        self.carrying = self._arms_now()
-        self._drive_carrying(p.plan.staging, v, p.above)
-        self._drive_carrying(p.plan.pose, v, p.above, straight=True)
-        # the arm work where the base did stop (within the drive's tracking of the plan)
-        work = self._work_at(v, r.base_pose())
-        start = work.start_point()
-        q_table = work.arm_q(start)
-        self._move_pads_to(_raised(q_table, work, start, p.above))
-        self._move_pads_to(q_table, allow={*work.table.top_names})
+            self.carrying = self._arms_now()
+            self._drive_carrying(p.plan.staging, v, p.above)
+            self._drive_carrying(p.plan.pose, v, p.above, straight=True)
+            # the arm work where the base did stop (within the drive's tracking of the plan)
+            work = self._work_at(v, r.base_pose())
+            start = work.start_point()
+            q_table = work.arm_q(start)
+            self._move_pads_to(_raised(q_table, work, start, p.above))
+            self._move_pads_to(q_table, allow={*work.table.top_names})
+        finally:
+            self.carrying = self._arms_now()  # stopped on the way: where the arms are is known
         work.begin(start, {**q_table, **self._arms_now()})  # from where the arms are
         self.work, self.plan, self.carrying = work, p.plan, None
         self._prepared = None
@@ -275,7 +289,11 @@ class AidalPlanes:
             pad = np.asarray(work.planar.cmd_xy, float)
             above = carry_above_m(work.table.clutter)
             q_up = _raised(q, work, pad, above)
-            self._move_pads_to(q_up, allow={*work.table.top_names})
+            try:
+                self._move_pads_to(q_up, allow={*work.table.top_names})
+            except BaseException:  # still parked: the table work goes on from where the arms are
+                work.begin(pad, {**work.q(), **self._arms_now()})
+                raise
             self.carrying = self._arms_now()
             self.work = None
             # back away until the raised pad is clear of the edge by more than its way down to the
@@ -288,12 +306,39 @@ class AidalPlanes:
             self._drive_carrying(back, v, above, straight=True)
             self.plan = None
         if self.carrying is not None:
+            self._back_off_table()  # arms up at a table it did not park at (a photo's, a failed park)
             x, y, yaw = r.base_pose()
             if (why := r._refusal(r.footprint(x, y, yaw))) is not None:
                 raise WorkPlaneError(f"cannot put the pads on the floor here: {why}")
             self._arms_room("lower the arms")
-            self._move_pads_to({**r.posture.q, **{n: r.posture.q[n] for n in _JOINTS}})
-            self.carrying = None
+            try:
+                self._move_pads_to(dict(r.posture.q))
+            finally:
+                self.carrying = None if self._pads_down() else self._arms_now()
+
+    def _back_off_table(self) -> None:
+        """With the arms up but not parked: back away from the table in front until the pads'
+        way down to the floor clears its edge by :data:`LEAVE_CLEAR_M`."""
+        r = self.r
+        x, y, yaw = r.base_pose()
+        table = pk.find_table(r.scene, (x, y, yaw))
+        if table is None:
+            return
+        h = np.array([math.cos(yaw), math.sin(yaw)])
+        ahead = pk.arms_box(x, y, yaw).intersection(table.footprint)
+        if ahead.is_empty:
+            return
+        near = min(float((np.asarray(p) - [x, y]) @ h) for p in np.asarray(ahead.exterior.coords))
+        b = MOP_X_M + pk.MOP_HALF_M + LEAVE_CLEAR_M - near
+        if b > 0:
+            top = float(self._pad_heights().min())
+            self._drive_carrying((x - b * h[0], y - b * h[1], yaw), None, top, straight=True, table=table)
+
+    def _pad_heights(self) -> np.ndarray:
+        return np.array([p[2] for p in self.r.mop_heads_world().values()])
+
+    def _pads_down(self) -> bool:
+        return bool(np.all(np.abs(self._pad_heights() - MOP_Z_M) < 0.02))
 
     # -- motions ---------------------------------------------------------------------
     def _clutter_of(self, table: Any) -> tuple[Any, ...]:
@@ -303,11 +348,14 @@ class AidalPlanes:
         q = self.r.joint_positions()
         return {n: q[n] for n in _JOINTS}
 
-    def _arms_room(self, what: str, but: str | None = None) -> None:
+    def _arms_room(self, what: str, but: str | None = None, table: Any = None) -> None:
         """Refuse (WorkPlaneError) to move the arms between the floor and a table where their
-        reach (:data:`.parking.ARMS_BOX` at every height) leaves the room or meets furniture."""
+        reach (:data:`.parking.ARMS_BOX` at every height) leaves the room or meets furniture
+        (``but`` the table they go over; the floor pads must not be under its top, though)."""
         r = self.r
         arms = pk.arms_box(*r.base_pose())
+        if table is not None and pk.pads_box(*r.base_pose()).intersects(table.footprint):
+            raise WorkPlaneError(f"too close to {table.name} to raise the arms: the pads are under its top")
         if not r.room.contains(arms):
             raise WorkPlaneError(f"no room to {what} here: a wall is within the arms' reach")
         # near the floor the arms are only the pads and their sticks, inside the floor footprint
@@ -337,7 +385,9 @@ class AidalPlanes:
         caps = ARM_VEL_RAD_S * CAP_SHARE * dt
         expected = {"ground", *(allow or set())}
         q_prev = {k: q0[k] for k in _JOINTS}
+        t0 = time.monotonic()
         for k in range(1, n + 1):
+            _pace(r, t0, k - 1)
             if r.halt_requested is not None and r.halt_requested():
                 r.set_joint_targets(self._arms_now())
                 raise JobCancelled("halted while moving the arms")
@@ -356,6 +406,12 @@ class AidalPlanes:
             if hit := r.contacts_now(expected):
                 r.set_joint_targets(self._arms_now())
                 raise WorkPlaneError(f"the arms touched {hit[0]} while moving")
+        reached = {s: wb.fk({**q_prev, "base_x": 0.0, "base_y": 0.0, "base_yaw": 0.0}, f"{s}_mop_head")[:3, 3]
+                   for s in ends}
+        off = max(float(np.linalg.norm(reached[s] - ends[s])) for s in ends)
+        if off > ARRIVE_TOL_M:
+            r.set_joint_targets(self._arms_now())
+            raise WorkPlaneError(f"the arms did not reach their posture ({off * 100:.0f} cm off): stopped")
         residual = max(abs(target[j] - q_prev[j]) for j in _JOINTS)
         log.debug("pads moved in %d ticks (%s → %s); joint residual to the goal posture %.3f rad", n,
                   {s: np.round(v, 3).tolist() for s, v in starts.items()},
@@ -378,7 +434,9 @@ class AidalPlanes:
         n = max(1, math.ceil(float(np.max(np.abs(dq) / caps)) / dt))
         vel = dq / (n * dt)
         expected = {"ground", *(allow or set())}
+        t0 = time.monotonic()
         for k in range(1, n + 1):
+            _pace(r, t0, k - 1)
             if r.halt_requested is not None and r.halt_requested():
                 r.set_joint_targets(self._arms_now())
                 raise JobCancelled("halted while moving the arms")
@@ -395,10 +453,12 @@ class AidalPlanes:
         r.world.step(r.substeps * 6)
 
     def _drive_carrying(self, goal: tuple[float, float, float], v: TableView | None, above: float,
-                        straight: bool = False) -> None:
-        """The base to ``goal`` with the arms carried, along :meth:`_route` from where it is (each
-        motion checked again before it starts)."""
-        name = v.table.name if v is not None else "the table"
+                        straight: bool = False, table: Any = None) -> None:
+        """The base to ``goal`` with the arms carried (the pads ``above`` the table's top; with no
+        view, ``above`` is their height), along :meth:`_route` from where it is (each motion
+        checked again before it starts)."""
+        table = v.table if v is not None else table
+        name = table.name if table is not None else "the table"
         top = (v.top_z_m if v is not None else 0.0) + above  # the carried pads' height
         for kind, val in self._route(self.r.base_pose(), goal, top, name, straight):
             if kind == "turn":
@@ -499,6 +559,10 @@ class AidalPlanes:
         for fname, fp in r.blocking:
             if (base.intersects(fp) and fname != under) or (fname in tall and arms.intersects(fp)):
                 raise WorkPlaneError(f"cannot reach {name}: {fname} is in the way")
+        t = next((f for f in r.scene.furniture if f.name == under), None)
+        if t is not None:  # under the top's edge: only its legs are in the base's way
+            if any(base.intersects(leg) for leg in pk.table_legs(t)):
+                raise WorkPlaneError(f"cannot reach {name}: a leg of {under} is in the way")
 
     def _result(self, why: str | None, name: str) -> None:
         if why is None:
@@ -506,6 +570,12 @@ class AidalPlanes:
         if why.startswith("halted"):
             raise JobCancelled(why)
         raise WorkPlaneError(f"stopped on the way to {name}: {why}")
+
+
+def _pace(r: Any, t0: float, k: int) -> None:
+    """Wall ≥ ``time_scale`` × the k control periods simulated so far (a served robot's pace)."""
+    if r.time_scale > 0:
+        time.sleep(max(0.0, t0 + k * r.control_dt_s * r.time_scale - time.monotonic()))
 
 
 def carry_above_m(clutter: tuple[Any, ...]) -> float:

@@ -126,8 +126,8 @@ class TableWork:
         time_scale: Wall pacing (see :class:`anyuser.sim.planar.PlanarToolLimits`).
         halt_requested: Polled every tick (the robot's own attribute, read through a lambda).
 
-    Build it with :meth:`at_rest` (teleport: a stand-alone cell) or :meth:`from_posture` (the
-    arms are already where the parking left them).
+    It takes over the arms with :meth:`begin` (after the caller put them there: the cell
+    teleports them, the two-plane robot lowers the pad onto the table).
     """
 
     def __init__(self, world: Any, art: Any, table: ParkedTable, *, limits: TableLimits | None = None,
@@ -346,6 +346,8 @@ class TableWork:
         return self.planar.obstacle_ahead(d_m)
 
     def clearance_under(self, region: Any = None) -> float | None:
+        """Free height under the object just ahead of the pad (``region`` is not used: the pad
+        senses ahead of itself)."""
         return self.planar.clearance_under()
 
     def under_obstacle_maneuver(self) -> ManeuverResult:

@@ -133,3 +133,16 @@ def test_a_halt_while_parking_stops_the_robot_and_the_job_ends_cancelled(kitchen
         r.halt_requested = lambda: False
     assert run.result.status == "cancelled" and r.planes.work is None  # stopped on the way
     assert r.max_v_cmd <= 0.30 + 1e-9 and r.contacts == []
+
+
+def test_arms_raised_for_a_photo_come_down_before_a_floor_job(kitchen):
+    r = kitchen
+    r.reset((2.3, 1.3, math.pi / 2))
+    r.photo("head", may_move=True)
+    assert r.planes.carrying is not None and r.planes.work is None
+    assert not {w.name: w.active for w in r.work_planes()}["floor"]  # a floor job moves first
+    y0 = r.base_pose()[1]
+    r.enter_plane("floor")
+    assert r.planes.carrying is None and {w.name: w.active for w in r.work_planes()}["floor"]
+    assert all(abs(p[2] - 0.003) < 0.01 for p in r.mop_heads_world().values())
+    assert r.base_pose()[1] <= y0 + 1e-3 and r.contacts == []  # backed off (or stayed), no contact
