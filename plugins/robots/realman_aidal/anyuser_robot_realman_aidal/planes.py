@@ -48,7 +48,8 @@ CAP_SHARE = 0.8  # arm and lift moves here run at this share of the joints' velo
 LEAVE_CLEAR_M = 0.18  # leaving a table: the raised pad's way down stays this far off its edge
 LOW_M = 0.25  # furniture lower than this is below the arms but for the pads at the floor
 MAX_RESIDUAL_RAD = 0.10  # after a pad move, the goal posture's joints are taken if this close
-ARRIVE_TOL_M = 0.05  # a pad move ending farther than this from its goal is stopped there (IK lost)
+SETTLE_TICKS = 120  # at most 2 s more on a pad move's end, for joints the caps held back
+ARRIVE_TOL_M = 0.08  # a pad move ending farther than this from its goal is stopped there (IK lost)
 PAD_SPEED_MPS = 0.25  # the pads' speed while the arms move between the floor and a table
 _JOINTS = (*ARM_JOINTS["r"], *ARM_JOINTS["l"], "lift")
 
@@ -386,18 +387,24 @@ class AidalPlanes:
         expected = {"ground", *(allow or set())}
         q_prev = {k: q0[k] for k in _JOINTS}
         t0 = time.monotonic()
-        for k in range(1, n + 1):
+        # the line's n periods, then up to SETTLE_TICKS more on its end while a capped joint
+        # still lags behind (near a wrist singularity the IK asks for more than the caps give)
+        for k in range(1, n + SETTLE_TICKS + 1):
             _pace(r, t0, k - 1)
             if r.halt_requested is not None and r.halt_requested():
                 r.set_joint_targets(self._arms_now())
                 raise JobCancelled("halted while moving the arms")
-            lift = lift0 + (lift1 - lift0) * k / n
+            f = min(1.0, k / n)
+            lift = lift0 + (lift1 - lift0) * f
             q = {"lift": lift}
+            lag = 0.0
             for s, st in streams.items():
-                want = st.step(starts[s] + (ends[s] - starts[s]) * k / n, lift)
+                want = st.step(starts[s] + (ends[s] - starts[s]) * f, lift)
                 q.update({j: q_prev[j] + float(np.clip(want[j] - q_prev[j], -c, c))
                           for j, c in zip(ARM_JOINTS[s], caps, strict=True)})
                 st.set_q({j: q[j] for j in ARM_JOINTS[s]})  # on from what is commanded, capped
+                head = np.asarray(st.robot.get_T_world_frame(f"{s}_mop_head"), float)[:3, 3]
+                lag = max(lag, float(np.linalg.norm(head - ends[s])))
             for name in _JOINTS:
                 r.joints[name].set_drive_target(q[name])
                 r.joints[name].set_drive_velocity_target((q[name] - q_prev[name]) / dt)
@@ -406,13 +413,15 @@ class AidalPlanes:
             if hit := r.contacts_now(expected):
                 r.set_joint_targets(self._arms_now())
                 raise WorkPlaneError(f"the arms touched {hit[0]} while moving")
+            if k >= n and lag <= 0.01:
+                break
         reached = {s: wb.fk({**q_prev, "base_x": 0.0, "base_y": 0.0, "base_yaw": 0.0}, f"{s}_mop_head")[:3, 3]
                    for s in ends}
         off = max(float(np.linalg.norm(reached[s] - ends[s])) for s in ends)
-        if off > ARRIVE_TOL_M:
+        residual = max(abs(target[j] - q_prev[j]) for j in _JOINTS)
+        if off > ARRIVE_TOL_M and residual > MAX_RESIDUAL_RAD:  # not there, and not close in joints
             r.set_joint_targets(self._arms_now())
             raise WorkPlaneError(f"the arms did not reach their posture ({off * 100:.0f} cm off): stopped")
-        residual = max(abs(target[j] - q_prev[j]) for j in _JOINTS)
         log.debug("pads moved in %d ticks (%s → %s); joint residual to the goal posture %.3f rad", n,
                   {s: np.round(v, 3).tolist() for s, v in starts.items()},
                   {s: np.round(v, 3).tolist() for s, v in ends.items()}, residual)
