@@ -19,6 +19,7 @@ refusal or a stop on the way leaves the robot where it stopped, with the arms' p
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -43,6 +44,8 @@ from anyuser_robot_realman_aidal.wholebody import (
 log = logging.getLogger(__name__)
 
 HEAD_FLOOR_TILT_RAD = math.radians(35)  # the head camera's tilt over the floor ahead
+BACK_OFF_M = (0.25, 0.5, -0.15)  # where no turn is free, back off (or on) this far first, and retry
+STAGING_ALT_M = (0.30, 0.60)  # other lengths of the straight approach, where 0.45 m has no way
 SHORT_M = 0.20  # a way this short may be driven along the heading, without turning to it
 CAP_SHARE = 0.8  # arm and lift moves here run at this share of the joints' velocity limits
 LEAVE_CLEAR_M = 0.18  # leaving a table: the raised pad's way down stays this far off its edge
@@ -227,13 +230,17 @@ class AidalPlanes:
         top = v.top_z_m + carry_above_m(self._clutter_of(v.table))
         first: WorkPlaneError | None = None
         for plan in plans:
-            try:
-                self._route(v.at, plan.staging, top, v.table.name)
-                self._route(plan.staging, plan.pose, top, v.table.name, straight=True)
-            except WorkPlaneError as exc:
-                first = first or exc
-                continue
-            return plan
+            for back in (pk.STAGING_M, *STAGING_ALT_M):  # the straight approach, other lengths if need be
+                x, y, yaw = plan.pose
+                st = (x - back * math.cos(yaw), y - back * math.sin(yaw), yaw)
+                staged = dataclasses.replace(plan, staging=st)
+                try:
+                    self._route(v.at, staged.staging, top, v.table.name)
+                    self._route(staged.staging, staged.pose, top, v.table.name, straight=True)
+                except WorkPlaneError as exc:
+                    first = first or exc
+                    continue
+                return staged
         assert first is not None
         raise first
 
@@ -480,42 +487,67 @@ class AidalPlanes:
         """The motions from ``start`` to ``goal`` with the arms carried (pads at ``top``): turn
         toward it (or away, backing to it: whichever needs the smaller turn, the other if that
         one is refused; a way under :data:`SHORT_M` may be driven along the heading), drive, turn
-        to its heading; ``straight``: along the heading only (in or out of the park pose, the
-        base under the top's edge). Every motion's swept base and arms checked.
+        to its heading; where no turn there is free, first back straight off (or drive on) by
+        :data:`BACK_OFF_M` (a turn near furniture sweeps the carried arms' 0.8 m). ``straight``:
+        along the heading only (in or out of the park pose, the base under the top's edge).
+        Every motion's swept base and arms checked.
 
         Raises:
-            WorkPlaneError: No way there, and what is in it.
+            WorkPlaneError: No way there, and what is in it (the first refusal met).
         """
+        x, y, yaw = start
+        if straight:
+            gx, gy, _ = goal
+            # the base is low enough to pass under the top: only the legs, at its corners, are
+            # in the way, and a squared approach stays TABLE_GAP_M off the edge
+            along = (gx - x) * math.cos(yaw) + (gy - y) * math.sin(yaw)
+            steps: list[tuple[str, float]] = []
+            if abs(along) > 0.01:
+                self._check_go((x, y, yaw), along, top, name, under=name)
+                steps.append(("go_under", along))
+                x, y = x + along * math.cos(yaw), y + along * math.sin(yaw)
+            self._check_turn((x, y, yaw), goal[2], top, name)
+            return [*steps, ("turn", goal[2])]
+        first: WorkPlaneError | None = None
+        for back in (0.0, *BACK_OFF_M):  # negative: forward
+            try:
+                pre: list[tuple[str, float]] = []
+                px, py = x, y
+                if back:
+                    self._check_go((x, y, yaw), -back, top, name)
+                    pre = [("go", -back)]
+                    px, py = x - back * math.cos(yaw), y - back * math.sin(yaw)
+                return pre + self._ways((px, py, yaw), goal, top, name)
+            except WorkPlaneError as exc:
+                first = first or exc
+        assert first is not None
+        raise first
+
+    def _ways(self, start: tuple[float, float, float], goal: tuple[float, float, float], top: float,
+              name: str) -> list[tuple[str, float]]:
+        """:meth:`_route`'s turn, drive and turn from ``start`` (no backing off first)."""
         x, y, yaw = start
         gx, gy, gyaw = goal
         d = math.hypot(gx - x, gy - y)
         steps: list[tuple[str, float]] = []
         if d > 0.01:
             bearing = math.atan2(gy - y, gx - x)
-            if straight:
-                # the base is low enough to pass under the top: only the legs, at its corners, are
-                # in the way, and a squared approach stays TABLE_GAP_M off the edge
-                along = (gx - x) * math.cos(yaw) + (gy - y) * math.sin(yaw)
-                self._check_go((x, y, yaw), along, top, name, under=name)
-                steps.append(("go_under", along))
-                x, y = x + along * math.cos(yaw), y + along * math.sin(yaw)
-            else:
-                ways = sorted(((bearing, d), (bearing + math.pi, -d)),
-                              key=lambda w: abs(math.remainder(w[0] - yaw, math.tau)))
-                if d < SHORT_M:  # last: no turn, the goal's share along the heading (off by the rest)
-                    ways.append((yaw, d * math.cos(bearing - yaw)))
-                for i, (face, dist) in enumerate(ways):
-                    try:
-                        self._check_turn((x, y, yaw), face, top, name)
-                        self._check_go((x, y, face), dist, top, name)
-                    except WorkPlaneError:
-                        if i == len(ways) - 1:
-                            raise
-                        continue
-                    steps += [("turn", face), ("go", dist)]
-                    yaw = face
-                    x, y = x + dist * math.cos(face), y + dist * math.sin(face)
-                    break
+            ways = sorted(((bearing, d), (bearing + math.pi, -d)),
+                          key=lambda w: abs(math.remainder(w[0] - yaw, math.tau)))
+            if d < SHORT_M:  # last: no turn, the goal's share along the heading (off by the rest)
+                ways.append((yaw, d * math.cos(bearing - yaw)))
+            for i, (face, dist) in enumerate(ways):
+                try:
+                    self._check_turn((x, y, yaw), face, top, name)
+                    self._check_go((x, y, face), dist, top, name)
+                except WorkPlaneError:
+                    if i == len(ways) - 1:
+                        raise
+                    continue
+                steps += [("turn", face), ("go", dist)]
+                yaw = face
+                x, y = x + dist * math.cos(face), y + dist * math.sin(face)
+                break
         self._check_turn((x, y, yaw), gyaw, top, name)
         steps.append(("turn", gyaw))
         return steps
