@@ -223,8 +223,12 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
         # cancel meanwhile stops it, and the executor below then ends the job as cancelled
         if on_event is not None:
             on_event({"type": "work_plane", "plane": plane.name, "detail": plane.detail})
+        import shapely
+
+        grounded = [s.ground for s in p.segmentation.segments if s.ground is not None]
+        where = shapely.MultiPoint([tuple(q) for g in grounded for q in g]) if grounded else None
         try:
-            robot.enter_plane(plane.name)
+            robot.enter_plane(plane.name, where=where)
         except JobCancelled:  # stopped on the way: the executor ends the job as cancelled at once
             should_stop = _always
     # execution decides again, with perception on, through the same task policy: the photo and

@@ -240,8 +240,11 @@ class HasWorkPlanes(Protocol):
         """The planes the robot can work on now, with their cameras."""
         ...
 
-    def enter_plane(self, name: str) -> None:
+    def enter_plane(self, name: str, *, where: Any = None) -> None:
         """Make ``name`` the active plane (park at the table, or leave it for the floor).
+
+        ``where``: the job's sketch on that plane (a shapely geometry, world metres), so a robot
+        with several places at one height (two tables) can check it goes to the one drawn on.
 
         Raises:
             WorkPlaneError: ``plane_unreachable`` with the reason; the robot stops where that

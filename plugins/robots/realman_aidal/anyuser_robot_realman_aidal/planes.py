@@ -46,6 +46,7 @@ log = logging.getLogger(__name__)
 HEAD_FLOOR_TILT_RAD = math.radians(35)  # the head camera's tilt over the floor ahead
 BACK_OFF_M = (0.25, 0.5, -0.15)  # where no turn is free, back off (or on) this far first, and retry
 STAGING_ALT_M = (0.30, 0.60)  # other lengths of the straight approach, where 0.45 m has no way
+WHERE_TOL_M = 0.15  # a table job's sketch centre within this of the table in front: its job
 SHORT_M = 0.20  # a way this short may be driven along the heading, without turning to it
 CAP_SHARE = 0.8  # arm and lift moves here run at this share of the joints' velocity limits
 LEAVE_CLEAR_M = 0.18  # leaving a table: the raised pad's way down stays this far off its edge
@@ -191,9 +192,9 @@ class AidalPlanes:
         return math.atan2(cam[2] - v.top_z_m, max(d, 0.05))
 
     # -- moving between the planes ----------------------------------------------------
-    def enter(self, name: str) -> None:
+    def enter(self, name: str, where: Any = None) -> None:
         if name == "table":
-            self._park()
+            self._park(where)
         elif name == "floor":
             self._leave()
         else:
@@ -258,11 +259,18 @@ class AidalPlanes:
             raise WorkPlaneError(f"the right arm reaches no free part of {v.table.name}'s top from its edge")
         return work
 
-    def _park(self) -> None:
-        if self.work is not None:
-            return
+    def _park(self, where: Any = None) -> None:
         r = self.r
         v = self.view()
+        if v is not None and where is not None and not where.is_empty:
+            # a sketch at this height, but on another table (a photo taken at it, the base since
+            # moved): not this one's to wipe
+            c = where.centroid
+            if v.table.footprint.distance(c) > WHERE_TOL_M:
+                raise WorkPlaneError(f"the sketch is on a table-height plane around ({c.x:.2f}, "
+                                     f"{c.y:.2f}) m, not on {v.table.name} in front of the robot")
+        if self.work is not None:
+            return
         if v is None:
             table = pk.find_table(r.scene, r.base_pose())
             why = (f"no table within {pk.TABLE_RANGE_M:.1f} m in front of the base" if table is None

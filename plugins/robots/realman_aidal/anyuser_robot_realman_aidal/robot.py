@@ -245,9 +245,10 @@ class AidalRobot:
         """The floor, and the table in front of the base when there is one (measured)."""
         return self.planes.planes()
 
-    def enter_plane(self, name: str) -> None:
-        """Park at the table in front (``table``), or leave it for the floor (``floor``)."""
-        self.planes.enter(name)
+    def enter_plane(self, name: str, *, where: Any = None) -> None:
+        """Park at the table in front (``table``: the one ``where``, the job's sketch, is on), or
+        leave it for the floor (``floor``)."""
+        self.planes.enter(name, where)
 
     def photo(self, camera: str, *, may_move: bool = False) -> tuple[bytes, Any, Any]:
         """A photo from ``room`` (the floor) or ``head`` (tilted down at the table in front, and

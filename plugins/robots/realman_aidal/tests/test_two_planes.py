@@ -111,6 +111,12 @@ def test_a_table_job_with_no_table_in_front_is_refused_with_the_reason(kitchen):
     assert "floor (z = 0.000 m)" in e.value.message
     with pytest.raises(WorkPlaneError, match="no table within"):
         r.enter_plane("table")
+    # in front of the table, but the sketch is at table height elsewhere (another table's photo)
+    r.reset((2.3, 1.3, math.pi / 2))
+    with pytest.raises(WorkPlaneError, match="not on table_1 in front of the robot"):
+        run_job(Job(_line(table_cam, (3.4, 3.0), (3.6, 3.0)), camera=table_cam), r,
+                robot_defaults=DEFAULT_PARAMS)
+    assert r.planes.work is None and r.planes.carrying is None  # nothing moved
 
 
 def test_a_halt_while_parking_stops_the_robot_and_the_job_ends_cancelled(kitchen):
