@@ -14,7 +14,9 @@ away and puts both pads back on the floor. Every motion here is capped (arm join
 halt request; every base motion's swept shape is checked before it starts, and the arms' room
 (walls and furniture within their reach) before they move between the floor and a table. A
 refusal or a stop on the way leaves the robot where it stopped, with the arms' posture known
-(``carrying``): a floor job then lowers them first.
+(``carrying``): a floor job then lowers them first. The arm moves are
+:class:`~anyuser_robot_realman_aidal.armmoves.ArmMoves`', the carried base's
+:class:`~anyuser_robot_realman_aidal.carrydrive.CarriedDrive`'s.
 """
 
 from __future__ import annotations
@@ -22,40 +24,28 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import time
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from anyuser.errors import JobCancelled, WorkPlaneError
+from anyuser.errors import WorkPlaneError
 from anyuser.robot import WorkPlane
 from anyuser_robot_realman_aidal import parking as pk
-from anyuser_robot_realman_aidal.urdf_gen import LIFT_TRAVEL_M, LIFT_VEL_MPS
+from anyuser_robot_realman_aidal.armmoves import ArmMoves, carry_above_m, raised
+from anyuser_robot_realman_aidal.carrydrive import CarriedDrive
+from anyuser_robot_realman_aidal.urdf_gen import LIFT_TRAVEL_M
 from anyuser_robot_realman_aidal.wholebody import (
-    ARM_JOINTS,
-    ARM_VEL_RAD_S,
     MOP_X_M,
     MOP_Z_M,
-    WholeBody,
-    head_pose,
 )
 
 log = logging.getLogger(__name__)
 
 HEAD_FLOOR_TILT_RAD = math.radians(35)  # the head camera's tilt over the floor ahead
-BACK_OFF_M = (0.25, 0.5, -0.15)  # where no turn is free, back off (or on) this far first, and retry
 STAGING_ALT_M = (0.30, 0.60)  # other lengths of the straight approach, where 0.45 m has no way
 WHERE_TOL_M = 0.15  # a table job's sketch centre within this of the table in front: its job
-SHORT_M = 0.20  # a way this short may be driven along the heading, without turning to it
-CAP_SHARE = 0.8  # arm and lift moves here run at this share of the joints' velocity limits
 LEAVE_CLEAR_M = 0.18  # leaving a table: the raised pad's way down stays this far off its edge
-LOW_M = 0.25  # furniture lower than this is below the arms but for the pads at the floor
-MAX_RESIDUAL_RAD = 0.10  # after a pad move, the goal posture's joints are taken if this close
-SETTLE_TICKS = 120  # at most 2 s more on a pad move's end, for joints the caps held back
-ARRIVE_TOL_M = 0.08  # a pad move ending farther than this from its goal is stopped there (IK lost)
-PAD_SPEED_MPS = 0.25  # the pads' speed while the arms move between the floor and a table
-_JOINTS = (*ARM_JOINTS["r"], *ARM_JOINTS["l"], "lift")
 
 
 @dataclass(frozen=True)
@@ -89,6 +79,8 @@ class AidalPlanes:
         import sapien
 
         self.r = robot
+        self.moves = ArmMoves(robot)
+        self.drive = CarriedDrive(robot)
         self.table_params = dict(table_params)
         self.work: Any = None  # the TableWork while parked
         self.plan: pk.ParkPlan | None = None
@@ -156,16 +148,16 @@ class AidalPlanes:
                 # look down at the table from the height the arms will work at (when they can)
                 try:
                     q = self._prepare(v).q_carry
-                    self._arms_room("raise the arms", but=v.table.name, table=v.table)
+                    self.moves.arms_room("raise the arms", but=v.table.name, table=v.table)
                 except WorkPlaneError as exc:
                     log.info("photo from where the head is: %s", exc)
                 else:
                     try:
-                        self._move_pads_to(q)
+                        self.moves.move_pads_to(q)
                     except WorkPlaneError as exc:  # stopped on the way: the photo from there
                         log.warning("raising the arms for the photo stopped: %s", exc)
                     finally:  # an e-stop too: the arms are up (part way), not on the floor
-                        self.carrying = self._arms_now()
+                        self.carrying = self.moves.arms_now()
             self._tilt(self._tilt_at(v))
         else:
             self._tilt(HEAD_FLOOR_TILT_RAD)
@@ -221,7 +213,7 @@ class AidalPlanes:
         start = work.start_point()
         q_table = work.arm_q(start)
         above = carry_above_m(work.table.clutter)
-        prep = Prepared(plan, work, _raised(q_table, work, start, above), above)
+        prep = Prepared(plan, work, raised(q_table, work, start, above), above)
         self._prepared = (v, prep)
         return prep
 
@@ -236,8 +228,8 @@ class AidalPlanes:
                 st = (x - back * math.cos(yaw), y - back * math.sin(yaw), yaw)
                 staged = dataclasses.replace(plan, staging=st)
                 try:
-                    self._route(v.at, staged.staging, top, v.table.name)
-                    self._route(staged.staging, staged.pose, top, v.table.name, straight=True)
+                    self.drive.route(v.at, staged.staging, top, v.table.name)
+                    self.drive.route(staged.staging, staged.pose, top, v.table.name, straight=True)
                 except WorkPlaneError as exc:
                     first = first or exc
                     continue
@@ -278,22 +270,22 @@ class AidalPlanes:
             raise WorkPlaneError(f"cannot work on a table: {why}")
         p = self._prepare(v)
         log.info("parking at %s (top %.3f m): pose %s", v.table.name, v.top_z_m, np.round(p.plan.pose, 3))
-        self._arms_room("raise the arms", but=v.table.name, table=v.table)
+        self.moves.arms_room("raise the arms", but=v.table.name, table=v.table)
         try:
             # this table's carry posture, whatever the arms hold now (the floor's, a photo's raise)
-            self._move_pads_to(p.q_carry)
-            self.carrying = self._arms_now()
-            self._drive_carrying(p.plan.staging, v, p.above)
-            self._drive_carrying(p.plan.pose, v, p.above, straight=True)
+            self.moves.move_pads_to(p.q_carry)
+            self.carrying = self.moves.arms_now()
+            self.drive.drive(p.plan.staging, v, p.above)
+            self.drive.drive(p.plan.pose, v, p.above, straight=True)
             # the arm work where the base did stop (within the drive's tracking of the plan)
             work = self._work_at(v, r.base_pose())
             start = work.start_point()
             q_table = work.arm_q(start)
-            self._move_pads_to(_raised(q_table, work, start, p.above))
-            self._move_pads_to(q_table, allow={*work.table.top_names})
+            self.moves.move_pads_to(raised(q_table, work, start, p.above))
+            self.moves.move_pads_to(q_table, allow={*work.table.top_names})
         finally:
-            self.carrying = self._arms_now()  # stopped on the way: where the arms are is known
-        work.begin(start, {**q_table, **self._arms_now()})  # from where the arms are
+            self.carrying = self.moves.arms_now()  # stopped on the way: where the arms are is known
+        work.begin(start, {**q_table, **self.moves.arms_now()})  # from where the arms are
         self.work, self.plan, self.carrying = work, p.plan, None
         self._prepared = None
 
@@ -304,13 +296,13 @@ class AidalPlanes:
             q = work.q()
             pad = np.asarray(work.planar.cmd_xy, float)
             above = carry_above_m(work.table.clutter)
-            q_up = _raised(q, work, pad, above)
+            q_up = raised(q, work, pad, above)
             try:
-                self._move_pads_to(q_up, allow={*work.table.top_names})
+                self.moves.move_pads_to(q_up, allow={*work.table.top_names})
             except BaseException:  # still parked: the table work goes on from where the arms are
-                work.begin(pad, {**work.q(), **self._arms_now()})
+                work.begin(pad, {**work.q(), **self.moves.arms_now()})
                 raise
-            self.carrying = self._arms_now()
+            self.carrying = self.moves.arms_now()
             self.work = None
             # back away until the raised pad is clear of the edge by more than its way down to the
             # floor reaches ahead (the pads go down to MOP_X_M): it must not pass through the table
@@ -319,18 +311,18 @@ class AidalPlanes:
             b = max(pk.STAGING_M, max(pad_x, MOP_X_M) + LEAVE_CLEAR_M - edge_x)
             x, y, yaw = r.base_pose()
             back = (x - b * math.cos(yaw), y - b * math.sin(yaw), yaw)
-            self._drive_carrying(back, v, above, straight=True)
+            self.drive.drive(back, v, above, straight=True)
             self.plan = None
         if self.carrying is not None:
             self._back_off_table()  # arms up at a table it did not park at (a photo's, a failed park)
             x, y, yaw = r.base_pose()
             if (why := r._refusal(r.footprint(x, y, yaw))) is not None:
                 raise WorkPlaneError(f"cannot put the pads on the floor here: {why}")
-            self._arms_room("lower the arms")
+            self.moves.arms_room("lower the arms")
             try:
-                self._move_pads_to(dict(r.posture.q))
+                self.moves.move_pads_to(dict(r.posture.q))
             finally:
-                self.carrying = None if self._pads_down() else self._arms_now()
+                self.carrying = None if self._pads_down() else self.moves.arms_now()
 
     def _back_off_table(self) -> None:
         """With the arms up but not parked: back away from the table in front until the pads'
@@ -348,7 +340,7 @@ class AidalPlanes:
         b = MOP_X_M + pk.MOP_HALF_M + LEAVE_CLEAR_M - near
         if b > 0:
             top = float(self._pad_heights().min())
-            self._drive_carrying((x - b * h[0], y - b * h[1], yaw), None, top, straight=True, table=table)
+            self.drive.drive((x - b * h[0], y - b * h[1], yaw), None, top, straight=True, table=table)
 
     def _pad_heights(self) -> np.ndarray:
         return np.array([p[2] for p in self.r.mop_heads_world().values()])
@@ -359,287 +351,3 @@ class AidalPlanes:
     # -- motions ---------------------------------------------------------------------
     def _clutter_of(self, table: Any) -> tuple[Any, ...]:
         return tuple(c for c in self.r.table_clutter if table.footprint.contains(c.footprint.centroid))
-
-    def _arms_now(self) -> dict[str, float]:
-        q = self.r.joint_positions()
-        return {n: q[n] for n in _JOINTS}
-
-    def _arms_room(self, what: str, but: str | None = None, table: Any = None) -> None:
-        """Refuse (WorkPlaneError) to move the arms between the floor and a table where their
-        reach (:data:`.parking.ARMS_BOX` at every height) leaves the room or meets furniture
-        (``but`` the table they go over; the floor pads must not be under its top, though)."""
-        r = self.r
-        arms = pk.arms_box(*r.base_pose())
-        if table is not None and pk.pads_box(*r.base_pose()).intersects(table.footprint):
-            raise WorkPlaneError(f"too close to {table.name} to raise the arms: the pads are under its top")
-        if not r.room.contains(arms):
-            raise WorkPlaneError(f"no room to {what} here: a wall is within the arms' reach")
-        # near the floor the arms are only the pads and their sticks, inside the floor footprint
-        # (free already): what is lower than LOW_M is not in their way
-        low = {f.name for f in r.scene.obstacles() if f.height_m < LOW_M}
-        for fname, fp in r.blocking:
-            if fname != but and fname not in low and arms.intersects(fp):
-                raise WorkPlaneError(f"no room to {what} here: {fname} is within the arms' reach")
-
-    def _move_pads_to(self, target: dict[str, float], allow: set[str] | None = None) -> None:
-        """Both pads along straight lines (base frame) to where ``target`` has them while the lift
-        travels to its value, solved with placo each tick (:class:`PadStream`), at
-        :data:`PAD_SPEED_MPS` and within the joints' caps; then the last few millimetres and the
-        branch in joint space. Halted or stopped by a contact as :meth:`_move_joints`."""
-        from anyuser_robot_realman_aidal.arms import PadStream
-
-        r = self.r
-        q0 = {**self._arms_now(), "base_x": 0.0, "base_y": 0.0, "base_yaw": 0.0}
-        wb = WholeBody()
-        ends = {s: wb.fk(target, f"{s}_mop_head")[:3, 3] for s in ("l", "r")}
-        starts = {s: wb.fk(q0, f"{s}_mop_head")[:3, 3] for s in ("l", "r")}
-        streams = {s: PadStream(q0, r.control_dt_s, s, target) for s in ("l", "r")}
-        lift0, lift1 = q0["lift"], target["lift"]
-        dist = max(float(np.linalg.norm(ends[s] - starts[s])) for s in ends)
-        dt = r.control_dt_s
-        n = max(1, math.ceil(max(dist / PAD_SPEED_MPS, abs(lift1 - lift0) / (LIFT_VEL_MPS * CAP_SHARE)) / dt))
-        caps = ARM_VEL_RAD_S * CAP_SHARE * dt
-        expected = {"ground", *(allow or set())}
-        q_prev = {k: q0[k] for k in _JOINTS}
-        t0 = time.monotonic()
-        # the line's n periods, then up to SETTLE_TICKS more on its end while a capped joint
-        # still lags behind (near a wrist singularity the IK asks for more than the caps give)
-        for k in range(1, n + SETTLE_TICKS + 1):
-            _pace(r, t0, k - 1)
-            if r.halt_requested is not None and r.halt_requested():
-                r.set_joint_targets(self._arms_now())
-                raise JobCancelled("halted while moving the arms")
-            f = min(1.0, k / n)
-            lift = lift0 + (lift1 - lift0) * f
-            q = {"lift": lift}
-            lag = 0.0
-            for s, st in streams.items():
-                want = st.step(starts[s] + (ends[s] - starts[s]) * f, lift)
-                q.update({j: q_prev[j] + float(np.clip(want[j] - q_prev[j], -c, c))
-                          for j, c in zip(ARM_JOINTS[s], caps, strict=True)})
-                st.set_q({j: q[j] for j in ARM_JOINTS[s]})  # on from what is commanded, capped
-                head = np.asarray(st.robot.get_T_world_frame(f"{s}_mop_head"), float)[:3, 3]
-                lag = max(lag, float(np.linalg.norm(head - ends[s])))
-            for name in _JOINTS:
-                r.joints[name].set_drive_target(q[name])
-                r.joints[name].set_drive_velocity_target((q[name] - q_prev[name]) / dt)
-            q_prev = q
-            r.world.step(r.substeps)
-            if hit := r.contacts_now(expected):
-                r.set_joint_targets(self._arms_now())
-                raise WorkPlaneError(f"the arms touched {hit[0]} while moving")
-            if k >= n and lag <= 0.01:
-                break
-        reached = {s: wb.fk({**q_prev, "base_x": 0.0, "base_y": 0.0, "base_yaw": 0.0}, f"{s}_mop_head")[:3, 3]
-                   for s in ends}
-        off = max(float(np.linalg.norm(reached[s] - ends[s])) for s in ends)
-        residual = max(abs(target[j] - q_prev[j]) for j in _JOINTS)
-        if off > ARRIVE_TOL_M and residual > MAX_RESIDUAL_RAD:  # not there, and not close in joints
-            r.set_joint_targets(self._arms_now())
-            raise WorkPlaneError(f"the arms did not reach their posture ({off * 100:.0f} cm off): stopped")
-        log.debug("pads moved in %d ticks (%s → %s); joint residual to the goal posture %.3f rad", n,
-                  {s: np.round(v, 3).tolist() for s, v in starts.items()},
-                  {s: np.round(v, 3).tolist() for s, v in ends.items()}, residual)
-        if residual <= MAX_RESIDUAL_RAD:
-            self._move_joints(target, allow)
-        else:  # the pads are there on another IK branch: a joint-space swing to it would sweep wide
-            for name in _JOINTS:
-                r.joints[name].set_drive_velocity_target(0.0)
-            r.world.step(r.substeps * 6)
-
-    def _move_joints(self, target: dict[str, float], allow: set[str] | None = None) -> None:
-        """Arms and lift to ``target`` in joint space at :data:`CAP_SHARE` of their caps; halted
-        (JobCancelled) or stopped by a contact (WorkPlaneError) on the tick it happens."""
-        r = self.r
-        q0 = self._arms_now()
-        dq = np.array([target[n] - q0[n] for n in _JOINTS])
-        caps = np.array([*ARM_VEL_RAD_S, *ARM_VEL_RAD_S, LIFT_VEL_MPS]) * CAP_SHARE
-        dt = r.control_dt_s
-        n = max(1, math.ceil(float(np.max(np.abs(dq) / caps)) / dt))
-        vel = dq / (n * dt)
-        expected = {"ground", *(allow or set())}
-        t0 = time.monotonic()
-        for k in range(1, n + 1):
-            _pace(r, t0, k - 1)
-            if r.halt_requested is not None and r.halt_requested():
-                r.set_joint_targets(self._arms_now())
-                raise JobCancelled("halted while moving the arms")
-            for i, name in enumerate(_JOINTS):
-                r.joints[name].set_drive_target(q0[name] + dq[i] * k / n)
-                r.joints[name].set_drive_velocity_target(float(vel[i]))
-            r.world.step(r.substeps)
-            hit = r.contacts_now(expected)
-            if hit:
-                r.set_joint_targets(self._arms_now())
-                raise WorkPlaneError(f"the arms touched {hit[0]} while moving")
-        for name in _JOINTS:
-            r.joints[name].set_drive_velocity_target(0.0)
-        r.world.step(r.substeps * 6)
-
-    def _drive_carrying(self, goal: tuple[float, float, float], v: TableView | None, above: float,
-                        straight: bool = False, table: Any = None) -> None:
-        """The base to ``goal`` with the arms carried (the pads ``above`` the table's top; with no
-        view, ``above`` is their height), along :meth:`_route` from where it is (each motion
-        checked again before it starts)."""
-        table = v.table if v is not None else table
-        name = table.name if table is not None else "the table"
-        top = (v.top_z_m if v is not None else 0.0) + above  # the carried pads' height
-        for kind, val in self._route(self.r.base_pose(), goal, top, name, straight):
-            if kind == "turn":
-                self._turn(val, top, name)
-            else:
-                self._go(val, top, name, under=name if kind == "go_under" else None)
-
-    def _route(self, start: tuple[float, float, float], goal: tuple[float, float, float], top: float,
-               name: str, straight: bool = False) -> list[tuple[str, float]]:
-        """The motions from ``start`` to ``goal`` with the arms carried (pads at ``top``): turn
-        toward it (or away, backing to it: whichever needs the smaller turn, the other if that
-        one is refused; a way under :data:`SHORT_M` may be driven along the heading), drive, turn
-        to its heading; where no turn there is free, first back straight off (or drive on) by
-        :data:`BACK_OFF_M` (a turn near furniture sweeps the carried arms' 0.8 m). ``straight``:
-        along the heading only (in or out of the park pose, the base under the top's edge).
-        Every motion's swept base and arms checked.
-
-        Raises:
-            WorkPlaneError: No way there, and what is in it (the first refusal met).
-        """
-        x, y, yaw = start
-        if straight:
-            gx, gy, _ = goal
-            # the base is low enough to pass under the top: only the legs, at its corners, are
-            # in the way, and a squared approach stays TABLE_GAP_M off the edge
-            along = (gx - x) * math.cos(yaw) + (gy - y) * math.sin(yaw)
-            steps: list[tuple[str, float]] = []
-            if abs(along) > 0.01:
-                self._check_go((x, y, yaw), along, top, name, under=name)
-                steps.append(("go_under", along))
-                x, y = x + along * math.cos(yaw), y + along * math.sin(yaw)
-            self._check_turn((x, y, yaw), goal[2], top, name)
-            return [*steps, ("turn", goal[2])]
-        first: WorkPlaneError | None = None
-        for back in (0.0, *BACK_OFF_M):  # negative: forward
-            try:
-                pre: list[tuple[str, float]] = []
-                px, py = x, y
-                if back:
-                    self._check_go((x, y, yaw), -back, top, name)
-                    pre = [("go", -back)]
-                    px, py = x - back * math.cos(yaw), y - back * math.sin(yaw)
-                return pre + self._ways((px, py, yaw), goal, top, name)
-            except WorkPlaneError as exc:
-                first = first or exc
-        assert first is not None
-        raise first
-
-    def _ways(self, start: tuple[float, float, float], goal: tuple[float, float, float], top: float,
-              name: str) -> list[tuple[str, float]]:
-        """:meth:`_route`'s turn, drive and turn from ``start`` (no backing off first)."""
-        x, y, yaw = start
-        gx, gy, gyaw = goal
-        d = math.hypot(gx - x, gy - y)
-        steps: list[tuple[str, float]] = []
-        if d > 0.01:
-            bearing = math.atan2(gy - y, gx - x)
-            ways = sorted(((bearing, d), (bearing + math.pi, -d)),
-                          key=lambda w: abs(math.remainder(w[0] - yaw, math.tau)))
-            if d < SHORT_M:  # last: no turn, the goal's share along the heading (off by the rest)
-                ways.append((yaw, d * math.cos(bearing - yaw)))
-            for i, (face, dist) in enumerate(ways):
-                try:
-                    self._check_turn((x, y, yaw), face, top, name)
-                    self._check_go((x, y, face), dist, top, name)
-                except WorkPlaneError:
-                    if i == len(ways) - 1:
-                        raise
-                    continue
-                steps += [("turn", face), ("go", dist)]
-                yaw = face
-                x, y = x + dist * math.cos(face), y + dist * math.sin(face)
-                break
-        self._check_turn((x, y, yaw), gyaw, top, name)
-        steps.append(("turn", gyaw))
-        return steps
-
-    def _check_turn(self, pose: tuple[float, float, float], yaw_goal: float, top: float, name: str) -> float:
-        x, y, yaw = pose
-        dth = math.remainder(yaw_goal - yaw, math.tau)
-        k = max(1, math.ceil(abs(dth) / math.radians(10)))
-        self._check([self._carry_shape(x, y, yaw + dth * i / k) for i in range(k + 1)], top, name)
-        return dth
-
-    def _check_go(self, pose: tuple[float, float, float], d: float, top: float, name: str,
-                  under: str | None = None) -> None:
-        x, y, yaw = pose
-        nx, ny = x + d * math.cos(yaw), y + d * math.sin(yaw)
-        self._check([self._carry_shape(x, y, yaw), self._carry_shape(nx, ny, yaw)], top, name, hull=True,
-                    under=under)
-
-    def _turn(self, yaw_goal: float, top: float, name: str) -> None:
-        r = self.r
-        dth = self._check_turn(r.base_pose(), yaw_goal, top, name)
-        if abs(dth) < 1e-3:
-            return
-        ticks = max(1, math.ceil(abs(dth) / (r.limits.w_max_rps * r.control_dt_s) - 1e-9))
-        self._result(r._drive(0.0, dth / (ticks * r.control_dt_s), ticks), name)
-
-    def _go(self, d: float, top: float, name: str, under: str | None = None) -> None:
-        r = self.r
-        self._check_go(r.base_pose(), d, top, name, under)
-        ticks = max(1, math.ceil(abs(d) / (r.limits.v_max_mps * r.control_dt_s) - 1e-9))
-        self._result(r._drive(d / (ticks * r.control_dt_s), 0.0, ticks), name)
-
-    def _carry_shape(self, x: float, y: float, yaw: float) -> tuple[Any, Any]:
-        return pk.base_box(x, y, yaw), pk.arms_box(x, y, yaw)
-
-    def _check(self, shapes: list[tuple[Any, Any]], top: float, name: str, hull: bool = False,
-               under: str | None = None) -> None:
-        """Refuse (WorkPlaneError) a carried motion whose base leaves the room or meets anything
-        but floor items, or whose arms (pads at ``top``) meet anything taller than they are."""
-        import shapely
-
-        r = self.r
-        base = shapely.union_all([b for b, _ in shapes])
-        arms = shapely.union_all([a for _, a in shapes])
-        if hull:
-            base, arms = base.convex_hull, arms.convex_hull
-        if not (r.room.contains(base) and r.room.contains(arms)):
-            raise WorkPlaneError(f"cannot reach {name}: the way leaves the room")
-        tall = {f.name for f in r.scene.obstacles() if f.height_m > top - 0.04}
-        for fname, fp in r.blocking:
-            if (base.intersects(fp) and fname != under) or (fname in tall and arms.intersects(fp)):
-                raise WorkPlaneError(f"cannot reach {name}: {fname} is in the way")
-        t = next((f for f in r.scene.furniture if f.name == under), None)
-        if t is not None:  # under the top's edge: only its legs are in the base's way
-            if any(base.intersects(leg) for leg in pk.table_legs(t)):
-                raise WorkPlaneError(f"cannot reach {name}: a leg of {under} is in the way")
-
-    def _result(self, why: str | None, name: str) -> None:
-        if why is None:
-            return
-        if why.startswith("halted"):
-            raise JobCancelled(why)
-        raise WorkPlaneError(f"stopped on the way to {name}: {why}")
-
-
-def _pace(r: Any, t0: float, k: int) -> None:
-    """Wall ≥ ``time_scale`` × the k control periods simulated so far (a served robot's pace)."""
-    if r.time_scale > 0:
-        time.sleep(max(0.0, t0 + k * r.control_dt_s * r.time_scale - time.monotonic()))
-
-
-def carry_above_m(clutter: tuple[Any, ...]) -> float:
-    """How far above the top the pad is carried: :data:`.parking.CARRY_ABOVE_TOP_M`, or higher than
-    the tallest thing on the table by 6 cm."""
-    return max([pk.CARRY_ABOVE_TOP_M, *(c.height_m + 0.06 for c in clutter)])
-
-
-def _raised(q: dict[str, float], work: Any, xy: Any, above: float) -> dict[str, float]:
-    """``q`` with the right pad ``above`` the table at ``xy``: solved upward in small steps,
-    each from the last, so the arm stays on its IK branch and the move between is short."""
-    bx, by = work.table.to_base(np.asarray(xy, float))
-    wb = WholeBody()
-    qk = dict(q)
-    for z in np.linspace(0.0, above, 8)[1:]:
-        qk, _ = wb._solve_arm("r", head_pose(bx, by, work.pad_z_m + z), qk, 60)
-    return {n: qk[n] if n in ARM_JOINTS["r"] else q[n] for n in _JOINTS}
-
