@@ -39,14 +39,19 @@ class ArmMoves:
         q = self.r.joint_positions()
         return {n: q[n] for n in JOINTS}
 
-    def arms_room(self, what: str, but: str | None = None, table: Any = None) -> None:
+    def arms_room(self, what: str, but: str | None = None, table: Any = None,
+                  clutter: tuple[Any, ...] = ()) -> None:
         """Refuse (WorkPlaneError) to move the arms between the floor and a table where their
         reach (:data:`.parking.ARMS_BOX` at every height) leaves the room or meets furniture
-        (``but`` the table they go over; the floor pads must not be under its top, though)."""
+        (``but`` the table they go over: the floor pads must not be under its top, though, nor
+        anything standing on it, ``clutter``, within their reach)."""
         r = self.r
         arms = pk.arms_box(*r.base_pose())
         if table is not None and pk.pads_box(*r.base_pose()).intersects(table.footprint):
             raise WorkPlaneError(f"too close to {table.name} to raise the arms: the pads are under its top")
+        for c in clutter:
+            if arms.intersects(c.footprint):
+                raise WorkPlaneError(f"no room to {what} here: {c.name} is within the arms' reach")
         if not r.room.contains(arms):
             raise WorkPlaneError(f"no room to {what} here: a wall is within the arms' reach")
         # near the floor the arms are only the pads and their sticks, inside the floor footprint

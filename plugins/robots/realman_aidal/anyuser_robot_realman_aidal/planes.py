@@ -44,6 +44,7 @@ log = logging.getLogger(__name__)
 
 HEAD_FLOOR_TILT_RAD = math.radians(35)  # the head camera's tilt over the floor ahead
 STAGING_ALT_M = (0.30, 0.60)  # other lengths of the straight approach, where 0.45 m has no way
+EDGE_CLEAR_M = 0.05  # raising the arms: their reach ends this far before the table
 WHERE_TOL_M = 0.15  # a table job's sketch centre within this of the table in front: its job
 LEAVE_CLEAR_M = 0.18  # leaving a table: the raised pad's way down stays this far off its edge
 
@@ -148,7 +149,8 @@ class AidalPlanes:
                 # look down at the table from the height the arms will work at (when they can)
                 try:
                     q = self._prepare(v).q_carry
-                    self.moves.arms_room("raise the arms", but=v.table.name, table=v.table)
+                    self.moves.arms_room("raise the arms", but=v.table.name, table=v.table,
+                                         clutter=self._clutter_of(v.table))
                 except WorkPlaneError as exc:
                     log.info("photo from where the head is: %s", exc)
                 else:
@@ -270,7 +272,10 @@ class AidalPlanes:
             raise WorkPlaneError(f"cannot work on a table: {why}")
         p = self._prepare(v)
         log.info("parking at %s (top %.3f m): pose %s", v.table.name, v.top_z_m, np.round(p.plan.pose, 3))
-        self.moves.arms_room("raise the arms", but=v.table.name, table=v.table)
+        if self.carrying is None:
+            self._clear_the_edge(v)  # pads down: back off until the arms' way up misses the top
+        self.moves.arms_room("raise the arms", but=v.table.name, table=v.table,
+                             clutter=self._clutter_of(v.table))
         try:
             # this table's carry posture, whatever the arms hold now (the floor's, a photo's raise)
             self.moves.move_pads_to(p.q_carry)
@@ -341,6 +346,25 @@ class AidalPlanes:
         if b > 0:
             top = float(self._pad_heights().min())
             self.drive.drive((x - b * h[0], y - b * h[1], yaw), None, top, straight=True, table=table)
+
+    def _clear_the_edge(self, v: TableView) -> None:
+        """With the pads on the floor, back straight off (the floor translator's checked steps)
+        until the arms' reach ends :data:`EDGE_CLEAR_M` before the table, so raising them passes
+        nothing on its top."""
+        r = self.r
+        x, y, yaw = r.base_pose()
+        ahead = pk.arms_box(x, y, yaw).intersection(v.table.footprint.buffer(EDGE_CLEAR_M))
+        if ahead.is_empty:
+            return
+        h = np.array([math.cos(yaw), math.sin(yaw)])
+        coords = np.asarray(getattr(ahead, "exterior", ahead).coords)
+        near = min(float((p - [x, y]) @ h) for p in coords)
+        back = pk.ARMS_BOX[1] - near
+        if back > 0:
+            out = r.move_step(-back)
+            if out.refused:
+                raise WorkPlaneError(f"too close to {v.table.name} to raise the arms, and cannot back off: "
+                                     f"{out.reason}")
 
     def _pad_heights(self) -> np.ndarray:
         return np.array([p[2] for p in self.r.mop_heads_world().values()])
