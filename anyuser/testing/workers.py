@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -89,3 +91,24 @@ def restart(wp: WorkerProcess, **kw: Any) -> WorkerProcess:
     extra = wp.args[wp.args.index("--listen") + 2:]
     return start_worker(robot, wp.robot_id, wp.journal.parent, endpoint=wp.endpoint, journal=wp.journal,
                         extra=extra, **kw)
+
+
+@contextlib.contextmanager
+def tablet_page(connect: str, workdir: Path, *, timeout_s: float = 30.0) -> Iterator[str]:
+    """An ``anyuser tablet`` bridge to ``connect`` on a free loopback port, for as long as the
+    block runs; yields its page URL once it says it serves."""
+    port = free_port()
+    log_path = workdir / "tablet.log"
+    with log_path.open("wb") as log:
+        tab = subprocess.Popen([str(Path(sys.executable).with_name("anyuser")), "tablet", "--port", str(port),
+                                "--connect", connect], stdout=log, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while "tablet page:" not in log_path.read_text():
+            if tab.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"the tablet bridge did not start:\n{log_path.read_text()}")
+            time.sleep(0.1)
+        yield f"http://127.0.0.1:{port}/"
+    finally:
+        tab.terminate()
+        tab.wait(10)

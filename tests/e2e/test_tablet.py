@@ -6,16 +6,13 @@ from __future__ import annotations
 import math
 import os
 import shutil
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from anyuser.service.client import Client
-from anyuser.testing.workers import free_port, start_worker
+from anyuser.testing.workers import start_worker, tablet_page
 
 pytestmark = pytest.mark.e2e
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -27,17 +24,8 @@ def stack(tmp_path_factory):
     wp = start_worker("kuka_iiwa", "iiwa", d, extra=["--seed", "3", "--option", "clutter=0",
                                                       "--option", "start_xy=[0.3, -0.3]",
                                                       "--option", "table_size_xy=[0.75, 1.0]"])
-    port = free_port()
-    log = (d / "tablet.log").open("wb")
-    tab = subprocess.Popen([str(Path(sys.executable).with_name("anyuser")), "tablet", "--port", str(port),
-                            "--connect", wp.endpoint], stdout=log, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 30
-    while "tablet page:" not in (d / "tablet.log").read_text():
-        assert tab.poll() is None and time.monotonic() < deadline, (d / "tablet.log").read_text()
-        time.sleep(0.1)
-    yield wp, f"http://127.0.0.1:{port}/"
-    tab.terminate()
-    tab.wait(10)
+    with tablet_page(wp.endpoint, d) as url:
+        yield wp, url
     wp.stop()
 
 

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -15,7 +13,7 @@ import pytest
 
 from anyuser.demo import draw_on_camera
 from anyuser.service.client import Client
-from anyuser.testing.workers import free_port, start_worker
+from anyuser.testing.workers import start_worker, tablet_page
 
 pytestmark = pytest.mark.e2e
 ROOT = Path(__file__).resolve().parents[2]
@@ -29,17 +27,8 @@ def stack(tmp_path_factory):
     wp = start_worker("realman_aidal", "aidal", d, extra=[
         "--scene", "kitchen", "--seed", "0", "--option", "table_clutter=2",
         "--option", "start=[2.3, 0.75, 1.5708]"])
-    port = free_port()
-    log = (d / "tablet.log").open("wb")
-    tab = subprocess.Popen([str(Path(sys.executable).with_name("anyuser")), "tablet", "--port", str(port),
-                            "--connect", wp.endpoint], stdout=log, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 30
-    while "tablet page:" not in (d / "tablet.log").read_text():
-        assert tab.poll() is None and time.monotonic() < deadline, (d / "tablet.log").read_text()
-        time.sleep(0.1)
-    yield wp, f"http://127.0.0.1:{port}/"
-    tab.terminate()
-    tab.wait(10)
+    with tablet_page(wp.endpoint, d) as url:
+        yield wp, url
     wp.stop()
 
 

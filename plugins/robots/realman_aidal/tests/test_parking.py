@@ -81,3 +81,25 @@ def test_the_top_height_is_the_most_common_height_over_the_outline():
     pts = np.vstack([top, cup, floor, [[np.nan, np.nan, np.nan]]])
     assert pk.measured_top_m(pts, t.footprint) == pytest.approx(0.74, abs=0.003)
     assert pk.measured_top_m(floor, t.footprint) is None  # the top not seen
+
+
+def test_raising_the_arms_is_refused_by_name_where_something_on_the_table_is_in_their_reach():
+    from types import SimpleNamespace
+
+    from anyuser_robot_realman_aidal.armmoves import ArmMoves
+
+    from anyuser.errors import WorkPlaneError
+    from anyuser.sim.tabletop import Clutter
+
+    t = _table()  # x 2.4–3.6, y 1.6–2.4; the base beside its south-west corner, pads clear of the top
+    robot = SimpleNamespace(base_pose=lambda: (1.9, 1.35, 0.0), room=ROOM, blocking=[(t.name, t.footprint)],
+                            scene=SimpleNamespace(obstacles=lambda: [t]))
+    moves = ArmMoves(robot)
+    far = Clutter("cup_0", "cup", (3.3, 2.0), shapely.Point(3.3, 2.0).buffer(0.04), 0.1)
+    moves.arms_room("raise the arms", but=t.name, table=t, clutter=(far,))  # the table itself is let be
+    near = Clutter("plant_1", "plant", (2.48, 1.7), shapely.Point(2.48, 1.7).buffer(0.07), 0.22)
+    with pytest.raises(WorkPlaneError, match="plant_1 is within the arms' reach"):
+        moves.arms_room("raise the arms", but=t.name, table=t, clutter=(far, near))
+    robot.base_pose = lambda: (2.0, 2.0, 0.0)  # the pads (0.6 m ahead) under the top
+    with pytest.raises(WorkPlaneError, match="the pads are under its top"):
+        moves.arms_room("raise the arms", but=t.name, table=t)
