@@ -50,8 +50,10 @@ class ExecutionParams:
             the grounded segment (±25 cm floor, ±5 cm table in the paper).
         max_heading_residual_deg: Bound of the closed-loop heading correction per step.
         merge_short_m: Merge segments shorter than this (None: no merge pass).
-        arrow_sweeps: A straight arrow means a sweep (:mod:`anyuser.sweep`): wipe the band it
-            spans, lanes along it (a work plane where arrows mean that, such as a table).
+        arrow_sweeps: Which open strokes are sweeps (:mod:`anyuser.sweep`: wipe the band the
+            stroke spans, lanes along it). None: the policy decides (the rules policy: a
+            straight arrow on a raised plane, rule R7; the learned one: as it learnt); true:
+            every straight arrow; false: only strokes marked ``sweep``.
         action_set: The action resolution the policy answers in (``base``: the paper's
             0°/±45°/±90°; ``coarse``, ``fine``, ``continuous`` and any a macro plugin names;
             :meth:`anyuser.plugins.Catalog.action_set`).
@@ -70,7 +72,7 @@ class ExecutionParams:
     max_heading_residual_deg: float = 15.0
     merge_short_m: float | None = None
     action_set: str = "base"
-    arrow_sweeps: bool = False
+    arrow_sweeps: bool | None = None
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in PARAM_RANGES.items():

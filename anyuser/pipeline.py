@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from anyuser.errors import AnyuserError, JobCancelled, WorkPlaneError
@@ -14,7 +14,7 @@ from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import Decision, DecisionContext, GroundsConstraints, Task, TaskPolicy, get_policy
 from anyuser.robot import HasJobMetrics, HasWorkPlanes, Robot, WorkPlane
 from anyuser.sketch import Segmentation, SegmentationConfig, Sketch, segment_sketch
-from anyuser.sweep import apply_sweeps
+from anyuser.sweep import apply_sweeps, decided_sweeps, marked_sweeps, swept_indices
 from anyuser.wire import Job
 
 NOT_GROUNDED = ("the sketch is not grounded on the work plane, so it cannot be executed: sketch on the "
@@ -134,18 +134,65 @@ def plan(sketch: Sketch, *, camera: Grounding | None = None, text: str | None = 
     """
     params = params or ExecutionParams()
     segmentation = segment_sketch(sketch, segmentation_config(params), camera)
-    # sweeps: strokes marked so, and straight arrows where the job says arrows mean sweeps
-    segmentation = apply_sweeps(segmentation, [sketch.kind(i) for i in range(len(sketch.strokes))],
-                                arrows=params.arrow_sweeps, tool_width_m=params.tool_width_m, camera=camera)
+    # the strokes that are sweeps whatever the policy says: marked so, or (arrow_sweeps true)
+    # every straight arrow
+    kinds = [sketch.kind(i) for i in range(len(sketch.strokes))]
+    marked = marked_sweeps(segmentation, kinds, arrows=params.arrow_sweeps is True)
+    segmentation = apply_sweeps(segmentation, marked, tool_width_m=params.tool_width_m, camera=camera)
     actions = (catalog or get_catalog()).action_set(params.action_set)
-    task = Task(segmentation, image, camera, text, actions.tokens, actions)
-    decider = get_policy(policy, **(policy_options or {})).begin(task)  # the task is read once
+    task = Task(segmentation, image, camera, text, actions.tokens, actions, params.arrow_sweeps)
+    decider: TaskPolicy = get_policy(policy, **(policy_options or {})).begin(task)  # the task is read once
     ctx = DecisionContext(perception=False, h_clearance_m=params.h_clearance_m)
+    decisions = [decider.decide(s, ctx) for s in segmentation.segments]
+    if params.arrow_sweeps is None:  # the policy decided which open strokes are sweeps
+        swept = decided_sweeps(segmentation, [d.macro for d in decisions])
+        if swept:
+            segmentation, decisions, decider = _bands(segmentation, decisions, decider, swept,
+                                                      params.tool_width_m, camera)
     overrides = overrides or {}
-    decisions = tuple(
-        Decision(overrides[s.index], 1.0, "user", "chosen by the user") if s.index in overrides
-        else decider.decide(s, ctx) for s in segmentation.segments)
-    return Plan(segmentation, decisions, text, grounding_report(camera, grounding_method), decider)
+    final = tuple(Decision(overrides[s.index], 1.0, "user", "chosen by the user") if s.index in overrides
+                  else d for s, d in zip(segmentation.segments, decisions, strict=True))
+    return Plan(segmentation, final, text, grounding_report(camera, grounding_method), decider)
+
+
+def _bands(segmentation: Segmentation, decisions: list[Decision], decider: TaskPolicy, strokes: set[int],
+           tool_width_m: float, camera: Any) -> tuple[Segmentation, list[Decision], TaskPolicy]:
+    """The strokes the policy swept, each made its band (one ``cover_area`` segment), with the
+    decisions and the decider renumbered to match."""
+    origin = swept_indices(segmentation, strokes)
+    banded = apply_sweeps(segmentation, strokes, tool_width_m=tool_width_m, camera=camera)
+    out: list[Decision] = []
+    fixed: dict[int, Decision] = {}
+    for seg, raw in zip(banded.segments, origin, strict=True):
+        if seg.stroke not in strokes:
+            out.append(decisions[raw])
+            continue
+        said = [d for s, d in zip(segmentation.segments, decisions, strict=True)
+                if s.stroke == seg.stroke and d.macro == "cover_area"]
+        fixed[seg.index] = Decision("cover_area", sum(d.confidence for d in said) / len(said), said[0].rule,
+                                    f"a sweep: {said[0].reason}")
+        out.append(fixed[seg.index])
+    return banded, out, _BandedDecider(decider, origin, fixed)
+
+
+class _BandedDecider:
+    """A task policy on the segments after its sweeps became bands: a band keeps the sweep the
+    plan decided; every other segment is decided as the segment it was."""
+
+    def __init__(self, inner: TaskPolicy, origin: list[int], fixed: dict[int, Decision]):
+        self.inner, self.origin, self.fixed = inner, origin, fixed
+
+    def decide(self, segment: Any, context: DecisionContext) -> Decision:
+        if segment.index in self.fixed:
+            return self.fixed[segment.index]
+        i = segment.index
+        raw = self.origin[i] if 0 <= i < len(self.origin) else i
+        return self.inner.decide(replace(segment, index=raw), context)
+
+    def __getattr__(self, name: str) -> Any:  # what else the policy offers (constraint())
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
 
 
 PLANE_TOL_M = 0.05  # a photo grounded within this of a plane's height is a sketch on that plane

@@ -210,7 +210,7 @@ class WorkPlane:
         cameras: The cameras whose photos are grounded on it now (``camera/<name>``).
         active: The robot works on it now; a job on another plane moves the robot there first.
         params: Execution defaults of jobs on it (over the robot's own): a table's small step
-            and narrow tool, ``arrow_sweeps`` on.
+            and narrow tool.
         detail: What a person should know (which table, its measured height).
     """
 

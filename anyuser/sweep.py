@@ -1,10 +1,12 @@
 """Sweeping arrows: an open stroke that means "wipe the surface it spans, this way".
 
-A stroke is a **sweep** when the user marked it so (stroke kind ``sweep``), or, where the job
-asks for it (execution parameter ``arrow_sweeps``: a work plane where arrows mean sweeps, such
-as a table the robot is parked at), when it is a **straight arrow**: a path that ends in an
-arrowhead and whose every segment keeps within :data:`SWEEP_MAX_TURN_DEG` of the arrow's own
-direction (its tail-to-tip chord).
+A stroke is a **sweep** when the user marked it so (stroke kind ``sweep``); when the job says
+every straight arrow is one (execution parameter ``arrow_sweeps`` true); or, by default
+(``arrow_sweeps`` unset), when the policy answers ``cover_area`` for most of an open stroke: the
+rules policy does for a **straight arrow** on a raised work plane (rule R7: a table, a desk),
+the learned one where its training data taught it to. A straight arrow is a path that ends in
+an arrowhead and whose every segment keeps within :data:`SWEEP_MAX_TURN_DEG` of the arrow's
+own direction (its tail-to-tip chord). ``arrow_sweeps`` false: only marked strokes are sweeps.
 
 The region a sweep covers (docs/formats.md, "Sweeping arrows") is the **band centred on the
 arrow's chord**, as long as the arrow, and as wide as the larger of the tool and
@@ -18,6 +20,7 @@ point, across as wide as it is (and at least as above).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -28,6 +31,7 @@ from anyuser.sketch import Keypoint, Segment, Segmentation, length_category
 
 SWEEP_MAX_TURN_DEG = 30.0  # a segment of a straight arrow heads within this of the arrow's chord
 SWEEP_WIDTH_FRAC = 0.5  # the band is this share of the arrow's length wide (at least the tool)
+RAISED_PLANE_M = 0.30  # a work plane this far above the floor is a table or a desk (rule R7)
 
 
 @dataclass(frozen=True)
@@ -92,31 +96,62 @@ def is_straight_arrow(segs: list[Segment]) -> bool:
     return True
 
 
+def by_stroke(segmentation: Segmentation) -> dict[int, list[Segment]]:
+    """Each stroke's segments, in order."""
+    out: dict[int, list[Segment]] = {}
+    for s in segmentation.segments:
+        out.setdefault(s.stroke, []).append(s)
+    return out
+
+
+def open_strokes(segmentation: Segmentation) -> dict[int, list[Segment]]:
+    """The strokes that could be sweeps: all paths, going somewhere (a dot has no direction)."""
+    return {si: segs for si, segs in by_stroke(segmentation).items()
+            if all(s.is_path for s in segs) and _spans(segs)}
+
+
+def marked_sweeps(segmentation: Segmentation, kinds: Sequence[str], *, arrows: bool) -> set[int]:
+    """The strokes that are sweeps whatever the policy says: those marked ``sweep`` and, with
+    ``arrows`` (the job's ``arrow_sweeps`` true), every straight arrow."""
+    return {si for si, segs in open_strokes(segmentation).items()
+            if (si < len(kinds) and kinds[si] == "sweep") or (arrows and is_straight_arrow(segs))}
+
+
+def straight_arrows(segmentation: Segmentation) -> set[int]:
+    """The strokes that are straight arrows (:func:`is_straight_arrow`)."""
+    return {si for si, segs in open_strokes(segmentation).items() if is_straight_arrow(segs)}
+
+
+def decided_sweeps(segmentation: Segmentation, macros: list[str]) -> set[int]:
+    """The open strokes the policy answered ``cover_area`` for: most of their length (its
+    answer per segment, ``macros`` in segment order)."""
+    answer = {s.index: m for s, m in zip(segmentation.segments, macros, strict=True)}
+    out = set()
+    for si, segs in open_strokes(segmentation).items():
+        total = sum(s.length_px for s in segs)
+        swept = sum(s.length_px for s in segs if answer[s.index] == "cover_area")
+        if total > 0 and swept >= 0.5 * total:
+            out.add(si)
+    return out
+
+
 def apply_sweeps(
-    segmentation: Segmentation, kinds: list[str], *, arrows: bool, tool_width_m: float, camera: Any = None
+    segmentation: Segmentation, sweeps: set[int], *, tool_width_m: float, camera: Any = None
 ) -> Segmentation:
-    """Each sweep stroke's path segments replaced by one area segment: its band.
+    """The path segments of each stroke in ``sweeps`` replaced by one area segment: its band.
+    Every other segment keeps its order; indices are renumbered (:func:`swept_indices`).
 
     Args:
         segmentation: The sketch's segments.
-        kinds: Each stroke's kind (``sweep`` marks one whatever its shape).
-        arrows: Straight arrows are sweeps too (the job's ``arrow_sweeps``).
+        sweeps: The strokes that are sweeps (:func:`marked_sweeps`, :func:`decided_sweeps`).
         tool_width_m: The tool's width (the narrowest band).
         camera: The grounding (the band's outline is drawn back into the image); None: the
             pixel proxy, the band in pixels.
     """
-    by_stroke: dict[int, list[Segment]] = {}
-    for s in segmentation.segments:
-        by_stroke.setdefault(s.stroke, []).append(s)
-    sweeps = {
-        si
-        for si, segs in by_stroke.items()
-        if all(s.is_path for s in segs)
-        and _spans(segs)
-        and ((si < len(kinds) and kinds[si] == "sweep") or (arrows and is_straight_arrow(segs)))
-    }
+    sweeps = set(sweeps) & set(open_strokes(segmentation))
     if not sweeps:
         return segmentation
+    strokes = by_stroke(segmentation)
     out: list[Segment] = []
     corners = segmentation.corners
     done: set[int] = set()
@@ -127,12 +162,27 @@ def apply_sweeps(
         if s.stroke in done:
             continue
         done.add(s.stroke)
-        segs = by_stroke[s.stroke]
+        segs = strokes[s.stroke]
         corners -= sum(x.corners for x in segs)
         out.append(_band_segment(segs, len(out), tool_width_m, camera))
     return replace(
         segmentation, segments=tuple(out), corners=corners, length_category=length_category(corners)
     )
+
+
+def swept_indices(segmentation: Segmentation, sweeps: set[int]) -> list[int]:
+    """For each segment of ``apply_sweeps(segmentation, sweeps)``, the index of the segment it
+    came from (a band: its stroke's first segment)."""
+    sweeps = set(sweeps) & set(open_strokes(segmentation))
+    out: list[int] = []
+    done: set[int] = set()
+    for s in segmentation.segments:
+        if s.stroke in sweeps:
+            if s.stroke in done:
+                continue
+            done.add(s.stroke)
+        out.append(s.index)
+    return out
 
 
 def _spans(segs: list[Segment]) -> bool:

@@ -13,7 +13,7 @@ import itertools
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -24,6 +24,7 @@ from anyuser.dataset import intents as it
 from anyuser.dataset.language import phrase
 from anyuser.dataset.render import PHOTO_WH, SceneRenderer
 from anyuser.dataset.strokes import StrokeModel, arrowhead, draw
+from anyuser.dataset.sweeps import as_sweep, sample_sweep
 from anyuser.errors import AnyuserError
 from anyuser.sim.household import CATEGORIES
 from anyuser.sketch import SegmentationConfig, Sketch, segment_sketch
@@ -31,6 +32,7 @@ from anyuser.sketch import SegmentationConfig, Sketch, segment_sketch
 log = logging.getLogger(__name__)
 SCENE_KINDS = (*CATEGORIES, "tabletop")
 CLASSES = ("path", "area", "interaction")
+TABLE_CLASSES = ("path", "area", "sweep")
 TASKS_PER_SCENE = 3
 H_CLEARANCE_M = 1.0
 MAX_FAILURES_IN_A_ROW = 300
@@ -99,6 +101,11 @@ def _free_space(kind: str, scene: Any) -> Any:
     return free
 
 
+def _free_top(scene: Any) -> Any:
+    """The table top a sweep can wipe: the top minus what stands on it."""
+    return scene.table.difference(shapely.union_all(scene.keepouts(0.02, tall_margin_m=0.0)))
+
+
 def _intent(
     kind: str, scene: Any, space: it.Space, cls: str, rng: np.random.Generator, length: str
 ) -> it.Intent | None:
@@ -108,6 +115,8 @@ def _intent(
     seg_m = {"short": (0.4, 1.1), "medium": (0.35, 0.9), "long": (0.3, 0.6)}[length]
     if table:
         seg_m = (seg_m[0] / 5, seg_m[1] / 5)
+    if cls == "sweep":
+        return sample_sweep(space, rng, _free_top(scene))
     if cls == "path":
         k = int(rng.integers(lo, hi + 1))
         path = it.sample_path(space, rng, k, seg_m)
@@ -202,7 +211,7 @@ def make_task(
     eye, target, fovy = _viewpoint(kind, scene, rng)
     rgb, cam = renderer.render(eye, target, fovy, plane_z)
     space = it.Space(_free_space(kind, scene), cam, renderer.sees_plane)
-    classes = ("path", "area") if kind == "tabletop" else CLASSES
+    classes = TABLE_CLASSES if kind == "tabletop" else CLASSES
     cls = classes[int(rng.integers(len(classes)))]
     length = ("short", "medium", "long")[int(rng.integers(3))]
     intent = None
@@ -234,8 +243,14 @@ def make_task(
             times.append(tt)
             bounds.append(b)
         last = _simplify(pieces[-1])  # the barbs follow the intended path's last leg
-        arrow = arrowhead(strokes, times, rng, model, diag,
+        # a sweep is an arrow: its head is what says which way to wipe
+        head_model = replace(model, arrow_prob=1.0) if intent.instruction_class == "sweep" else model
+        arrow = arrowhead(strokes, times, rng, head_model, diag,
                           direction=last[-1] - last[-2] if len(last) > 1 else None)
+        if kind == "tabletop" and intent.instruction_class == "path" and intent.corners == 0 and arrow:
+            intent = as_sweep(intent, _free_top(scene))  # a straight arrow on a table is a sweep
+            if intent is None:
+                return None
     else:
         assert intent.drawn_region is not None, "an area intent has the region it outlines"
         ring = np.asarray(intent.drawn_region.exterior.coords)[:-1]
@@ -254,6 +269,8 @@ def make_task(
     areas = [s.is_area for s in seg.segments]
     if not seg.segments or (any(areas) != (intent.instruction_class == "area")):
         return None  # the drawing reads as another kind of instruction than meant: redraw
+    if intent.instruction_class == "sweep" and not seg.arrowheads:
+        return None  # a sweep without a readable head has no direction: redraw
     labels, intended_dpsi = it.chord_labels(list(seg.segments), intent)
     # words
     has_text = rng.random() < cfg.text_fraction or intent.constraint is not None
@@ -270,6 +287,7 @@ def make_task(
                 intent.region = _half(intent.drawn_region, cam, side)
             c = phrase(intent.constraint, rng, split=split, plane=plane, obj=obj, side=side)
             text, tid = f"{text}, {c.text}", f"{tid}+{c.template_id}"
+    sweep = intent.instruction_class == "sweep"  # its arrow is stored apart: a sweep has no path to follow
     in_view = sorted(
         {
             f.kind
@@ -300,7 +318,8 @@ def make_task(
             "objects_in_view": in_view,
             "target": intent.target,
             "intended": {
-                "path": None if intent.path is None else np.round(intent.path, 4).tolist(),
+                "path": None if intent.path is None or sweep else np.round(intent.path, 4).tolist(),
+                "arrow": np.round(intent.path, 4).tolist() if sweep and intent.path is not None else None,
                 "region": None if intent.region is None else shapely.geometry.mapping(intent.region),
                 "drawn_region": _coords(intent.drawn_region),
                 "keepouts": [shapely.geometry.mapping(k) for k in intent.keepouts],

@@ -26,7 +26,8 @@ class Intent:
     """One instruction's intended geometry (work-plane metres) and semantics.
 
     Attributes:
-        instruction_class: ``path``, ``area`` or ``interaction``.
+        instruction_class: ``path``, ``area``, ``interaction`` or ``sweep`` (a straight arrow
+            over a table top: its band, :mod:`anyuser.dataset.sweeps`).
         path: Intended polyline (paths, interactions), else None.
         region: Intended area polygon (areas), after language constraints.
         drawn_region: The polygon the user outlines (areas), before constraints.
@@ -357,6 +358,8 @@ def chord_labels(segments: list[Any], intent: Intent) -> tuple[list[str], list[f
     labels: list[str] = []
     dpsis: list[float | None] = []
     prev_dir: dict[int, np.ndarray] = {}
+    if intent.instruction_class == "sweep":  # every piece of the arrow asks for the band
+        return ["cover_area"] * len(segments), [None] * len(segments)
     for s in segments:
         if s.is_area or line is None:
             labels.append("cover_area" if s.is_area else "forward")

@@ -50,6 +50,9 @@ class Task:
         text: The user's words, or None (the policy still has the default prompt L_0).
         vocabulary: The macro tokens it may choose from (those of the job's action set).
         actions: The job's action resolution (its turns); None: the paper's base set.
+        arrow_sweeps: The job's ``arrow_sweeps``: None, the policy decides which open strokes
+            are sweeps (its ``cover_area`` answer; :mod:`anyuser.sweep`); true or false, the
+            job has decided (straight arrows were made bands before the policy, or none is one).
     """
 
     segmentation: Segmentation
@@ -58,6 +61,7 @@ class Task:
     text: str | None = None
     vocabulary: tuple[str, ...] = ()
     actions: ActionSet | None = None
+    arrow_sweeps: bool | None = None
 
 
 @dataclass(frozen=True)

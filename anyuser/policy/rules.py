@@ -1,7 +1,9 @@
 """The rules policy: the decision rules of the default prompt L_0, exactly.
 
-Each decision cites the rule (``R1``..``R6`` of :mod:`anyuser.policy.prompt`) that made
-it; rule R2 and its confidence are :func:`anyuser.policy.vocab.turn_for`. In another action
+Each decision cites the rule (``R1``..``R7`` of :mod:`anyuser.policy.prompt`) that made
+it; rule R7 (a straight arrow on a raised plane is a sweep) reads the whole stroke, so the
+strokes it holds for are found once per task, in ``begin``. Rule R2 and its confidence are
+:func:`anyuser.policy.vocab.turn_for`. In another action
 resolution (the job's ``action_set``: ``coarse``, ``fine``, ``continuous``) rule R2 answers
 the set's nearest turn (:meth:`anyuser.specs.ActionSet.nearest`, the same bands' rule: the
 midpoints between admissible angles) and rule R4's small turn is the set's smallest.
@@ -14,31 +16,47 @@ from anyuser.policy.prompt import RULE_TEXT
 from anyuser.policy.vocab import TURN_SMALL_DEG, turn_for
 from anyuser.sketch import Segment
 from anyuser.specs import ActionSet
+from anyuser.sweep import RAISED_PLANE_M, straight_arrows
 
 
 class RulesPolicy:
-    """Deterministic policy implementing rules R1–R6."""
+    """Deterministic policy implementing rules R1–R7."""
 
     name = "rules"
 
     def begin(self, task: Task) -> TaskPolicy:
-        """The rules read one segment at a time: the photo and the words do not change them."""
-        if task.actions is None or task.actions.name == "base":
+        """The rules read one segment at a time (the photo and the words do not change them),
+        except R7, which reads each stroke once here."""
+        actions = None if task.actions is None or task.actions.name == "base" else task.actions
+        sweeps = _r7_strokes(task)
+        if actions is None and not sweeps:
             return self
-        return _RulesIn(task.actions)
+        return _RulesIn(actions, sweeps)
 
     def decide(self, segment: Segment, context: DecisionContext) -> Decision:
         """One macro for one segment (R5), always a vocabulary token (R6)."""
         return _decide(segment, context, None)
 
 
-class _RulesIn:
-    """The rules in an action resolution other than the paper's."""
+def _r7_strokes(task: Task) -> frozenset[int]:
+    """The strokes rule R7 holds for: straight arrows on a raised plane, where the job leaves
+    sweeps to the policy (``arrow_sweeps`` unset)."""
+    if task.arrow_sweeps is not None or task.camera is None:
+        return frozenset()
+    if float(getattr(task.camera, "plane_z_m", 0.0)) < RAISED_PLANE_M:
+        return frozenset()
+    return frozenset(straight_arrows(task.segmentation))
 
-    def __init__(self, actions: ActionSet):
-        self.actions = actions
+
+class _RulesIn:
+    """The rules in an action resolution other than the paper's, or with sweeps (R7)."""
+
+    def __init__(self, actions: ActionSet | None, sweeps: frozenset[int] = frozenset()):
+        self.actions, self.sweeps = actions, sweeps
 
     def decide(self, segment: Segment, context: DecisionContext) -> Decision:
+        if segment.stroke in self.sweeps and segment.is_path:
+            return Decision("cover_area", 0.85, "R7", RULE_TEXT["R7"])
         return _decide(segment, context, self.actions)
 
 

@@ -34,7 +34,7 @@ def test_500_tasks_cover_every_category_macro_and_length(hs500):
     assert set(CATEGORIES) <= set(cats) and "tabletop" in cats
     assert set(Counter(seg.macro for s in hs500 for seg in s.segments)) == set(MACROS)
     assert set(Counter(s.length_category for s in hs500)) == set(LENGTH_CATEGORIES)
-    assert set(Counter(s.instruction_class for s in hs500)) == {"path", "area", "interaction"}
+    assert set(Counter(s.instruction_class for s in hs500)) == {"path", "area", "interaction", "sweep"}
     assert 0.2 < np.mean([s.text is None for s in hs500]) < 0.45  # about a third without words
     card = (hs500.root / "DATASET.md").read_text()
     assert "| check_under |" in card and "human" in card and (hs500.root / "examples.png").is_file()
@@ -45,7 +45,7 @@ def test_the_intended_path_lies_on_the_drawn_stroke_within_the_noise_bound(hs500
     for s in hs500:
         cam = CameraModel.from_dict(s.camera)
         drawn = shapely.MultiLineString([np.asarray(st, float) for st in s.sketch["strokes"]])
-        ring = s.intended["path"] or s.intended["drawn_region"]
+        ring = s.intended["path"] or s.intended.get("arrow") or s.intended["drawn_region"]
         px = cam.plane_to_pixel(np.asarray(ring, float))
         if s.intended["path"] and s.constraint == "no_under":
             px = px[:-1]  # the words moved the intended end back from where the stroke went
@@ -58,7 +58,7 @@ def test_labels_follow_the_rules_on_the_intended_geometry(hs500):
     agree = total = 0
     for s in hs500:
         for seg in s.segments:
-            if seg.is_area:
+            if seg.is_area or s.instruction_class == "sweep":
                 assert seg.macro == "cover_area"
                 continue
             if seg.macro == "check_under":
@@ -71,6 +71,32 @@ def test_labels_follow_the_rules_on_the_intended_geometry(hs500):
                 total += 1
                 agree += turn_for(seg.dpsi_deg)[0] == seg.macro
     assert total > 300 and agree / total >= 0.97
+
+
+def test_a_sweep_is_a_straight_arrow_on_a_table_and_its_region_the_band_on_the_free_top(hs500):
+    from anyuser.benchmark.tasks import _tabletop_plan  # the table the dataset built for a seed
+    from anyuser.dataset.generator import _free_top
+
+    sweeps = [s for s in hs500 if s.instruction_class == "sweep"]
+    assert len(sweeps) >= 8
+    for s in sweeps:
+        assert s.scene["category"] == "tabletop" and s.arrowhead_read and s.intended["path"] is None
+        assert all(seg.macro == "cover_area" and not seg.is_area for seg in s.segments)
+        arrow = np.asarray(s.intended["arrow"], float)
+        band = shapely.Polygon(s.intended["drawn_region"])
+        region = shapely.geometry.shape(s.intended["region"])
+        top = _free_top(_tabletop_plan(s.scene["seed"]))
+        assert region.difference(band).area < 1e-4 and region.difference(top).area < 1e-4  # stored rounded
+        assert region.area >= 0.5 * band.area
+        # the band runs along the arrow and is half its length wide (at least the pad)
+        length = float(np.hypot(*(arrow[-1] - arrow[0])))
+        sides = sorted(np.hypot(*np.diff(np.asarray(band.exterior.coords)[:3], axis=0).T))
+        assert sides[1] == pytest.approx(length, abs=1e-3) and sides[0] == pytest.approx(
+            max(0.1, length / 2), abs=1e-3)
+    # on a table, a straight arrow is never a path (the rule the labels teach)
+    for s in hs500:
+        if s.scene["category"] == "tabletop" and s.instruction_class == "path":
+            assert not (s.intended_corners == 0 and s.arrowhead), s.id
 
 
 def test_check_under_only_where_furniture_of_that_clearance_stands_under_the_end(hs500):

@@ -90,3 +90,70 @@ def test_a_marked_stroke_that_is_not_straight_sweeps_its_own_extent_and_a_dot_do
     np.testing.assert_allclose([lo, hi], [[0.0, -1.0], [1.0, 0.0]], atol=1e-12)  # it covers the V
     dot = Sketch(640, 480, (np.array([[200.0, 200.0], [200.0, 200.0], [200.0, 200.0]]),), kinds=("sweep",))
     assert all(not s.is_area for s in plan(dot).segmentation.segments)
+
+
+@pytest.fixture
+def table_camera():
+    """Looking straight down at a table top 0.72 m high (a raised plane: rule R7 holds)."""
+    from anyuser.camera import CameraModel
+
+    return CameraModel.look_at((0.0, 0.0, 1.72), (0.0, 0.0, 0.72), width=640, height=480, hfov_deg=60.0,
+                               plane_z_m=0.72, name="head")
+
+
+def table_arrow() -> Sketch:
+    strokes, _, _ = arrow("caret", length=240.0, heading_deg=20.0, barb=40.0, origin=(200, 280))
+    route = densify([(80, 120), (250, 120), (250, 40)])  # a bent route beside it stays a route
+    return Sketch(640, 480, (route, *strokes))
+
+
+def test_the_rules_sweep_a_straight_arrow_on_a_table_by_r7_and_never_on_the_floor(table_camera, top_camera):
+    p = plan(table_arrow(), camera=table_camera)
+    band = [s for s in p.segmentation.segments if s.is_area]
+    assert len(band) == 1 and band[0].sweep_deg is not None and abs(band[0].sweep_deg - 20.0) < 3.0
+    rules = {d.rule for s, d in zip(p.segmentation.segments, p.decisions, strict=True) if s.is_area}
+    assert rules == {"R7"} and p.macros.count("cover_area") == 1
+    assert [s.index for s in p.segmentation.segments] == list(range(len(p.segmentation.segments)))
+    assert [s.is_path for s in p.segmentation.segments if s.stroke == 0] == [True, True]  # the route
+    # the job decides instead: no sweep at all, or every straight arrow (the floor's too)
+    off = plan(table_arrow(), camera=table_camera, params=ExecutionParams(arrow_sweeps=False))
+    assert not any(s.is_area for s in off.segmentation.segments) and "cover_area" not in off.macros
+    floor = plan(table_arrow(), camera=top_camera)
+    assert not any(s.is_area for s in floor.segmentation.segments)
+    forced = plan(table_arrow(), camera=top_camera, params=ExecutionParams(arrow_sweeps=True))
+    assert [s.is_area for s in forced.segmentation.segments].count(True) == 1
+
+
+def test_a_stroke_the_policy_sweeps_becomes_its_band_and_the_segments_after_it_keep_their_own():
+    """Whatever policy answers cover_area for most of an open stroke: its band, and every later
+    decision at execution is asked about the segment it was (renumbered back)."""
+    from anyuser.pipeline import _bands
+    from anyuser.policy.base import Decision, DecisionContext
+    from anyuser.sketch import segment_sketch
+
+    sk = Sketch(640, 480, (densify([(100, 100), (300, 100)]), densify([(100, 300), (300, 300), (300, 450)]),
+                           densify([(400, 100), (600, 100)])))
+    seg = segment_sketch(sk)
+    asked: list[int] = []
+
+    class Inner:
+        def decide(self, s, ctx):
+            asked.append(s.index)
+            return Decision("forward", 0.5, "x")
+
+    from anyuser.sweep import decided_sweeps
+
+    macros = ["cover_area" if s.stroke == 1 else "forward" for s in seg.segments]
+    assert decided_sweeps(seg, macros) == {1}
+    decisions = [Decision(m, 0.7, "net", "the network") for m in macros]
+    banded, out, decider = _bands(seg, decisions, Inner(), {1}, 0.1, None)
+    n1 = sum(s.stroke == 1 for s in seg.segments)
+    assert n1 >= 2 and len(banded.segments) == len(seg.segments) - n1 + 1
+    band = next(s for s in banded.segments if s.stroke == 1)
+    said = out[band.index]
+    assert band.is_area and said.macro == "cover_area" and said.reason.startswith("a sweep")
+    last = banded.segments[-1]
+    assert decider.decide(band, DecisionContext()).macro == "cover_area" and asked == []
+    decider.decide(last, DecisionContext())
+    assert asked == [seg.segments[-1].index]  # the segment it was, not its new number
+    assert not hasattr(decider, "constraint")  # the rules-like inner grounds no constraint

@@ -106,7 +106,7 @@ class AidalRobot:
         from anyuser_robot_realman_aidal.planes import AidalPlanes
 
         # on a table the robot parks at, a straight arrow means a sweep (docs/formats.md)
-        self.planes = AidalPlanes(self, {**TABLE_PARAMS, "arrow_sweeps": True})
+        self.planes = AidalPlanes(self, dict(TABLE_PARAMS))
         self.reset(start or scene.robot_start)
 
     def camera_model(self) -> Any:

@@ -54,7 +54,7 @@ def test_floor_job_to_the_table_then_a_sweeping_arrow_on_the_head_photo_then_bac
     planes = {w.name: w for w in r.work_planes()}
     assert set(planes) == {"floor", "table"} and planes["floor"].active and not planes["table"].active
     assert planes["table"].z_m == pytest.approx(table.height_m, abs=0.005)  # measured by the head camera
-    assert planes["table"].cameras == ("head",) and planes["table"].params["arrow_sweeps"] is True
+    assert planes["table"].cameras == ("head",) and "arrow_sweeps" not in planes["table"].params  # R7
     # 2. the head camera, tilted down at the table, grounded on its top (the lift rises for it)
     png, head, depth = r.photo("head", may_move=True)
     assert png[:4] == b"\x89PNG" and head.plane_z_m == planes["table"].z_m and depth.shape == (480, 640)
@@ -66,7 +66,8 @@ def test_floor_job_to_the_table_then_a_sweeping_arrow_on_the_head_photo_then_bac
     assert ws.covers(shapely.LineString([tail, tip]))
     # 3. the arrow on that photo: the robot parks by itself, then wipes the band along the arrow
     run = run_job(Job(_arrow(head, tail, tip), camera=head), r, robot_defaults=DEFAULT_PARAMS)
-    assert run.params.arrow_sweeps and run.params.tool_width_m == pytest.approx(0.15)
+    assert run.params.arrow_sweeps is None and run.params.tool_width_m == pytest.approx(0.15)
+    assert [d.rule for d in run.plan.decisions] == ["R7"]  # the rules policy's sweep, on the table
     plan = r.planes.plan
     bx, by, byaw = r.base_pose()
     assert math.hypot(bx - plan.pose[0], by - plan.pose[1]) <= 0.02

@@ -1,0 +1,61 @@
+"""Sweeping arrows on a table top: "wipe this part, this way", drawn as one straight arrow.
+
+A sweep's intended region is the band the arrow spans (:func:`anyuser.sweep.sweep_region`,
+docs/formats.md "Sweeping arrows"), clipped to the free top: the table minus what stands on it.
+Every segment of the arrow is labelled ``cover_area``. A tabletop path the user meant with no
+corner and drew with an arrowhead is the same drawing, so it is a sweep too: on a table, a
+straight arrow means a sweep (the rules policy's rule R7, which the learned model learns from
+these labels).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import shapely
+
+from anyuser.dataset.intents import Intent, Space
+from anyuser.sweep import sweep_region
+
+SWEEP_LENGTH_M = (0.18, 0.45)  # the arrow's length on a table top
+SWEEP_TOOL_M = 0.10  # the narrowest band (a pad's width); the band is half the arrow's length wide
+MIN_ON_TOP = 0.5  # the band's share that must lie on the free top (else the arrow means little)
+
+
+def band_region(path: np.ndarray, free_top: Any) -> tuple[Any, Any] | None:
+    """(the band's outline, the band clipped to the free top), or None where little is left."""
+    band = shapely.Polygon(sweep_region(np.asarray(path, float), SWEEP_TOOL_M).outline)
+    region = band.intersection(free_top)
+    if region.is_empty or region.area < MIN_ON_TOP * band.area:
+        return None
+    return band, region
+
+
+def sample_sweep(space: Space, rng: np.random.Generator, free_top: Any) -> Intent | None:
+    """A straight arrow over the table top, in free visible space, and the band it sweeps."""
+    for _ in range(40):
+        c = space.random_point(rng)
+        if c is None:
+            return None
+        a = rng.uniform(-math.pi, math.pi)
+        half = rng.uniform(*SWEEP_LENGTH_M) / 2 * np.array([math.cos(a), math.sin(a)])
+        p0, p1 = c - half, c + half
+        if not space.ok_segment(p0, p1):
+            continue
+        path = np.array([p0, p1])
+        got = band_region(path, free_top)
+        if got is not None:
+            return Intent("sweep", path=path, region=got[1], drawn_region=got[0], corners=0)
+    return None
+
+
+def as_sweep(intent: Intent, free_top: Any) -> Intent | None:
+    """A cornerless tabletop path drawn with an arrowhead, as the sweep it reads as (None: its
+    band hardly lies on the top; the drawing is then redrawn)."""
+    assert intent.path is not None
+    got = band_region(intent.path, free_top)
+    if got is None:
+        return None
+    return Intent("sweep", path=intent.path, region=got[1], drawn_region=got[0], corners=0)
