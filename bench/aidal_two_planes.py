@@ -207,7 +207,8 @@ def main() -> None:
         for k, how in [("park_error_m", "max"), ("park_yaw_error_deg", "max"), ("edge_gap_m", "range"),
                        ("coverage", "min"), ("lane_dir_error_deg", "max"), ("sweep_deg_error", "max"),
                        ("along_share", "min"), ("min_arm_clearance_m", "min"),
-                       ("min_clutter_clearance_m", "min"), ("max_tracking_error_m", "max"),
+                       ("min_clutter_clearance_m", "min"), ("min_clutter_clearance_left_m", "min"),
+                       ("min_clutter_clearance_right_m", "min"), ("max_tracking_error_m", "max"),
                        ("wall_s", "mean")]:
             v = col(k)
             if not len(v):

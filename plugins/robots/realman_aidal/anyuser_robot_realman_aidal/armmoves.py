@@ -14,7 +14,7 @@ import numpy as np
 
 from anyuser.errors import JobCancelled, WorkPlaneError
 from anyuser_robot_realman_aidal import parking as pk
-from anyuser_robot_realman_aidal.urdf_gen import LIFT_VEL_MPS
+from anyuser_robot_realman_aidal.urdf_gen import LIFT_TRAVEL_M, LIFT_VEL_MPS
 from anyuser_robot_realman_aidal.wholebody import ARM_JOINTS, ARM_VEL_RAD_S, WholeBody, head_pose
 
 log = logging.getLogger(__name__)
@@ -26,6 +26,7 @@ SETTLE_TICKS = 120  # at most 2 s more on a pad move's end, for joints the caps 
 ARRIVE_TOL_M = 0.08  # a pad move ending farther than this from its goal is stopped there (IK lost)
 PAD_SPEED_MPS = 0.25  # the pads' speed while the arms move between the floor and a table
 JOINTS = (*ARM_JOINTS["r"], *ARM_JOINTS["l"], "lift")
+RAISE_ORIENTATION_WEIGHT = 0.01  # a carried pad may tilt: its height is what keeps it off the clutter
 
 
 class ArmMoves:
@@ -171,11 +172,18 @@ def carry_above_m(clutter: tuple[Any, ...]) -> float:
 
 
 def raised(q: dict[str, float], work: Any, xy: Any, above: float) -> dict[str, float]:
-    """``q`` with the right pad ``above`` the table at ``xy``: solved upward in small steps,
-    each from the last, so the arm stays on its IK branch and the move between is short."""
+    """``q`` with the right pad ``above`` the table at ``xy``. The lift rises as far as its travel
+    allows: the arms keep their posture, so no IK branch is lost (solving the arm upward fails
+    for about one reach cell in eight, near its wrist's limits). The arm solves the rest upward
+    in small steps, each from the last, so the move between is short."""
+    out = {n: q[n] for n in JOINTS}
+    by_lift = min(above, max(0.0, LIFT_TRAVEL_M - q["lift"]))
+    out["lift"] = q["lift"] + by_lift
+    if above - by_lift <= 1e-4:
+        return out
     bx, by = work.table.to_base(np.asarray(xy, float))
     wb = WholeBody()
-    qk = dict(q)
-    for z in np.linspace(0.0, above, 8)[1:]:
-        qk, _ = wb._solve_arm("r", head_pose(bx, by, work.pad_z_m + z), qk, 60)
-    return {n: qk[n] if n in ARM_JOINTS["r"] else q[n] for n in JOINTS}
+    qk = {**q, "lift": out["lift"]}
+    for z in np.linspace(by_lift, above, 12)[1:]:
+        qk, _ = wb._solve_arm("r", head_pose(bx, by, work.pad_z_m + z), qk, 60, RAISE_ORIENTATION_WEIGHT)
+    return {n: qk[n] if n in ARM_JOINTS["r"] else out[n] for n in JOINTS}

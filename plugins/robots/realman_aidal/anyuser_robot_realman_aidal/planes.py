@@ -285,6 +285,8 @@ class AidalPlanes:
             # the arm work where the base did stop (within the drive's tracking of the plan)
             work = self._work_at(v, r.base_pose())
             start = work.start_point()
+            log.debug("the pad goes down at %s (%d reach cells too near the clutter for the right arm)",
+                      np.round(start, 3), work.cells_near_clutter)
             q_table = work.arm_q(start)
             self.moves.move_pads_to(raised(q_table, work, start, p.above))
             self.moves.move_pads_to(q_table, allow={*work.table.top_names})

@@ -43,6 +43,11 @@ __all__ = ["YIELD_CLEARANCE_M", "ParkedTable", "TableLimits", "TableWork"]
 
 TABLE_TOOL_WIDTH_M = MOP_PAD_SIZE[0]  # the pad's narrow side: true in any wiping direction
 LINK_RADIUS_M = 0.045
+STICK_RADIUS_M = 0.012
+# arm_points' samples (5 per link): shoulder to flange, then the stick down to the pad's top
+RIGHT_RADII_M = np.array([LINK_RADIUS_M] * (6 * 5 + 1) + [STICK_RADIUS_M] * 5)
+START_ROOM_M = 0.05  # the pad comes down at least this far inside the free reach, where it can
+CELL_CLEARANCE_MARGIN_M = 0.01  # a reach cell's posture is refined by IK within the cell: some room
 
 
 @dataclass(frozen=True)
@@ -155,12 +160,14 @@ class TableWork:
         self.halt_requested = halt_requested
         self.tracking_errors_m: list[float] = []
         self.arm_clearances_m: list[float] = []
-        self.clutter_clearances_m: list[float] = []
+        self.clutter_clearances_m: list[float] = []  # the left arm and its mop
+        self.right_clutter_clearances_m: list[float] = []  # the right arm and its stick (the pad: keep-outs)
         self.contacts: list[str] = []
         self.max_tool_speed_mps = 0.0
         self.sensing = _Sensing(world, table.top_z_m, self._robot_entities, table.top_names)
-        keepouts = [(c.name, c.footprint.buffer(L.keepout_margin_m + (0.06 if c.height_m > 0.12 else 0.0)))
-                    for c in table.clutter]
+        arm = self._arm_keepouts()
+        keepouts = [(c.name, c.footprint.buffer(L.keepout_margin_m + (0.06 if c.height_m > 0.12 else 0.0))
+                     .union(arm.get(c.name, shapely.Polygon()))) for c in table.clutter]
         self.planar = PlanarToolTranslator(
             PlanarToolLimits(L.tool_speed_mps, L.yaw_rate_rps, control_dt_s=control_dt_s,
                              tool_half_width_m=TABLE_TOOL_WIDTH_M / 2, time_scale=float(time_scale)),
@@ -175,12 +182,34 @@ class TableWork:
         cells = [shapely.box(x - h, y - h, x + h, y + h) for x, y in (self._cell_xy(*k) for k in self.reach)]
         if not cells:
             return shapely.Polygon()
-        # union in the base frame (the cells' shared edges are exact there), then place it
-        reach = shapely.union_all(cells).buffer(1e-6).buffer(-0.01)
-        reach = affinity.rotate(reach, self.table.base_yaw_rad, origin=(0, 0), use_radians=True)
-        reach = affinity.translate(reach, *self.table.base_xy)
+        return self._place(shapely.union_all(cells)).intersection(self._top_for_pad())
+
+    def _top_for_pad(self) -> Any:
         pad = max(MOP_PAD_SIZE[:2]) / 2 + self.limits.edge_margin_m
-        return self.table.outline.buffer(-pad, join_style="mitre").intersection(reach)
+        return self.table.outline.buffer(-pad, join_style="mitre")
+
+    def _place(self, cells_base: Any) -> Any:
+        """Reach cells' union (base frame, where their shared edges are exact) in the world."""
+        reach = cells_base.buffer(1e-6).buffer(-0.01)
+        reach = affinity.rotate(reach, self.table.base_yaw_rad, origin=(0, 0), use_radians=True)
+        return affinity.translate(reach, *self.table.base_xy)
+
+    def _arm_keepouts(self) -> dict[str, Any]:
+        """Per object on the table, the reach cells whose posture brings the right arm or its
+        stick within the minimum clearance of it (checked once, per posture): the pad may not
+        go there, as into the object's own keep-out."""
+        h = self._step / 2
+        need = self.limits.min_arm_clearance_m + CELL_CLEARANCE_MARGIN_M
+        base = {**self.tuck.q, "lift": self.lift_m, "base_x": 0.0, "base_y": 0.0, "base_yaw": 0.0}
+        near: dict[str, list[Any]] = {}
+        for k, p in self.reach.items():
+            gap, name = self._nearest_clutter(arm_points(self.wb, {**base, **p.q, "lift": self.lift_m}, "r"),
+                                              RIGHT_RADII_M)
+            if gap < need:
+                x, y = self._cell_xy(*k)
+                near.setdefault(name, []).append(shapely.box(x - h, y - h, x + h, y + h))
+        self.cells_near_clutter = sum(len(v) for v in near.values())
+        return {name: self._place(shapely.union_all(v)).buffer(0.011) for name, v in near.items()}
 
     def workspace(self) -> Any:
         """Where the pad may go (:class:`anyuser.robot.HasWorkspace`): the table within reach,
@@ -196,16 +225,17 @@ class TableWork:
         return [k for _, k in self.planar.keepouts]
 
     def start_point(self) -> tuple[float, float]:
-        """Where the pad starts: the middle of the free reach (its centroid, or the point
-        farthest inside it when the centroid is not in it: the reach is not convex), clear of
-        the clutter's keep-outs."""
+        """Where the pad starts: the middle of the free reach (its centroid), clear of the
+        clutter's keep-outs by :data:`START_ROOM_M`; else (the reach is not convex, or the
+        centroid is near a keep-out) the point farthest inside it, so the pad comes down with
+        room on every side."""
         from shapely.ops import polylabel
 
         free = self.workspace()
         if free.is_empty:
             free = self.allowed
         c = free.centroid
-        if not free.covers(c):
+        if not free.covers(c) or free.boundary.distance(c) < START_ROOM_M:
             part = max(getattr(free, "geoms", [free]), key=lambda g: g.area)
             c = polylabel(part, 0.005)
         return (c.x, c.y)
@@ -269,6 +299,7 @@ class TableWork:
         self.tracking_errors_m.append(float(np.linalg.norm(after - planned)))
         self.arm_clearances_m.append(arm_clearance_m(self.wb, self._q))
         self.clutter_clearances_m.append(self._clutter_clearance_m())
+        self.right_clutter_clearances_m.append(self._right_arm_gap_m(self._q))
         skip = self.table.top_names | {"ground"}
         for c in self.world.contacts():
             ents = [b.entity for b in c.bodies]
@@ -293,33 +324,53 @@ class TableWork:
         return q
 
     def _clutter_clearance_m(self) -> float:
-        """Smallest 3-D gap between the left arm (with its mop) and the clutter (boxes over their
-        footprints), minus the link radius."""
+        """Smallest 3-D gap between the left arm (with its mop) and the clutter."""
+        return self._clutter_gap_m(arm_points(self.wb, self._q, "l"))
+
+    def _right_arm_gap_m(self, q: dict[str, float]) -> float:
+        """Smallest 3-D gap between the right arm with its stick and the clutter. The pad is
+        not among them: it wipes beside the clutter, kept off it by the keep-outs."""
+        return self._nearest_clutter(arm_points(self.wb, q, "r"), RIGHT_RADII_M)[0]
+
+    def _clutter_gap_m(self, pts_base: np.ndarray) -> float:
+        return self._nearest_clutter(pts_base, LINK_RADIUS_M)[0]
+
+    def _nearest_clutter(self, pts_base: np.ndarray, radii_m: Any) -> tuple[float, str]:
+        """Smallest 3-D gap between points along an arm (base frame, each of radius
+        ``radii_m``) and the clutter (boxes over their footprints), and that object's name."""
+        best, name = float("inf"), ""
         if not self.table.clutter:
-            return float("inf")
-        pts = self.table.to_world(arm_points(self.wb, self._q, "l"))
+            return best, name
+        pts = self.table.to_world(pts_base)
         top = self.table.top_z_m
-        best = float("inf")
         for c in self.table.clutter:
             flat = shapely.distance(c.footprint, shapely.points(pts[:, :2]))
             dz = np.maximum(0.0, pts[:, 2] - (top + c.height_m))
-            best = min(best, float(np.min(np.hypot(flat, dz))) - LINK_RADIUS_M)
-        return best
+            gap = float(np.min(np.hypot(flat, dz) - radii_m))
+            if gap < best:
+                best, name = gap, c.name
+        return best, name
 
     def start_metrics(self) -> None:
         self._marks = (len(self.arm_clearances_m), len(self.clutter_clearances_m),
                        len(self.tracking_errors_m))
 
     def job_metrics(self) -> dict[str, float]:
-        """Since :meth:`start_metrics`: the smallest arm–arm and left-arm–clutter clearances and
-        the largest pad tracking error (metres)."""
+        """Since :meth:`start_metrics`: the smallest arm–arm clearance; the smallest arm–clutter
+        clearance (``min_clutter_clearance_m``: both arms' links and the left mop), and each
+        arm's (``_left_m``, ``_right_m``); the largest pad tracking error (metres)."""
         a, c, t = getattr(self, "_marks", (0, 0, 0))
         out: dict[str, float] = {}
         if self.arm_clearances_m[a:]:
             out["min_arm_clearance_m"] = round(min(self.arm_clearances_m[a:]), 4)
-        clutter = [x for x in self.clutter_clearances_m[c:] if np.isfinite(x)]
-        if clutter:
-            out["min_clutter_clearance_m"] = round(min(clutter), 4)
+        left = [x for x in self.clutter_clearances_m[c:] if np.isfinite(x)]
+        right = [x for x in self.right_clutter_clearances_m[c:] if np.isfinite(x)]
+        if left or right:
+            out["min_clutter_clearance_m"] = round(min(left + right), 4)
+        if left:
+            out["min_clutter_clearance_left_m"] = round(min(left), 4)
+        if right:
+            out["min_clutter_clearance_right_m"] = round(min(right), 4)
         if self.tracking_errors_m[t:]:
             out["max_tracking_error_m"] = round(max(self.tracking_errors_m[t:]), 4)
         return out

@@ -100,8 +100,8 @@ class WholeBody:
             errors[side] = best[2]
         return Posture({n: q.get(n, 0.0) for n in self.robot.joint_names()}, errors)
 
-    def _solve_arm(self, side: str, T: np.ndarray, q0: dict[str, float], iterations: int
-                   ) -> tuple[dict[str, float], float]:
+    def _solve_arm(self, side: str, T: np.ndarray, q0: dict[str, float], iterations: int,
+                   orientation_weight: float = 1.0) -> tuple[dict[str, float], float]:
         robot = self.robot
         for name in robot.joint_names():
             robot.set_joint(name, q0.get(name, 0.0))
@@ -113,7 +113,7 @@ class WholeBody:
             if name not in ARM_JOINTS[side]:
                 solver.mask_dof(name)
         task = solver.add_frame_task(f"{side}_mop_head", np.asarray(T, float))
-        task.configure(f"{side}_mop_head", "soft", 1.0)
+        task.configure(f"{side}_mop_head", "soft", 1.0, orientation_weight)
         posture = solver.add_joints_task()
         posture.set_joints({n: q0.get(n, 0.0) for n in ARM_JOINTS[side]})
         posture.configure("posture", "soft", 1e-6)

@@ -124,3 +124,27 @@ def test_a_sweeping_arrow_is_wiped_along_its_direction_beside_the_cup(aidal_tabl
     figures = result_message("job", run).metrics["robot"]  # reported per job
     assert figures["min_arm_clearance_m"] >= TableLimits().min_arm_clearance_m
     assert figures["min_clutter_clearance_m"] >= 0.10 and figures["max_tracking_error_m"] <= 0.01
+
+
+def test_the_right_arm_keeps_its_links_and_stick_off_the_clutter(aidal_table):
+    """Every arm link keeps 0.10 m from what stands on the table, the right arm's and its
+    stick's too: the reach cells whose posture brings them closer join that object's keep-out
+    (checked once, per posture), so the pad never goes there and a refusal names the object."""
+    from dataclasses import replace
+
+    from anyuser_robot_realman_aidal.tablework import TableWork
+
+    r = aidal_table
+    bare = TableWork(r.world, r.art, replace(r.work.table, clutter=()))
+    assert bare.cells_near_clutter == 0 and r.work.cells_near_clutter > 0  # the cup's
+    (cup,) = r.work.table.clutter
+    (name, keepout), = r.work.planar.keepouts
+    own = cup.footprint.buffer(TableLimits().keepout_margin_m)
+    assert name == cup.name and keepout.difference(own).area > 0.001  # grown by the arm's cells
+    base = {**r.work.tuck.q, "lift": r.work.lift_m}
+    gaps = {k: r.work._right_arm_gap_m({**base, **p.q}) for k, p in r.work.reach.items()}
+    free = r.work.workspace().buffer(-0.021)
+    kept = [k for k in gaps if free.contains(shapely.Point(r.work.table.to_world(
+        np.array([[*r.work._cell_xy(*k), 0.0]]))[0, :2]))]
+    assert min(gaps.values()) < 0.10 and kept  # the check is live: some posture would pass closer
+    assert all(gaps[k] >= 0.10 for k in kept)
