@@ -145,6 +145,10 @@ def trial(category: str, seed: int) -> dict:
     except AnyuserError as exc:
         out["refused"] = exc.message
         return out
+    if ws.area < 1e-4:  # no arrow to draw: the user would see no free reach on the photo
+        out["refused"] = ("no free reach on the table: everywhere the right arm or its stick "
+                          "would pass within 0.10 m of something on it")
+        return out
     sk, arrow_deg = _arrow(ws, cam, rng)
     try:
         run = run_job(Job(sk, camera=cam), r, robot_defaults=DEFAULT_PARAMS)

@@ -84,6 +84,7 @@ def figures(pred: np.ndarray, a: TaskArrays, vocab: tuple[str, ...], policy: str
 
     out["per_constraint"] = by(lambda m: m["constraint"] or "none")
     out["per_length"] = by(lambda m: m["length"])
+    out["per_instruction_class"] = by(lambda m: m.get("instruction_class"))
     phr = by(lambda m: "none" if not m["template"] else (
         "held_out" if any(held_out(t) for t in m["template"].split("+")) else "seen"))
     out["phrasing"] = {k: phr.get(k) for k in ("seen", "held_out")}
@@ -113,14 +114,32 @@ def rules_predictions(samples: list[Any], a: TaskArrays, vocab: tuple[str, ...])
 
     from anyuser.policy.base import DecisionContext, get_policy
 
-    rules: Any = get_policy("rules")  # the rules read one segment at a time: no task needed
+    rules: Any = get_policy("rules")  # R1–R6 read one segment at a time: no task needed
     ctx = DecisionContext()
     pred = np.full(a.labels.shape, IGNORE, np.int64)
     for i, s in enumerate(samples):
+        r7 = _r7_holds(s)
         for j, seg in enumerate(s.segments):
+            if r7:
+                pred[i, j] = vocab.index("cover_area")
+                continue
             view = SimpleNamespace(is_area=seg.is_area, is_closed=seg.is_area, dpsi_deg=seg.dpsi_deg)
             pred[i, j] = vocab.index(rules.decide(view, ctx).macro)
     return pred
+
+
+def _r7_holds(sample: Any) -> bool:
+    """Rule R7 on a stored sample: a straight arrow (one open stroke, its arrowhead read, every
+    segment's heading within 30° of their mean, from the stored turns) on a table top."""
+    from anyuser.sweep import SWEEP_MAX_TURN_DEG
+
+    segs = sample.segments
+    if sample.scene.get("category") != "tabletop" or not sample.arrowhead_read or not segs:
+        return False
+    if any(seg.is_area for seg in segs) or len({seg.stroke for seg in segs}) != 1:
+        return False
+    heading = np.cumsum([0.0, *(seg.dpsi_deg for seg in segs[1:])])
+    return bool(np.abs(heading - heading.mean()).max() <= SWEEP_MAX_TURN_DEG)
 
 
 def confusion_png(pred: np.ndarray, a: TaskArrays, vocab: tuple[str, ...], path: Path, title: str) -> None:

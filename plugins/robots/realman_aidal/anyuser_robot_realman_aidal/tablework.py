@@ -30,6 +30,7 @@ from shapely import affinity
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
 from anyuser.sim.planar import PlanarToolLimits, PlanarToolTranslator
 from anyuser_robot_realman_aidal.arms import YIELD_CLEARANCE_M, LeftArmYield, RightArmStream
+from anyuser_robot_realman_aidal.clutter import LINK_RADIUS_M, RIGHT_RADII_M, nearest_clutter
 from anyuser_robot_realman_aidal.urdf_gen import MOP_PAD_SIZE
 from anyuser_robot_realman_aidal.wholebody import (
     ARM_JOINTS,
@@ -42,10 +43,6 @@ from anyuser_robot_realman_aidal.wholebody import (
 __all__ = ["YIELD_CLEARANCE_M", "ParkedTable", "TableLimits", "TableWork"]
 
 TABLE_TOOL_WIDTH_M = MOP_PAD_SIZE[0]  # the pad's narrow side: true in any wiping direction
-LINK_RADIUS_M = 0.045
-STICK_RADIUS_M = 0.012
-# arm_points' samples (5 per link): shoulder to flange, then the stick down to the pad's top
-RIGHT_RADII_M = np.array([LINK_RADIUS_M] * (6 * 5 + 1) + [STICK_RADIUS_M] * 5)
 START_ROOM_M = 0.05  # the pad comes down at least this far inside the free reach, where it can
 CELL_CLEARANCE_MARGIN_M = 0.01  # a reach cell's posture is refined by IK within the cell: some room
 
@@ -203,8 +200,8 @@ class TableWork:
         base = {**self.tuck.q, "lift": self.lift_m, "base_x": 0.0, "base_y": 0.0, "base_yaw": 0.0}
         near: dict[str, list[Any]] = {}
         for k, p in self.reach.items():
-            gap, name = self._nearest_clutter(arm_points(self.wb, {**base, **p.q, "lift": self.lift_m}, "r"),
-                                              RIGHT_RADII_M)
+            q = {**base, **p.q, "lift": self.lift_m}
+            gap, name = nearest_clutter(self.table, arm_points(self.wb, q, "r"), RIGHT_RADII_M)
             if gap < need:
                 x, y = self._cell_xy(*k)
                 near.setdefault(name, []).append(shapely.box(x - h, y - h, x + h, y + h))
@@ -330,26 +327,10 @@ class TableWork:
     def _right_arm_gap_m(self, q: dict[str, float]) -> float:
         """Smallest 3-D gap between the right arm with its stick and the clutter. The pad is
         not among them: it wipes beside the clutter, kept off it by the keep-outs."""
-        return self._nearest_clutter(arm_points(self.wb, q, "r"), RIGHT_RADII_M)[0]
+        return nearest_clutter(self.table, arm_points(self.wb, q, "r"), RIGHT_RADII_M)[0]
 
     def _clutter_gap_m(self, pts_base: np.ndarray) -> float:
-        return self._nearest_clutter(pts_base, LINK_RADIUS_M)[0]
-
-    def _nearest_clutter(self, pts_base: np.ndarray, radii_m: Any) -> tuple[float, str]:
-        """Smallest 3-D gap between points along an arm (base frame, each of radius
-        ``radii_m``) and the clutter (boxes over their footprints), and that object's name."""
-        best, name = float("inf"), ""
-        if not self.table.clutter:
-            return best, name
-        pts = self.table.to_world(pts_base)
-        top = self.table.top_z_m
-        for c in self.table.clutter:
-            flat = shapely.distance(c.footprint, shapely.points(pts[:, :2]))
-            dz = np.maximum(0.0, pts[:, 2] - (top + c.height_m))
-            gap = float(np.min(np.hypot(flat, dz) - radii_m))
-            if gap < best:
-                best, name = gap, c.name
-        return best, name
+        return nearest_clutter(self.table, pts_base, LINK_RADIUS_M)[0]
 
     def start_metrics(self) -> None:
         self._marks = (len(self.arm_clearances_m), len(self.clutter_clearances_m),
