@@ -1,7 +1,7 @@
 """The AIDAL's two-plane trial over seeded rooms (issue 14's measurements). Prints figures;
 asserts nothing.
 
-    .venv/bin/python bench/aidal_two_planes.py [--rooms 10] [--json out.json]
+    .venv/bin/python bench/aidal_two_planes.py [--rooms 10] [--policy rules|learned] [--json out.json]
 
 Per room (living rooms and kitchens, seeds 0, 1, …, each with two objects on every table): the
 base is placed where a floor job toward the table would end (0.55–0.85 m from the middle of an
@@ -14,7 +14,8 @@ parks by itself, wipes, and a floor job afterwards would find it back on the flo
 the table at the end). Measured: the park pose against the planned one (position, yaw) and the
 base's gap to the edge; refusals and why; the coverage of the arrow's band (clipped to the reach);
 the lanes' direction against the arrow's; the smallest arm–arm and arm–clutter clearances and the
-largest pad tracking error; wall time per room.
+largest pad tracking error; wall time per room. ``--policy learned``: the shipped network reads
+the photo and the arrow (no words) and decides whether the arrow is a sweep (rule R7 for rules).
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def o_sweep(run) -> float:
     return float(next(s.sweep_deg for s in run.plan.segmentation.segments if s.sweep_deg is not None))
 
 
-def trial(category: str, seed: int) -> dict:
+def trial(category: str, seed: int, policy: str = "rules") -> dict:
     from anyuser_robot_realman_aidal import DEFAULT_PARAMS
     from anyuser_robot_realman_aidal import parking as pk
     from anyuser_robot_realman_aidal.robot import AidalRobot
@@ -139,7 +140,7 @@ def trial(category: str, seed: int) -> dict:
                           else "no table")
         return out
     r.reset(start)
-    _png, cam, _ = r.photo("head", may_move=True)
+    png, cam, _ = r.photo("head", may_move=True)
     try:
         ws = r.table_workspace()
     except AnyuserError as exc:
@@ -151,7 +152,8 @@ def trial(category: str, seed: int) -> dict:
         return out
     sk, arrow_deg = _arrow(ws, cam, rng)
     try:
-        run = run_job(Job(sk, camera=cam), r, robot_defaults=DEFAULT_PARAMS)
+        run = run_job(Job(sk, camera=cam, image_png=png, policy=policy), r, robot_defaults=DEFAULT_PARAMS,
+                      image_png=png)
     except AnyuserError as exc:
         out["refused"] = exc.message
         return out
@@ -165,6 +167,7 @@ def trial(category: str, seed: int) -> dict:
     out["edge_gap_m"] = round(float(shapely.LineString(plan.edge).distance(shapely.Point(*front))), 4)
     segs = [o for o in run.result.segments if o.macro == "cover_area"]
     out["macros"] = [o.macro for o in run.result.segments]
+    out["rules"] = [d.rule for d in run.plan.decisions]  # R7 (rules), learned (the network)
     out["status"] = run.result.status
     if segs:
         o = segs[0]
@@ -192,13 +195,14 @@ def trial(category: str, seed: int) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rooms", type=int, default=10)
+    ap.add_argument("--policy", default="rules", choices=("rules", "learned"))
     ap.add_argument("--json", help="write the per-room figures here")
     args = ap.parse_args()
     rooms = list(itertools.islice(((c, s) for s in itertools.count() for c in ("living_room", "kitchen")),
                                   args.rooms))
     rows = []
     for c, s in rooms:
-        row = trial(c, s)
+        row = trial(c, s, args.policy)
         rows.append(row)
         print(json.dumps(row), flush=True)
     done = [r for r in rows if "refused" not in r]
