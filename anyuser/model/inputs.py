@@ -19,12 +19,17 @@ import numpy as np
 from anyuser.polyline import resample
 
 POINTS = 32  # points per segment given to φ_S
-GEOMETRY_DIM = 17
+GEOMETRY_DIM = 20
+STRAIGHT_DEG = 30.0  # a stroke is straight when its segments head within this of their mean (rule R7)
+RAISED_PLANE_M = 0.30  # anyuser.sweep.RAISED_PLANE_M: a work plane this high is a table (rule R7)
 
 
-def geometry(dpsi_deg: float, is_area: bool, index: int, n: int, length_m: float | None) -> list[float]:
+def geometry(dpsi_deg: float, is_area: bool, index: int, n: int, length_m: float | None, *,
+             arrow: bool = False, straight: bool = False, plane_z_m: float = 0.0) -> list[float]:
     """What φ_S cannot see in a segment's own normalised points: the turn into it, whether
-    it is an area, its place in the sketch, its length on the plane.
+    it is an area, its place in the sketch, its length on the plane; and what rule R7 reads
+    of its stroke and the work plane: the stroke ends in an arrowhead, the stroke is straight,
+    the plane is raised (a table top).
 
     The turn is also given as rule R2 reads it (its band, signed, and the margins to the
     band edges in units of the small turn): an MLP finds a sharp threshold in a raw angle
@@ -41,22 +46,41 @@ def geometry(dpsi_deg: float, is_area: bool, index: int, n: int, length_m: float
             float(band == 0), sign * float(band == 1), sign * float(band == 2),
             max(-2.0, min(2.0, (a - TURN_SMALL_DEG) / TURN_SMALL_DEG)),
             max(-2.0, min(2.0, (a - TURN_BIG_DEG) / TURN_SMALL_DEG)), float(n > 1),
-            math.log1p(n) / 3.0]
+            math.log1p(n) / 3.0, float(arrow), float(straight), float(plane_z_m >= RAISED_PLANE_M)]
 
 
-def segment_arrays(segs: Sequence[dict[str, Any]], width: int, height: int
+def stroke_flags(segs: Sequence[dict[str, Any]]) -> dict[int, tuple[bool, bool]]:
+    """Per stroke: (it ends in an arrowhead, it is straight: open, and its segments' headings,
+    from the turns between them, within :data:`STRAIGHT_DEG` of their mean)."""
+    by: dict[int, list[dict[str, Any]]] = {}
+    for s in segs:
+        by.setdefault(int(s.get("stroke", 0)), []).append(s)
+    out = {}
+    for k, ss in by.items():
+        heading = np.cumsum([0.0, *(float(s["dpsi_deg"]) for s in ss[1:])])
+        spread = float(np.abs(heading - heading.mean()).max())
+        straight = not any(s["is_area"] for s in ss) and spread <= STRAIGHT_DEG
+        out[k] = (any(bool(s.get("arrow")) for s in ss), straight)
+    return out
+
+
+def segment_arrays(segs: Sequence[dict[str, Any]], width: int, height: int, plane_z_m: float = 0.0
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(points M×P×2, geometry M×G, ends M×4) from per-segment dicts with ``normalized``
     (points in [-1, 1]²), ``ends_px`` (start and end, px), ``dpsi_deg``, ``is_area``,
-    ``length_m``."""
+    ``length_m``, ``stroke`` and ``arrow`` (the segment carries its stroke's arrowhead);
+    ``plane_z_m``: the work plane's height (the photo's grounding)."""
     n = len(segs)
+    flags = stroke_flags(segs)
     pts = np.zeros((n, POINTS, 2), np.float32)
     geo = np.zeros((n, GEOMETRY_DIM), np.float32)
     ends = np.zeros((n, 4), np.float32)
     for j, s in enumerate(segs):
         p = np.asarray(s["normalized"], np.float32).reshape(-1, 2)
         pts[j] = resample(p, POINTS) if len(p) > 1 else np.repeat(p[:1], POINTS, axis=0)
-        geo[j] = geometry(float(s["dpsi_deg"]), bool(s["is_area"]), j, n, s.get("length_m"))
+        arrow, straight = flags[int(s.get("stroke", 0))]
+        geo[j] = geometry(float(s["dpsi_deg"]), bool(s["is_area"]), j, n, s.get("length_m"), arrow=arrow,
+                          straight=straight, plane_z_m=plane_z_m)
         e = np.asarray(s["ends_px"], np.float32).reshape(2, 2) / np.array([width, height], np.float32)
         ends[j] = np.clip(e, 0, 1).ravel()
     return pts, geo, ends
@@ -69,13 +93,17 @@ def live_segments(segmentation: Any) -> list[dict[str, Any]]:
         own = np.asarray(s.points, float).reshape(-1, 2)
         line = own if len(own) >= 2 else np.asarray(s.polyline, float)
         out.append({"normalized": s.normalized, "ends_px": [line[0], line[-1]], "dpsi_deg": s.dpsi_deg,
-                    "is_area": s.is_area, "length_m": s.length_m, "area_px": line if s.is_area else None})
+                    "is_area": s.is_area, "length_m": s.length_m, "area_px": line if s.is_area else None,
+                    "stroke": s.stroke, "arrow": s.arrowhead is not None and not s.is_area})
     return out
 
 
 def sample_segments(sample: Any) -> list[dict[str, Any]]:
     """Per-segment dicts of a dataset sample (its sketch strokes give the place in the photo)."""
     strokes = [np.asarray(s, float).reshape(-1, 2) for s in sample.sketch["strokes"]]
+    # the arrowhead the segmenter read ends the path: its last stroke (the barbs are no segment)
+    headed = max((s.stroke for s in sample.segments if not s.is_area), default=-1) \
+        if getattr(sample, "arrowhead_read", False) else -1
     out = []
     for s in sample.segments:
         st = strokes[s.stroke]
@@ -84,7 +112,8 @@ def sample_segments(sample: Any) -> list[dict[str, Any]]:
         if len(own) == 0:
             own = st[-1:]
         out.append({"normalized": s.points, "ends_px": [own[0], own[-1]], "dpsi_deg": s.dpsi_deg,
-                    "is_area": s.is_area, "length_m": s.length_m, "area_px": own if s.is_area else None})
+                    "is_area": s.is_area, "length_m": s.length_m, "area_px": own if s.is_area else None,
+                    "stroke": s.stroke, "arrow": s.stroke == headed})
     return out
 
 

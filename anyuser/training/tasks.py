@@ -90,7 +90,7 @@ def build(samples: list[Any], vocab: tuple[str, ...], grid: int = 14) -> TaskArr
     for i, s in enumerate(samples):
         w, h = s.sketch["width"], s.sketch["height"]
         segs = sample_segments(s)
-        pts, geo, ends = segment_arrays(segs, w, h)
+        pts, geo, ends = segment_arrays(segs, w, h, float(s.camera.get("plane_z_m", 0.0)))
         a.area[i] = area_grid(segs, w, h, grid)
         k = len(s.segments)
         a.points[i, :k], a.geometry[i, :k], a.ends[i, :k] = pts, geo, ends

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
@@ -132,6 +133,38 @@ def test_the_turn_reaches_the_network_as_rule_r2_reads_it():
     assert band(80.0) == (0.0, 0.0, 1.0) and band(-80.0) == (0.0, 0.0, -1.0)
     # the margin to the 22.5° edge changes sign across it
     assert geometry(20.0, False, 0, 1, None)[13] < 0 < geometry(25.0, False, 0, 1, None)[13]
+
+
+def test_what_rule_r7_reads_reaches_the_network_alike_from_a_job_and_a_dataset_sample():
+    """The stroke's arrowhead, its straightness and a raised work plane: from a live
+    segmentation (a user's job) and from the stored segments of a dataset sample."""
+    from types import SimpleNamespace
+
+    from anyuser.camera import CameraModel
+    from anyuser.model.inputs import live_segments, sample_segments, segment_arrays
+    from anyuser.sketch import segment_sketch
+    from tests.unit.test_sweep import table_arrow
+
+    cam = CameraModel.look_at((0.0, 0.0, 1.72), (0.0, 0.0, 0.72), width=640, height=480, hfov_deg=60.0,
+                              plane_z_m=0.72)
+    seg = segment_sketch(table_arrow(), camera=cam)
+    _, geo, _ = segment_arrays(live_segments(seg), 640, 480, cam.plane_z_m)
+    arrow = [g[17] for g in geo]
+    straight = [g[18] for g in geo]
+    strokes = [s.stroke for s in seg.segments]
+    assert all(a == (k == 1) for a, k in zip(arrow, strokes, strict=True))  # the arrow, not the route
+    assert all(st == (k == 1) for st, k in zip(straight, strokes, strict=True))  # the route turns 90°
+    assert set(geo[:, 19]) == {1.0}
+    _, floor, _ = segment_arrays(live_segments(seg), 640, 480, 0.0)
+    assert set(floor[:, 19]) == {0.0}
+    # the same sketch as a dataset sample stores it (its arrowhead read, on its last path stroke)
+    stored = [SimpleNamespace(stroke=s.stroke, point_range=[s.start, s.stop], points=s.normalized,
+                              dpsi_deg=s.dpsi_deg, is_area=s.is_area, length_m=s.length_m)
+              for s in seg.segments]
+    sample = SimpleNamespace(sketch={"strokes": [st.tolist() for st in table_arrow().strokes]},
+                             segments=stored, arrowhead_read=True)
+    _, geo2, _ = segment_arrays(sample_segments(sample), 640, 480, 0.72)
+    np.testing.assert_array_equal(geo[:, 17:], geo2[:, 17:])
 
 
 def test_the_drawn_area_is_given_on_the_patch_grid():

@@ -10,11 +10,13 @@ import math
 import numpy as np
 import pytest
 import shapely
-from anyuser_robot_realman_aidal import DEFAULT_PARAMS
+from anyuser_robot_realman_aidal import DEFAULT_PARAMS, TABLE_PARAMS
 
 from anyuser.demo import draw_on_camera
 from anyuser.errors import WorkPlaneError
-from anyuser.pipeline import run_job
+from anyuser.params import ExecutionParams
+from anyuser.pipeline import decode_image, run_job
+from anyuser.pipeline import plan as plan_sketch
 from anyuser.wire import Job
 
 pytestmark = pytest.mark.sim
@@ -64,6 +66,11 @@ def test_floor_job_to_the_table_then_a_sweeping_arrow_on_the_head_photo_then_bac
     along = np.array([math.sin(yaw), -math.cos(yaw)])  # along the edge, to the robot's right
     tail, tip = c - 0.12 * along, c + 0.12 * along
     assert ws.covers(shapely.LineString([tail, tip]))
+    # the shipped network reads that arrow on that photo as a sweep too: from its training data
+    learned = plan_sketch(_arrow(head, tail, tip), camera=head, policy="learned", image=decode_image(png),
+                   params=ExecutionParams(**TABLE_PARAMS))
+    (band,) = learned.segmentation.segments
+    assert band.is_area and band.sweep_deg is not None and learned.decisions[0].rule == "learned"
     # 3. the arrow on that photo: the robot parks by itself, then wipes the band along the arrow
     run = run_job(Job(_arrow(head, tail, tip), camera=head), r, robot_defaults=DEFAULT_PARAMS)
     assert run.params.arrow_sweeps is None and run.params.tool_width_m == pytest.approx(0.15)
