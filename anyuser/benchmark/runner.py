@@ -279,7 +279,9 @@ def run_benchmark(
     done = _done(tasks_path)
     if tasks_path.is_file():  # drop the line a kill cut short before appending after it
         tasks_path.write_text("".join(json.dumps(r) + "\n" for r in done.values()))
-    todo = [s for s in select(ds.samples, cfg.n, cfg.shard) if s.id not in done]
+    # a sweep on a table in a room (scene "top") is for training: no lane parks a robot at that table
+    runnable = [s for s in ds.samples if not s.scene.get("top")]
+    todo = [s for s in select(runnable, cfg.n, cfg.shard) if s.id not in done]
     total = len(todo) + len(done)
     t0 = time.perf_counter()
     rows = list(done.values())

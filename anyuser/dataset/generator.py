@@ -24,7 +24,7 @@ from anyuser.dataset import intents as it
 from anyuser.dataset.language import phrase
 from anyuser.dataset.render import PHOTO_WH, SceneRenderer
 from anyuser.dataset.strokes import StrokeModel, arrowhead, draw
-from anyuser.dataset.sweeps import as_sweep, sample_sweep
+from anyuser.dataset.sweeps import as_sweep, room_top, sample_sweep, top_viewpoint
 from anyuser.errors import AnyuserError
 from anyuser.sim.household import CATEGORIES
 from anyuser.sketch import SegmentationConfig, Sketch, segment_sketch
@@ -107,7 +107,8 @@ def _free_top(scene: Any) -> Any:
 
 
 def _intent(
-    kind: str, scene: Any, space: it.Space, cls: str, rng: np.random.Generator, length: str
+    kind: str, scene: Any, space: it.Space, cls: str, rng: np.random.Generator, length: str,
+    top: Any = None,
 ) -> it.Intent | None:
     table = kind == "tabletop"
     lo, hi = it.LENGTHS[length]
@@ -116,7 +117,7 @@ def _intent(
     if table:
         seg_m = (seg_m[0] / 5, seg_m[1] / 5)
     if cls == "sweep":
-        return sample_sweep(space, rng, _free_top(scene))
+        return sample_sweep(space, rng, top.footprint if top is not None else _free_top(scene))
     if cls == "path":
         k = int(rng.integers(lo, hi + 1))
         path = it.sample_path(space, rng, k, seg_m)
@@ -207,18 +208,26 @@ def make_task(
     viewpoint/intent failed."""
     rng = np.random.default_rng([cfg.seed, scene_seed, t])
     split = split_of(scene_seed)
-    plane_z = scene.top_z_m if kind == "tabletop" else 0.0
-    eye, target, fovy = _viewpoint(kind, scene, rng)
+    top = room_top(kind, scene, rng)
+    view = top_viewpoint(top, scene, rng) if top is not None else None
+    if view is None:
+        top = None
+    if top is not None and view is not None:  # a sweep on a table in the room: its top is the work plane
+        (eye, target, fovy), plane_z, free = view, top.height_m, top.footprint.buffer(-0.06)
+    else:
+        plane_z = scene.top_z_m if kind == "tabletop" else 0.0
+        eye, target, fovy = _viewpoint(kind, scene, rng)
+        free = _free_space(kind, scene)
     rgb, cam = renderer.render(eye, target, fovy, plane_z)
-    space = it.Space(_free_space(kind, scene), cam, renderer.sees_plane)
-    classes = TABLE_CLASSES if kind == "tabletop" else CLASSES
+    space = it.Space(free, cam, renderer.sees_plane)
+    classes = ("sweep",) if top is not None else TABLE_CLASSES if kind == "tabletop" else CLASSES
     cls = classes[int(rng.integers(len(classes)))]
     length = ("short", "medium", "long")[int(rng.integers(3))]
     intent = None
     # when the photo has no room for that many corners, step down one length class at a time
     order = ("long", "medium", "short")
     for attempt in range(6):
-        intent = _intent(kind, scene, space, cls, rng, length)
+        intent = _intent(kind, scene, space, cls, rng, length, top)
         if intent is not None:
             break
         if attempt % 2 == 1:
@@ -277,7 +286,7 @@ def make_task(
     text = tid = None
     if has_text:
         obj = (intent.target or {}).get("kind", "table")
-        plane = "table" if kind == "tabletop" else "floor"
+        plane = "table" if kind == "tabletop" or top is not None else "floor"
         p = phrase(intent.instruction_class, rng, split=split, plane=plane, obj=obj, room=kind)
         text, tid = p.text, p.template_id
         if intent.constraint is not None:
@@ -302,7 +311,8 @@ def make_task(
         "sample": {
             "id": f"{cfg.seed}-{scene_seed}-{t}",
             "split": split,
-            "scene": {"category": kind, "seed": scene_seed},
+            # a sweep on a table in a room names that table: its top is the work plane
+            "scene": {"category": kind, "seed": scene_seed, **({"top": top.name} if top is not None else {})},
             "camera": cam.to_dict(),
             "sketch": sketch.to_dict(),
             "text": text,

@@ -80,19 +80,30 @@ def test_a_sweep_is_a_straight_arrow_on_a_table_and_its_region_the_band_on_the_f
     sweeps = [s for s in hs500 if s.instruction_class == "sweep"]
     assert len(sweeps) >= 8
     for s in sweeps:
-        assert s.scene["category"] == "tabletop" and s.arrowhead_read and s.intended["path"] is None
+        assert s.arrowhead_read and s.intended["path"] is None
         assert all(seg.macro == "cover_area" and not seg.is_area for seg in s.segments)
         arrow = np.asarray(s.intended["arrow"], float)
         band = shapely.Polygon(s.intended["drawn_region"])
         region = shapely.geometry.shape(s.intended["region"])
-        top = _free_top(_tabletop_plan(s.scene["seed"]))
-        assert region.difference(band).area < 1e-4 and region.difference(top).area < 1e-4  # stored rounded
+        if s.scene["category"] == "tabletop":
+            top = _free_top(_tabletop_plan(s.scene["seed"]))
+            assert region.difference(top).area < 1e-4  # stored rounded
+        assert region.difference(band).area < 1e-4
         assert region.area >= 0.5 * band.area
         # the band runs along the arrow and is half its length wide (at least the pad)
         length = float(np.hypot(*(arrow[-1] - arrow[0])))
         sides = sorted(np.hypot(*np.diff(np.asarray(band.exterior.coords)[:3], axis=0).T))
         assert sides[1] == pytest.approx(length, abs=1e-3) and sides[0] == pytest.approx(
             max(0.1, length / 2), abs=1e-3)
+    # sweeps on tables in household rooms too: that top is the plane the photo is grounded on
+    rooms = [s for s in sweeps if s.scene.get("top")]
+    assert rooms and any(not s.scene.get("top") for s in sweeps)
+    for s in rooms:
+        assert s.scene["category"] != "tabletop"
+        top = next(f for f in plan_household(s.scene["category"], s.scene["seed"]).furniture
+                   if f.name == s.scene["top"])
+        assert top.kind in ("table", "desk") and s.camera["plane_z_m"] == pytest.approx(top.height_m)
+        assert shapely.geometry.shape(s.intended["region"]).difference(top.footprint).area < 1e-4
     # on a table, a straight arrow is never a path (the rule the labels teach)
     for s in hs500:
         if s.scene["category"] == "tabletop" and s.instruction_class == "path":
