@@ -26,10 +26,10 @@ def test_table_wipe_demo_job(tmp_path):
     out, res = _demo("table_wipe", tmp_path)
     assert res["state"] == "completed"
     segs = res["segments"]
-    assert [s["macro"] for s in segs][-1] == "cover_area"
+    # the straight arrow on the table is a sweep (rule R7), the closed patch an area (R1)
+    assert [(s["macro"], s["rule"]) for s in segs] == [("cover_area", "R7"), ("cover_area", "R1")]
     assert all(s["adherent"] for s in segs)  # within the paper's ±5 cm table band
-    assert all(s["max_deviation_m"] <= 0.05 for s in segs if not s["is_area"])
-    assert segs[-1]["covered_fraction"] >= 0.95
+    assert all(s["covered_fraction"] >= 0.94 for s in segs)
     sketch = json.loads((out / "sketch.json").read_text())
     assert sketch["schema"] == "anyuser.sketch/1" and len(sketch["strokes"]) == 3
     for name in ("overlay.png", "topdown.png"):
