@@ -130,11 +130,12 @@ def rules_predictions(samples: list[Any], a: TaskArrays, vocab: tuple[str, ...])
 
 def _r7_holds(sample: Any) -> bool:
     """Rule R7 on a stored sample: a straight arrow (one open stroke, its arrowhead read, every
-    segment's heading within 30° of their mean, from the stored turns) on a table top."""
-    from anyuser.sweep import SWEEP_MAX_TURN_DEG
+    segment's heading within 30° of their mean, from the stored turns) on a raised plane."""
+    from anyuser.sweep import RAISED_PLANE_M, SWEEP_MAX_TURN_DEG
 
     segs = sample.segments
-    if sample.scene.get("category") != "tabletop" or not sample.arrowhead_read or not segs:
+    raised = float(sample.camera.get("plane_z_m", 0.0)) >= RAISED_PLANE_M
+    if not raised or not sample.arrowhead_read or not segs:
         return False
     if any(seg.is_area for seg in segs) or len({seg.stroke for seg in segs}) != 1:
         return False
