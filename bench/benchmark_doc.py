@@ -60,7 +60,8 @@ def main(root: Path) -> str:
     runs = {p.name: load(root, p.name) for p in sorted(root.iterdir()) if (p / "summary.json").is_file()}
     pick = lambda *names: [(n, runs[n]) for n in names if runs.get(n)]  # noqa: E731
     md = ["# Benchmark", "",
-          "HouseholdSketch-Sim test tasks (500, seed 303: no scene or phrasing of it was used for training)",
+          "HouseholdSketch-Sim test tasks (500, seed 303: no scene or phrasing of it was used for training;",
+          "the sweeps on tables in household rooms are left out, as no lane parks a robot at that table)",
           "run end to end and scored against the intended path or region; definitions in",
           "[metrics.md](metrics.md). Regenerate everything with `scripts/benchmark.sh` (then",
           "`.venv/bin/python bench/benchmark_doc.py`); `runs/bench/report/report.md` has the per-scene",
