@@ -210,11 +210,10 @@ def make_task(
     split = split_of(scene_seed)
     top = room_top(kind, scene, rng)
     view = top_viewpoint(top, scene, rng) if top is not None else None
-    if view is None:
-        top = None
-    if top is not None and view is not None:  # a sweep on a table in the room: its top is the work plane
+    if view is not None:  # a sweep on a table in the room: its top is the work plane
         (eye, target, fovy), plane_z, free = view, top.height_m, top.footprint.buffer(-0.06)
     else:
+        top = None
         plane_z = scene.top_z_m if kind == "tabletop" else 0.0
         eye, target, fovy = _viewpoint(kind, scene, rng)
         free = _free_space(kind, scene)

@@ -17,11 +17,10 @@ from typing import Any
 import numpy as np
 
 from anyuser.polyline import resample
+from anyuser.sweep import RAISED_PLANE_M, SWEEP_MAX_TURN_DEG
 
 POINTS = 32  # points per segment given to φ_S
 GEOMETRY_DIM = 20
-STRAIGHT_DEG = 30.0  # a stroke is straight when its segments head within this of their mean (rule R7)
-RAISED_PLANE_M = 0.30  # anyuser.sweep.RAISED_PLANE_M: a work plane this high is a table (rule R7)
 
 
 def geometry(dpsi_deg: float, is_area: bool, index: int, n: int, length_m: float | None, *,
@@ -51,7 +50,8 @@ def geometry(dpsi_deg: float, is_area: bool, index: int, n: int, length_m: float
 
 def stroke_flags(segs: Sequence[dict[str, Any]]) -> dict[int, tuple[bool, bool]]:
     """Per stroke: (it ends in an arrowhead, it is straight: open, and its segments' headings,
-    from the turns between them, within :data:`STRAIGHT_DEG` of their mean)."""
+    from the turns between them, within rule R7's :data:`~anyuser.sweep.SWEEP_MAX_TURN_DEG` of
+    their mean)."""
     by: dict[int, list[dict[str, Any]]] = {}
     for s in segs:
         by.setdefault(int(s.get("stroke", 0)), []).append(s)
@@ -59,7 +59,7 @@ def stroke_flags(segs: Sequence[dict[str, Any]]) -> dict[int, tuple[bool, bool]]
     for k, ss in by.items():
         heading = np.cumsum([0.0, *(float(s["dpsi_deg"]) for s in ss[1:])])
         spread = float(np.abs(heading - heading.mean()).max())
-        straight = not any(s["is_area"] for s in ss) and spread <= STRAIGHT_DEG
+        straight = not any(s["is_area"] for s in ss) and spread <= SWEEP_MAX_TURN_DEG
         out[k] = (any(bool(s.get("arrow")) for s in ss), straight)
     return out
 

@@ -118,9 +118,9 @@ def rules_predictions(samples: list[Any], a: TaskArrays, vocab: tuple[str, ...])
     ctx = DecisionContext()
     pred = np.full(a.labels.shape, IGNORE, np.int64)
     for i, s in enumerate(samples):
-        r7 = _r7_holds(s)
+        r7 = _r7_strokes(s)
         for j, seg in enumerate(s.segments):
-            if r7:
+            if seg.stroke in r7:
                 pred[i, j] = vocab.index("cover_area")
                 continue
             view = SimpleNamespace(is_area=seg.is_area, is_closed=seg.is_area, dpsi_deg=seg.dpsi_deg)
@@ -128,19 +128,15 @@ def rules_predictions(samples: list[Any], a: TaskArrays, vocab: tuple[str, ...])
     return pred
 
 
-def _r7_holds(sample: Any) -> bool:
-    """Rule R7 on a stored sample: a straight arrow (one open stroke, its arrowhead read, every
-    segment's heading within 30° of their mean, from the stored turns) on a raised plane."""
-    from anyuser.sweep import RAISED_PLANE_M, SWEEP_MAX_TURN_DEG
+def _r7_strokes(sample: Any) -> set[int]:
+    """The strokes rule R7 holds for in a stored sample: straight arrows (what the network reads
+    of them, :func:`anyuser.model.inputs.stroke_flags`) on a raised plane."""
+    from anyuser.model.inputs import sample_segments, stroke_flags
+    from anyuser.sweep import RAISED_PLANE_M
 
-    segs = sample.segments
-    raised = float(sample.camera.get("plane_z_m", 0.0)) >= RAISED_PLANE_M
-    if not raised or not sample.arrowhead_read or not segs:
-        return False
-    if any(seg.is_area for seg in segs) or len({seg.stroke for seg in segs}) != 1:
-        return False
-    heading = np.cumsum([0.0, *(seg.dpsi_deg for seg in segs[1:])])
-    return bool(np.abs(heading - heading.mean()).max() <= SWEEP_MAX_TURN_DEG)
+    if float(sample.camera.get("plane_z_m", 0.0)) < RAISED_PLANE_M:
+        return set()
+    return {k for k, (arrow, straight) in stroke_flags(sample_segments(sample)).items() if arrow and straight}
 
 
 def confusion_png(pred: np.ndarray, a: TaskArrays, vocab: tuple[str, ...], path: Path, title: str) -> None:

@@ -38,6 +38,7 @@ from anyuser_robot_realman_aidal.wholebody import (
     WholeBody,
     arm_clearance_m,
     arm_points,
+    points_gap_m,
 )
 
 __all__ = ["YIELD_CLEARANCE_M", "ParkedTable", "TableLimits", "TableWork"]
@@ -294,9 +295,11 @@ class TableWork:
                                       float(np.linalg.norm(after[:2] - before[:2])) / self.control_dt_s)
         planned = self.table.to_world(self.ik.robot.get_T_world_frame("r_mop_head")[:3, 3])
         self.tracking_errors_m.append(float(np.linalg.norm(after - planned)))
-        self.arm_clearances_m.append(arm_clearance_m(self.wb, self._q))
-        self.clutter_clearances_m.append(self._clutter_clearance_m())
-        self.right_clutter_clearances_m.append(self._right_arm_gap_m(self._q))
+        # both arms' points once a tick: the arm–arm gap and each arm's gap to the clutter
+        left, right = arm_points(self.wb, self._q, "l"), arm_points(self.wb, self._q, "r")
+        self.arm_clearances_m.append(points_gap_m(left, right))
+        self.clutter_clearances_m.append(nearest_clutter(self.table, left, LINK_RADIUS_M)[0])
+        self.right_clutter_clearances_m.append(nearest_clutter(self.table, right, RIGHT_RADII_M)[0])
         skip = self.table.top_names | {"ground"}
         for c in self.world.contacts():
             ents = [b.entity for b in c.bodies]
@@ -320,17 +323,10 @@ class TableWork:
         self._q.update(q)
         return q
 
-    def _clutter_clearance_m(self) -> float:
-        """Smallest 3-D gap between the left arm (with its mop) and the clutter."""
-        return self._clutter_gap_m(arm_points(self.wb, self._q, "l"))
-
     def _right_arm_gap_m(self, q: dict[str, float]) -> float:
         """Smallest 3-D gap between the right arm with its stick and the clutter. The pad is
         not among them: it wipes beside the clutter, kept off it by the keep-outs."""
         return nearest_clutter(self.table, arm_points(self.wb, q, "r"), RIGHT_RADII_M)[0]
-
-    def _clutter_gap_m(self, pts_base: np.ndarray) -> float:
-        return nearest_clutter(self.table, pts_base, LINK_RADIUS_M)[0]
 
     def start_metrics(self) -> None:
         self._marks = (len(self.arm_clearances_m), len(self.clutter_clearances_m),

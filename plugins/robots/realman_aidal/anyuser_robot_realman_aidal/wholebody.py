@@ -157,6 +157,10 @@ def arm_points(wb: WholeBody, q: dict[str, float], side: str, per_link: int = 5)
 def arm_clearance_m(wb: WholeBody, q: dict[str, float]) -> float:
     """Smallest 3-D distance between the two arms (with their mops), minus the link radii
     (0.045 m each side): the gap between their surfaces."""
-    a, b = arm_points(wb, q, "l"), arm_points(wb, q, "r")
-    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
+    return points_gap_m(arm_points(wb, q, "l"), arm_points(wb, q, "r"))
+
+
+def points_gap_m(left: np.ndarray, right: np.ndarray) -> float:
+    """:func:`arm_clearance_m` from the two arms' points (:func:`arm_points`), when they are at hand."""
+    d = np.linalg.norm(left[:, None, :] - right[None, :, :], axis=-1)
     return float(d.min() - 2 * 0.045)
