@@ -3,6 +3,11 @@
 For each grounded segment: observe (obstacle ahead, known clearance), let the policy
 choose one macro, run it against the robot primitives, and record an outcome. The
 approach from the robot's pose to the start of each stroke is executed but not scored.
+
+When the base cannot go on along a stroke (an obstacle it cannot pass under, a keep-out on the
+way), it takes a detour through free space (:mod:`anyuser.detour`) to the first point of the
+stroke beyond it that it can reach, and goes on from there; the detour is its own record. With
+``detours`` off (the paper's behaviour) that segment ends and the next one runs.
 """
 
 from __future__ import annotations
@@ -10,12 +15,13 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import shapely
 
+from anyuser.detour import MAX_TRIES, Detour, FreeSpace, rejoin_candidates, shortest_way, way_length
 from anyuser.errors import ExecutionError
 from anyuser.macro import (
     JobCancelled,
@@ -25,100 +31,19 @@ from anyuser.macro import (
     RecordingRobot,
     drive_to,
     require_ground,
+    rotate_to,
 )
+from anyuser.outcome import ExecutionResult, SegmentOutcome
 from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog
 from anyuser.policy.base import Decision, DecisionContext, TaskPolicy
 from anyuser.polyline import arclength, project, split_at
-from anyuser.robot import Pose2D, Robot
+from anyuser.robot import HasFreeSpace, Pose2D, Robot
 from anyuser.sketch import Segment, Segmentation, wrap_deg
 
+__all__ = ["ClearanceMemory", "ExecutionResult", "Executor", "SegmentOutcome", "remainder"]
+
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class SegmentOutcome:
-    """The record of one executed segment.
-
-    Attributes:
-        index: Segment index.
-        macro: Macro that ran (the last one, if the segment was re-decided).
-        confidence: Policy confidence.
-        rule: Rule or policy that decided.
-        status: Macro outcome status.
-        detail: Detail text.
-        start_pose: Pose before the macro, [x, y, yaw].
-        end_pose: Pose after it.
-        obstacle_events: Obstacle detections during the segment.
-        safety_events: Clamped or refused commands during the segment.
-        clearance_m: Clearance measured (check_under).
-        traversable: Whether that clearance allows driving under.
-        covered_fraction: Area swept (cover_area).
-        success: The macro completed.
-        adherent: The executed path stayed within ``adherence_band_m`` of the segment
-            (for areas: the swept path stayed inside the area, within the band).
-        max_deviation_m: Largest distance of the executed path from the segment.
-        end_error_m: Distance between where the robot ended and the segment's end.
-        redecided: The segment was decided again after the first macro was blocked.
-        trajectory_range: [first, last) indices of this segment in the trajectory.
-    """
-
-    index: int
-    macro: str
-    confidence: float
-    rule: str
-    status: str
-    detail: str
-    start_pose: list[float]
-    end_pose: list[float]
-    obstacle_events: list[dict[str, Any]] = field(default_factory=list)
-    safety_events: list[dict[str, Any]] = field(default_factory=list)
-    clearance_m: float | None = None
-    traversable: bool | None = None
-    covered_fraction: float | None = None
-    success: bool = False
-    adherent: bool = False
-    max_deviation_m: float | None = None
-    end_error_m: float | None = None
-    redecided: bool = False
-    trajectory_range: tuple[int, int] = (0, 0)
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["trajectory_range"] = list(self.trajectory_range)
-        return d
-
-
-@dataclass
-class ExecutionResult:
-    """Everything one execution produced.
-
-    Attributes:
-        status: ``completed`` (every segment ran), ``partial`` (some failed),
-            ``cancelled`` or ``failed``.
-        segments: Per-segment outcomes.
-        trajectory: Executed poses (N, 3): x, y, yaw.
-        events: Every recorded event in order.
-    """
-
-    status: str
-    segments: list[SegmentOutcome]
-    trajectory: np.ndarray
-    events: list[dict[str, Any]]
-
-    @property
-    def success_rate(self) -> float:
-        return float(np.mean([s.success for s in self.segments])) if self.segments else 0.0
-
-    @property
-    def adherence_rate(self) -> float:
-        return float(np.mean([s.adherent for s in self.segments])) if self.segments else 0.0
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"status": self.status, "success_rate": round(self.success_rate, 4),
-                "adherence_rate": round(self.adherence_rate, 4),
-                "segments": [s.to_dict() for s in self.segments],
-                "trajectory": np.round(self.trajectory, 5).tolist()}
 
 
 def remainder(seg: Segment, pose: Pose2D) -> Segment:
@@ -168,7 +93,7 @@ class Executor:
         params: Execution parameters.
         keepouts: Work-plane polygons never to be cleaned or entered.
         should_stop: Polled before every motion; True cancels the job.
-        on_event: Receives every event (segment started/finished, obstacle, ...).
+        on_event: Receives every event (segment started/finished, obstacle, detour, ...).
     """
 
     def __init__(self, robot: Robot, policy: TaskPolicy, catalog: Catalog,
@@ -176,6 +101,7 @@ class Executor:
                  should_stop: Callable[[], bool] = lambda: False,
                  on_event: Callable[[dict[str, Any]], None] | None = None):
         self.robot = RecordingRobot(robot, should_stop, self._emit)
+        self._inner = robot
         self.policy = policy
         self.catalog = catalog
         self.params = params or ExecutionParams()
@@ -187,6 +113,9 @@ class Executor:
         # half the smallest turn (a regressed set has none: half the paper's 45°)
         self._facing_tol_deg = smallest / 2 if smallest else 22.5
         self.memory = ClearanceMemory()
+        self.detours: list[Detour] = []
+        self._free: FreeSpace | None = None
+        self._extent: Any = None
 
     def _emit(self, event: dict[str, Any]) -> None:
         if self._on_event is not None:
@@ -198,21 +127,32 @@ class Executor:
             self._macros[name] = self.catalog.macro(name).factory()
         return self._macros[name]
 
+    def _ctx(self, decision: Decision) -> MacroContext:
+        return MacroContext(self.robot, self.params, decision, self.keepouts, self.actions)
+
     def observe(self, seg: Segment | None = None, *, blocked: bool = False) -> DecisionContext:
         """The observation P_t: obstacle ahead and any clearance already measured there.
 
-        The range sensing looks along the robot's heading. When the robot does not face the
-        segment it is about to run (the segment turns away by more than half the smallest
-        admissible turn), what lies ahead is not on the segment's way: a wall in front at a
-        corner is no reason to check under anything. The way is then reported clear, and an
-        obstacle on it is met by the macro's own motion (``blocked``: decided again with the
-        obstacle in view, whatever the heading: it stopped the robot on this segment's way)."""
+        A robot that senses corridors is asked about the corridor the rest of the segment
+        sweeps (footprint + d_safety): a route that turns in front of furniture is clear up to
+        its corner. Any other looks along its heading; when it does not face the segment it is
+        about to run (the segment turns away by more than half the smallest admissible turn),
+        what lies ahead is not on the segment's way, and the way is reported clear (an obstacle
+        on it is met by the macro's own motion: ``blocked``, decided again with it in view)."""
         p = self.params
         if not p.perception:
             return DecisionContext(False, False, None, p.h_clearance_m)
-        if seg is not None and not blocked and not self._faces(seg):
+        if seg is not None and seg.is_path and seg.ground is not None and self.robot.senses_corridor:
+            pose = self.robot.pose()
+            rest = np.vstack([np.array(pose.xy), require_ground(remainder(seg, pose))])
+            d = self.robot.clear_along_m(rest)
+            obstacle = d is not None and d <= p.look_ahead_m
+            if d is not None and obstacle:
+                self.robot._event("obstacle", within_m=round(float(d), 4), corridor=True)
+        elif seg is not None and not blocked and not self._faces(seg):
             return DecisionContext(True, False, None, p.h_clearance_m)
-        obstacle = self.robot.obstacle_ahead(p.look_ahead_m)
+        else:
+            obstacle = self.robot.obstacle_ahead(p.look_ahead_m)
         clearance = self.memory.lookup(_ahead(self.robot, p.look_ahead_m)) if obstacle else None
         return DecisionContext(True, obstacle, clearance, p.h_clearance_m)
 
@@ -239,67 +179,195 @@ class Executor:
         """
         overrides = dict(overrides or {})
         outcomes: list[SegmentOutcome] = []
-        n = len(segmentation.segments)
+        segs = list(segmentation.segments)
+        n = len(segs)
         status = "completed"
         # the user's keep-outs join the robot's: coverage never enters them, paths never cross
         drawn = [shapely.Polygon(k.ground).buffer(0) for k in segmentation.keepouts if k.ground is not None]
         self.keepouts = (*self._given_keepouts, *drawn)
         no_go = shapely.union_all(drawn) if drawn else None
+        self._extent = _extent(segs, self.robot.pose())
+        self._free = None
+        detours = self.params.detours
+        rejoin: dict[int, Segment] = {}  # a segment to run from where a detour joined it again
+        merge: dict[int, SegmentOutcome] = {}  # …continuing the record of the blocked segment
+        i = 0
+        stopped_at: SegmentOutcome | None = None  # a keep-out ended this stroke (detours off)
         try:
-            stopped_at: SegmentOutcome | None = None  # a macro said the base cannot go on
-            for seg in segmentation.segments:
+            while i < n:
+                seg = segs[i]
                 require_ground(seg)
-                first = seg.index == 0 or segmentation.segments[seg.index - 1].stroke != seg.stroke
+                first = i == 0 or segs[i - 1].stroke != seg.stroke
+                rest = rejoin.pop(i, None)
                 if first:
                     stopped_at = None
                 if stopped_at is not None and seg.is_path:
-                    outcomes.append(self._skip(seg, stopped_at))
+                    why = f"past the keep-out segment {stopped_at.index} would enter"
+                    outcomes.append(self._not_driven(seg, f"after {stopped_at.macro}", "skipped", why))
+                    i += 1
                     continue
-                if seg.is_path and no_go is not None and (k := self._crossed(seg, no_go, first)) is not None:
-                    outcomes.append(k)
-                    stopped_at = k  # the rest of this stroke lies beyond the keep-out
+                if seg.is_path and no_go is not None and \
+                        (k := self._crossed(rest or seg, no_go, first and rest is None)) is not None:
+                    if detours and len(self.detours) < 3 * n + 10:  # a bound: each detour gets on
+                        i = self._around(segs, i, outcomes, k.detail, None, rejoin, merge)
+                    else:
+                        # refused; the rest of the stroke lies beyond the keep-out, and nothing keeps
+                        # a segment driven from here out of it: skipped (an obstacle, which the robot
+                        # senses, ends only its segment: the paper's Algorithm 1)
+                        outcomes.append(k)
+                        stopped_at = k
+                        i += 1
                     continue
-                if seg.is_path and first:
+                if seg.is_path and first and rest is None:
                     self._approach(seg)
-                rec, blocks = self._run_segment(seg, overrides.get(seg.index))
+                rec, blocks = self._run_segment(seg, overrides.get(seg.index), rest=rest,
+                                                merge=merge.pop(i, None))
                 outcomes.append(rec)
-                if blocks:
-                    stopped_at = rec
                 self._emit({"type": "progress", "percent": round(100.0 * len(outcomes) / n, 1)})
+                # (an interaction that ends its stroke, done under the obstacle, needs no way on)
+                more = i + 1 < n and segs[i + 1].stroke == seg.stroke
+                if detours and seg.is_path and (rec.status in _STOPPED or (blocks and more)) and \
+                        len(self.detours) < 3 * n + 10:
+                    i = self._around(segs, i, outcomes, f"{rec.status}: {rec.detail}", rec, rejoin, merge)
+                    continue
+                i += 1  # blocked with detours off: the segment ends, the next one runs (the paper)
         except JobCancelled:
             status = "cancelled"
             self.robot.halt()
         if status == "completed" and not all(o.success for o in outcomes):
             status = "partial"
         return ExecutionResult(status, outcomes, np.asarray(self.robot.trajectory, float),
-                               self.robot.events)
+                               self.robot.events, list(self.detours))
 
-    def _skip(self, seg: Segment, at: SegmentOutcome) -> SegmentOutcome:
-        """The rest of a stroke lies past an obstacle the base cannot pass under: it is not
-        driven, and not done (even when the tool worked under the obstacle instead: what the
-        stroke asked for beyond it did not happen)."""
-        detail = (f"past the keep-out segment {at.index} would enter" if at.status == "keepout"
-                  else f"past the obstacle of segment {at.index}, which the base cannot pass under "
-                       f"({at.status})")
-        # not driven: neither a success nor adherent (the benchmark's definition, docs/metrics.md)
-        return self._not_driven(seg, f"after {at.macro}", "skipped", detail, success=False, adherent=False)
+    # -- detours --------------------------------------------------------------------
+    def free_space(self) -> FreeSpace:
+        """What this job knows is free for the base (made once per job, grown by what blocks it)."""
+        if self._free is None:
+            inner = self._inner
+            known = inner.free_space() if isinstance(inner, HasFreeSpace) else None
+            radius = inner.body_radius_m if isinstance(inner, HasFreeSpace) else self.params.tool_width_m / 2
+            self._free = FreeSpace(known, self.keepouts, body_radius_m=radius, extent=self._extent)
+        return self._free
 
-    def _not_driven(self, seg: Segment, rule: str, status: str, detail: str, *, success: bool,
-                    adherent: bool) -> SegmentOutcome:
-        """The record of a segment the robot does not drive (macro ``none``, no motion)."""
+    def _mark_ahead(self, path: np.ndarray | None) -> None:
+        """What stopped the robot goes into the free space: where the corridor met it, or one
+        look-ahead along the heading."""
+        free = self.free_space()
+        pose = self.robot.pose()
+        r = free.body_radius_m
+        if path is not None and self.robot.senses_corridor and len(path) > 1:
+            d = self.robot.clear_along_m(path)
+            if d is not None:
+                from anyuser.polyline import point_at
+
+                a = point_at(path, d)
+                b = point_at(path, d + 0.01)
+                t = (b - a) / max(1e-9, float(np.hypot(*(b - a))))
+                free.add_obstacle(a + r * t)
+                return
+        h = np.array([math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)])
+        free.add_obstacle(np.array(pose.xy) + (self.params.look_ahead_m + r) * h)
+
+    def _around(self, segs: list[Segment], i: int, outcomes: list[SegmentOutcome], why: str,
+                rec: SegmentOutcome | None, rejoin: dict[int, Segment],
+                merge: dict[int, SegmentOutcome]) -> int:
+        """A detour from where segment ``i`` stopped (``rec``; None: not started, a keep-out on its
+        way) to the first reachable point of its stroke beyond; returns the segment to run next."""
+        seg = segs[i]
+        stroke = [j for j in range(i, len(segs)) if segs[j].stroke == seg.stroke and segs[j].is_path]
+        pose = self.robot.pose()
+        here = remainder(seg, pose)
+        pieces = [(i, np.vstack([np.array(pose.xy), require_ground(here)]))] + \
+                 [(j, np.asarray(segs[j].ground, float)) for j in stroke[1:]]
+        if rec is not None and rec.status in ("blocked", "not_traversable"):
+            self._mark_ahead(pieces[0][1])
+        det = Detour(len(self.detours), seg.index, why)
+        t0 = len(self.robot.trajectory) - 1
+        joined = self._detour(det, pieces)
+        det.trajectory_range = (t0, len(self.robot.trajectory))
+        self.detours.append(det)
+        self._emit({"type": "detour", **det.to_dict()})
+        if joined is None:  # no way on along this stroke: say so, go on with the next stroke
+            for j in stroke:
+                if j == i and rec is not None:
+                    continue
+                outcomes.append(self._not_driven(segs[j], "detour", "no_way",
+                                                 f"no way around what stopped segment {seg.index} ({why})"))
+            return stroke[-1] + 1
+        for j in stroke:
+            if j >= joined:
+                break
+            if j == i and rec is not None:
+                continue
+            outcomes.append(self._not_driven(segs[j], "detour", "detoured",
+                                             f"passed by detour {det.index} ({why})", detour=det.index))
+        rejoin[joined] = remainder(segs[joined], self.robot.pose())
+        if joined == i and rec is not None:  # the same segment goes on: one record for it
+            outcomes.remove(rec)
+            merge[i] = rec
+        return joined
+
+    def _detour(self, det: Detour, pieces: list[tuple[int, np.ndarray]]) -> int | None:
+        """Plan and drive; a way blocked on the drive is marked and planned again (three times
+        at most). Returns the segment it joined, or None."""
+        free = self.free_space()
+        r = free.body_radius_m
+        for _attempt in range(4):
+            pose = self.robot.pose()
+            cands = rejoin_candidates(pieces, free, beyond_m=self.params.look_ahead_m + 2 * r)
+            found = None
+            for j, xy, head in cands[:MAX_TRIES]:
+                way = shortest_way(free.region, pose.xy, xy)
+                if way is not None:
+                    found = (j, way, head)
+                    break
+            if found is None:
+                det.status = "no_way" if det.driven_m == 0 else "stopped"
+                return None
+            j, way, head = found
+            det.waypoints = np.round(way, 4).tolist()
+            det.length_m = round(det.driven_m + way_length(way), 4)
+            out, driven = self._drive_way(way, head)
+            det.driven_m = round(det.driven_m + driven, 4)
+            if out.status == "completed":
+                det.status, det.rejoin_segment = "driven", j
+                det.rejoin_xy = np.round(way[-1], 4).tolist()
+                return j
+            self._mark_ahead(None)  # blocked on the way: that goes into the free space too
+        det.status = "stopped"
+        return None
+
+    def _drive_way(self, way: np.ndarray, heading_rad: float) -> tuple[MacroOutcome, float]:
+        """Drive a planned way leg by leg, then face the stroke; (outcome, metres driven)."""
+        ctx = self._ctx(Decision("detour", 1.0, "detour"))
+        driven = 0.0
+        for wp in way[1:]:
+            before = np.array(self.robot.pose().xy)
+            out = drive_to(ctx, wp)
+            driven += float(np.hypot(*(np.array(self.robot.pose().xy) - before)))
+            if out.status != "completed":
+                return out, driven
+        bad = rotate_to(ctx, heading_rad)
+        return (bad or MacroOutcome()), driven
+
+    def _not_driven(self, seg: Segment, rule: str, status: str, detail: str, *,
+                    detour: int | None = None) -> SegmentOutcome:
+        """The record of a segment the robot does not drive (macro ``none``, no motion): neither
+        a success nor adherent (docs/metrics.md)."""
         pose = self.robot.pose().to_list()
         n = len(self.robot.trajectory)
         rec = SegmentOutcome(
             index=seg.index, macro="none", confidence=1.0, rule=rule, status=status, detail=detail,
-            start_pose=pose, end_pose=pose, success=success, adherent=adherent, trajectory_range=(n, n))
+            start_pose=pose, end_pose=pose, success=False, adherent=False, trajectory_range=(n, n),
+            detour=detour)
         self._emit({"type": "segment_finished", "index": seg.index, "status": rec.status,
                     "success": rec.success, "adherent": rec.adherent})
         return rec
 
     def _crossed(self, seg: Segment, no_go: Any, first: bool) -> SegmentOutcome | None:
-        """A path segment that enters a keep-out the user drew is not driven: refused, with
-        where it would have entered (for a stroke's first segment, the straight approach to
-        its start counts too)."""
+        """A path segment that enters a keep-out the user drew is not driven straight: refused,
+        with where it would have entered (for a stroke's first segment, the straight approach
+        to its start counts too)."""
         ground = require_ground(seg)
         if first:
             ground = np.vstack([np.array(self.robot.pose().xy), ground])
@@ -309,26 +377,50 @@ class Executor:
         inside = line.intersection(no_go)
         at = shapely.get_coordinates(inside)[0].round(3).tolist() if not inside.is_empty else None
         detail = f"the path enters a keep-out the user drew at {at}; not driven"
-        return self._not_driven(seg, "keepout", "keepout", detail, success=False, adherent=False)
+        return self._not_driven(seg, "keepout", "keepout", detail)
 
     def _approach(self, seg: Segment) -> None:
+        """To the stroke's start (driven, not scored); around what is in the way when the
+        straight way is blocked and detours are on."""
         ground = require_ground(seg)
-        ctx = MacroContext(self.robot, self.params, Decision("approach", 1.0), self.keepouts, self.actions)
-        out = drive_to(ctx, ground[0], heading_rad=math.radians(seg.heading_in_deg))
-        if out.status != "completed":
-            log.info("approach to segment %d: %s %s", seg.index, out.status, out.detail)
+        heading = math.radians(seg.heading_in_deg)
+        out = drive_to(self._ctx(Decision("approach", 1.0)), ground[0], heading_rad=heading)
+        if out.status == "completed" or not self.params.detours:
+            if out.status != "completed":
+                log.info("approach to segment %d: %s %s", seg.index, out.status, out.detail)
+            return
+        if out.status == "blocked":
+            self._mark_ahead(None)
+        det = Detour(len(self.detours), seg.index - 1, f"approach {out.status}: {out.detail}", "no_way",
+                     rejoin_segment=seg.index)
+        t0 = len(self.robot.trajectory) - 1
+        way = shortest_way(self.free_space().region, self.robot.pose().xy, ground[0])
+        if way is not None:
+            det.waypoints, det.length_m = np.round(way, 4).tolist(), round(way_length(way), 4)
+            res, det.driven_m = self._drive_way(way, heading)
+            det.status = "approach" if res.status == "completed" else "stopped"
+        det.trajectory_range = (t0, len(self.robot.trajectory))
+        self.detours.append(det)
+        self._emit({"type": "detour", **det.to_dict()})
 
+    # -- one segment ----------------------------------------------------------------
     def _decide(self, seg: Segment, override: str | None, *, blocked: bool = False) -> Decision:
         if override is not None:
             return Decision(override, 1.0, "user", "chosen by the user")
         return self.policy.decide(seg, self.observe(seg, blocked=blocked))
 
-    def _run_segment(self, seg: Segment, override: str | None) -> tuple[SegmentOutcome, bool]:
-        """Decide, run and score one segment; also whether its macro blocked the stroke."""
+    def _run_segment(self, seg: Segment, override: str | None, *, rest: Segment | None = None,
+                     merge: SegmentOutcome | None = None) -> tuple[SegmentOutcome, bool]:
+        """Decide, run and score one segment (``rest``: only its part from a detour's rejoin
+        point; ``merge``: the record of its part before the detour, continued); also whether its
+        macro blocked the stroke."""
         original = seg
+        seg = rest or seg
         start_i = len(self.robot.trajectory) - 1
         ev0 = len(self.robot.events)
         start_pose = self.robot.pose().to_list()
+        if merge is not None:
+            start_i, start_pose = merge.trajectory_range[0], merge.start_pose
         decision = self._decide(seg, override)
         self._emit({"type": "segment_started", "index": seg.index, **decision.to_dict()})
         outcome = self._run_macro(decision, seg)
@@ -342,15 +434,22 @@ class Executor:
                         **decision.to_dict()})
             outcome = self._run_macro(decision, seg)
         events = self.robot.events[ev0:]
+        detail = outcome.detail
+        if merge is not None:  # the decision that ran first is the segment's macro
+            decision = Decision(merge.macro, merge.confidence, merge.rule)
+            detail = f"went on after detour {self.detours[-1].index}" + (f"; {detail}" if detail else "")
         rec = SegmentOutcome(
             index=original.index, macro=decision.macro, confidence=decision.confidence,
-            rule=decision.rule, status=outcome.status, detail=outcome.detail,
+            rule=decision.rule, status=outcome.status, detail=detail,
             start_pose=start_pose, end_pose=self.robot.pose().to_list(),
-            obstacle_events=[e for e in events if e["type"] == "obstacle"],
-            safety_events=[e for e in events if e["type"] == "safety"],
+            obstacle_events=[*(merge.obstacle_events if merge else []),
+                             *(e for e in events if e["type"] == "obstacle")],
+            safety_events=[*(merge.safety_events if merge else []),
+                           *(e for e in events if e["type"] == "safety")],
             clearance_m=outcome.clearance_m, traversable=outcome.traversable,
             covered_fraction=outcome.covered_fraction, success=outcome.status == "completed",
-            redecided=redecided, trajectory_range=(start_i, len(self.robot.trajectory)))
+            redecided=redecided or merge is not None, trajectory_range=(start_i, len(self.robot.trajectory)),
+            detour=self.detours[-1].index if (merge or rest) is not None and self.detours else None)
         self._score(rec, original)
         self._emit({"type": "segment_finished", "index": seg.index, "status": rec.status,
                     "success": rec.success, "adherent": rec.adherent})
@@ -361,8 +460,7 @@ class Executor:
             macro = self._macro(decision.macro)
         except Exception as exc:
             raise ExecutionError(f"segment {seg.index}: {exc}", field="macro") from exc
-        ctx = MacroContext(self.robot, self.params, decision, self.keepouts, self.actions)
-        outcome = macro.run(ctx, seg)
+        outcome = macro.run(self._ctx(decision), seg)
         if outcome.clearance_m is not None:
             self.memory.remember(_ahead(self.robot, self.params.look_ahead_m), outcome.clearance_m)
         return outcome
@@ -396,3 +494,16 @@ class Executor:
                 rec.success = False
                 rec.detail = (f"{rec.detail}; " if rec.detail else "") + \
                     f"ended {rec.end_error_m:.2f} m from the segment's end (band {band:.2f} m)"
+
+
+# a path segment that ended here did not get on along its stroke: a detour may
+_STOPPED = ("blocked", "refused", "not_traversable")
+
+
+def _extent(segs: Sequence[Segment], pose: Pose2D) -> Any:
+    """Where to plan when the robot knows no free space of its own: around the drawing."""
+    pts = [np.asarray(s.ground, float) for s in segs if s.ground is not None]
+    pts.append(np.array([pose.xy]))
+    allp = np.vstack(pts)
+    lo, hi = allp.min(axis=0) - 3.0, allp.max(axis=0) + 3.0
+    return shapely.box(lo[0], lo[1], hi[0], hi[1])

@@ -19,8 +19,16 @@ import numpy as np
 from anyuser.errors import AnyuserError, JobCancelled
 from anyuser.params import ExecutionParams
 from anyuser.policy.base import Decision
-from anyuser.polyline import arclength, point_at, project
-from anyuser.robot import HasToolFootprint, HasWorkspace, ManeuverResult, MotionResult, Pose2D, Robot
+from anyuser.polyline import arclength, point_at, project, split_at
+from anyuser.robot import (
+    HasCorridorSensing,
+    HasToolFootprint,
+    HasWorkspace,
+    ManeuverResult,
+    MotionResult,
+    Pose2D,
+    Robot,
+)
 from anyuser.sketch import Segment
 from anyuser.specs import ActionSet
 
@@ -72,6 +80,8 @@ class RecordingRobot:
         self.tool_footprint = robot.tool_footprint if isinstance(robot, HasToolFootprint) else None
         # where the tool point may go, once per job (None: the robot does not say)
         self.workspace = robot.workspace() if isinstance(robot, HasWorkspace) else None
+        # the robot senses the corridor a path sweeps (else a ray along its heading)
+        self.senses_corridor = isinstance(robot, HasCorridorSensing)
         self.should_stop = should_stop
         self.on_event = on_event
         self.trajectory: list[tuple[float, ...]] = [tuple(robot.pose().to_list())]
@@ -112,6 +122,10 @@ class RecordingRobot:
         if hit:
             self._event("obstacle", within_m=d_m)
         return hit
+
+    def clear_along_m(self, path_xy: Any) -> float | None:
+        """:meth:`anyuser.robot.HasCorridorSensing.clear_along_m` (the robot must have it)."""
+        return self.inner.clear_along_m(path_xy)  # type: ignore[attr-defined]
 
     def clearance_under(self, region: Any = None) -> float | None:
         c = self.inner.clearance_under(region)
@@ -197,6 +211,33 @@ def require_ground(segment: Segment) -> np.ndarray:
     return segment.ground
 
 
+def way_blocked(ctx: MacroContext, rest: np.ndarray, step_m: float) -> bool:
+    """Is the way blocked within ``d_safety_m + step_m``? ``rest``: the path still to drive
+    (N×2, from the robot). A robot that senses corridors is asked about the corridor the
+    footprint sweeps along ``rest``; any other looks along its heading, no further than ``rest``
+    goes (so a wall beyond a corner is not in the way of the segment that ends at it).
+    A blocked way is recorded as an ``obstacle`` event."""
+    robot, p = ctx.robot, ctx.params
+    if not p.perception:
+        return False
+    rest = np.asarray(rest, float)
+    look = p.d_safety_m + step_m
+    if robot.senses_corridor:
+        d = robot.clear_along_m(rest)
+        if d is not None and d <= look:
+            robot._event("obstacle", within_m=round(float(d), 4), corridor=True)
+            return True
+        return False
+    length = float(arclength(rest)[-1]) if len(rest) > 1 else 0.0
+    return robot.obstacle_ahead(min(look, length + 1e-3))
+
+
+def _rest_of(poly: np.ndarray, cum: np.ndarray, pose: Pose2D) -> np.ndarray:
+    """The path still to drive: from the robot, along the part of ``poly`` past its projection."""
+    at = project(poly, np.array(pose.xy), cum)
+    return np.vstack([np.array(pose.xy), split_at(poly, at, cum)])
+
+
 def follow_segment(ctx: MacroContext, segment: Segment, *, check_obstacles: bool = True,
                    ) -> MacroOutcome:
     """Drive along a grounded segment to its end in steps of ``d_step_m``.
@@ -237,10 +278,18 @@ def follow_segment(ctx: MacroContext, segment: Segment, *, check_obstacles: bool
             if remaining <= 1e-6:
                 break
             step = min(p.d_step_m, remaining)
-        # Look one step further than d_safety so the step never ends inside it.
-        if check_obstacles and p.perception and robot.obstacle_ahead(p.d_safety_m + step):
-            robot.halt()
-            return MacroOutcome("blocked", f"obstacle within {p.d_safety_m} m ahead")
+        # Look one step further than d_safety so the step never ends inside it; only along the
+        # way this segment still goes (closed loop: its rest; paper mode: straight on)
+        if check_obstacles and p.perception:
+            if closed:
+                rest = _rest_of(poly, cum, pose)
+            else:
+                ahead = length - travelled
+                rest = np.array([pose.xy, (pose.x_m + ahead * math.cos(pose.yaw_rad),
+                                           pose.y_m + ahead * math.sin(pose.yaw_rad))])
+            if way_blocked(ctx, rest, step):
+                robot.halt()
+                return MacroOutcome("blocked", f"obstacle within {p.d_safety_m} m ahead")
         r = robot.move_step(step)
         if (bad := _motion_failed(r)) is not None:
             return bad
@@ -272,10 +321,11 @@ def drive_to(ctx: MacroContext, xy: Sequence[float], *, heading_rad: float | Non
             return bad
         travelled = 0.0
         while dist - travelled > tol_m:
-            if check_obstacles and p.perception and robot.obstacle_ahead(
-                    min(p.look_ahead_m, dist - travelled + p.d_safety_m)):
-                robot.halt()
-                return MacroOutcome("blocked", "obstacle on the way")
+            if check_obstacles and p.perception:
+                here = robot.pose()
+                if way_blocked(ctx, np.array([here.xy, xy[:2]], float), min(p.d_step_m, dist - travelled)):
+                    robot.halt()
+                    return MacroOutcome("blocked", "obstacle on the way")
             r = robot.move_step(min(p.d_step_m, dist - travelled))
             if (bad := _motion_failed(r)) is not None:
                 return bad

@@ -54,6 +54,10 @@ class ExecutionParams:
             stroke spans, lanes along it). None: the policy decides (the rules policy: a
             straight arrow on a raised plane, rule R7; the learned one: as it learnt); true:
             every straight arrow; false: only strokes marked ``sweep``.
+        detours: When the base cannot go on along a stroke (an obstacle it cannot pass under, a
+            keep-out on the way), drive a detour through free space to the first point of the
+            stroke beyond it that it can reach (:mod:`anyuser.detour`). False: that segment ends
+            and the next one runs from where the robot is (the paper's Algorithm 1).
         action_set: The action resolution the policy answers in (``base``: the paper's
             0°/±45°/±90°; ``coarse``, ``fine``, ``continuous`` and any a macro plugin names;
             :meth:`anyuser.plugins.Catalog.action_set`).
@@ -73,6 +77,7 @@ class ExecutionParams:
     merge_short_m: float | None = None
     action_set: str = "base"
     arrow_sweeps: bool | None = None
+    detours: bool = True
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in PARAM_RANGES.items():

@@ -310,7 +310,9 @@ def result_message(job_id: str, run: JobRun) -> Any:
                "segment_success_rate": round(res.success_rate, 4),
                "segment_adherence_rate": round(res.adherence_rate, 4),
                "mode": run.params.mode, "perception": run.params.perception,
+               "detours": run.params.detours,
                **({"robot": run.robot_metrics} if run.robot_metrics else {})}
     return ResultMsg(job_id, res.status, run.plan.segmentation.corners,  # type: ignore[arg-type]
                      run.plan.segmentation.length_category, segments,
-                     [list(map(float, p)) for p in res.to_dict()["trajectory"]], metrics)
+                     [list(map(float, p)) for p in res.to_dict()["trajectory"]], metrics,
+                     [d.to_dict() for d in res.detours])

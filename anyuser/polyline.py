@@ -86,6 +86,15 @@ def point_at(P: np.ndarray, at: float, s: np.ndarray | None = None) -> np.ndarra
     return interp(np.array([at]), s, P, None)[0]
 
 
+def sample(P: np.ndarray, step: float, upto: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Arc lengths every ``step`` along ``P`` (its end included; at most ``upto``), and the
+    points there: (s, points)."""
+    cum = arclength(P)
+    total = float(cum[-1]) if upto is None else min(float(cum[-1]), upto)
+    s = np.append(np.arange(0.0, total, step), total) if total > 0 else np.zeros(1)
+    return s, interp(s, cum, P, None)
+
+
 def split_at(P: np.ndarray, at: float, s: np.ndarray | None = None) -> np.ndarray:
     """The part of ``P`` after arc length ``at``: the point there, then the vertices beyond it."""
     s = arclength(P) if s is None else s

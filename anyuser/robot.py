@@ -200,6 +200,34 @@ class HasScenery(Protocol):
         ...
 
 
+@runtime_checkable
+class HasFreeSpace(Protocol):
+    """The robot knows where its base may go: the scene it was given and what its cameras have
+    seen, inflated by the footprint it moves in (pads lifted, arms carried in). The executor
+    plans detours in it (:mod:`anyuser.detour`) when a stroke is blocked."""
+
+    @property
+    def body_radius_m(self) -> float:
+        """The footprint it detours in, as a disc: what it senses on the way is inflated by it."""
+        ...
+
+    def free_space(self) -> Any:
+        """Where the pose point may be with the footprint clear of everything known (a shapely
+        geometry, work-plane metres)."""
+        ...
+
+
+@runtime_checkable
+class HasCorridorSensing(Protocol):
+    """The robot senses the corridor a path sweeps, not only a ray along its heading: a route
+    that turns in front of furniture is driven to its corner, then turned."""
+
+    def clear_along_m(self, path_xy: Any) -> float | None:
+        """How far the pose point can go along ``path_xy`` (N×2 world metres, from the robot)
+        before its footprint would meet something it senses; None: clear to the path's end."""
+        ...
+
+
 @dataclass(frozen=True)
 class WorkPlane:
     """A plane a robot can work on now (:class:`HasWorkPlanes`).

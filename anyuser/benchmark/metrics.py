@@ -14,9 +14,17 @@ ends onto it (areas: the intended region minus the keep-outs the words name).
 - **strict adherence** (SSSPAR): the executed trajectory of the segment stayed within the band
   of the intended piece the whole way (areas: of the intended region) and never entered a
   keep-out.
-- A segment that was not driven (skipped past an obstacle, refused at a keep-out) is processed
-  but neither a success nor adherent; a segment never reached (a cancelled job) is not processed.
-- **FTCR** / **FTSPAR**: every segment of the task processed and successful / adherent.
+- A segment that was not driven (skipped past an obstacle, refused at a keep-out, passed by a
+  detour) is processed but neither a success nor adherent; a segment never reached (a cancelled
+  job) is not processed.
+- **SSSPAR**: adherent segments over *successful* ones (the paper's denominator).
+- **FTCR** (the paper's): the task's primary objective was achieved: every area covered to the
+  threshold, every interaction's clearance measured right and handled, every route segment driven
+  (or passed by a detour) and the route's end reached within the band; no keep-out entered.
+  Minor departures from the path do not fail it. **FTSPAR**: FTCR and every segment adherent, so
+  FTSPAR ≤ FTCR.
+- The stricter figures of before are kept under their own names: ``ftcr_every_segment`` (every
+  segment processed and successful) and ``ftspar_every_segment`` (every segment adherent).
 """
 
 from __future__ import annotations
@@ -34,6 +42,10 @@ from anyuser.polyline import arclength, point_at, project, split_at
 
 LENGTHS = ("short", "medium", "long")
 RATES = ("sssr", "ssspar", "ftcr", "ftspar")
+STRICT_RATES = ("ftcr_every_segment", "ftspar_every_segment")
+ALL_RATES = RATES + STRICT_RATES
+# A segment that was not driven but that a detour drove past (the route went on beyond it).
+DETOURED = "detoured"
 
 
 @dataclass(frozen=True)
@@ -80,6 +92,14 @@ class SegmentScore:
     coverage: float | None = None
     keepout_entered: bool = False
     progress: float = 0.0  # where along the task this segment lies, 0..1 (failure thirds)
+    area: bool = False  # an area segment (cover_area's region), not a route or an interaction
+    objective: bool = False  # its part of the task's primary objective was met (FTCR)
+    end_ok: bool | None = None  # a path segment ended within the band of its intended end
+
+    @property
+    def route(self) -> bool:
+        """A route segment: a path segment that is not an interaction (``check_under``)."""
+        return not self.area and self.label != "check_under"
 
 
 @dataclass
@@ -98,11 +118,31 @@ class TaskScore:
         return len(self.segments)
 
     @property
+    def complete(self) -> bool:
+        """Every segment processed (a cancelled or refused job is not)."""
+        return self.processed == self.n_segments > 0 and self.status not in ("cancelled", "error")
+
+    @property
     def ftc(self) -> bool:
-        return self.processed == self.n_segments > 0 and all(s.success for s in self.segments)
+        """The paper's full-task completion: the primary objective achieved (module docstring)."""
+        if not self.complete or not all(s.objective for s in self.segments):
+            return False
+        routes = [s for s in self.segments if s.route]
+        return not routes or bool(routes[-1].end_ok)
 
     @property
     def ftspa(self) -> bool:
+        """FTCR, and every segment within the band of the intended path."""
+        return self.ftc and all(s.adherent for s in self.segments)
+
+    @property
+    def ftc_every_segment(self) -> bool:
+        """The stricter figure: every segment processed and successful."""
+        return self.processed == self.n_segments > 0 and all(s.success for s in self.segments)
+
+    @property
+    def ftspa_every_segment(self) -> bool:
+        """The stricter figure: every segment processed and adherent."""
         return self.processed == self.n_segments > 0 and all(s.adherent for s in self.segments)
 
     def to_dict(self) -> dict[str, Any]:
@@ -114,6 +154,8 @@ class TaskScore:
             "n_segments": self.n_segments,
             "ftc": self.ftc,
             "ftspa": self.ftspa,
+            "ftc_every_segment": self.ftc_every_segment,
+            "ftspa_every_segment": self.ftspa_every_segment,
             "segments": [asdict(s) for s in self.segments],
         }
 
@@ -170,7 +212,10 @@ def score_path(
     s = SegmentScore(out["index"], out["macro"], label, out["macro"] != "none", False, False, "")
     pts = _traj(trajectory, out["trajectory_range"])
     if not s.driven:
-        s.reason = out["status"]  # skipped, keepout
+        s.reason = out["status"]  # skipped, keepout, no_way, detoured
+        # a route segment a detour drove past counts as driven for the task's objective
+        s.objective = s.reason == DETOURED and label != "check_under"
+        s.end_ok = False
         return s
     line = (
         shapely.LineString(piece)
@@ -198,6 +243,8 @@ def score_path(
             s.reason = "clearance_wrong"
         # the base rightly stops in front of what it cannot pass under: the measurement is the subtask
         s.success = out["status"] == "completed" and not s.reason and not s.keepout_entered
+        s.objective = s.success  # measured right and handled
+        s.end_ok = s.end_error_m <= th.band_m
         return s
     d = piece[-1] - piece[0]
     if turn_deg and np.hypot(*d) > 1e-6:
@@ -214,6 +261,10 @@ def score_path(
     elif s.heading_error_deg is not None and s.heading_error_deg > th.heading_tol_deg:
         s.reason = "heading_off"
     s.success = not s.reason
+    s.end_ok = s.end_error_m <= th.band_m
+    # a route's part is driven (minor departures, a refused step, a detour do not undo that);
+    # what fails the task is a keep-out entered, or the route's end not reached (TaskScore.ftc)
+    s.objective = not s.keepout_entered
     return s
 
 
@@ -232,7 +283,7 @@ def score_area(
     Args:
         tool: The tool's contact shape centred on the origin (shapely), swept along the path.
     """
-    s = SegmentScore(out["index"], out["macro"], label, out["macro"] != "none", False, False, "")
+    s = SegmentScore(out["index"], out["macro"], label, out["macro"] != "none", False, False, "", area=True)
     if not s.driven:
         s.reason = out["status"]
         return s
@@ -253,6 +304,8 @@ def score_area(
     elif s.coverage < th.coverage_min:
         s.reason = "coverage_low"
     s.success = not s.reason
+    # the area's objective is its coverage, whatever a skipped leg reported
+    s.objective = s.coverage >= th.coverage_min and not s.keepout_entered
     return s
 
 
@@ -293,16 +346,23 @@ def failure_mode(s: SegmentScore) -> str | None:
     return "safety_halt"
 
 
+_TASK_RATE = {"ftcr": "ftc", "ftspar": "ftspa", "ftcr_every_segment": "ftc_every_segment",
+              "ftspar_every_segment": "ftspa_every_segment"}
+
+
 def rate(tasks: Iterable[TaskScore], what: str) -> float | None:
-    """One of :data:`RATES` over tasks (SSSR/SSSPAR over their processed segments)."""
+    """One of :data:`ALL_RATES` over tasks: SSSR over their processed segments, SSSPAR over
+    their successful ones (the paper's denominator), the task rates over all tasks."""
     tasks = list(tasks)
-    if what in ("sssr", "ssspar"):
-        key = "success" if what == "sssr" else "adherent"
-        segs = [getattr(s, key) for t in tasks for s in t.segments]
+    if what == "sssr":
+        segs = [s.success for t in tasks for s in t.segments]
+        return round(float(np.mean(segs)), 4) if segs else None
+    if what == "ssspar":
+        segs = [s.adherent for t in tasks for s in t.segments if s.success]
         return round(float(np.mean(segs)), 4) if segs else None
     if not tasks:
         return None
-    return round(float(np.mean([t.ftc if what == "ftcr" else t.ftspa for t in tasks])), 4)
+    return round(float(np.mean([getattr(t, _TASK_RATE[what]) for t in tasks])), 4)
 
 
 def by_length(tasks: Sequence[TaskScore], what: str) -> dict[str, float | None]:
@@ -317,7 +377,7 @@ def summary(tasks: Sequence[TaskScore]) -> dict[str, Any]:
     res: dict[str, Any] = {
         "n_tasks": len(tasks),
         "n_segments": sum(t.processed for t in tasks),
-        **{r: by_length(tasks, r) for r in RATES},
+        **{r: by_length(tasks, r) for r in ALL_RATES},
     }
     cats = sorted({t.category for t in tasks})
     res["per_scene"] = {

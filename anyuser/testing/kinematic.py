@@ -32,6 +32,8 @@ class Box:
         yaw_rad: Footprint rotation.
         height_m: Top height.
         clearance_m: Free height under it (a table's under-clearance; 0 = solid to the floor).
+        known: It is in the scene the robot was given (the photo shows it); an unknown one
+            (put down after the photo) is only sensed, never in :meth:`KinematicRobot.free_space`.
     """
 
     name: str
@@ -40,6 +42,7 @@ class Box:
     yaw_rad: float = 0.0
     height_m: float = 0.75
     clearance_m: float = 0.0
+    known: bool = True
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Box:
@@ -47,7 +50,7 @@ class Box:
         ``height_m``, ``clearance_m``), as ``--option boxes=[...]`` or a demo scene gives it."""
         return cls(str(d.get("name", "box")), tuple(d["center_xy"]), tuple(d["size_xy"]),
                    float(d.get("yaw_rad", 0.0)), float(d.get("height_m", 0.75)),
-                   float(d.get("clearance_m", 0.0)))
+                   float(d.get("clearance_m", 0.0)), bool(d.get("known", True)))
 
     def footprint(self) -> BaseGeometry:
         w, h = self.size_xy[0] / 2, self.size_xy[1] / 2
@@ -169,6 +172,36 @@ class KinematicRobot:
 
     def halt(self) -> None:
         self.halts += 1
+
+    # -- what it knows and senses (detours, the corridor check) -------------------------
+    @property
+    def body_radius_m(self) -> float:
+        return self.radius_m
+
+    def free_space(self) -> BaseGeometry:
+        """The room bounds minus the known boxes it cannot pass under, inflated by its radius."""
+        blocking = [fp for b, fp in self._prints if self._blocks(b) and b.known]
+        room = shapely.box(*self.bounds_m)
+        if not blocking:
+            return room
+        return room.difference(shapely.union_all(blocking).buffer(self.radius_m, quad_segs=4))
+
+    def clear_along_m(self, path_xy: Any) -> float | None:
+        """How far along ``path_xy`` (sampled every 1 cm, within the sensor's range) the footprint
+        stays clear of the boxes it cannot pass under."""
+        import numpy as np
+
+        from anyuser.polyline import sample
+
+        blocking = [fp for b, fp in self._prints if self._blocks(b)]
+        path = np.asarray(path_xy, float)
+        if not blocking or len(path) < 2:
+            return None
+        s, pts = sample(path, 0.01, self.sensor_range_m)
+        d = shapely.distance(shapely.union_all(blocking), shapely.points(pts))
+        hit = np.flatnonzero(d < self.radius_m - 1e-9)
+        # the last sample still free: never more than the true distance
+        return None if len(hit) == 0 else float(s[max(0, hit[0] - 1)])
 
     # -- sensing --------------------------------------------------------------------
     def _blocks(self, box: Box) -> bool:

@@ -8,6 +8,8 @@ import itertools
 import numpy as np
 import pytest
 import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from anyuser.benchmark import metrics as M
 
@@ -169,9 +171,11 @@ def test_cover_area_needs_coverage_and_never_enters_a_keepout():
 
 
 def _task(id_, length, flags, n=None, category="living_room"):
+    """A route task: (success, adherent) per segment; a failed one ended off its intended end."""
     t = M.TaskScore(id_, category, length, "completed", len(flags) if n is None else n)
     for i, (ok, adh) in enumerate(flags):
-        t.segments.append(M.SegmentScore(i, "forward", "forward", True, ok, adh, "" if ok else "end_off"))
+        t.segments.append(M.SegmentScore(i, "forward", "forward", True, ok, adh, "" if ok else "end_off",
+                                         objective=True, end_ok=ok))
     return t
 
 
@@ -184,7 +188,8 @@ def test_the_four_rates_by_length_and_a_cancelled_task_fails_the_full_task_rates
         _task("c", "long", [(True, True)], n=3),
     ]
     assert M.rate(tasks, "sssr") == pytest.approx(4 / 5)
-    assert M.rate(tasks, "ssspar") == pytest.approx(3 / 5)
+    # SSSPAR: adherent over *successful* segments (4 successes, 3 of them adherent)
+    assert M.rate(tasks, "ssspar") == pytest.approx(3 / 4)
     assert M.rate(tasks, "ftcr") == pytest.approx(1 / 3, abs=1e-4)
     assert M.rate(tasks, "ftspar") == pytest.approx(1 / 3, abs=1e-4)
     s = M.summary(tasks)
@@ -193,3 +198,86 @@ def test_the_four_rates_by_length_and_a_cancelled_task_fails_the_full_task_rates
     assert s["failure_reasons"] == {"end_off": 1}
     back = M.TaskScore.from_dict(tasks[2].to_dict())
     assert back.ftc is False and back.processed == 1
+
+
+def test_ftcr_is_the_primary_objective_and_ftspar_also_keeps_the_band():
+    # a route whose middle segment ended off its intended end but whose end was reached: a minor
+    # departure does not fail the task (FTCR), and it was in the band throughout (FTSPAR too)
+    minor = _task("m", "medium", [(True, True), (False, True), (True, True)])
+    # the same, but it left the band on the way: completed, not within the tolerances
+    wide = _task("w", "medium", [(True, True), (True, False), (True, True)])
+    # the route's end not reached
+    short = _task("s", "medium", [(True, True), (True, True), (False, True)])
+    assert minor.ftc and minor.ftspa and not minor.ftc_every_segment
+    assert wide.ftc and not wide.ftspa and wide.ftc_every_segment and not wide.ftspa_every_segment
+    assert not short.ftc and not short.ftspa
+    tasks = [minor, wide, short]
+    assert M.rate(tasks, "ftcr") == pytest.approx(2 / 3, abs=1e-4)
+    assert M.rate(tasks, "ftspar") == pytest.approx(1 / 3, abs=1e-4)
+    assert M.rate(tasks, "ftcr_every_segment") == pytest.approx(1 / 3, abs=1e-4)
+    assert M.summary(tasks)["ftspar_every_segment"]["all"] == pytest.approx(2 / 3, abs=1e-4)
+
+
+def _score_route(statuses):
+    """Route segments along PATH's first leg, scored as the runner would, each driven (or not)."""
+    traj = line([0, 0], [2, 0])
+    out_ = []
+    piece = np.array([[0, 0], [2.0, 0]])
+    for i, status in enumerate(statuses):
+        if status in ("detoured", "no_way", "skipped"):
+            o = out(i, "none", len(traj), len(traj), status=status)
+        else:
+            o = out(i, "forward", 0, len(traj), status=status)
+        out_.append(M.score_path(o, piece, traj, M.FLOOR, label="forward", turn_deg=0.0,
+                                 truth_clearance_m=None, keepouts=None))
+    t = M.TaskScore("d", "kitchen", "short", "partial", len(statuses))
+    t.segments = out_
+    return t
+
+
+def test_a_detour_drives_the_route_but_leaves_its_band_and_no_way_fails_it():
+    # blocked, passed by a detour, then the rest driven to the end: the route is driven (FTCR)
+    detoured = _score_route(["blocked", "detoured", "completed"])
+    assert detoured.ftc and not detoured.ftspa and not detoured.ftc_every_segment
+    # no way around: the rest of the stroke is not driven, the task not completed
+    stuck = _score_route(["blocked", "no_way", "no_way"])
+    assert not stuck.ftc and not stuck.ftspa
+    skipped = _score_route(["completed", "skipped"])
+    assert not skipped.ftc
+
+
+def test_a_keepout_entered_fails_the_task_and_an_area_needs_its_coverage():
+    region = shapely.box(0, 0, 1, 1)
+    tool = shapely.Point(0, 0).buffer(0.15)
+    lanes = line(*[(x, y) for k, x in enumerate(np.arange(0.1, 1.0, 0.2))
+                   for y in ((0.1, 0.9) if k % 2 == 0 else (0.9, 0.1))])
+    good = M.score_area(out(0, "cover_area", 0, len(lanes)), region, lanes, M.FLOOR, label="cover_area",
+                        tool=tool, keepouts=None)
+    rug = shapely.box(0.6, 0.6, 1.0, 1.0)
+    onrug = M.score_area(out(0, "cover_area", 0, len(lanes)), region.difference(rug), lanes, M.FLOOR,
+                         label="cover_area", tool=tool, keepouts=rug)
+    for seg, ok in ((good, True), (onrug, False)):
+        t = M.TaskScore("a", "kitchen", "short", "completed", 1, [seg])
+        assert t.ftc is ok and t.ftspa is ok
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.booleans(), st.booleans(), st.booleans(), st.booleans(),
+                          st.sampled_from(["", "end_off", "detoured", "no_way", "keepout_entered"])),
+                min_size=1, max_size=8),
+       st.integers(0, 2))
+def test_ftspar_never_exceeds_ftcr_and_ssspar_counts_successes_only(segs, missing):
+    tasks = []
+    for k in range(3):
+        t = M.TaskScore(f"t{k}", "bedroom", "long", "completed", len(segs) + (missing if k == 0 else 0))
+        for i, (ok, adh, obj, end, reason) in enumerate(segs):
+            t.segments.append(M.SegmentScore(i, "forward", "forward", reason not in ("detoured", "no_way"),
+                                             ok, adh, "" if ok else reason, objective=obj, end_ok=end,
+                                             keepout_entered=reason == "keepout_entered"))
+        tasks.append(t)
+    for t in tasks:
+        assert t.ftspa <= t.ftc
+    assert M.rate(tasks, "ftspar") <= M.rate(tasks, "ftcr")
+    succ = [s for t in tasks for s in t.segments if s.success]
+    want = np.mean([s.adherent for s in succ]) if succ else None
+    assert M.rate(tasks, "ssspar") == (None if want is None else pytest.approx(want, abs=1e-4))

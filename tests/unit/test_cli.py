@@ -69,12 +69,10 @@ def test_demo_writes_its_files(tmp_path, capsys):
     assert main(["demo", "--example", "living_room", "--out", str(tmp_path)]) == 0
     out = tmp_path / "living_room"
     res = json.loads((out / "result.json").read_text())
-    # the stroke runs on under the coffee table, where the base cannot go: that part is skipped,
-    # which is neither a success nor adherent, so the job is partial (docs/metrics.md)
-    assert res["schema"] == "anyuser.result/1" and res["state"] == "partial"
-    skipped = [s for s in res["segments"] if s["status"] == "skipped"]
-    assert skipped and not any(s["success"] or s["adherent"] for s in skipped)
-    assert all(s["success"] for s in res["segments"] if s["status"] != "skipped")
+    # the stroke turns in front of the coffee table (driven to its corner, then turned: the
+    # corridor of the segment is clear) and ends under it, where the tool checks and works
+    assert res["schema"] == "anyuser.result/1" and res["state"] == "completed"
+    assert all(s["success"] for s in res["segments"]) and res["detours"] == []
     macros = [s["macro"] for s in res["segments"]]
     assert "check_under" in macros and macros[-1] == "cover_area"
     assert res["segments"][-1]["covered_fraction"] >= 0.95

@@ -98,9 +98,16 @@ def test_perception_off_drives_into_refusal_not_through(top_camera):
     wall = Box("wall", (2.0, 1.0), (0.2, 2.0))
     sk = sketch_of(top_camera, [(1.0, 1.0), (3.0, 1.0)])
     robot = KinematicRobot((1.0, 1.0, 0.0), [wall])
-    run = run_job(Job(sk, camera=top_camera, params={"perception": False}), robot)
+    run = run_job(Job(sk, camera=top_camera, params={"perception": False, "detours": False}), robot)
     assert any(o.status == "refused" for o in run.result.segments)
     assert robot.pose().x_m < 2.0 - 0.1 - robot.radius_m + 0.11
+    # with detours, the refusal is driven around (the wall is in the scene the robot knows)
+    robot = KinematicRobot((1.0, 1.0, 0.0), [wall])
+    run = run_job(Job(sk, camera=top_camera, params={"perception": False}), robot)
+    (d,) = run.result.detours
+    assert d.status == "driven" and d.why.startswith("refused")
+    assert np.hypot(*(run.result.trajectory[-1, :2] - (3.0, 1.0))) < 0.05
+    assert not shapely.LineString(run.result.trajectory[:, :2]).intersects(wall.footprint())
 
 
 def test_area_is_covered(top_camera):

@@ -47,12 +47,26 @@ def test_coverage_never_enters_a_drawn_keepout(top_camera):
     assert not shapely.LineString(run.result.trajectory[:, :2]).intersects(rug.buffer(-0.02))
 
 
-def test_a_path_into_a_keepout_is_refused_and_the_rest_of_its_stroke_skipped(top_camera):
+def test_a_path_into_a_keepout_is_routed_around_it(top_camera):
     path = [(0.8, 2.0), (1.5, 2.0), (2.5, 2.0), (3.2, 2.0), (3.2, 3.0)]
     run = run_job(Job(sketch(top_camera, (path, "path"), (RUG, "keepout")), camera=top_camera),
                   KinematicRobot((0.8, 2.0, 0.0)))
+    rug = shapely.Polygon(RUG)
+    assert not shapely.LineString(run.result.trajectory[:, :2]).intersects(rug)
+    (d,) = run.result.detours
+    assert d.status == "driven" and "keep-out" in d.why and d.length_m > 0
+    # the stroke beyond the rug is driven to its end
+    assert np.hypot(*(run.result.trajectory[-1, :2] - (3.2, 3.0))) < 0.05
     statuses = [o.status for o in run.result.segments]
-    assert "keepout" in statuses and run.result.status == "partial"
+    assert "keepout" not in statuses and statuses[-1] == "completed"
+
+
+def test_without_detours_a_path_into_a_keepout_is_refused_and_the_rest_of_its_stroke_skipped(top_camera):
+    path = [(0.8, 2.0), (1.5, 2.0), (2.5, 2.0), (3.2, 2.0), (3.2, 3.0)]
+    run = run_job(Job(sketch(top_camera, (path, "path"), (RUG, "keepout")), camera=top_camera,
+                      params={"detours": False}), KinematicRobot((0.8, 2.0, 0.0)))
+    statuses = [o.status for o in run.result.segments]
+    assert "keepout" in statuses and run.result.status == "partial" and not run.result.detours
     first = statuses.index("keepout")
     assert all(s == "skipped" for s in statuses[first + 1:])
     assert not shapely.LineString(run.result.trajectory[:, :2]).intersects(shapely.Polygon(RUG))
@@ -106,7 +120,11 @@ def test_the_overlay_draws_keepouts_hatched_in_red(top_camera):
 def test_the_approach_to_a_stroke_does_not_cross_a_keepout(top_camera):
     # the robot stands left of the rug, the path starts right of it: the drive there would cross it
     path = [(2.6, 2.0), (3.3, 2.0)]
-    run = run_job(Job(sketch(top_camera, (path, "path"), (RUG, "keepout")), camera=top_camera),
-                  KinematicRobot((1.2, 2.0, 0.0)))
+    job = sketch(top_camera, (path, "path"), (RUG, "keepout"))
+    run = run_job(Job(job, camera=top_camera, params={"detours": False}), KinematicRobot((1.2, 2.0, 0.0)))
     assert run.result.segments[0].status == "keepout"
     assert len(run.result.trajectory) == 1  # not moved at all
+    # with detours the way there goes around the rug, and the path is driven
+    run = run_job(Job(job, camera=top_camera), KinematicRobot((1.2, 2.0, 0.0)))
+    assert not shapely.LineString(run.result.trajectory[:, :2]).intersects(shapely.Polygon(RUG))
+    assert run.result.status == "completed" and run.result.detours[0].status == "driven"
