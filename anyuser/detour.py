@@ -90,6 +90,11 @@ class FreeSpace:
         inflate = body_radius_m + margin_m
         self._blocked: list[BaseGeometry] = [k.buffer(inflate, quad_segs=4) for k in keepouts]
         self._region: BaseGeometry | None = None
+        self._graphs: dict[int, Any] = {}  # the region's visibility graphs, until it changes
+
+    def way(self, start: Sequence[float] | np.ndarray, goal: Sequence[float] | np.ndarray) -> np.ndarray | None:
+        """:func:`shortest_way` in the free region now (its graphs prepared once)."""
+        return shortest_way(self.region, start, goal, graphs=self._graphs)
 
     def add_obstacle(self, at_xy: Sequence[float] | np.ndarray, radius_m: float | None = None) -> None:
         """Something sensed at ``at_xy`` (a point of it): pose points within the footprint of it
@@ -97,6 +102,7 @@ class FreeSpace:
         r = (radius_m if radius_m is not None else self.body_radius_m) + self.margin_m
         self._blocked.append(shapely.Point(*at_xy[:2]).buffer(r, quad_segs=4))
         self._region = None
+        self._graphs = {}
 
     @property
     def region(self) -> BaseGeometry:
@@ -115,49 +121,63 @@ class FreeSpace:
         return shapely.contains_xy(self.region, xy[:, 0], xy[:, 1])
 
 
-def _component(region: BaseGeometry, xy: np.ndarray, snap_m: float) -> tuple[Any, np.ndarray] | None:
+def _component(region: BaseGeometry, xy: np.ndarray, snap_m: float) -> tuple[int, Any, np.ndarray] | None:
     """The polygon of ``region`` that holds ``xy`` (or one within ``snap_m`` of it, with the
-    point moved just inside)."""
+    point moved just inside): (its index, it, the point)."""
     polys = list(getattr(region, "geoms", [region]))
     p = shapely.Point(*xy)
-    best = min(polys, key=lambda g: g.distance(p), default=None)
-    if best is None or best.is_empty or best.distance(p) > snap_m:
+    if not polys:
+        return None
+    k = min(range(len(polys)), key=lambda i: polys[i].distance(p))
+    best = polys[k]
+    if best.is_empty or best.distance(p) > snap_m:
         return None
     if best.contains(p):
-        return best, np.asarray(xy, float)
+        return k, best, np.asarray(xy, float)
     # just inside: the nearest boundary point, nudged toward the inside
     inner = best.buffer(-0.005)
     if inner.is_empty:
         return None
     q = nearest_points(inner, p)[0]
-    return best, np.array([q.x, q.y])
+    return k, best, np.array([q.x, q.y])
+
+
+def _graph(poly: Any) -> Any:
+    """The visibility graph of one free polygon, prepared (the costly part: once per polygon)."""
+    from extremitypathfinder import PolygonEnvironment
+
+    poly = orient(poly, 1.0)  # exterior counter-clockwise, holes clockwise
+    env = PolygonEnvironment()
+    env.store(np.asarray(poly.exterior.coords[:-1]), [np.asarray(h.coords[:-1]) for h in poly.interiors],
+              validate=False)
+    env.prepare()
+    return env
 
 
 def shortest_way(region: BaseGeometry, start: Sequence[float] | np.ndarray,
-                 goal: Sequence[float] | np.ndarray, *,
-                 snap_m: float = 0.10) -> np.ndarray | None:
+                 goal: Sequence[float] | np.ndarray, *, snap_m: float = 0.10,
+                 graphs: dict[int, Any] | None = None) -> np.ndarray | None:
     """The shortest way from ``start`` to ``goal`` inside ``region`` (visibility graph), as
     waypoints (N×2, from start to goal), or None when there is none.
 
     A start within ``snap_m`` outside the region (a robot stopped beside what it sensed) is
-    joined to it first."""
-    from extremitypathfinder import PolygonEnvironment
-
-    s = _component(region, np.asarray(start[:2], float), snap_m)
-    if s is None:
+    joined to it first. ``graphs``: prepared graphs by the region's polygon index, reused (and
+    filled) across queries in the same region."""
+    found = _component(region, np.asarray(start[:2], float), snap_m)
+    if found is None:
         return None
-    poly, s_xy = s
+    k, poly, s_xy = found
     g = np.asarray(goal[:2], float)
     if not poly.contains(shapely.Point(*g)):
         return None
     if poly.contains(shapely.LineString([s_xy, g])):
         way = np.array([s_xy, g])
     else:
-        poly = orient(poly, 1.0)  # exterior counter-clockwise, holes clockwise
-        env = PolygonEnvironment()
-        env.store(np.asarray(poly.exterior.coords[:-1]), [np.asarray(h.coords[:-1]) for h in poly.interiors],
-                  validate=False)
-        env.prepare()
+        env = graphs.get(k) if graphs is not None else None
+        if env is None:
+            env = _graph(poly)
+            if graphs is not None:
+                graphs[k] = env
         try:
             path, length = env.find_shortest_path(tuple(s_xy), tuple(g), verify=False)
         except Exception as exc:  # a degenerate polygon: no way rather than a crash
@@ -190,11 +210,10 @@ def ompl_way(region: BaseGeometry, start: Sequence[float], goal: Sequence[float]
     b.setHigh(1, y1)
     space.setBounds(b)
     ss = og.SimpleSetup(space)
-    ss.setStateValidityChecker(ob.StateValidityCheckerFn(
-        lambda st: bool(shapely.contains_xy(region, st[0], st[1]))))
+    ss.setStateValidityChecker(lambda st: bool(shapely.contains_xy(region, st[0], st[1])))
     span = max(x1 - x0, y1 - y0, 1e-3)
     ss.getSpaceInformation().setStateValidityCheckingResolution(0.01 / span)
-    st, gl = ob.State(space), ob.State(space)
+    st, gl = space.allocState(), space.allocState()
     st[0], st[1] = float(start[0]), float(start[1])
     gl[0], gl[1] = float(goal[0]), float(goal[1])
     ss.setStartAndGoalStates(st, gl)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from anyuser.detour import MAX_TRIES, Detour, FreeSpace, rejoin_candidates, shortest_way, way_length
+from anyuser.detour import MAX_TRIES, Detour, FreeSpace, rejoin_candidates, way_length
 from anyuser.errors import ExecutionError
 from anyuser.macro import (
     JobCancelled,
@@ -281,6 +281,15 @@ class Executor:
                  [(j, np.asarray(segs[j].ground, float)) for j in stroke[1:]]
         if rec is not None and rec.status in ("blocked", "not_traversable"):
             self._mark_ahead(pieces[0][1])
+        if rec is not None and rec.status == "completed" and \
+                not rejoin_candidates(pieces, self.free_space(), beyond_m=0.0):
+            # an interaction done under the obstacle, the rest of the stroke where the base cannot
+            # be (under it, beyond it against a wall): nothing to detour to
+            for j in stroke[1:]:
+                outcomes.append(self._not_driven(segs[j], "detour", "unreachable",
+                                                 f"past where segment {seg.index} worked under the obstacle, "
+                                                 "where the base cannot be"))
+            return stroke[-1] + 1
         det = Detour(len(self.detours), seg.index, why)
         t0 = len(self.robot.trajectory) - 1
         joined = self._detour(det, pieces)
@@ -317,7 +326,7 @@ class Executor:
             cands = rejoin_candidates(pieces, free, beyond_m=self.params.look_ahead_m + 2 * r)
             found = None
             for j, xy, head in cands[:MAX_TRIES]:
-                way = shortest_way(free.region, pose.xy, xy)
+                way = free.way(pose.xy, xy)
                 if way is not None:
                     found = (j, way, head)
                     break
@@ -394,7 +403,7 @@ class Executor:
         det = Detour(len(self.detours), seg.index - 1, f"approach {out.status}: {out.detail}", "no_way",
                      rejoin_segment=seg.index)
         t0 = len(self.robot.trajectory) - 1
-        way = shortest_way(self.free_space().region, self.robot.pose().xy, ground[0])
+        way = self.free_space().way(self.robot.pose().xy, ground[0])
         if way is not None:
             det.waypoints, det.length_m = np.round(way, 4).tolist(), round(way_length(way), 4)
             res, det.driven_m = self._drive_way(way, heading)

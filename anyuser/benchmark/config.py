@@ -23,7 +23,8 @@ class BenchConfig:
         n: At most this many tasks (the first of the split, in order), None for all.
         policy: Policy name; ``policy_options`` its options.
         robot: ``auto`` (SAPIEN: AIDAL on floors, iiwa on tables) or ``kinematic``.
-        mode: Executor mode, ``paper`` or ``closed_loop``.
+        mode: Executor mode, ``paper`` (also: no detours, the paper's Algorithm 1) or
+            ``closed_loop`` (with detours).
         params: Further execution parameter overrides (the job's ``params``).
         shard: (i, n): this run takes every n-th task starting at i.
         ablate: The paper's ablations: ``perception`` (η = 0 while executing), or ``image``,
@@ -58,6 +59,8 @@ class BenchConfig:
             step = {"action_set": self.actions, "d_step_m": round(d_step * scale, 4)}
         return {
             "mode": self.mode,
+            # paper mode is the paper's Algorithm 1: a blocked segment ends, the next one runs
+            "detours": self.mode != "paper",
             **step,
             **self.params,
             **({"perception": False} if self.ablate == "perception" else {}),

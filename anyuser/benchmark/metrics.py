@@ -19,8 +19,9 @@ ends onto it (areas: the intended region minus the keep-outs the words name).
   job) is not processed.
 - **SSSPAR**: adherent segments over *successful* ones (the paper's denominator).
 - **FTCR** (the paper's): the task's primary objective was achieved: every area covered to the
-  threshold, every interaction's clearance measured right and handled, every route segment driven
-  (or passed by a detour) and the route's end reached within the band; no keep-out entered.
+  threshold, an interaction's clearance measured right and handled (by the segment that met the
+  obstacle), every route segment with some of the intended route in it driven (or passed by a
+  detour) and the route's end reached within the band; no keep-out entered.
   Minor departures from the path do not fail it. **FTSPAR**: FTCR and every segment adherent, so
   FTSPAR ≤ FTCR.
 - The stricter figures of before are kept under their own names: ``ftcr_every_segment`` (every
@@ -94,7 +95,8 @@ class SegmentScore:
     progress: float = 0.0  # where along the task this segment lies, 0..1 (failure thirds)
     area: bool = False  # an area segment (cover_area's region), not a route or an interaction
     objective: bool = False  # its part of the task's primary objective was met (FTCR)
-    end_ok: bool | None = None  # a path segment ended within the band of its intended end
+    end_ok: bool | None = None  # a path segment ended within the band of its intended end (None: none)
+    measured_ok: bool | None = None  # it measured a clearance, right, and completed (None: measured none)
 
     @property
     def route(self) -> bool:
@@ -125,10 +127,26 @@ class TaskScore:
     @property
     def ftc(self) -> bool:
         """The paper's full-task completion: the primary objective achieved (module docstring)."""
-        if not self.complete or not all(s.objective for s in self.segments):
+        if not self.complete:
             return False
-        routes = [s for s in self.segments if s.route]
+        interaction = any(s.label == "check_under" for s in self.segments)
+        if interaction and not self.interaction_ok:
+            return False
+        if not all(s.objective or s.label == "check_under" for s in self.segments):
+            return False
+        # the route's end: that of its last segment with something of the intended route in it;
+        # an interaction's route ends where the obstacle was met (its base rightly stops there)
+        segs = self.segments
+        if interaction:
+            segs = segs[:next(k for k, s in enumerate(segs) if s.measured_ok)]
+        routes = [s for s in segs if s.route and s.end_ok is not None]
         return not routes or bool(routes[-1].end_ok)
+
+    @property
+    def interaction_ok(self) -> bool:
+        """An interaction task's clearance was measured right and handled, by whichever segment
+        met the obstacle (the drawn stroke's segment the label names may lie under it)."""
+        return any(s.measured_ok for s in self.segments)
 
     @property
     def ftspa(self) -> bool:
@@ -212,10 +230,13 @@ def score_path(
     s = SegmentScore(out["index"], out["macro"], label, out["macro"] != "none", False, False, "")
     pts = _traj(trajectory, out["trajectory_range"])
     if not s.driven:
-        s.reason = out["status"]  # skipped, keepout, no_way, detoured
-        # a route segment a detour drove past counts as driven for the task's objective
-        s.objective = s.reason == DETOURED and label != "check_under"
-        s.end_ok = False
+        s.reason = out["status"]  # skipped, keepout, no_way, unreachable, detoured
+        # a route segment a detour drove past counts as driven for the task's objective, and so
+        # does one with nothing of the intended route in it (drawn on past its end: under the
+        # table an interaction checks)
+        nothing = float(arclength(piece)[-1]) < th.band_m if len(piece) > 1 else True
+        s.objective = label != "check_under" and (s.reason == DETOURED or nothing)
+        s.end_ok = None if nothing else False  # None: no intended end here to reach
         return s
     line = (
         shapely.LineString(piece)
@@ -232,6 +253,10 @@ def score_path(
     )
     s.adherent = s.max_deviation_m <= th.band_m and not s.keepout_entered
     s.end_error_m = round(float(np.hypot(*(pts[-1, :2] - piece[-1]))), 4)
+    c = out.get("clearance_m")
+    if c is not None and truth_clearance_m is not None:
+        s.measured_ok = (abs(float(c) - truth_clearance_m) <= th.clearance_tol_m
+                         and out["status"] == "completed" and not s.keepout_entered)
     if label == "check_under":
         c = out.get("clearance_m")
         s.clearance_error_m = (

@@ -184,6 +184,11 @@ def run_task(task: BenchTask, lane: Lane, cfg: BenchConfig) -> dict[str, Any]:
         if extra is not None:
             row["uoms"] = uoms_of(extra, run)
         row["executed_xy"] = np.round(np.asarray(run.result.trajectory)[:, :2], 3).tolist()
+        row["detours"] = [
+            {"status": d.status, "length_m": d.length_m, "driven_m": d.driven_m, "why": d.why[:120],
+             "after_segment": d.after_segment, "rejoin_segment": d.rejoin_segment}
+            for d in run.result.detours
+        ]
     except AnyuserError as exc:  # refused (not grounded, out of reach, ...): a failed task, with why
         row.update(
             M.TaskScore(task.id, task.category, task.length, "error", len(task.sample.segments)).to_dict()
@@ -303,6 +308,8 @@ def run_benchmark(
         "perturb": cfg.perturb,
         **M.summary(scores),
         "uoms": uoms_summary(rows),
+        "detours": detour_summary(rows),
+        "refused": refusal_summary(rows),
         "tasks_per_min": round(60.0 * len(todo) / elapsed, 2) if todo and elapsed > 0 else None,
     }
     old = out / "summary.json"
@@ -319,6 +326,36 @@ def uoms_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
         return None
     share = {k: round(float(np.mean([x[k] for x in u])), 4) for k in ("ok", "seen", "measured", "ran_into")}
     return {"n": len(u), "uoms": share["ok"], **{f"{k}_share": v for k, v in share.items() if k != "ok"}}
+
+
+def detour_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Detours over a run: how many (around a stroke's obstacle; approaches apart), their mean
+    planned length, the share that found no way, and the tasks that took one."""
+    ds = [d for r in rows for d in r.get("detours") or []]
+    around = [d for d in ds if d["status"] != "approach"]
+    driven = [d for d in around if d["status"] == "driven"]
+    return {
+        "n": len(around),
+        "n_approach": len(ds) - len(around),
+        "tasks_with_detour": sum(any(d["status"] != "approach" for d in r.get("detours") or []) for r in rows),
+        "driven": len(driven),
+        "no_way_share": round(sum(d["status"] != "driven" for d in around) / len(around), 4) if around else None,
+        "mean_length_m": round(float(np.mean([d["length_m"] for d in driven])), 3) if driven else None,
+    }
+
+
+def refusal_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Tasks refused whole (no segment ran: the job was refused), by reason (the error's code and
+    the first clause of its message)."""
+    why: dict[str, int] = {}
+    for r in rows:
+        e = r.get("error")
+        if e:
+            key = f"{e['code']}: {str(e['message']).split(':')[0][:60]}"
+            why[key] = why.get(key, 0) + 1
+    n = sum(why.values())
+    return {"n": n, "share": round(n / len(rows), 4) if rows else 0.0,
+            "by_reason": dict(sorted(why.items(), key=lambda kv: -kv[1]))}
 
 
 def merge_runs(runs: Sequence[str], out: str) -> dict[str, Any]:
@@ -352,6 +389,8 @@ def merge_runs(runs: Sequence[str], out: str) -> dict[str, Any]:
         "perturb": conf.get("perturb"),
         **M.summary(scores),
         "uoms": uoms_summary(list(rows.values())),
+        "detours": detour_summary(list(rows.values())),
+        "refused": refusal_summary(list(rows.values())),
         "tasks_per_min": round(60.0 * len(rows) / wall, 2) if wall > 0 else None,
     }  # per process
     (outp / "summary.json").write_text(json.dumps(res, indent=1))

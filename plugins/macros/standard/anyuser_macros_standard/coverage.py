@@ -23,6 +23,8 @@ from shapely.geometry.base import BaseGeometry
 from anyuser.polyline import arclength
 
 EPS = 1e-6
+EDGE_MISS = 0.05  # lanes leaving more of the region than this get an edge pass (a disc on a
+# rectangle leaves ~4 % at its corners: no pass needed there)
 
 
 @dataclass(frozen=True)
@@ -261,9 +263,15 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
             go([b], True)
         cur = waypoints[-1] if waypoints else cur
     # Lanes stop short of holes and keep-outs at arbitrary offsets; one contour pass
-    # around each hole (half a tool width away) sweeps the strips they leave.
+    # around each hole (half a tool width away) sweeps the strips they leave. Lanes end half
+    # a tool inside a curved outline, which leaves its rim: where they leave more than
+    # EDGE_MISS of the region, a pass around the outline too (a robot vacuum's edge pass).
+    rim = lane_deg is None and len(waypoints) > 0 and \
+        covered_fraction(region, np.asarray(waypoints), tool_width_m) < 1.0 - EDGE_MISS
     for poly in getattr(inner, "geoms", [inner]):
-        for ring in getattr(poly, "interiors", []):
+        if poly.geom_type != "Polygon":
+            continue
+        for ring in [*poly.interiors, *([poly.exterior] if rim else [])]:
             loop = np.asarray(ring.coords)[:-1]
             if not len(loop):
                 continue

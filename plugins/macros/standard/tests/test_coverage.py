@@ -92,3 +92,17 @@ def test_a_non_turning_footprint_sweeps_its_own_shape():
     assert covered_fraction(region, path, 0.15, pad) == pytest.approx(1.0)
     assert covered_fraction(region, path, 0.15) < 0.8
     assert covered_fraction(region, path[:1], 0.15, pad) == pytest.approx(0.15 * 0.2 / 0.2)
+
+
+def test_a_curved_outline_gets_an_edge_pass(monkeypatch):
+    # an ellipse about two tool widths across: lanes half a tool inside it leave its rim
+    ellipse = affinity.scale(shapely.Point(0, 0).buffer(1.0), 0.6, 0.45)
+    p = plan_coverage(ellipse, tool_width_m=0.45, spacing_m=0.405)
+    with_rim = covered_fraction(p.region, p.waypoints, 0.45)
+    monkeypatch.setattr("anyuser_macros_standard.coverage.EDGE_MISS", 1.0)
+    q = plan_coverage(ellipse, tool_width_m=0.45, spacing_m=0.405)
+    lanes_only = covered_fraction(q.region, q.waypoints, 0.45)
+    assert with_rim >= 0.88 and with_rim > lanes_only + 0.15, (with_rim, lanes_only)
+    # a rectangle's lanes leave only its corners: no edge pass, right-angle connections kept
+    box = plan(shapely.box(0, 0, 1.2, 1.0))
+    assert covered_fraction(box.region, box.waypoints, TOOL) >= 0.95
