@@ -92,7 +92,8 @@ class FreeSpace:
         self._region: BaseGeometry | None = None
         self._graphs: dict[int, Any] = {}  # the region's visibility graphs, until it changes
 
-    def way(self, start: Sequence[float] | np.ndarray, goal: Sequence[float] | np.ndarray) -> np.ndarray | None:
+    def way(self, start: Sequence[float] | np.ndarray,
+            goal: Sequence[float] | np.ndarray) -> np.ndarray | None:
         """:func:`shortest_way` in the free region now (its graphs prepared once)."""
         return shortest_way(self.region, start, goal, graphs=self._graphs)
 

@@ -334,12 +334,14 @@ def detour_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     ds = [d for r in rows for d in r.get("detours") or []]
     around = [d for d in ds if d["status"] != "approach"]
     driven = [d for d in around if d["status"] == "driven"]
+    took = sum(any(d["status"] != "approach" for d in r.get("detours") or []) for r in rows)
+    no_way = sum(d["status"] != "driven" for d in around)
     return {
         "n": len(around),
         "n_approach": len(ds) - len(around),
-        "tasks_with_detour": sum(any(d["status"] != "approach" for d in r.get("detours") or []) for r in rows),
+        "tasks_with_detour": took,
         "driven": len(driven),
-        "no_way_share": round(sum(d["status"] != "driven" for d in around) / len(around), 4) if around else None,
+        "no_way_share": round(no_way / len(around), 4) if around else None,
         "mean_length_m": round(float(np.mean([d["length_m"] for d in driven])), 3) if driven else None,
     }
 

@@ -200,23 +200,12 @@ class _Bound:
                              0.0 if c is None else c / max(context.h_clearance_m, 1e-6),
                              float(c is not None and c < context.h_clearance_m)], np.float32)
             assert len(perc) == PERCEPTION_DIM
+            # P_t gated in (η = 1) while an obstacle is handled: the network decides with it (the
+            # paper's gated late fusion); rule R4 is the rules policy's, never laid over this
             prob = self._run(eta=1.0, at=j, perception=perc)["probs"][j]
-            if context.obstacle_ahead:
-                # Rule R4 of L_0 bounds what the network may answer with an obstacle ahead: it
-                # was never shown one on a segment that is not an interaction's last (the dataset
-                # has no execution-time labels), so it has no evidence to drive on into it.
-                vocab = self.p.cfg.vocab
-                if c is None and "check_under" in vocab:
-                    return Decision("check_under", float(prob[vocab.index("check_under")]), "R4",
-                                    "an obstacle ahead, its clearance unknown (rule R4 over the network)")
-                if c is not None and c < context.h_clearance_m:
-                    allowed = np.array([t not in ("forward", "check_under") for t in vocab])
-                    return self._answer(np.where(allowed, prob, 0.0), "R4",
-                                        "too low to pass under: the network's best turn (rule R4)",
-                                        turn_only=True)
         return self._answer(prob, "learned", f"the AnyUser network ({self.p.path.name})")
 
-    def _answer(self, prob: np.ndarray, rule: str, reason: str, *, turn_only: bool = False) -> Decision:
+    def _answer(self, prob: np.ndarray, rule: str, reason: str) -> Decision:
         """The network's answer in the job's action set. In the paper's base set: its most
         likely token. In another resolution a path answer becomes the heading change the
         network expects (its path tokens' angles weighted by their probabilities), answered
@@ -231,7 +220,5 @@ class _Bound:
         w = prob[idx] / max(float(prob[idx].sum()), 1e-9)
         expected = float(sum(wi * self._angles[vocab[i]] for wi, i in zip(w, idx, strict=True)))
         token, deg = a.nearest(expected)
-        if turn_only and (token == "forward" or (token == a.regressed and abs(deg) < 22.5)):
-            token, deg = a.small_turn(expected)
         return Decision(token, a.confidence(expected), rule, f"{reason}; expected heading change "
                         f"{expected:.1f}° in the {a.name} set", deg if token == a.regressed else None)

@@ -46,6 +46,8 @@ class TaskArrays:
     area: np.ndarray  # N×G²  share of each patch inside the drawn areas
     meta: list[dict[str, Any]]
     check_under: int = -1  # the vocabulary id of check_under (perception augmentation)
+    cover_area: int = -1  # the vocabulary id of cover_area (areas meet no obstacle on a route)
+    forward: int = -1  # the vocabulary id of forward
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -106,6 +108,8 @@ def build(samples: list[Any], vocab: tuple[str, ...], grid: int = 14) -> TaskArr
                 a.has_region[i] = True
         if "check_under" in vocab:
             a.check_under = vocab.index("check_under")
+        a.cover_area = vocab.index("cover_area") if "cover_area" in vocab else -1
+        a.forward = vocab.index("forward") if "forward" in vocab else -1
         a.meta.append({"length": s.length_category, "constraint": s.constraint,
                        "template": s.text_template, "instruction_class": s.instruction_class})
     return a

@@ -87,7 +87,7 @@ def _torch_batch(a: TaskArrays, idx: np.ndarray, feats: Any, rng: np.random.Gene
         x, y = pts[..., 0], pts[..., 1]
         pts = np.stack([sc * (c * x - s * y), sc * (s * x + c * y)], axis=-1).astype(np.float32)
         pts += rng.normal(0, 0.01, pts.shape).astype(np.float32)
-    labels = a.labels[idx]
+    labels = a.labels[idx].copy()
     eta = np.zeros(labels.shape, np.float32)
     perc = np.zeros((*labels.shape, 4), np.float32)
     if rng is not None:
@@ -97,6 +97,23 @@ def _torch_batch(a: TaskArrays, idx: np.ndarray, feats: Any, rng: np.random.Gene
         eta[on] = 1.0
         under = on & (labels == a.check_under)
         perc[under, 0] = 1.0
+        # ...and what execution meets on a route: an obstacle nobody drew (the unexpected-obstacle
+        # trial). Its clearance unknown, the subtask becomes measuring it (L_0's R4: check_under);
+        # once measured, a way high enough leaves the segment's own macro, and so does one too low
+        # on a turn (the executor's detour goes around what the base cannot pass)
+        route = on & ~under & (labels != a.cover_area)
+        met = route & (rng.random(labels.shape) < 0.3)
+        kind = rng.random(labels.shape)
+        unknown = met & (kind < 0.6)
+        perc[unknown, 0] = 1.0
+        labels[unknown] = a.check_under
+        known = met & (kind >= 0.6) & ((kind < 0.8) | (labels != a.forward))
+        h = rng.uniform(0.2, 1.8, labels.shape).astype(np.float32)  # measured / h_clearance
+        high = known & (kind < 0.8)
+        h[high] = np.maximum(h[high], 1.0)
+        h[known & ~high] = np.minimum(h[known & ~high], 0.95)
+        perc[known, 0], perc[known, 1], perc[known, 2] = 1.0, 1.0, h[known]
+        perc[known, 3] = (h[known] < 1.0).astype(np.float32)
     cls, patches = feats.vision([a.ids[i] for i in idx])
     # L_0 zero-shot or one-shot, half each while training: either works at plan time
     prompts = ([prompt] * len(idx) if rng is None

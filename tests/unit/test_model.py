@@ -232,19 +232,21 @@ def test_the_learned_policys_ablations_change_what_it_reads(saved):
     assert not bound["sketch"].geometry.any() and not bound["sketch"].area.any()
 
 
-def test_with_an_obstacle_ahead_the_learned_policy_keeps_to_rule_r4(saved):
+def test_with_an_obstacle_ahead_the_network_decides_with_p_t(saved):
+    # the paper's gated late fusion: P_t reaches the decision while an obstacle is handled, and
+    # the decision is the network's (rule R4 is the rules policy's, never laid over it)
     from anyuser.pipeline import plan
     from anyuser.policy.base import DecisionContext
 
     sketch = parse_sketch_ex()
     p = plan(sketch, camera=camera_ex(), policy="learned", policy_options={"checkpoint": str(saved)})
     seg = next(s for s in p.segmentation.segments if s.is_path)
-    unknown = p.task_policy.decide(seg, DecisionContext(True, True, None, 1.0))
-    assert (unknown.macro, unknown.rule) == ("check_under", "R4")
-    low = p.task_policy.decide(seg, DecisionContext(True, True, 0.3, 1.0))
-    assert low.macro not in ("forward", "check_under") and low.rule == "R4"
     clear = p.task_policy.decide(seg, DecisionContext(True, False, None, 1.0))
-    assert clear.rule == "learned"
+    unknown = p.task_policy.decide(seg, DecisionContext(True, True, None, 1.0))
+    low = p.task_policy.decide(seg, DecisionContext(True, True, 0.3, 1.0))
+    assert {clear.rule, unknown.rule, low.rule} == {"learned"}
+    assert (unknown.macro, unknown.confidence) != (clear.macro, clear.confidence)
+    assert (low.macro, low.confidence) != (unknown.macro, unknown.confidence)
 
 
 def parse_sketch_ex():
