@@ -250,11 +250,12 @@ class Executor:
         return self._free
 
     def _mark_ahead(self, path: np.ndarray | None) -> None:
-        """What stopped the robot goes into the free space: where the corridor met it, or one
-        look-ahead along the heading."""
+        """What stopped the robot goes into the free space: where the corridor along ``path``
+        met it, or one look-ahead along the heading. Its size is unknown: a disc one and a half
+        footprints across beyond that point (a detour blocked again marks more)."""
         free = self.free_space()
         pose = self.robot.pose()
-        r = free.body_radius_m
+        r = 1.5 * free.body_radius_m
         if path is not None and self.robot.senses_corridor and len(path) > 1:
             d = self.robot.clear_along_m(path)
             if d is not None:
@@ -263,10 +264,10 @@ class Executor:
                 a = point_at(path, d)
                 b = point_at(path, d + 0.01)
                 t = (b - a) / max(1e-9, float(np.hypot(*(b - a))))
-                free.add_obstacle(a + r * t)
+                free.add_obstacle(a + r * t, r)
                 return
         h = np.array([math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)])
-        free.add_obstacle(np.array(pose.xy) + (self.params.look_ahead_m + r) * h)
+        free.add_obstacle(np.array(pose.xy) + (self.params.d_safety_m + r) * h, r)
 
     def _around(self, segs: list[Segment], i: int, outcomes: list[SegmentOutcome], why: str,
                 rec: SegmentOutcome | None, rejoin: dict[int, Segment],
@@ -317,11 +318,11 @@ class Executor:
         return joined
 
     def _detour(self, det: Detour, pieces: list[tuple[int, np.ndarray]]) -> int | None:
-        """Plan and drive; a way blocked on the drive is marked and planned again (three times
+        """Plan and drive; a way blocked on the drive is marked and planned again (five times
         at most). Returns the segment it joined, or None."""
         free = self.free_space()
         r = free.body_radius_m
-        for _attempt in range(4):
+        for _attempt in range(6):
             pose = self.robot.pose()
             cands = rejoin_candidates(pieces, free, beyond_m=self.params.look_ahead_m + 2 * r)
             found = None
@@ -336,18 +337,20 @@ class Executor:
             j, way, head = found
             det.waypoints = np.round(way, 4).tolist()
             det.length_m = round(det.driven_m + way_length(way), 4)
-            out, driven = self._drive_way(way, head)
+            out, driven, leg_end = self._drive_way(way, head)
             det.driven_m = round(det.driven_m + driven, 4)
             if out.status == "completed":
                 det.status, det.rejoin_segment = "driven", j
                 det.rejoin_xy = np.round(way[-1], 4).tolist()
                 return j
-            self._mark_ahead(None)  # blocked on the way: that goes into the free space too
+            # blocked on the way: that goes into the free space too
+            self._mark_ahead(np.array([self.robot.pose().xy, leg_end]))
         det.status = "stopped"
         return None
 
-    def _drive_way(self, way: np.ndarray, heading_rad: float) -> tuple[MacroOutcome, float]:
-        """Drive a planned way leg by leg, then face the stroke; (outcome, metres driven)."""
+    def _drive_way(self, way: np.ndarray, heading_rad: float) -> tuple[MacroOutcome, float, np.ndarray]:
+        """Drive a planned way leg by leg, then face the stroke; (outcome, metres driven, the end
+        of the leg it stopped on)."""
         ctx = self._ctx(Decision("detour", 1.0, "detour"))
         driven = 0.0
         for wp in way[1:]:
@@ -355,9 +358,9 @@ class Executor:
             out = drive_to(ctx, wp)
             driven += float(np.hypot(*(np.array(self.robot.pose().xy) - before)))
             if out.status != "completed":
-                return out, driven
+                return out, driven, np.asarray(wp, float)
         bad = rotate_to(ctx, heading_rad)
-        return (bad or MacroOutcome()), driven
+        return (bad or MacroOutcome()), driven, np.asarray(way[-1], float)
 
     def _not_driven(self, seg: Segment, rule: str, status: str, detail: str, *,
                     detour: int | None = None) -> SegmentOutcome:
@@ -406,7 +409,7 @@ class Executor:
         way = self.free_space().way(self.robot.pose().xy, ground[0])
         if way is not None:
             det.waypoints, det.length_m = np.round(way, 4).tolist(), round(way_length(way), 4)
-            res, det.driven_m = self._drive_way(way, heading)
+            res, det.driven_m, _ = self._drive_way(way, heading)
             det.status = "approach" if res.status == "completed" else "stopped"
         det.trajectory_range = (t0, len(self.robot.trajectory))
         self.detours.append(det)

@@ -146,7 +146,8 @@ def kinematic_options(task: BenchTask, extra: Perturbation | None = None) -> dic
     unseen obstacle put on the path."""
     opts = _kinematic_options(task)
     if extra is not None:
-        opts["boxes"].append({"name": "unseen", **extra.to_dict()})
+        # not in the photo, so not in the scene the robot was given: only sensed
+        opts["boxes"].append({"name": "unseen", **extra.to_dict(), "known": False})
     return opts
 
 
