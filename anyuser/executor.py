@@ -38,7 +38,7 @@ from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog
 from anyuser.policy.base import Decision, DecisionContext, TaskPolicy
 from anyuser.polyline import arclength, project, split_at
-from anyuser.robot import HasFreeSpace, Pose2D, Robot
+from anyuser.robot import HasFreeSpace, HasToolStow, Pose2D, Robot
 from anyuser.sketch import Segment, Segmentation, wrap_deg
 
 __all__ = ["ClearanceMemory", "ExecutionResult", "Executor", "SegmentOutcome", "remainder"]
@@ -353,14 +353,25 @@ class Executor:
         of the leg it stopped on)."""
         ctx = self._ctx(Decision("detour", 1.0, "detour"))
         driven = 0.0
-        for wp in way[1:]:
-            before = np.array(self.robot.pose().xy)
-            out = drive_to(ctx, wp)
-            driven += float(np.hypot(*(np.array(self.robot.pose().xy) - before)))
-            if out.status != "completed":
-                return out, driven, np.asarray(wp, float)
-        bad = rotate_to(ctx, heading_rad)
-        return (bad or MacroOutcome()), driven, np.asarray(way[-1], float)
+        self._stow(True)  # a robot that can travel with its tool stowed does
+        try:
+            for wp in way[1:]:
+                before = np.array(self.robot.pose().xy)
+                out = drive_to(ctx, wp)
+                driven += float(np.hypot(*(np.array(self.robot.pose().xy) - before)))
+                if out.status != "completed":
+                    return out, driven, np.asarray(wp, float)
+            bad = rotate_to(ctx, heading_rad)
+            return (bad or MacroOutcome()), driven, np.asarray(way[-1], float)
+        finally:
+            self._stow(False)
+
+    def _stow(self, stowed: bool) -> None:
+        if isinstance(self._inner, HasToolStow):
+            self.robot._check()  # a cancel stops it before the arms move
+            if (why := self._inner.stow_tool(stowed)) is not None:
+                self.robot._event("stow", stowed=stowed, refused=True, reason=why)
+                log.info("tool %s refused: %s", "stow" if stowed else "lowering", why)
 
     def _not_driven(self, seg: Segment, rule: str, status: str, detail: str, *,
                     detour: int | None = None) -> SegmentOutcome:
@@ -396,7 +407,13 @@ class Executor:
         straight way is blocked and detours are on."""
         ground = require_ground(seg)
         heading = math.radians(seg.heading_in_deg)
-        out = drive_to(self._ctx(Decision("approach", 1.0)), ground[0], heading_rad=heading)
+        far = math.dist(self.robot.pose().xy, ground[0]) > self.params.d_step_m
+        if far:  # travelling there: with the tool stowed, where the robot can
+            self._stow(True)
+        try:
+            out = drive_to(self._ctx(Decision("approach", 1.0)), ground[0], heading_rad=heading)
+        finally:
+            self._stow(False)  # (a robot that started stowed lowers it here too)
         if out.status == "completed" or not self.params.detours:
             if out.status != "completed":
                 log.info("approach to segment %d: %s %s", seg.index, out.status, out.detail)

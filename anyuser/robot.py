@@ -228,6 +228,17 @@ class HasCorridorSensing(Protocol):
         ...
 
 
+@runtime_checkable
+class HasToolStow(Protocol):
+    """The robot can stow its tool to travel (a mop lifted and the arms drawn in over the base),
+    so it fits where the working tool does not. The executor stows it for detours and for the
+    approach to a stroke, and works with it down."""
+
+    def stow_tool(self, stowed: bool) -> str | None:
+        """Stow (``stowed``) or lower the tool; None when done, else why not (nothing moved)."""
+        ...
+
+
 @dataclass(frozen=True)
 class WorkPlane:
     """A plane a robot can work on now (:class:`HasWorkPlanes`).

@@ -82,7 +82,7 @@ def main(root: Path) -> str:
           *overall(pick("rules-k-paper", "rules-k-closed", "learned-k-paper", "learned-k-closed")), "",
           "## Action resolution on long tasks (`--actions`; kinematic, paper mode)", "",
           "base: ±45°/±90°, the robot's step (5 cm on the floor); coarse: ±90° only, 2× step; fine:",
-          "±30°/±60°/±90°, ½× step; continuous: a regressed yaw (the rules: the drawn segment's own",
+          "±22.5°/±45°/±90°, ½× step; continuous: a regressed yaw (the rules: the drawn segment's own",
           "heading change; the network, trained on base only: the heading change it expects, its path",
           "tokens' angles weighted by their probabilities). Macro accuracy is against each set's own",
           "labels (the intended heading change answered in that set).", "",

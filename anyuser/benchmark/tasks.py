@@ -336,4 +336,7 @@ def sapien_robot(task: BenchTask, world: Any = None) -> tuple[str, dict[str, Any
             "origin_xy": [-IIWA_TABLE_AHEAD_M, 0.0],
             "start_xy": list(task.start[:2]),
         }
-    return FLOOR_ROBOT, {"category": task.category, "seed": task.scene_seed, "start": list(task.start)}
+    # where a robot in a home would stand: the nearest pose to the stroke's start where it fits
+    # (docs/metrics.md, start pose); the approach from there is driven, not scored
+    return FLOOR_ROBOT, {"category": task.category, "seed": task.scene_seed, "start": list(task.start),
+                         "start_free": True}

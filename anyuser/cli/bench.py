@@ -139,7 +139,7 @@ def add_benchmark_commands(sub: Any) -> None:
         "--actions",
         default="base",
         help="action resolution: base (±45°/±90°, the robot's step), coarse (±90°, 2× step), "
-        "fine (±30°/±60°/±90°, ½× step), continuous (a regressed yaw), or one a macro plugin adds",
+        "fine (±22.5°/±45°/±90°, ½× step), continuous (a regressed yaw), or one a macro plugin adds",
     )
     r.add_argument("--param", action="append", metavar="KEY=VALUE", help="execution parameter override")
     r.add_argument(

@@ -34,7 +34,7 @@ def test_the_sets_and_their_turns(anyuser_catalog):
     cat = anyuser_catalog
     assert cat.action_set_names() == ["base", "coarse", "continuous", "fine"]
     assert cat.turns("coarse") == {"forward": 0.0, "turn_p90": 90.0, "turn_n90": -90.0}
-    assert sorted(cat.turns("fine").values()) == [-90.0, -60.0, -30.0, 0.0, 30.0, 60.0, 90.0]
+    assert sorted(cat.turns("fine").values()) == [-90.0, -45.0, -22.5, 0.0, 22.5, 45.0, 90.0]  # the paper's
     cont = cat.action_set("continuous")
     assert cont.regressed == "turn_yaw" and cont.turns == {"forward": 0.0}
     for name in cat.action_set_names():  # interactions and areas are in every set
@@ -55,7 +55,7 @@ def test_base_set_is_rule_r2_exactly(anyuser_catalog):
 @pytest.mark.parametrize(("name", "dpsi", "token", "yaw"), [
     ("coarse", 40.0, "forward", None), ("coarse", 50.0, "turn_p90", None),
     ("coarse", -46.0, "turn_n90", None),
-    ("fine", 40.0, "turn_p30", None), ("fine", 50.0, "turn_p60", None), ("fine", -80.0, "turn_n90", None),
+    ("fine", 20.0, "turn_p22", None), ("fine", 40.0, "turn_p45", None), ("fine", -80.0, "turn_n90", None),
     ("fine", 10.0, "forward", None),
     ("continuous", 37.0, "turn_yaw", 37.0), ("continuous", -3.5, "turn_yaw", -3.5),
 ])
@@ -66,7 +66,7 @@ def test_rules_answer_in_the_jobs_set(anyuser_catalog, name, dpsi, token, yaw):
 
 
 @pytest.mark.parametrize(("name", "token", "yaw"), [
-    ("base", "turn_p45", None), ("coarse", "turn_p90", None), ("fine", "turn_p30", None),
+    ("base", "turn_p45", None), ("coarse", "turn_p90", None), ("fine", "turn_p22", None),
     ("continuous", "turn_yaw", 45.0)])
 def test_rule_r4_too_low_never_drives_on(anyuser_catalog, name, token, yaw):
     low = DecisionContext(perception=True, obstacle_ahead=True, clearance_m=0.2, h_clearance_m=1.0)
@@ -79,7 +79,7 @@ def test_rule_r4_too_low_never_drives_on(anyuser_catalog, name, token, yaw):
 ROUTE = [(0.5, 1.0), (2.0, 1.0), (2.0 + 1.2 * np.cos(np.radians(35)), 1.0 + 1.2 * np.sin(np.radians(35)))]
 
 
-@pytest.mark.parametrize(("name", "turn"), [("base", "turn_p45"), ("fine", "turn_p30"),
+@pytest.mark.parametrize(("name", "turn"), [("base", "turn_p45"), ("fine", "turn_p45"),
                                             ("coarse", "forward"), ("continuous", "turn_yaw")])
 def test_a_job_runs_in_its_set(top_camera, name, turn):
     # a 35° corner: each resolution turns by what it has; the regressed yaw lands on the end

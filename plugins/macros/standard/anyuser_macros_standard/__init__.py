@@ -1,5 +1,5 @@
 """The paper's seven macro-actions, written only against the robot primitives, and the turns of
-the paper's action-resolution study (``coarse``: ±90° only; ``fine``: ±30°/±60°/±90°;
+the paper's action-resolution study (``coarse``: ±90° only; ``fine``: ±22.5°/±45°/±90°;
 ``continuous``: a regressed yaw) beside the ``base`` set (±45°/±90°)."""
 
 from __future__ import annotations
@@ -12,20 +12,20 @@ from anyuser.specs import MacroSpec
 __version__ = "0.1.0"
 
 _TURNS = {"turn_p45": 45.0, "turn_n45": -45.0, "turn_p90": 90.0, "turn_n90": -90.0,
-          "turn_p30": 30.0, "turn_n30": -30.0, "turn_p60": 60.0, "turn_n60": -60.0}
+          "turn_p22": 22.5, "turn_n22": -22.5}
 ALL_SETS = ("base", "coarse", "fine", "continuous")
 # The action resolutions each turn belongs to (forward, check_under, cover_area: all).
 _TURN_SETS: dict[str, tuple[str, ...]] = {
-    "turn_p45": ("base",), "turn_n45": ("base",),
+    "turn_p45": ("base", "fine"), "turn_n45": ("base", "fine"),
     "turn_p90": ("base", "coarse", "fine"), "turn_n90": ("base", "coarse", "fine"),
-    "turn_p30": ("fine",), "turn_n30": ("fine",), "turn_p60": ("fine",), "turn_n60": ("fine",),
+    "turn_p22": ("fine",), "turn_n22": ("fine",),
 }
 # Colours drawn in overlays, plots, recordings and on the tablet (left turns blue, right purple).
 _COLORS: dict[str, tuple[int, int, int]] = {
     "forward": (46, 204, 113), "turn_p45": (52, 152, 219), "turn_n45": (155, 89, 182),
     "turn_p90": (41, 128, 185), "turn_n90": (142, 68, 173), "check_under": (230, 126, 34),
-    "cover_area": (231, 76, 60), "turn_p30": (93, 173, 226), "turn_n30": (187, 143, 206),
-    "turn_p60": (46, 134, 193), "turn_n60": (125, 60, 152), "turn_yaw": (22, 160, 133),
+    "cover_area": (231, 76, 60), "turn_p22": (93, 173, 226), "turn_n22": (187, 143, 206),
+    "turn_yaw": (22, 160, 133),
 }
 
 
@@ -69,7 +69,7 @@ def anyuser_register_macros(register: Any) -> None:
                        color=_COLORS["forward"], action_sets=ALL_SETS))
     for token, deg in _TURNS.items():
         side = "left" if deg > 0 else "right"
-        register(MacroSpec(token, f"Rotate {abs(deg):.0f}° to the {side}, then follow the "
+        register(MacroSpec(token, f"Rotate {abs(deg):g}° to the {side}, then follow the "
                                   "segment to its end.", _turn(token), "turn", deg,
                            color=_COLORS[token], action_sets=_TURN_SETS[token]))
     register(MacroSpec("turn_yaw", "Rotate by the regressed heading change (any angle), then "

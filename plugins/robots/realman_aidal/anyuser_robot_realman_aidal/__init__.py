@@ -43,6 +43,8 @@ def anyuser_register_robots(register: Any) -> None:
             "start": "initial base pose [x, y, yaw] (m, m, rad)",
             "time_scale": "wall seconds per second of motion (0: as fast as possible, 1: real time)",
             "table_clutter": "seeded objects (cups, books, ...) to stand on each table of the scene",
+            "start_free": "where the mop does not fit at start, start at the nearest pose where the "
+                          "stowed robot does, pads up (true/false)",
         }))
     register(RobotSpec(
         name="realman_aidal_table",

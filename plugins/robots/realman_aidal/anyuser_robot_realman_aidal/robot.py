@@ -57,6 +57,9 @@ class AidalRobot:
         time_scale: Wall-clock seconds per simulated second while driving (0: as fast as the
             machine goes; 1: real time, as a served robot's users would see it).
         table_clutter: Seeded objects (cups, books, …) to stand on each table of the scene.
+        start_free: Where the mop's footprint does not fit at ``start``, start at the nearest pose
+            where the stowed robot does (:mod:`.travel`), pads up, facing ``start``: where a
+            robot in a home would stand (the benchmark's start).
 
     It works on two planes (:class:`anyuser.robot.HasWorkPlanes`, :mod:`.planes`): the floor,
     and a table in front of it, where it parks and wipes with the right arm while the left
@@ -68,7 +71,7 @@ class AidalRobot:
     def __init__(self, world: Any = None, scene: Any = None, *, category: str = "living_room",
                  seed: int = 0, start: tuple[float, float, float] | None = None,
                  limits: BaseLimits | None = None, control_dt_s: float = 1 / 60, time_scale: float = 0.0,
-                 table_clutter: int = 0):
+                 table_clutter: int = 0, start_free: bool = False):
         from anyuser.sim.household import plan_household
         from anyuser.sim.world import SimWorld
         from anyuser_robot_realman_aidal.sensors import DepthRig
@@ -106,8 +109,13 @@ class AidalRobot:
         from anyuser_robot_realman_aidal.planes import AidalPlanes
 
         # on a table the robot parks at, a straight arrow means a sweep (docs/formats.md)
+        from anyuser_robot_realman_aidal.travel import Travel
+
         self.planes = AidalPlanes(self, dict(TABLE_PARAMS))
+        self.travel = Travel(self)
         self.reset(start or scene.robot_start)
+        if start_free:
+            self.travel.start_free()
 
     def camera_model(self) -> Any:
         """The room camera's model, grounded on the floor."""
@@ -127,11 +135,16 @@ class AidalRobot:
         recordings)."""
         return [f.footprint for f in self.scene.obstacles()] + [c.footprint for c in self.table_clutter]
 
-    def reset(self, pose: tuple[float, float, float]) -> None:
-        """Teleport the base to a pose, at rest, holding the mop posture."""
+    def reset(self, pose: tuple[float, float, float], *, stowed: bool = False) -> None:
+        """Teleport the base to a pose, at rest, holding the mop posture (or, ``stowed``, the
+        pads up over the base)."""
+        from anyuser_robot_realman_aidal.travel import stow_posture
+
         self._x, self._y, self._yaw = (float(v) for v in pose)
         self.planes.work = self.planes.plan = self.planes.carrying = None
-        q = {**self.posture.q, "base_x": self._x, "base_y": self._y, "base_yaw": self._yaw}
+        self.travel.stowed = stowed
+        arms = stow_posture().q if stowed else self.posture.q
+        q = {**arms, "base_x": self._x, "base_y": self._y, "base_yaw": self._yaw}
         self.set_joint_targets(q, teleport=True)
         self.world.step(self.substeps * 2)
         self.contacts.clear()
@@ -159,8 +172,15 @@ class AidalRobot:
         """World position of each pad's bottom-face centre."""
         return {s: np.asarray(self.links[f"{s}_mop_head"].entity.pose.p, float) for s in ("l", "r")}
 
-    def footprint(self, x: float, y: float, yaw: float) -> Any:
-        """Base box and the pads ahead of it (plus margin) at a pose."""
+    def footprint_half_width_m(self) -> float:
+        """Half the mop footprint's width across the pads, with the margin."""
+        return MOP_Y_M + MOP_PAD_SIZE[1] / 2 + self.limits.footprint_margin_m
+
+    def footprint(self, x: float, y: float, yaw: float, *, stowed: bool | None = None) -> Any:
+        """Base box and the pads ahead of it (plus margin) at a pose; stowed (now, or as
+        ``stowed`` says), the disc everything of the robot stays in."""
+        if self.travel.stowed if stowed is None else stowed:
+            return self.travel.stowed_footprint(x, y)
         lx, ly, _ = BASE_SIZE
         m = self.limits.footprint_margin_m
         body = shapely.box(-lx / 2 - m, -ly / 2 - m, lx / 2 + m, ly / 2 + m)
@@ -200,7 +220,7 @@ class AidalRobot:
                 self.joints[name].set_drive_target(p)
                 self.joints[name].set_drive_velocity_target(vel)
             self.world.step(self.substeps)
-            if self.planes.carrying is None:  # pads on the floor (not carried to a table)
+            if self.planes.carrying is None and not self.travel.stowed:  # pads on the floor
                 for head in self.mop_heads_world().values():
                     self.mop_height_err_m = max(self.mop_height_err_m, abs(head[2] - MOP_Z_M))
             if self._touching():
@@ -293,6 +313,7 @@ class AidalRobot:
     def move_step(self, d_m: float) -> MotionResult:
         if self.planes.work is not None:
             return self.planes.work.move_step(d_m)
+        self.travel.settle()
         d = float(d_m)
         x0, y0 = self._x, self._y
         nx, ny = x0 + d * math.cos(self._yaw), y0 + d * math.sin(self._yaw)
@@ -308,17 +329,54 @@ class AidalRobot:
     def rotate(self, dtheta_rad: float) -> MotionResult:
         if self.planes.work is not None:
             return self.planes.work.rotate(dtheta_rad)
+        self.travel.settle()
         d = float(dtheta_rad)
         yaw0 = self._yaw
         # the pads swing on a 0.7 m radius: check the whole sweep, every 10°
         n = max(1, math.ceil(abs(d) / math.radians(10)))
         swept = shapely.union_all([self.footprint(self._x, self._y, yaw0 + d * k / n) for k in range(n + 1)])
+        stow = False
         if (why := self._refusal(swept)) is not None:
-            return MotionResult(0.0, d, refused=True, reason=why)
+            # no room for the mop's sweep: pads up over the base, turn, pads down, where both fit
+            x, y = self._x, self._y
+            stow = (not self.travel.stowed and self._refusal(self.travel.stowed_footprint(x, y)) is None
+                    and self._refusal(self.footprint(x, y, yaw0 + d, stowed=False)) is None)
+            if not stow:
+                return MotionResult(0.0, d, refused=True, reason=why)
+            if (why := self.travel.stow(True)) is not None:
+                return MotionResult(0.0, d, refused=True, reason=f"cannot stow the pads to turn: {why}")
         ticks = max(1, math.ceil(abs(d) / (self.limits.w_max_rps * self.control_dt_s) - 1e-9))
         if (why := self._drive(0.0, d / (ticks * self.control_dt_s), ticks)) is not None:
             return MotionResult(self._yaw - yaw0, d, refused=True, reason=why)
+        if stow and (why := self.travel.stow(False)) is not None:
+            return MotionResult(d, d, refused=True, reason=f"turned with the pads up; {why}")
         return MotionResult(d, d)
+
+    # -- detours (anyuser.robot.HasFreeSpace, HasCorridorSensing, HasToolStow) --------------
+    @property
+    def body_radius_m(self) -> float:
+        """The stowed robot as a disc (a detour is driven stowed)."""
+        return self.travel.radius_m
+
+    def free_space(self) -> Any:
+        """On the floor: where the stowed robot fits (the room and its furniture); at a table:
+        where the pad may go."""
+        if self.planes.work is not None:
+            return self.planes.work.workspace()
+        return self.travel.free_space()
+
+    def clear_along_m(self, path_xy: Any) -> float | None:
+        """On the floor, the corridor the footprint sweeps along ``path_xy`` against what the
+        depth cameras see; at a table, the table translator's look ahead."""
+        if self.planes.work is None:
+            return self.travel.clear_along_m(path_xy)
+        return self.travel.clear_at_table_m(path_xy)
+
+    def stow_tool(self, stowed: bool) -> str | None:
+        """Pads up over the base to travel (``stowed``), or down to mop (at a table: nothing to do)."""
+        if self.planes.work is not None:
+            return None
+        return self.travel.stow(stowed)
 
     # -- sensing ---------------------------------------------------------------------
     def _corridor_points(self) -> np.ndarray:

@@ -1,0 +1,192 @@
+"""The AIDAL where the mop does not fit: the pads stowed over the base (lifted, arms in) to turn
+in place or to drive a detour, lowered again to mop; what the base knows of the room for
+detours (the free space of the stowed footprint); the corridor a path sweeps, as the depth
+cameras see it.
+
+Mopping, the pads sweep a 0.7 m radius when the base turns in place; stowed, everything of the
+robot stays within :func:`stow_radius_m` (0.45 m) of the base's centre, so it turns beside a
+wall or a sofa where the mop would hit it.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+import shapely
+
+from anyuser.errors import WorkPlaneError
+from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE
+from anyuser_robot_realman_aidal.wholebody import (
+    MOP_LIFT_M,
+    Posture,
+    WholeBody,
+    arm_points,
+    head_pose,
+    mop_posture,
+)
+
+STOW_PAD_M = (0.27, 0.15, 0.30)  # the stowed pads' centres, base frame (x, ±y, z): over the base
+LINK_RADIUS_M = 0.045  # the arms' links, as arm_points samples their axes
+SAMPLE_M = 0.02  # the corridor check's poses along a path
+FLOOR_Z_M = 0.025  # points below this are floor (rugs are 6 mm)
+
+
+@lru_cache(maxsize=1)
+def stow_posture() -> Posture:
+    """Both pads lifted over the base, flat, the lift where it mops (solved once per process)."""
+    x, y, z = STOW_PAD_M
+    targets = {"l": head_pose(x, y, z), "r": head_pose(x, -y, z)}
+    return WholeBody().solve(targets, lift_m=MOP_LIFT_M, seed_q=mop_posture().q, restarts=8)
+
+
+@lru_cache(maxsize=1)
+def stow_radius_m() -> float:
+    """How far from the base's centre (horizontally) anything of the robot reaches when stowed:
+    the arms' links, the pads' corners, the base's corners."""
+    wb = WholeBody()
+    q = stow_posture().q
+    pts = np.vstack([arm_points(wb, q, s) for s in ("l", "r")])
+    r = float(np.hypot(pts[:, 0], pts[:, 1]).max()) + LINK_RADIUS_M
+    for s in ("l", "r"):
+        T = wb.fk(q, f"{s}_mop_head")
+        for dx, dy in itertools.product((-1, 1), (-1, 1)):
+            c = T[:3, 3] + T[:3, :3] @ np.array([dx * MOP_PAD_SIZE[0] / 2, dy * MOP_PAD_SIZE[1] / 2, 0.0])
+            r = max(r, float(np.hypot(c[0], c[1])))
+    return max(r, math.hypot(BASE_SIZE[0] / 2, BASE_SIZE[1] / 2))
+
+
+class Travel:
+    """The stowed posture and the base's knowledge of the room, for one AIDAL."""
+
+    def __init__(self, robot: Any):
+        self.r = robot
+        self.stowed = False
+        self.pending_down = False  # asked to lower where the mop did not fit: lowered when it does
+
+    @property
+    def radius_m(self) -> float:
+        """The stowed footprint as a disc, with the translator's margin."""
+        return stow_radius_m() + self.r.limits.footprint_margin_m
+
+    def stowed_footprint(self, x: float, y: float) -> Any:
+        return shapely.Point(x, y).buffer(self.radius_m, quad_segs=8)
+
+    def stow(self, on: bool) -> str | None:
+        """Pads up over the base (``on``) or down to mop; None when done, else why not (nothing
+        moved). Lowering needs the mop's footprint free where the base stands.
+
+        Raises:
+            JobCancelled: A halt request stopped the arms on the way.
+        """
+        from anyuser_robot_realman_aidal.armmoves import ArmMoves
+
+        r = self.r
+        self.pending_down = False
+        if on == self.stowed:
+            return None
+        if not on:
+            x, y, yaw = r.base_pose()
+            if (why := r._refusal(r.footprint(x, y, yaw, stowed=False))) is not None:
+                self.pending_down = True
+                return f"the mop cannot come down here (lowered where it can): {why}"
+        target = stow_posture().q if on else r.posture.q
+        try:
+            ArmMoves(r).move_pads_to(dict(target))
+        except WorkPlaneError as exc:
+            return str(exc)
+        self.stowed = on
+        return None
+
+    def settle(self) -> None:
+        """Lower the pads asked to come down before, once the mop fits where the base is."""
+        if self.pending_down and self.stowed:
+            x, y, yaw = self.r.base_pose()
+            if self.r._refusal(self.r.footprint(x, y, yaw, stowed=False)) is None:
+                self.stow(False)
+
+    def start_free(self) -> None:
+        """The robot's start moved where it fits (``start_free``): the nearest free pose, stowed,
+        facing the start it was given."""
+        r = self.r
+        x, y, yaw = r.base_pose()
+        if r._refusal(r.footprint(x, y, yaw)) is None:
+            return
+        free = self.free_space()
+        if free.is_empty:
+            return
+        from shapely.ops import nearest_points
+
+        p = shapely.Point(x, y)
+        q = p if free.contains(p) else nearest_points(free.buffer(-0.01), p)[0]
+        face = math.atan2(y - q.y, x - q.x) if p.distance(q) > 1e-3 else yaw
+        r.reset((q.x, q.y, face), stowed=True)
+
+    def clear_at_table_m(self, path_xy: Any) -> float | None:
+        """Parked at a table: the table translator's look ahead, in steps, as far as the path goes."""
+        from anyuser.polyline import arclength
+
+        length = float(arclength(np.asarray(path_xy, float))[-1])
+        last = 0.0
+        for d in (0.02, 0.05, 0.1, 0.2, 0.35, 0.5):
+            if d > length + 1e-9:
+                break
+            if self.r.planes.work.obstacle_ahead(d):
+                return last
+            last = d
+        return None
+
+    def free_space(self) -> Any:
+        """Where the base's centre may be with the stowed footprint clear of the room's walls and
+        the furniture it cannot pass under (the scene it was given)."""
+        rad = self.radius_m
+        free = self.r.room.buffer(-rad, quad_segs=4)
+        blocking = [fp for _, fp in self.r.blocking]
+        if blocking:
+            free = free.difference(shapely.union_all(blocking).buffer(rad, quad_segs=4))
+        return free
+
+    def clear_along_m(self, path_xy: Any) -> float | None:
+        """How far the base can go along ``path_xy`` (the heading along it) before its footprint
+        (the mop's, or the stowed disc) would meet a point the depth cameras see now, between
+        the floor and the robot's height; None: clear as far as they see."""
+        from anyuser.polyline import sample
+        from anyuser_robot_realman_aidal.robot import FRONT_X_M, ROBOT_HEIGHT_M
+
+        r = self.r
+        path = np.asarray(path_xy, float)
+        if len(path) < 2:
+            return None
+        T = r.T_world_base()
+        pts = r.sensors.points_base(T)
+        pts = pts[(pts[:, 2] > FLOOR_Z_M) & (pts[:, 2] < ROBOT_HEIGHT_M)]
+        if len(pts) == 0:
+            return None
+        world = pts[:, :2] @ T[:2, :2].T + T[:2, 3]
+        s, poses = sample(path, SAMPLE_M, r.limits.sensor_range_m)
+        # only what lies within the footprint's reach of the path can meet it
+        reach = max(self.radius_m, math.hypot(FRONT_X_M, r.footprint_half_width_m())) + 0.05
+        lo, hi = poses.min(axis=0) - reach, poses.max(axis=0) + reach
+        world = world[np.all((world >= lo) & (world <= hi), axis=1)]
+        if len(world) == 0:
+            return None
+        tangent = np.gradient(poses, axis=0)
+        heads = np.arctan2(tangent[:, 1], tangent[:, 0])
+        m = r.limits.footprint_margin_m
+        lx, ly = BASE_SIZE[0] / 2 + m, BASE_SIZE[1] / 2 + m
+        pad_y = r.footprint_half_width_m()
+        for k, (p, h) in enumerate(zip(poses, heads, strict=True)):
+            d = world - p
+            if self.stowed:
+                hit = np.hypot(d[:, 0], d[:, 1]) < self.radius_m
+            else:
+                c, sn = math.cos(h), math.sin(h)
+                u, v = d[:, 0] * c + d[:, 1] * sn, -d[:, 0] * sn + d[:, 1] * c
+                hit = ((np.abs(u) <= lx) & (np.abs(v) <= ly)) | \
+                      ((u > BASE_SIZE[0] / 2) & (u <= FRONT_X_M + m) & (np.abs(v) <= pad_y))
+            if hit.any():
+                return float(s[max(0, k - 1)])
+        return None
