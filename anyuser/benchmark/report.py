@@ -45,16 +45,19 @@ def _table_i(run: dict[str, Any], paper: dict[str, Any] | None) -> list[str]:
             out.append(f"| {cat} | {length} | " + " | ".join(_pct(rates[r][length]) for r in M.RATES) + " |")
     for length in (*M.LENGTHS, "all"):
         out.append(f"| **all** | {length} | " + " | ".join(_pct(s[r][length]) for r in M.RATES) + " |")
-    if paper and paper.get("overall_by_length"):
-        pb = paper["overall_by_length"]
-        for length in (*M.LENGTHS, "all"):
-            vals = [(pb.get(r) or {}).get(length) for r in M.RATES]
-            if any(v is not None for v in vals):
-                out.append(f"| *paper (its data)* | {length} | " + " | ".join(_pct(v) for v in vals) + " |")
+    if paper:
+        label = paper.get("label", "paper, on its own data")
+        for cat, rates in (paper.get("table_by_category_length") or {}).items():
+            name = "all" if cat == "all" else cat
+            for length in (*M.LENGTHS, "all"):
+                vals = [(rates.get(r) or {}).get(length) for r in M.RATES]
+                if any(v is not None for v in vals):
+                    row = " | ".join(_pct(v) for v in vals)
+                    out.append(f"| *{label}: {name}* | {length} | {row} |")
     return out
 
 
-def _compare(runs: list[dict[str, Any]]) -> list[str]:
+def _compare(runs: list[dict[str, Any]], paper: dict[str, Any] | None = None) -> list[str]:
     out = [
         "| run | policy | robot | mode | actions | ablated | prompt | tasks | macro acc. | SSSR | SSSPAR "
         "| FTCR | FTSPAR | UOMS | tasks/min |",
@@ -71,7 +74,18 @@ def _compare(runs: list[dict[str, Any]]) -> list[str]:
             + " | ".join(_pct(s[k]["all"]) for k in M.RATES)
             + f" | {_pct(u.get('uoms'))} | {s['tasks_per_min'] or '–'} |"
         )
+    if paper:
+        pb = paper.get("overall_by_length") or {}
+        out.append(f"| *{paper.get('label', 'paper, on its own data')}* | | | | | | | – | "
+                   f"{_pct(paper.get('macro_accuracy'))} | "
+                   + " | ".join(_pct((pb.get(k) or {}).get("all")) for k in M.RATES) + " | – | – |")
     return out
+
+
+def _paper_failure(paper: dict[str, Any] | None, mode: str) -> str:
+    fs = (paper or {}).get("failure_sources_long") or {}
+    name = (fs.get("ours") or {}).get(mode)
+    return f"{_pct(fs.get(name))} ({name})" if name else "–"
 
 
 def _bars(runs: list[dict[str, Any]], png: Path) -> None:
@@ -187,11 +201,12 @@ def write_report(runs: list[str], out: str, *, data: str | None = None, recordin
         "",
         "## Runs",
         "",
-        *_compare(loaded),
+        *_compare(loaded, paper),
         "",
         "![overall by length](overall.png)",
         "",
     ]
+    thirds = (paper or {}).get("failure_thirds") or []
     for r in loaded:
         s = r["summary"]
         md += [
@@ -203,11 +218,13 @@ def write_report(runs: list[str], out: str, *, data: str | None = None, recordin
             "",
             "### Failure modes",
             "",
-            "| mode | count | share |",
-            "|---|---|---|",
-            *[f"| {m} | {v['count']} | {_pct(v['share'])} |" for m, v in s["failure_modes"].items()],
+            "| mode | count | share | *paper, on its own data (long tasks)* |",
+            "|---|---|---|---|",
+            *[f"| {m} | {v['count']} | {_pct(v['share'])} | {_paper_failure(paper, m)} |"
+              for m, v in s["failure_modes"].items()],
             "",
-            f"Failures by third of the trajectory: {', '.join(_pct(v) for v in s['failure_thirds'])} %.",
+            f"Failures by third of the trajectory: {', '.join(_pct(v) for v in s['failure_thirds'])} % "
+            f"(paper, on its own data: {', '.join(_pct(v) for v in thirds)} %).",
             "",
         ]
         worst = _worst(r, data or r["config"].get("data"), outp, recordings=recordings)

@@ -13,24 +13,26 @@ def cfg(**kw):
 
 
 def test_ablations_become_the_jobs_params_and_policy_options():
-    assert cfg().job_params() == {"mode": "paper"}
+    # paper mode is the paper's Algorithm 1: no detours
+    assert cfg().job_params() == {"mode": "paper", "detours": False}
     no_p = cfg(ablate="perception", mode="closed_loop")
-    assert no_p.job_params() == {"mode": "closed_loop", "perception": False}
+    assert no_p.job_params() == {"mode": "closed_loop", "detours": True, "perception": False}
     learned = cfg(policy="learned", policy_options={"prompt": "one"}, ablate="language")
     assert learned.job_policy_options() == {"prompt": "one", "ablate": "language"}
-    assert learned.job_params() == {"mode": "paper"}
+    assert learned.job_params() == {"mode": "paper", "detours": False}
     # the rules read neither the photo nor the words: nothing to ablate in their options
     assert cfg(ablate="image").job_policy_options() == {}
 
 
 def test_an_action_resolution_sets_the_jobs_action_set_and_scales_the_robots_step():
     floor = {"d_step_m": 0.05}
-    want = {"mode": "paper", "action_set": "coarse", "d_step_m": 0.1}
+    want = {"mode": "paper", "detours": False, "action_set": "coarse", "d_step_m": 0.1}
     assert cfg(actions="coarse").job_params(floor) == want
     assert cfg(actions="fine").job_params(floor)["d_step_m"] == 0.025
     assert cfg(actions="fine").job_params({"d_step_m": 0.02})["d_step_m"] == 0.01  # the table arm's
     assert cfg(actions="continuous").job_params(floor)["d_step_m"] == 0.05
-    assert cfg().job_params(floor) == {"mode": "paper"}  # base: the robot's own step, no override
+    # base: the robot's own step, no override
+    assert cfg().job_params(floor) == {"mode": "paper", "detours": False}
     # a user's own --param wins over the study's step
     assert cfg(actions="coarse", params={"d_step_m": 0.2}).job_params(floor)["d_step_m"] == 0.2
 
