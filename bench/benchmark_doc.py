@@ -21,8 +21,20 @@ def pct(v: float | None) -> str:
 
 
 def load(root: Path, name: str) -> dict | None:
+    """A run's summary, its rates scored again from its rows with this checkout's metrics (a run
+    made before a metric changed reads as the metric is now); its speed as it was run."""
+    from anyuser.benchmark import metrics as M
+    from anyuser.benchmark.runner import detour_summary, refusal_summary, uoms_summary
+
     f = root / name / "summary.json"
-    return json.loads(f.read_text()) if f.is_file() else None
+    if not f.is_file():
+        return None
+    s = json.loads(f.read_text())
+    rows = [json.loads(x) for x in (root / name / "tasks.jsonl").read_text().splitlines() if x.strip()]
+    s.update(M.summary([M.TaskScore.from_dict(r) for r in rows]))
+    s.update(uoms=uoms_summary(rows), detours=s.get("detours") and detour_summary(rows),
+             refused=refusal_summary(rows))
+    return s
 
 
 def by_length(rows: list[tuple[str, dict]], paper: list[tuple[str, dict]] | None = None) -> list[str]:

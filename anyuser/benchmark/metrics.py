@@ -132,13 +132,14 @@ class TaskScore:
         interaction = any(s.label == "check_under" for s in self.segments)
         if interaction and not self.interaction_ok:
             return False
-        if not all(s.objective or s.label == "check_under" for s in self.segments):
-            return False
-        # the route's end: that of its last segment with something of the intended route in it;
-        # an interaction's route ends where the obstacle was met (its base rightly stops there)
+        # an interaction's route ends where the obstacle was met (the base rightly stops there; what
+        # the stroke draws beyond lies under it, the tool's part)
         segs = self.segments
         if interaction:
             segs = segs[:next(k for k, s in enumerate(segs) if s.measured_ok)]
+        if not all(s.objective or s.label == "check_under" for s in segs):
+            return False
+        # the route's end: that of its last segment with something of the intended route in it
         routes = [s for s in segs if s.route and s.end_ok is not None]
         return not routes or bool(routes[-1].end_ok)
 

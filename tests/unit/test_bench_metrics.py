@@ -281,3 +281,18 @@ def test_ftspar_never_exceeds_ftcr_and_ssspar_counts_successes_only(segs, missin
     succ = [s for t in tasks for s in t.segments if s.success]
     want = np.mean([s.adherent for s in succ]) if succ else None
     assert M.rate(tasks, "ssspar") == (None if want is None else pytest.approx(want, abs=1e-4))
+
+
+def test_an_interaction_counts_where_the_obstacle_was_met():
+    # the segment before the table measured the clearance right and the tool worked under it; the
+    # drawn segments under the table (the label's) are not driven: the interaction is done
+    t = M.TaskScore("i", "kitchen", "short", "partial", 3)
+    t.segments = [
+        M.SegmentScore(0, "forward", "forward", True, True, True, "", objective=True, end_ok=True),
+        M.SegmentScore(1, "check_under", "forward", True, False, True, "end_off", objective=True,
+                       end_ok=False, measured_ok=True),
+        M.SegmentScore(2, "none", "check_under", False, False, False, "unreachable", end_ok=False),
+    ]
+    assert t.ftc and t.interaction_ok and not t.ftc_every_segment
+    t.segments[1].measured_ok = False  # measured wrong, or the tool did not get under
+    assert not t.ftc

@@ -1,0 +1,88 @@
+"""Detours and the corridor check on the kinematic robot: a stroke blocked by a box is driven on
+beyond it, a corner in front of furniture is driven to, paper mode keeps Algorithm 1."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import shapely
+
+from anyuser.detour import FreeSpace, rejoin_candidates, shortest_way
+from anyuser.pipeline import run_job
+from anyuser.testing.kinematic import Box, KinematicRobot
+from anyuser.wire import Job
+from tests.unit.test_executor import sketch_of
+
+
+def test_the_shortest_way_goes_around_a_hole_and_none_leads_into_it():
+    free = shapely.box(0, 0, 4, 2).difference(shapely.box(1.5, 0.5, 2.5, 2.0))
+    way = shortest_way(free, (0.5, 1.0), (3.5, 1.0))
+    assert way is not None and free.buffer(1e-6).covers(shapely.LineString(way))
+    assert np.allclose(way[0], (0.5, 1.0)) and np.allclose(way[-1], (3.5, 1.0))
+    # around the hole's lower corners: longer than the straight line, shorter than any wide berth
+    length = float(np.sum(np.hypot(*np.diff(way, axis=0).T)))
+    assert 3.0 < length < 3.5
+    assert shortest_way(free, (0.5, 1.0), (2.0, 1.0)) is None  # the goal is in the hole
+    graphs: dict = {}
+    again = shortest_way(free, (0.5, 1.0), (3.5, 1.0), graphs=graphs)
+    assert graphs and np.allclose(again, way)  # the prepared graph gives the same way
+
+
+def test_rejoin_candidates_lie_past_what_is_not_free():
+    free = FreeSpace(shapely.box(0, 0, 4, 2), [], body_radius_m=0.2, margin_m=0.0)
+    free.add_obstacle((2.0, 1.0), 0.3)
+    stroke = np.array([[0.5, 1.0], [3.5, 1.0]])
+    cands = rejoin_candidates([(0, stroke)], free)
+    # what was sensed is given in pose points (the footprint already in its radius)
+    assert cands and all(xy[0] > 2.0 + 0.3 for _, xy, _ in cands)
+    assert cands[0][1][0] == pytest.approx(2.35, abs=0.051)  # the first free point past it
+    assert all(b[1][0] - a[1][0] >= 0.25 - 1e-9 for a, b in itertools.pairwise(cands))
+    assert cands[0][2] == pytest.approx(0.0, abs=1e-6)  # the stroke's heading there
+
+
+def test_a_box_on_the_way_is_driven_around_and_the_far_side_of_the_stroke_driven(top_camera):
+    box = Box("box", (2.0, 2.0), (0.4, 0.4))
+    sk = sketch_of(top_camera, [(0.6, 2.0), (3.4, 2.0)])
+    run = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}),
+                  KinematicRobot((0.6, 2.0, 0.0), [box]))
+    (d,) = run.result.detours
+    assert d.status == "driven" and d.length_m > 0.6 and d.after_segment >= 0
+    assert "not_traversable" in d.why or "blocked" in d.why
+    xy = run.result.trajectory[:, :2]
+    assert np.hypot(*(xy[-1] - (3.4, 2.0))) < 0.05  # the stroke's far side: driven to its end
+    assert not shapely.LineString(xy).intersects(box.footprint().buffer(0.25 - 1e-3))
+    by = {o.index: o for o in run.result.segments}
+    assert any(o.status == "detoured" or o.detour == d.index for o in by.values())
+    # the detour left the band: the segment it went on from is not adherent
+    assert not all(o.adherent for o in by.values())
+
+
+def test_paper_mode_ends_the_blocked_segment_and_runs_the_next(top_camera):
+    box = Box("box", (2.0, 2.0), (0.4, 0.4))
+    sk = sketch_of(top_camera, [(0.6, 2.0), (3.4, 2.0)])
+    robot = KinematicRobot((0.6, 2.0, 0.0), [box])
+    run = run_job(Job(sk, camera=top_camera, params={"detours": False}), robot)
+    statuses = [o.status for o in run.result.segments]
+    assert not run.result.detours and "skipped" not in statuses and "detoured" not in statuses
+    stopped = next(i for i, s in enumerate(statuses) if s in ("not_traversable", "blocked", "refused"))
+    # every segment after it was run (as the paper does: the next one goes on from where the base is)
+    assert all(o.macro != "none" for o in run.result.segments[stopped + 1:])
+    xy = run.result.trajectory[:, :2]
+    assert not shapely.LineString(xy).intersects(box.footprint().buffer(0.25 - 1e-3))
+
+
+def test_a_route_turning_in_front_of_furniture_is_driven_to_its_corner(top_camera):
+    # toward a cabinet, turning left 0.30 m (centre line) before it: the corridor of the segment
+    # into the corner is clear, so it is driven there and turned, with no check under anything
+    cabinet = Box("cabinet", (3.2, 2.0), (0.4, 1.6))
+    corner = (3.0 - 0.30, 1.2)
+    sk = sketch_of(top_camera, [(1.2, 1.2), corner, (corner[0], 2.8)])
+    robot = KinematicRobot((1.2, 1.2, 0.0), [cabinet])
+    run = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}), robot)
+    assert run.result.status == "completed", [(o.macro, o.status) for o in run.result.segments]
+    assert "check_under" not in [o.macro for o in run.result.segments] and not run.result.detours
+    xy = run.result.trajectory[:, :2]
+    assert np.min(np.hypot(*(xy - corner).T)) < 0.05  # it got to the corner
+    assert np.hypot(*(xy[-1] - (corner[0], 2.8))) < 0.05
