@@ -33,6 +33,9 @@ STOW_PAD_M = (0.27, 0.15, 0.30)  # the stowed pads' centres, base frame (x, ±y,
 LINK_RADIUS_M = 0.045  # the arms' links, as arm_points samples their axes
 SAMPLE_M = 0.02  # the corridor check's poses along a path
 FLOOR_Z_M = 0.025  # points below this are floor (rugs are 6 mm)
+# On their way up and in, the arms swing a little wider than either posture (0.41 m sideways
+# measured, links 0.045 m thick): the stowed disc has this much more
+TRANSIT_M = 0.03
 
 
 @lru_cache(maxsize=1)
@@ -69,8 +72,8 @@ class Travel:
 
     @property
     def radius_m(self) -> float:
-        """The stowed footprint as a disc, with the translator's margin."""
-        return stow_radius_m() + self.r.limits.footprint_margin_m
+        """The stowed footprint as a disc, with the arms' way there and the translator's margin."""
+        return stow_radius_m() + TRANSIT_M + self.r.limits.footprint_margin_m
 
     def stowed_footprint(self, x: float, y: float) -> Any:
         return shapely.Point(x, y).buffer(self.radius_m, quad_segs=8)

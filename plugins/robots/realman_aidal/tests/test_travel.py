@@ -1,0 +1,115 @@
+"""The AIDAL where its mop does not fit: turning in place beside a wall with the pads stowed, a
+detour around furniture that drives the stroke's far side, the corridor its cameras see."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from anyuser_robot_realman_aidal.travel import stow_radius_m
+from anyuser_robot_realman_aidal.wholebody import MOP_Z_M
+
+pytestmark = pytest.mark.sim
+
+
+def _free_spot(aidal, pred):
+    free = aidal.free_space()
+    W, D = aidal.scene.room_xy
+    for x in np.arange(0.6, W - 0.6, 0.1):
+        for y in np.arange(0.5, D - 0.5, 0.1):
+            if free.contains(shapely.Point(x, y)) and pred(x, y):
+                return float(x), float(y)
+    pytest.skip("no such spot in this room")
+
+
+def test_stowed_the_robot_fits_in_half_the_mops_sweep():
+    assert 0.40 < stow_radius_m() < 0.47  # the base's corners 0.39 m out; the mop's sweep 0.7 m
+
+
+def test_turning_in_place_beside_a_wall_stows_the_pads_and_lowers_them(aidal):
+    # 0.6 m from the south wall, facing east: the pads' sweep of a half turn would cross the wall
+    def beside_wall(x, y):
+        return abs(y - 0.6) < 0.051 and aidal._refusal(aidal.footprint(x, y, math.pi, stowed=False)) is None
+
+    x, y = _free_spot(aidal, beside_wall)
+    aidal.reset((x, y, 0.0))
+    sweep = shapely.union_all([aidal.footprint(x, y, k * math.pi / 18) for k in range(19)])
+    assert aidal._refusal(sweep) is not None  # with the mop down there is no room to turn
+    aidal.contacts.clear()
+    r = aidal.rotate(math.pi)
+    assert not r.refused, r.reason
+    p = aidal.pose()
+    assert abs(math.degrees(math.remainder(p.yaw_rad - math.pi, math.tau))) < 1.0
+    assert math.hypot(p.x_m - x, p.y_m - y) < 0.01 and not aidal.contacts
+    assert not aidal.travel.stowed  # lowered again to mop
+    for head in aidal.mop_heads_world().values():
+        assert head[2] == pytest.approx(MOP_Z_M, abs=0.01)
+
+
+def test_the_corridor_check_sees_furniture_on_the_way_and_not_beside_it(aidal):
+    name, fp = next((n, f) for n, f in aidal.blocking if f.area > 0.2)
+    c = np.asarray(fp.centroid.coords[0])
+    free = aidal.free_space()
+    # from a free spot 1.2–2 m off the furniture, straight at it
+    for ang in np.linspace(0, 2 * math.pi, 24, endpoint=False):
+        d = np.array([math.cos(ang), math.sin(ang)])
+        start = c + d * (fp.exterior.distance(shapely.Point(c)) + 1.4)
+        if free.contains(shapely.Point(*start)):
+            break
+    else:
+        pytest.skip("no free spot facing the furniture")
+    yaw = math.atan2(*(c - start)[::-1])
+    aidal.reset((start[0], start[1], yaw))
+    toward = np.array([start, c])
+    d = aidal.clear_along_m(toward)
+    gap = fp.distance(shapely.Point(*start))
+    assert d is not None and 0.0 < d < gap, (name, d, gap)
+
+
+def test_a_detour_around_furniture_drives_the_far_side_of_the_stroke(aidal):
+    from anyuser.pipeline import run_job
+    from anyuser.sketch import Sketch
+    from anyuser.wire import Job
+
+    free = aidal.free_space()
+    cam = aidal.camera_model()
+    W, D = aidal.scene.room_xy
+    grid = [np.array([x, y]) for x in np.arange(0.5, W - 0.4, 0.25) for y in np.arange(0.5, D - 0.4, 0.25)]
+    inner = free.buffer(-0.10)  # well inside: the planner keeps a margin
+    grid = [g for g in grid if inner.contains(shapely.Point(*g))]
+
+    def through_furniture():
+        # a straight stroke 1.5–3 m long between two free points, crossing furniture the base cannot
+        # pass under, the mop's footprint clear at both ends by the safety distance
+        for a in grid:
+            for b in grid:
+                length = float(np.hypot(*(b - a)))
+                if not 1.5 <= length <= 3.0:
+                    continue
+                line = shapely.LineString([a, b])
+                hit = [n for n, fp in aidal.blocking if line.intersects(fp)]
+                ang = math.atan2(*(b - a)[::-1])
+                ahead = (b - a) / length * 0.35
+                clear = [aidal._refusal(aidal.footprint(*(p + k * ahead), ang, stowed=False)) is None
+                         for p in (a, b) for k in (0, 1)]
+                if hit and all(clear):
+                    return hit[0], dict(aidal.blocking)[hit[0]], a, b
+        pytest.fail("no stroke through furniture with both ends free in this room")
+
+    name, fp, a, b = through_furniture()
+    pts = np.linspace(a, b, 60)
+    px = cam.plane_to_pixel(pts)
+    if not ((px >= 0) & (px <= [cam.width, cam.height])).all():
+        pytest.skip("the stroke is outside the room camera's picture")
+    aidal.reset((a[0], a[1], math.atan2(*(b - a)[::-1])))
+    aidal.contacts.clear()
+    sk = Sketch(cam.width, cam.height, (px,))
+    run = run_job(Job(sk, camera=cam, params={"mode": "closed_loop"}), aidal)
+    driven = [dt for dt in run.result.detours if dt.status == "driven"]
+    assert driven, (name, [(dt.status, dt.why) for dt in run.result.detours])
+    xy = run.result.trajectory[:, :2]
+    assert np.hypot(*(xy[-1] - b)) < 0.25, (name, xy[-1], b)  # the far side: driven to its end
+    assert not aidal.contacts
+    assert not shapely.LineString(xy).intersects(fp)
