@@ -28,7 +28,6 @@ log = logging.getLogger(__name__)
 
 MARGIN_M = 0.05  # beyond the footprint: a way that grazes an inflated corner is not driven
 SAMPLE_M = 0.05  # rejoin candidates along the stroke
-MAX_TRIES = 8  # rejoin candidates planned to before the way counts as none
 
 
 @dataclass

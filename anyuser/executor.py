@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 import shapely
 
-from anyuser.detour import MAX_TRIES, Detour, FreeSpace, rejoin_candidates, way_length
+from anyuser.detour import Detour, rejoin_candidates
+from anyuser.detouring import Detours
 from anyuser.errors import ExecutionError
 from anyuser.macro import (
     JobCancelled,
@@ -29,16 +30,14 @@ from anyuser.macro import (
     MacroContext,
     MacroOutcome,
     RecordingRobot,
-    drive_to,
     require_ground,
-    rotate_to,
 )
 from anyuser.outcome import ExecutionResult, SegmentOutcome
 from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog
 from anyuser.policy.base import Decision, DecisionContext, TaskPolicy
 from anyuser.polyline import arclength, project, split_at
-from anyuser.robot import HasFreeSpace, HasToolStow, Pose2D, Robot
+from anyuser.robot import Pose2D, Robot
 from anyuser.sketch import Segment, Segmentation, wrap_deg
 
 __all__ = ["ClearanceMemory", "ExecutionResult", "Executor", "SegmentOutcome", "remainder"]
@@ -113,9 +112,8 @@ class Executor:
         # half the smallest turn (a regressed set has none: half the paper's 45°)
         self._facing_tol_deg = smallest / 2 if smallest else 22.5
         self.memory = ClearanceMemory()
-        self.detours: list[Detour] = []
-        self._free: FreeSpace | None = None
-        self._extent: Any = None
+        self.ways = Detours(self.robot, robot, self.params, self._ctx, self._emit)
+        self.detours = self.ways.records
 
     def _emit(self, event: dict[str, Any]) -> None:
         if self._on_event is not None:
@@ -186,8 +184,7 @@ class Executor:
         drawn = [shapely.Polygon(k.ground).buffer(0) for k in segmentation.keepouts if k.ground is not None]
         self.keepouts = (*self._given_keepouts, *drawn)
         no_go = shapely.union_all(drawn) if drawn else None
-        self._extent = _extent(segs, self.robot.pose())
-        self._free = None
+        self.ways.begin(segs, self.keepouts)
         detours = self.params.detours
         rejoin: dict[int, Segment] = {}  # a segment to run from where a detour joined it again
         merge: dict[int, SegmentOutcome] = {}  # …continuing the record of the blocked segment
@@ -219,7 +216,7 @@ class Executor:
                         i += 1
                     continue
                 if seg.is_path and first and rest is None:
-                    self._approach(seg)
+                    self.ways.approach(seg)
                 rec, blocks = self._run_segment(seg, overrides.get(seg.index), rest=rest,
                                                 merge=merge.pop(i, None))
                 outcomes.append(rec)
@@ -240,35 +237,6 @@ class Executor:
                                self.robot.events, list(self.detours))
 
     # -- detours --------------------------------------------------------------------
-    def free_space(self) -> FreeSpace:
-        """What this job knows is free for the base (made once per job, grown by what blocks it)."""
-        if self._free is None:
-            inner = self._inner
-            known = inner.free_space() if isinstance(inner, HasFreeSpace) else None
-            radius = inner.body_radius_m if isinstance(inner, HasFreeSpace) else self.params.tool_width_m / 2
-            self._free = FreeSpace(known, self.keepouts, body_radius_m=radius, extent=self._extent)
-        return self._free
-
-    def _mark_ahead(self, path: np.ndarray | None) -> None:
-        """What stopped the robot goes into the free space: where the corridor along ``path``
-        met it, or one look-ahead along the heading. Its size is unknown: a disc one and a half
-        footprints across beyond that point (a detour blocked again marks more)."""
-        free = self.free_space()
-        pose = self.robot.pose()
-        r = 1.5 * free.body_radius_m
-        if path is not None and self.robot.senses_corridor and len(path) > 1:
-            d = self.robot.clear_along_m(path)
-            if d is not None:
-                from anyuser.polyline import point_at
-
-                a = point_at(path, d)
-                b = point_at(path, d + 0.01)
-                t = (b - a) / max(1e-9, float(np.hypot(*(b - a))))
-                free.add_obstacle(a + r * t, r)
-                return
-        h = np.array([math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)])
-        free.add_obstacle(np.array(pose.xy) + (self.params.d_safety_m + r) * h, r)
-
     def _around(self, segs: list[Segment], i: int, outcomes: list[SegmentOutcome], why: str,
                 rec: SegmentOutcome | None, rejoin: dict[int, Segment],
                 merge: dict[int, SegmentOutcome]) -> int:
@@ -281,9 +249,9 @@ class Executor:
         pieces = [(i, np.vstack([np.array(pose.xy), require_ground(here)]))] + \
                  [(j, np.asarray(segs[j].ground, float)) for j in stroke[1:]]
         if rec is not None and rec.status in ("blocked", "not_traversable"):
-            self._mark_ahead(pieces[0][1])
+            self.ways.mark_ahead(pieces[0][1])
         if rec is not None and rec.status == "completed" and \
-                not rejoin_candidates(pieces, self.free_space(), beyond_m=0.0):
+                not rejoin_candidates(pieces, self.ways.free_space(), beyond_m=0.0):
             # an interaction done under the obstacle, the rest of the stroke where the base cannot
             # be (under it, beyond it against a wall): nothing to detour to
             for j in stroke[1:]:
@@ -293,7 +261,7 @@ class Executor:
             return stroke[-1] + 1
         det = Detour(len(self.detours), seg.index, why)
         t0 = len(self.robot.trajectory) - 1
-        joined = self._detour(det, pieces)
+        joined = self.ways.drive(det, pieces)
         det.trajectory_range = (t0, len(self.robot.trajectory))
         self.detours.append(det)
         self._emit({"type": "detour", **det.to_dict()})
@@ -316,62 +284,6 @@ class Executor:
             outcomes.remove(rec)
             merge[i] = rec
         return joined
-
-    def _detour(self, det: Detour, pieces: list[tuple[int, np.ndarray]]) -> int | None:
-        """Plan and drive; a way blocked on the drive is marked and planned again (five times
-        at most). Returns the segment it joined, or None."""
-        free = self.free_space()
-        r = free.body_radius_m
-        for _attempt in range(6):
-            pose = self.robot.pose()
-            cands = rejoin_candidates(pieces, free, beyond_m=self.params.look_ahead_m + 2 * r)
-            found = None
-            for j, xy, head in cands[:MAX_TRIES]:
-                way = free.way(pose.xy, xy)
-                if way is not None:
-                    found = (j, way, head)
-                    break
-            if found is None:
-                det.status = "no_way" if det.driven_m == 0 else "stopped"
-                return None
-            j, way, head = found
-            det.waypoints = np.round(way, 4).tolist()
-            det.length_m = round(det.driven_m + way_length(way), 4)
-            out, driven, leg_end = self._drive_way(way, head)
-            det.driven_m = round(det.driven_m + driven, 4)
-            if out.status == "completed":
-                det.status, det.rejoin_segment = "driven", j
-                det.rejoin_xy = np.round(way[-1], 4).tolist()
-                return j
-            # blocked on the way: that goes into the free space too
-            self._mark_ahead(np.array([self.robot.pose().xy, leg_end]))
-        det.status = "stopped"
-        return None
-
-    def _drive_way(self, way: np.ndarray, heading_rad: float) -> tuple[MacroOutcome, float, np.ndarray]:
-        """Drive a planned way leg by leg, then face the stroke; (outcome, metres driven, the end
-        of the leg it stopped on)."""
-        ctx = self._ctx(Decision("detour", 1.0, "detour"))
-        driven = 0.0
-        self._stow(True)  # a robot that can travel with its tool stowed does
-        try:
-            for wp in way[1:]:
-                before = np.array(self.robot.pose().xy)
-                out = drive_to(ctx, wp)
-                driven += float(np.hypot(*(np.array(self.robot.pose().xy) - before)))
-                if out.status != "completed":
-                    return out, driven, np.asarray(wp, float)
-            bad = rotate_to(ctx, heading_rad)
-            return (bad or MacroOutcome()), driven, np.asarray(way[-1], float)
-        finally:
-            self._stow(False)
-
-    def _stow(self, stowed: bool) -> None:
-        if isinstance(self._inner, HasToolStow):
-            self.robot._check()  # a cancel stops it before the arms move
-            if (why := self._inner.stow_tool(stowed)) is not None:
-                self.robot._event("stow", stowed=stowed, refused=True, reason=why)
-                log.info("tool %s refused: %s", "stow" if stowed else "lowering", why)
 
     def _not_driven(self, seg: Segment, rule: str, status: str, detail: str, *,
                     detour: int | None = None) -> SegmentOutcome:
@@ -401,36 +313,6 @@ class Executor:
         at = shapely.get_coordinates(inside)[0].round(3).tolist() if not inside.is_empty else None
         detail = f"the path enters a keep-out the user drew at {at}; not driven"
         return self._not_driven(seg, "keepout", "keepout", detail)
-
-    def _approach(self, seg: Segment) -> None:
-        """To the stroke's start (driven, not scored); around what is in the way when the
-        straight way is blocked and detours are on."""
-        ground = require_ground(seg)
-        heading = math.radians(seg.heading_in_deg)
-        far = math.dist(self.robot.pose().xy, ground[0]) > self.params.d_step_m
-        if far:  # travelling there: with the tool stowed, where the robot can
-            self._stow(True)
-        try:
-            out = drive_to(self._ctx(Decision("approach", 1.0)), ground[0], heading_rad=heading)
-        finally:
-            self._stow(False)  # (a robot that started stowed lowers it here too)
-        if out.status == "completed" or not self.params.detours:
-            if out.status != "completed":
-                log.info("approach to segment %d: %s %s", seg.index, out.status, out.detail)
-            return
-        if out.status == "blocked":
-            self._mark_ahead(None)
-        det = Detour(len(self.detours), seg.index - 1, f"approach {out.status}: {out.detail}", "no_way",
-                     rejoin_segment=seg.index)
-        t0 = len(self.robot.trajectory) - 1
-        way = self.free_space().way(self.robot.pose().xy, ground[0])
-        if way is not None:
-            det.waypoints, det.length_m = np.round(way, 4).tolist(), round(way_length(way), 4)
-            res, det.driven_m, _ = self._drive_way(way, heading)
-            det.status = "approach" if res.status == "completed" else "stopped"
-        det.trajectory_range = (t0, len(self.robot.trajectory))
-        self.detours.append(det)
-        self._emit({"type": "detour", **det.to_dict()})
 
     # -- one segment ----------------------------------------------------------------
     def _decide(self, seg: Segment, override: str | None, *, blocked: bool = False) -> Decision:
@@ -529,10 +411,3 @@ class Executor:
 _STOPPED = ("blocked", "refused", "not_traversable")
 
 
-def _extent(segs: Sequence[Segment], pose: Pose2D) -> Any:
-    """Where to plan when the robot knows no free space of its own: around the drawing."""
-    pts = [np.asarray(s.ground, float) for s in segs if s.ground is not None]
-    pts.append(np.array([pose.xy]))
-    allp = np.vstack(pts)
-    lo, hi = allp.min(axis=0) - 3.0, allp.max(axis=0) + 3.0
-    return shapely.box(lo[0], lo[1], hi[0], hi[1])

@@ -1,0 +1,176 @@
+"""Driving detours: the free space a job knows, what blocked it on the way, the way planned and
+driven with the tool stowed, and the approach to a stroke's start around what is in its way.
+The executor (:mod:`anyuser.executor`) decides when; this drives.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import shapely
+
+from anyuser.detour import Detour, FreeSpace, rejoin_candidates, way_length
+from anyuser.macro import MacroContext, MacroOutcome, RecordingRobot, drive_to, require_ground, rotate_to
+from anyuser.params import ExecutionParams
+from anyuser.policy.base import Decision
+from anyuser.polyline import point_at
+from anyuser.robot import HasFreeSpace, HasToolStow, Pose2D, Robot
+from anyuser.sketch import Segment
+
+log = logging.getLogger(__name__)
+
+MAX_TRIES = 8  # rejoin candidates planned to before the way counts as none
+REPLANS = 6  # a way blocked on the drive is marked and planned again, this many times in all
+
+
+class Detours:
+    """The detours of one job on one robot.
+
+    Args:
+        robot: The recording proxy the executor drives through.
+        inner: The platform robot (its optional abilities: free space, a stowable tool).
+        params: Execution parameters.
+        ctx: Makes the macro context of a decision (the job's keep-outs and action set).
+        emit: Receives every detour record as an event.
+    """
+
+    def __init__(self, robot: RecordingRobot, inner: Robot, params: ExecutionParams,
+                 ctx: Callable[[Decision], MacroContext], emit: Callable[[dict[str, Any]], None]):
+        self.robot, self.inner, self.params = robot, inner, params
+        self._ctx, self._emit = ctx, emit
+        self.records: list[Detour] = []
+        self._free: FreeSpace | None = None
+        self._extent: Any = None
+        self._keepouts: Sequence[Any] = ()
+
+    def begin(self, segs: Sequence[Segment], keepouts: Sequence[Any]) -> None:
+        """A new job: where it may plan, its keep-outs; nothing known yet of what it meets."""
+        self._extent = _extent(segs, self.robot.pose())
+        self._keepouts = keepouts
+        self._free = None
+
+    def free_space(self) -> FreeSpace:
+        """What this job knows is free for the base (made once per job, grown by what blocks it)."""
+        if self._free is None:
+            inner = self.inner
+            known = inner.free_space() if isinstance(inner, HasFreeSpace) else None
+            radius = inner.body_radius_m if isinstance(inner, HasFreeSpace) else self.params.tool_width_m / 2
+            self._free = FreeSpace(known, self._keepouts, body_radius_m=radius, extent=self._extent)
+        return self._free
+
+    def mark_ahead(self, path: np.ndarray | None) -> None:
+        """What stopped the robot goes into the free space: where the corridor along ``path``
+        met it, or one look-ahead along the heading. Its size is unknown: a disc one and a half
+        footprints across beyond that point (a detour blocked again marks more)."""
+        free = self.free_space()
+        pose = self.robot.pose()
+        r = 1.5 * free.body_radius_m
+        if path is not None and self.robot.senses_corridor and len(path) > 1:
+            d = self.robot.clear_along_m(path)
+            if d is not None:
+                a = point_at(path, d)
+                b = point_at(path, d + 0.01)
+                t = (b - a) / max(1e-9, float(np.hypot(*(b - a))))
+                free.add_obstacle(a + r * t, r)
+                return
+        h = np.array([math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)])
+        free.add_obstacle(np.array(pose.xy) + (self.params.d_safety_m + r) * h, r)
+
+    def drive(self, det: Detour, pieces: list[tuple[int, np.ndarray]]) -> int | None:
+        """Plan and drive; a way blocked on the drive is marked and planned again (five times
+        at most). Returns the segment it joined, or None."""
+        free = self.free_space()
+        r = free.body_radius_m
+        for _attempt in range(REPLANS):
+            pose = self.robot.pose()
+            cands = rejoin_candidates(pieces, free, beyond_m=self.params.look_ahead_m + 2 * r)
+            found = None
+            for j, xy, head in cands[:MAX_TRIES]:
+                way = free.way(pose.xy, xy)
+                if way is not None:
+                    found = (j, way, head)
+                    break
+            if found is None:
+                det.status = "no_way" if det.driven_m == 0 else "stopped"
+                return None
+            j, way, head = found
+            det.waypoints = np.round(way, 4).tolist()
+            det.length_m = round(det.driven_m + way_length(way), 4)
+            out, driven, leg_end = self.drive_way(way, head)
+            det.driven_m = round(det.driven_m + driven, 4)
+            if out.status == "completed":
+                det.status, det.rejoin_segment = "driven", j
+                det.rejoin_xy = np.round(way[-1], 4).tolist()
+                return j
+            # blocked on the way: that goes into the free space too
+            self.mark_ahead(np.array([self.robot.pose().xy, leg_end]))
+        det.status = "stopped"
+        return None
+
+    def drive_way(self, way: np.ndarray, heading_rad: float) -> tuple[MacroOutcome, float, np.ndarray]:
+        """Drive a planned way leg by leg, then face the stroke; (outcome, metres driven, the end
+        of the leg it stopped on)."""
+        ctx = self._ctx(Decision("detour", 1.0, "detour"))
+        driven = 0.0
+        self.stow(True)  # a robot that can travel with its tool stowed does
+        try:
+            for wp in way[1:]:
+                before = np.array(self.robot.pose().xy)
+                out = drive_to(ctx, wp)
+                driven += float(np.hypot(*(np.array(self.robot.pose().xy) - before)))
+                if out.status != "completed":
+                    return out, driven, np.asarray(wp, float)
+            bad = rotate_to(ctx, heading_rad)
+            return (bad or MacroOutcome()), driven, np.asarray(way[-1], float)
+        finally:
+            self.stow(False)
+
+    def stow(self, stowed: bool) -> None:
+        if isinstance(self.inner, HasToolStow):
+            self.robot._check()  # a cancel stops it before the arms move
+            if (why := self.inner.stow_tool(stowed)) is not None:
+                self.robot._event("stow", stowed=stowed, refused=True, reason=why)
+                log.info("tool %s refused: %s", "stow" if stowed else "lowering", why)
+
+    def approach(self, seg: Segment) -> None:
+        """To the stroke's start (driven, not scored); around what is in the way when the
+        straight way is blocked and detours are on."""
+        ground = require_ground(seg)
+        heading = math.radians(seg.heading_in_deg)
+        far = math.dist(self.robot.pose().xy, ground[0]) > self.params.d_step_m
+        if far:  # travelling there: with the tool stowed, where the robot can
+            self.stow(True)
+        try:
+            out = drive_to(self._ctx(Decision("approach", 1.0)), ground[0], heading_rad=heading)
+        finally:
+            self.stow(False)  # (a robot that started stowed lowers it here too)
+        if out.status == "completed" or not self.params.detours:
+            if out.status != "completed":
+                log.info("approach to segment %d: %s %s", seg.index, out.status, out.detail)
+            return
+        if out.status == "blocked":
+            self.mark_ahead(None)
+        det = Detour(len(self.records), seg.index - 1, f"approach {out.status}: {out.detail}", "no_way",
+                     rejoin_segment=seg.index)
+        t0 = len(self.robot.trajectory) - 1
+        way = self.free_space().way(self.robot.pose().xy, ground[0])
+        if way is not None:
+            det.waypoints, det.length_m = np.round(way, 4).tolist(), round(way_length(way), 4)
+            res, det.driven_m, _ = self.drive_way(way, heading)
+            det.status = "approach" if res.status == "completed" else "stopped"
+        det.trajectory_range = (t0, len(self.robot.trajectory))
+        self.records.append(det)
+        self._emit({"type": "detour", **det.to_dict()})
+
+
+def _extent(segs: Sequence[Segment], pose: Pose2D) -> Any:
+    """Where to plan when the robot knows no free space of its own: around the drawing."""
+    pts = [np.asarray(s.ground, float) for s in segs if s.ground is not None]
+    pts.append(np.array([pose.xy]))
+    allp = np.vstack(pts)
+    lo, hi = allp.min(axis=0) - 3.0, allp.max(axis=0) + 3.0
+    return shapely.box(lo[0], lo[1], hi[0], hi[1])
