@@ -111,9 +111,10 @@ class Detours:
         det.status = "stopped"
         return None
 
-    def drive_way(self, way: np.ndarray, heading_rad: float) -> tuple[MacroOutcome, float, np.ndarray]:
-        """Drive a planned way leg by leg, then face the stroke; (outcome, metres driven, the end
-        of the leg it stopped on)."""
+    def drive_way(self, way: np.ndarray, heading_rad: float, *, lower: bool = True
+                  ) -> tuple[MacroOutcome, float, np.ndarray]:
+        """Drive a planned way leg by leg with the tool stowed, then face the stroke (and, with
+        ``lower``, lower the tool); (outcome, metres driven, the end of the leg it stopped on)."""
         ctx = self._ctx(Decision("detour", 1.0, "detour"))
         driven = 0.0
         self.stow(True)  # a robot that can travel with its tool stowed does
@@ -127,7 +128,8 @@ class Detours:
             bad = rotate_to(ctx, heading_rad)
             return (bad or MacroOutcome()), driven, np.asarray(way[-1], float)
         finally:
-            self.stow(False)
+            if lower:
+                self.stow(False)
 
     def stow(self, stowed: bool) -> None:
         if isinstance(self.inner, HasToolStow):
@@ -137,30 +139,44 @@ class Detours:
                 log.info("tool %s refused: %s", "stow" if stowed else "lowering", why)
 
     def approach(self, seg: Segment) -> None:
-        """To the stroke's start (driven, not scored); around what is in the way when the
-        straight way is blocked and detours are on."""
+        """To the stroke's start (driven, not scored), with the tool stowed where the robot can;
+        around what is in the way when the straight way is blocked and detours are on."""
         ground = require_ground(seg)
         heading = math.radians(seg.heading_in_deg)
         far = math.dist(self.robot.pose().xy, ground[0]) > self.params.d_step_m
-        if far:  # travelling there: with the tool stowed, where the robot can
+        if far:
             self.stow(True)
         try:
             out = drive_to(self._ctx(Decision("approach", 1.0)), ground[0], heading_rad=heading)
-        finally:
-            self.stow(False)  # (a robot that started stowed lowers it here too)
-        if out.status == "completed" or not self.params.detours:
             if out.status != "completed":
                 log.info("approach to segment %d: %s %s", seg.index, out.status, out.detail)
-            return
+                if self.params.detours:
+                    self._around_to(seg, np.asarray(ground[0], float), heading, out)
+        finally:
+            self.stow(False)  # (a robot that started stowed lowers it here too)
+
+    def _around_to(self, seg: Segment, start: np.ndarray, heading: float, out: MacroOutcome) -> None:
+        """The way to a stroke's start around what blocked the straight one: planned to the
+        nearest point on the stroke's line behind its start where the robot can turn (the start
+        itself, or up to 0.8 m back), then straight on along the stroke's heading to it."""
         if out.status == "blocked":
             self.mark_ahead(None)
         det = Detour(len(self.records), seg.index - 1, f"approach {out.status}: {out.detail}", "no_way",
                      rejoin_segment=seg.index)
         t0 = len(self.robot.trajectory) - 1
-        way = self.free_space().way(self.robot.pose().xy, ground[0])
+        free = self.free_space()
+        back = -np.array([math.cos(heading), math.sin(heading)])
+        behind = [start + 0.1 * k * back for k in range(9)]
+        goal = next((p for p, ok in zip(behind, free.contains(np.array(behind)), strict=True) if ok), None)
+        way = free.way(self.robot.pose().xy, goal) if goal is not None else None
         if way is not None:
             det.waypoints, det.length_m = np.round(way, 4).tolist(), round(way_length(way), 4)
-            res, det.driven_m, _ = self.drive_way(way, heading)
+            res, det.driven_m, _ = self.drive_way(way, heading, lower=False)
+            if res.status == "completed" and math.dist(self.robot.pose().xy, start) > 1e-3:
+                before = np.array(self.robot.pose().xy)
+                res = drive_to(self._ctx(Decision("approach", 1.0)), tuple(start), heading_rad=heading)
+                last = float(np.hypot(*(np.array(self.robot.pose().xy) - before)))
+                det.driven_m = round(det.driven_m + last, 4)
             det.status = "approach" if res.status == "completed" else "stopped"
         det.trajectory_range = (t0, len(self.robot.trajectory))
         self.records.append(det)

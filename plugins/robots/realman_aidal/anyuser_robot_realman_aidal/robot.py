@@ -180,7 +180,7 @@ class AidalRobot:
         """Base box and the pads ahead of it (plus margin) at a pose; stowed (now, or as
         ``stowed`` says), the disc everything of the robot stays in."""
         if self.travel.stowed if stowed is None else stowed:
-            return self.travel.stowed_footprint(x, y)
+            return self.travel.stowed_box(x, y, yaw)
         lx, ly, _ = BASE_SIZE
         m = self.limits.footprint_margin_m
         body = shapely.box(-lx / 2 - m, -ly / 2 - m, lx / 2 + m, ly / 2 + m)

@@ -36,6 +36,10 @@ FLOOR_Z_M = 0.025  # points below this are floor (rugs are 6 mm)
 # On their way up and in, the arms swing a little wider than either posture (0.41 m sideways
 # measured, links 0.045 m thick): the stowed disc has this much more
 TRANSIT_M = 0.03
+# The stowed robot seen from above: the base (±0.32 × ±0.225 m) and the arms and pads over it
+# (measured on the stowed posture: links back to −0.34 m, pads forward to 0.35 m, ±0.32 m across
+# with the links' thickness): behind, ahead, to each side of the base's centre
+STOW_BOX_M = (0.34, 0.35, 0.32)
 
 
 @lru_cache(maxsize=1)
@@ -76,7 +80,17 @@ class Travel:
         return stow_radius_m() + TRANSIT_M + self.r.limits.footprint_margin_m
 
     def stowed_footprint(self, x: float, y: float) -> Any:
+        """The disc the stowed robot stays in whatever its heading (a turn's sweep)."""
         return shapely.Point(x, y).buffer(self.radius_m, quad_segs=8)
+
+    def stowed_box(self, x: float, y: float, yaw: float) -> Any:
+        """The stowed robot at a heading: the base and the arms over it, with the margin (a
+        straight drive's footprint; the arms' way up is the disc's)."""
+        m = self.r.limits.footprint_margin_m
+        box = shapely.box(-STOW_BOX_M[0] - m, -STOW_BOX_M[2] - m, STOW_BOX_M[1] + m, STOW_BOX_M[2] + m)
+        from shapely import affinity
+
+        return affinity.translate(affinity.rotate(box, yaw, origin=(0, 0), use_radians=True), x, y)
 
     def stow(self, on: bool) -> str | None:
         """Pads up over the base (``on``) or down to mop; None when done, else why not (nothing
@@ -183,11 +197,11 @@ class Travel:
         pad_y = r.footprint_half_width_m()
         for k, (p, h) in enumerate(zip(poses, heads, strict=True)):
             d = world - p
-            if self.stowed:
-                hit = np.hypot(d[:, 0], d[:, 1]) < self.radius_m
+            c, sn = math.cos(h), math.sin(h)
+            u, v = d[:, 0] * c + d[:, 1] * sn, -d[:, 0] * sn + d[:, 1] * c
+            if self.stowed:  # the base and the arms over it
+                hit = (u >= -STOW_BOX_M[0] - m) & (u <= STOW_BOX_M[1] + m) & (np.abs(v) <= STOW_BOX_M[2] + m)
             else:
-                c, sn = math.cos(h), math.sin(h)
-                u, v = d[:, 0] * c + d[:, 1] * sn, -d[:, 0] * sn + d[:, 1] * c
                 hit = ((np.abs(u) <= lx) & (np.abs(v) <= ly)) | \
                       ((u > BASE_SIZE[0] / 2) & (u <= FRONT_X_M + m) & (np.abs(v) <= pad_y))
             if hit.any():
