@@ -335,6 +335,7 @@ def sapien_robot(task: BenchTask, world: Any = None) -> tuple[str, dict[str, Any
             "clutter": _table_clutter(task.scene_seed),
             "origin_xy": [-IIWA_TABLE_AHEAD_M, 0.0],
             "start_xy": list(task.start[:2]),
+            "start_free": True,
         }
     # where a robot in a home would stand: the nearest pose to the stroke's start where it fits
     # (docs/metrics.md, start pose); the approach from there is driven, not scored

@@ -38,6 +38,7 @@ def anyuser_register_robots(register: Any) -> None:
         options={
             "seed": "table scene seed (size, clutter, light)",
             "start_xy": "initial pad position on the table [x, y] (m)",
+            "start_free": "a start_xy out of reach becomes the nearest point in reach (true/false)",
             "base_xyz": "arm base position [x, y, z] (m)",
             "cup_at": "put a cup at [x, y] on the table (m)",
             "clutter": "number of seeded clutter objects",

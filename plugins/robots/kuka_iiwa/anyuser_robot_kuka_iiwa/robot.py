@@ -59,6 +59,8 @@ class IiwaRobot:
             from ``seed`` if omitted).
         seed: Scene seed.
         start_xy: Where the pad starts on the table (default: table centre, near half).
+        start_free: A ``start_xy`` the pad cannot be at (out of reach, off the top) becomes the
+            nearest point where it can (the benchmark's start).
         base_xyz: Arm base position (the pedestal top).
         limits: Translator limits.
         control_dt_s: Control period; physics runs 4 substeps per period.
@@ -83,7 +85,8 @@ class IiwaRobot:
                  limits: IiwaLimits | None = None, control_dt_s: float = 1 / 60,
                  cup_at: tuple[float, float] | None = None, clutter: int | None = None,
                  table_size_xy: tuple[float, float] | None = None,
-                 origin_xy: tuple[float, float] = (0.0, 0.0), time_scale: float = 0.0):
+                 origin_xy: tuple[float, float] = (0.0, 0.0), time_scale: float = 0.0,
+                 start_free: bool = False):
         from anyuser.sim.tabletop import TableSensing, build_tabletop
         from anyuser.sim.world import SimWorld
 
@@ -133,7 +136,28 @@ class IiwaRobot:
             halt_requested=lambda: self.halt_requested is not None and self.halt_requested(),
             workspace_reason="workspace: outside the table or the arm's reach")
         c = self.allowed.centroid
-        self.reset(start_xy or (c.x, c.y), 0.0)
+        start = np.asarray(start_xy or (c.x, c.y), float)
+        if start_free and start_xy is not None and not self.allowed.contains(shapely.Point(*start)):
+            from shapely.ops import nearest_points
+
+            q = nearest_points(self.allowed.buffer(-0.01), shapely.Point(*start))[0]
+            start = np.array([q.x, q.y])
+        try:
+            self.reset(tuple(start), 0.0)
+        except ValueError:
+            if not start_free:
+                raise
+            # just out of the arm's reach: toward the middle of it, a centimetre at a time
+            towards = np.array([c.x, c.y]) - start
+            step = towards / max(float(np.hypot(*towards)), 1e-9) * 0.01
+            for k in range(1, 21):
+                try:
+                    self.reset(tuple(start + k * step), 0.0)
+                    break
+                except ValueError:
+                    continue
+            else:
+                raise
 
     def reset(self, xy: tuple[float, float], yaw_rad: float = 0.0) -> None:
         """Teleport the pad to ``xy`` on the table (IK from the seed posture), at rest."""
