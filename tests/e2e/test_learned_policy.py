@@ -45,7 +45,7 @@ def test_serve_with_a_checkpoint_and_submit_a_learned_job(worker, checkpoint, tm
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     rec = json.loads(r.stdout)
     assert rec["state"] in ("completed", "partial"), r.stdout[-2000:] + r.stderr[-2000:]
-    decided = [s for s in rec["result"]["segments"] if s["status"] != "skipped"]
+    decided = [s for s in rec["result"]["segments"] if s["macro"] != "none"]  # not driven: no decision
     assert decided and all(s["rule"] in ("learned", "keepout") for s in decided), rec["result"]["segments"]
     with Client(worker.endpoint) as c:
         assert "learned" in c.state("kin")["policies"]

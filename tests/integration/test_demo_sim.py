@@ -38,12 +38,15 @@ def test_table_wipe_demo_job(tmp_path):
 
 def test_aidal_living_room_demo_job(tmp_path):
     out, res = _demo("aidal_living_room", tmp_path)
-    # the stroke goes on under the coffee table, where the base cannot follow: that part is
-    # skipped (neither a success nor adherent), so the job is partial (docs/metrics.md)
+    # the stroke goes on under the coffee table, where the base cannot be: the mop works under it,
+    # and the drawn segments beyond it are `unreachable` (neither a success nor adherent), so the job
+    # is partial and says which part and why (docs/metrics.md); the rest is driven within the band
     assert res["state"] == "partial" and res["corners"] >= 3
     segs = res["segments"]
-    driven = [s for s in segs if s["status"] != "skipped"]
-    assert len(driven) < len(segs) and not any(s["success"] for s in segs if s["status"] == "skipped")
+    driven = [s for s in segs if s["macro"] != "none"]
+    beyond = [s for s in segs if s["macro"] == "none"]
+    assert beyond and all(s["status"] == "unreachable" and "cannot be" in s["detail"] for s in beyond)
+    assert not any(s["success"] or s["adherent"] for s in beyond)
     assert all(s["adherent"] and s["success"] for s in driven)  # the paper's ±25 cm floor band
     check = next(s for s in segs if s["macro"] == "check_under")
     # the coffee table of living_room seed 4 has 0.35 m under it; the mop went under
