@@ -38,10 +38,14 @@ def test_a_kinematic_run_scores_every_task_and_resumes(testset, tmp_path):
     out = tmp_path / "run"
     res = kinematic(testset, out, 20, "--mode", "closed_loop")
     assert res["n_tasks"] == 20 and res["policy"] == "rules" and res["robot"] == "kinematic"
-    for rate in ("sssr", "ssspar", "ftcr", "ftspar"):
+    for rate in ("sssr", "ssspar", "ftcr", "ftspar", "ftcr_every_segment", "ftspar_every_segment"):
         assert set(res[rate]) == {"short", "medium", "long", "all"}
         assert 0.0 <= res[rate]["all"] <= 1.0
-    assert res["ftcr"]["all"] <= res["sssr"]["all"] or res["sssr"]["all"] == 1.0
+    # the paper's FTSPAR is FTCR within the band; every segment right is stricter than FTCR
+    assert res["ftspar"]["all"] <= res["ftcr"]["all"]
+    assert res["ftcr_every_segment"]["all"] <= res["ftcr"]["all"]
+    assert res["ftcr_every_segment"]["all"] <= res["sssr"]["all"] or res["sssr"]["all"] == 1.0
+    assert res["detours"]["n"] >= 0 and res["refused"]["share"] == 0.0
     assert res["tasks_per_min"] > 0 and 0.0 < res["macro_accuracy"] <= 1.0
     assert sum(v["count"] for v in res["failure_modes"].values()) == sum(res["failure_reasons"].values())
     rows = [json.loads(x) for x in (out / "tasks.jsonl").read_text().splitlines()]
