@@ -42,7 +42,8 @@ def test_wheels_install_and_run_outside_the_checkout(tmp_path):
     assert ("robot", "kinematic") in names and ("macro", "cover_area") in names
     _run([str(exe), "demo", "--example", "living_room", "--out", "out"], cwd=tmp_path)
     result = json.loads((tmp_path / "out" / "living_room" / "result.json").read_text())
-    assert result["state"] == "partial"  # the stroke under the coffee table is skipped (docs/metrics.md)
+    # the stroke turns in front of the coffee table (driven to its corner) and ends under it
+    assert result["state"] == "completed"
     assert {s["macro"] for s in result["segments"]} >= {"forward", "check_under", "cover_area"}
     for f in ("overlay.png", "topdown.png", "recording.rrd"):
         assert (tmp_path / "out" / "living_room" / f).stat().st_size > 1000
