@@ -139,13 +139,12 @@ class Detours:
                 log.info("tool %s refused: %s", "stow" if stowed else "lowering", why)
 
     def approach(self, seg: Segment) -> None:
-        """To the stroke's start (driven, not scored), with the tool stowed where the robot can;
-        around what is in the way when the straight way is blocked and detours are on."""
+        """To the stroke's start (driven, not scored); around what is in the way, with the tool
+        stowed, when the straight way is blocked and detours are on."""
         ground = require_ground(seg)
         heading = math.radians(seg.heading_in_deg)
-        far = math.dist(self.robot.pose().xy, ground[0]) > self.params.d_step_m
-        if far:
-            self.stow(True)
+        # straight there as it stands (a robot that started stowed stays so on the way); stowed
+        # only around what blocks that
         try:
             out = drive_to(self._ctx(Decision("approach", 1.0)), ground[0], heading_rad=heading)
             if out.status != "completed":
