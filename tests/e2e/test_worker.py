@@ -74,15 +74,17 @@ def test_submit_ack_events_result_on_the_sapien_aidal(aidal_worker):
     started = next(e for e in events if e["type"] == "segment_started")
     assert {"macro", "confidence", "index"} <= set(started["data"])
     check = [e for e in events if e["type"] == "check_under"]
-    assert check and check[0]["data"]["clearance_m"] == pytest.approx(0.35, abs=0.03)
+    outcome = [(s["index"], s["macro"], s["status"], s["detail"][:80]) for s in rec["result"]["segments"]]
+    assert check and check[0]["data"]["clearance_m"] == pytest.approx(0.35, abs=0.03), outcome
     assert check[0]["data"]["traversable"] is False
-    # the stroke runs on under the table the base cannot enter: that part is skipped, neither a
-    # success nor adherent, so the job is partial; everything the robot drove adhered
+    # the stroke runs on under the table the base cannot enter: that part is `unreachable`, neither
+    # a success nor adherent, so the job is partial; everything the robot drove adhered
     assert rec["state"] == "partial" and rec["result"]["schema"] == "anyuser.result/1"
     segs = rec["result"]["segments"]
-    skipped = [s for s in segs if s["status"] == "skipped"]
-    assert skipped and not any(s["success"] or s["adherent"] for s in skipped)
-    assert all(s["adherent"] and s["success"] for s in segs if s["status"] != "skipped")
+    beyond = [s for s in segs if s["macro"] == "none"]
+    assert beyond and all(s["status"] == "unreachable" for s in beyond), outcome
+    assert not any(s["success"] or s["adherent"] for s in beyond)
+    assert all(s["adherent"] and s["success"] for s in segs if s["macro"] != "none"), outcome
 
 
 def test_estop_halts_the_base_within_5_cm_and_refuses_motion_until_resume(aidal_worker):
