@@ -75,9 +75,14 @@ def test_registration_preview_then_a_job_on_the_persons_photo(aidal, phone_photo
     res = rec["result"]
     assert res["metrics"]["grounding"]["method"] == "registration"
     assert res["metrics"]["grounding"]["quality"]["inliers"] == q["inliers"]  # the preview's, cached
-    # as the demo on the robot's own photo: mopped to the coffee table, measured it too low to pass
+    # as the demo on the robot's own photo: mopped to the coffee table and measured it too low to
+    # pass (the mop works under it); the drawn segments under it are unreachable for the base
     assert rec["state"] == "partial"
-    assert [s["status"] for s in res["segments"]][:6] == ["completed"] * 5 + ["not_traversable"]
+    segs = res["segments"]
+    k = next(i for i, s in enumerate(segs) if s["macro"] == "check_under")
+    assert k >= 5 and all(s["status"] == "completed" for s in segs[:k]), [(s["macro"], s["status"]) for s in segs]
+    assert segs[k]["traversable"] is False and segs[k]["clearance_m"] == pytest.approx(0.35, abs=0.03)
+    assert not any(s["success"] for s in segs[k + 1:] if s["macro"] == "none")
     # the robot drove the corners drawn on the person's photo
     traj = np.array(res["trajectory"])[:, :2]
     for corner in SCENE["sketch_world"]["strokes"][0]["points"][1:3]:
