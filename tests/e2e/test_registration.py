@@ -80,7 +80,8 @@ def test_registration_preview_then_a_job_on_the_persons_photo(aidal, phone_photo
     assert rec["state"] == "partial"
     segs = res["segments"]
     k = next(i for i, s in enumerate(segs) if s["macro"] == "check_under")
-    assert k >= 5 and all(s["status"] == "completed" for s in segs[:k]), [(s["macro"], s["status"]) for s in segs]
+    got = [(s["macro"], s["status"]) for s in segs]
+    assert k >= 5 and all(s["status"] == "completed" for s in segs[:k]), got
     assert segs[k]["traversable"] is False and segs[k]["clearance_m"] == pytest.approx(0.35, abs=0.03)
     assert not any(s["success"] for s in segs[k + 1:] if s["macro"] == "none")
     # the robot drove the corners drawn on the person's photo
