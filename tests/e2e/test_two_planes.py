@@ -99,7 +99,9 @@ def test_the_tablet_camera_menu_names_each_camera_with_its_plane(stack):
         expect(page.locator("body")).to_have_attribute("data-state", "ready", timeout=60_000)
         options = page.locator("#camera option").all_text_contents()
         assert options == ["room (floor)", "head (table)"]
-        page.select_option("#camera", "head")
+        # the head photo is rendered on demand: wait for its response, not a fixed time
+        with page.expect_response(lambda r: "/photo/head" in r.url, timeout=120_000):
+            page.select_option("#camera", "head")
         expect(page.locator("body")).to_have_attribute("data-state", "ready", timeout=60_000)
         page.wait_for_timeout(300)
         browser.close()
