@@ -35,6 +35,8 @@ from anyuser.specs import ActionSet
 OutcomeStatus = Literal["completed", "blocked", "refused", "not_traversable", "cancelled",
                         "failed"]
 
+NEAR_M = 0.05  # drive_to: a goal this close is reached along the heading, never turned to
+
 
 @dataclass
 class MacroOutcome:
@@ -316,6 +318,15 @@ def drive_to(ctx: MacroContext, xy: Sequence[float], *, heading_rad: float | Non
         dx, dy = xy[0] - pose.x_m, xy[1] - pose.y_m
         dist = math.hypot(dx, dy)
         if dist <= tol_m:
+            break
+        if dist <= NEAR_M:
+            # a few millimetres past it (a real base overshoots): a turn to face it could be
+            # half a turn; step back or on along the heading, the sideways rest is in the band
+            along = dx * math.cos(pose.yaw_rad) + dy * math.sin(pose.yaw_rad)
+            if abs(along) > tol_m:
+                r = robot.move_step(along)
+                if (bad := _motion_failed(r)) is not None:
+                    return bad
             break
         if (bad := rotate_to(ctx, math.atan2(dy, dx))) is not None:
             return bad

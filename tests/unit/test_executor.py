@@ -248,3 +248,19 @@ def test_a_wall_in_front_at_a_corner_is_not_on_the_next_segments_way(top_camera)
     assert "check_under" not in [o.macro for o in run.result.segments]
     assert run.result.status == "completed"
     assert np.hypot(*(run.result.trajectory[-1, :2] - path[-1])) < 0.1
+
+
+@pytest.mark.parametrize("past_m", [0.004, -0.03])
+def test_a_goal_just_behind_or_ahead_is_reached_along_the_heading_not_by_a_half_turn(past_m):
+    # a real base overshoots a stroke's start by millimetres: turning to face it would be a
+    # half turn (the AIDAL's pads sweep 0.7 m doing it); the step back is along the heading
+    from anyuser.macro import MacroContext, RecordingRobot, drive_to
+    from anyuser.policy.base import Decision
+
+    robot = RecordingRobot(KinematicRobot((1.0 + past_m, 1.0, 0.0)))
+    out = drive_to(MacroContext(robot, ExecutionParams(), Decision("approach", 1.0)), (1.0, 1.0),
+                   heading_rad=0.0)
+    assert out.status == "completed"
+    yaws = np.array(robot.trajectory)[:, 2]
+    assert np.abs(yaws).max() < 1e-6  # never turned
+    assert abs(robot.inner.pose().x_m - 1.0) <= 1e-3

@@ -124,7 +124,7 @@ class PadStream:
         self.task.configure(f"{side}_mop_head", "soft", 1.0)
         posture = self.solver.add_joints_task()  # the goal posture's branch, weakly
         posture.set_joints({n: toward[n] for n in ARM_JOINTS[side]})
-        posture.configure("posture", "soft", 1e-2)
+        posture.configure("posture", "soft", 1e-5)
 
     def set_q(self, q: dict[str, float]) -> None:
         set_joints(self.robot, q)

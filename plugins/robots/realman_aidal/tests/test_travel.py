@@ -113,3 +113,31 @@ def test_a_detour_around_furniture_drives_the_far_side_of_the_stroke(aidal):
     assert np.hypot(*(xy[-1] - b)) < 0.25, (name, xy[-1], b)  # the far side: driven to its end
     assert not aidal.contacts
     assert not shapely.LineString(xy).intersects(fp)
+
+
+def test_stowing_lifts_the_pads_along_straight_lines_not_out_to_the_side(aidal):
+    # the pads' way up stays within a few cm of the straight line from the floor to the stowed
+    # posture (a swing out to the side touched a power strip beside the robot)
+    x, y = _free_spot(aidal, lambda x, y: aidal._refusal(aidal.travel.stowed_footprint(x, y)) is None)
+    aidal.reset((x, y, 0.0))
+    start = {s: np.asarray(h, float) for s, h in aidal.mop_heads_world().items()}
+    seen = {s: [] for s in start}
+    orig = aidal.contacts_now
+
+    def record(expected):
+        for s, h in aidal.mop_heads_world().items():
+            seen[s].append(np.asarray(h, float))
+        return orig(expected)
+
+    aidal.contacts_now = record
+    try:
+        assert aidal.travel.stow(True) is None
+    finally:
+        del aidal.contacts_now
+    end = {s: np.asarray(h, float) for s, h in aidal.mop_heads_world().items()}
+    for s in start:
+        a, b = start[s][:2], end[s][:2]
+        u = (b - a) / np.linalg.norm(b - a)
+        off = [abs(float(u[0] * (p[1] - a[1]) - u[1] * (p[0] - a[0]))) for p in seen[s]]
+        assert max(off) <= 0.03, (s, max(off))
+    assert aidal.travel.stow(False) is None
