@@ -7,13 +7,16 @@ piece is the part of the intended path between the projections of the segment's 
 ends onto it (areas: the intended region minus the keep-outs the words name).
 
 - **success** (SSSR): the macro completed (no failure, no refusal, no safety halt) and its
-  subtask was done: a path segment ended within the band of the intended piece's end (a turn
-  also within ``heading_tol_deg`` of the intended piece's heading); ``check_under`` measured the
-  clearance within ``clearance_tol_m`` of the truth; ``cover_area`` covered at least
-  ``coverage_min`` of the intended region and never entered a keep-out.
-- **strict adherence** (SSSPAR): the executed trajectory of the segment stayed within the band
-  of the intended piece the whole way (areas: of the intended region) and never entered a
+  subtask was done: a path segment ended within the band of the intended piece's end (or, its
+  way blocked by an obstacle the base cannot pass under, stopped in front of it with the
+  clearance measured right: the paper's "not traversable" ends the segment there);
+  ``check_under`` measured the clearance within ``clearance_tol_m`` of the truth;
+  ``cover_area`` covered at least ``coverage_min`` of the intended region and never entered a
   keep-out.
+- **strict adherence** (SSSPAR): the segment kept to its geometry: the executed trajectory
+  stayed within the band of the intended piece the whole way (areas: of the intended region),
+  never entered a keep-out, and a turn ended within ``heading_tol_deg`` of the intended piece's
+  heading (the paper: "lateral deviation for forward, angular error for turns").
 - A segment that was not driven (skipped past an obstacle, refused at a keep-out, passed by a
   detour) is processed but neither a success nor adherent; a segment never reached (a cancelled
   job) is not processed.
@@ -134,14 +137,21 @@ class TaskScore:
             return False
         # an interaction's route ends where the obstacle was met (the base rightly stops there; what
         # the stroke draws beyond lies under it, the tool's part)
-        segs = self.segments
-        if interaction:
-            segs = segs[:next(k for k, s in enumerate(segs) if s.measured_ok)]
+        segs = self._before_interaction()
         if not all(s.objective or s.label == "check_under" for s in segs):
             return False
         # the route's end: that of its last segment with something of the intended route in it
         routes = [s for s in segs if s.route and s.end_ok is not None]
         return not routes or bool(routes[-1].end_ok)
+
+    def _before_interaction(self, *, including: bool = False) -> list[SegmentScore]:
+        """The segments up to the one that measured the interaction's clearance right (``including``
+        it); all of them for a task without one. What the stroke draws beyond lies under the
+        obstacle, where the base cannot be: the tool's part, judged by :attr:`interaction_ok`."""
+        k = next((k for k, s in enumerate(self.segments) if s.measured_ok), None)
+        if k is None or not any(s.label == "check_under" for s in self.segments):
+            return list(self.segments)
+        return self.segments[:k + 1 if including else k]
 
     @property
     def interaction_ok(self) -> bool:
@@ -151,8 +161,9 @@ class TaskScore:
 
     @property
     def ftspa(self) -> bool:
-        """FTCR, and every segment within the band of the intended path."""
-        return self.ftc and all(s.adherent for s in self.segments)
+        """FTCR, and every segment the base was to drive within the band of the intended path (an
+        interaction's: up to the segment that met the obstacle, that one included)."""
+        return self.ftc and all(s.adherent for s in self._before_interaction(including=True))
 
     @property
     def ftc_every_segment(self) -> bool:
@@ -276,17 +287,22 @@ def score_path(
     if turn_deg and np.hypot(*d) > 1e-6:
         want = math.degrees(math.atan2(d[1], d[0]))
         s.heading_error_deg = round(abs(_wrap_deg(math.degrees(float(pts[-1, 2])) - want)), 2)
+    # the base rightly stopped in front of an obstacle it cannot pass under, its clearance measured
+    # right (the paper's "not traversable": this segment ends there): its end lies beyond reach
+    stopped_right = out.get("traversable") is False and bool(s.measured_ok)
     if out["status"] != "completed":
         s.reason = out["status"]
     elif out.get("safety_events"):
         s.reason = "safety"
     elif s.keepout_entered:
         s.reason = "keepout_entered"
-    elif s.end_error_m > th.band_m:
+    elif s.end_error_m > th.band_m and not stopped_right:
         s.reason = "end_off"
-    elif s.heading_error_deg is not None and s.heading_error_deg > th.heading_tol_deg:
-        s.reason = "heading_off"
     s.success = not s.reason
+    # a turn's angle is its geometry, like a path's lateral deviation: adherence (SSSPAR), not
+    # success (the paper's definitions)
+    if s.heading_error_deg is not None and s.heading_error_deg > th.heading_tol_deg:
+        s.adherent = False
     s.end_ok = s.end_error_m <= th.band_m
     # a route's part is driven (minor departures, a refused step, a detour do not undo that);
     # what fails the task is a keep-out entered, or the route's end not reached (TaskScore.ftc)
@@ -363,7 +379,7 @@ def failure_mode(s: SegmentScore) -> str | None:
         return None
     if s.driven and s.label is not None and s.macro != s.label:
         return "macro_misclassification"
-    if s.reason in ("end_off", "heading_off", "coverage_low"):
+    if s.reason in ("end_off", "coverage_low"):
         return "execution_drift"
     if s.reason in ("no_clearance_measured", "clearance_wrong"):
         return "perception"

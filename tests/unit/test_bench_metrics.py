@@ -87,7 +87,7 @@ def test_a_path_segment_succeeds_at_the_intended_end_and_adheres_within_the_band
     assert not s.success and s.reason == "end_off" and s.adherent
 
 
-def test_a_turn_must_also_end_on_the_intended_heading():
+def test_a_turns_angle_is_its_geometry_adherence_not_success():
     piece = np.array([[2.0, 0.0], [2.0, 2.0]])
     traj = line([2.0, 0.0], [2.0, 2.0])
     traj[:, 2] = np.pi / 2
@@ -96,7 +96,23 @@ def test_a_turn_must_also_end_on_the_intended_heading():
     assert ok.success and ok.heading_error_deg == pytest.approx(0.0, abs=1e-6)
     traj[-1, 2] = np.radians(45)  # arrived, but facing 45° off
     off = M.score_path(out(1, "turn_p90", 0, len(traj)), piece, traj, M.FLOOR, **kw)
-    assert not off.success and off.reason == "heading_off"
+    # the paper: SSSPAR counts "angular error for turns"; the turn got there (SSSR)
+    assert off.success and not off.adherent and off.heading_error_deg == pytest.approx(45.0)
+
+
+def test_a_route_segment_stopped_right_in_front_of_what_it_cannot_pass_under_succeeded():
+    # the paper's "not traversable": the segment ends there; its intended end lies under the table
+    piece = np.array([[0.0, 0.0], [1.0, 0.0]])
+    traj = line([0.0, 0.0], [0.6, 0.0])
+    kw = dict(label="forward", turn_deg=0.0, truth_clearance_m=0.40, keepouts=None)
+    right = M.score_path(out(0, "check_under", 0, len(traj), clearance_m=0.41, traversable=False),
+                         piece, traj, M.FLOOR, **kw)
+    assert right.success and right.measured_ok and not right.end_ok
+    wrong = M.score_path(out(0, "check_under", 0, len(traj), clearance_m=0.30, traversable=False),
+                         piece, traj, M.FLOOR, **kw)
+    assert not wrong.success and wrong.reason == "end_off"  # measured wrong: it should have gone on
+    unmeasured = M.score_path(out(0, "forward", 0, len(traj)), piece, traj, M.FLOOR, **kw)
+    assert not unmeasured.success and unmeasured.reason == "end_off"
 
 
 def test_check_under_is_judged_by_the_clearance_it_measured():
@@ -294,5 +310,12 @@ def test_an_interaction_counts_where_the_obstacle_was_met():
         M.SegmentScore(2, "none", "check_under", False, False, False, "unreachable", end_ok=False),
     ]
     assert t.ftc and t.interaction_ok and not t.ftc_every_segment
+    # FTSPAR: the route the base was to drive kept to the band; beneath the table is the tool's part
+    assert t.ftspa and not t.ftspa_every_segment
+    t.segments[0].adherent = False
+    assert t.ftc and not t.ftspa
+    t.segments[0].adherent = True
+    t.segments[1].adherent = False  # the segment that met the obstacle strayed on its way there
+    assert not t.ftspa
     t.segments[1].measured_ok = False  # measured wrong, or the tool did not get under
-    assert not t.ftc
+    assert not t.ftc and not t.ftspa
