@@ -7,6 +7,7 @@ The wire message ``ParamsMsg`` (:mod:`anyuser.wire.messages`) is derived from
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any, Literal
 
@@ -112,3 +113,27 @@ class ExecutionParams:
     @property
     def lane_spacing_m(self) -> float:
         return self.tool_width_m * (1.0 - self.coverage_overlap)
+
+
+# Safety parameters are the robot operator's (the robot's and its work plane's defaults): a job may
+# make them stricter, never looser. A lower d_safety stops closer to things, a lower h_clearance
+# drives under lower ones, perception off ignores obstacles altogether.
+SAFETY_FLOORS = ("d_safety_m", "h_clearance_m")
+
+
+def require_no_looser(job_params: Mapping[str, Any], safe: ExecutionParams) -> None:
+    """Refuse a job's parameters that loosen the safety settings in ``safe`` (the defaults that
+    apply to it without the job's own).
+
+    Raises:
+        ValidationError: ``safety_loosened``, with the field.
+    """
+    if job_params.get("perception") is False and safe.perception:
+        raise ValidationError("a job may not turn live perception off: obstacle detection is the "
+                              "robot operator's setting", code="safety_loosened", field="params.perception")
+    for name in SAFETY_FLOORS:
+        v = job_params.get(name)
+        floor = getattr(safe, name)
+        if isinstance(v, (int, float)) and v < floor:
+            raise ValidationError(f"{name} {v:g} is below this robot's {floor:g}: a job may raise it, "
+                                  "never lower it", code="safety_loosened", field=f"params.{name}")

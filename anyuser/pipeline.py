@@ -9,7 +9,7 @@ from typing import Any
 from anyuser.errors import AnyuserError, JobCancelled, WorkPlaneError
 from anyuser.executor import ExecutionResult, Executor
 from anyuser.homography import Grounding, PlaneHomography
-from anyuser.params import ExecutionParams
+from anyuser.params import ExecutionParams, require_no_looser
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import Decision, DecisionContext, GroundsConstraints, Task, TaskPolicy, get_policy
 from anyuser.robot import HasJobMetrics, HasWorkPlanes, Robot, WorkPlane
@@ -237,7 +237,7 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
             catalog: Catalog | None = None, robot_defaults: dict[str, Any] | None = None,
             keepouts: Sequence[Any] = (), should_stop: Callable[[], bool] = lambda: False,
             on_event: Callable[[dict[str, Any]], None] | None = None, image_png: bytes | None = None,
-            policy_options: dict[str, Any] | None = None) -> JobRun:
+            policy_options: dict[str, Any] | None = None, operator: bool = True) -> JobRun:
     """Plan and execute a validated job on a robot.
 
     Args:
@@ -253,12 +253,22 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
         image_png: The photo the sketch was drawn on, when the job does not carry it (a
             snapshot job: the robot's photo), for the policy.
         policy_options: Options of the job's policy (a worker's ``--policy-option``).
+        operator: The job comes from the robot's operator (a script, the benchmark), who may
+            loosen its safety settings (an ablation with perception off); False (a worker's
+            jobs, from anyone on the network): the job may only tighten them
+            (:func:`anyuser.params.require_no_looser`).
+
+    Raises:
+        ValidationError: ``safety_loosened`` (``operator`` False): nothing moved.
     """
     cam = job.grounding or camera
     if cam is None:
         raise AnyuserError(NOT_GROUNDED, code="not_grounded", field="camera")
     plane = work_plane_for(robot, cam)
-    params = job.execution_params({**(robot_defaults or {}), **(dict(plane.params) if plane else {})})
+    defaults = {**(robot_defaults or {}), **(dict(plane.params) if plane else {})}
+    if not operator:
+        require_no_looser(job.params, ExecutionParams().updated(**defaults))
+    params = job.execution_params(defaults)
     catalog = catalog or get_catalog()
     p = plan(job.sketch, camera=cam, text=job.text, policy=job.policy, params=params,
              overrides=job.overrides, grounding_method=None if job.grounding is not None else "snapshot",

@@ -126,7 +126,7 @@ def execute(host: JobHost, job_id: str) -> None:
                       robot_defaults=host.spec.execution_defaults,
                       should_stop=host.should_stop, on_event=on_event,
                       image_png=photo[0] if photo else None,  # a snapshot job's photo, for the policy
-                      policy_options=host.policy_options)
+                      policy_options=host.policy_options, operator=False)
     except AnyuserError as exc:
         journal.transition(job_id, "failed", exc.message)
         extra = {"details": d} if (d := exc.to_dict().get("details")) else {}

@@ -15,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 from anyuser.errors import ValidationError
+from anyuser.params import PARAM_RANGES, ExecutionParams, require_no_looser
 from anyuser.robot import HasWorkPlanes
 from anyuser.service import transport as tp
 from anyuser.wire import MAX_JOB_BYTES, Job, error_message, parse_job
@@ -87,6 +88,13 @@ class Submissions:
                                   code="unknown_camera", field="snapshot.camera")
         if job.snapshot is not None and job.snapshot[1] is not None:
             w.photos.require(job.snapshot[1], job.snapshot[0])
+        # safety settings are the operator's: refused here, before the ack, against the robot's
+        # defaults (a robot with work planes: checked again against its plane's when the job runs)
+        safe = ExecutionParams().updated(**w.spec.execution_defaults)
+        if isinstance(w.robot, HasWorkPlanes):
+            safe = safe.updated(d_safety_m=PARAM_RANGES["d_safety_m"][0],
+                                h_clearance_m=PARAM_RANGES["h_clearance_m"][0])
+        require_no_looser(job.params, safe)
         for k, v in job.policy_options.items():
             if w.policy_options.get(k) != v:
                 mine = w.policy_options or "no options"

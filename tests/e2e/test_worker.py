@@ -388,3 +388,18 @@ def test_oversized_payloads_are_refused_before_decoding_and_a_locked_journal_blo
         lock.close()
         t.join(30)
         assert acks and acks[0]["job_id"] == "late"
+
+
+def test_a_job_may_not_switch_the_robots_safety_off(slow_worker):
+    # safety settings are the operator's: refused before the ack, with the field; stricter is fine
+    with Client(slow_worker.endpoint) as c:
+        for params, field in [({"perception": False}, "params.perception"),
+                              ({"d_safety_m": 0.02}, "params.d_safety_m"),
+                              ({"h_clearance_m": 0.5}, "params.h_clearance_m")]:
+            with pytest.raises(RemoteError) as e:
+                c.submit("slow", _kinematic_job(params=params))
+            assert (e.value.code, e.value.field) == ("safety_loosened", field)
+        assert c.jobs("slow") == []  # nothing journaled
+        ack = c.submit("slow", _kinematic_job("stricter", params={"d_safety_m": 0.45}))
+        assert ack["job_id"] == "stricter"
+        assert c.wait("slow", "stricter", timeout_s=120)["state"] == "completed"

@@ -6,11 +6,12 @@ import io
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from PIL import Image
 
 from anyuser.cli import main
-from anyuser.wire import MESSAGES, JobError, json_schema, parse_job, parse_sketch
+from anyuser.wire import MESSAGES, Job, JobError, json_schema, parse_job, parse_sketch
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -187,3 +188,31 @@ def test_sketch_files():
     with pytest.raises(JobError) as e:
         parse_sketch(b'{"width": 10, "height": 10, "strokes": [[[0,0],[1,1]]], "t_ms": [[0]]}')
     assert e.value.field == "sketch.t_ms[0]"
+
+
+def test_a_job_may_tighten_the_safety_settings_never_loosen_them(top_camera):
+    from anyuser.errors import ValidationError
+    from anyuser.params import ExecutionParams, require_no_looser
+    from anyuser.pipeline import run_job
+    from anyuser.testing.kinematic import KinematicRobot
+
+    safe = ExecutionParams(d_safety_m=0.30, h_clearance_m=1.0)
+    require_no_looser({"d_safety_m": 0.5, "h_clearance_m": 1.2, "perception": True}, safe)  # stricter
+    for params, field in [({"perception": False}, "params.perception"),
+                          ({"d_safety_m": 0.02}, "params.d_safety_m"),
+                          ({"d_safety_m": 0.5, "h_clearance_m": 0.29}, "params.h_clearance_m")]:
+        with pytest.raises(ValidationError) as e:
+            require_no_looser(params, safe)
+        assert e.value.code == "safety_loosened" and e.value.field == field
+    # a job from the network (operator=False) is refused before anything moves; the operator's
+    # own (a script, the benchmark's ablation) may run with perception off
+    from anyuser.sketch import Sketch
+
+    px = top_camera.plane_to_pixel(np.array([[1.0, 1.0], [2.0, 1.0]]))
+    job = Job(Sketch(top_camera.width, top_camera.height, (px,)), camera=top_camera,
+              params={"perception": False})
+    robot = KinematicRobot((1.0, 1.0, 0.0))
+    with pytest.raises(ValidationError, match="perception"):
+        run_job(job, robot, operator=False)
+    assert robot.pose().to_list() == [1.0, 1.0, 0.0]
+    assert run_job(job, robot).params.perception is False
