@@ -15,7 +15,6 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -32,53 +31,17 @@ from anyuser.macro import (
     RecordingRobot,
     require_ground,
 )
+from anyuser.observation import ClearanceMemory, WorkedUnder, ahead_of, remainder
 from anyuser.outcome import ExecutionResult, SegmentOutcome
 from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog
 from anyuser.policy.base import Decision, DecisionContext, TaskPolicy
-from anyuser.polyline import arclength, project, split_at
-from anyuser.robot import Pose2D, Robot
+from anyuser.robot import Robot
 from anyuser.sketch import Segment, Segmentation, wrap_deg
 
 __all__ = ["ClearanceMemory", "ExecutionResult", "Executor", "SegmentOutcome", "remainder"]
 
 log = logging.getLogger(__name__)
-
-
-def remainder(seg: Segment, pose: Pose2D) -> Segment:
-    """What is left of a grounded path segment from the robot's pose: the part after the
-    pose's projection, with dpsi measured from the robot's current heading."""
-    ground = require_ground(seg)
-    if seg.is_area or len(ground) < 2:
-        return seg
-    cum = arclength(ground)
-    s = project(ground, np.array(pose.xy), cum)
-    rest = split_at(ground, s, cum)
-    chord = math.degrees(math.atan2(rest[-1, 1] - rest[0, 1], rest[-1, 0] - rest[0, 0]))
-    return replace(seg, ground=rest, length_m=float(cum[-1] - s),
-                   dpsi_deg=wrap_deg(chord - math.degrees(pose.yaw_rad)))
-
-
-class ClearanceMemory:
-    """Clearances measured so far, by where the robot looked (no prior map)."""
-
-    def __init__(self, radius_m: float = 0.5):
-        self.radius_m = radius_m
-        self._seen: list[tuple[np.ndarray, float | None]] = []
-
-    def remember(self, at_xy: np.ndarray, clearance_m: float | None) -> None:
-        self._seen.append((np.asarray(at_xy, float), clearance_m))
-
-    def lookup(self, at_xy: np.ndarray) -> float | None:
-        for xy, c in reversed(self._seen):
-            if c is not None and float(np.hypot(*(xy - at_xy))) <= self.radius_m:
-                return c
-        return None
-
-
-def _ahead(robot: RecordingRobot, d: float) -> np.ndarray:
-    p = robot.pose()
-    return np.array([p.x_m + d * math.cos(p.yaw_rad), p.y_m + d * math.sin(p.yaw_rad)])
 
 
 class Executor:
@@ -112,6 +75,8 @@ class Executor:
         # half the smallest turn (a regressed set has none: half the paper's 45°)
         self._facing_tol_deg = smallest / 2 if smallest else 22.5
         self.memory = ClearanceMemory()
+        self._overrides: dict[int, str] = {}
+        self.worked_under = WorkedUnder()
         self.ways = Detours(self.robot, robot, self.params, self._ctx, self._emit)
         self.detours = self.ways.records
 
@@ -151,7 +116,7 @@ class Executor:
             return DecisionContext(True, False, None, p.h_clearance_m)
         else:
             obstacle = self.robot.obstacle_ahead(p.look_ahead_m)
-        clearance = self.memory.lookup(_ahead(self.robot, p.look_ahead_m)) if obstacle else None
+        clearance = self.memory.lookup(ahead_of(self.robot, p.look_ahead_m)) if obstacle else None
         return DecisionContext(True, obstacle, clearance, p.h_clearance_m)
 
     def _faces(self, seg: Segment) -> bool:
@@ -175,7 +140,8 @@ class Executor:
         Raises:
             ExecutionError: The segmentation is not grounded or names an unknown macro.
         """
-        overrides = dict(overrides or {})
+        overrides = self._overrides = dict(overrides or {})
+        self.worked_under = WorkedUnder()
         outcomes: list[SegmentOutcome] = []
         segs = list(segmentation.segments)
         n = len(segs)
@@ -254,10 +220,19 @@ class Executor:
                 not rejoin_candidates(pieces, self.ways.free_space(), beyond_m=0.0):
             # an interaction done under the obstacle, the rest of the stroke where the base cannot
             # be (under it, beyond it against a wall): nothing to detour to
+            # Each is still decided, with the obstacle in view (Algorithm 1 decides every segment):
+            # an interaction works from here and runs (measured again; the tool is not sent under a
+            # second time); a motion cannot get there and is not driven
             for j in stroke[1:]:
-                outcomes.append(self._not_driven(segs[j], "detour", "unreachable",
-                                                 f"past where segment {seg.index} worked under the obstacle, "
-                                                 "where the base cannot be"))
+                override = self._overrides.get(segs[j].index)
+                decision = self._decide(segs[j], override)
+                if decision.macro == "check_under":
+                    outcomes.append(self._run_segment(segs[j], override, decision=decision)[0])
+                    continue
+                outcomes.append(self._not_driven(
+                    segs[j], "detour", "unreachable",
+                    f"past where segment {seg.index} worked under the obstacle, where the base cannot be "
+                    f"({decision.macro} decided)"))
             return stroke[-1] + 1
         det = Detour(len(self.detours), seg.index, why)
         t0 = len(self.robot.trajectory) - 1
@@ -321,7 +296,8 @@ class Executor:
         return self.policy.decide(seg, self.observe(seg, blocked=blocked))
 
     def _run_segment(self, seg: Segment, override: str | None, *, rest: Segment | None = None,
-                     merge: SegmentOutcome | None = None) -> tuple[SegmentOutcome, bool]:
+                     merge: SegmentOutcome | None = None,
+                     decision: Decision | None = None) -> tuple[SegmentOutcome, bool]:
         """Decide, run and score one segment (``rest``: only its part from a detour's rejoin
         point; ``merge``: the record of its part before the detour, continued); also whether its
         macro blocked the stroke."""
@@ -332,7 +308,7 @@ class Executor:
         start_pose = self.robot.pose().to_list()
         if merge is not None:
             start_i, start_pose = merge.trajectory_range[0], merge.start_pose
-        decision = self._decide(seg, override)
+        decision = decision or self._decide(seg, override)
         self._emit({"type": "segment_started", "index": seg.index, **decision.to_dict()})
         outcome = self._run_macro(decision, seg)
         redecided = False
@@ -371,9 +347,14 @@ class Executor:
             macro = self._macro(decision.macro)
         except Exception as exc:
             raise ExecutionError(f"segment {seg.index}: {exc}", field="macro") from exc
+        if decision.macro == "check_under" and \
+                (done := self.worked_under.again_here(self.robot, self.params.h_clearance_m)) is not None:
+            return done
         outcome = macro.run(self._ctx(decision), seg)
+        if outcome.traversable is False and outcome.status == "completed":
+            self.worked_under.remember(self.robot.pose(), seg.index)
         if outcome.clearance_m is not None:
-            self.memory.remember(_ahead(self.robot, self.params.look_ahead_m), outcome.clearance_m)
+            self.memory.remember(ahead_of(self.robot, self.params.look_ahead_m), outcome.clearance_m)
         return outcome
 
     def _score(self, rec: SegmentOutcome, seg: Segment) -> None:

@@ -35,7 +35,7 @@ from anyuser.specs import ActionSet
 OutcomeStatus = Literal["completed", "blocked", "refused", "not_traversable", "cancelled",
                         "failed"]
 
-NEAR_M = 0.05  # drive_to: a goal this close is reached along the heading, never turned to
+NEAR_M = 0.05  # drive_to: a goal this close on the robot's line is reached along it, never turned to
 
 
 @dataclass
@@ -319,10 +319,12 @@ def drive_to(ctx: MacroContext, xy: Sequence[float], *, heading_rad: float | Non
         dist = math.hypot(dx, dy)
         if dist <= tol_m:
             break
-        if dist <= NEAR_M:
-            # a few millimetres past it (a real base overshoots): a turn to face it could be
-            # half a turn; step back or on along the heading, the sideways rest is in the band
-            along = dx * math.cos(pose.yaw_rad) + dy * math.sin(pose.yaw_rad)
+        along = dx * math.cos(pose.yaw_rad) + dy * math.sin(pose.yaw_rad)
+        side = -dx * math.sin(pose.yaw_rad) + dy * math.cos(pose.yaw_rad)
+        if dist <= NEAR_M and abs(side) <= max(2 * tol_m, 0.2 * abs(along)):
+            # a few millimetres past it on its line (a real base overshoots): a turn to face it
+            # could be half a turn; step back or on along the heading (not for a goal beside the
+            # robot: the next coverage lane is reached by turning to it)
             if abs(along) > tol_m:
                 r = robot.move_step(along)
                 if (bad := _motion_failed(r)) is not None:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from shapely.geometry import shape
+from shapely.geometry import Polygon, shape
 from shapely.geometry.base import BaseGeometry
 
 from anyuser.errors import ValidationError
@@ -66,6 +66,15 @@ def from_sample(sample: Any) -> BenchTask:
     path = np.asarray(it["path"], float) if it.get("path") else None
     region = shape(it["region"]).buffer(0) if it.get("region") else None
     keepouts = tuple(shape(k).buffer(0) for k in it.get("keepouts") or [])
+    if getattr(sample, "constraint", None) == "half" and region is not None and it.get("drawn_region"):
+        # "only the left half": the other half of what was drawn is not to be cleaned either; more
+        # than the band into it counts as entered (the paper's tolerance for minor departures)
+        from anyuser.benchmark.metrics import thresholds_for
+
+        other = Polygon(it["drawn_region"]).buffer(0).difference(region)
+        other = other.buffer(-thresholds_for(sample.scene["category"]).band_m)
+        if not other.is_empty:
+            keepouts = (*keepouts, other)
     if path is not None and len(path) >= 2:
         d = path[1] - path[0]
         start = (float(path[0, 0]), float(path[0, 1]), math.atan2(d[1], d[0]))

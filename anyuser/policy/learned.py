@@ -157,9 +157,8 @@ class _Bound:
 
     def _ground(self, seg: Any, out: dict[str, Any]) -> dict[str, Any]:
         """The words' constraint: its class and, for avoid / half, the patch cells to keep out
-        of (avoid: the grounded region; half: what lies outside the kept one), as image polygons."""
-        import shapely
-
+        of (avoid: the grounded region, as rectangles of cells; half: the other half of each
+        drawn area), as image polygons without holes."""
         from anyuser.model.net import CONSTRAINTS
 
         prob = out["constraint"]
@@ -167,17 +166,17 @@ class _Bound:
         cls = CONSTRAINTS[k]
         g = self.p.cfg.grid
         cells = out["mask"].reshape(g, g) > 0.5
+        conf = round(float(prob[k]), 4)
         if cls == "half":
-            cells = ~cells
-        elif cls != "avoid":
+            rings, grounded = _other_halves(seg, out["mask"].reshape(g, g))
+            return {"class": cls, "confidence": conf, "grounded": grounded, "keepouts_px": rings}
+        if cls != "avoid":
             cells = np.zeros_like(cells)
         sw, sh = seg.width / g, seg.height / g
-        boxes = [shapely.box(j * sw, i * sh, (j + 1) * sw, (i + 1) * sh)
-                 for i, j in zip(*np.nonzero(cells), strict=True)]
-        u = shapely.union_all(boxes) if boxes else shapely.Polygon()
-        polys = [p for p in getattr(u, "geoms", [u]) if p.geom_type == "Polygon" and not p.is_empty]
-        return {"class": cls, "confidence": round(float(prob[k]), 4),
-                "keepouts_px": [np.round(np.asarray(p.exterior.coords)[:-1], 1).tolist() for p in polys]}
+        rings = [[[j0 * sw, i0 * sh], [j1 * sw, i0 * sh], [j1 * sw, i1 * sh], [j0 * sw, i1 * sh]]
+                 for i0, i1, j0, j1 in cell_rectangles(cells)]
+        return {"class": cls, "confidence": conf, "grounded": True,
+                "keepouts_px": [np.round(np.asarray(r, float), 1).tolist() for r in rings]}
 
     def constraint(self) -> dict[str, Any]:
         return self._constraint
@@ -222,3 +221,71 @@ class _Bound:
         token, deg = a.nearest(expected)
         return Decision(token, a.confidence(expected), rule, f"{reason}; expected heading change "
                         f"{expected:.1f}° in the {a.name} set", deg if token == a.regressed else None)
+
+
+def cell_rectangles(cells: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """A boolean grid as axis-aligned rectangles ``(row0, row1, col0, col1)`` (ends exclusive)
+    that tile its true cells exactly: each row's runs, grown down over rows with the same run."""
+    open_: dict[tuple[int, int], int] = {}  # run (col0, col1) -> the row it started on
+    out: list[tuple[int, int, int, int]] = []
+    rows = len(cells)
+    for i in range(rows + 1):
+        runs: set[tuple[int, int]] = set()
+        if i < rows:
+            j, n = 0, len(cells[i])
+            while j < n:
+                if cells[i][j]:
+                    j0 = j
+                    while j < n and cells[i][j]:
+                        j += 1
+                    runs.add((j0, j))
+                else:
+                    j += 1
+        for run in [r for r in open_ if r not in runs]:
+            out.append((open_.pop(run), i, *run))
+        for run in runs - set(open_):
+            open_[run] = i
+    return out
+
+
+def _other_halves(seg: Any, mask: np.ndarray) -> tuple[list[list[list[float]]], bool]:
+    """"Only the left half" read off the network's mask, decoded onto what the words can mean: of
+    each drawn area's four halves as the user sees it (left / right of its centroid's column, above
+    / below its row), the one the mask favours is kept and the opposite half kept out. (The mask's
+    cells alone, thresholded, keep a ragged patch: most of the half the user meant would go
+    uncleaned.) A mask that keeps no cell of an area at all is a grounding that failed: that area
+    gets no keep-out (``grounded`` false) rather than all of it."""
+    import shapely
+
+    g = mask.shape[0]
+    w, h = seg.width, seg.height
+    centres = shapely.points(np.stack(np.meshgrid((np.arange(g) + 0.5) * w / g,
+                                                  (np.arange(g) + 0.5) * h / g), -1).reshape(-1, 2))
+    flat = mask.ravel()
+    rings: list[list[list[float]]] = []
+    grounded = True
+    for s in seg.segments:
+        if not s.is_area or len(s.points) < 3:
+            continue
+        area = shapely.Polygon(np.asarray(s.points, float)).buffer(0)
+        if area.is_empty:
+            continue
+        inside = shapely.contains(area, centres)
+        if not (flat[inside] > 0.5).any():
+            grounded = False
+            continue
+        c = area.centroid
+        halves = {"left": shapely.box(-1, -1, c.x, h + 1), "right": shapely.box(c.x, -1, w + 1, h + 1),
+                  "top": shapely.box(-1, -1, w + 1, c.y), "bottom": shapely.box(-1, c.y, w + 1, h + 1)}
+        opposite = {"left": "right", "right": "left", "top": "bottom", "bottom": "top"}
+
+        def score(name: str, halves: Any = halves, inside: Any = inside) -> float:
+            sel = inside & shapely.contains(halves[name], centres)
+            return float(flat[sel].mean()) if sel.any() else 0.0
+
+        kept = max(halves, key=score)
+        out = area.intersection(halves[opposite[kept]])
+        for p in getattr(out, "geoms", [out]):
+            if p.geom_type == "Polygon" and not p.is_empty:
+                rings.append(np.round(np.asarray(p.exterior.coords)[:-1], 1).tolist())
+    return rings, grounded

@@ -319,3 +319,21 @@ def test_an_interaction_counts_where_the_obstacle_was_met():
     assert not t.ftspa
     t.segments[1].measured_ok = False  # measured wrong, or the tool did not get under
     assert not t.ftc and not t.ftspa
+
+
+def test_only_the_left_half_scores_the_other_half_as_kept_out():
+    # the rules read no words and clean all of it: that enters the half the user left out
+    from types import SimpleNamespace
+
+    from anyuser.benchmark.tasks import from_sample
+
+    drawn = [[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]]
+    left = {"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]]]}
+    sample = SimpleNamespace(id="h", constraint="half", scene={"category": "living_room", "seed": 1},
+                             length_category="short", target=None, instruction_class="area",
+                             intended={"path": None, "region": left, "drawn_region": drawn, "keepouts": []})
+    (other,) = from_sample(sample).keepouts
+    assert other.within(shapely.box(1.0, 0.0, 2.0, 1.0)) and other.area > 0.1
+    assert not other.intersects(shapely.box(0.0, 0.0, 1.2, 1.0))  # a band's overlap is a minor departure
+    sample.constraint = None
+    assert from_sample(sample).keepouts == ()

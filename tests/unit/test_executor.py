@@ -264,3 +264,40 @@ def test_a_goal_just_behind_or_ahead_is_reached_along_the_heading_not_by_a_half_
     yaws = np.array(robot.trajectory)[:, 2]
     assert np.abs(yaws).max() < 1e-6  # never turned
     assert abs(robot.inner.pose().x_m - 1.0) <= 1e-3
+
+
+def test_the_drawn_piece_under_a_table_is_still_decided_and_an_interaction_runs_from_where_it_is(top_camera):
+    # the stroke turns under a table the base cannot pass: the first segment meets it, measures it
+    # and works the tool under it; the piece under it is decided too (Algorithm 1 decides every
+    # segment): a motion cannot get there (not driven, the decision said), an interaction runs
+    # from here, measuring again without sending the tool under a second time
+    table = Box("table", (2.4, 1.0), (0.8, 0.8), clearance_m=0.45)
+    sk = sketch_of(top_camera, [(1.0, 1.0), (2.5, 1.0), (2.5, 1.3)])
+
+    def run(overrides):
+        robot = KinematicRobot((1.0, 1.0, 0.0), [table])
+        r = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}, overrides=overrides), robot)
+        return robot, r.result.segments
+
+    robot, segs = run({})
+    first = next(o for o in segs if o.macro == "check_under")
+    assert first.traversable is False and first.status == "completed"
+    rest = segs[first.index + 1:]
+    assert rest and all(o.status == "unreachable" and "decided)" in o.detail for o in rest)
+    sweeps = len(robot.under_swept)
+    robot, segs = run({o.index: "check_under" for o in rest})
+    again = [o for o in segs if o.index > first.index]
+    assert again and all(o.macro == "check_under" and o.status == "completed" for o in again)
+    assert all(o.clearance_m == pytest.approx(0.45) and "from here already" in o.detail for o in again)
+    assert len(robot.under_swept) == sweeps  # the tool went under once
+
+
+def test_a_goal_close_beside_the_robot_is_still_reached_by_turning_to_it():
+    # the next coverage lane, 4 cm to the side: not "on the line", so turned to and driven
+    from anyuser.macro import MacroContext, RecordingRobot, drive_to
+    from anyuser.policy.base import Decision
+
+    robot = RecordingRobot(KinematicRobot((1.0, 1.0, 0.0)))
+    out = drive_to(MacroContext(robot, ExecutionParams(), Decision("cover", 1.0)), (1.0, 1.04))
+    assert out.status == "completed"
+    assert math.dist(robot.inner.pose().xy, (1.0, 1.04)) <= 1e-3
