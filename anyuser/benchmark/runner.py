@@ -286,6 +286,7 @@ def run_benchmark(
         tasks_path.write_text("".join(json.dumps(r) + "\n" for r in done.values()))
     # a sweep on a table in a room (scene "top") is for training: no lane parks a robot at that table
     runnable = [s for s in ds.samples if not s.scene.get("top")]
+    left_out = len(ds.samples) - len(runnable)
     todo = [s for s in select(runnable, cfg.n, cfg.shard) if s.id not in done]
     total = len(todo) + len(done)
     t0 = time.perf_counter()
@@ -310,6 +311,9 @@ def run_benchmark(
         "uoms": uoms_summary(rows),
         "detours": detour_summary(rows),
         "refused": refusal_summary(rows),
+        # said, not silent: what of the split no lane can run (counted before --n takes its first)
+        "left_out": {"n": left_out, "why": "sweeps on a table in a room: no lane parks a robot at that "
+                     "table (training tasks for the learned policy)"} if left_out else None,
         "tasks_per_min": round(60.0 * len(todo) / elapsed, 2) if todo and elapsed > 0 else None,
     }
     old = out / "summary.json"

@@ -53,6 +53,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INVALID
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # the reader went away (``anyuser segment … | head``): stop quietly, as Unix tools do;
+        # stdout is pointed at devnull so the interpreter's final flush does not fail again
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (AttributeError, OSError, ValueError):  # not a real file (captured in a test)
+            pass
+        return 141  # 128 + SIGPIPE
     except Exception as exc:  # never a traceback for users; ANYUSER_DEBUG=1 shows it
         if os.environ.get("ANYUSER_DEBUG"):
             raise

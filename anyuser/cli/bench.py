@@ -83,6 +83,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"  macro accuracy {res['macro_accuracy']}; failures {res['failure_reasons']}")
     if res.get("uoms"):
         print(f"  UOMS {res['uoms']}")
+    if res.get("refused", {}).get("n"):
+        print(f"  refused whole: {res['refused']}")
+    if res.get("left_out"):
+        print(f"  left out of the split: {res['left_out']['n']} tasks ({res['left_out']['why']})")
     print(f"  per task: {args.out}/tasks.jsonl; summary: {args.out}/summary.json")
     return 0
 

@@ -34,7 +34,9 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     rate = f"{n_here} tasks in {dt:.1f} s: {1000 * dt / max(n_here, 1):.0f} ms per task, start-up included"
     card = Path(args.out) / "DATASET.md"
     print(f"wrote {card} ({rate})" if card.is_file()
-          else f"shard written to {args.out}; run the other shards too ({rate})")
+          else f"shard written to {args.out} ({rate}); generate the other shards into the same folder "
+               f"with the same --n and --seed: the dataset is complete (meta.json, DATASET.md) when the "
+               f"last one finishes")
     return 0
 
 

@@ -168,19 +168,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
         reports = run_demo(args.out, examples=examples, mode=args.mode, on_event=on_event)
     for rep in reports:
         run = rep.run
-        table = Table("seg", "macro", "conf", "status", "adherent", "dev [m]", "detail",
+        table = Table("seg", "macro", "conf", "status", "adherent", "dev [m]",
                       title=f"{rep.name} on {rep.robot} ({run.params.mode} mode): {run.result.status}")
+        table.add_column("detail", overflow="fold")  # wrapped, never cut: it says why
         for o in run.result.segments:
             table.add_row(str(o.index), o.macro, f"{o.confidence:.2f}", o.status,
                           "yes" if o.adherent else "no",
                           "-" if o.max_deviation_m is None else f"{o.max_deviation_m:.3f}",
-                          o.detail[:60])
+                          o.detail)
         console.print(table)
         console.print(f"success {100 * run.result.success_rate:.0f}%, adherence "
                       f"{100 * run.result.adherence_rate:.0f}% (band {run.params.adherence_band_m} m), "
                       f"wall time {rep.elapsed_s:.1f} s")
         for name, path in rep.files.items():
             console.print(f"  {name}: {path}")
+    if args.example:  # the learned policy's plan beside the rules' belongs to the default run only
+        return EXIT_OK
     from anyuser.demo import learned_plan
 
     lp = learned_plan(Path(args.out) / "learned")

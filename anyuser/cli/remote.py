@@ -33,12 +33,19 @@ def cmd_serve(args: argparse.Namespace) -> int:
                        args.queue, tuple(args.listen or ()), tuple(args.connect or ()), args.zenoh_config,
                        args.record, parse_kv(args.policy_option, "policy-option"), args.journal_recover,
                        args.journal_keep or None, args.journal_keep_days or None)
+    if "checkpoint" in cfg.policy_options:
+        # a checkpoint that cannot load would fail every learned job: refused here, at start
+        from anyuser.policy.base import get_policy
+
+        get_policy("learned", **cfg.policy_options)
     worker = Worker(cfg)
     if worker.journal.moved_aside:
         print(f"the journal was corrupt: moved to {worker.journal.moved_aside}; a new one started",
               file=sys.stderr, flush=True)
     if worker.estopped:
-        print(f"robot {rid!r} is e-stopped (held from before the restart): an operator must resume it",
+        held = worker.estop_log[-1] if worker.estop_log else {}
+        why = held.get("reason") or "held from before the restart"
+        print(f"robot {rid!r} is e-stopped ({why}): an operator must resume it",
               file=sys.stderr, flush=True)
     worker.start()
     print(f"serving robot {rid!r} ({args.robot}); journal {cfg.journal_path}; Ctrl-C to stop", flush=True)

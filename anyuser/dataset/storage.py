@@ -148,6 +148,15 @@ class HouseholdSketch(Sequence[Sample]):
         self.root = Path(root)
         meta_path = self.root / "meta.json"
         if not meta_path.is_file():
+            have = sorted(p.name for p in self.root.glob("shard-*-of-*") if (p / "done.json").is_file()) \
+                if self.root.is_dir() else []
+            if have:
+                total = int(have[0].rsplit("-", 1)[-1])
+                raise ValidationError(
+                    f"{self.root} holds {len(have)} of the {total} shards of a dataset ({', '.join(have)}): "
+                    "generate the others into the same folder with the same --n and --seed "
+                    f"(anyuser dataset generate --shard i/{total}); meta.json is written when the last "
+                    "one finishes", code="dataset_incomplete", field="dir")
             raise ValidationError(
                 f"{self.root} is not an AnyUser dataset (no meta.json)", code="file_not_found", field="dir"
             )

@@ -16,6 +16,7 @@ from typing import Any
 
 from anyuser.errors import ValidationError
 from anyuser.params import PARAM_RANGES, ExecutionParams, require_no_looser
+from anyuser.pipeline import NOT_GROUNDED
 from anyuser.robot import HasWorkPlanes
 from anyuser.service import transport as tp
 from anyuser.wire import MAX_JOB_BYTES, Job, error_message, parse_job
@@ -86,6 +87,9 @@ class Submissions:
             raise ValidationError(f"robot {w.id!r} serves no camera {job.snapshot[0]!r} "
                                   f"(cameras: {', '.join(served) or 'none'})",
                                   code="unknown_camera", field="snapshot.camera")
+        if job.grounding is None and job.snapshot is None:
+            # a photo from elsewhere (a phone) is not the robot's: its camera cannot ground it
+            raise ValidationError(NOT_GROUNDED, code="not_grounded", field="camera")
         if job.snapshot is not None and job.snapshot[1] is not None:
             w.photos.require(job.snapshot[1], job.snapshot[0])
         # safety settings are the operator's: refused here, before the ack, against the robot's

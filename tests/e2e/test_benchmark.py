@@ -47,6 +47,11 @@ def test_a_kinematic_run_scores_every_task_and_resumes(testset, tmp_path):
     assert res["ftcr_every_segment"]["all"] <= res["sssr"]["all"] or res["sssr"]["all"] == 1.0
     assert res["detours"]["n"] >= 0 and res["refused"]["share"] == 0.0
     assert res["tasks_per_min"] > 0 and 0.0 < res["macro_accuracy"] <= 1.0
+    # what of the split no lane runs is said, with why (sweeps on tables in rooms)
+    from anyuser.dataset import load
+
+    tops = sum(1 for s in load(testset, "test").samples if s.scene.get("top"))
+    assert (res["left_out"] or {"n": 0})["n"] == tops
     assert sum(v["count"] for v in res["failure_modes"].values()) == sum(res["failure_reasons"].values())
     rows = [json.loads(x) for x in (out / "tasks.jsonl").read_text().splitlines()]
     assert len(rows) == 20 and len({r["id"] for r in rows}) == 20

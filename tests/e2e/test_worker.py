@@ -403,3 +403,31 @@ def test_a_job_may_not_switch_the_robots_safety_off(slow_worker):
         ack = c.submit("slow", _kinematic_job("stricter", params={"d_safety_m": 0.45}))
         assert ack["job_id"] == "stricter"
         assert c.wait("slow", "stricter", timeout_s=120)["state"] == "completed"
+
+
+def test_a_photo_from_elsewhere_without_grounding_is_refused_before_the_ack(slow_worker):
+    # a phone's photo is not the robot's: its camera cannot ground it (issue: it used to be accepted
+    # and run through the robot's camera); the robot's own photo can
+    import base64
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", (640, 480), (90, 90, 90)).save(buf, format="PNG")
+    phone = {"data_b64": base64.b64encode(buf.getvalue()).decode(), "media_type": "image/png"}
+    with Client(slow_worker.endpoint) as c:
+        for job in ({"schema": "anyuser.job/1", "sketch": LINE, "image": phone},
+                    {"schema": "anyuser.job/1", "sketch": LINE}):
+            with pytest.raises(RemoteError) as e:
+                c.submit("slow", job)
+            assert (e.value.code, e.value.field) == ("not_grounded", "camera")
+            assert "plane_points" in e.value.message and "snapshot" in e.value.message
+        assert c.jobs("slow") == []
+        # the same photo with its camera model is grounded (the robot's own snapshot: tests with
+        # the AIDAL, which has cameras; this robot has none, so it refuses a snapshot at submit)
+        with pytest.raises(RemoteError) as e:
+            c.submit("slow", {"schema": "anyuser.job/1", "sketch": LINE, "snapshot": {"camera": "room"}})
+        assert e.value.code == "unknown_camera"
+        ack = c.submit("slow", {**_kinematic_job(), "image": phone})
+        assert c.wait("slow", ack["job_id"], timeout_s=120)["state"] == "completed"

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from PIL import Image
 
 from anyuser.cli import main
@@ -78,7 +79,11 @@ def test_demo_writes_its_files(tmp_path, capsys):
     assert res["segments"][-1]["covered_fraction"] >= 0.95
     for name in ("overlay.png", "topdown.png"):
         assert (out / name).stat().st_size > 1000
-    capsys.readouterr()
+    assert not (tmp_path / "learned").exists()  # the learned plan belongs to the default run only
+    printed = capsys.readouterr().out
+    # the detail column is wrapped, never cut (the words of every detail are in the table)
+    words = {w for s in res["segments"] for w in s["detail"].split() if len(w) > 3}
+    assert all(w in printed for w in words)
     # the rerun recording reads back with rerun's own tool and holds every logged entity
     rerun = Path(sys.executable).with_name("rerun")
     p = subprocess.run([str(rerun), "rrd", "print", str(out / "recording.rrd")], capture_output=True,
@@ -96,3 +101,44 @@ def test_console_script_never_prints_a_traceback(tmp_path):
     p = subprocess.run([str(exe), "validate", str(f)], capture_output=True, text=True)
     assert p.returncode == 2 and "Traceback" not in p.stderr + p.stdout
     assert json.loads(p.stdout)["code"] == "invalid_json"
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly(monkeypatch, capsys):
+    # `anyuser segment … | head`: a broken pipe is not an internal error
+    import io
+    import sys
+
+    from anyuser.cli import main
+
+    class Gone(io.StringIO):
+        def write(self, s):
+            raise BrokenPipeError(32, "Broken pipe")
+
+    sketch = Path(__file__).resolve().parents[2] / "anyuser" / "demos" / "living_room" / "sketch.json"
+    monkeypatch.setattr(sys, "stdout", Gone())
+    assert main(["segment", "--json", str(sketch)]) == 141
+    assert "internal error" not in capsys.readouterr().err
+
+
+def test_serve_refuses_a_checkpoint_that_cannot_load_at_start(tmp_path, capsys):
+    from anyuser.cli import main
+
+    rc = main(["serve", "--robot", "kinematic", "--journal", str(tmp_path / "j.sqlite"),
+               "--policy-option", f"checkpoint={tmp_path / 'missing.pt'}"])
+    assert rc == 2 and "checkpoint_invalid" in capsys.readouterr().err
+    assert not (tmp_path / "j.sqlite").exists()  # nothing started
+
+
+def test_one_shard_of_a_dataset_says_how_it_becomes_one(tmp_path, capsys):
+    from anyuser.cli import main
+    from anyuser.dataset import load
+    from anyuser.errors import ValidationError
+
+    out = tmp_path / "ds"
+    assert main(["dataset", "generate", "--out", str(out), "--n", "4", "--seed", "5", "--shard", "0/2"]) == 0
+    assert "same folder" in capsys.readouterr().out
+    with pytest.raises(ValidationError) as e:
+        load(out)
+    assert e.value.code == "dataset_incomplete" and "1 of the 2 shards" in e.value.message
+    assert main(["dataset", "generate", "--out", str(out), "--n", "4", "--seed", "5", "--shard", "1/2"]) == 0
+    assert len(load(out).samples) == 4
