@@ -180,7 +180,7 @@ def _watch(c: Any, robot: str, job_id: str, *, quiet: bool, timeout_s: float) ->
         console.print(f"job {job_id}: {rec['state']}" + (f" ({rec['reason']})" if rec.get("reason") else ""))
         for s in res.get("segments", []):
             console.print(f"  {s['index']:>2} {s['macro']:<12} {s['status']:<16} "
-                          f"{'adherent' if s['adherent'] else 'off-band'} {s.get('detail', '')[:60]}")
+                          f"{'adherent' if s['adherent'] else 'off-band'} {s.get('detail', '')}")  # wrapped
     return rec
 
 
