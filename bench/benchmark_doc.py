@@ -138,6 +138,7 @@ def detours(rows: list[tuple[str, dict]]) -> list[str]:
 def main(root: Path) -> str:
     runs = {p.name: load(root, p.name) for p in sorted(root.iterdir()) if (p / "summary.json").is_file()}
     pick = lambda *names: [(n, runs[n]) for n in names if runs.get(n)]  # noqa: E731
+    meta = _meta(root)
     ab = PAPER["ablation"]
     abl = [(f"{LABEL}: {k.replace('_', ' ')}", ab[k]) for k in ("full", "no_perception", "no_language",
                                                                   "no_image", "no_sketch")]
@@ -150,7 +151,8 @@ def main(root: Path) -> str:
     main_runs = ("rules-k-paper", "rules-k-closed", "learned-k-paper", "learned-k-closed",
                  "rules-sapien-closed", "learned-sapien-closed")
     md = ["# Benchmark", "",
-          "HouseholdSketch-Sim test tasks (500, seed 2212: no scene or phrasing of it was used for training",
+          f"HouseholdSketch-Sim test tasks ({meta.get('n', '?')}, seed {meta.get('seed', '?')}: no scene or "
+          "phrasing of it was used for training",
           "or in an earlier round; the sweeps on tables in household rooms are left out, as no lane parks a",
           "robot at that table) run end to end and scored against the intended path or region as the paper",
           "defines its rates ([metrics.md](metrics.md)). Regenerate everything with `scripts/benchmark.sh`",
@@ -191,6 +193,15 @@ def main(root: Path) -> str:
           *overall(pick("rules-k-closed-uoms", "learned-k-closed-uoms"), paper=lp_rows, uoms=True), "",
           "## Failure modes", "", *failures(pick(*main_runs)), ""]
     return "\n".join(md)
+
+
+def _meta(root: Path) -> dict:
+    """The test set's meta (its seed and size), when the runs' folder has it."""
+    f = root / "hs-test" / "meta.json"
+    if not f.is_file():
+        return {}
+    m = json.loads(f.read_text())
+    return {"seed": m.get("seed"), "n": m.get("n")}
 
 
 if __name__ == "__main__":
