@@ -67,7 +67,10 @@ class SketchMsg(msgspec.Struct, forbid_unknown_fields=True):
 
 
 Name = Annotated[str, Meta(min_length=1, max_length=MAX_NAME_CHARS)]
-JobId = Annotated[str, Meta(pattern=r"^[A-Za-z0-9._-]{1,128}$")]
+# what becomes part of a key expression (a robot id, a camera name): no "*", "/", "$" nor a newline
+# ("$" alone would let "id\n" through: Python's "$" matches before a final newline)
+KeyName = Annotated[str, Meta(min_length=1, max_length=MAX_NAME_CHARS, pattern=r"^[A-Za-z0-9._-]+\Z")]
+JobId = Annotated[str, Meta(pattern=r"^[A-Za-z0-9._-]{1,128}\Z")]
 OptionValue = Annotated[str, Meta(max_length=MAX_OPTION_CHARS)] | int | float | bool
 
 
@@ -81,7 +84,7 @@ class ImageMsg(msgspec.Struct, forbid_unknown_fields=True):
 class SnapshotMsg(msgspec.Struct, forbid_unknown_fields=True):
     """A photo the robot served earlier (``camera/<name>``), by camera name and snapshot id."""
 
-    camera: Name
+    camera: KeyName
     id: Annotated[str, Meta(min_length=1, max_length=128)] | None = None
 
 
@@ -143,7 +146,7 @@ class JobMsg(msgspec.Struct, forbid_unknown_fields=True):
     schema: Literal["anyuser.job/1"]
     sketch: SketchMsg
     job_id: JobId | None = None
-    robot: Name | None = None
+    robot: KeyName | None = None
     image: ImageMsg | None = None
     snapshot: SnapshotMsg | None = None
     camera: CameraMsg | None = None

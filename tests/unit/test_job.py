@@ -216,3 +216,14 @@ def test_a_job_may_tighten_the_safety_settings_never_loosen_them(top_camera):
         run_job(job, robot, operator=False)
     assert robot.pose().to_list() == [1.0, 1.0, 0.0]
     assert run_job(job, robot).params.perception is False
+
+
+@pytest.mark.parametrize(("field", "value"), [("job_id", "abc\n"), ("job_id", "a*"), ("robot", "*"),
+                                              ("robot", "aidal\n"), ("robot", "a/b")])
+def test_ids_that_would_reach_into_key_expressions_are_refused(field, value):
+    # "$" lets a final newline through; "*" or "/" in a robot id would reach other robots' keys
+    job = {"schema": "anyuser.job/1", "sketch": {"schema": "anyuser.sketch/1", "width": 640, "height": 480,
+                                                 "strokes": [[[10, 10], [200, 10]]]}, field: value}
+    with pytest.raises(JobError) as e:
+        parse_job(json.dumps(job))
+    assert e.value.field == field
