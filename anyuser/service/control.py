@@ -65,6 +65,8 @@ class Controls:
             with self._flag_lock:
                 seen = self._estops
             self.w.journal.set_state("estop", None)  # first on disk: a crash now must not resume
+            self.w.latch.write(None)  # (a failure: refused, still stopped, the journal says resumed
+            # but the latch holds the e-stop across a restart)
             with self._flag_lock:
                 if self._estops != seen:  # an e-stop came in meanwhile: it stands
                     return ControlReplyMsg("resume", False, True, None, "an e-stop arrived meanwhile")
@@ -78,15 +80,25 @@ class Controls:
                 self._estops += 1
                 rec = w.set_estop(True)
             detail = "halting; motion refused until an operator resumes"
+            failed: list[str] = []
             with self._journal_lock:
                 with self._flag_lock:
                     standing = w.estopped  # a resume taken meanwhile cleared it: nothing to keep
-                try:
-                    if standing:
-                        w.journal.set_state("estop", rec)
-                except Exception as exc:  # still stopped; it would not hold across a restart
-                    log.error("e-stop not journaled: %s", exc)
-                    detail += f" (not journaled: {exc}; it will not hold across a restart)"
+                if standing:
+                    # the latch first: it is written in place, on a full disk too
+                    for what, write in (("e-stop record", lambda: w.latch.write(rec)),
+                                        ("journal", lambda: w.journal.set_state("estop", rec))):
+                        try:
+                            write()
+                        except Exception as exc:  # still stopped, whatever the disk does
+                            log.error("e-stop not written to the %s: %s", what, exc)
+                            failed.append(f"{what}: {exc}")
+            if len(failed) == 2:  # on no disk: the robot is stopped now, but not across a restart
+                return ControlReplyMsg("estop", False, True, w.current_job,
+                                       f"{detail}; but it could not be recorded ({'; '.join(failed)}): "
+                                       "it would not hold across a restart")
+            if failed:
+                detail += f" (recorded in one place only: {failed[0]})"
             return ControlReplyMsg("estop", True, True, w.current_job, detail)
         if msg.command == "resume":
             return ErrorMsg("operator_only", "resume is an operator command: send it on the operator "

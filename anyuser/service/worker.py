@@ -26,6 +26,7 @@ from anyuser.service.calls import RobotCalls
 from anyuser.service.control import Controls
 from anyuser.service.events import EventLog
 from anyuser.service.journal import Journal, now_ms
+from anyuser.service.latch import EstopLatch
 from anyuser.service.photos import MAX_PHOTOS, PhotoStore, Snapshot
 from anyuser.service.submissions import MAX_SUBMITS_IN_FLIGHT, Submissions
 from anyuser.wire.messages import (
@@ -124,7 +125,9 @@ class Worker:
         self.session: Any = None
         self._decls: list[Any] = []
         self._thread = threading.Thread(target=self._robot_loop, name=f"robot-{self.id}", daemon=True)
-        held = self.journal.get_state("estop")
+        path = str(config.journal_path)
+        self.latch = EstopLatch(None if path == ":memory:" else path + ".estop")
+        held = self.journal.get_state("estop") or self.latch.read()
         if held is not None:  # an e-stop holds across restarts until an operator resumes
             self._estop.set()
             self.estop_log.append(held)
