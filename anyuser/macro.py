@@ -326,6 +326,10 @@ def drive_to(ctx: MacroContext, xy: Sequence[float], *, heading_rad: float | Non
             # could be half a turn; step back or on along the heading (not for a goal beside the
             # robot: the next coverage lane is reached by turning to it)
             if abs(along) > tol_m:
+                if check_obstacles and p.perception and along > 0 and \
+                        way_blocked(ctx, np.array([pose.xy, xy[:2]], float), along):
+                    robot.halt()
+                    return MacroOutcome("blocked", "obstacle on the way")
                 r = robot.move_step(along)
                 if (bad := _motion_failed(r)) is not None:
                     return bad

@@ -301,3 +301,16 @@ def test_a_goal_close_beside_the_robot_is_still_reached_by_turning_to_it():
     out = drive_to(MacroContext(robot, ExecutionParams(), Decision("cover", 1.0)), (1.0, 1.04))
     assert out.status == "completed"
     assert math.dist(robot.inner.pose().xy, (1.0, 1.04)) <= 1e-3
+
+
+def test_the_short_step_to_a_goal_just_ahead_still_looks_for_obstacles():
+    # the step along the heading to a goal a few cm ahead is a motion like any other: an unseen box
+    # within d_safety stops it (the robot once crept into unseen obstacles this way)
+    from anyuser.macro import MacroContext, RecordingRobot, drive_to
+    from anyuser.policy.base import Decision
+
+    box = Box("unseen", (1.43, 1.0), (0.3, 0.3), known=False)  # 3 cm before the robot's front
+    robot = RecordingRobot(KinematicRobot((1.0, 1.0, 0.0), [box]))
+    out = drive_to(MacroContext(robot, ExecutionParams(), Decision("approach", 1.0)), (1.04, 1.0))
+    assert out.status == "blocked"
+    assert robot.inner.pose().x_m == pytest.approx(1.0)
