@@ -74,3 +74,32 @@ def test_parse_job_refuses_an_oversized_payload_before_decoding_it():
     with pytest.raises(JobError) as e:
         parse_job(b"[" * 100)
     assert e.value.code == "invalid_json"
+
+
+def test_the_executor_halts_the_robot_when_a_macro_raises_the_cancel_itself(top_camera):
+    # fault: the executor no longer halts on cancel. On the kinematic robot the recording proxy's
+    # own check makes it redundant; on the AIDAL a carried drive or arm move raises the cancel
+    # itself, and the executor's halt is what ends it. This robot raises it from inside a motion.
+    from anyuser.errors import JobCancelled
+    from anyuser.pipeline import run_job
+    from anyuser.testing.kinematic import KinematicRobot
+    from anyuser.wire import Job
+    from tests.unit.test_executor import sketch_of
+
+    class Carried(KinematicRobot):
+        steps = halts = 0
+
+        def move_step(self, d_m):
+            self.steps += 1
+            if self.steps == 5:  # the robot's own motion sees the cancel and stops mid-way
+                raise JobCancelled("halted while carrying the tool")
+            return super().move_step(d_m)
+
+        def halt(self):
+            self.halts += 1
+            super().halt()
+
+    robot = Carried((1.0, 1.0, 0.0))
+    run = run_job(Job(sketch_of(top_camera, [(1.0, 1.0), (2.5, 1.0)]), camera=top_camera), robot)
+    assert run.result.status == "cancelled"
+    assert robot.halts >= 1
