@@ -130,7 +130,8 @@ def test_under_obstacle_maneuver_reaches_under_the_table_without_touching_it(aid
     # back where it started, mops down again
     assert math.dist(aidal.pose().xy, before.xy) <= 0.01
     assert all(h[2] == pytest.approx(MOP_Z_M, abs=0.005) for h in aidal.mop_heads_world().values())
-    assert table.clearance_m > lg.clearance_m - 0.03
+    # both ways, within the depth rig's tolerance (a clearance fixed at 0.30 m passed the one-sided check)
+    assert lg.clearance_m == pytest.approx(table.clearance_m, abs=0.03)
 
 
 def test_a_contact_stops_the_base(aidal):
