@@ -130,11 +130,23 @@ def test_the_no_go_pen_draws_a_keepout_the_plan_respects(stack, tmp_path):
         draw([(0.30, -0.20), (0.60, -0.20), (0.60, 0.10), (0.30, 0.10), (0.30, -0.195)])  # the area
         expect(page.locator("#legend li[data-macro=cover_area]")).to_have_count(1, timeout=10_000)
         page.screenshot(path=str(tmp_path / "nogo.png"))
+        page.click("#submit")  # and the arm wipes the area around it, never in it
+        expect(page.locator("body")).to_have_attribute("data-state", "completed", timeout=120_000)
+        job_id = page.locator("#status").inner_text().split()[1].rstrip(":")
         browser.close()
     last = plans[-1]
     assert last["req"]["sketch"]["kinds"] == ["keepout", "path"]
     assert len(last["res"]["keepouts"]) == 1
     assert [s["macro"] for s in last["res"]["segments"]] == ["cover_area"]
+    with Client(wp.endpoint) as c:
+        (rec,) = c.jobs("iiwa", job_id)
+    import shapely
+
+    keepout = shapely.box(0.40, -0.12, 0.50, 0.0).buffer(-0.01)  # as drawn, less the hand's jitter
+    path = shapely.LineString([p[:2] for p in rec["result"]["trajectory"]])
+    assert path.length > 0.3 and not path.intersects(keepout)
+    (seg,) = rec["result"]["segments"]
+    assert seg["covered_fraction"] >= 0.8
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (scripts/setup.sh)")
