@@ -4,13 +4,14 @@
 # make lint      — ruff, the import-layer contracts (import-linter), mypy on the core.
 # make model     — reproduce the shipped AnyUser network (dataset, φ_V, φ_S, full; ~30 min on 2 idle cores).
 # make benchmark — the paper's experiments on a fresh test set (scripts/benchmark.sh; docs/benchmark.md).
+# make mutants   — hand-written faults in the core (scripts/mutants.py): the suite must fail on each.
 # make dist      — wheels and sdists of the core and every plugin into dist/, metadata checked.
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.anyuser-setup
 SETUP_INPUTS := pyproject.toml scripts/setup.sh $(wildcard plugins/*/*/pyproject.toml)
 
-.PHONY: setup demo test test-fast lint dist bench clean model benchmark
+.PHONY: setup demo test test-fast lint dist bench clean model benchmark mutants
 
 $(STAMP): $(SETUP_INPUTS)
 	VENV=$(VENV) bash scripts/setup.sh
@@ -31,6 +32,9 @@ test: lint
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests/unit -q
+
+mutants: $(STAMP)
+	$(BIN)/python scripts/mutants.py
 
 model: $(STAMP)
 	VENV=$(VENV) bash scripts/make_model.sh

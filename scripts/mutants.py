@@ -1,0 +1,137 @@
+"""Hand-written mutants of the core, each a small plausible fault: the suite must fail on every one.
+
+Each mutant is applied to a copy of ``anyuser/`` (the working tree is never touched), and the tests
+that should catch it run against that copy (``PYTHONPATH``). Prints killed / survived per module and
+exits 1 when one survives: a fault the project would not notice. ``make mutants`` runs it.
+
+    python scripts/mutants.py            # all of them
+    python scripts/mutants.py -k journal # those whose name has "journal"
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    path: str  # under the repository root
+    old: str
+    new: str
+    tests: tuple[str, ...]  # the tests that must fail on it
+
+
+MUTANTS = (
+    Mutant("ftcr and ftspar swapped", "anyuser/benchmark/metrics.py",
+           '_TASK_RATE = {"ftcr": "ftc", "ftspar": "ftspa",',
+           '_TASK_RATE = {"ftcr": "ftspa", "ftspar": "ftc",',
+           ("tests/unit/test_fault_catchers.py", "tests/unit/test_bench_metrics.py")),
+    Mutant("a turn's angle back in success", "anyuser/benchmark/metrics.py",
+           "    s.success = not s.reason\n    # a turn's angle",
+           "    s.success = not s.reason and not (s.heading_error_deg or 0) > th.heading_tol_deg\n"
+           "    # a turn's angle",
+           ("tests/unit/test_bench_metrics.py",)),
+    Mutant("journal commits not synced", "anyuser/service/journal.py",
+           'db.execute("PRAGMA synchronous=FULL")', 'db.execute("PRAGMA synchronous=OFF")',
+           ("tests/unit/test_fault_catchers.py",)),
+    Mutant("origin host not checked", "anyuser/service/tablet/guard.py",
+           'or (o.hostname or "").lower() not in self.allowed', "or False",
+           ("tests/unit/test_fault_catchers.py",)),
+    Mutant("token compared by prefix", "anyuser/service/tablet/guard.py",
+           "if not hmac.compare_digest(given.encode(), self.token.encode()):",
+           "if not given.startswith(self.token):", ("tests/unit/test_fault_catchers.py",)),
+    Mutant("parse_job's size limit gone", "anyuser/wire/validate.py",
+           "    if len(data) > MAX_JOB_BYTES:\n        raise JobError(f\"the job is",
+           "    if False:\n        raise JobError(f\"the job is", ("tests/unit/test_fault_catchers.py",)),
+    Mutant("no halt on cancel", "anyuser/executor.py",
+           '            status = "cancelled"\n            self.robot.halt()',
+           '            status = "cancelled"', ("tests/unit/test_fault_catchers.py",)),
+    Mutant("the short step blind", "anyuser/macro.py",
+           "if check_obstacles and p.perception and along > 0 and \\",
+           "if False and check_obstacles and p.perception and along > 0 and \\",
+           ("tests/unit/test_executor.py",)),
+    Mutant("the half turn to a goal just behind", "anyuser/macro.py",
+           "if dist <= NEAR_M and abs(side) <= max(2 * tol_m, 0.2 * abs(along)):",
+           "if False:", ("tests/unit/test_executor.py",)),
+    Mutant("a job may turn perception off", "anyuser/params.py",
+           'if job_params.get("perception") is False and safe.perception:',
+           "if False:", ("tests/unit/test_job.py",)),
+    Mutant("a job may lower d_safety", "anyuser/params.py",
+           "if isinstance(v, (int, float)) and v < floor:", "if False:", ("tests/unit/test_job.py",)),
+    Mutant("a torn e-stop record read as none", "anyuser/service/latch.py",
+           "            return dict(_UNKNOWN)", "            return None",
+           ("tests/unit/test_estop_latch.py",)),
+    Mutant("the e-stop latch not read at start", "anyuser/service/worker.py",
+           'held = self.journal.get_state("estop") or self.latch.read()',
+           'held = self.journal.get_state("estop")', ("tests/unit/test_estop_latch.py",)),
+    Mutant("a job id may end in a newline", "anyuser/wire/messages.py",
+           'JobId = Annotated[str, Meta(pattern=r"^[A-Za-z0-9._-]{1,128}\\Z")]',
+           'JobId = Annotated[str, Meta(pattern=r"^[A-Za-z0-9._-]{1,128}$")]', ("tests/unit/test_job.py",)),
+    Mutant("a half keeps out the whole image", "anyuser/policy/learned.py",
+           "        out = area.intersection(halves[opposite[kept]])",
+           "        out = shapely.box(0, 0, w, h)", ("tests/unit/test_constraint_grounding.py",)),
+)
+
+
+def run(m: Mutant | None, python: str, tests: tuple[str, ...] = ()) -> tuple[bool, float, str]:
+    """(killed, seconds, the tests' output tail): the mutant applied to a copy of the core, its
+    tests run against it (``m`` None: the copy as it is, with ``tests``: the baseline)."""
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="anyuser-mutant-") as tmp:
+        work = Path(tmp)
+        shutil.copytree(ROOT / "anyuser", work / "anyuser", ignore=shutil.ignore_patterns("__pycache__"))
+        for name in ("tests", "pyproject.toml"):
+            src = ROOT / name
+            (shutil.copytree if src.is_dir() else shutil.copy)(src, work / name)
+        if m is not None:
+            target = work / m.path
+            text = target.read_text()
+            if text.count(m.old) != 1:
+                raise SystemExit(f"mutant {m.name!r}: its text is not in {m.path} once (the code moved)")
+            target.write_text(text.replace(m.old, m.new))
+            tests = m.tests
+        p = subprocess.run([python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+                           cwd=work, env={"PYTHONPATH": str(work), "PATH": str(Path(python).parent),
+                                          "HOME": str(Path.home())},
+                           capture_output=True, text=True, timeout=900)
+    return p.returncode != 0, time.perf_counter() - t0, (p.stdout + p.stderr)[-1500:]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-k", default="", help="only mutants whose name has this")
+    args = ap.parse_args()
+    chosen = [m for m in MUTANTS if args.k in m.name]
+    # the same tests on the copy unmutated must pass: else a "kill" says nothing
+    failed, dt, out = run(None, sys.executable, tuple(sorted({t for m in chosen for t in m.tests})))
+    if failed:
+        print(f"the tests fail on the unmutated copy ({dt:.1f} s):\n{out}")
+        return 2
+    print(f"baseline: the tests pass on the unmutated copy ({dt:.1f} s)")
+    survived: list[Mutant] = []
+    by_module: dict[str, list[int]] = {}
+    for m in chosen:
+        killed, dt, _ = run(m, sys.executable)
+        by_module.setdefault(m.path, [0, 0])[0 if killed else 1] += 1
+        print(f"{'killed  ' if killed else 'SURVIVED'} {m.name} ({m.path}; {dt:.1f} s)", flush=True)
+        if not killed:
+            survived.append(m)
+    print("\nmodule: killed / survived")
+    for path, (k, s) in sorted(by_module.items()):
+        print(f"  {path}: {k} / {s}")
+    print(f"{len(chosen) - len(survived)} of {len(chosen)} mutants killed")
+    return 1 if survived else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
