@@ -11,6 +11,7 @@ import pytest
 
 from anyuser.service.client import Client, RemoteError
 from anyuser.testing.workers import start_worker
+from anyuser.wire import parse_camera
 
 pytestmark = pytest.mark.e2e
 pytest.importorskip("torch")
@@ -52,5 +53,6 @@ def test_serve_with_a_checkpoint_and_submit_a_learned_job(worker, checkpoint, tm
         job = json.loads((EX / "sketch.json").read_text())
         with pytest.raises(RemoteError) as e:  # a job may not point the worker at another file
             c.submit("kin", sketch=job, image_png=(EX / "photo.png").read_bytes(), policy="learned",
+                     camera=parse_camera((EX / "camera.json").read_bytes()),
                      policy_options={"checkpoint": "/etc/passwd"})
         assert e.value.code == "policy_option_not_allowed" and e.value.field == "policy_options.checkpoint"
