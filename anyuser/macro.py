@@ -36,6 +36,8 @@ OutcomeStatus = Literal["completed", "blocked", "refused", "not_traversable", "c
                         "failed"]
 
 NEAR_M = 0.05  # drive_to: a goal this close on the robot's line is reached along it, never turned to
+# …but backwards no further than a base overshoots (nothing senses behind it: farther back, it turns)
+BACK_M = 0.02
 
 
 @dataclass
@@ -321,7 +323,7 @@ def drive_to(ctx: MacroContext, xy: Sequence[float], *, heading_rad: float | Non
             break
         along = dx * math.cos(pose.yaw_rad) + dy * math.sin(pose.yaw_rad)
         side = -dx * math.sin(pose.yaw_rad) + dy * math.cos(pose.yaw_rad)
-        if dist <= NEAR_M and abs(side) <= max(2 * tol_m, 0.2 * abs(along)):
+        if dist <= NEAR_M and abs(side) <= max(2 * tol_m, 0.2 * abs(along)) and along >= -BACK_M:
             # a few millimetres past it on its line (a real base overshoots): a turn to face it
             # could be half a turn; step back or on along the heading (not for a goal beside the
             # robot: the next coverage lane is reached by turning to it)

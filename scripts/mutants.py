@@ -61,7 +61,7 @@ MUTANTS = (
            "if False and check_obstacles and p.perception and along > 0 and \\",
            ("tests/unit/test_executor.py",)),
     Mutant("the half turn to a goal just behind", "anyuser/macro.py",
-           "if dist <= NEAR_M and abs(side) <= max(2 * tol_m, 0.2 * abs(along)):",
+           "if dist <= NEAR_M and abs(side) <= max(2 * tol_m, 0.2 * abs(along)) and along >= -BACK_M:",
            "if False:", ("tests/unit/test_executor.py",)),
     Mutant("a job may turn perception off", "anyuser/params.py",
            'if job_params.get("perception") is False and safe.perception:',

@@ -314,3 +314,16 @@ def test_the_short_step_to_a_goal_just_ahead_still_looks_for_obstacles():
     out = drive_to(MacroContext(robot, ExecutionParams(), Decision("approach", 1.0)), (1.04, 1.0))
     assert out.status == "blocked"
     assert robot.inner.pose().x_m == pytest.approx(1.0)
+
+
+def test_a_goal_farther_behind_than_an_overshoot_is_turned_to_and_looked_at():
+    # nothing senses behind a base: 4.7 cm back toward an unseen box is turned to (and the box seen),
+    # never stepped into blind (the robot's own guard refused that step: a run into the box)
+    from anyuser.macro import MacroContext, RecordingRobot, drive_to
+    from anyuser.policy.base import Decision
+
+    box = Box("unseen", (0.585, 1.0), (0.27, 0.3), known=False)  # 3 cm behind the robot's back
+    robot = RecordingRobot(KinematicRobot((1.0, 1.0, 0.0), [box]))
+    out = drive_to(MacroContext(robot, ExecutionParams(), Decision("approach", 1.0)), (0.953, 1.0))
+    assert out.status == "blocked"
+    assert not [e for e in robot.events if e["type"] == "safety" and e.get("refused")]
