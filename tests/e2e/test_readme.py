@@ -235,6 +235,8 @@ def test_the_dataset_and_benchmark_commands_run_at_a_small_size(shell):
             continue  # every run behind docs/benchmark.md: hours
         if cmd.startswith("anyuser benchmark run"):
             cmd += " --n 1"  # one task each: that it runs, not its figures
+            if "--robot" not in cmd and "--policy rules --out runs/bench/rules " not in cmd + " ":
+                cmd += " --robot kinematic"  # the SAPIEN lane once (the first run), the rest fast
         small.append(cmd)
     for cmd in small:
         if "--shard 0/2" in cmd:  # the other shard, as the README says, then the merge

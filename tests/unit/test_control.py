@@ -5,6 +5,7 @@ from __future__ import annotations
 import sqlite3
 
 from anyuser.service.control import Controls
+from anyuser.service.latch import EstopLatch
 from anyuser.wire.messages import ControlMsg, ControlReplyMsg, ErrorMsg
 
 
@@ -27,6 +28,7 @@ class Worker:
 
     def __init__(self, journal):
         self.journal, self.queue, self.estopped, self.events = journal, ["j0", "j1", "j2"], False, []
+        self.latch = EstopLatch(None)  # (an in-memory journal keeps no latch file)
 
     def cancel(self, job_id):
         if job_id in self.queue:
@@ -69,11 +71,11 @@ def test_estop_is_journaled_and_resume_is_the_operators():
     assert isinstance(refused, ErrorMsg) and refused.code == "operator_only" and w.estopped
     assert c.operator(msg("estop")).code == "invalid_control"
     assert c.operator(msg("resume")).estopped is False and w.journal.state["estop"] is None
-    # an e-stop the disk cannot keep still stops the robot, and says it will not hold
+    # an e-stop the journal cannot keep still stops the robot; the latch keeps it (it says where)
     w = Worker(Journal())
     w.journal.set_state = lambda k, v: (_ for _ in ()).throw(sqlite3.OperationalError("disk full"))
     reply = Controls(w).control(msg("estop"))
-    assert reply.estopped is True and w.estopped and "not journaled" in reply.detail
+    assert reply.ok and reply.estopped is True and w.estopped and "one place only" in reply.detail
 
 
 def test_an_estop_that_comes_in_while_a_resume_is_journaled_stands():
