@@ -18,13 +18,13 @@ from typing import Any, Protocol
 
 import msgspec
 
-from anyuser.errors import AnyuserError
+from anyuser.errors import AnyuserError, ValidationError
 from anyuser.pipeline import job_defaults, result_message, run_job
 from anyuser.plugins import Catalog
 from anyuser.robot import HasCamera
 from anyuser.service.journal import Journal
 from anyuser.specs import RobotSpec
-from anyuser.wire import parse_job
+from anyuser.wire import Job, parse_job
 
 log = logging.getLogger(__name__)
 _PASS = ("segment_started", "segment_finished", "progress", "obstacle", "safety", "under_obstacle",
@@ -77,7 +77,7 @@ class JobHost(Protocol):
         model, plane mask), or None if it no longer keeps it."""
         ...
 
-    def register_photo(self, image: bytes, photo_id: str | None) -> Any:
+    def register_photo(self, image: bytes, photo_id: str | None, camera: str | None = None) -> Any:
         """The user's photo registered to a served photo (an :class:`anyuser.registration.Registration`).
 
         Raises:
@@ -101,13 +101,18 @@ def execute(host: JobHost, job_id: str) -> None:
         photo = host.snapshot(photo_id) if photo_id and not job.registers else None
         if job.registers:  # the user's own photo, grounded through the robot's
             assert job.image_png is not None
-            camera = host.register_photo(job.image_png, photo_id).grounding
+            named = job.snapshot[0] if job.snapshot else None
+            camera = host.register_photo(job.image_png, photo_id, named).grounding
         else:
-            if photo_id and photo is None:
-                # accepted before a restart: the photo is gone, the robot's camera is still there
-                log.warning("job %s: photo %s no longer kept; grounding with the camera as it is now",
-                            job_id, photo_id)
-            camera = None if job.grounding is not None else (photo[1] if photo else _snapshot_camera(host))
+            if photo_id and photo is None and job.grounding is None:
+                # the photo is gone (a restart, or newer photos took its place): another camera's, or
+                # this one's moved since, would ground the sketch somewhere else. Never fall back.
+                raise ValidationError(
+                    f"the robot photo {photo_id} this sketch was drawn on is no longer kept (the robot "
+                    "restarted, or took newer photos): take a new photo and draw on it again",
+                    code="photo_expired", field="snapshot.id")
+            camera = None if job.grounding is not None else \
+                (photo[1] if photo else _snapshot_camera(host, job))
         # the robot's defaults, then those of the plane the sketch is on (a table's)
         defaults = job_defaults(host.robot, job.grounding or camera, host.spec.execution_defaults)
         h_clear = job.execution_params(defaults).h_clearance_m
@@ -181,9 +186,18 @@ def _record(record_dir: str, job_id: str, job: Any, run: Any, camera: Any, png: 
         log.exception("recording of %s failed", job_id)
 
 
-def _snapshot_camera(host: JobHost) -> Any:
+def _snapshot_camera(host: JobHost, job: Job) -> Any:
+    """The robot's camera as it is now, for a snapshot job that names no photo: only its default
+    camera (the one ``camera_model`` is); another one's sketch needs the photo it was drawn on."""
     if not isinstance(host.robot, HasCamera):
         raise AnyuserError(f"robot {host.id!r} has no camera to ground the sketch with: send the photo's "
                            "camera model (camera) or four or more of its points with their plane "
                            "coordinates (plane_points)", code="no_camera", field="snapshot")
+    name = job.snapshot[0] if job.snapshot is not None else None
+    default = host.spec.cameras[0] if host.spec.cameras else None
+    if name is not None and default is not None and name != default:
+        raise ValidationError(f"a sketch on the {name!r} camera's view needs the id of the photo it was "
+                              f"drawn on (snapshot.id): without one only {default!r} is grounded as it "
+                              "is now",
+                              code="snapshot_id_required", field="snapshot.id")
     return host.robot.camera_model()

@@ -121,19 +121,22 @@ class PhotoStore:
         return PhotoMsg(photo_id, msgspec.convert(d, CameraMsg),
                         ImageMsg(base64.b64encode(snap.png).decode(), "image/png"), now_ms())
 
-    def register_for_job(self, robot: Any, image: bytes, photo_id: str | None) -> Any:
+    def register_for_job(self, robot: Any, image: bytes, photo_id: str | None,
+                         camera: str | None = None) -> Any:
         """On the robot thread (a job): the user's photo registered to the snapshot it names.
 
-        A snapshot no longer kept (the worker restarted since) is replaced by a fresh photo
-        from the same camera, logged: the job is grounded on the robot's view as it is now.
+        A snapshot no longer kept (the worker restarted since) is replaced by a fresh photo from
+        the same camera (``camera``, the job's), logged: the user's photo is registered to the
+        robot's view as it is now (by what both show, so a view that moved does not match).
         """
         snap = self.get(photo_id) if photo_id else None
         if snap is None:
             if not isinstance(robot, HasCamera):
                 raise ValidationError(f"robot {self.robot_id!r} has no camera to register the photo to",
                                       code="no_camera", field="snapshot")
-            log.warning("photo %s no longer kept: registering to a fresh photo", photo_id)
-            photo_id, snap = self.take(robot)
+            log.warning("photo %s no longer kept: registering to a fresh photo from %s", photo_id,
+                        camera or "its camera")
+            photo_id, snap = self.take(robot, camera, may_move=True)
         assert photo_id is not None
         return self.register(image, photo_id, snap)
 

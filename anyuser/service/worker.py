@@ -333,9 +333,9 @@ class Worker:
         """A photo this worker served (PNG, camera model, plane mask), if it still keeps it."""
         return self.photos.get(photo_id)
 
-    def register_photo(self, image: bytes, photo_id: str | None) -> Any:
+    def register_photo(self, image: bytes, photo_id: str | None, camera: str | None = None) -> Any:
         """On the robot thread (a job): the user's photo registered to the snapshot it names."""
-        return self.photos.register_for_job(self.robot, image, photo_id)
+        return self.photos.register_for_job(self.robot, image, photo_id, camera)
 
     def _on_register(self, query: Any) -> None:
         self.photos.answer_register(query, self.calls.pending)
