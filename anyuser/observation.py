@@ -51,8 +51,6 @@ def ahead_of(robot: RecordingRobot, d: float) -> np.ndarray:
     return np.array([p.x_m + d * math.cos(p.yaw_rad), p.y_m + d * math.sin(p.yaw_rad)])
 
 
-
-
 class WorkedUnder:
     """Where the tool last worked under an obstacle the base cannot pass. A ``check_under`` from
     that very pose (the next drawn piece under the same table) measures again and does not send

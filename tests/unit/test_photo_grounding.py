@@ -59,3 +59,30 @@ def test_a_job_whose_photo_is_gone_fails_saying_so_and_nothing_moves():
     ((_, data),) = [e for e in host.events if e[0] == "failed"]
     assert data["code"] == "photo_expired" and data["field"] == "snapshot.id"
     assert host.robot.pose().to_list() == [1.0, 1.0, 0.0]
+
+
+def test_a_snapshot_without_an_id_is_grounded_only_for_the_default_camera():
+    # the robot's camera "as it is now" is its default one: a sketch on another camera's view
+    # (the AIDAL's head, tilted at a table) without its photo id is refused, not run on the room's
+    from types import SimpleNamespace
+
+    class WithCameras(KinematicRobot):
+        def camera_model(self):
+            raise AssertionError("not to be grounded")
+
+        def photo_png(self):
+            return b""
+
+    journal = Journal(":memory:", "k")
+    job = {"schema": "anyuser.job/1", "job_id": "head",
+           "sketch": {"schema": "anyuser.sketch/1", "width": 640, "height": 480,
+                      "strokes": [[[100, 400], [500, 400]]]},
+           "snapshot": {"camera": "head"}}
+    journal.accept("head", json.dumps(job).encode(), 0)
+    host = _Host(journal)
+    host.robot = WithCameras((1.0, 1.0, 0.0))
+    host.spec = SimpleNamespace(name="kinematic", cameras=("room", "head"), execution_defaults={})
+    execute(host, "head")
+    ((_, data),) = [e for e in host.events if e[0] == "failed"]
+    assert data["code"] == "snapshot_id_required" and data["field"] == "snapshot.id"
+    assert host.robot.pose().to_list() == [1.0, 1.0, 0.0]
