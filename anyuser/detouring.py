@@ -17,14 +17,16 @@ from anyuser.detour import Detour, FreeSpace, rejoin_candidates, way_length
 from anyuser.macro import MacroContext, MacroOutcome, RecordingRobot, drive_to, require_ground, rotate_to
 from anyuser.params import ExecutionParams
 from anyuser.policy.base import Decision
-from anyuser.polyline import point_at
+from anyuser.polyline import arclength, point_at
 from anyuser.robot import HasFreeSpace, HasToolStow, Pose2D, Robot
 from anyuser.sketch import Segment
+from anyuser.tracking import tool_xy
 
 log = logging.getLogger(__name__)
 
 MAX_TRIES = 8  # rejoin candidates planned to before the way counts as none
 REPLANS = 6  # a way blocked on the drive is marked and planned again, this many times in all
+STARTS = 6  # places along a stroke's start a base with its tool ahead tries (approach)
 
 
 class Detours:
@@ -143,16 +145,41 @@ class Detours:
         stowed, when the straight way is blocked and detours are on."""
         ground = require_ground(seg)
         heading = math.radians(seg.heading_in_deg)
+        starts = self._starts(ground, heading)
         # straight there as it stands (a robot that started stowed stays so on the way); stowed
         # only around what blocks that
         try:
-            out = drive_to(self._ctx(Decision("approach", 1.0)), ground[0], heading_rad=heading)
+            ctx = self._ctx(Decision("approach", 1.0))
+            for start, head in starts:
+                out = drive_to(ctx, start, heading_rad=head)
+                if out.status != "refused":  # refused (a wall, furniture): the next place may fit
+                    break
             if out.status != "completed":
                 log.info("approach to segment %d: %s %s", seg.index, out.status, out.detail)
                 if self.params.detours:
-                    self._around_to(seg, np.asarray(ground[0], float), heading, out)
+                    self._around_to(seg, *starts[0], out)
         finally:
             self.stow(False)  # (a robot that started stowed lowers it here too)
+
+    def _starts(self, ground: np.ndarray, heading: float) -> list[tuple[np.ndarray, float]]:
+        """Where the base may stand to start a stroke (pose point, heading). A tool at the pose
+        point: the stroke's start. A tool ahead of the base: behind the start by the tool's
+        distance, then, where that does not fit (a stroke that leaves a wall: the base would be in
+        it), with the tool further on along the stroke, up to 1.5 tool distances (the piece before
+        it is not mopped: the base's body cannot be nearer the wall)."""
+        ahead = self.robot.ahead_m
+        if ahead <= 0:
+            return [(np.asarray(ground[0], float), heading)]
+        cum = arclength(ground)
+        out = []
+        for k in range(STARTS + 1):
+            at = min(float(cum[-1]), 1.5 * ahead * k / STARTS)
+            p, q = point_at(ground, at, cum), point_at(ground, min(float(cum[-1]), at + 0.05), cum)
+            h = heading if k == 0 or not np.any(q - p) else math.atan2(q[1] - p[1], q[0] - p[0])
+            out.append((tool_xy(p, h, -ahead), h))
+            if at >= float(cum[-1]):
+                break
+        return out
 
     def _around_to(self, seg: Segment, start: np.ndarray, heading: float, out: MacroOutcome) -> None:
         """The way to a stroke's start around what blocked the straight one: planned to the

@@ -38,6 +38,7 @@ from anyuser.plugins import Catalog
 from anyuser.policy.base import Decision, DecisionContext, TaskPolicy
 from anyuser.robot import Robot
 from anyuser.sketch import Segment, Segmentation, wrap_deg
+from anyuser.tracking import base_path, set_back
 
 __all__ = ["ClearanceMemory", "ExecutionResult", "Executor", "SegmentOutcome", "remainder"]
 
@@ -106,8 +107,7 @@ class Executor:
         if not p.perception:
             return DecisionContext(False, False, None, p.h_clearance_m)
         if seg is not None and seg.is_path and seg.ground is not None and self.robot.senses_corridor:
-            pose = self.robot.pose()
-            rest = np.vstack([np.array(pose.xy), require_ground(remainder(seg, pose))])
+            rest = self._base_way(remainder(seg, self.robot.tool_pose()))
             d = self.robot.clear_along_m(rest)
             obstacle = d is not None and d <= p.look_ahead_m
             if d is not None and obstacle:
@@ -118,6 +118,18 @@ class Executor:
             obstacle = self.robot.obstacle_ahead(p.look_ahead_m)
         clearance = self.memory.lookup(ahead_of(self.robot, p.look_ahead_m)) if obstacle else None
         return DecisionContext(True, obstacle, clearance, p.h_clearance_m)
+
+    def _base_way(self, rest: Segment) -> np.ndarray:
+        """The way the pose point drives for the tool to go along ``rest`` (from the robot): the
+        same, from where it stands, for a tool at the pose point; else the base's path behind a
+        tool ahead of it (:func:`anyuser.tracking.base_path`)."""
+        pose = self.robot.pose()
+        ground = require_ground(rest)
+        ahead = self.robot.ahead_m
+        if ahead <= 0:
+            return np.vstack([np.array(pose.xy), ground])
+        tool = np.array(self.robot.tool_pose().xy)
+        return base_path(pose.xy, np.vstack([tool, ground]), ahead, self.params.d_step_m)
 
     def _faces(self, seg: Segment) -> bool:
         if seg.is_area or seg.ground is None or len(seg.ground) < 2:
@@ -210,10 +222,14 @@ class Executor:
         way) to the first reachable point of its stroke beyond; returns the segment to run next."""
         seg = segs[i]
         stroke = [j for j in range(i, len(segs)) if segs[j].stroke == seg.stroke and segs[j].is_path]
-        pose = self.robot.pose()
-        here = remainder(seg, pose)
-        pieces = [(i, np.vstack([np.array(pose.xy), require_ground(here)]))] + \
-                 [(j, np.asarray(segs[j].ground, float)) for j in stroke[1:]]
+        here = remainder(seg, self.robot.tool_pose())
+        # where the base stands on each piece (a tool ahead of it: set back, its tool on it; then,
+        # where that does not fit, on the stroke itself, its tool further on)
+        ahead = self.robot.ahead_m
+        pieces = [(i, self._base_way(here))] + \
+                 [(j, set_back(segs[j].ground, ahead)) for j in stroke[1:]]
+        if ahead > 0:
+            pieces += [(j, np.asarray(segs[j].ground, float)) for j in stroke[1:]]
         if rec is not None and rec.status in ("blocked", "not_traversable"):
             self.ways.mark_ahead(pieces[0][1])
         if rec is not None and rec.status == "completed" and \
@@ -254,7 +270,7 @@ class Executor:
                 continue
             outcomes.append(self._not_driven(segs[j], "detour", "detoured",
                                              f"passed by detour {det.index} ({why})", detour=det.index))
-        rejoin[joined] = remainder(segs[joined], self.robot.pose())
+        rejoin[joined] = remainder(segs[joined], self.robot.tool_pose())
         if joined == i and rec is not None:  # the same segment goes on: one record for it
             outcomes.remove(rec)
             merge[i] = rec
@@ -264,7 +280,7 @@ class Executor:
                     detour: int | None = None) -> SegmentOutcome:
         """The record of a segment the robot does not drive (macro ``none``, no motion): neither
         a success nor adherent (docs/metrics.md)."""
-        pose = self.robot.pose().to_list()
+        pose = self.robot.tool_pose().to_list()
         n = len(self.robot.trajectory)
         rec = SegmentOutcome(
             index=seg.index, macro="none", confidence=1.0, rule=rule, status=status, detail=detail,
@@ -280,7 +296,7 @@ class Executor:
         to its start counts too)."""
         ground = require_ground(seg)
         if first:
-            ground = np.vstack([np.array(self.robot.pose().xy), ground])
+            ground = np.vstack([np.array(self.robot.tool_pose().xy), ground])
         line = shapely.LineString(ground)
         if not line.intersects(no_go):
             return None
@@ -305,7 +321,7 @@ class Executor:
         seg = rest or seg
         start_i = len(self.robot.trajectory) - 1
         ev0 = len(self.robot.events)
-        start_pose = self.robot.pose().to_list()
+        start_pose = self.robot.tool_pose().to_list()
         if merge is not None:
             start_i, start_pose = merge.trajectory_range[0], merge.start_pose
         decision = decision or self._decide(seg, override)
@@ -315,7 +331,7 @@ class Executor:
         if outcome.status == "blocked" and override is None and self.params.perception:
             # One re-decision with the obstacle now in view (check_under, or a turn).
             redecided = True
-            seg = remainder(seg, self.robot.pose())
+            seg = remainder(seg, self.robot.tool_pose())
             decision = self._decide(seg, None, blocked=True)
             self._emit({"type": "segment_started", "index": seg.index, "redecided": True,
                         **decision.to_dict()})
@@ -328,7 +344,7 @@ class Executor:
         rec = SegmentOutcome(
             index=original.index, macro=decision.macro, confidence=decision.confidence,
             rule=decision.rule, status=outcome.status, detail=detail,
-            start_pose=start_pose, end_pose=self.robot.pose().to_list(),
+            start_pose=start_pose, end_pose=self.robot.tool_pose().to_list(),
             obstacle_events=[*(merge.obstacle_events if merge else []),
                              *(e for e in events if e["type"] == "obstacle")],
             safety_events=[*(merge.safety_events if merge else []),

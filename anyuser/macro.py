@@ -22,6 +22,7 @@ from anyuser.policy.base import Decision
 from anyuser.polyline import arclength, point_at, project, split_at
 from anyuser.robot import (
     HasCorridorSensing,
+    HasToolAhead,
     HasToolFootprint,
     HasWorkspace,
     ManeuverResult,
@@ -31,6 +32,7 @@ from anyuser.robot import (
 )
 from anyuser.sketch import Segment
 from anyuser.specs import ActionSet
+from anyuser.tracking import aim, base_path, tool_xy
 
 OutcomeStatus = Literal["completed", "blocked", "refused", "not_traversable", "cancelled",
                         "failed"]
@@ -86,9 +88,11 @@ class RecordingRobot:
         self.workspace = robot.workspace() if isinstance(robot, HasWorkspace) else None
         # the robot senses the corridor a path sweeps (else a ray along its heading)
         self.senses_corridor = isinstance(robot, HasCorridorSensing)
+        self._ahead = robot if isinstance(robot, HasToolAhead) else None
         self.should_stop = should_stop
         self.on_event = on_event
-        self.trajectory: list[tuple[float, ...]] = [tuple(robot.pose().to_list())]
+        # the tool's poses (a robot whose tool works ahead of its base: where the tool was)
+        self.trajectory: list[tuple[float, ...]] = [tuple(self.tool_pose().to_list())]
         self.events: list[dict[str, Any]] = []
 
     def _event(self, kind: str, **data: Any) -> None:
@@ -104,7 +108,7 @@ class RecordingRobot:
             raise JobCancelled("job stopped by cancel or e-stop")
 
     def _motion(self, kind: str, result: MotionResult) -> MotionResult:
-        self.trajectory.append(tuple(self.inner.pose().to_list()))
+        self.trajectory.append(tuple(self.tool_pose().to_list()))
         if result.refused or result.clamped:
             self._event("safety", primitive=kind, refused=result.refused, clamped=result.clamped,
                         requested=result.requested, done=result.done, reason=result.reason)
@@ -112,6 +116,20 @@ class RecordingRobot:
 
     def pose(self) -> Pose2D:
         return self.inner.pose()
+
+    @property
+    def ahead_m(self) -> float:
+        """How far ahead of the pose point the tool works now (:class:`HasToolAhead`; else 0)."""
+        return float(self._ahead.tool_ahead_m) if self._ahead is not None else 0.0
+
+    def tool_pose(self) -> Pose2D:
+        """Where the tool is, with the base's heading: the point that follows the drawing."""
+        p = self.inner.pose()
+        ahead = self.ahead_m
+        if ahead <= 0.0:
+            return p
+        x, y = tool_xy(p.xy, p.yaw_rad, ahead)
+        return Pose2D(float(x), float(y), p.yaw_rad)
 
     def move_step(self, d_m: float) -> MotionResult:
         self._check()
@@ -139,7 +157,7 @@ class RecordingRobot:
     def under_obstacle_maneuver(self) -> ManeuverResult:
         self._check()
         r = self.inner.under_obstacle_maneuver()
-        self.trajectory.append(tuple(self.inner.pose().to_list()))
+        self.trajectory.append(tuple(self.tool_pose().to_list()))
         self._event("under_obstacle", ok=r.ok, reach_m=r.reach_m, reason=r.reason)
         return r
 
@@ -259,6 +277,8 @@ def follow_segment(ctx: MacroContext, segment: Segment, *, check_obstacles: bool
     if length <= 1e-9:
         return MacroOutcome()
     closed = p.mode == "closed_loop"
+    if closed and robot.ahead_m > 0:
+        return track_path(ctx, poly, check_obstacles=check_obstacles)
     cum = arclength(poly)
     travelled = 0.0
     max_steps = int(2 * length / p.d_step_m) + 20
@@ -301,6 +321,85 @@ def follow_segment(ctx: MacroContext, segment: Segment, *, check_obstacles: bool
         if r.done <= 1e-9:
             return MacroOutcome("refused", r.reason or "robot did not move")
     return MacroOutcome()
+
+
+def track_path(ctx: MacroContext, poly: np.ndarray, *, check_obstacles: bool = True,
+               back_ok: bool = False) -> MacroOutcome:
+    """Take a tool that works ahead of the base (:class:`anyuser.robot.HasToolAhead`) along
+    ``poly`` to its end in steps of ``d_step_m``: each step the base turns in place to face the
+    tool's next point on the path and drives until the tool is on it (:mod:`anyuser.tracking`).
+
+    The way is checked along the path the base will sweep (its footprint behind the tool's).
+    Where the path doubles back inside the tool's reach the base backs up only with ``back_ok``
+    (a coverage lane the base has just driven beside); a route turns it to face the point instead.
+    """
+    p, robot = ctx.params, ctx.robot
+    poly = np.asarray(poly, float)
+    cum = arclength(poly)
+    length = float(cum[-1]) if len(cum) else 0.0
+    if length <= 1e-9:
+        return MacroOutcome()
+    for _ in range(int(3 * length / p.d_step_m) + 20):
+        pose = robot.pose()
+        ahead = robot.ahead_m
+        tool = tool_xy(pose.xy, pose.yaw_rad, ahead)
+        progress = project(poly, tool, cum)
+        remaining = length - progress
+        if remaining <= p.d_step_m / 2:
+            break
+        target = point_at(poly, progress + min(p.d_step_m, remaining), cum)
+        turn, step = aim(pose.xy, pose.yaw_rad, target, ahead)
+        if step < -BACK_M and not back_ok:
+            step = 0.0  # face it: the tool swings toward it, the next step goes on from there
+        if abs(turn) > 1e-4 and (bad := _motion_failed(robot.rotate(turn))) is not None:
+            return bad
+        if check_obstacles and p.perception and step > 0:
+            here = robot.pose()
+            rest = np.vstack([tool_xy(here.xy, here.yaw_rad, ahead), split_at(poly, progress, cum)])
+            if way_blocked(ctx, base_path(here.xy, rest, ahead, p.d_step_m), step):
+                robot.halt()
+                return MacroOutcome("blocked", f"obstacle within {p.d_safety_m} m ahead")
+        if abs(step) > 1e-6:
+            r = robot.move_step(step)
+            if (bad := _motion_failed(r)) is not None:
+                return bad
+            if abs(r.done) <= 1e-9:
+                return MacroOutcome("refused", r.reason or "robot did not move")
+    return MacroOutcome()
+
+
+def turn(ctx: MacroContext, dtheta_rad: float) -> MacroOutcome | None:
+    """A macro's discrete turn before it follows its segment; a failure outcome or None.
+
+    In place, as Algorithm 1 turns. In closed loop a robot whose tool works ahead of its base
+    turns the *tool* along the segment instead (:func:`track_path` swings the base in behind it):
+    a turn in place would swing the tool off the drawing by the tool's distance, so nothing
+    moves here."""
+    if ctx.robot.ahead_m > 0 and ctx.params.mode == "closed_loop":
+        return None
+    if abs(dtheta_rad) < 1e-9:
+        return None
+    return _motion_failed(ctx.robot.rotate(dtheta_rad))
+
+
+def tool_to(ctx: MacroContext, xy: Sequence[float], *, heading_rad: float | None = None,
+            along: bool = False) -> MacroOutcome:
+    """Put the tool on ``xy`` (a coverage waypoint). A robot whose tool is at its pose point
+    drives there (:func:`drive_to`, then faces ``heading_rad``). With the tool ahead: ``along``
+    takes the tool along the straight line from where it is (:func:`track_path`, backing up
+    where the line doubles back); else the base drives to where the tool is on ``xy`` facing
+    ``heading_rad`` (the bearing from the tool to ``xy`` when None)."""
+    robot = ctx.robot
+    ahead = robot.ahead_m
+    if ahead <= 0:
+        return drive_to(ctx, xy, heading_rad=heading_rad)
+    tool = robot.tool_pose()
+    if along:
+        return track_path(ctx, np.array([tool.xy, xy[:2]], float), back_ok=True)
+    if heading_rad is None:
+        heading_rad = math.atan2(xy[1] - tool.y_m, xy[0] - tool.x_m)
+    base = tool_xy(xy, heading_rad, -ahead)
+    return drive_to(ctx, base, heading_rad=heading_rad)
 
 
 def rotate_to(ctx: MacroContext, heading_rad: float) -> MacroOutcome | None:

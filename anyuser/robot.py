@@ -229,6 +229,20 @@ class HasCorridorSensing(Protocol):
 
 
 @runtime_checkable
+class HasToolAhead(Protocol):
+    """The tool works ahead of the pose point along the heading (a mop held in front of a
+    differential drive's axle): the executor takes the *tool* along the drawn path and over the
+    drawn area (the base aims at the tool's next point on it, so the tool lands there), and the
+    trajectory a job reports is the tool's. The pose point stays the base's: what the robot
+    senses, plans detours in and drives to is the base's."""
+
+    @property
+    def tool_ahead_m(self) -> float:
+        """How far ahead of the pose point the tool's centre is now (0: at it)."""
+        ...
+
+
+@runtime_checkable
 class HasToolStow(Protocol):
     """The robot can stow its tool to travel (a mop lifted and the arms drawn in over the base),
     so it fits where the working tool does not. The executor stows it for detours and for the

@@ -10,9 +10,10 @@ import shapely
 from anyuser.macro import (
     MacroContext,
     MacroOutcome,
-    drive_to,
     follow_segment,
     require_ground,
+    tool_to,
+    turn,
 )
 from anyuser.sketch import Segment
 from anyuser_macros_standard.coverage import covered_fraction, plan_coverage
@@ -35,9 +36,8 @@ class Turn:
         self.angle_deg = angle_deg
 
     def run(self, ctx: MacroContext, segment: Segment) -> MacroOutcome:
-        r = ctx.robot.rotate(math.radians(self.angle_deg))
-        if r.refused:
-            return MacroOutcome("refused", r.reason)
+        if (bad := turn(ctx, math.radians(self.angle_deg))) is not None:
+            return bad
         return follow_segment(ctx, segment)
 
 
@@ -50,10 +50,8 @@ class RegressedTurn:
     def run(self, ctx: MacroContext, segment: Segment) -> MacroOutcome:
         yaw = ctx.decision.yaw_deg
         yaw = float(segment.dpsi_deg if yaw is None else yaw)
-        if abs(yaw) > 1e-6:
-            r = ctx.robot.rotate(math.radians(yaw))
-            if r.refused:
-                return MacroOutcome("refused", r.reason)
+        if (bad := turn(ctx, math.radians(yaw))) is not None:
+            return bad
         return follow_segment(ctx, segment)
 
 
@@ -76,10 +74,9 @@ class CheckUnder:
                                 clearance_m=None, traversable=None)
         if clearance >= h:
             _, deg = ctx.actions.nearest(segment.dpsi_deg)
-            if deg != 0.0:
-                r = ctx.robot.rotate(math.radians(deg))
-                if r.refused:
-                    return MacroOutcome("refused", r.reason, clearance, True)
+            if (bad := turn(ctx, math.radians(deg))) is not None:
+                bad.clearance_m, bad.traversable = clearance, True
+                return bad
             out = follow_segment(ctx, segment, check_obstacles=False)
             out.clearance_m, out.traversable = clearance, True
             return out
@@ -100,7 +97,7 @@ class CoverArea:
         ground = require_ground(segment)
         p = ctx.params
         area = shapely.Polygon(ground).buffer(0)
-        start = ctx.robot.pose().xy
+        start = ctx.robot.tool_pose().xy  # where the tool is (HasToolAhead: ahead of the base)
         if segment.sweep_deg is not None:  # a sweep: lanes along the arrow, the first from its tail
             start = tuple((np.asarray(ground[0]) + np.asarray(ground[3])) / 2)
         if ctx.robot.workspace is not None:  # what the tool can reach: the pad's centre stays inside
@@ -112,7 +109,8 @@ class CoverArea:
         wp = plan.waypoints
         for i in range(len(wp)):
             # Leg i drives to waypoint i (leg 0 is the approach to the first lane).
-            out = drive_to(ctx, wp[i], heading_rad=_leg_heading(wp, i))
+            # (a tool ahead of the base is taken along each leg after the first: tool_to)
+            out = tool_to(ctx, wp[i], heading_rad=_leg_heading(wp, i), along=i > 0)
             if out.status in ("blocked", "refused"):
                 # An obstacle or a workspace limit costs that leg, not the whole area.
                 skipped[out.status] = skipped.get(out.status, 0) + 1

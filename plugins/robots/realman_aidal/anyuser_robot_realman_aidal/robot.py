@@ -347,10 +347,17 @@ class AidalRobot:
                 return MotionResult(0.0, d, refused=True, reason=f"cannot stow the pads to turn: {why}")
         ticks = max(1, math.ceil(abs(d) / (self.limits.w_max_rps * self.control_dt_s) - 1e-9))
         if (why := self._drive(0.0, d / (ticks * self.control_dt_s), ticks)) is not None:
-            return MotionResult(self._yaw - yaw0, d, refused=True, reason=why)
+            return MotionResult(math.remainder(self._yaw - yaw0, math.tau), d, refused=True, reason=why)
         if stow and (why := self.travel.stow(False)) is not None:
             return MotionResult(d, d, refused=True, reason=f"turned with the pads up; {why}")
         return MotionResult(d, d)
+
+    @property
+    def tool_ahead_m(self) -> float:
+        """On the floor the mop's centre is this far ahead of the base's (the executor takes the
+        mop, not the base, along the drawing: :class:`anyuser.robot.HasToolAhead`); parked at a
+        table the pose is the pad's own (0)."""
+        return MOP_X_M if self.planes.work is None else 0.0
 
     # -- detours (anyuser.robot.HasFreeSpace, HasCorridorSensing, HasToolStow) --------------
     @property

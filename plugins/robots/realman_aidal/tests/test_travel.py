@@ -92,7 +92,9 @@ def test_a_detour_around_furniture_drives_the_far_side_of_the_stroke(aidal):
                 hit = [n for n, fp in aidal.blocking if line.intersects(fp)]
                 ang = math.atan2(*(b - a)[::-1])
                 ahead = (b - a) / length * 0.35
-                clear = [aidal._refusal(aidal.footprint(*(p + k * ahead), ang, stowed=False)) is None
+                # the mop on each end: the base a mop's distance behind it
+                back = (b - a) / length * aidal.tool_ahead_m
+                clear = [aidal._refusal(aidal.footprint(*(p - back + k * ahead), ang, stowed=False)) is None
                          for p in (a, b) for k in (0, 1)]
                 if hit and all(clear):
                     return hit[0], dict(aidal.blocking)[hit[0]], a, b
@@ -103,7 +105,9 @@ def test_a_detour_around_furniture_drives_the_far_side_of_the_stroke(aidal):
     px = cam.plane_to_pixel(pts)
     if not ((px >= 0) & (px <= [cam.width, cam.height])).all():
         pytest.skip("the stroke is outside the room camera's picture")
-    aidal.reset((a[0], a[1], math.atan2(*(b - a)[::-1])))
+    u = (b - a) / np.hypot(*(b - a))
+    base = a - aidal.tool_ahead_m * u  # the mop on the stroke's start
+    aidal.reset((base[0], base[1], math.atan2(*(b - a)[::-1])))
     aidal.contacts.clear()
     sk = Sketch(cam.width, cam.height, (px,))
     run = run_job(Job(sk, camera=cam, params={"mode": "closed_loop"}), aidal)

@@ -1,0 +1,102 @@
+"""A tool that works ahead of a differential drive's axle (the AIDAL's mop, 0.6 m ahead) is taken
+along the drawing, not the base (anyuser.tracking, HasToolAhead)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from anyuser.pipeline import run_job
+from anyuser.robot import HasToolAhead
+from anyuser.testing.kinematic import KinematicRobot
+from anyuser.tracking import aim, base_path, tool_xy
+from anyuser.wire import Job
+from tests.unit.test_executor import PATH, sketch_of
+
+AHEAD_M = 0.6
+
+
+class MopAhead(KinematicRobot):
+    """The kinematic base with its tool ``AHEAD_M`` in front of the axle (the AIDAL's geometry)."""
+
+    tool_ahead_m = AHEAD_M
+
+
+coord = st.floats(-3, 3, allow_nan=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(x=coord, y=coord, yaw=st.floats(-math.pi, math.pi), tx=coord, ty=coord)
+def test_aim_puts_the_tool_exactly_on_the_target(x, y, yaw, tx, ty):
+    if math.hypot(tx - x, ty - y) < 1e-3:
+        return
+    turn, step = aim((x, y), yaw, (tx, ty), AHEAD_M)
+    yaw2 = yaw + turn
+    base = np.array([x, y]) + step * np.array([math.cos(yaw2), math.sin(yaw2)])
+    assert np.allclose(tool_xy(base, yaw2, AHEAD_M), (tx, ty), atol=1e-9)
+    assert -math.pi <= turn <= math.pi
+
+
+def test_base_path_is_the_tool_path_set_back_on_a_straight_line_and_cuts_a_corner():
+    tool = np.array([[1.0, 0.0], [3.0, 0.0]])
+    bp = base_path((0.4, 0.0), tool, AHEAD_M, 0.05)
+    assert np.allclose(bp[:, 1], 0.0) and math.isclose(bp[-1, 0], 3.0 - AHEAD_M)
+    corner = np.array([[1.0, 0.0], [2.0, 0.0], [2.0, 1.5]])
+    bp = base_path((0.4, 0.0), corner, AHEAD_M, 0.05)
+    # the base swings in behind the tool: never further than the tool's distance from its path,
+    # inside the corner (x < 2), its heading along the new leg by the end
+    assert (bp[:, 0] <= 2.0 + 1e-9).all()
+    assert shapely.LineString(corner).distance(shapely.Point(bp[-1])) < AHEAD_M
+    d = bp[-1] - bp[-2]
+    assert abs(math.degrees(math.atan2(d[1], d[0])) - 90.0) < 25.0
+
+
+def test_mop_ahead_follows_a_route_with_turns_with_its_tool(top_camera):
+    # the kinematic lane's route with three right-angle corners: the *tool* keeps to it within a
+    # few centimetres (a base that turned in place at each corner would swing it 0.6 m off)
+    sk = sketch_of(top_camera, PATH, jitter=0.5)
+    robot = MopAhead((PATH[0][0] - AHEAD_M, PATH[0][1], 0.0))
+    assert isinstance(robot, HasToolAhead)
+    run = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}), robot)
+    assert run.result.status == "completed", [(o.macro, o.status, o.detail) for o in run.result.segments]
+    tool = run.result.trajectory[:, :2]
+    assert np.hypot(*(tool[-1] - PATH[-1])) <= 0.05
+    line = shapely.LineString(PATH)
+    assert max(line.distance(shapely.Point(p)) for p in tool) < 0.06
+    # what is reported is the tool's path: the base stood 0.6 m behind its last point
+    base = robot.pose()
+    assert np.allclose(tool_xy(base.xy, base.yaw_rad, AHEAD_M), tool[-1], atol=1e-4)
+    assert max(o.max_deviation_m for o in run.result.segments) < 0.06
+
+
+def test_a_stroke_that_leaves_a_wall_starts_with_the_tool_as_near_it_as_the_base_fits(top_camera):
+    # the route starts 0.3 m from the room's west wall heading east: the base cannot stand 0.6 m
+    # behind the start (in the wall), so it starts with the tool further on along the stroke
+    route = [(0.3, 1.0), (2.5, 1.0)]
+    sk = sketch_of(top_camera, route)
+    robot = MopAhead((1.6, 2.0, 0.0), bounds_m=(0.0, 0.0, 5.0, 5.0))
+    run = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}), robot)
+    assert run.result.status == "completed", [(o.macro, o.status, o.detail) for o in run.result.segments]
+    first = run.result.segments[0].start_pose
+    assert abs(first[1] - 1.0) < 0.03 and 0.3 < first[0] <= 0.3 + 1.5 * AHEAD_M
+    assert np.hypot(*(run.result.trajectory[-1, :2] - route[-1])) <= 0.05
+
+
+def test_paper_mode_and_a_tool_at_the_pose_point_are_unchanged(top_camera):
+    # Algorithm 1's open-loop turn stays a turn in place; a robot without HasToolAhead reports its
+    # own poses
+    sk = sketch_of(top_camera, PATH)
+    plain = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}),
+                    KinematicRobot((0.8, 1.0, 0.0)))
+    assert plain.result.status == "completed"
+    assert np.hypot(*(plain.result.trajectory[-1, :2] - PATH[-1])) <= 0.05
+    robot = MopAhead((PATH[0][0] - AHEAD_M, PATH[0][1], 0.0))
+    paper = run_job(Job(sk, camera=top_camera, params={"mode": "paper"}), robot)
+    turns = [e for e in paper.result.events if e["type"] == "safety"]
+    assert not turns
+    yaws = np.unique(np.round(paper.result.trajectory[:, 2], 3))
+    assert len(yaws) <= 5  # headings change only by the discrete turns
