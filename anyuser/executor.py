@@ -22,9 +22,8 @@ import shapely
 
 from anyuser.detour import Detour, rejoin_candidates
 from anyuser.detouring import Detours
-from anyuser.errors import ExecutionError
+from anyuser.errors import ExecutionError, JobCancelled
 from anyuser.macro import (
-    JobCancelled,
     Macro,
     MacroContext,
     MacroOutcome,

@@ -10,26 +10,19 @@ use them too.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from anyuser.errors import AnyuserError, JobCancelled
+from anyuser.errors import AnyuserError
+from anyuser.errors import JobCancelled as JobCancelled  # (re-exported: macros catch it from here)
 from anyuser.params import ExecutionParams
 from anyuser.policy.base import Decision
 from anyuser.polyline import arclength, point_at, project, split_at
-from anyuser.robot import (
-    HasCorridorSensing,
-    HasToolAhead,
-    HasToolFootprint,
-    HasWorkspace,
-    ManeuverResult,
-    MotionResult,
-    Pose2D,
-    Robot,
-)
+from anyuser.proxy import RecordingRobot
+from anyuser.robot import MotionResult, Pose2D
 from anyuser.sketch import Segment
 from anyuser.specs import ActionSet
 from anyuser.tracking import aim, base_path, tool_xy
@@ -68,101 +61,6 @@ class MacroOutcome:
     covered_fraction: float | None = None
     blocks_stroke: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
-
-
-class RecordingRobot:
-    """Wraps a robot: same primitives, plus a trajectory, an event log and cancellation.
-
-    Args:
-        robot: The platform robot.
-        should_stop: Called before every motion; True cancels the running macro.
-        on_event: Called with each recorded event dict.
-    """
-
-    def __init__(self, robot: Robot, should_stop: Callable[[], bool] = lambda: False,
-                 on_event: Callable[[dict[str, Any]], None] | None = None):
-        self.inner = robot
-        self.name = robot.name
-        self.tool_footprint = robot.tool_footprint if isinstance(robot, HasToolFootprint) else None
-        # where the tool point may go, once per job (None: the robot does not say)
-        self.workspace = robot.workspace() if isinstance(robot, HasWorkspace) else None
-        # the robot senses the corridor a path sweeps (else a ray along its heading)
-        self.senses_corridor = isinstance(robot, HasCorridorSensing)
-        self._ahead = robot if isinstance(robot, HasToolAhead) else None
-        self.should_stop = should_stop
-        self.on_event = on_event
-        # the tool's poses (a robot whose tool works ahead of its base: where the tool was)
-        self.trajectory: list[tuple[float, ...]] = [tuple(self.tool_pose().to_list())]
-        self.events: list[dict[str, Any]] = []
-
-    def _event(self, kind: str, **data: Any) -> None:
-        p = self.inner.pose()
-        ev = {"type": kind, "pose": p.to_list(), **data}
-        self.events.append(ev)
-        if self.on_event is not None:
-            self.on_event(ev)
-
-    def _check(self) -> None:
-        if self.should_stop():
-            self.inner.halt()
-            raise JobCancelled("job stopped by cancel or e-stop")
-
-    def _motion(self, kind: str, result: MotionResult) -> MotionResult:
-        self.trajectory.append(tuple(self.tool_pose().to_list()))
-        if result.refused or result.clamped:
-            self._event("safety", primitive=kind, refused=result.refused, clamped=result.clamped,
-                        requested=result.requested, done=result.done, reason=result.reason)
-        return result
-
-    def pose(self) -> Pose2D:
-        return self.inner.pose()
-
-    @property
-    def ahead_m(self) -> float:
-        """How far ahead of the pose point the tool works now (:class:`HasToolAhead`; else 0)."""
-        return float(self._ahead.tool_ahead_m) if self._ahead is not None else 0.0
-
-    def tool_pose(self) -> Pose2D:
-        """Where the tool is, with the base's heading: the point that follows the drawing."""
-        p = self.inner.pose()
-        ahead = self.ahead_m
-        if ahead <= 0.0:
-            return p
-        x, y = tool_xy(p.xy, p.yaw_rad, ahead)
-        return Pose2D(float(x), float(y), p.yaw_rad)
-
-    def move_step(self, d_m: float) -> MotionResult:
-        self._check()
-        return self._motion("move_step", self.inner.move_step(d_m))
-
-    def rotate(self, dtheta_rad: float) -> MotionResult:
-        self._check()
-        return self._motion("rotate", self.inner.rotate(dtheta_rad))
-
-    def obstacle_ahead(self, d_m: float) -> bool:
-        hit = bool(self.inner.obstacle_ahead(d_m))
-        if hit:
-            self._event("obstacle", within_m=d_m)
-        return hit
-
-    def clear_along_m(self, path_xy: Any) -> float | None:
-        """:meth:`anyuser.robot.HasCorridorSensing.clear_along_m` (the robot must have it)."""
-        return self.inner.clear_along_m(path_xy)  # type: ignore[attr-defined]
-
-    def clearance_under(self, region: Any = None) -> float | None:
-        c = self.inner.clearance_under(region)
-        self._event("clearance", clearance_m=c)
-        return c
-
-    def under_obstacle_maneuver(self) -> ManeuverResult:
-        self._check()
-        r = self.inner.under_obstacle_maneuver()
-        self.trajectory.append(tuple(self.tool_pose().to_list()))
-        self._event("under_obstacle", ok=r.ok, reach_m=r.reach_m, reason=r.reason)
-        return r
-
-    def halt(self) -> None:
-        self.inner.halt()
 
 
 @dataclass
