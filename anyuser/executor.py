@@ -226,7 +226,7 @@ class Executor:
         # where that does not fit, on the stroke itself, its tool further on)
         ahead = self.robot.ahead_m
         pieces = [(i, self._base_way(here))] + \
-                 [(j, set_back(segs[j].ground, ahead)) for j in stroke[1:]]
+                 [(j, set_back(require_ground(segs[j]), ahead)) for j in stroke[1:]]
         if ahead > 0:
             pieces += [(j, np.asarray(segs[j].ground, float)) for j in stroke[1:]]
         if rec is not None and rec.status in ("blocked", "not_traversable"):

@@ -280,7 +280,7 @@ def turn(ctx: MacroContext, dtheta_rad: float) -> MacroOutcome | None:
     return _motion_failed(ctx.robot.rotate(dtheta_rad))
 
 
-def tool_to(ctx: MacroContext, xy: Sequence[float], *, heading_rad: float | None = None,
+def tool_to(ctx: MacroContext, xy: Sequence[float] | np.ndarray, *, heading_rad: float | None = None,
             along: bool = False) -> MacroOutcome:
     """Put the tool on ``xy`` (a coverage waypoint). A robot whose tool is at its pose point
     drives there (:func:`drive_to`, then faces ``heading_rad``). With the tool ahead: ``along``
@@ -308,7 +308,7 @@ def rotate_to(ctx: MacroContext, heading_rad: float) -> MacroOutcome | None:
     return _motion_failed(ctx.robot.rotate(d))
 
 
-def drive_to(ctx: MacroContext, xy: Sequence[float], *, heading_rad: float | None = None,
+def drive_to(ctx: MacroContext, xy: Sequence[float] | np.ndarray, *, heading_rad: float | None = None,
              check_obstacles: bool = True, tol_m: float = 1e-3) -> MacroOutcome:
     """Turn toward a point, drive to it in straight steps, optionally face a heading."""
     robot, p = ctx.robot, ctx.params

@@ -21,13 +21,15 @@ import numpy as np
 
 from anyuser.polyline import arclength, point_at
 
+XY = Sequence[float] | np.ndarray  # a point on the work plane (metres)
 
-def tool_xy(pose_xy: Sequence[float], yaw_rad: float, ahead_m: float) -> np.ndarray:
+
+def tool_xy(pose_xy: XY, yaw_rad: float, ahead_m: float) -> np.ndarray:
     """Where the tool is: ``ahead_m`` along the heading from the pose point."""
     return np.array([pose_xy[0] + ahead_m * math.cos(yaw_rad), pose_xy[1] + ahead_m * math.sin(yaw_rad)])
 
 
-def aim(pose_xy: Sequence[float], yaw_rad: float, target_xy: Sequence[float], ahead_m: float,
+def aim(pose_xy: XY, yaw_rad: float, target_xy: XY, ahead_m: float,
         ) -> tuple[float, float]:
     """The turn in place (rad, CCW) and the step along the new heading (m, negative: back) that
     put a tool ``ahead_m`` ahead of the pose point on ``target_xy``."""
@@ -39,7 +41,7 @@ def aim(pose_xy: Sequence[float], yaw_rad: float, target_xy: Sequence[float], ah
     return math.atan2(math.sin(turn), math.cos(turn)), dist - ahead_m
 
 
-def base_path(pose_xy: Sequence[float], tool_path: np.ndarray, ahead_m: float, step_m: float) -> np.ndarray:
+def base_path(pose_xy: XY, tool_path: np.ndarray, ahead_m: float, step_m: float) -> np.ndarray:
     """The base's path while the tool goes along ``tool_path`` (N×2, from the tool), as
     :func:`aim` drives it step by step: each base point is ``ahead_m`` behind the tool's next
     target, on the line from the base before. What a corridor check sweeps the footprint along."""
