@@ -18,9 +18,8 @@ from anyuser.macro import MacroContext, MacroOutcome, RecordingRobot, drive_to, 
 from anyuser.params import ExecutionParams
 from anyuser.policy.base import Decision
 from anyuser.polyline import arclength, point_at
-from anyuser.robot import HasFreeSpace, HasToolStow, Pose2D, Robot
+from anyuser.robot import HasFreeSpace, HasToolAhead, HasToolStow, Pose2D, Robot
 from anyuser.sketch import Segment
-from anyuser.tracking import tool_xy
 
 log = logging.getLogger(__name__)
 
@@ -140,24 +139,25 @@ class Detours:
                 self.robot._event("stow", stowed=stowed, refused=True, reason=why)
                 log.info("tool %s refused: %s", "stow" if stowed else "lowering", why)
 
-    def approach(self, seg: Segment) -> None:
+    def approach(self, seg: Segment, stroke: np.ndarray | None = None) -> None:
         """To the stroke's start (driven, not scored); around what is in the way, with the tool
-        stowed, when the straight way is blocked and detours are on."""
+        stowed, when the straight way is blocked and detours are on. ``stroke``: the polyline of
+        the stroke from ``seg`` on (where a tool ahead of the base may start further on)."""
         ground = require_ground(seg)
         heading = math.radians(seg.heading_in_deg)
-        starts = self._starts(ground, heading)
+        starts = self._starts(ground if stroke is None else stroke, heading)
         # straight there as it stands (a robot that started stowed stays so on the way); stowed
         # only around what blocks that
         try:
             ctx = self._ctx(Decision("approach", 1.0))
             for start, head in starts:
                 out = drive_to(ctx, start, heading_rad=head)
-                if out.status != "refused":  # refused (a wall, furniture): the next place may fit
+                if out.status != "refused":  # refused (its turn there sweeps a wall): the next
                     break
             if out.status != "completed":
                 log.info("approach to segment %d: %s %s", seg.index, out.status, out.detail)
                 if self.params.detours:
-                    self._around_to(seg, *starts[0], out)
+                    self._around_to(seg, start, head, out)
         finally:
             self.stow(False)  # (a robot that started stowed lowers it here too)
 
@@ -166,20 +166,28 @@ class Detours:
         point: the stroke's start. A tool ahead of the base: behind the start by the tool's
         distance, then, where that does not fit (a stroke that leaves a wall: the base would be in
         it), with the tool further on along the stroke, up to 1.5 tool distances (the piece before
-        it is not mopped: the base's body cannot be nearer the wall)."""
+        it is not mopped: the base's body cannot be nearer the wall): those where the robot says it
+        fits (:meth:`anyuser.robot.HasToolAhead.fits_at`), in order."""
         ahead = self.robot.ahead_m
         if ahead <= 0:
             return [(np.asarray(ground[0], float), heading)]
         cum = arclength(ground)
+        u = np.array([math.cos(heading), math.sin(heading)])
         out = []
         for k in range(STARTS + 1):
             at = min(float(cum[-1]), 1.5 * ahead * k / STARTS)
-            p, q = point_at(ground, at, cum), point_at(ground, min(float(cum[-1]), at + 0.05), cum)
-            h = heading if k == 0 or not np.any(q - p) else math.atan2(q[1] - p[1], q[0] - p[0])
-            out.append((tool_xy(p, h, -ahead), h))
+            tool = point_at(ground, at, cum)
+            # the base a tool's distance back along the stroke (behind its start: on its line)
+            base = point_at(ground, at - ahead, cum) if at >= ahead else ground[0] - (ahead - at) * u
+            d = tool - base
+            out.append((base, math.atan2(d[1], d[0]) if np.any(d) else heading))
             if at >= float(cum[-1]):
                 break
-        return out
+        # where the robot says it fits, tool down (none: the start, met as it comes)
+        inner = self.inner
+        fits = [(b, h) for b, h in out
+                if isinstance(inner, HasToolAhead) and inner.fits_at(Pose2D(float(b[0]), float(b[1]), h))]
+        return fits or out[:1]
 
     def _around_to(self, seg: Segment, start: np.ndarray, heading: float, out: MacroOutcome) -> None:
         """The way to a stroke's start around what blocked the straight one: planned to the

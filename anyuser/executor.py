@@ -62,11 +62,14 @@ class Executor:
                  params: ExecutionParams | None = None, *, keepouts: Sequence[Any] = (),
                  should_stop: Callable[[], bool] = lambda: False,
                  on_event: Callable[[dict[str, Any]], None] | None = None):
-        self.robot = RecordingRobot(robot, should_stop, self._emit)
+        self.params = params or ExecutionParams()
+        # the closed loop takes a tool that works ahead of the base along the drawing; paper mode
+        # moves the base as Algorithm 1 does (turns in place)
+        self.robot = RecordingRobot(robot, should_stop, self._emit,
+                                    tool_ahead=self.params.mode == "closed_loop")
         self._inner = robot
         self.policy = policy
         self.catalog = catalog
-        self.params = params or ExecutionParams()
         self.keepouts = self._given_keepouts = tuple(keepouts)
         self._on_event = on_event
         self._macros: dict[str, Macro] = {}
@@ -193,7 +196,7 @@ class Executor:
                         i += 1
                     continue
                 if seg.is_path and first and rest is None:
-                    self.ways.approach(seg)
+                    self.ways.approach(seg, _stroke_ground(segs, i))
                 rec, blocks = self._run_segment(seg, overrides.get(seg.index), rest=rest,
                                                 merge=merge.pop(i, None))
                 outcomes.append(rec)
@@ -401,6 +404,12 @@ class Executor:
                 rec.success = False
                 rec.detail = (f"{rec.detail}; " if rec.detail else "") + \
                     f"ended {rec.end_error_m:.2f} m from the segment's end (band {band:.2f} m)"
+
+
+def _stroke_ground(segs: Sequence[Segment], i: int) -> np.ndarray:
+    """The work-plane polyline of the path segments of segment ``i``'s stroke, from it on."""
+    parts = [require_ground(s) for s in segs[i:] if s.stroke == segs[i].stroke and s.is_path]
+    return np.vstack([parts[0], *(p[1:] for p in parts[1:])])
 
 
 # a path segment that ended here did not get on along its stroke: a detour may

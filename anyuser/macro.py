@@ -269,7 +269,7 @@ def track_path(ctx: MacroContext, poly: np.ndarray, *, check_obstacles: bool = T
 def turn(ctx: MacroContext, dtheta_rad: float) -> MacroOutcome | None:
     """A macro's discrete turn before it follows its segment; a failure outcome or None.
 
-    In place, as Algorithm 1 turns. In closed loop a robot whose tool works ahead of its base
+    In place, as Algorithm 1 turns. A robot whose tool works ahead of its base (the closed loop)
     turns the *tool* along the segment instead (:func:`track_path` swings the base in behind it):
     a turn in place would swing the tool off the drawing by the tool's distance, so nothing
     moves here."""

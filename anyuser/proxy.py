@@ -27,10 +27,14 @@ class RecordingRobot:
         robot: The platform robot.
         should_stop: Called before every motion; True cancels the running macro.
         on_event: Called with each recorded event dict.
+        tool_ahead: Take a tool that works ahead of the base along the drawing
+            (:class:`anyuser.robot.HasToolAhead`; the executor's closed loop). Off, the base is
+            driven and its poses are the trajectory, as Algorithm 1 (paper mode) moves the paper's
+            robot, whose tool is at its centre.
     """
 
     def __init__(self, robot: Robot, should_stop: Callable[[], bool] = lambda: False,
-                 on_event: Callable[[dict[str, Any]], None] | None = None):
+                 on_event: Callable[[dict[str, Any]], None] | None = None, *, tool_ahead: bool = True):
         self.inner = robot
         self.name = robot.name
         self.tool_footprint = robot.tool_footprint if isinstance(robot, HasToolFootprint) else None
@@ -38,7 +42,8 @@ class RecordingRobot:
         self.workspace = robot.workspace() if isinstance(robot, HasWorkspace) else None
         # the robot senses the corridor a path sweeps (else a ray along its heading)
         self.senses_corridor = isinstance(robot, HasCorridorSensing)
-        self._ahead = robot if isinstance(robot, HasToolAhead) else None
+        # (off: the base is driven and reported, as Algorithm 1 moves the paper's robot)
+        self._ahead = robot if tool_ahead and isinstance(robot, HasToolAhead) else None
         self.should_stop = should_stop
         self.on_event = on_event
         # the tool's poses (a robot whose tool works ahead of its base: where the tool was)

@@ -241,6 +241,11 @@ class HasToolAhead(Protocol):
         """How far ahead of the pose point the tool's centre is now (0: at it)."""
         ...
 
+    def fits_at(self, pose: Pose2D) -> bool:
+        """Whether the robot fits at ``pose`` with its tool down, as far as it knows the room
+        (where a stroke may start: the approach tries places along it)."""
+        ...
+
 
 @runtime_checkable
 class HasToolStow(Protocol):

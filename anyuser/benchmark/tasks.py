@@ -348,5 +348,6 @@ def sapien_robot(task: BenchTask, world: Any = None) -> tuple[str, dict[str, Any
         }
     # where a robot in a home would stand: the nearest pose to the stroke's start where it fits
     # (docs/metrics.md, start pose); the approach from there is driven, not scored
+    # (its mop on the task's start: the path is the mop's)
     return FLOOR_ROBOT, {"category": task.category, "seed": task.scene_seed, "start": list(task.start),
-                         "start_free": True}
+                         "start_free": True, "start_at_mop": True}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.sim
@@ -34,10 +35,13 @@ def test_five_tasks_run_on_the_sapien_robots_and_are_scored(tmp_path):
         assert row["status"] in ("completed", "partial")
         for seg in row["segments"]:
             assert isinstance(seg["success"], bool) and isinstance(seg["adherent"], bool)
-        # the robot really moved where the task is: its first executed point is the start pose
+        # the robot really moved where the task is: its first executed point (its tool's) is the
+        # start pose; the AIDAL's mop leads its base by 0.6 m, and where the base does not fit
+        # behind the start it stands on it, the mop that much further on
         t = from_sample(s)
         x0, y0 = row["executed_xy"][0]
-        assert abs(x0 - t.start[0]) < 0.05 and abs(y0 - t.start[1]) < 0.05
+        near = 0.05 if s in tables else 0.65
+        assert np.hypot(x0 - t.start[0], y0 - t.start[1]) < near, (s.id, (x0, y0), t.start)
     # and the run command over the same split writes its summary
     res = run_benchmark(BenchConfig(str(data), str(tmp_path / "all"), n=2, robot="auto"))
     assert res["n_tasks"] == 2 and res["tasks_per_min"] > 0

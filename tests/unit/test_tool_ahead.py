@@ -25,6 +25,11 @@ class MopAhead(KinematicRobot):
 
     tool_ahead_m = AHEAD_M
 
+    def fits_at(self, pose):
+        x0, y0, x1, y1 = self.bounds_m
+        r = self.radius_m
+        return x0 + r <= pose.x_m <= x1 - r and y0 + r <= pose.y_m <= y1 - r
+
 
 coord = st.floats(-3, 3, allow_nan=False)
 
@@ -94,8 +99,12 @@ def test_paper_mode_and_a_tool_at_the_pose_point_are_unchanged(top_camera):
                     KinematicRobot((0.8, 1.0, 0.0)))
     assert plain.result.status == "completed"
     assert np.hypot(*(plain.result.trajectory[-1, :2] - PATH[-1])) <= 0.05
-    robot = MopAhead((PATH[0][0] - AHEAD_M, PATH[0][1], 0.0))
+    robot = MopAhead((PATH[0][0], PATH[0][1], 0.0))
     paper = run_job(Job(sk, camera=top_camera, params={"mode": "paper"}), robot)
+    # Algorithm 1 moves the base, as the paper's robot (its tool at its centre): the base's poses
+    assert np.allclose(paper.result.trajectory[0, :2], PATH[0])
+    assert np.hypot(*(paper.result.trajectory[-1, :2] - PATH[-1])) <= 0.05
+    assert np.allclose(paper.result.trajectory[-1, :2], robot.pose().xy, atol=1e-4)
     turns = [e for e in paper.result.events if e["type"] == "safety"]
     assert not turns
     yaws = np.unique(np.round(paper.result.trajectory[:, 2], 3))

@@ -45,6 +45,7 @@ def anyuser_register_robots(register: Any) -> None:
             "table_clutter": "seeded objects (cups, books, ...) to stand on each table of the scene",
             "start_free": "where the mop does not fit at start, start at the nearest pose where the "
                           "stowed robot does, pads up (true/false)",
+            "start_at_mop": "start is where the mop starts: the base a mop's distance behind it (true/false)",
         }))
     register(RobotSpec(
         name="realman_aidal_table",

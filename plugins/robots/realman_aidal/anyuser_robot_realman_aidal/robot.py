@@ -60,6 +60,9 @@ class AidalRobot:
         start_free: Where the mop's footprint does not fit at ``start``, start at the nearest pose
             where the stowed robot does (:mod:`.travel`), pads up, facing ``start``: where a
             robot in a home would stand (the benchmark's start).
+        start_at_mop: ``start`` is where the mop starts (the base a mop's distance behind it), as a
+            task's start pose is the first point of its path (the benchmark's); where the base does
+            not fit there, the base starts on ``start``.
 
     It works on two planes (:class:`anyuser.robot.HasWorkPlanes`, :mod:`.planes`): the floor,
     and a table in front of it, where it parks and wipes with the right arm while the left
@@ -71,7 +74,7 @@ class AidalRobot:
     def __init__(self, world: Any = None, scene: Any = None, *, category: str = "living_room",
                  seed: int = 0, start: tuple[float, float, float] | None = None,
                  limits: BaseLimits | None = None, control_dt_s: float = 1 / 60, time_scale: float = 0.0,
-                 table_clutter: int = 0, start_free: bool = False):
+                 table_clutter: int = 0, start_free: bool = False, start_at_mop: bool = False):
         from anyuser.sim.household import plan_household
         from anyuser.sim.world import SimWorld
         from anyuser_robot_realman_aidal.sensors import DepthRig
@@ -113,7 +116,12 @@ class AidalRobot:
 
         self.planes = AidalPlanes(self, dict(TABLE_PARAMS))
         self.travel = Travel(self)
-        self.reset(start or scene.robot_start)
+        x, y, yaw = start or scene.robot_start
+        if start_at_mop:  # (where the base does not fit behind it: on it, the mop further on)
+            bx, by = x - MOP_X_M * math.cos(yaw), y - MOP_X_M * math.sin(yaw)
+            if self._refusal(self.footprint(bx, by, yaw, stowed=False)) is None:
+                x, y = bx, by
+        self.reset((x, y, yaw))
         if start_free:
             self.travel.start_free()
 
@@ -332,9 +340,15 @@ class AidalRobot:
         self.travel.settle()
         d = float(dtheta_rad)
         yaw0 = self._yaw
-        # the pads swing on a 0.7 m radius: check the whole sweep, every 10°
+        # the pads swing on a 0.7 m radius: check the whole sweep, every 10°; stowed, everything
+        # stays in the disc free space is planned in (the conservative box's corners reach 2 cm
+        # further: a robot started where the disc fits could not turn there)
         n = max(1, math.ceil(abs(d) / math.radians(10)))
-        swept = shapely.union_all([self.footprint(self._x, self._y, yaw0 + d * k / n) for k in range(n + 1)])
+        if self.travel.stowed:
+            swept = self.travel.stowed_footprint(self._x, self._y)
+        else:
+            swept = shapely.union_all([self.footprint(self._x, self._y, yaw0 + d * k / n)
+                                       for k in range(n + 1)])
         stow = False
         if (why := self._refusal(swept)) is not None:
             # no room for the mop's sweep: pads up over the base, turn, pads down, where both fit
@@ -358,6 +372,11 @@ class AidalRobot:
         mop, not the base, along the drawing: :class:`anyuser.robot.HasToolAhead`); parked at a
         table the pose is the pad's own (0)."""
         return MOP_X_M if self.planes.work is None else 0.0
+
+    def fits_at(self, pose: Pose2D) -> bool:
+        """The mop's footprint (base and pads down) at ``pose`` inside the room and clear of the
+        furniture the robot cannot pass under (what its translator would refuse)."""
+        return self._refusal(self.footprint(pose.x_m, pose.y_m, pose.yaw_rad, stowed=False)) is None
 
     # -- detours (anyuser.robot.HasFreeSpace, HasCorridorSensing, HasToolStow) --------------
     @property

@@ -49,10 +49,9 @@ def _arrow(cam, tail, tip):
 def test_floor_job_to_the_table_then_a_sweeping_arrow_on_the_head_photo_then_back(kitchen):
     r = kitchen
     table = next(f for f in r.scene.furniture if f.name == "table_1")
-    # 1. a floor job on the room camera's photo, toward the table (the mop's line: the base 0.6 m
-    # behind it ends 0.95 m short of the table)
+    # 1. a floor job on the room camera's photo, toward the table
     cam = r.camera_model()
-    run = run_job(Job(_line(cam, (2.3, 1.65), (2.3, 1.90)), camera=cam), r, robot_defaults=DEFAULT_PARAMS)
+    run = run_job(Job(_line(cam, (2.3, 1.05), (2.3, 1.30)), camera=cam), r, robot_defaults=DEFAULT_PARAMS)
     assert run.result.status == "completed"
     planes = {w.name: w for w in r.work_planes()}
     assert set(planes) == {"floor", "table"} and planes["floor"].active and not planes["table"].active
