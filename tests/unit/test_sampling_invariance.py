@@ -15,6 +15,7 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -77,7 +78,9 @@ def perturb(base: Sketch, k: int, sigma: float, scale: float, shift: tuple[float
     return Sketch(w, h, tuple(strokes))
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# derandomized: the same 300 examples every run (CI must not pass or fail by chance); the one
+# fault found by a random run is pinned below as a strict xfail until the segmenter handles it
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 @given(i=st.integers(0, 10_000), k=st.integers(1, 16), jitter=st.floats(0, 1), rel=st.booleans(),
        scale=st.floats(0.5, 3.0), shift=st.tuples(st.floats(0, 1), st.floats(0, 1)),
        seed=st.integers(0, 2**32 - 1))
@@ -89,6 +92,16 @@ def test_example_sketches_ignore_sampling_jitter_position_and_resolution(i, k, j
     c2, closed2, area2 = facts(perturb(base, k, sigma, scale, shift, np.random.default_rng(seed)))
     assert abs(c2 - corners) <= 1, (corners, c2)
     assert (closed2, area2) == (closed, area)
+
+
+@pytest.mark.xfail(strict=True, reason="known fault (found 2026-12-23): a straight line sampled every 8 px "
+                   "with 2.4 px (0.3 % of the diagonal) jitter on every point reads as 3 corners")
+def test_a_sparsely_sampled_line_with_heavy_jitter_keeps_its_corner_count():
+    base = examples()[0]  # line.json: 60 points, 8 px apart
+    sigma = 0.003 * base.diagonal_px
+    corners, *_ = facts(base)
+    c2, *_ = facts(perturb(base, 1, sigma, 1.0, (0.0, 0.0), np.random.default_rng(2630259)))
+    assert abs(c2 - corners) <= 1, (corners, c2)
 
 
 def test_human_drawings_mostly_ignore_sampling_and_jitter():
