@@ -211,6 +211,14 @@ class Executor:
         except JobCancelled:
             status = "cancelled"
             self.robot.halt()
+        except BaseException:
+            # any other failure (a macro's, a plugin's, an event that would not encode) leaves the
+            # robot stopped before it propagates
+            try:
+                self.robot.halt()
+            except Exception:
+                log.exception("halting after a failed segment failed")
+            raise
         if status == "completed" and not all(o.success for o in outcomes):
             status = "partial"
         return ExecutionResult(status, outcomes, np.asarray(self.robot.trajectory, float),

@@ -25,6 +25,7 @@ from anyuser.robot import HasCamera
 from anyuser.service.journal import Journal
 from anyuser.specs import RobotSpec
 from anyuser.wire import Job, parse_job
+from anyuser.wire.validate import enc_hook
 
 log = logging.getLogger(__name__)
 _PASS = ("segment_started", "segment_finished", "progress", "obstacle", "safety", "under_obstacle",
@@ -133,16 +134,18 @@ def execute(host: JobHost, job_id: str) -> None:
                       image_png=photo[0] if photo else None,  # a snapshot job's photo, for the policy
                       policy_options=host.policy_options, operator=False)
     except AnyuserError as exc:
+        _halt(host)
         journal.transition(job_id, "failed", exc.message)
         extra = {"details": d} if (d := exc.to_dict().get("details")) else {}
         host.emit(job_id, "failed", reason=exc.message, code=exc.code, field=exc.field, **extra)
         return
     except Exception as exc:  # a broken plugin must not take the worker down
         log.exception("job %s failed", job_id)
+        _halt(host)
         journal.transition(job_id, "failed", f"{type(exc).__name__}: {exc}")
         host.emit(job_id, "failed", reason=f"{type(exc).__name__}: {exc}", code="execution_error")
         return
-    result = msgspec.to_builtins(result_message(job_id, run))
+    result = msgspec.to_builtins(result_message(job_id, run), enc_hook=enc_hook)
     if host.record_dir:
         _record(host.record_dir, job_id, job, run, camera, photo[0] if photo else job.image_png)
     state = run.result.status
@@ -161,6 +164,15 @@ def execute(host: JobHost, job_id: str) -> None:
                  length_category=result["length_category"], n_segments=len(result["segments"]),
                  metrics=result["metrics"],
                  macros=[s["macro"] for s in result["segments"]], **({"journal": note} if note else {}))
+
+
+def _halt(host: JobHost) -> None:
+    """A failed job leaves the robot stopped, whatever failed (a macro, a plugin's figures that do
+    not encode, the plane change); a halt that fails too is logged, never raised."""
+    try:
+        host.robot.halt()
+    except Exception:
+        log.exception("halting the robot after a failed job failed")
 
 
 def _finish(journal: Journal, job_id: str, state: str, detail: str | None, result: dict[str, Any]

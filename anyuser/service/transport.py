@@ -147,5 +147,7 @@ def reply_json(query: Any, key: str, obj: Any) -> None:
     import msgspec
     import zenoh
 
-    data = obj if isinstance(obj, bytes | bytearray) else msgspec.json.encode(obj)
+    from anyuser.wire.validate import enc_hook
+
+    data = obj if isinstance(obj, bytes | bytearray) else msgspec.json.encode(obj, enc_hook=enc_hook)
     query.reply(key, bytes(data), encoding=zenoh.Encoding.APPLICATION_JSON)

@@ -356,9 +356,17 @@ def parse_job(data: bytes | str, *, catalog: Any = None, robot_names: Any = None
                params, overrides, plane, dict(msg.policy_options or {}))
 
 
+def enc_hook(obj: Any) -> Any:
+    """What msgspec does not encode by itself: numpy scalars and arrays (a plugin's figures, a
+    robot's pose) become Python numbers and lists, instead of failing the job mid-macro."""
+    if hasattr(obj, "tolist") and callable(obj.tolist):
+        return obj.tolist()
+    raise NotImplementedError(f"cannot encode {type(obj).__name__}")
+
+
 def encode(msg: msgspec.Struct) -> bytes:
     """Serialise a wire message to JSON bytes."""
-    return msgspec.json.encode(msg)
+    return msgspec.json.encode(msg, enc_hook=enc_hook)
 
 
 def error_message(exc: ValidationError, job_id: str | None = None) -> ErrorMsg:
