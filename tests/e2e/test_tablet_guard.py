@@ -191,3 +191,19 @@ def test_a_body_trickled_in_is_cut_off_and_a_refusal_does_not_wait_for_its_body(
 def test_a_page_on_another_port_of_this_machine_is_another_origin(tablet):
     status, _, data = request(tablet, "GET", "/api/robots", headers={"Origin": "http://127.0.0.1:1"})
     assert status == 403 and error_of(data) == "origin_not_allowed"
+
+
+def test_every_response_forbids_framing_sniffing_and_foreign_content(tablet):
+    # issue 23, finding 10: the tokenless loopback page could be framed by any site (clickjacking
+    # its STOP and resume); the page, the API and a refusal all carry the headers
+    for method, path, headers in (("GET", "/", {}), ("GET", "/api/robots", {}),
+                                  ("GET", "/api/robots", {"Host": "evil.example"})):
+        conn = http.client.HTTPConnection("127.0.0.1", tablet.port, timeout=10)
+        conn.request(method, path, headers={"Host": f"127.0.0.1:{tablet.port}", **headers})
+        r = conn.getresponse()
+        r.read()
+        conn.close()
+        assert r.getheader("X-Frame-Options") == "DENY", (path, headers)
+        assert r.getheader("X-Content-Type-Options") == "nosniff"
+        csp = r.getheader("Content-Security-Policy") or ""
+        assert "frame-ancestors 'none'" in csp and "script-src 'self'" in csp

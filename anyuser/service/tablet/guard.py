@@ -31,6 +31,18 @@ def _host_only(value: str) -> str:
     return value.rsplit(":", 1)[0] if value.count(":") == 1 else value
 
 
+# every response: never framed (the tokenless loopback page could be, by any site), types never
+# sniffed, the page's own scripts, styles and API only (its photos are data: URLs)
+SECURITY_HEADERS = (
+    (b"x-frame-options", b"DENY"),
+    (b"x-content-type-options", b"nosniff"),
+    (b"referrer-policy", b"no-referrer"),
+    (b"content-security-policy",
+     b"default-src 'self'; img-src 'self' data: blob:; script-src 'self'; style-src 'self'; "
+     b"connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'none'; object-src 'none'"),
+)
+
+
 class Guard:
     """ASGI middleware in front of the tablet app.
 
@@ -55,12 +67,17 @@ class Guard:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        async def send_hardened(message: dict[str, Any]) -> None:
+            if message["type"] == "http.response.start":
+                message = {**message, "headers": [*message.get("headers", []), *SECURITY_HEADERS]}
+            await send(message)
+
         refusal = self.check(scope)
         if refusal is not None:
             status, code, message, field = refusal
-            await _error(send, status, code, message, field)
+            await _error(send_hardened, status, code, message, field)
             return
-        await self.app(scope, receive, send)
+        await self.app(scope, receive, send_hardened)
 
     def check(self, scope: dict[str, Any]) -> tuple[int, str, str, str | None] | None:
         headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers", [])}
