@@ -5,6 +5,22 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from anyuser.errors import ValidationError
+from anyuser.wire.messages import MAX_TEXT_CHARS
+
+
+def _finite(value: Any, field: str) -> Any:
+    """A list of numbers as an array, every one finite (a NaN matrix would plan nonsense)."""
+    import numpy as np
+
+    try:
+        arr = np.asarray(value, float)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{field} must be numbers", code="invalid_value", field=field) from exc
+    if not np.isfinite(arr).all():
+        raise ValidationError(f"{field} holds a NaN or an infinity", code="invalid_value", field=field)
+    return arr
+
 
 def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -> dict[str, Any]:
     """The plan overlay for a sketch on a photo: segments (px polylines) and their macros, and
@@ -15,13 +31,20 @@ def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -
     from anyuser.viz import macro_color
     from anyuser.wire import parse_camera, parse_sketch
 
+    text = body.get("text")
+    if text is not None and (not isinstance(text, str) or len(text) > MAX_TEXT_CHARS):
+        raise ValidationError(f"text must be a string of at most {MAX_TEXT_CHARS} characters",
+                              code="invalid_value", field="text")
     sketch = parse_sketch(json.dumps(body["sketch"]))
     camera: Any = parse_camera(json.dumps({**body["camera"], "schema": "anyuser.camera/1"})) \
         if body.get("camera") else None
     if camera is None and body.get("registration"):  # the user's own photo, as registered
         reg = body["registration"]
-        camera = PlaneHomography.from_matrix(sketch.width, sketch.height, reg["H_plane_user"],
-                                             reg["robot_outline_px"], source="registration")
+        H, outline = (_finite(reg.get(k), f"registration.{k}") for k in ("H_plane_user", "robot_outline_px"))
+        if H.size != 9 or outline.size < 2 or outline.size % 2:
+            raise ValidationError("registration.H_plane_user must be 3×3 and robot_outline_px [[u, v], …]",
+                                  code="invalid_value", field="registration")
+        camera = PlaneHomography.from_matrix(sketch.width, sketch.height, H, outline, source="registration")
     p = plan(sketch, camera=camera, params=ExecutionParams().updated(**(defaults or {})),
              policy=str(body.get("policy") or "rules"), text=body.get("text"))
     return {"corners": p.segmentation.corners, "length_category": p.segmentation.length_category,
