@@ -207,3 +207,13 @@ def test_every_response_forbids_framing_sniffing_and_foreign_content(tablet):
         assert r.getheader("X-Content-Type-Options") == "nosniff"
         csp = r.getheader("Content-Security-Policy") or ""
         assert "frame-ancestors 'none'" in csp and "script-src 'self'" in csp
+
+
+@pytest.mark.parametrize("site", ["cross-site", "same-site"])
+def test_a_cross_site_image_or_link_cannot_reach_the_api(tablet, site):
+    # an <img src=…/photo/head> on another site sends no Origin but its browser says Sec-Fetch-Site
+    # (a photo GET moves an idle AIDAL's head): refused before anything is asked of the robot
+    status, _, data = request(tablet, "GET", "/api/robots", headers={"Sec-Fetch-Site": site})
+    assert status == 403 and error_of(data) == "cross_site"
+    status, _, _ = request(tablet, "GET", "/api/robots", headers={"Sec-Fetch-Site": "same-origin"})
+    assert status == 200

@@ -102,6 +102,11 @@ class Guard:
         path: str = scope.get("path", "")
         if not path.startswith("/api/"):
             return None
+        # a page of another site may not reach the API even where it sends no Origin (an <img> or a
+        # link: a GET of a photo would move an idle AIDAL's head); browsers say where it came from
+        site = headers.get("sec-fetch-site")
+        if site is not None and site not in ("same-origin", "none"):
+            return 403, "cross_site", f"API requests from a {site} page are not allowed", "Sec-Fetch-Site"
         if self.token is not None:
             given = (
                 headers.get(TOKEN_HEADER)
