@@ -20,14 +20,12 @@ from anyuser.policy.base import Decision
 from anyuser.polyline import arclength, point_at
 from anyuser.robot import HasFreeSpace, HasToolAhead, HasToolStow, Pose2D, Robot
 from anyuser.sketch import Segment
-from anyuser.tracking import tool_xy
 
 log = logging.getLogger(__name__)
 
 MAX_TRIES = 8  # rejoin candidates planned to before the way counts as none
 REPLANS = 6  # a way blocked on the drive is marked and planned again, this many times in all
 STARTS = 6  # places along a stroke's start a base with its tool ahead tries (approach)
-OFF_LINE_DEG = (0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0)  # …and headings at the start itself
 
 
 class Detours:
@@ -165,12 +163,11 @@ class Detours:
 
     def _starts(self, ground: np.ndarray, heading: float) -> list[tuple[np.ndarray, float]]:
         """Where the base may stand to start a stroke (pose point, heading). A tool at the pose
-        point: the stroke's start. A tool ahead of the base: the tool on the start, the base a
-        tool's distance behind it along the stroke's line, then turned off that line (up to 90°
-        either way: a stroke that leaves a wall has the base beside the start, along the wall, and
-        the tracking swings it in behind the tool), then with the tool further on along the stroke,
-        up to 1.5 tool distances (the piece before it is not mopped): those where the robot says it
-        fits (:meth:`anyuser.robot.HasToolAhead.fits_at`), in that order."""
+        point: the stroke's start. A tool ahead of the base: behind the start by the tool's
+        distance, then, where that does not fit (a stroke that leaves a wall: the base would be in
+        it), with the tool further on along the stroke, up to 1.5 tool distances (the piece before
+        it is not mopped: the base's body cannot be nearer the wall): those where the robot says it
+        fits (:meth:`anyuser.robot.HasToolAhead.fits_at`), in order."""
         ahead = self.robot.ahead_m
         if ahead <= 0:
             return [(np.asarray(ground[0], float), heading)]
@@ -183,10 +180,7 @@ class Detours:
             # the base a tool's distance back along the stroke (behind its start: on its line)
             base = point_at(ground, at - ahead, cum) if at >= ahead else ground[0] - (ahead - at) * u
             d = tool - base
-            along = math.atan2(d[1], d[0]) if np.any(d) else heading
-            for off in OFF_LINE_DEG if k == 0 else (0.0,):
-                h = along + math.radians(off)
-                out.append((tool_xy(tool, h, -ahead) if off else base, h))
+            out.append((base, math.atan2(d[1], d[0]) if np.any(d) else heading))
             if at >= float(cum[-1]):
                 break
         # where the robot says it fits, tool down (none: the start, met as it comes)

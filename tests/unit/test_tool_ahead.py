@@ -78,31 +78,16 @@ def test_mop_ahead_follows_a_route_with_turns_with_its_tool(top_camera):
     assert max(o.max_deviation_m for o in run.result.segments) < 0.06
 
 
-def test_a_stroke_that_leaves_a_wall_starts_with_the_tool_on_it_the_base_beside_it(top_camera):
+def test_a_stroke_that_leaves_a_wall_starts_with_the_tool_as_near_it_as_the_base_fits(top_camera):
     # the route starts 0.3 m from the room's west wall heading east: the base cannot stand 0.6 m
-    # behind the start (in the wall); it stands beside it, along the wall, and swings in behind
-    # the tool as the tool goes
+    # behind the start (in the wall), so it starts with the tool further on along the stroke
     route = [(0.3, 1.0), (2.5, 1.0)]
     sk = sketch_of(top_camera, route)
     robot = MopAhead((1.6, 2.0, 0.0), bounds_m=(0.0, 0.0, 5.0, 5.0))
     run = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}), robot)
     assert run.result.status == "completed", [(o.macro, o.status, o.detail) for o in run.result.segments]
     first = run.result.segments[0].start_pose
-    assert np.hypot(first[0] - 0.3, first[1] - 1.0) < 0.03
-    tool = run.result.trajectory[run.result.segments[0].trajectory_range[0]:, :2]
-    assert max(shapely.LineString(route).distance(shapely.Point(p)) for p in tool) < 0.05
-    assert np.hypot(*(run.result.trajectory[-1, :2] - route[-1])) <= 0.05
-
-
-def test_where_nothing_fits_at_the_start_the_tool_starts_further_on(top_camera):
-    # a corridor 0.6 m wide across the stroke's start: the base fits neither behind the start nor
-    # beside it, so the tool starts further on along the stroke
-    route = [(0.3, 1.0), (2.5, 1.0)]
-    sk = sketch_of(top_camera, route)
-    robot = MopAhead((1.6, 1.0, 0.0), bounds_m=(0.0, 0.7, 5.0, 1.3))
-    run = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}), robot)
-    first = run.result.segments[0].start_pose
-    assert abs(first[1] - 1.0) < 0.03 and 0.3 + 0.1 < first[0] <= 0.3 + 1.5 * AHEAD_M
+    assert abs(first[1] - 1.0) < 0.03 and 0.3 < first[0] <= 0.3 + 1.5 * AHEAD_M
     assert np.hypot(*(run.result.trajectory[-1, :2] - route[-1])) <= 0.05
 
 
