@@ -19,6 +19,11 @@ from anyuser.wire.messages import ControlMsg, ControlReplyMsg, ErrorMsg
 log = logging.getLogger(__name__)
 
 
+# a control message is a command and a job id: anything longer is refused from its length, on
+# Zenoh's thread, before a byte of it is decoded
+MAX_CONTROL_BYTES = 4096
+
+
 def _decode(query: Any) -> ControlMsg:
     return msgspec.json.decode(bytes(query.payload.to_bytes()) if query.payload else b"", type=ControlMsg)
 
@@ -26,6 +31,11 @@ def _decode(query: Any) -> ControlMsg:
 def _answer(query: Any, key: str, what: str, fn: Any) -> None:
     """Decode, act, and reply exactly once, whatever went wrong."""
     with query:
+        size = len(query.payload) if query.payload is not None else 0
+        if size > MAX_CONTROL_BYTES:
+            tp.reply_json(query, key, ErrorMsg("payload_too_large", f"the {what} is {size} bytes; the limit "
+                                               f"is {MAX_CONTROL_BYTES}", "$"))
+            return
         try:
             reply = fn(_decode(query))
         except (msgspec.ValidationError, msgspec.DecodeError) as exc:

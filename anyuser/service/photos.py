@@ -26,6 +26,9 @@ log = logging.getLogger(__name__)
 
 MAX_PHOTOS = 32  # served photos kept for the snapshot jobs drawn on them (~0.3 MB each + mask)
 MAX_REGISTRATIONS = 16
+# a register request: the user's photo (≤ 10 MiB, as base64) and a snapshot reference
+MAX_REGISTER_BYTES = 4 * 10 * 1024 * 1024 // 3 + 64 * 1024
+REGISTERS_AT_ONCE = 2  # registrations matched at once (a second or two of CPU each): their own limit
 
 
 class Snapshot(NamedTuple):
@@ -148,9 +151,15 @@ class PhotoStore:
         from anyuser.wire.messages import ErrorMsg
 
         key = tp.register_key(self.robot_id)
+        size = len(query.payload) if query.payload is not None else 0
+        if size > MAX_REGISTER_BYTES:  # from its length alone, before it is copied or decoded
+            with query:
+                tp.reply_json(query, key, ErrorMsg("payload_too_large", f"the registration is {size} bytes; "
+                                                   f"the limit is {MAX_REGISTER_BYTES}", "$"))
+            return
         if not pending.acquire(blocking=False):
             with query:
-                tp.reply_json(query, key, ErrorMsg("busy", "too many requests waiting", None))
+                tp.reply_json(query, key, ErrorMsg("busy", "too many registrations waiting", None))
             return
         payload = bytes(query.payload.to_bytes()) if query.payload is not None else b""
 

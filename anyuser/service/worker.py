@@ -27,7 +27,7 @@ from anyuser.service.control import Controls
 from anyuser.service.events import EventLog
 from anyuser.service.journal import Journal, now_ms
 from anyuser.service.latch import EstopLatch
-from anyuser.service.photos import MAX_PHOTOS, PhotoStore, Snapshot
+from anyuser.service.photos import MAX_PHOTOS, REGISTERS_AT_ONCE, PhotoStore, Snapshot
 from anyuser.service.submissions import MAX_SUBMITS_IN_FLIGHT, Submissions
 from anyuser.wire.messages import (
     AckMsg,
@@ -112,6 +112,7 @@ class Worker:
         self._ready = threading.Event()
         self.events = EventLog(self.id, self.journal, lambda: self.session)
         self.photos = PhotoStore(self.id)
+        self._registering = threading.BoundedSemaphore(REGISTERS_AT_ONCE)
         self.submissions = Submissions(self)
         self.controls = Controls(self)
         self._accepting = 0  # submissions being journaled (they count against the queue)
@@ -338,7 +339,9 @@ class Worker:
         return self.photos.register_for_job(self.robot, image, photo_id, camera)
 
     def _on_register(self, query: Any) -> None:
-        self.photos.answer_register(query, self.calls.pending)
+        # their own limit: a flood of registrations must not leave state and photo queries (a
+        # page loading) busy
+        self.photos.answer_register(query, self._registering)
 
     def _on_jobs(self, query: Any) -> None:
         with query:

@@ -364,6 +364,23 @@ def _rss_mb(pid: int) -> float:
     return float("nan")
 
 
+def test_register_and_control_payloads_are_bounded_before_decoding(slow_worker):
+    # issue 23, finding 6: the register key took any size (16 at once could take gigabytes) and a
+    # control message was decoded whole on Zenoh's thread; each is refused from its length
+    from anyuser.service import transport as tp
+
+    with Client(slow_worker.endpoint, timeout_s=10) as c:
+        before = _rss_mb(slow_worker.proc.pid)
+        for key, size in ((tp.register_key("slow"), 25 * 2**20), (tp.control_key("slow"), 8192),
+                          (tp.operator_key("slow"), 8192)):
+            with pytest.raises(RemoteError) as e:
+                c._get(key, b'{"schema": "x", "junk": "' + b"x" * size + b'"}', what="probe")
+            assert e.value.code == "payload_too_large", key
+        assert _rss_mb(slow_worker.proc.pid) - before < 80
+        assert c.estop("slow")["ok"] and c.resume("slow")["ok"]  # the keys still work
+        assert c.state("slow")["robot_id"] == "slow"
+
+
 def test_oversized_payloads_are_refused_before_decoding_and_a_locked_journal_blocks_nothing_else(
         slow_worker):
     import sqlite3
