@@ -31,7 +31,7 @@ from anyuser.macro import (
     require_ground,
 )
 from anyuser.observation import ClearanceMemory, WorkedUnder, ahead_of, remainder
-from anyuser.outcome import ExecutionResult, SegmentOutcome
+from anyuser.outcome import ExecutionResult, SegmentOutcome, score_segment
 from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog
 from anyuser.policy.base import Decision, DecisionContext, TaskPolicy
@@ -363,7 +363,8 @@ class Executor:
             covered_fraction=outcome.covered_fraction, success=outcome.status == "completed",
             redecided=redecided or merge is not None, trajectory_range=(start_i, len(self.robot.trajectory)),
             detour=self.detours[-1].index if (merge or rest) is not None and self.detours else None)
-        self._score(rec, original)
+        score_segment(rec, require_ground(original), original.is_area, self.robot.trajectory,
+                      self.params.adherence_band_m)
         self._emit({"type": "segment_finished", "index": seg.index, "status": rec.status,
                     "success": rec.success, "adherent": rec.adherent})
         return rec, outcome.blocks_stroke
@@ -382,36 +383,6 @@ class Executor:
         if outcome.clearance_m is not None:
             self.memory.remember(ahead_of(self.robot, self.params.look_ahead_m), outcome.clearance_m)
         return outcome
-
-    def _score(self, rec: SegmentOutcome, seg: Segment) -> None:
-        a, b = rec.trajectory_range
-        pts = np.asarray(self.robot.trajectory[a:b], float)[:, :2]
-        ground = require_ground(seg)
-        band = self.params.adherence_band_m
-        if seg.is_area:
-            area = shapely.Polygon(ground).buffer(0)
-            dev = shapely.distance(area, shapely.points(pts))
-            # The drive into the area is its approach: score from the first point inside.
-            inside = np.flatnonzero(dev <= band)
-            dev = dev[inside[0]:] if len(inside) else dev
-            rec.max_deviation_m = float(np.max(dev))
-            rec.adherent = rec.max_deviation_m <= band
-            return
-        line = shapely.LineString(ground) if len(ground) > 1 else shapely.Point(ground[0])
-        dev = shapely.distance(line, shapely.points(pts))
-        rec.max_deviation_m = float(np.max(dev))
-        rec.end_error_m = float(np.hypot(*(pts[-1] - ground[-1])))
-        if rec.traversable is False:
-            # The base rightly stopped short of an obstacle it cannot pass under (the tool
-            # went under instead): only the path it drove is scored.
-            rec.adherent = rec.max_deviation_m <= band
-        else:
-            rec.adherent = rec.max_deviation_m <= band and rec.end_error_m <= band
-            if rec.success and rec.end_error_m > band:
-                # the macro ran to its end, but not to the segment's: not a success
-                rec.success = False
-                rec.detail = (f"{rec.detail}; " if rec.detail else "") + \
-                    f"ended {rec.end_error_m:.2f} m from the segment's end (band {band:.2f} m)"
 
 
 def _stroke_ground(segs: Sequence[Segment], i: int) -> np.ndarray:

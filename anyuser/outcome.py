@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+import shapely
 
 from anyuser.detour import Detour
 
@@ -98,3 +99,33 @@ class ExecutionResult:
                 "segments": [s.to_dict() for s in self.segments],
                 "detours": [d.to_dict() for d in self.detours],
                 "trajectory": np.round(self.trajectory, 5).tolist()}
+
+
+def score_segment(rec: SegmentOutcome, ground: np.ndarray, is_area: bool, trajectory: Any,
+                  band_m: float) -> None:
+    """Adherence of one segment's record against its grounded geometry (docs/formats.md):
+    ``max_deviation_m`` (an area's from the first point inside it: the drive in is its approach),
+    ``end_error_m`` of a path; a path that ran to its macro's end but not to the segment's is no
+    success (the base rightly stopped short of what it cannot pass under: only its path counts)."""
+    a, b = rec.trajectory_range
+    pts = np.asarray(trajectory[a:b], float)[:, :2]
+    if is_area:
+        area = shapely.Polygon(ground).buffer(0)
+        dev = shapely.distance(area, shapely.points(pts))
+        inside = np.flatnonzero(dev <= band_m)
+        dev = dev[inside[0]:] if len(inside) else dev
+        rec.max_deviation_m = float(np.max(dev))
+        rec.adherent = rec.max_deviation_m <= band_m
+        return
+    line = shapely.LineString(ground) if len(ground) > 1 else shapely.Point(ground[0])
+    dev = shapely.distance(line, shapely.points(pts))
+    rec.max_deviation_m = float(np.max(dev))
+    rec.end_error_m = float(np.hypot(*(pts[-1] - ground[-1])))
+    if rec.traversable is False:
+        rec.adherent = rec.max_deviation_m <= band_m
+        return
+    rec.adherent = rec.max_deviation_m <= band_m and rec.end_error_m <= band_m
+    if rec.success and rec.end_error_m > band_m:
+        rec.success = False
+        rec.detail = (f"{rec.detail}; " if rec.detail else "") + \
+            f"ended {rec.end_error_m:.2f} m from the segment's end (band {band_m:.2f} m)"
