@@ -63,6 +63,12 @@ MUTANTS = (
     Mutant("the half turn to a goal just behind", "anyuser/macro.py",
            "if dist <= NEAR_M and abs(side) <= max(2 * tol_m, 0.2 * abs(along)) and along >= -BACK_M:",
            "if False:", ("tests/unit/test_executor.py",)),
+    Mutant("the base, not the tool, along the drawing", "anyuser/macro.py",
+           "    if closed and robot.ahead_m > 0:\n        return track_path(",
+           "    if False:\n        return track_path(", ("tests/unit/test_tool_ahead.py",)),
+    Mutant("a failed job leaves the robot moving", "anyuser/executor.py",
+           "            try:\n                self.robot.halt()\n            except Exception:",
+           "            try:\n                pass\n            except Exception:", ("tests/unit/test_failure_halts.py",)),
     Mutant("a job may turn perception off", "anyuser/params.py",
            'if job_params.get("perception") is False and safe.perception:',
            "if False:", ("tests/unit/test_job.py",)),
@@ -90,7 +96,7 @@ def run(m: Mutant | None, python: str, tests: tuple[str, ...] = ()) -> tuple[boo
     with tempfile.TemporaryDirectory(prefix="anyuser-mutant-") as tmp:
         work = Path(tmp)
         shutil.copytree(ROOT / "anyuser", work / "anyuser", ignore=shutil.ignore_patterns("__pycache__"))
-        for name in ("tests", "pyproject.toml"):
+        for name in ("tests", "examples", "pyproject.toml"):
             src = ROOT / name
             (shutil.copytree if src.is_dir() else shutil.copy)(src, work / name)
         if m is not None:
