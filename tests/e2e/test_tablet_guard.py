@@ -217,3 +217,27 @@ def test_a_cross_site_image_or_link_cannot_reach_the_api(tablet, site):
     assert status == 403 and error_of(data) == "cross_site"
     status, _, _ = request(tablet, "GET", "/api/robots", headers={"Sec-Fetch-Site": "same-origin"})
     assert status == 200
+
+
+def test_request_bodies_are_parsed_off_the_event_loop(tablet, monkeypatch):
+    # issue 23, finding 10: a 16 MiB JSON body parsed on the event loop holds every other request
+    # (STOP among them) while it parses; it is parsed on the thread pool
+    import asyncio
+
+    import anyuser.service.tablet.server as srv
+
+    on_loop: list[bool] = []
+    real = srv.json.loads
+
+    def spy(raw, *a, **k):
+        try:
+            asyncio.get_running_loop()
+            on_loop.append(True)
+        except RuntimeError:
+            on_loop.append(False)
+        return real(raw, *a, **k)
+
+    monkeypatch.setattr(srv.json, "loads", spy)
+    status, _, _ = request(tablet, "POST", "/api/plan", b'{"sketch": {}}',
+                           {"Content-Type": "application/json"})
+    assert status == 400 and on_loop == [False]

@@ -37,8 +37,10 @@ def _error(status: int, code: str, message: str, field: str | None = None) -> An
     )
 
 
-async def _json_body(request: Any) -> Any:
-    """The request's JSON body: its size bounded before it is read, its arrival within the timeout."""
+async def _body(request: Any) -> bytes:
+    """The request's body: its size bounded before it is read, its arrival within the timeout
+    (parsed by :func:`_parse` on the thread pool, never on the event loop: 16 MiB of JSON would
+    hold every other request, STOP among them, while it parses)."""
     n = request.headers.get("content-length")
     if n is not None and (not n.isdigit() or int(n) > MAX_BODY):
         raise _Refused(413, "too_large", f"request body over {MAX_BODY} bytes", "body")
@@ -58,12 +60,21 @@ async def _json_body(request: Any) -> Any:
         raise _Refused(
             408, "timeout", f"the request body did not arrive within {REQUEST_TIMEOUT_S:g} s", "body"
         ) from None
+    return b"".join(chunks)
+
+
+def _parse(raw: bytes) -> Any:
+    """A request body as JSON (on the thread pool), or a 400 refusal."""
     try:
-        return json.loads(b"".join(chunks) or b"{}")
+        return json.loads(raw or b"{}")
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise _Refused(400, "invalid_json", f"request body is not JSON: {exc}", "body") from None
     except RecursionError:
         raise _Refused(400, "invalid_json", "request body is nested too deeply", "body") from None
+
+
+def _call(fn: Any, params: dict, raw: bytes | None) -> Any:
+    return fn(params, None if raw is None else _parse(raw))
 
 
 class _Refused(Exception):
@@ -87,8 +98,8 @@ def _routes(server: TabletServer) -> list[Any]:
 
         async def endpoint(request: Any) -> Any:
             try:
-                body = await _json_body(request) if request.method == "POST" else None
-                return await run_in_threadpool(fn, request.path_params, body)
+                raw = await _body(request) if request.method == "POST" else None
+                return await run_in_threadpool(_call, fn, request.path_params, raw)
             except _Refused as r:
                 return _error(r.status, r.code, r.message, r.field)
             except RemoteError as exc:
