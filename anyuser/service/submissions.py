@@ -14,7 +14,7 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-from anyuser.errors import ValidationError
+from anyuser.errors import AnyuserError, ValidationError
 from anyuser.params import PARAM_RANGES, ExecutionParams, require_no_looser
 from anyuser.pipeline import NOT_GROUNDED
 from anyuser.robot import HasWorkPlanes
@@ -101,14 +101,22 @@ class Submissions:
         require_no_looser(job.params, safe)
         for k, v in job.policy_options.items():
             if w.policy_options.get(k) != v:
-                mine = w.policy_options or "no options"
-                raise ValidationError(f"this worker runs its policies with {mine}; "
-                                      f"a job may not set {k}={v!r} (start the worker with "
+                # the option names only: their values (a checkpoint's path on the robot's disk) are
+                # the operator's, not for every client to read
+                mine = ", ".join(sorted(w.policy_options)) or "none"
+                raise ValidationError(f"this worker's policy options are its operator's (set here: {mine}); "
+                                      f"a job may not set {k} (start the worker with "
                                       f"--policy-option {k}=...)", code="policy_option_not_allowed",
                                       field=f"policy_options.{k}")
         if job.policy != "rules":  # load it now (once per process): a broken checkpoint is refused here
             from anyuser.policy.base import get_policy
 
-            get_policy(job.policy, **w.policy_options)
+            try:
+                get_policy(job.policy, **w.policy_options)
+            except AnyuserError as exc:  # the full reason (with paths) in the worker's log only
+                log.warning("policy %s does not load: %s", job.policy, exc)
+                raise ValidationError(f"the worker's {job.policy} policy does not load (its operator "
+                                      "sees why in the worker's log)", code=exc.code,
+                                      field="policy") from None
         return job
 

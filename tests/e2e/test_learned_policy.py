@@ -56,3 +56,5 @@ def test_serve_with_a_checkpoint_and_submit_a_learned_job(worker, checkpoint, tm
                      camera=parse_camera((EX / "camera.json").read_bytes()),
                      policy_options={"checkpoint": "/etc/passwd"})
         assert e.value.code == "policy_option_not_allowed" and e.value.field == "policy_options.checkpoint"
+        # the refusal names the option, never the operator's file (issue 23, finding 10)
+        assert str(checkpoint) not in str(e.value) and "default.pt" not in str(e.value)
