@@ -185,8 +185,9 @@ class Detours:
                 break
         # where the robot says it fits, tool down (none: the start, met as it comes)
         inner = self.inner
-        fits = [(b, h) for b, h in out
-                if isinstance(inner, HasToolAhead) and inner.fits_at(Pose2D(float(b[0]), float(b[1]), h))]
+        if not isinstance(inner, HasToolAhead):  # (a tool ahead of the pose point says it is one)
+            return out[:1]
+        fits = [(b, h) for b, h in out if inner.fits_at(Pose2D(float(b[0]), float(b[1]), h))]
         return fits or out[:1]
 
     def _around_to(self, seg: Segment, start: np.ndarray, heading: float, out: MacroOutcome) -> None:

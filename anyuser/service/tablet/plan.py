@@ -46,7 +46,7 @@ def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -
                                   code="invalid_value", field="registration")
         camera = PlaneHomography.from_matrix(sketch.width, sketch.height, H, outline, source="registration")
     p = plan(sketch, camera=camera, params=ExecutionParams().updated(**(defaults or {})),
-             policy=str(body.get("policy") or "rules"), text=body.get("text"))
+             policy=str(body.get("policy") or "rules"), text=text)
     return {"corners": p.segmentation.corners, "length_category": p.segmentation.length_category,
             "segments": [{"index": s.index, "points": [[round(float(u), 1), round(float(v), 1)]
                                                        for u, v in s.polyline],

@@ -119,7 +119,7 @@ class AidalRobot:
         x, y, yaw = start or scene.robot_start
         if start_at_mop:  # (where the base does not fit behind it: on it, the mop further on)
             bx, by = x - MOP_X_M * math.cos(yaw), y - MOP_X_M * math.sin(yaw)
-            if self._refusal(self.footprint(bx, by, yaw, stowed=False)) is None:
+            if self.fits_at(Pose2D(bx, by, yaw)):
                 x, y = bx, by
         self.reset((x, y, yaw))
         if start_free:

@@ -145,3 +145,21 @@ def test_stowing_lifts_the_pads_along_straight_lines_not_out_to_the_side(aidal):
         off = [abs(float(u[0] * (p[1] - a[1]) - u[1] * (p[0] - a[0]))) for p in seen[s]]
         assert max(off) <= 0.03, (s, max(off))
     assert aidal.travel.stow(False) is None
+
+
+def test_the_stowed_robot_turns_wherever_its_disc_fits(aidal):
+    # free space is planned for the stowed disc; the turn's sweep was checked with the stowed box,
+    # whose corners reach 2 cm further: a robot started where the disc fits could not turn there
+    free = aidal.travel.free_space()
+    _, D = aidal.scene.room_xy
+    x = aidal.travel.radius_m + 0.005  # just inside the disc's room from the west wall
+    y = next((y for y in np.arange(0.6, D - 0.6, 0.05) if free.contains(shapely.Point(x, y))), None)
+    if y is None:
+        pytest.skip("no free spot along the west wall in this room")
+    before, was_stowed = aidal.base_pose(), aidal.travel.stowed
+    try:
+        aidal.reset((x, y, math.pi), stowed=True)
+        r = aidal.rotate(math.pi / 2)
+        assert not r.refused, r.reason
+    finally:
+        aidal.reset(before, stowed=was_stowed)
