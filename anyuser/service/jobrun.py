@@ -73,13 +73,15 @@ class JobHost(Protocol):
         """Record where the robot halted after the latest e-stop; that e-stop's record."""
         ...
 
-    def snapshot(self, photo_id: str) -> Any:
-        """A photo the worker served (:class:`anyuser.service.photos.Snapshot`: PNG, camera
-        model, plane mask), or None if it no longer keeps it."""
+    def job_photo(self, job_id: str, photo_id: str) -> Any:
+        """The robot photo a job was drawn on (:class:`anyuser.service.photos.Snapshot`: PNG,
+        camera model, plane mask), as kept with the job when it was accepted; None if none is."""
         ...
 
-    def register_photo(self, image: bytes, photo_id: str | None, camera: str | None = None) -> Any:
-        """The user's photo registered to a served photo (an :class:`anyuser.registration.Registration`).
+    def register_photo(self, image: bytes, photo_id: str | None, camera: str | None = None,
+                       snap: Any = None) -> Any:
+        """The user's photo registered to a served photo (an :class:`anyuser.registration.Registration`):
+        ``snap``, the one kept with the job, else the worker's photo ``photo_id``.
 
         Raises:
             RegistrationError: The photos do not register.
@@ -99,15 +101,18 @@ def execute(host: JobHost, job_id: str) -> None:
         job = host.parsed_job(job_id) or parse_job(payload, catalog=host.catalog,
                                                    robot_names=(host.id, host.spec.name))
         photo_id = job.snapshot[1] if job.snapshot is not None else None
-        photo = host.snapshot(photo_id) if photo_id and not job.registers else None
+        # the photo kept with the job at accept: grounded as it was taken, whatever came since
+        kept = host.job_photo(job_id, photo_id) if photo_id else None
+        photo = kept if not job.registers else None
         if job.registers:  # the user's own photo, grounded through the robot's
             assert job.image_png is not None
             named = job.snapshot[0] if job.snapshot else None
-            camera = host.register_photo(job.image_png, photo_id, named).grounding
+            camera = host.register_photo(job.image_png, photo_id, named, kept).grounding
         else:
             if photo_id and photo is None and job.grounding is None:
-                # the photo is gone (a restart, or newer photos took its place): another camera's, or
-                # this one's moved since, would ground the sketch somewhere else. Never fall back.
+                # not kept (a job journaled before photos were kept with jobs, its photo gone since):
+                # another camera's, or this one's moved since, would ground the sketch somewhere
+                # else. Never fall back.
                 raise ValidationError(
                     f"the robot photo {photo_id} this sketch was drawn on is no longer kept (the robot "
                     "restarted, or took newer photos): take a new photo and draw on it again",

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from anyuser.errors import JournalCorrupt, JournalError, ValidationError
 
 log = logging.getLogger(__name__)
@@ -44,7 +46,8 @@ CREATE TABLE IF NOT EXISTS jobs (
     queue_position INTEGER NOT NULL,
     result TEXT,
     reason TEXT,
-    image_digest TEXT
+    image_digest TEXT,
+    photo_id TEXT
 );
 CREATE TABLE IF NOT EXISTS transitions (
     job_id TEXT NOT NULL REFERENCES jobs(job_id),
@@ -57,6 +60,13 @@ CREATE INDEX IF NOT EXISTS jobs_final ON jobs(robot_id, state, updated_ms);
 CREATE TABLE IF NOT EXISTS images (
     digest TEXT PRIMARY KEY,
     data TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS photos (
+    photo_id TEXT PRIMARY KEY,
+    png BLOB NOT NULL,
+    camera TEXT NOT NULL,
+    mask BLOB,
+    mask_shape TEXT
 );
 CREATE TABLE IF NOT EXISTS robot_state (
     robot_id TEXT NOT NULL,
@@ -98,6 +108,32 @@ class JobRecord:
         if with_result:
             d["result"] = self.result
         return d
+
+
+@dataclass(frozen=True)
+class KeptPhoto:
+    """A robot photo kept with the jobs drawn on it: PNG, the camera it was taken with
+    (``anyuser.camera/1``), which pixels were the work plane (H×W bool, or None)."""
+
+    png: bytes
+    camera: dict[str, Any]
+    plane_mask: np.ndarray | None = None
+
+    def to_row(self) -> tuple[bytes, str, bytes | None, str | None]:
+        if self.plane_mask is None:
+            return self.png, json.dumps(self.camera), None, None
+        m = np.asarray(self.plane_mask, bool)
+        return self.png, json.dumps(self.camera), np.packbits(m).tobytes(), json.dumps(list(m.shape))
+
+    @classmethod
+    def from_row(cls, row: tuple[Any, ...]) -> KeptPhoto:
+        png, camera, mask, shape = row
+        plane = None
+        if mask is not None and shape:
+            dims = tuple(json.loads(shape))
+            bits = np.unpackbits(np.frombuffer(bytes(mask), np.uint8))[: int(np.prod(dims))]
+            plane = bits.reshape(dims) > 0
+        return cls(bytes(png), json.loads(camera), plane)
 
 
 class Journal:
@@ -148,6 +184,8 @@ class Journal:
             cols = {r[1] for r in db.execute("PRAGMA table_info(jobs)")}
             if "image_digest" not in cols:  # a journal from before images were stored apart
                 db.execute("ALTER TABLE jobs ADD COLUMN image_digest TEXT")
+            if "photo_id" not in cols:  # a journal from before a job's robot photo was kept with it
+                db.execute("ALTER TABLE jobs ADD COLUMN photo_id TEXT")
             db.execute("CREATE INDEX IF NOT EXISTS jobs_image ON jobs(image_digest)")
             ok = db.execute("PRAGMA quick_check").fetchone()
             if ok is None or ok[0] != "ok":
@@ -216,9 +254,14 @@ class Journal:
         return ([r for r in (self.get(j) for (j,) in rows) if r is not None],
                 self.list(states=("queued",)))
 
-    def accept(self, job_id: str, payload: bytes, queue_position: int) -> tuple[JobRecord, bool]:
+    def accept(self, job_id: str, payload: bytes, queue_position: int,
+               photo: tuple[str, KeptPhoto] | None = None) -> tuple[JobRecord, bool]:
         """Journal a new job (state ``queued``). Returns (record, created); an existing id
         with the same payload returns its record and False.
+
+        ``photo``: (its id, the robot photo the sketch was drawn on), kept with the job (once
+        for every job on it), so the job is grounded as that photo was taken whenever it runs,
+        after a restart too (:meth:`photo`).
 
         Raises:
             ValidationError: ``job_id_conflict`` when the id exists with another payload.
@@ -232,9 +275,14 @@ class Journal:
                 with self._tx() as db:
                     if image is not None:  # the same photo sent with many jobs is stored once
                         db.execute("INSERT OR IGNORE INTO images VALUES (?,?)", image)
-                    db.execute("INSERT INTO jobs VALUES (?,?,?,?,?,?,?,?,NULL,NULL,?)",
+                    if photo is not None:
+                        db.execute("INSERT OR IGNORE INTO photos VALUES (?,?,?,?,?)",
+                                   (photo[0], *photo[1].to_row()))
+                    db.execute("INSERT INTO jobs (job_id, robot_id, digest, payload, state, accepted_ms, "
+                               "updated_ms, queue_position, image_digest, photo_id) "
+                               "VALUES (?,?,?,?,?,?,?,?,?,?)",
                                (job_id, self.robot_id, d, stored, "queued", t, t, queue_position,
-                                None if image is None else image[0]))
+                                None if image is None else image[0], None if photo is None else photo[0]))
                     db.execute("INSERT INTO transitions VALUES (?,?,?,?)", (job_id, "queued", t, None))
                 created = True
             elif row[0] != d:
@@ -274,6 +322,14 @@ class Journal:
             img = self._db.execute("SELECT data FROM images WHERE digest=?", (ref,)).fetchone()
         obj["image"]["data_b64"] = img[0] if img else ""
         return json.dumps(obj).encode()
+
+    def photo(self, job_id: str) -> KeptPhoto | None:
+        """The robot photo kept with a job at accept (None: it names none, or was accepted by a
+        worker from before photos were kept)."""
+        with self._lock:
+            row = self._db.execute("SELECT p.png, p.camera, p.mask, p.mask_shape FROM jobs j JOIN photos p "
+                                   "ON p.photo_id = j.photo_id WHERE j.job_id=?", (job_id,)).fetchone()
+        return None if row is None else KeptPhoto.from_row(row)
 
     def finish(self, job_id: str, state: str, detail: str | None, result: dict[str, Any] | None,
                *, attempts: int = 3, pause_s: float = 0.2) -> str | None:
@@ -327,6 +383,8 @@ class Journal:
                     db.executemany("DELETE FROM jobs WHERE job_id=?", ids)
                     db.execute("DELETE FROM images WHERE digest NOT IN "
                                "(SELECT image_digest FROM jobs WHERE image_digest IS NOT NULL)")
+                    db.execute("DELETE FROM photos WHERE photo_id NOT IN "
+                               "(SELECT photo_id FROM jobs WHERE photo_id IS NOT NULL)")
         return len(doomed)
 
     def get(self, job_id: str) -> JobRecord | None:

@@ -125,14 +125,17 @@ class PhotoStore:
                         ImageMsg(base64.b64encode(snap.png).decode(), "image/png"), now_ms())
 
     def register_for_job(self, robot: Any, image: bytes, photo_id: str | None,
-                         camera: str | None = None) -> Any:
-        """On the robot thread (a job): the user's photo registered to the snapshot it names.
+                         camera: str | None = None, snap: Snapshot | None = None) -> Any:
+        """On the robot thread (a job): the user's photo registered to the snapshot it names
+        (``snap``: that snapshot as kept with the job; else the one this store keeps).
 
-        A snapshot no longer kept (the worker restarted since) is replaced by a fresh photo from
-        the same camera (``camera``, the job's), logged: the user's photo is registered to the
-        robot's view as it is now (by what both show, so a view that moved does not match).
+        A job that names none, or one whose snapshot is gone (journaled before snapshots were
+        kept with jobs), is registered to a fresh photo from the same camera (``camera``, the
+        job's), logged: the robot's view as it is now (matched by what both show, so a view that
+        moved does not match).
         """
-        snap = self.get(photo_id) if photo_id else None
+        if snap is None:
+            snap = self.get(photo_id) if photo_id else None
         if snap is None:
             if not isinstance(robot, HasCamera):
                 raise ValidationError(f"robot {self.robot_id!r} has no camera to register the photo to",

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from anyuser.camera import CameraModel
 from anyuser.errors import AnyuserError
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import policy_names
@@ -25,7 +26,7 @@ from anyuser.service import transport as tp
 from anyuser.service.calls import RobotCalls
 from anyuser.service.control import Controls
 from anyuser.service.events import EventLog
-from anyuser.service.journal import Journal, now_ms
+from anyuser.service.journal import Journal, KeptPhoto, now_ms
 from anyuser.service.latch import EstopLatch
 from anyuser.service.photos import MAX_PHOTOS, REGISTERS_AT_ONCE, PhotoStore, Snapshot
 from anyuser.service.submissions import MAX_SUBMITS_IN_FLIGHT, Submissions
@@ -238,7 +239,7 @@ class Worker:
             ahead = len(self._queue) + (self._current is not None) + self._accepting
             self._accepting += 1
         try:
-            rec, created = self.journal.accept(job_id, payload, ahead)
+            rec, created = self.journal.accept(job_id, payload, ahead, self._kept_photo(job))
         finally:
             with self._lock:
                 self._accepting -= 1
@@ -251,6 +252,22 @@ class Worker:
                 self._queue.append(job_id)
                 self._wake.notify_all()
         return AckMsg(job_id, rec.queue_position, rec.accepted_ms)
+
+    def _kept_photo(self, job: Any) -> tuple[str, KeptPhoto] | None:
+        """The robot photo a job was drawn on, to keep with it in the journal (what grounds it
+        when it runs, however many photos were taken since and across a restart)."""
+        if job.snapshot is None or job.snapshot[1] is None:
+            return None
+        snap = self.photos.require(job.snapshot[1], job.snapshot[0])
+        return job.snapshot[1], KeptPhoto(snap.png, snap.camera.to_dict(), snap.plane_mask)
+
+    def job_photo(self, job_id: str, photo_id: str) -> Snapshot | None:
+        """The photo a job was drawn on: the one kept with it at accept (else, for a job from a
+        journal older than that, the worker's own if it still keeps it)."""
+        kept = self.journal.photo(job_id)
+        if kept is None:
+            return self.photos.get(photo_id)
+        return Snapshot(kept.png, CameraModel.from_dict(kept.camera), kept.plane_mask)
 
     # -- what the control keys act on (anyuser.service.control) ----------------------
     @property
@@ -330,13 +347,11 @@ class Worker:
         return self.photos.photo_message(self.robot, self._served_cameras(), name,
                                          may_move=idle and not self._estop.is_set())
 
-    def snapshot(self, photo_id: str) -> Snapshot | None:
-        """A photo this worker served (PNG, camera model, plane mask), if it still keeps it."""
-        return self.photos.get(photo_id)
-
-    def register_photo(self, image: bytes, photo_id: str | None, camera: str | None = None) -> Any:
-        """On the robot thread (a job): the user's photo registered to the snapshot it names."""
-        return self.photos.register_for_job(self.robot, image, photo_id, camera)
+    def register_photo(self, image: bytes, photo_id: str | None, camera: str | None = None,
+                       snap: Snapshot | None = None) -> Any:
+        """On the robot thread (a job): the user's photo registered to the snapshot it names
+        (``snap``: as kept with the job)."""
+        return self.photos.register_for_job(self.robot, image, photo_id, camera, snap)
 
     def _on_register(self, query: Any) -> None:
         # their own limit: a flood of registrations must not leave state and photo queries (a
