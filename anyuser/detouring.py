@@ -14,7 +14,15 @@ import numpy as np
 import shapely
 
 from anyuser.detour import Detour, FreeSpace, rejoin_candidates, way_length
-from anyuser.macro import MacroContext, MacroOutcome, RecordingRobot, drive_to, require_ground, rotate_to
+from anyuser.macro import (
+    MacroContext,
+    MacroOutcome,
+    RecordingRobot,
+    drive_to,
+    require_ground,
+    rotate_to,
+    wrap_rad,
+)
 from anyuser.params import ExecutionParams
 from anyuser.policy.base import Decision
 from anyuser.polyline import arclength, point_at
@@ -25,6 +33,8 @@ log = logging.getLogger(__name__)
 
 MAX_TRIES = 8  # rejoin candidates planned to before the way counts as none
 REPLANS = 6  # a way blocked on the drive is marked and planned again, this many times in all
+BACK_OUT_M = 2.0  # how far a robot that stopped where it cannot travel stowed backs out the way it came
+BACK_STRAIGHT_RAD = math.radians(12)  # a step back this near the heading is backed without a turn
 STARTS = 6  # places along a stroke's start a base with its tool ahead tries (approach)
 
 
@@ -86,6 +96,10 @@ class Detours:
         at most). Returns the segment it joined, or None."""
         free = self.free_space()
         r = free.body_radius_m
+        if not free.contains(np.array([self.robot.pose().xy]))[0]:
+            # where it stopped, the robot as it travels (stowed) does not fit: back out the way it
+            # came until it does, and plan from there
+            det.driven_m = round(det.driven_m + self.back_out(free), 4)
         for _attempt in range(REPLANS):
             pose = self.robot.pose()
             cands = rejoin_candidates(pieces, free, beyond_m=self.params.look_ahead_m + 2 * r)
@@ -111,6 +125,40 @@ class Detours:
             self.mark_ahead(np.array([self.robot.pose().xy, leg_end]))
         det.status = "stopped"
         return None
+
+    def back_out(self, free: FreeSpace, max_m: float = BACK_OUT_M) -> float:
+        """Reverse the base along the way it came, as it stands (each step the reverse of one it
+        drove: where it just was, so its footprint fitted), until it stands inside ``free`` or
+        has backed ``max_m``, or a step is refused. Returns the metres backed."""
+        ahead = self.robot.ahead_m
+        came = [np.asarray(p[:2], float) - ahead * np.array([math.cos(p[2]), math.sin(p[2])])
+                for p in self.robot.trajectory[::-1]]
+        ctx = self._ctx(Decision("detour", 1.0, "back out"))
+        backed = 0.0
+        for b in came[1:]:
+            here = np.array(self.robot.pose().xy)
+            v = b - here
+            d = float(np.hypot(*v))
+            if d < 0.01:
+                continue
+            if backed + d > max_m or free.contains(np.array([here]))[0]:
+                break
+            # face away from where it was (its heading when it drove here: a step of a path it
+            # tracked is nearly along it, and is backed straight), then back up to it
+            away = math.atan2(-v[1], -v[0])
+            off = wrap_rad(away - self.robot.pose().yaw_rad)
+            if abs(off) > BACK_STRAIGHT_RAD:
+                if rotate_to(ctx, away) is not None:
+                    break
+                off = 0.0
+            res = self.robot.move_step(-d * math.cos(off))
+            log.debug("back out step %.3f: done %.3f refused %s %s", d, res.done, res.refused, res.reason)
+            backed += abs(res.done)
+            if res.refused:
+                break
+        if backed > 0:
+            log.info("backed out %.2f m to plan a detour", backed)
+        return backed
 
     def drive_way(self, way: np.ndarray, heading_rad: float, *, lower: bool = True
                   ) -> tuple[MacroOutcome, float, np.ndarray]:

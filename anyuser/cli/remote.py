@@ -32,7 +32,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
     cfg = WorkerConfig(args.robot, rid, options, args.journal or state_dir() / f"{rid}.sqlite",
                        args.queue, tuple(args.listen or ()), tuple(args.connect or ()), args.zenoh_config,
                        args.record, parse_kv(args.policy_option, "policy-option"), args.journal_recover,
-                       args.journal_keep or None, args.journal_keep_days or None)
+                       args.journal_keep or None, args.journal_keep_days or None,
+                       int(args.journal_max_mb * 2**20) if args.journal_max_mb else None)
     if "checkpoint" in cfg.policy_options:
         # a checkpoint that cannot load would fail every learned job: refused here, at start
         from anyuser.policy.base import get_policy
@@ -273,6 +274,9 @@ def add_remote_commands(sub: Any) -> None:
                    help="ended jobs the journal keeps, newest first (0: all)")
     s.add_argument("--journal-keep-days", type=float, default=30.0,
                    help="ended jobs older than this are pruned (0: never)")
+    s.add_argument("--journal-max-mb", type=float, default=1024.0,
+                   help="the journal's size cap in MiB: the oldest ended jobs make room, else a new "
+                        "job is refused journal_full (0: no cap)")
     s.add_argument("--queue", type=int, default=8, help="jobs waiting at most (then: busy)")
     s.add_argument("--listen", action="append", help="Zenoh listen endpoint (repeatable)")
     s.add_argument("--connect", action="append", help="Zenoh connect endpoint (repeatable)")

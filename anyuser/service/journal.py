@@ -12,6 +12,7 @@ refused (``journal_corrupt``) unless the worker was told to move it aside.
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import json
 import logging
@@ -59,7 +60,7 @@ CREATE INDEX IF NOT EXISTS transitions_job ON transitions(job_id);
 CREATE INDEX IF NOT EXISTS jobs_final ON jobs(robot_id, state, updated_ms);
 CREATE TABLE IF NOT EXISTS images (
     digest TEXT PRIMARY KEY,
-    data TEXT NOT NULL
+    data BLOB NOT NULL
 );
 CREATE TABLE IF NOT EXISTS photos (
     photo_id TEXT PRIMARY KEY,
@@ -142,9 +143,14 @@ class Journal:
     Args:
         path: Database file (created with its folder); ``:memory:`` for a throwaway one.
         robot_id: The worker's robot id (recorded with each job).
+        recover_corrupt: Move a file that is not a sound journal aside and start a new one.
+        max_bytes: At most this much of the file in use: a new job that would pass it makes room
+            by forgetting the oldest ended jobs, else is refused (``journal_full``); None: no cap.
     """
 
-    def __init__(self, path: str | Path, robot_id: str, *, recover_corrupt: bool = False):
+    def __init__(self, path: str | Path, robot_id: str, *, recover_corrupt: bool = False,
+                 max_bytes: int | None = None):
+        self.max_bytes = max_bytes
         if str(path) != ":memory:":
             Path(path).parent.mkdir(parents=True, exist_ok=True)
         self.path = str(path)
@@ -272,6 +278,8 @@ class Journal:
             row = self._db.execute("SELECT digest FROM jobs WHERE job_id=?", (job_id,)).fetchone()
             if row is None:
                 stored, image = _split_image(payload)
+                size = len(stored) + (len(image[1]) if image else 0) + (len(photo[1].png) if photo else 0)
+                self._make_room(size)
                 with self._tx() as db:
                     if image is not None:  # the same photo sent with many jobs is stored once
                         db.execute("INSERT OR IGNORE INTO images VALUES (?,?)", image)
@@ -293,6 +301,51 @@ class Journal:
         rec = self.get(job_id)
         assert rec is not None
         return rec, created
+
+    def bytes_used(self) -> int:
+        """Bytes of the journal file that hold data (its free pages not counted)."""
+        with self._lock:
+            return self._used()
+
+    def _used(self) -> int:
+        pages = self._db.execute("PRAGMA page_count").fetchone()[0]
+        free = self._db.execute("PRAGMA freelist_count").fetchone()[0]
+        size = self._db.execute("PRAGMA page_size").fetchone()[0]
+        return int((pages - free) * size)
+
+    def _make_room(self, size: int) -> None:
+        """Under the lock, before a new job of ``size`` bytes: the oldest ended jobs forgotten
+        until it fits under ``max_bytes`` (with a page's slack for each of its rows).
+
+        Raises:
+            ValidationError: ``journal_full`` when only queued and running jobs are left.
+        """
+        if self.max_bytes is None:
+            return
+        need = size + 4 * 4096
+        while self._used() + need > self.max_bytes:
+            final = tuple(FINAL)
+            rows = self._db.execute(
+                f"SELECT job_id FROM jobs WHERE robot_id=? AND state IN ({','.join('?' * len(final))}) "
+                "ORDER BY updated_ms LIMIT 16", (self.robot_id, *final)).fetchall()
+            if not rows:
+                raise ValidationError(
+                    f"the robot's journal is full ({self._used()} of {self.max_bytes} bytes, held by jobs "
+                    "that have not ended): try again when the queue is shorter", code="journal_full",
+                    field=None)
+            with self._tx() as db:
+                self._forget(db, [r[0] for r in rows])
+            log.info("journal: %d ended jobs forgotten to stay under %d bytes", len(rows), self.max_bytes)
+
+    @staticmethod
+    def _forget(db: sqlite3.Connection, job_ids: list[str]) -> None:
+        ids = [(j,) for j in job_ids]
+        db.executemany("DELETE FROM transitions WHERE job_id=?", ids)
+        db.executemany("DELETE FROM jobs WHERE job_id=?", ids)
+        db.execute("DELETE FROM images WHERE digest NOT IN "
+                   "(SELECT image_digest FROM jobs WHERE image_digest IS NOT NULL)")
+        db.execute("DELETE FROM photos WHERE photo_id NOT IN "
+                   "(SELECT photo_id FROM jobs WHERE photo_id IS NOT NULL)")
 
     def transition(self, job_id: str, state: str, detail: str | None = None,
                    result: dict[str, Any] | None = None) -> None:
@@ -320,7 +373,9 @@ class Journal:
             obj = json.loads(stored[len(_STORED):])
             ref = obj["image"].pop("stored_sha256")
             img = self._db.execute("SELECT data FROM images WHERE digest=?", (ref,)).fetchone()
-        obj["image"]["data_b64"] = img[0] if img else ""
+        data = img[0] if img else ""
+        # stored as the image's bytes (a journal from before: as its base64 text)
+        obj["image"]["data_b64"] = data if isinstance(data, str) else base64.b64encode(data).decode()
         return json.dumps(obj).encode()
 
     def photo(self, job_id: str) -> KeptPhoto | None:
@@ -378,13 +433,7 @@ class Journal:
                 doomed |= {r[0] for r in rows}
             if doomed:
                 with self._tx() as db:
-                    ids = [(j,) for j in doomed]
-                    db.executemany("DELETE FROM transitions WHERE job_id=?", ids)
-                    db.executemany("DELETE FROM jobs WHERE job_id=?", ids)
-                    db.execute("DELETE FROM images WHERE digest NOT IN "
-                               "(SELECT image_digest FROM jobs WHERE image_digest IS NOT NULL)")
-                    db.execute("DELETE FROM photos WHERE photo_id NOT IN "
-                               "(SELECT photo_id FROM jobs WHERE photo_id IS NOT NULL)")
+                    self._forget(db, sorted(doomed))
         return len(doomed)
 
     def get(self, job_id: str) -> JobRecord | None:
@@ -427,8 +476,8 @@ def _is_corrupt(exc: sqlite3.DatabaseError) -> bool:
 _STORED = b"anyuser-journal-image-ref:"  # a stored payload whose image lives in the images table
 
 
-def _split_image(payload: bytes) -> tuple[bytes, tuple[str, str] | None]:
-    """A payload to store, and its image (digest, base64) to store apart, if it has one."""
+def _split_image(payload: bytes) -> tuple[bytes, tuple[str, bytes] | None]:
+    """A payload to store, and its image (digest, bytes) to store apart, once, if it has one."""
     try:
         obj = json.loads(payload)
         b64 = obj["image"]["data_b64"]
@@ -436,9 +485,13 @@ def _split_image(payload: bytes) -> tuple[bytes, tuple[str, str] | None]:
         return payload, None
     if not isinstance(b64, str) or len(b64) < 4096:  # small images: not worth a row of their own
         return payload, None
-    dg = hashlib.sha256(b64.encode()).hexdigest()
+    try:
+        data = base64.b64decode(b64, validate=True)
+    except ValueError:  # (a checked job's image is sound base64: kept as it came otherwise)
+        return payload, None
+    dg = hashlib.sha256(data).hexdigest()  # the image's own bytes: however its base64 was written
     obj["image"] = {**{k: v for k, v in obj["image"].items() if k != "data_b64"}, "stored_sha256": dg}
-    return _STORED + json.dumps(obj).encode(), (dg, b64)
+    return _STORED + json.dumps(obj).encode(), (dg, data)
 
 
 def _record(row: tuple[Any, ...]) -> JobRecord:

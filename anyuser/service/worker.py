@@ -63,6 +63,8 @@ class WorkerConfig:
         journal_keep: Ended jobs the journal keeps (the newest; None: all), pruned at start and
             after every job.
         journal_keep_days: Ended jobs older than this many days are pruned (None: never).
+        journal_max_bytes: The journal's size cap: a new job that would pass it makes room by
+            forgetting the oldest ended jobs, else is refused ``journal_full`` (None: no cap).
     """
 
     robot: str
@@ -78,6 +80,7 @@ class WorkerConfig:
     journal_recover: bool = False
     journal_keep: int | None = 1000
     journal_keep_days: float | None = 30.0
+    journal_max_bytes: int | None = 1 << 30
 
     @property
     def id(self) -> str:
@@ -101,7 +104,8 @@ class Worker:
         self.id = config.id
         self.catalog = catalog or get_catalog()
         self.spec = self.catalog.robot(config.robot)  # unknown robots fail here, before any I/O
-        self.journal = Journal(config.journal_path, self.id, recover_corrupt=config.journal_recover)
+        self.journal = Journal(config.journal_path, self.id, recover_corrupt=config.journal_recover,
+                               max_bytes=config.journal_max_bytes)
         self._lock = threading.Lock()
         self._queue: collections.deque[str] = collections.deque()
         self._wake = threading.Condition(self._lock)

@@ -144,3 +144,58 @@ def test_robot_state_and_event_numbers_survive_a_reopen(tmp_path):
     assert j.next_seq_base() > first
     j.set_state("estop", None)
     assert j.get_state("estop") is None
+
+
+def test_one_submitter_cannot_fill_the_disk_with_distinct_images(tmp_path):
+    # issue 23, finding 9: distinct large images were kept as base64 for 1 000 jobs or 30 days.
+    # Now the journal has a byte cap: ended jobs make room, oldest first; when only jobs that have
+    # not ended are left a new one is refused (journal_full) and nothing changes.
+    import base64
+    import os
+    import sqlite3
+
+    cap = 3 * 2**20
+    j = Journal(tmp_path / "j.sqlite", "r1", max_bytes=cap)
+    for k in range(40):  # 40 distinct 200 kB images: 8 MB sent
+        j.accept(f"j{k}", _job(base64.b64encode(os.urandom(200_000)).decode()), 0)
+        j.transition(f"j{k}", "completed", result={"k": k})
+        assert j.bytes_used() <= cap
+    kept = [r.job_id for r in j.list()]
+    assert "j39" in kept and "j0" not in kept and len(kept) >= 8  # the newest kept
+    for k in range(40, 80):  # queued ones are never forgotten: a job that does not fit is refused
+        try:
+            j.accept(f"j{k}", _job(base64.b64encode(os.urandom(200_000)).decode()), 0)
+        except ValidationError as e:
+            assert (e.code, e.field) == ("journal_full", None)
+            break
+    else:
+        raise AssertionError("never refused")
+    before = [r.job_id for r in j.list()]
+    with pytest.raises(ValidationError):
+        j.accept("late", _job(base64.b64encode(os.urandom(200_000)).decode()), 0)
+    assert [r.job_id for r in j.list()] == before and j.get("late") is None
+    assert all(r.state == "queued" for r in j.list())
+    assert j.bytes_used() <= cap and os.path.getsize(tmp_path / "j.sqlite") <= cap + 2**20
+    # images are kept as their bytes, not as base64 text
+    db = sqlite3.connect(tmp_path / "j.sqlite")
+    sizes = {len(d) for (d,) in db.execute("SELECT data FROM images")}
+    assert sizes == {200_000}
+
+
+def test_an_image_in_an_older_journal_kept_as_base64_text_is_given_back(tmp_path):
+    import json
+    import sqlite3
+
+    j = Journal(tmp_path / "j.sqlite", "r1")
+    j.accept("new", _job("QUJD" * 5000), 0)
+    j.close()
+    db = sqlite3.connect(tmp_path / "j.sqlite")  # as a worker before images were bytes wrote it
+    db.execute("INSERT INTO images VALUES (?, ?)", ("d" * 64, "REVG" * 5000))
+    stored = b"anyuser-journal-image-ref:" + json.dumps(
+        {"schema": "anyuser.job/1", "image": {"stored_sha256": "d" * 64, "media_type": "image/png"}}).encode()
+    db.execute("INSERT INTO jobs (job_id, robot_id, digest, payload, state, accepted_ms, updated_ms, "
+               "queue_position) VALUES ('old', 'r1', 'x', ?, 'queued', 1, 1, 0)", (stored,))
+    db.commit()
+    j = Journal(tmp_path / "j.sqlite", "r1")
+    assert json.loads(j.payload("old"))["image"]["data_b64"] == "REVG" * 5000
+    assert json.loads(j.payload("new"))["image"]["data_b64"] == "QUJD" * 5000

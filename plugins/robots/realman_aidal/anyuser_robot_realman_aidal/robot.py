@@ -29,6 +29,9 @@ ROBOT_HEIGHT_M = 1.72
 FRONT_X_M = MOP_X_M + MOP_PAD_SIZE[0] / 2  # the pads' leading edge, base frame
 FLOOR_Z_M = 0.025  # points below this are floor (rugs are 6 mm)
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
+# a motion that starts against something may move this far while it still touches it (off it)
+CONTACT_OFF_M = 0.04
+CONTACT_OFF_RAD = math.radians(4)
 _EXPECTED_CONTACT = {"ground"}
 
 
@@ -214,6 +217,11 @@ class AidalRobot:
         self.max_v_cmd, self.max_w_cmd = max(self.max_v_cmd, abs(v)), max(self.max_w_cmd, abs(w))
         dt = self.control_dt_s
         t0 = time.monotonic()
+        # a robot stopped against something may move off it: what it touched before this motion
+        # stops it only if it still does after the first few centimetres (or degrees)
+        before = set(self.contacts_now(_EXPECTED_CONTACT))
+        off_s = min(CONTACT_OFF_M / max(abs(v), 1e-6), CONTACT_OFF_RAD / max(abs(w), 1e-6))
+        free_ticks = math.ceil(off_s / dt) if before else 0
         for k in range(ticks):
             if self.time_scale > 0:  # pace the simulation against the wall clock
                 time.sleep(max(0.0, t0 + k * dt * self.time_scale - time.monotonic()))
@@ -231,7 +239,8 @@ class AidalRobot:
             if self.planes.carrying is None and not self.travel.stowed:  # pads on the floor
                 for head in self.mop_heads_world().values():
                     self.mop_height_err_m = max(self.mop_height_err_m, abs(head[2] - MOP_Z_M))
-            if self._touching():
+            if (hit := self.contacts_now(_EXPECTED_CONTACT)) and (k >= free_ticks or set(hit) - before):
+                self.contacts.extend(hit)
                 self.halt()
                 return f"collision: contact with {self.contacts[-1]}"
         # Settle on the integrated pose (not the measured one: re-syncing to a lagging
