@@ -17,6 +17,7 @@ from anyuser.service.tablet import MAX_BODY, TabletServer
 from anyuser.testing.workers import start_worker
 
 pytestmark = pytest.mark.e2e
+ROBOT = "guarded"
 
 
 @pytest.fixture(scope="module")
@@ -107,28 +108,73 @@ def test_a_nul_byte_in_the_path_is_answered_not_dropped(tablet):
     assert head.startswith(b"HTTP/1.1 4"), head[:80]
 
 
-def test_half_sent_requests_are_dropped_and_hold_no_threads(tablet):
+def test_half_sent_requests_are_dropped_and_hold_no_threads(tablet, worker):
+    from anyuser.service.tablet import PER_CLIENT
+
     before = threading.active_count()
     socks = []
     for _ in range(150):
         s = socket.create_connection(("127.0.0.1", tablet.port), timeout=10)
         s.sendall(b"POST /api/plan HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-")  # and never the rest
         socks.append(s)
-    time.sleep(0.5)
+    time.sleep(0.3)
     assert threading.active_count() - before < 10  # no thread per connection
+    assert _estop_s(tablet) < 1.0  # STOP gets in: the oldest stalled ones of this client made room
+    assert len(tablet._conns.all) <= PER_CLIENT + 1
+    with Client(worker.endpoint) as c:
+        c.resume(ROBOT)
     t0 = time.monotonic()
-    answered = 0
-    for s in socks:  # past the 1.5 s deadline each is closed (those over the limit: a 503 first)
+    for s in socks:  # past the 1.5 s deadline each is closed (the oldest at once, to make room)
         s.settimeout(5)
-        data = s.recv(1024)
-        while data:
-            answered += data.startswith(b"HTTP/1.1 503")
-            data = s.recv(1024)
+        try:
+            while s.recv(1024):
+                pass
+        except ConnectionResetError:  # closed with our unread bytes in its buffer
+            pass
         s.close()
     assert time.monotonic() - t0 < 6  # closed by the server, not by our timeouts
-    assert answered <= 150 - 60  # at most 64 connections were held at once
     status, _, _ = request(tablet, "GET", "/api/robots")  # and it still serves
     assert status == 200
+
+
+def _estop_s(server) -> float:
+    t0 = time.monotonic()
+    status, _, data = request(server, "POST", f"/api/robots/{ROBOT}/control", json.dumps({"command": "estop"}),
+                              {"Content-Type": "application/json"})
+    took = time.monotonic() - t0
+    assert status == 200 and json.loads(data)["estopped"] is True, data
+    return took
+
+
+def test_stop_gets_through_idle_connections_and_a_busy_thread_pool(tablet, worker, monkeypatch):
+    # issue 23, finding 3: uvicorn answered 503 once 64 connections were open (idle ones too, no
+    # token needed to hold one), and control waited for the pool that photos (10 s) share
+    idle = [socket.create_connection(("127.0.0.1", tablet.port), timeout=10) for _ in range(300)]
+    try:
+        assert _estop_s(tablet) < 1.0
+    finally:
+        for s in idle:
+            s.close()
+    gate = threading.Event()
+    slow_state = tablet.client.state
+
+    def slow(rid):  # every pool thread held by a robot that answers late
+        gate.wait(20)
+        return slow_state(rid)
+
+    monkeypatch.setattr(tablet.client, "state", slow)
+    held = [threading.Thread(target=request, args=(tablet, "GET", "/api/robots")) for _ in range(40)]
+    for t in held:
+        t.start()
+    try:
+        time.sleep(0.5)
+        assert _estop_s(tablet) < 1.0
+    finally:
+        gate.set()
+        for t in held:
+            t.join(30)
+    with Client(worker.endpoint) as c:
+        c.resume(ROBOT)
 
 
 def test_beyond_loopback_every_api_call_needs_the_session_token(worker):

@@ -20,8 +20,10 @@ server's (DNS rebinding) and browser requests from another origin are refused; a
 must be ``application/json``; beyond loopback every API call must carry the session token
 printed at start (the page takes it from its URL). Bounded: a request that does not arrive
 within :data:`REQUEST_TIMEOUT_S` is dropped, bodies over :data:`MAX_BODY` are refused before they
-are read, at most :data:`MAX_CONNECTIONS` connections at once (then 503), blocking calls on a
-bounded thread pool. Every refusal is a 4xx ``anyuser.error/1`` JSON body.
+are read, at most :data:`MAX_CONNECTIONS` connections at once and :data:`PER_CLIENT` from one
+client (past either, the oldest connection not in a request makes room, so STOP always gets
+in), blocking calls on a bounded thread pool and control (cancel, e-stop, resume) on threads of
+its own. Every refusal is a 4xx ``anyuser.error/1`` JSON body.
 
 It binds 127.0.0.1 unless told otherwise; ``--host 0.0.0.0`` lets tablets on the network in
 (with the token), and Zenoh should then be secured too (docs/protocol.md).
@@ -30,6 +32,14 @@ It binds 127.0.0.1 unless told otherwise; ``--host 0.0.0.0`` lets tablets on the
 from __future__ import annotations
 
 from anyuser.service.tablet.plan import plan_payload
-from anyuser.service.tablet.server import MAX_BODY, MAX_CONNECTIONS, REQUEST_TIMEOUT_S, STATIC, TabletServer
+from anyuser.service.tablet.server import (
+    MAX_BODY,
+    MAX_CONNECTIONS,
+    PER_CLIENT,
+    REQUEST_TIMEOUT_S,
+    STATIC,
+    TabletServer,
+)
 
-__all__ = ["MAX_BODY", "MAX_CONNECTIONS", "REQUEST_TIMEOUT_S", "STATIC", "TabletServer", "plan_payload"]
+__all__ = ["MAX_BODY", "MAX_CONNECTIONS", "PER_CLIENT", "REQUEST_TIMEOUT_S", "STATIC", "TabletServer",
+           "plan_payload"]

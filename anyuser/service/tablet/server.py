@@ -21,7 +21,10 @@ from anyuser.wire.messages import MAX_JOB_BYTES
 log = logging.getLogger(__name__)
 STATIC = Path(__file__).resolve().parent / "static"
 MAX_BODY = MAX_JOB_BYTES + 64 * 1024  # a whole job (its 10 MiB image in base64) and a little more
-MAX_CONNECTIONS = 64  # at once; one more is answered 503
+MAX_CONNECTIONS = 256  # open at once (each a few kB); past it, or past a client's share, the
+PER_CLIENT = 32  # oldest connection not in a request is closed to make room: STOP always gets in
+IDLE_GRACE_S = 0.2  # a connection this new (its head on the way) is not taken for an idle one
+CONTROL_THREADS = 4  # control (cancel, e-stop, resume) on threads of its own, never behind photos
 REQUEST_TIMEOUT_S = 30.0  # a whole request (head and body) must arrive within this
 THREADS = 32  # blocking Zenoh calls in flight at once
 EVENT_STREAMS = 32  # open event streams (pages watching a job), on threads of their own
@@ -93,12 +96,18 @@ def _routes(server: TabletServer) -> list[Any]:
 
     c = server.client
 
-    def api(fn: Any) -> Any:
-        """An endpoint: its blocking work on the thread pool, every failure a JSON error."""
+    def api(fn: Any, *, own: str | None = None) -> Any:
+        """An endpoint: its blocking work on the thread pool (``own``: on the threads of that
+        limiter of the server), every failure a JSON error."""
 
         async def endpoint(request: Any) -> Any:
             try:
                 raw = await _body(request) if request.method == "POST" else None
+                if own is not None:
+                    import anyio.to_thread
+
+                    return await anyio.to_thread.run_sync(_call, fn, request.path_params, raw,
+                                                          limiter=getattr(server, own))
                 return await run_in_threadpool(_call, fn, request.path_params, raw)
             except _Refused as r:
                 return _error(r.status, r.code, r.message, r.field)
@@ -202,18 +211,56 @@ def _routes(server: TabletServer) -> list[Any]:
         Route("/api/robots/{rid}/register", api(register), methods=["POST"]),
         Route("/api/robots/{rid}/jobs/{job_id}/events", api(events), methods=["GET"]),
         Route("/api/robots/{rid}/jobs/{job_id}", api(job), methods=["GET"]),
-        Route("/api/robots/{rid}/control", api(control), methods=["POST"]),
+        # STOP must always get through: photos (10 s), plans and registrations never hold its threads
+        Route("/api/robots/{rid}/control", api(control, own="controls"), methods=["POST"]),
         Route("/api/{rest:path}", not_found, methods=["GET", "POST", "PUT", "DELETE", "PATCH"]),
         Route("/", static, methods=["GET"]),
         Route("/{name:path}", static, methods=["GET"]),
     ]
 
 
-def _timed_h11() -> type:
+class _Connections:
+    """The server's open connections, by client (touched on the event loop only)."""
+
+    def __init__(self) -> None:
+        self.all: list[Any] = []
+
+    def admit(self, conn: Any, peer: str) -> None:
+        """A new connection: past the caps (the client's share, then the server's) the oldest one
+        not in a request (idle keep-alive, or a head that has not fully come: a stalled client)
+        is closed to make room, the client's own first; past the server's with every connection
+        in a request (each bounded by its thread pool and deadline), the new one is refused."""
+        conn._peer = peer
+        self.all.append(conn)
+        open_ = [c for c in self.all if not c.transport.is_closing()]  # (closed ones go at their loss)
+        mine = [c for c in open_ if c._peer == peer]
+        now = conn.loop.time()
+        closed: set[int] = set()
+        for over, cap in ((mine, PER_CLIENT), (open_, MAX_CONNECTIONS)):
+            over = [c for c in over if id(c) not in closed]
+            if len(over) <= cap:
+                continue
+            idle = [c for c in over if c is not conn and not c.busy()]
+            if cap == PER_CLIENT:  # (one client's: not one whose head may still be on its way)
+                idle = [c for c in idle if now - c.idle_since >= IDLE_GRACE_S]
+            for c in idle[: len(over) - cap]:  # the oldest first, down to the cap where they suffice
+                c.transport.close()
+                closed.add(id(c))
+            if not idle and cap == MAX_CONNECTIONS:  # every one is in a request: refused
+                conn.transport.close()
+
+    def gone(self, conn: Any) -> None:
+        with contextlib.suppress(ValueError):
+            self.all.remove(conn)
+
+
+def _timed_h11(conns: _Connections | None = None) -> type:
     """uvicorn's HTTP/1.1 protocol with a deadline on each request: a connection whose request
     (its head, then its body) has not fully arrived in time is closed (uvicorn itself only times
     out idle keep-alive connections, and any byte resets that timer), and a connection whose
-    response went out before its body was read (a refusal) is closed, not kept waiting for it."""
+    response went out before its body was read (a refusal) is closed, not kept waiting for it.
+    With ``conns``, connections past the caps make room as :meth:`_Connections.admit` says
+    (instead of uvicorn's ``limit_concurrency``, which answers 503 to STOP too)."""
     import h11
     from uvicorn.protocols.http.h11_impl import H11Protocol
 
@@ -223,6 +270,15 @@ def _timed_h11() -> type:
         def connection_made(self, transport: Any) -> None:
             super().connection_made(transport)
             self._deadline = self.loop.call_later(deadline_s, self._late)
+            self.idle_since = self.loop.time()
+            if conns is not None:
+                peer = transport.get_extra_info("peername")
+                conns.admit(self, str(peer[0]) if peer else "")
+
+        def busy(self) -> bool:
+            """A request is in (its head came) and its response has not all gone out (h11 goes
+            back to IDLE for the next request only then; a head still coming is IDLE)."""
+            return self.conn.their_state is not h11.IDLE
 
         def _late(self, grace: bool = False) -> None:
             # the request has not fully arrived (h11 buffers a partial head in IDLE, a body in
@@ -241,11 +297,14 @@ def _timed_h11() -> type:
                 self.transport.close()
                 return
             super().on_response_complete()
+            self.idle_since = self.loop.time()
             self._deadline.cancel()  # the next request on this connection gets its own deadline
             self._deadline = self.loop.call_later(deadline_s, self._late)
 
         def connection_lost(self, exc: Exception | None) -> None:
             self._deadline.cancel()
+            if conns is not None:
+                conns.gone(self)
             super().connection_lost(exc)
 
     return TimedH11
@@ -290,6 +349,8 @@ class TabletServer:
             allowed |= _this_machine()
 
         self.streams: Any = None  # the event streams' thread limiter (made in the server's loop)
+        self.controls: Any = None  # control's own threads (made there too)
+        self._conns = _Connections()
 
         @contextlib.asynccontextmanager
         async def lifespan(_: Any) -> Any:
@@ -297,6 +358,7 @@ class TabletServer:
 
             self._limit_threads()
             self.streams = anyio.CapacityLimiter(EVENT_STREAMS)
+            self.controls = anyio.CapacityLimiter(CONTROL_THREADS)
             yield
 
         app = Starlette(routes=_routes(self), lifespan=lifespan)
@@ -321,10 +383,9 @@ class TabletServer:
         config = uvicorn.Config(
             self.app,
             log_level="warning",
-            http=_timed_h11(),
+            http=_timed_h11(self._conns),
             ws="none",
             lifespan="on",
-            limit_concurrency=MAX_CONNECTIONS,
             timeout_keep_alive=5,
             timeout_graceful_shutdown=2,
             server_header=False,
