@@ -38,6 +38,7 @@ EDGE_GAP_M = 0.05  # pads' leading edge to the obstacle's edge after the advance
 STICK_MARGIN_M = 0.03  # the stick and arm stay this far below the measured free height
 SWEEPS_HALF_M = (0.10, 0.06, 0.03)  # widest lateral sweep (each way) that reaches and fits wins
 LATERAL_M = (0.0, 0.04, -0.04, 0.08)  # pad offsets tried to pass between legs
+CONTACT_OFF_SHARE = 0.25  # of a move, before what it touched at its start stops it
 REACHES_M = (0.40, 0.35, 0.30, 0.25, 0.20, 0.15, 0.10, 0.05)
 
 
@@ -51,6 +52,7 @@ class ManeuverLog:
     measured_reach_m: float = 0.0
     stick_margin_m: float = 0.0
     sweep_m: float = 0.0
+    side: str = "r"
     contacts: list[str] = field(default_factory=list)
     steps: list[str] = field(default_factory=list)
 
@@ -65,16 +67,17 @@ def _chain_points(wb: WholeBody, q: dict[str, float], side: str) -> np.ndarray:
     return np.asarray(pts)
 
 
-def _stick_margin(wb: WholeBody, q: dict[str, float], edge_x_m: float, clearance_m: float) -> float:
+def _stick_margin(wb: WholeBody, q: dict[str, float], edge_x_m: float, clearance_m: float,
+                  side: str = "r") -> float:
     """Free height minus the highest arm/stick point past the obstacle's edge (∞ if none)."""
-    pts = _chain_points(wb, q, "r")
+    pts = _chain_points(wb, q, side)
     under = pts[pts[:, 0] > edge_x_m - 0.02]
     return math.inf if len(under) == 0 else float(clearance_m - under[:, 2].max())
 
 
 def _floor_path(wb: WholeBody, start: Posture, a_xy: tuple[float, float], b_xy: tuple[float, float],
-                step_m: float = 0.03) -> list[Posture] | None:
-    """Right-pad postures from ``a_xy`` to ``b_xy`` on the floor (base frame), seeded in turn."""
+                step_m: float = 0.03, side: str = "r") -> list[Posture] | None:
+    """One pad's postures from ``a_xy`` to ``b_xy`` on the floor (base frame), seeded in turn."""
     n = max(1, math.ceil(math.dist(a_xy, b_xy) / step_m))
     out, prev = [], start
     for k in range(1, n + 1):
@@ -82,19 +85,20 @@ def _floor_path(wb: WholeBody, start: Posture, a_xy: tuple[float, float], b_xy: 
         xy = (a_xy[0] + t * (b_xy[0] - a_xy[0]), a_xy[1] + t * (b_xy[1] - a_xy[1]))
         # seeded only: a restart could land on another IK branch, and moving between
         # branches would swing the stick through whatever is around it
-        p = wb.solve({"r": head_pose(*xy, MOP_Z_M)}, lift_m=0.0, seed_q=prev.q, restarts=1, iterations=300)
-        if not p.ok or max(abs(p.q[n] - prev.q[n]) for n in ARM_JOINTS["r"]) > 0.6:
+        p = wb.solve({side: head_pose(*xy, MOP_Z_M)}, lift_m=0.0, seed_q=prev.q, restarts=1, iterations=300)
+        if not p.ok or max(abs(p.q[n] - prev.q[n]) for n in ARM_JOINTS[side]) > 0.6:
             return None
         out.append(p)
         prev = p
     return out
 
 
-def _pad_free(wb: WholeBody, q: dict[str, float], points: np.ndarray, margin_m: float = 0.03) -> bool:
-    """No sensed point inside the right pad's rectangle (grown by the margin)."""
+def _pad_free(wb: WholeBody, q: dict[str, float], points: np.ndarray, margin_m: float = 0.03,
+              side: str = "r") -> bool:
+    """No sensed point inside one pad's rectangle (grown by the margin)."""
     if len(points) == 0:
         return True
-    T = np.linalg.inv(wb.fk(q, "r_mop_head"))
+    T = np.linalg.inv(wb.fk(q, f"{side}_mop_head"))
     local = points @ T[:3, :3].T + T[:3, 3]
     hx, hy = MOP_PAD_SIZE[0] / 2 + margin_m, MOP_PAD_SIZE[1] / 2 + margin_m
     return not bool(np.any((np.abs(local[:, 0]) <= hx) & (np.abs(local[:, 1]) <= hy)))
@@ -108,17 +112,55 @@ def _move_to(robot: Any, q_to: dict[str, float], log_: ManeuverLog, label: str) 
     caps["lift"] = LIFT_VEL_MPS
     dur = max(abs(q_to[n] - q_from[n]) / (0.5 * caps.get(n, 1.0)) for n in names)
     ticks = max(1, math.ceil(dur / robot.control_dt_s))
+    from anyuser_robot_realman_aidal.robot import _EXPECTED_CONTACT
+
+    # what the robot touched before this move (a pad resting against a leg) stops it only if
+    # it still does a quarter of the way on: a move off it is not refused for starting there
+    before = set(robot.contacts_now(_EXPECTED_CONTACT))
     for k in range(1, ticks + 1):
         t = k / ticks
         robot.set_joint_targets({n: q_from[n] + t * (q_to[n] - q_from[n]) for n in names})
         robot.world.step(robot.substeps)
-        if robot._touching():
+        if (hit := robot.contacts_now(_EXPECTED_CONTACT)) and (t > CONTACT_OFF_SHARE or set(hit) - before):
+            robot.contacts.extend(hit)
             log_.contacts.append(robot.contacts[-1])
             log_.steps.append(f"{label}: stopped by contact with {robot.contacts[-1]}")
             return False
     robot.world.step(robot.substeps * 10)  # settle
     log_.steps.append(label)
     return True
+
+
+def _plan(wb: WholeBody, side: str, edge_x: float, clearance: float, legs: np.ndarray, lg: ManeuverLog
+          ) -> tuple[str, Posture, Posture, float, list[Posture], list[list[Posture]]] | None:
+    """The farthest reach (and the widest sweep there) of the mop on ``side`` under the obstacle
+    that the IK reaches with the stick below the free height and the pad clear of what stands
+    under it; None when none does."""
+    low, tucked = maneuver_postures(side)
+    sign = -1.0 if side == "r" else 1.0  # the pad's side of the base
+
+    def fits(p: Posture) -> bool:
+        return (_stick_margin(wb, p.q, edge_x, clearance, side) >= STICK_MARGIN_M
+                and _pad_free(wb, p.q, legs, side=side))
+
+    for reach, dy in itertools.product(REACHES_M, LATERAL_M):
+        x, y = edge_x + reach - MOP_PAD_SIZE[0] / 2, sign * (MOP_Y_M - dy)
+        # Cartesian path along the floor, one posture every 3 cm, each seeded by the last,
+        # so the stick slides forward instead of swinging through joint space.
+        path = _floor_path(wb, tucked, (MOP_X_M, sign * MOP_Y_M), (x, y), side=side)
+        if path is None or not all(fits(p) for p in path):
+            continue
+        # Sweep each way as far as the arm reaches and nothing stands (a leg may stop one side).
+        sides = []
+        for way in (-1.0, 1.0):
+            for half in SWEEPS_HALF_M:
+                leg = _floor_path(wb, path[-1], (x, y), (x, y + way * half), side=side)
+                if leg is not None and all(fits(p) for p in leg):
+                    sides.append(leg)
+                    lg.sweep_m += half
+                    break
+        return side, low, tucked, reach, path, sides
+    return None
 
 
 def under_obstacle(robot: Any) -> ManeuverResult:
@@ -145,55 +187,37 @@ def under_obstacle(robot: Any) -> ManeuverResult:
     legs = pts[(pts[:, 2] > FLOOR_Z_M) & (pts[:, 2] < clearance - 0.01)] - [advance, 0.0, 0.0]
     wb = WholeBody()
     home = robot.posture.q
-    low, tucked = maneuver_postures()
     # After the advance the edge sits EDGE_GAP_M past the pads' leading edge.
     edge_x = MOP_X_M + MOP_PAD_SIZE[0] / 2 + EDGE_GAP_M
-    plan: tuple[float, list[Posture], list[list[Posture]]] | None = None
-    def fits(p: Posture) -> bool:
-        return (_stick_margin(wb, p.q, edge_x, clearance) >= STICK_MARGIN_M
-                and _pad_free(wb, p.q, legs))
-
-    for reach, dy in itertools.product(REACHES_M, LATERAL_M):
-        x, y = edge_x + reach - MOP_PAD_SIZE[0] / 2, -MOP_Y_M + dy
-        # Cartesian path along the floor, one posture every 3 cm, each seeded by the last,
-        # so the stick slides forward instead of swinging through joint space.
-        path = _floor_path(wb, tucked, (MOP_X_M, -MOP_Y_M), (x, y))
-        if path is None or not all(fits(p) for p in path):
-            continue
-        # Sweep each way as far as the arm reaches and nothing stands (a leg may stop one side).
-        sides = []
-        for sign in (-1.0, 1.0):
-            for half in SWEEPS_HALF_M:
-                leg = _floor_path(wb, path[-1], (x, y), (x, y + sign * half))
-                if leg is not None and all(fits(p) for p in leg):
-                    sides.append(leg)
-                    lg.sweep_m += half
-                    break
-        plan = (reach, path, sides)
-        break
-    if plan is None:
+    # the right mop first, else the left (a leg in front of one pad leaves the other's way free)
+    plans = (_plan(wb, side, edge_x, clearance, legs, lg) for side in ("r", "l"))
+    found = next((p for p in plans if p is not None), None)
+    if found is None:
         return ManeuverResult(False, 0.0, f"the mop cannot reach under {clearance:.2f} m of free height")
-    reach, path, sweeps = plan
+    side, low, tucked, reach, path, sweeps = found
+    lg.side = side
     lg.planned_reach_m = reach
-    lg.stick_margin_m = min(_stick_margin(wb, p.q, edge_x, clearance) for p in path)
+    lg.stick_margin_m = min(_stick_margin(wb, p.q, edge_x, clearance, side) for p in path)
 
     r = robot.move_step(advance) if advance > 1e-3 else None
     if r is not None and r.refused:
         return ManeuverResult(False, 0.0, f"advance refused: {r.reason}")
     lg.advance_m = advance
-    ok = (_move_to(robot, low.q, lg, "lower the lift") and _move_to(robot, tucked.q, lg, "tuck the left arm")
-          and all(_move_to(robot, p.q, lg, "extend the right mop") for p in path))
+    mop, other = ("right", "left") if side == "r" else ("left", "right")
+    ok = (_move_to(robot, low.q, lg, "lower the lift")
+          and _move_to(robot, tucked.q, lg, f"tuck the {other} arm")
+          and all(_move_to(robot, p.q, lg, f"extend the {mop} mop") for p in path))
     if ok:
         T_base_world = np.linalg.inv(robot.T_world_base())
-        head = T_base_world @ np.append(robot.mop_heads_world()["r"], 1.0)
+        head = T_base_world @ np.append(robot.mop_heads_world()[side], 1.0)
         lg.measured_reach_m = float(head[0] + MOP_PAD_SIZE[0] / 2 - edge_x)
         moves = [p for leg in sweeps for p in (*leg, *leg[::-1][1:], path[-1])]
         ok = all(_move_to(robot, p.q, lg, "sweep") for p in moves)
     # retract whatever happened, along the same floor path: right mop back, left arm down,
     # lift up, back off
     for p in path[::-1]:
-        _move_to(robot, p.q, lg, "retract the right mop")
-    _move_to(robot, low.q, lg, "lower the left mop")
+        _move_to(robot, p.q, lg, f"retract the {mop} mop")
+    _move_to(robot, low.q, lg, f"lower the {other} mop")
     _move_to(robot, home, lg, f"raise the lift to {MOP_LIFT_M:.2f} m")
     if advance > 1e-3:
         robot.move_step(-advance)

@@ -29,9 +29,8 @@ ROBOT_HEIGHT_M = 1.72
 FRONT_X_M = MOP_X_M + MOP_PAD_SIZE[0] / 2  # the pads' leading edge, base frame
 FLOOR_Z_M = 0.025  # points below this are floor (rugs are 6 mm)
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
-# a motion that starts against something may move this far while it still touches it (off it)
+# a drive that starts against something and backs off it may touch it this far on
 CONTACT_OFF_M = 0.04
-CONTACT_OFF_RAD = math.radians(4)
 _EXPECTED_CONTACT = {"ground"}
 
 
@@ -217,11 +216,11 @@ class AidalRobot:
         self.max_v_cmd, self.max_w_cmd = max(self.max_v_cmd, abs(v)), max(self.max_w_cmd, abs(w))
         dt = self.control_dt_s
         t0 = time.monotonic()
-        # a robot stopped against something may move off it: what it touched before this motion
-        # stops it only if it still does after the first few centimetres (or degrees)
+        # a robot stopped against something may back off it: a straight drive away from every
+        # point it touched before this motion is not stopped by those for its first centimetres
         before = set(self.contacts_now(_EXPECTED_CONTACT))
-        off_s = min(CONTACT_OFF_M / max(abs(v), 1e-6), CONTACT_OFF_RAD / max(abs(w), 1e-6))
-        free_ticks = math.ceil(off_s / dt) if before else 0
+        free_ticks = math.ceil(CONTACT_OFF_M / max(abs(v), 1e-6) / dt) \
+            if before and w == 0.0 and self._contacts_behind(v) else 0
         for k in range(ticks):
             if self.time_scale > 0:  # pace the simulation against the wall clock
                 time.sleep(max(0.0, t0 + k * dt * self.time_scale - time.monotonic()))
@@ -255,6 +254,17 @@ class AidalRobot:
         hit = self.contacts_now(_EXPECTED_CONTACT)
         self.contacts.extend(hit)
         return bool(hit)
+
+    def _contacts_behind(self, v: float) -> bool:
+        """Every point the robot touches now lies behind it as it drives at ``v`` (ahead of the
+        base's centre when it backs up, behind it when it goes forward)."""
+        T = np.linalg.inv(self.T_world_base())
+        xs = [float((T @ np.append(np.asarray(p.position, float), 1.0))[0])
+              for c in self.world.contacts() if any(b.entity in self._robot_entities for b in c.bodies)
+              and not all(b.entity in self._robot_entities or b.entity.name in _EXPECTED_CONTACT
+                          for b in c.bodies)
+              for p in c.points]
+        return bool(xs) and all((x > 0) == (v < 0) for x in xs)
 
     def contacts_now(self, expected: set[str]) -> list[str]:
         """What the robot touches now, but the entities named in ``expected``."""

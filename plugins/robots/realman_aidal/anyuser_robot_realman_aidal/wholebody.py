@@ -132,14 +132,17 @@ def mop_posture() -> Posture:
     return WholeBody().solve(targets, lift_m=MOP_LIFT_M, restarts=16)
 
 
-@lru_cache(maxsize=1)
-def maneuver_postures() -> tuple[Posture, Posture]:
-    """The maneuver's fixed postures, solved once per process: both pads on the floor with
-    the lift at the bottom, and the same with the left pad tucked 0.30 m up and back."""
+@lru_cache(maxsize=2)
+def maneuver_postures(side: str = "r") -> tuple[Posture, Posture]:
+    """The maneuver's fixed postures for the mop on ``side`` (``r`` or ``l``), solved once per
+    process: both pads on the floor with the lift at the bottom, and the same with the other
+    pad tucked 0.30 m up and 0.25 m back."""
     wb = WholeBody()
     targets = {"l": head_pose(MOP_X_M, MOP_Y_M, MOP_Z_M), "r": head_pose(MOP_X_M, -MOP_Y_M, MOP_Z_M)}
     low = wb.solve(targets, lift_m=0.0, seed_q=mop_posture().q)
-    tucked = wb.solve({"l": head_pose(MOP_X_M - 0.15, MOP_Y_M + 0.05, 0.30)}, lift_m=0.0, seed_q=low.q)
+    other, sign = ("l", 1.0) if side == "r" else ("r", -1.0)
+    # straight back and up from where it mops, over the base's side, not out past it
+    tucked = wb.solve({other: head_pose(MOP_X_M - 0.25, sign * MOP_Y_M, 0.30)}, lift_m=0.0, seed_q=low.q)
     return low, tucked
 
 

@@ -144,6 +144,11 @@ def test_a_contact_stops_the_base(aidal):
         stopped = [r for r in results if r.refused]
         assert stopped and "contact with surprise" in stopped[0].reason
         assert aidal.pose().x_m < 1.0 + 0.12 + 0.01
+        # against it, it may back off it (a detour backs out the way it came), not press on
+        x = aidal.pose().x_m
+        back = aidal.move_step(-0.10)
+        assert not back.refused, back.reason
+        assert aidal.pose().x_m == pytest.approx(x - 0.10, abs=0.02)
     finally:
         aidal.world.scene.remove_actor(box)
         aidal.reset((1.0, 1.0, 0.0))
