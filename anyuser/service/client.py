@@ -79,6 +79,7 @@ class Client:
                  timeout_s: float = 10.0):
         self.session = tp.open_client(connect, zenoh_config)
         self.timeout_s = timeout_s
+        self._zids: dict[str, str] = {}  # robot id → the Zenoh id of the session serving it
 
     def close(self) -> None:
         self.session.close()
@@ -90,9 +91,62 @@ class Client:
         self.close()
 
     # -- requests --------------------------------------------------------------------
-    def _get(self, key: str, payload: bytes | None = None, *, what: str) -> dict[str, Any]:
-        replies = list(self.session.get(key, payload=payload, timeout=self.timeout_s))
-        for r in replies:
+    def _serving(self, robot_id: str | None = None) -> dict[str, set[str]]:
+        """Robot id → the Zenoh ids of the sessions whose presence tokens claim it."""
+        out: dict[str, set[str]] = {}
+        key = tp.presence_key(robot_id or "*")
+        for r in self.session.liveliness().get(key, timeout=self.timeout_s):
+            if r.ok is not None:
+                rid, zid = str(r.ok.key_expr).rsplit("/", 2)[-2:]
+                out.setdefault(rid, set()).add(zid)
+        return out
+
+    def robot_session(self, robot_id: str, *, fresh: bool = False) -> str:
+        """The Zenoh id of the session serving ``robot_id`` (from its presence token; cached).
+
+        Raises:
+            TransportError: ``no_reply`` (no such robot serving), ``robot_ambiguous`` (two
+                sessions claim it: the network lets anyone declare a robot's token, see
+                examples/zenoh/router.json5).
+        """
+        tp.require_id(robot_id)
+        if not fresh and robot_id in self._zids:
+            return self._zids[robot_id]
+        zids = self._serving(robot_id).get(robot_id, set())
+        if not zids:
+            raise tp.TransportError(f"robot {robot_id!r} is not serving (no presence token), or access "
+                                    "was denied", code="no_reply", field="robot")
+        if len(zids) > 1:
+            raise tp.TransportError(f"{len(zids)} sessions claim robot {robot_id!r}: one is not its worker "
+                                    "(run the router with access control: examples/zenoh/router.json5)",
+                                    code="robot_ambiguous", field="robot")
+        self._zids[robot_id] = zid = next(iter(zids))
+        return zid
+
+    def _replies(self, robot_id: str, key: str, payload: bytes | None = None) -> list[Any]:
+        """The replies to a query from the robot's own session only: asked of every matching
+        queryable (an impostor that declares itself ``complete`` cannot take the query away from
+        the robot), every reply kept (none consolidated away), those from any other session
+        dropped (logged)."""
+        import zenoh
+
+        for fresh in (False, True):  # (a robot restarted since: its new session, asked once)
+            zid = self.robot_session(robot_id, fresh=fresh)
+            # every reply, unconsolidated: consolidation keeps the newest-stamped one per key, and
+            # an impostor stamps its reply as it likes
+            replies = list(self.session.get(key, payload=payload, target=zenoh.QueryTarget.ALL,
+                                            consolidation=zenoh.ConsolidationMode.NONE,
+                                            timeout=self.timeout_s))
+            mine = [r for r in replies if r.replier_id is not None and str(r.replier_id.zid) == zid]
+            if len(mine) < len(replies):
+                log.warning("%d replies to %s from sessions other than robot %s's dropped",
+                            len(replies) - len(mine), key, robot_id)
+            if mine or not replies:
+                return mine
+        return []
+
+    def _get(self, key: str, payload: bytes | None = None, *, what: str, robot_id: str) -> dict[str, Any]:
+        for r in self._replies(robot_id, key, payload):
             if r.ok is not None:
                 msg = json.loads(bytes(r.ok.payload.to_bytes()))
                 if msg.get("schema") == "anyuser.error/1":
@@ -104,16 +158,16 @@ class Client:
 
     def robots(self) -> list[str]:
         """Ids of the robots serving now (their liveliness tokens)."""
-        replies = self.session.liveliness().get(tp.presence_key(), timeout=self.timeout_s)
-        return sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok is not None)
+        return sorted(self._serving())
 
     def state(self, robot_id: str) -> dict[str, Any]:
-        return self._get(tp.state_key(robot_id), what="state")
+        return self._get(tp.state_key(robot_id), what="state", robot_id=robot_id)
 
     def photo(self, robot_id: str, camera: str | None = None) -> Photo:
         """A fresh photo from the robot's camera (its first, if not named)."""
         name = camera or self.state(robot_id)["cameras"][0]
-        msg = self._get(tp.camera_key(robot_id, name), what="photo")
+        msg = self._get(tp.camera_key(robot_id, tp.require_id(name, "camera")), what="photo",
+                        robot_id=robot_id)
         return Photo(robot_id, msg["id"], name, base64.b64decode(msg["image"]["data_b64"]),
                      CameraModel.from_dict({**msg["camera"], "schema": "anyuser.camera/1"}))
 
@@ -151,7 +205,7 @@ class Client:
         lost = False  # a try got no reply: that one may have been accepted all the same
         for attempt in range(retries + 1):
             try:
-                return self._get(tp.job_key(robot_id), payload, what="job submission")
+                return self._get(tp.job_key(robot_id), payload, what="job submission", robot_id=robot_id)
             except RemoteError as exc:
                 # "busy" after a lost reply may be the first try still being checked, or the queue
                 # it filled: the journal says whether this id was accepted
@@ -188,7 +242,8 @@ class Client:
         body = {"schema": "anyuser.register/1",
                 "image": {"data_b64": base64.b64encode(image_png).decode(), "media_type": media},
                 "snapshot": {"camera": camera_name, "id": photo_id}}
-        return self._get(tp.register_key(robot_id), json.dumps(body).encode(), what="registration")
+        return self._get(tp.register_key(robot_id), json.dumps(body).encode(), what="registration",
+                         robot_id=robot_id)
 
     def control(self, robot_id: str, command: str, job_id: str | None = None) -> dict[str, Any]:
         body = {"schema": "anyuser.control/1", "command": command}
@@ -196,7 +251,7 @@ class Client:
             body["job_id"] = job_id
         # resume is an operator command, on a key of its own (access rules may restrict it)
         key = tp.operator_key(robot_id) if command == "resume" else tp.control_key(robot_id)
-        return self._get(key, json.dumps(body).encode(), what=command)
+        return self._get(key, json.dumps(body).encode(), what=command, robot_id=robot_id)
 
     def cancel(self, robot_id: str, job_id: str | None = None) -> dict[str, Any]:
         return self.control(robot_id, "cancel", job_id)
@@ -208,8 +263,8 @@ class Client:
         return self.control(robot_id, "resume")
 
     def jobs(self, robot_id: str, job_id: str | None = None) -> list[dict[str, Any]]:
-        key = tp.jobs_key(robot_id) + (f"?job_id={job_id}" if job_id else "")
-        return self._get(key, what="jobs")["jobs"]
+        key = tp.jobs_key(robot_id) + (f"?job_id={tp.require_id(job_id, 'job_id')}" if job_id else "")
+        return self._get(key, what="jobs", robot_id=robot_id)["jobs"]
 
     # -- events ----------------------------------------------------------------------
     def events(self, robot_id: str, job_id: str, timeout_s: float | None = None,
@@ -220,11 +275,12 @@ class Client:
         With ``idle_s``, yields None after every ``idle_s`` without an event: a heartbeat for
         bridges, which find out that way when their own client has gone."""
         inbox: queue.Queue = queue.Queue()
-        sub = self.session.declare_subscriber(tp.event_key(robot_id, job_id),
+        tp.require_id(job_id, "job_id")
+        sub = self.session.declare_subscriber(tp.event_key(tp.require_id(robot_id), job_id),
                                               lambda s: inbox.put(bytes(s.payload.to_bytes())))
         try:
             # the latest event (a late joiner's first): subscribe first, then ask, so none is missed
-            for r in self.session.get(tp.event_key(robot_id, job_id), timeout=self.timeout_s):
+            for r in self._replies(robot_id, tp.event_key(robot_id, job_id)):
                 if r.ok is not None:
                     inbox.put(bytes(r.ok.payload.to_bytes()))
             seen = -1

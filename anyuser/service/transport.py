@@ -14,11 +14,12 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from anyuser.errors import TransportError
+from anyuser.errors import TransportError, ValidationError
 
 log = logging.getLogger(__name__)
 
@@ -27,8 +28,24 @@ HUB_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
 # -- key space --------------------------------------------------------------------------
-def presence_key(robot_id: str = "*") -> str:
-    return f"{PREFIX}/presence/robot/{robot_id}"
+def presence_key(robot_id: str = "*", zid: str = "*") -> str:
+    """A serving worker's liveliness token: its robot id and its session's Zenoh id (a client
+    takes replies in the robot's name only from that session)."""
+    return f"{PREFIX}/presence/robot/{robot_id}/{zid}"
+
+
+ROBOT_ID_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+JOB_ID_RE = re.compile(r"[A-Za-z0-9_.-]{1,64}")
+
+
+def require_id(value: str, what: str = "robot_id") -> str:
+    """A robot or job id as it may go into a key expression (no ``*``, ``/``, ``$``, ``?``: a
+    wildcard would reach every robot), else ``invalid_value``."""
+    rx = ROBOT_ID_RE if what == "robot_id" else JOB_ID_RE
+    if not isinstance(value, str) or rx.fullmatch(value) is None:
+        raise ValidationError(f"{what} {value!r} is not an id (letters, digits, '_', '.', '-'; at most 64)",
+                              code="invalid_value", field=what)
+    return value
 
 
 def claim_key(robot_id: str, stamp: str = "*") -> str:

@@ -101,7 +101,7 @@ class Worker:
 
     def __init__(self, config: WorkerConfig, catalog: Catalog | None = None):
         self.config = config
-        self.id = config.id
+        self.id = tp.require_id(config.id)  # (a wildcard in it would serve every robot's keys)
         self.catalog = catalog or get_catalog()
         self.spec = self.catalog.robot(config.robot)  # unknown robots fail here, before any I/O
         self.journal = Journal(config.journal_path, self.id, recover_corrupt=config.journal_recover,
@@ -156,17 +156,21 @@ class Worker:
             raise AnyuserError(f"robot {c.robot!r} did not start: {self._startup_error}",
                                code="robot_start_failed", field="robot")
         s, rid = self.session, self.id
+        # complete: this session answers for the whole key (clients still take replies only from
+        # the session its presence token names: an impostor's "complete" queryable is ignored)
         self._decls += [
-            s.declare_queryable(tp.job_key(rid), self.submissions.on_job),
-            s.declare_queryable(tp.control_key(rid), self.controls.on_control),
-            s.declare_queryable(tp.operator_key(rid), self.controls.on_operator),
-            s.declare_queryable(tp.state_key(rid), self._on_state),
-            s.declare_queryable(tp.camera_key(rid), self._on_camera),
-            s.declare_queryable(tp.jobs_key(rid), self._on_jobs),
-            s.declare_queryable(tp.register_key(rid), self._on_register),
-            s.declare_queryable(tp.event_key(rid), self.events.on_query),
+            s.declare_queryable(key, handler, complete=True) for key, handler in (
+                (tp.job_key(rid), self.submissions.on_job),
+                (tp.control_key(rid), self.controls.on_control),
+                (tp.operator_key(rid), self.controls.on_operator),
+                (tp.state_key(rid), self._on_state),
+                (tp.camera_key(rid), self._on_camera),
+                (tp.jobs_key(rid), self._on_jobs),
+                (tp.register_key(rid), self._on_register),
+                (tp.event_key(rid), self.events.on_query),
+            )
         ]
-        self._decls.append(s.liveliness().declare_token(tp.presence_key(rid)))
+        self._decls.append(s.liveliness().declare_token(tp.presence_key(rid, str(s.info.zid()))))
         log.info("serving %s (%s)", rid, c.robot)
 
     def _refuse_duplicate(self, timeout_s: float = 1.5) -> None:

@@ -21,9 +21,10 @@ def test_raw_zenoh_client_follows_the_protocol_document(tmp_path):
     conf.insert_json5("connect/endpoints", json.dumps([wp.endpoint]))
     try:
         with zenoh.open(conf) as s:
-            ids = [str(r.ok.key_expr).rsplit("/", 1)[-1]
-                   for r in s.liveliness().get("anyuser/@v1/presence/robot/*") if r.ok]
-            assert ids == ["raw"]
+            tokens = [str(r.ok.key_expr).rsplit("/", 2)[-2:]
+                      for r in s.liveliness().get("anyuser/@v1/presence/robot/*/*") if r.ok]
+            assert [rid for rid, _ in tokens] == ["raw"]  # and the worker session's Zenoh id
+            assert len(tokens[0][1]) >= 16
             (st,) = s.get("anyuser/@v1/robot/raw/state")
             state = json.loads(st.ok.payload.to_bytes())
             assert state["schema"] == "anyuser.state/1" and state["robot"] == "kinematic"

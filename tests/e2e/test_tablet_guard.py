@@ -139,8 +139,8 @@ def test_half_sent_requests_are_dropped_and_hold_no_threads(tablet, worker):
 
 def _estop_s(server) -> float:
     t0 = time.monotonic()
-    status, _, data = request(server, "POST", f"/api/robots/{ROBOT}/control", json.dumps({"command": "estop"}),
-                              {"Content-Type": "application/json"})
+    status, _, data = request(server, "POST", f"/api/robots/{ROBOT}/control",
+                              json.dumps({"command": "estop"}), {"Content-Type": "application/json"})
     took = time.monotonic() - t0
     assert status == 200 and json.loads(data)["estopped"] is True, data
     return took

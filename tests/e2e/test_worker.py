@@ -317,7 +317,8 @@ def test_an_estop_holds_across_a_kill_and_only_the_operator_key_resumes(tmp_path
             # resume on the control key is refused: it is an operator command on its own key
             with pytest.raises(RemoteError) as e:
                 c._get("anyuser/@v1/robot/held/control", json.dumps(
-                    {"schema": "anyuser.control/1", "command": "resume"}).encode(), what="resume")
+                    {"schema": "anyuser.control/1", "command": "resume"}).encode(), what="resume",
+                    robot_id="held")
             assert e.value.code == "operator_only"
             assert c.state("held")["estopped"] is True
             assert c.resume("held")["estopped"] is False
@@ -374,7 +375,7 @@ def test_register_and_control_payloads_are_bounded_before_decoding(slow_worker):
         for key, size in ((tp.register_key("slow"), 25 * 2**20), (tp.control_key("slow"), 8192),
                           (tp.operator_key("slow"), 8192)):
             with pytest.raises(RemoteError) as e:
-                c._get(key, b'{"schema": "x", "junk": "' + b"x" * size + b'"}', what="probe")
+                c._get(key, b'{"schema": "x", "junk": "' + b"x" * size + b'"}', what="probe", robot_id="slow")
             assert e.value.code == "payload_too_large", key
         assert _rss_mb(slow_worker.proc.pid) - before < 80
         assert c.estop("slow")["ok"] and c.resume("slow")["ok"]  # the keys still work

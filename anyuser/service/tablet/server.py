@@ -140,7 +140,8 @@ def _routes(server: TabletServer) -> list[Any]:
         if cam not in cams:
             return _error(404, "unknown_camera", f"robot {p['rid']} serves cameras {', '.join(cams)} now, "
                           f"not {cam!r}", "camera")
-        return JSONResponse(c._get(tp.camera_key(p["rid"], cam), what="photo") | {"camera_name": cam})
+        return JSONResponse(c._get(tp.camera_key(p["rid"], cam), what="photo", robot_id=p["rid"])
+                            | {"camera_name": cam})
 
     def plan(p: dict, body: Any) -> Any:
         defaults = server.robot_defaults(body["robot"]) if body.get("robot") else {}
