@@ -109,3 +109,60 @@ def _viewers_cannot_forge(endpoint: str, tablet: Client) -> None:
             got.get(timeout=1.5)
         fake.undeclare()
     sub.undeclare()
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="openssl is not installed")
+def test_the_shipped_router_lets_only_workers_speak_for_robots(tmp_path, monkeypatch):
+    # issue 23, finding 4: examples/zenoh/router.json5 listened on the LAN with no authentication
+    # or access control; any session could declare a robot's queryables and presence
+    import signal
+    import sys
+    import time
+
+    _certs(tmp_path / "certs")
+    for name in ("router.json5", "worker-via-router.json5", "router-client.json5"):
+        shutil.copy(EXAMPLES / "zenoh" / name, tmp_path / name)
+    port = free_port()
+    for name in ("router.json5", "worker-via-router.json5", "router-client.json5"):
+        p = tmp_path / name
+        p.write_text(p.read_text().replace("0.0.0.0:7447", f"127.0.0.1:{port}")
+                     .replace("localhost:7447", f"localhost:{port}"))
+    (tmp_path / "users.txt").write_text("tablet:change-me-too\nworker:change-me-worker\n")
+    monkeypatch.chdir(tmp_path)
+    log = (tmp_path / "router.log").open("wb")
+    router = subprocess.Popen([str(Path(sys.executable).with_name("anyuser")), "router", "--zenoh-config",
+                               "router.json5"], stdout=log, stderr=subprocess.STDOUT)
+    endpoint = f"tls/localhost:{port}"
+    try:
+        deadline = time.monotonic() + 30
+        while "running" not in (tmp_path / "router.log").read_text():
+            assert router.poll() is None and time.monotonic() < deadline, \
+                (tmp_path / "router.log").read_text()
+            time.sleep(0.1)
+        wp = start_worker("kinematic", "fleet1", tmp_path,
+                          extra=["--zenoh-config", "worker-via-router.json5"])
+        try:
+            with pytest.raises(TransportError):  # no credentials: refused
+                Client(endpoint)
+            with Client(endpoint, zenoh_config="router-client.json5") as impostor, \
+                    Client(endpoint, zenoh_config="router-client.json5") as tablet:
+                s = impostor.session  # an authenticated tablet user answering in the robot's name
+                fake = json.dumps({"schema": "anyuser.control_reply/1", "command": "estop", "ok": True,
+                                   "estopped": True, "detail": "an impostor"})
+                q = s.declare_queryable("anyuser/@v1/robot/fleet1/control",
+                                        lambda q: q.reply("anyuser/@v1/robot/fleet1/control", fake),
+                                        complete=True)
+                tok = s.liveliness().declare_token("anyuser/@v1/presence/robot/fleet1/" + "0" * 32)
+                time.sleep(0.5)
+                assert tablet.robots() == ["fleet1"]  # its token never got past the router
+                reply = tablet.estop("fleet1")
+                assert reply["estopped"] is True and "impostor" not in reply.get("detail", "")
+                assert tablet.state("fleet1")["estopped"] is True
+                tok.undeclare()
+                q.undeclare()
+        finally:
+            wp.stop()
+    finally:
+        router.send_signal(signal.SIGTERM)
+        router.wait(10)
+        log.close()
