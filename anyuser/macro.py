@@ -228,8 +228,10 @@ def track_path(ctx: MacroContext, poly: np.ndarray, *, check_obstacles: bool = T
     tool's next point on the path and drives until the tool is on it (:mod:`anyuser.tracking`).
 
     The way is checked along the path the base will sweep (its footprint behind the tool's).
-    Where the path doubles back inside the tool's reach the base backs up only with ``back_ok``
-    (a coverage lane the base has just driven beside); a route turns it to face the point instead.
+    Where the path doubles back inside the tool's reach (a hairpin) the base backs up, over where
+    it has just been: on a route by at most the tool's distance in all (then it turns to face the
+    point instead), as far as it takes with ``back_ok`` (a coverage lane the base has just driven
+    beside).
     """
     p, robot = ctx.params, ctx.robot
     poly = np.asarray(poly, float)
@@ -237,6 +239,7 @@ def track_path(ctx: MacroContext, poly: np.ndarray, *, check_obstacles: bool = T
     length = float(cum[-1]) if len(cum) else 0.0
     if length <= 1e-9:
         return MacroOutcome()
+    backed = 0.0  # on a route: metres the base has backed up (at a hairpin, over where it came from)
     for _ in range(int(3 * length / p.d_step_m) + 20):
         pose = robot.pose()
         ahead = robot.ahead_m
@@ -248,7 +251,10 @@ def track_path(ctx: MacroContext, poly: np.ndarray, *, check_obstacles: bool = T
         target = point_at(poly, progress + min(p.d_step_m, remaining), cum)
         turn, step = aim(pose.xy, pose.yaw_rad, target, ahead)
         if step < -BACK_M and not back_ok:
-            step = 0.0  # face it: the tool swings toward it, the next step goes on from there
+            if backed - step <= ahead:  # a hairpin: the base backs up the way it came, the tool
+                backed -= step          # on the path (at most a tool's distance per path)
+            else:
+                step = 0.0  # face it: the tool swings toward it, the next step goes on from there
         if abs(turn) > 1e-4 and (bad := _motion_failed(robot.rotate(turn))) is not None:
             return bad
         if check_obstacles and p.perception and step > 0:

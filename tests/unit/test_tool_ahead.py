@@ -78,6 +78,20 @@ def test_mop_ahead_follows_a_route_with_turns_with_its_tool(top_camera):
     assert max(o.max_deviation_m for o in run.result.segments) < 0.06
 
 
+def test_a_hairpin_is_taken_by_backing_the_base_up_the_way_it_came(top_camera):
+    # the route doubles back at 150°: the tool's next points lie nearer the base than the tool
+    # does. Before, the base only turned to face them (the tool swung round without getting on):
+    # the tool stopped 0.3 m from the route's end
+    route = [(1.0, 1.0), (2.4, 1.0), (1.95, 1.26)]
+    sk = sketch_of(top_camera, route)
+    robot = MopAhead((1.0 - AHEAD_M, 1.0, 0.0))
+    run = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}), robot)
+    assert run.result.status == "completed", [(o.macro, o.status, o.detail) for o in run.result.segments]
+    tool = run.result.trajectory[:, :2]
+    assert np.hypot(*(tool[-1] - route[-1])) <= 0.05
+    assert max(shapely.LineString(route).distance(shapely.Point(p)) for p in tool) < 0.08
+
+
 def test_a_stroke_that_leaves_a_wall_starts_with_the_tool_as_near_it_as_the_base_fits(top_camera):
     # the route starts 0.3 m from the room's west wall heading east: the base cannot stand 0.6 m
     # behind the start (in the wall), so it starts with the tool further on along the stroke
