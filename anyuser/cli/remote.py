@@ -215,11 +215,18 @@ def cmd_tablet(args: argparse.Namespace) -> int:
 
     with _client(args) as c:
         server = TabletServer(c, args.host, args.port, token=args.token,
-                              allow_hosts=tuple(args.allow_host or ()))
+                              allow_hosts=tuple(args.allow_host or ()), operator_token=args.operator_token,
+                              tls_cert=args.tls_cert, tls_key=args.tls_key)
         print(f"tablet page: {server.url} (robots via Zenoh); Ctrl-C to stop", flush=True)
+        if server.operator_url:
+            print(f"operator page: {server.operator_url} (cancel any job, resume after an e-stop)",
+                  flush=True)
         if server.token and not args.token:
             print("open the page with its token (in the URL above): API calls without it are refused",
                   flush=True)
+        if server.token and not server.tls:
+            print("warning: beyond loopback without --tls-cert/--tls-key the token and the sketches "
+                  "travel in clear text", file=sys.stderr, flush=True)
         try:
             server.serve_forever()  # uvicorn handles Ctrl-C and SIGTERM: it returns
         except KeyboardInterrupt:
@@ -336,6 +343,11 @@ def add_remote_commands(sub: Any) -> None:
                                    "random one printed at start beyond it)")
     t.add_argument("--allow-host", action="append", metavar="NAME",
                    help="another host name the page is reached by (Host and Origin allow-list)")
+    t.add_argument("--operator-token", help="the operator's token (cancel any job, resume after an "
+                                            "e-stop; default: the loopback page is the operator's, a "
+                                            "random one printed at start beyond it)")
+    t.add_argument("--tls-cert", help="a PEM certificate: serve the page over HTTPS (with --tls-key)")
+    t.add_argument("--tls-key", help="the certificate's private key (PEM)")
     t.set_defaults(func=cmd_tablet)
 
     ro = sub.add_parser("router", help="run a Zenoh router for a fleet (see examples/zenoh/router.json5)")

@@ -48,7 +48,8 @@ CREATE TABLE IF NOT EXISTS jobs (
     result TEXT,
     reason TEXT,
     image_digest TEXT,
-    photo_id TEXT
+    photo_id TEXT,
+    owner TEXT
 );
 CREATE TABLE IF NOT EXISTS transitions (
     job_id TEXT NOT NULL REFERENCES jobs(job_id),
@@ -101,11 +102,12 @@ class JobRecord:
     queue_position: int
     reason: str | None = None
     result: dict[str, Any] | None = None
+    owner: str | None = None
 
     def to_dict(self, *, with_result: bool = False) -> dict[str, Any]:
         d = {"job_id": self.job_id, "robot_id": self.robot_id, "state": self.state,
              "digest": self.digest, "accepted_at_ms": self.accepted_ms, "updated_at_ms": self.updated_ms,
-             "queue_position": self.queue_position, "reason": self.reason}
+             "queue_position": self.queue_position, "reason": self.reason, "owner": self.owner}
         if with_result:
             d["result"] = self.result
         return d
@@ -192,6 +194,8 @@ class Journal:
                 db.execute("ALTER TABLE jobs ADD COLUMN image_digest TEXT")
             if "photo_id" not in cols:  # a journal from before a job's robot photo was kept with it
                 db.execute("ALTER TABLE jobs ADD COLUMN photo_id TEXT")
+            if "owner" not in cols:  # ... before jobs had owners
+                db.execute("ALTER TABLE jobs ADD COLUMN owner TEXT")
             db.execute("CREATE INDEX IF NOT EXISTS jobs_image ON jobs(image_digest)")
             ok = db.execute("PRAGMA quick_check").fetchone()
             if ok is None or ok[0] != "ok":
@@ -261,13 +265,14 @@ class Journal:
                 self.list(states=("queued",)))
 
     def accept(self, job_id: str, payload: bytes, queue_position: int,
-               photo: tuple[str, KeptPhoto] | None = None) -> tuple[JobRecord, bool]:
+               photo: tuple[str, KeptPhoto] | None = None, owner: str | None = None
+               ) -> tuple[JobRecord, bool]:
         """Journal a new job (state ``queued``). Returns (record, created); an existing id
         with the same payload returns its record and False.
 
         ``photo``: (its id, the robot photo the sketch was drawn on), kept with the job (once
         for every job on it), so the job is grounded as that photo was taken whenever it runs,
-        after a restart too (:meth:`photo`).
+        after a restart too (:meth:`photo`). ``owner``: who submitted it (``anyuser.job/1``'s).
 
         Raises:
             ValidationError: ``job_id_conflict`` when the id exists with another payload.
@@ -287,10 +292,11 @@ class Journal:
                         db.execute("INSERT OR IGNORE INTO photos VALUES (?,?,?,?,?)",
                                    (photo[0], *photo[1].to_row()))
                     db.execute("INSERT INTO jobs (job_id, robot_id, digest, payload, state, accepted_ms, "
-                               "updated_ms, queue_position, image_digest, photo_id) "
-                               "VALUES (?,?,?,?,?,?,?,?,?,?)",
+                               "updated_ms, queue_position, image_digest, photo_id, owner) "
+                               "VALUES (?,?,?,?,?,?,?,?,?,?,?)",
                                (job_id, self.robot_id, d, stored, "queued", t, t, queue_position,
-                                None if image is None else image[0], None if photo is None else photo[0]))
+                                None if image is None else image[0], None if photo is None else photo[0],
+                                owner))
                     db.execute("INSERT INTO transitions VALUES (?,?,?,?)", (job_id, "queued", t, None))
                 created = True
             elif row[0] != d:
@@ -439,7 +445,7 @@ class Journal:
     def get(self, job_id: str) -> JobRecord | None:
         with self._lock:
             row = self._db.execute("SELECT job_id, robot_id, digest, state, accepted_ms, updated_ms, "
-                                   "queue_position, reason, result FROM jobs WHERE job_id=?",
+                                   "queue_position, reason, result, owner FROM jobs WHERE job_id=?",
                                    (job_id,)).fetchone()
         return None if row is None else _record(row)
 
@@ -451,7 +457,7 @@ class Journal:
     def list(self, *, states: tuple[str, ...] | None = None, limit: int = 200) -> list[JobRecord]:
         """Jobs of this robot, oldest first (the last ``limit``)."""
         q = ("SELECT job_id, robot_id, digest, state, accepted_ms, updated_ms, queue_position, reason, "
-             "NULL FROM jobs WHERE robot_id=?")
+             "NULL, owner FROM jobs WHERE robot_id=?")
         args: list[Any] = [self.robot_id]
         if states:
             q += f" AND state IN ({','.join('?' * len(states))})"
@@ -495,6 +501,6 @@ def _split_image(payload: bytes) -> tuple[bytes, tuple[str, bytes] | None]:
 
 
 def _record(row: tuple[Any, ...]) -> JobRecord:
-    job_id, robot_id, dg, state, acc, upd, qpos, reason, result = row
+    job_id, robot_id, dg, state, acc, upd, qpos, reason, result, owner = row
     return JobRecord(job_id, robot_id, dg, state, acc, upd, qpos, reason,
-                     json.loads(result) if result else None)
+                     json.loads(result) if result else None, owner)

@@ -247,7 +247,7 @@ class Worker:
             ahead = len(self._queue) + (self._current is not None) + self._accepting
             self._accepting += 1
         try:
-            rec, created = self.journal.accept(job_id, payload, ahead, self._kept_photo(job))
+            rec, created = self.journal.accept(job_id, payload, ahead, self._kept_photo(job), job.owner)
         finally:
             with self._lock:
                 self._accepting -= 1

@@ -156,6 +156,9 @@ class JobMsg(msgspec.Struct, forbid_unknown_fields=True):
     policy_options: Annotated[dict[Name, OptionValue], Meta(max_length=16)] | None = None
     params: ParamsMsg = msgspec.field(default_factory=ParamsMsg)
     macro_overrides: Annotated[list[OverrideMsg], Meta(max_length=4096)] = msgspec.field(default_factory=list)
+    # who submitted it, as the bridge that authenticated them says (the tablet: one id per page);
+    # only they or an operator may cancel it or read it there
+    owner: KeyName | None = None
 
 
 class AckMsg(msgspec.Struct):

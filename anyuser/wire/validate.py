@@ -77,6 +77,7 @@ class Job:
         plane: The photo's plane mapping from four or more ``plane_points`` (no camera model).
         policy_options: The options the job asks its policy to run with (a worker accepts
             only those it was started with: ``anyuser serve --policy-option``).
+        owner: Who submitted it, as the bridge that authenticated them says (None: not said).
     """
 
     sketch: Sketch
@@ -91,6 +92,7 @@ class Job:
     overrides: dict[int, str] = field(default_factory=dict)
     plane: PlaneHomography | None = None
     policy_options: dict[str, Any] = field(default_factory=dict)
+    owner: str | None = None
 
     @property
     def registers(self) -> bool:
@@ -353,7 +355,7 @@ def parse_job(data: bytes | str, *, catalog: Any = None, robot_names: Any = None
                        code="unknown_action_set", field="params.action_set")
     snapshot = None if msg.snapshot is None else (msg.snapshot.camera, msg.snapshot.id)
     return Job(sketch, msg.job_id, msg.robot, camera, image, snapshot, msg.text, msg.policy,
-               params, overrides, plane, dict(msg.policy_options or {}))
+               params, overrides, plane, dict(msg.policy_options or {}), msg.owner)
 
 
 def enc_hook(obj: Any) -> Any:

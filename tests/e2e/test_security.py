@@ -166,3 +166,41 @@ def test_the_shipped_router_lets_only_workers_speak_for_robots(tmp_path, monkeyp
         router.send_signal(signal.SIGTERM)
         router.wait(10)
         log.close()
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="openssl is not installed")
+def test_the_tablet_serves_https_with_secure_cookies(tmp_path):
+    # issue 23, finding 5: the tablet had no TLS; its token and every sketch went in clear text
+    import http.client
+    import ssl
+
+    from anyuser.service.tablet import TabletServer
+
+    _certs(tmp_path / "certs")
+    wp = start_worker("kinematic", "tls", tmp_path)
+    try:
+        with Client(wp.endpoint) as c:
+            server = TabletServer(c, "127.0.0.1", 0, tls_cert=str(tmp_path / "certs" / "server.pem"),
+                                  tls_key=str(tmp_path / "certs" / "server.key"))
+            server.start()
+            try:
+                assert server.url.startswith("https://")
+                ctx = ssl.create_default_context(cafile=str(tmp_path / "certs" / "ca.pem"))
+                conn = http.client.HTTPSConnection("localhost", server.port, context=ctx, timeout=10)
+                conn.request("GET", "/", headers={"Host": f"localhost:{server.port}"})
+                r = conn.getresponse()
+                r.read()
+                cookies = [v for k, v in r.getheaders() if k.lower() == "set-cookie"]
+                assert r.status == 200 and cookies and all("Secure" in v for v in cookies)
+                conn.request("GET", "/api/robots", headers={"Host": f"localhost:{server.port}"})
+                r = conn.getresponse()
+                assert r.status == 200 and json.loads(r.read())[0]["robot_id"] == "tls"
+                conn.close()
+                plain = http.client.HTTPConnection("127.0.0.1", server.port, timeout=5)
+                with pytest.raises((http.client.HTTPException, OSError)):
+                    plain.request("GET", "/")
+                    plain.getresponse()
+            finally:
+                server.stop()
+    finally:
+        wp.stop()

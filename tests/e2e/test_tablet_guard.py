@@ -9,6 +9,7 @@ import json
 import socket
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -189,12 +190,96 @@ def test_beyond_loopback_every_api_call_needs_the_session_token(worker):
             assert status == 401
             status, _, _ = request(server, "GET", "/api/robots", headers={"X-AnyUser-Token": server.token})
             assert status == 200
-            status, _, _ = request(server, "GET", f"/api/robots?token={server.token}")
-            assert status == 200
-            status, ctype, _ = request(server, "GET", "/")  # the page itself: it takes the token from its URL
+            # never in an API URL (logs, histories, Referer): 401 even when it is right
+            status, _, data = request(server, "GET", f"/api/robots?token={server.token}")
+            assert status == 401 and error_of(data) == "token_in_url"
+            status, ctype, _ = request(server, "GET", "/")  # the page itself needs none
             assert status == 200 and ctype.startswith("text/html")
+            # the page loaded with it in its URL puts it into an HttpOnly, same-site cookie
+            jar = _page_cookies(server, f"/?token={server.token}")
+            assert jar["anyuser_token"] == server.token and "anyuser_client" in jar
+            status, _, _ = request(server, "GET", "/api/robots", headers={"Cookie": _cookie(jar)})
+            assert status == 200
+            assert "anyuser_token" not in _page_cookies(server, "/?token=wrong")
         finally:
             server.stop()
+
+
+def _page_cookies(server, path: str) -> dict[str, str]:
+    """Load the page at ``path``; the cookies it set (each HttpOnly and SameSite=Strict)."""
+    conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=10)
+    conn.request("GET", path, headers={"Host": f"127.0.0.1:{server.port}"})
+    r = conn.getresponse()
+    r.read()
+    conn.close()
+    jar = {}
+    for k, v in r.getheaders():
+        if k.lower() == "set-cookie":
+            assert "HttpOnly" in v and "SameSite=Strict" in v, v
+            name, value = v.split(";", 1)[0].split("=", 1)
+            jar[name] = value
+    return jar
+
+
+def _cookie(jar: dict[str, str]) -> str:
+    return "; ".join(f"{k}={v}" for k, v in jar.items())
+
+
+def test_a_page_may_cancel_and_read_only_its_own_jobs_and_only_the_operator_resumes(tmp_path):
+    # issue 23, finding 5: one token for every user; any page could cancel another's job (cancel
+    # with no id stopped whoever's job ran), read every job and its events, and resume
+    from anyuser.testing.workers import start_worker
+
+    wp = start_worker("kinematic", "shared", tmp_path, extra=["--option", "time_scale=0.1",
+                                                             "--option", "start=[0, 0, 0]"])
+    try:
+        with Client(wp.endpoint) as c:
+            server = TabletServer(c, "0.0.0.0", 0)
+            server.start()
+            try:
+                alice = _page_cookies(server, f"/?token={server.token}")
+                bob = _page_cookies(server, f"/?token={server.token}")
+                op = _page_cookies(server, server.operator_url.split(str(server.port), 1)[1])
+                assert alice["anyuser_client"] != bob["anyuser_client"] and "anyuser_operator" in op
+
+                def call(jar, method, path, body=None):
+                    h = {"Cookie": _cookie(jar), "Content-Type": "application/json"}
+                    raw = json.dumps(body).encode() if body else b""
+                    status, _, data = request(server, method, path, raw, h)
+                    return status, json.loads(data)
+
+                job = {"schema": "anyuser.job/1", "job_id": "alices", "owner": "bob-pretends",
+                       "sketch": {"schema": "anyuser.sketch/1", "width": 640, "height": 480,
+                                  "strokes": [[[100, 400], [300, 400], [500, 400]]]},
+                       "camera": json.loads((Path(__file__).resolve().parents[2] / "anyuser" / "demos" /
+                                             "living_room" / "camera.json").read_text())}
+                status, ack = call(alice, "POST", "/api/robots/shared/jobs", job)
+                assert status == 200 and ack["job_id"] == "alices", ack
+                status, rec = call(alice, "GET", "/api/robots/shared/jobs/alices")
+                assert status == 200 and rec["owner"].startswith("tablet-")  # the page's, not the body's
+                assert call(bob, "GET", "/api/robots/shared/jobs/alices")[0] == 404
+                assert call(bob, "GET", "/api/robots/shared/jobs/alices/events")[0] == 404
+                deadline = time.monotonic() + 30
+                while c.state("shared").get("current_job") != "alices":
+                    assert time.monotonic() < deadline
+                    time.sleep(0.05)
+                for body in ({"command": "cancel", "job_id": "alices"}, {"command": "cancel"}):
+                    status, err = call(bob, "POST", "/api/robots/shared/control", body)
+                    assert (status, err["code"]) == (403, "not_owner"), err
+                assert c.state("shared")["current_job"] == "alices"
+                status, reply = call(alice, "POST", "/api/robots/shared/control", {"command": "cancel"})
+                assert status == 200 and reply["ok"], reply  # her own, running: no id needed
+                assert c.wait("shared", "alices", timeout_s=30)["state"] == "cancelled"
+                # anyone may stop the robot; only the operator starts it again
+                assert call(bob, "POST", "/api/robots/shared/control", {"command": "estop"})[1]["estopped"]
+                status, err = call(alice, "POST", "/api/robots/shared/control", {"command": "resume"})
+                assert (status, err["code"]) == (403, "operator_only")
+                assert call(op, "POST", "/api/robots/shared/control", {"command": "resume"})[0] == 200
+                assert call(op, "GET", "/api/robots/shared/jobs/alices")[0] == 200
+            finally:
+                server.stop()
+    finally:
+        wp.stop()
 
 
 def _trickle_until_closed(port: int, head: bytes, limit_s: float) -> tuple[bytes, float]:

@@ -76,8 +76,8 @@ def _parse(raw: bytes) -> Any:
         raise _Refused(400, "invalid_json", "request body is nested too deeply", "body") from None
 
 
-def _call(fn: Any, params: dict, raw: bytes | None) -> Any:
-    return fn(params, None if raw is None else _parse(raw))
+def _call(fn: Any, params: dict, raw: bytes | None, who: dict[str, Any]) -> Any:
+    return fn(params, None if raw is None else _parse(raw), who)
 
 
 class _Refused(Exception):
@@ -103,12 +103,13 @@ def _routes(server: TabletServer) -> list[Any]:
         async def endpoint(request: Any) -> Any:
             try:
                 raw = await _body(request) if request.method == "POST" else None
+                who = request.scope.get("anyuser") or {"owner": None, "operator": False}
                 if own is not None:
                     import anyio.to_thread
 
-                    return await anyio.to_thread.run_sync(_call, fn, request.path_params, raw,
+                    return await anyio.to_thread.run_sync(_call, fn, request.path_params, raw, who,
                                                           limiter=getattr(server, own))
-                return await run_in_threadpool(_call, fn, request.path_params, raw)
+                return await run_in_threadpool(_call, fn, request.path_params, raw, who)
             except _Refused as r:
                 return _error(r.status, r.code, r.message, r.field)
             except RemoteError as exc:
@@ -121,7 +122,7 @@ def _routes(server: TabletServer) -> list[Any]:
 
         return endpoint
 
-    def robots(p: dict, _: Any) -> Any:
+    def robots(p: dict, _: Any, who: dict) -> Any:
         out = []
         for rid in c.robots():
             try:
@@ -130,7 +131,7 @@ def _routes(server: TabletServer) -> list[Any]:
                 out.append({"robot_id": rid, "error": exc.message})
         return JSONResponse(out)
 
-    def photo(p: dict, _: Any) -> Any:
+    def photo(p: dict, _: Any, who: dict) -> Any:
         """A fresh photo from the camera named in the path (default: the robot's first): one the
         robot serves now (its state's ``cameras``: a head camera looking at a table, say)."""
         cams = c.state(p["rid"])["cameras"]
@@ -143,14 +144,26 @@ def _routes(server: TabletServer) -> list[Any]:
         return JSONResponse(c._get(tp.camera_key(p["rid"], cam), what="photo", robot_id=p["rid"])
                             | {"camera_name": cam})
 
-    def plan(p: dict, body: Any) -> Any:
+    def plan(p: dict, body: Any, who: dict) -> Any:
         defaults = server.robot_defaults(body["robot"]) if body.get("robot") else {}
         return JSONResponse(plan_payload(body, defaults))
 
-    def submit(p: dict, body: Any) -> Any:
-        return JSONResponse(c.submit(p["rid"], body))
+    def submit(p: dict, body: Any, who: dict) -> Any:
+        if not isinstance(body, dict):
+            return _error(400, "invalid_value", "a job is a JSON object", "body")
+        # the job is the page's (its id, from its cookie), whatever the page says
+        return JSONResponse(c.submit(p["rid"], {**body, "owner": who["owner"]} if who["owner"]
+                                     else {k: v for k, v in body.items() if k != "owner"}))
 
-    def register(p: dict, body: Any) -> Any:
+    def mine(rid: str, job_id: str, who: dict) -> dict[str, Any] | None:
+        """The job's record, if this page may see it: its owner's, or an operator's."""
+        jobs = c.jobs(rid, job_id)
+        if not jobs:
+            return None
+        rec = jobs[0]
+        return rec if who["operator"] or (who["owner"] and rec.get("owner") == who["owner"]) else None
+
+    def register(p: dict, body: Any, who: dict) -> Any:
         try:
             image = base64.b64decode(body["image"]["data_b64"], validate=True)
             snap = (str(body["snapshot"]["camera"]), str(body["snapshot"]["id"]))
@@ -160,16 +173,31 @@ def _routes(server: TabletServer) -> list[Any]:
             )
         return JSONResponse(c.register(p["rid"], image, snap))
 
-    def job(p: dict, _: Any) -> Any:
-        jobs = c.jobs(p["rid"], p["job_id"])
-        if not jobs:
-            return _error(404, "unknown_job", f"robot {p['rid']} has no job {p['job_id']}", "job_id")
-        return JSONResponse(jobs[0])
+    def job(p: dict, _: Any, who: dict) -> Any:
+        rec = mine(p["rid"], p["job_id"], who)
+        if rec is None:  # (another page's job is as unknown here as one that is not)
+            return _error(404, "unknown_job", f"robot {p['rid']} has no job {p['job_id']} of yours", "job_id")
+        return JSONResponse(rec)
 
-    def control(p: dict, body: Any) -> Any:
-        return JSONResponse(c.control(p["rid"], str(body.get("command", "")), body.get("job_id")))
+    def control(p: dict, body: Any, who: dict) -> Any:
+        command, job_id = str(body.get("command", "")), body.get("job_id")
+        if command == "resume" and not who["operator"]:
+            return _error(403, "operator_only", "only an operator may resume a robot after an e-stop "
+                          "(open the page with the operator's URL)", "command")
+        if command == "cancel" and not who["operator"]:
+            # a page cancels its own jobs: without an id, the one running, if it is this page's
+            job_id = job_id or c.state(p["rid"]).get("current_job")
+            if job_id is None:
+                return _error(409, "nothing_to_cancel", f"robot {p['rid']} runs no job", "job_id")
+            if mine(p["rid"], str(job_id), who) is None:
+                return _error(403, "not_owner", f"job {job_id} is not this page's: only the page that "
+                              "submitted it, or an operator, may cancel it", "job_id")
+        return JSONResponse(c.control(p["rid"], command, job_id))
 
-    def events(p: dict, _: Any) -> Any:
+    def events(p: dict, _: Any, who: dict) -> Any:
+        if mine(p["rid"], p["job_id"], who) is None:
+            return _error(404, "unknown_job", f"robot {p['rid']} has no job {p['job_id']} of yours", "job_id")
+
         def stream() -> Any:
             try:
                 for ev in c.events(p["rid"], p["job_id"], timeout_s=3600, idle_s=10):
@@ -323,6 +351,11 @@ class TabletServer:
         allow_hosts: More host names the server answers to (its ``Host`` and ``Origin`` allow-list;
             loopback names, the bound address and, bound to all interfaces, this machine's
             names and addresses are always in it).
+        operator_token: The operator's token (:attr:`operator_url`): cancel any job, read every
+            job, resume after an e-stop. None: made beyond loopback; on loopback the tokenless
+            page is the operator's.
+        tls_cert: A PEM certificate (with ``tls_key``): serve HTTPS, cookies ``Secure``.
+        tls_key: Its private key.
     """
 
     def __init__(
@@ -333,6 +366,9 @@ class TabletServer:
         *,
         token: str | None = None,
         allow_hosts: tuple[str, ...] = (),
+        operator_token: str | None = None,
+        tls_cert: str | None = None,
+        tls_key: str | None = None,
     ):
         from starlette.applications import Starlette
 
@@ -340,6 +376,11 @@ class TabletServer:
         self._defaults: dict[str, dict[str, Any]] = {}
         loopback = is_loopback(host)
         self.token = token if token or loopback else secrets.token_urlsafe(18)
+        self.operator_token = operator_token if operator_token or loopback else secrets.token_urlsafe(18)
+        if (tls_cert is None) != (tls_key is None):
+            raise AnyuserError("give both a TLS certificate and its key, or neither", code="invalid_value",
+                               field="tls_cert" if tls_cert is None else "tls_key")
+        self.tls = (tls_cert, tls_key) if tls_cert and tls_key else None
         family = socket.AF_INET6 if ":" in host else socket.AF_INET
         self._sock = socket.socket(family, socket.SOCK_STREAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -363,7 +404,8 @@ class TabletServer:
             yield
 
         app = Starlette(routes=_routes(self), lifespan=lifespan)
-        self.app = Guard(app, allowed, self.token, port=self.port)
+        self.app = Guard(app, allowed, self.token, port=self.port, operator_token=self.operator_token,
+                         secure=self.tls is not None)
         self._server: Any = None
         self._thread: threading.Thread | None = None
 
@@ -375,8 +417,21 @@ class TabletServer:
 
     @property
     def url(self) -> str:
+        """The page's URL, with the session token (the page moves it into a cookie and out of
+        its address bar)."""
+        return self._base() + (f"?token={self.token}" if self.token else "")
+
+    @property
+    def operator_url(self) -> str | None:
+        """The operator's page URL (None: no operator token: the loopback page is theirs)."""
+        if self.operator_token is None:
+            return None
+        q = ([f"token={self.token}"] if self.token else []) + [f"operator={self.operator_token}"]
+        return self._base() + "?" + "&".join(q)
+
+    def _base(self) -> str:
         shown = "127.0.0.1" if self.host in ("0.0.0.0", "::") else self.host
-        return f"http://{shown}:{self.port}/" + (f"?token={self.token}" if self.token else "")
+        return f"{'https' if self.tls else 'http'}://{shown}:{self.port}/"
 
     def _uvicorn(self) -> Any:
         import uvicorn
@@ -390,6 +445,8 @@ class TabletServer:
             timeout_keep_alive=5,
             timeout_graceful_shutdown=2,
             server_header=False,
+            ssl_certfile=self.tls[0] if self.tls else None,
+            ssl_keyfile=self.tls[1] if self.tls else None,
         )
         self._server = uvicorn.Server(config)
         return self._server

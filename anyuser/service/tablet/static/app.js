@@ -29,12 +29,12 @@ function setStatus(text, state) {
   if (state) document.body.dataset.state = state;
 }
 
-// The session token the server printed (in the page's URL): beyond loopback every API call needs it.
-const TOKEN = new URLSearchParams(location.search).get("token");
+// The session token the server printed came in the page's URL: the server put it into this page's
+// cookie (sent with every API call, event streams too); it leaves the address bar and history now.
+if (location.search) history.replaceState(null, "", location.pathname);
 
 async function api(method, path, body) {
   const headers = body ? { "Content-Type": "application/json" } : {};
-  if (TOKEN) headers["X-AnyUser-Token"] = TOKEN;
   const res = await fetch(path, { method, headers, body: body ? JSON.stringify(body) : undefined });
   const data = await res.json();
   if (!res.ok || data.schema === "anyuser.error/1") {
@@ -291,8 +291,7 @@ function watch(jobId, position) {
   st.job = jobId;
   ui.submit.disabled = true; ui.cancel.hidden = false; ui.progress.value = 0;
   setStatus(`job ${jobId} accepted${position ? ` (${position} ahead)` : ""}`, "accepted");
-  const tok = TOKEN ? `?token=${encodeURIComponent(TOKEN)}` : "";  // EventSource cannot send headers
-  const es = new EventSource(`/api/robots/${encodeURIComponent(st.robot)}/jobs/${encodeURIComponent(jobId)}/events${tok}`);
+  const es = new EventSource(`/api/robots/${encodeURIComponent(st.robot)}/jobs/${encodeURIComponent(jobId)}/events`);
   st.events = es;
   es.onmessage = (m) => {
     const ev = JSON.parse(m.data), d = ev.data || {};
