@@ -33,7 +33,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
                        args.queue, tuple(args.listen or ()), tuple(args.connect or ()), args.zenoh_config,
                        args.record, parse_kv(args.policy_option, "policy-option"), args.journal_recover,
                        args.journal_keep or None, args.journal_keep_days or None,
-                       int(args.journal_max_mb * 2**20) if args.journal_max_mb else None)
+                       int(args.journal_max_mb * 2**20) if args.journal_max_mb else None,
+                       args.deadman_s or None)
     if "checkpoint" in cfg.policy_options:
         # a checkpoint that cannot load would fail every learned job: refused here, at start
         from anyuser.policy.base import get_policy
@@ -284,6 +285,9 @@ def add_remote_commands(sub: Any) -> None:
     s.add_argument("--journal-max-mb", type=float, default=1024.0,
                    help="the journal's size cap in MiB: the oldest ended jobs make room, else a new "
                         "job is refused journal_full (0: no cap)")
+    s.add_argument("--deadman-s", type=float, default=0.0,
+                   help="while a job runs, e-stop after this many seconds with no link to any router "
+                        "or peer (no one could stop the robot; 0: off, for one machine)")
     s.add_argument("--queue", type=int, default=8, help="jobs waiting at most (then: busy)")
     s.add_argument("--listen", action="append", help="Zenoh listen endpoint (repeatable)")
     s.add_argument("--connect", action="append", help="Zenoh connect endpoint (repeatable)")

@@ -86,33 +86,45 @@ class Controls:
     def control(self, msg: ControlMsg) -> Any:
         w = self.w
         if msg.command == "estop":
-            with self._flag_lock:
-                self._estops += 1
-                rec = w.set_estop(True)
-            detail = "halting; motion refused until an operator resumes"
-            failed: list[str] = []
-            with self._journal_lock:
-                with self._flag_lock:
-                    standing = w.estopped  # a resume taken meanwhile cleared it: nothing to keep
-                if standing:
-                    # the latch first: it is written in place, on a full disk too
-                    for what, write in (("e-stop record", lambda: w.latch.write(rec)),
-                                        ("journal", lambda: w.journal.set_state("estop", rec))):
-                        try:
-                            write()
-                        except Exception as exc:  # still stopped, whatever the disk does
-                            log.error("e-stop not written to the %s: %s", what, exc)
-                            failed.append(f"{what}: {exc}")
-            if len(failed) == 2:  # on no disk: the robot is stopped now, but not across a restart
-                return ControlReplyMsg("estop", False, True, w.current_job,
-                                       f"{detail}; but it could not be recorded ({'; '.join(failed)}): "
-                                       "it would not hold across a restart")
-            if failed:
-                detail += f" (recorded in one place only: {failed[0]})"
-            return ControlReplyMsg("estop", True, True, w.current_job, detail)
+            return self.estop()
         if msg.command == "resume":
             return ErrorMsg("operator_only", "resume is an operator command: send it on the operator "
                             f"key ({tp.operator_key(w.id)}; Client.resume does)", "command")
+        return self._cancel(msg)
+
+    def estop(self, reason: str | None = None) -> ControlReplyMsg:
+        """E-stop now, and record it where it holds across a restart (a client's, or the worker's
+        own: ``reason`` says why, a dead-man or a dead robot thread)."""
+        w = self.w
+        with self._flag_lock:
+            self._estops += 1
+            rec = w.set_estop(True)
+            if reason:
+                rec["reason"] = reason
+        detail = "halting; motion refused until an operator resumes"
+        failed: list[str] = []
+        with self._journal_lock:
+            with self._flag_lock:
+                standing = w.estopped  # a resume taken meanwhile cleared it: nothing to keep
+            if standing:
+                # the latch first: it is written in place, on a full disk too
+                for what, write in (("e-stop record", lambda: w.latch.write(rec)),
+                                    ("journal", lambda: w.journal.set_state("estop", rec))):
+                    try:
+                        write()
+                    except Exception as exc:  # still stopped, whatever the disk does
+                        log.error("e-stop not written to the %s: %s", what, exc)
+                        failed.append(f"{what}: {exc}")
+        if len(failed) == 2:  # on no disk: the robot is stopped now, but not across a restart
+            return ControlReplyMsg("estop", False, True, w.current_job,
+                                   f"{detail}; but it could not be recorded ({'; '.join(failed)}): "
+                                   "it would not hold across a restart")
+        if failed:
+            detail += f" (recorded in one place only: {failed[0]})"
+        return ControlReplyMsg("estop", True, True, w.current_job, detail)
+
+    def _cancel(self, msg: ControlMsg) -> Any:
+        w = self.w
         target, what, at = w.cancel(msg.job_id)
         if what == "queued":
             try:

@@ -30,6 +30,7 @@ from anyuser.service.journal import Journal, KeptPhoto, now_ms
 from anyuser.service.latch import EstopLatch
 from anyuser.service.photos import MAX_PHOTOS, REGISTERS_AT_ONCE, PhotoStore, Snapshot
 from anyuser.service.submissions import MAX_SUBMITS_IN_FLIGHT, Submissions
+from anyuser.service.watchdog import Watchdog
 from anyuser.wire.messages import (
     AckMsg,
     ErrorMsg,
@@ -65,6 +66,8 @@ class WorkerConfig:
         journal_keep_days: Ended jobs older than this many days are pruned (None: never).
         journal_max_bytes: The journal's size cap: a new job that would pass it makes room by
             forgetting the oldest ended jobs, else is refused ``journal_full`` (None: no cap).
+        deadman_s: While a job runs, a worker with no link to any router or peer for this long
+            e-stops itself (:mod:`anyuser.service.watchdog`; None: off).
     """
 
     robot: str
@@ -81,6 +84,7 @@ class WorkerConfig:
     journal_keep: int | None = 1000
     journal_keep_days: float | None = 30.0
     journal_max_bytes: int | None = 1 << 30
+    deadman_s: float | None = None
 
     @property
     def id(self) -> str:
@@ -131,6 +135,7 @@ class Worker:
         self.session: Any = None
         self._decls: list[Any] = []
         self._thread = threading.Thread(target=self._robot_loop, name=f"robot-{self.id}", daemon=True)
+        self.watchdog = Watchdog(self, deadman_s=config.deadman_s)
         path = str(config.journal_path)
         self.latch = EstopLatch(None if path == ":memory:" else path + ".estop")
         held = self.journal.get_state("estop") or self.latch.read()
@@ -155,6 +160,7 @@ class Worker:
             self.stop()
             raise AnyuserError(f"robot {c.robot!r} did not start: {self._startup_error}",
                                code="robot_start_failed", field="robot")
+        self.watchdog.start()
         s, rid = self.session, self.id
         # complete: this session answers for the whole key (clients still take replies only from
         # the session its presence token names: an impostor's "complete" queryable is ignored)
@@ -205,6 +211,11 @@ class Worker:
         return not self._stopping.is_set() and self._thread.is_alive()
 
     @property
+    def robot_thread_alive(self) -> bool:
+        """The robot thread runs (it drives the robot and serves its jobs)."""
+        return self._thread.is_alive()
+
+    @property
     def estopped(self) -> bool:
         """An e-stop is in force (until ``resume``)."""
         return self._estop.is_set()
@@ -212,6 +223,7 @@ class Worker:
     def stop(self) -> None:
         """Stop serving: interrupt the running job, close the keys, the session and the journal."""
         self._stopping.set()
+        self.watchdog.stop()
         with self._wake:
             self._wake.notify_all()
         for d in self._decls:
