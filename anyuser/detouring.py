@@ -133,6 +133,11 @@ class Detours:
         ahead = self.robot.ahead_m
         came = [np.asarray(p[:2], float) - ahead * np.array([math.cos(p[2]), math.sin(p[2])])
                 for p in self.robot.trajectory[::-1]]
+        # only as far as the nearest free point of the way it came: none within reach, no backing
+        within = np.cumsum([0.0, *np.hypot(*np.diff(np.array(came), axis=0).T)]) <= max_m \
+            if len(came) > 1 else np.array([True])
+        if not free.contains(np.array(came)[within]).any():
+            return 0.0
         ctx = self._ctx(Decision("detour", 1.0, "back out"))
         backed = 0.0
         for b in came[1:]:

@@ -266,13 +266,14 @@ class Executor:
         det.trajectory_range = (t0, len(self.robot.trajectory))
         self.detours.append(det)
         self._emit({"type": "detour", **det.to_dict()})
-        if joined is None:  # no way on along this stroke: say so, go on with the next stroke
-            for j in stroke:
-                if j == i and rec is not None:
-                    continue
-                outcomes.append(self._not_driven(segs[j], "detour", "no_way",
+        if joined is None:
+            # no way around it: this segment ends there and the next one runs from where the robot
+            # stands (Algorithm 1 goes on with s_k+1): it may get on by itself; each that cannot
+            # gets its own try at a way round, in turn
+            if rec is None:  # (not started: a keep-out on its way)
+                outcomes.append(self._not_driven(seg, "detour", "no_way",
                                                  f"no way around what stopped segment {seg.index} ({why})"))
-            return stroke[-1] + 1
+            return i + 1
         for j in stroke:
             if j >= joined:
                 break

@@ -251,8 +251,10 @@ def track_path(ctx: MacroContext, poly: np.ndarray, *, check_obstacles: bool = T
         target = point_at(poly, progress + min(p.d_step_m, remaining), cum)
         turn, step = aim(pose.xy, pose.yaw_rad, target, ahead)
         if step < -BACK_M and not back_ok:
-            if backed - step <= ahead:  # a hairpin: the base backs up the way it came, the tool
-                backed -= step          # on the path (at most a tool's distance per path)
+            yaw = pose.yaw_rad + turn
+            back = Pose2D(pose.x_m + step * math.cos(yaw), pose.y_m + step * math.sin(yaw), yaw)
+            if backed - step <= ahead and robot.fits_at(back):  # a hairpin: the base backs up the
+                backed -= step  # way it came, the tool on the path (at most a tool's distance)
             else:
                 step = 0.0  # face it: the tool swings toward it, the next step goes on from there
         if abs(turn) > 1e-4 and (bad := _motion_failed(robot.rotate(turn))) is not None:

@@ -77,6 +77,11 @@ class RecordingRobot:
         """How far ahead of the pose point the tool works now (:class:`HasToolAhead`; else 0)."""
         return float(self._ahead.tool_ahead_m) if self._ahead is not None else 0.0
 
+    def fits_at(self, pose: Pose2D) -> bool:
+        """Whether the robot, its tool down, fits at ``pose`` (:meth:`HasToolAhead.fits_at`; a
+        robot that does not say: True, its own checks refuse what does not)."""
+        return bool(self._ahead.fits_at(pose)) if self._ahead is not None else True
+
     def tool_pose(self) -> Pose2D:
         """Where the tool is, with the base's heading: the point that follows the drawing."""
         p = self.inner.pose()

@@ -86,3 +86,46 @@ def test_a_route_turning_in_front_of_furniture_is_driven_to_its_corner(top_camer
     xy = run.result.trajectory[:, :2]
     assert np.min(np.hypot(*(xy - corner).T)) < 0.05  # it got to the corner
     assert np.hypot(*(xy[-1] - (corner[0], 2.8))) < 0.05
+
+
+def test_with_no_way_around_the_next_segment_still_runs_from_where_the_robot_stands(top_camera):
+    # the robot knows too little free space for any way round (as the AIDAL, whose stowed disc is
+    # wider than its mop down): segment 0 stops short of a box beyond its end. Before, every
+    # segment after it was `no_way` and the robot stood there; Algorithm 1 goes on with s_k+1,
+    # and so does the closed loop when no detour exists: segment 1 turns away and is driven
+    class KnowsNoWay(KinematicRobot):
+        def free_space(self):
+            return shapely.box(9.0, 9.0, 9.5, 9.5)
+
+    box = Box("box", (2.32, 0.6), (0.3, 0.3))
+    route = [(0.4, 0.6), (2.0, 0.6), (2.0, 1.9)]
+    sk = sketch_of(top_camera, route)
+    robot = KnowsNoWay((0.4, 0.6, 0.0), [box], bounds_m=(0.0, 0.0, 4.0, 3.0))
+    run = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}), robot)
+    assert run.result.detours and all(d.status == "no_way" and d.driven_m == 0 for d in run.result.detours)
+    xy = run.result.trajectory[:, :2]
+    assert np.hypot(*(xy[-1] - route[-1])) < 0.1
+    assert not shapely.LineString(xy).intersects(box.footprint())
+    last = run.result.segments[-1]
+    assert last.macro != "none" and last.success
+
+
+def test_a_robot_stopped_where_it_cannot_travel_backs_out_the_way_it_came_then_detours(top_camera):
+    # what it travels in (stowed: wider) does not fit where it stopped, beside the box: the way is
+    # planned from the nearest point of the way it came that is free, after backing out to it
+    box = Box("box", (2.0, 1.5), (0.4, 0.4))
+
+    class Wide(KinematicRobot):
+        def free_space(self):
+            x0, y0, x1, y1 = self.bounds_m
+            return shapely.box(x0, y0, x1, y1).buffer(-0.3).difference(box.footprint().buffer(0.7))
+
+    route = [(0.4, 1.5), (3.6, 1.5)]
+    sk = sketch_of(top_camera, route)
+    robot = Wide((0.4, 1.5, 0.0), [box], bounds_m=(0.0, 0.0, 4.0, 3.0))
+    run = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}), robot)
+    (d,) = run.result.detours
+    assert d.status == "driven" and d.driven_m > d.length_m - 1e-6  # backed out, then the way
+    xy = run.result.trajectory[:, :2]
+    assert np.hypot(*(xy[-1] - route[-1])) < 0.05
+    assert not shapely.LineString(xy).intersects(box.footprint())
