@@ -85,8 +85,19 @@ def now_ms() -> int:
     return int(time.time() * 1000)
 
 
+DIGEST_VERSION = 2  # 2: of the canonical JSON (1: of the bytes as sent)
+
+
 def digest(payload: bytes) -> str:
-    return hashlib.sha256(payload).hexdigest()
+    """What makes two submissions the same job: the SHA-256 of the payload as canonical JSON
+    (keys sorted, no spaces), so a retry formatted another way is recognised as the same job; a
+    payload that is not JSON, of its bytes."""
+    try:
+        canon = json.dumps(json.loads(payload), sort_keys=True, separators=(",", ":"),
+                           ensure_ascii=False).encode()
+    except (ValueError, UnicodeDecodeError, RecursionError):
+        canon = payload
+    return hashlib.sha256(canon).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -180,6 +191,22 @@ class Journal:
             # what the lost journal held is unknown (an e-stop in force?): start stopped
             self.set_state("estop", {"t_ms": now_ms(),
                                      "reason": f"journal recovered from {self.moved_aside}"})
+        self._migrate_digests()
+
+    def _migrate_digests(self) -> None:
+        """A journal whose digests are of the bytes as sent (before canonical JSON): recomputed
+        once, so a job retried after the upgrade with other formatting is still the same job."""
+        if self.get_state("digest_version") == DIGEST_VERSION:
+            return
+        with self._lock:
+            ids = [r[0] for r in self._db.execute("SELECT job_id FROM jobs WHERE robot_id=?",
+                                                  (self.robot_id,)).fetchall()]
+        for job_id in ids:
+            payload = self.payload(job_id)
+            if payload is not None:
+                with self._lock, self._tx() as db:
+                    db.execute("UPDATE jobs SET digest=? WHERE job_id=?", (digest(payload), job_id))
+        self.set_state("digest_version", DIGEST_VERSION)
 
     def _open(self) -> sqlite3.Connection:
         db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)

@@ -199,3 +199,29 @@ def test_an_image_in_an_older_journal_kept_as_base64_text_is_given_back(tmp_path
     j = Journal(tmp_path / "j.sqlite", "r1")
     assert json.loads(j.payload("old"))["image"]["data_b64"] == "REVG" * 5000
     assert json.loads(j.payload("new"))["image"]["data_b64"] == "QUJD" * 5000
+
+
+def test_a_job_resent_with_other_json_formatting_is_the_same_job_in_old_journals_too(tmp_path):
+    # chaos (issue 23): a retry after a lost ack may be re-serialised; it was a job_id_conflict
+    import hashlib
+    import json
+    import sqlite3
+
+    job = {"schema": "anyuser.job/1", "job_id": "j", "sketch": {"width": 4, "height": 4, "strokes": []}}
+    compact = json.dumps(job, separators=(",", ":")).encode()
+    pretty = json.dumps(job, indent=2, sort_keys=True).encode()
+    j = Journal(tmp_path / "j.sqlite", "r1")
+    first, created = j.accept("j", compact, 0)
+    again, created2 = j.accept("j", pretty, 3)
+    assert created and not created2 and again.accepted_ms == first.accepted_ms
+    with pytest.raises(ValidationError):
+        j.accept("j", json.dumps({**job, "text": "other"}).encode(), 0)
+    j.close()
+    # a journal written before: its digest is of the bytes as sent
+    db = sqlite3.connect(tmp_path / "j.sqlite")
+    db.execute("UPDATE jobs SET digest=?", (hashlib.sha256(compact).hexdigest(),))
+    db.execute("DELETE FROM robot_state WHERE key='digest_version'")
+    db.commit()
+    db.close()
+    j = Journal(tmp_path / "j.sqlite", "r1")  # migrated on open
+    assert j.accept("j", pretty, 0)[1] is False
