@@ -5,13 +5,14 @@
 # make model     — reproduce the shipped AnyUser network (dataset, φ_V, φ_S, full; ~30 min on 2 idle cores).
 # make benchmark — the paper's experiments on a fresh test set (scripts/benchmark.sh; docs/benchmark.md).
 # make mutants   — hand-written faults in the core (scripts/mutants.py): the suite must fail on each.
+# make chaos     — kill -9, e-stop across restarts, duplicates, fuzzing, floods, load (bench/chaos.py).
 # make dist      — wheels and sdists of the core and every plugin into dist/, metadata checked.
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.anyuser-setup
 SETUP_INPUTS := pyproject.toml scripts/setup.sh $(wildcard plugins/*/*/pyproject.toml)
 
-.PHONY: setup demo test test-fast lint dist bench clean model benchmark mutants
+.PHONY: setup demo test test-fast lint dist bench clean model benchmark mutants chaos
 
 $(STAMP): $(SETUP_INPUTS)
 	VENV=$(VENV) bash scripts/setup.sh
@@ -35,6 +36,9 @@ test-fast: $(STAMP)
 
 mutants: $(STAMP)
 	$(BIN)/python scripts/mutants.py
+
+chaos: $(STAMP)
+	$(BIN)/python bench/chaos.py
 
 model: $(STAMP)
 	VENV=$(VENV) bash scripts/make_model.sh

@@ -123,7 +123,8 @@ class Client:
         self._zids[robot_id] = zid = next(iter(zids))
         return zid
 
-    def _replies(self, robot_id: str, key: str, payload: bytes | None = None) -> list[Any]:
+    def _replies(self, robot_id: str, key: str, payload: bytes | None = None, *, urgent: bool = False
+                 ) -> list[Any]:
         """The replies to a query from the robot's own session only: asked of every matching
         queryable (an impostor that declares itself ``complete`` cannot take the query away from
         the robot), every reply kept (none consolidated away), those from any other session
@@ -134,9 +135,12 @@ class Client:
             zid = self.robot_session(robot_id, fresh=fresh)
             # every reply, unconsolidated: consolidation keeps the newest-stamped one per key, and
             # an impostor stamps its reply as it likes
+            # control (an e-stop) at real-time priority, sent at once: it overtakes bulk data
+            # (a 25 MB job) queued on the same link
+            qos = {"priority": zenoh.Priority.REAL_TIME, "express": True} if urgent else {}
             replies = list(self.session.get(key, payload=payload, target=zenoh.QueryTarget.ALL,
                                             consolidation=zenoh.ConsolidationMode.NONE,
-                                            timeout=self.timeout_s))
+                                            timeout=self.timeout_s, **qos))
             mine = [r for r in replies if r.replier_id is not None and str(r.replier_id.zid) == zid]
             if len(mine) < len(replies):
                 log.warning("%d replies to %s from sessions other than robot %s's dropped",
@@ -145,8 +149,9 @@ class Client:
                 return mine
         return []
 
-    def _get(self, key: str, payload: bytes | None = None, *, what: str, robot_id: str) -> dict[str, Any]:
-        for r in self._replies(robot_id, key, payload):
+    def _get(self, key: str, payload: bytes | None = None, *, what: str, robot_id: str,
+             urgent: bool = False) -> dict[str, Any]:
+        for r in self._replies(robot_id, key, payload, urgent=urgent):
             if r.ok is not None:
                 msg = json.loads(bytes(r.ok.payload.to_bytes()))
                 if msg.get("schema") == "anyuser.error/1":
@@ -251,7 +256,7 @@ class Client:
             body["job_id"] = job_id
         # resume is an operator command, on a key of its own (access rules may restrict it)
         key = tp.operator_key(robot_id) if command == "resume" else tp.control_key(robot_id)
-        return self._get(key, json.dumps(body).encode(), what=command, robot_id=robot_id)
+        return self._get(key, json.dumps(body).encode(), what=command, robot_id=robot_id, urgent=True)
 
     def cancel(self, robot_id: str, job_id: str | None = None) -> dict[str, Any]:
         return self.control(robot_id, "cancel", job_id)

@@ -34,7 +34,7 @@ def _answer(query: Any, key: str, what: str, fn: Any) -> None:
         size = len(query.payload) if query.payload is not None else 0
         if size > MAX_CONTROL_BYTES:
             tp.reply_json(query, key, ErrorMsg("payload_too_large", f"the {what} is {size} bytes; the limit "
-                                               f"is {MAX_CONTROL_BYTES}", "$"))
+                                               f"is {MAX_CONTROL_BYTES}", "$"), urgent=True)
             return
         try:
             reply = fn(_decode(query))
@@ -43,7 +43,7 @@ def _answer(query: Any, key: str, what: str, fn: Any) -> None:
         except Exception as exc:
             log.exception("%s failed", what)
             reply = ErrorMsg("worker_error", f"{type(exc).__name__}: {exc}", None)
-        tp.reply_json(query, key, reply)
+        tp.reply_json(query, key, reply, urgent=True)
 
 
 class Controls:

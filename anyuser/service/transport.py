@@ -159,12 +159,14 @@ def open_worker(listen: str | Sequence[str] | None = None, connect: str | Sequen
         raise TransportError(f"cannot open the worker's Zenoh session: {exc}", field="listen") from exc
 
 
-def reply_json(query: Any, key: str, obj: Any) -> None:
-    """Answer a query with a JSON payload (msgspec struct or plain data)."""
+def reply_json(query: Any, key: str, obj: Any, *, urgent: bool = False) -> None:
+    """Answer a query with a JSON payload (msgspec struct or plain data); ``urgent`` (control)
+    at real-time priority, sent at once."""
     import msgspec
     import zenoh
 
     from anyuser.wire.validate import enc_hook
 
     data = obj if isinstance(obj, bytes | bytearray) else msgspec.json.encode(obj, enc_hook=enc_hook)
-    query.reply(key, bytes(data), encoding=zenoh.Encoding.APPLICATION_JSON)
+    qos = {"priority": zenoh.Priority.REAL_TIME, "express": True} if urgent else {}
+    query.reply(key, bytes(data), encoding=zenoh.Encoding.APPLICATION_JSON, **qos)

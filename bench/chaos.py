@@ -1,0 +1,410 @@
+"""Chaos trials against real workers (``anyuser serve`` subprocesses on loopback, Zenoh, the
+SQLite journal): each line prints its trials, its failures and its figure; the exit status is
+non-zero when a figure misses its bound (issue 23).
+
+    .venv/bin/python bench/chaos.py            # the full trials (make chaos)
+    .venv/bin/python bench/chaos.py --small    # a few of each (the test suite runs this)
+    .venv/bin/python bench/chaos.py --only kill9,fuzz
+
+Not here yet (said so in the output): a full disk, the router killed mid-job, the robot's link
+lost in a network namespace (tc netem), and ack latency (bench/transport.py has it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from anyuser.service import transport as tp
+from anyuser.service.client import Client, RemoteError
+from anyuser.service.journal import FINAL, Journal
+from anyuser.testing.workers import WorkerProcess, restart, start_worker
+
+DEMO = Path(__file__).resolve().parents[1] / "anyuser" / "demos" / "living_room"
+JOB = {"schema": "anyuser.job/1", "sketch": json.loads((DEMO / "sketch.json").read_text()),
+       "camera": json.loads((DEMO / "camera.json").read_text())}
+SLOW = ["--option", "time_scale=0.02", "--option", "start=[0, 0, 0]", "--queue", "64"]
+
+
+class Line:
+    """One line of the report: trials, failures, a figure and its bound."""
+
+    def __init__(self, name: str):
+        self.name, self.trials, self.failures, self.notes = name, 0, 0, []
+        self.figure = ""
+        self.ok = True
+
+    def fail(self, why: str) -> None:
+        self.failures += 1
+        if len(self.notes) < 3:
+            self.notes.append(why)
+
+    def show(self) -> None:
+        verdict = "ok" if self.ok and self.failures == 0 else "MISSED"
+        print(f"{self.name:<14} trials {self.trials:>6}  failures {self.failures:>4}  {self.figure}"
+              f"  [{verdict}]", flush=True)
+        for n in self.notes:
+            print(f"{'':<16}{n}", flush=True)
+
+
+def _job(job_id: str) -> dict[str, Any]:
+    return {**JOB, "job_id": job_id}
+
+
+def _final_records(journal_path: Path, robot_id: str) -> dict[str, Any]:
+    j = Journal(journal_path, robot_id)
+    try:
+        return {r.job_id: (j.get(r.job_id), j.transitions(r.job_id)) for r in j.list(limit=100_000)}
+    finally:
+        j.close()
+
+
+def kill9(n: int, work: Path) -> Line:
+    """kill -9 at random moments of jobs' lives (accepting, running, journaling): after the
+    restart every acked job is in the journal and ends, none runs twice."""
+    line = Line("kill -9")
+    rng = random.Random(7)
+    acked_all = 0
+    for t in range(n):
+        wd = work / f"kill{t}"
+        wp = start_worker("kinematic", "k9", wd, extra=SLOW)
+        acked: list[str] = []
+        stop = threading.Event()
+
+        def submit(wp: WorkerProcess = wp, acked: list[str] = acked, stop: threading.Event = stop,
+                   t: int = t) -> None:
+            with Client(wp.endpoint, timeout_s=2) as c:
+                k = 0
+                while not stop.is_set():
+                    try:
+                        c.submit("k9", _job(f"t{t}-{k}"), retries=0)
+                        acked.append(f"t{t}-{k}")
+                    except Exception:  # the worker died under it: not acked
+                        pass
+                    k += 1
+                    time.sleep(0.15)
+
+        th = threading.Thread(target=submit, daemon=True)
+        th.start()
+        time.sleep(rng.uniform(0.3, 2.5))
+        wp.kill()
+        stop.set()
+        th.join(10)
+        wp = restart(wp)
+        try:
+            with Client(wp.endpoint, timeout_s=5) as c:
+                for jid in acked:
+                    rec = c.wait("k9", jid, timeout_s=120)
+                    if rec is None:
+                        line.fail(f"trial {t}: acked job {jid} lost")
+                    elif rec["state"] not in FINAL:
+                        line.fail(f"trial {t}: {jid} ended {rec['state']}")
+        finally:
+            wp.stop()
+        for jid, (rec, trans) in _final_records(wp.journal, "k9").items():
+            if sum(s == "running" for s, *_ in trans) > 1:
+                line.fail(f"trial {t}: {jid} ran twice")
+            if rec.state in ("completed", "partial") and not rec.result:
+                line.fail(f"trial {t}: {jid} {rec.state} without its result")
+        line.trials += 1
+        acked_all += len(acked)
+    line.figure = f"{acked_all} acked jobs: 0 lost, 0 run twice wanted"
+    return line
+
+
+def estop_restart(n: int, work: Path) -> Line:
+    """e-stop → submit → kill -9 → restart: stopped after, nothing started; resume refused on
+    the control key (a non-operator), then the operator's resume runs the job."""
+    line = Line("e-stop+kill")
+    held = refused = 0
+    for t in range(n):
+        wp = start_worker("kinematic", "held", work / f"held{t}", extra=SLOW)
+        try:
+            with Client(wp.endpoint) as c:
+                c.estop("held")
+                c.submit("held", _job(f"h{t}"))
+            wp.kill()
+            wp = restart(wp)
+            with Client(wp.endpoint) as c:
+                time.sleep(0.5)
+                st = c.state("held")
+                rec = c.jobs("held", f"h{t}")[0]
+                if st["estopped"] and rec["state"] == "queued":
+                    held += 1
+                else:
+                    line.fail(f"trial {t}: estopped {st['estopped']}, job {rec['state']}")
+                try:
+                    c._get(tp.control_key("held"), json.dumps({"schema": "anyuser.control/1",
+                                                               "command": "resume"}).encode(),
+                           what="resume", robot_id="held")
+                    line.fail(f"trial {t}: resume on the control key was taken")
+                except RemoteError as exc:
+                    refused += exc.code == "operator_only"
+                c.resume("held")
+                if c.wait("held", f"h{t}", timeout_s=120)["state"] != "completed":
+                    line.fail(f"trial {t}: the job did not run after the operator's resume")
+        finally:
+            wp.stop()
+        line.trials += 1
+    line.figure = f"{held}/{n} e-stopped after, 0 started; non-operator resume refused {refused}/{n}"
+    return line
+
+
+def duplicates(n: int, work: Path) -> Line:
+    """Every submission sent twice (the retry after a delayed ack), the second formatted another
+    way: one job each, the same ack."""
+    line = Line("duplicates")
+    wp = start_worker("kinematic", "dup", work / "dup", extra=[*SLOW, "--queue", str(n + 10)])
+    dup = 0
+    try:
+        with Client(wp.endpoint) as c:
+            for k in range(n):
+                job = _job(f"d{k}")
+                a = c.submit("dup", json.dumps(job, separators=(",", ":")).encode(), retries=0)
+                b = c.submit("dup", json.dumps(job, indent=1, sort_keys=True).encode(), retries=0)
+                line.trials += 1
+                if (a["job_id"], a["accepted_at_ms"]) != (b["job_id"], b["accepted_at_ms"]):
+                    dup += 1
+                    line.fail(f"d{k}: two acks {a} {b}")
+            jobs = c.jobs("dup")
+        if len(jobs) != n:
+            line.fail(f"{len(jobs)} jobs journaled for {n}")
+    finally:
+        wp.stop()
+    line.figure = f"{dup} duplicates"
+    return line
+
+
+def _fuzz_payloads(n: int, rng: random.Random) -> list[bytes]:
+    """Byte flips of valid messages, and random JSON structures shaped like ours."""
+    valid = [json.dumps(_job("f")).encode(), b'{"schema": "anyuser.control/1", "command": "cancel"}',
+             b'{"schema": "anyuser.register/1", "image": {"data_b64": "QUJD", "media_type": "image/png"}, '
+             b'"snapshot": {"camera": "room", "id": "x"}}']
+    words = ["schema", "sketch", "strokes", "job_id", "params", "camera", "command", "image", "text",
+             "snapshot", "plane_points", "policy", "width", "height", "anyuser.job/1"]
+
+    def value(depth: int) -> Any:
+        kind = rng.randrange(7 if depth < 4 else 4)
+        if kind == 0:
+            return rng.choice([None, True, False])
+        if kind == 1:
+            return rng.choice([0, -1, 2**63, 1e308, -0.0, rng.uniform(-1e6, 1e6)])
+        if kind == 2:
+            return rng.choice(words) * rng.randrange(1, 4)
+        if kind == 3:
+            return "".join(chr(rng.randrange(0, 0x3000)) for _ in range(rng.randrange(0, 20)))
+        if kind in (4, 5):
+            return {rng.choice(words): value(depth + 1) for _ in range(rng.randrange(0, 6))}
+        return [value(depth + 1) for _ in range(rng.randrange(0, 6))]
+
+    out = []
+    for k in range(n):
+        if k % 2:
+            b = bytearray(rng.choice(valid))
+            for _ in range(rng.randrange(1, 8)):
+                b[rng.randrange(len(b))] = rng.randrange(256)
+            out.append(bytes(b))
+        else:
+            out.append(json.dumps(value(0), allow_nan=False).encode())
+    return out
+
+
+def fuzz(n: int, work: Path) -> Line:
+    """Fuzzed payloads to every key and to the validator: every reply structured JSON, no
+    traceback, the worker alive."""
+    from anyuser.errors import AnyuserError
+    from anyuser.wire import parse_job
+
+    line = Line("fuzz")
+    rng = random.Random(11)
+    payloads = _fuzz_payloads(n, rng)
+    keys = [tp.job_key("fz"), tp.control_key("fz"), tp.operator_key("fz"), tp.register_key("fz"),
+            tp.state_key("fz"), tp.jobs_key("fz")]
+    wp = start_worker("kinematic", "fz", work / "fuzz", extra=SLOW)
+    bad = 0
+    try:
+        with Client(wp.endpoint, timeout_s=5) as c:
+            zid = c.robot_session("fz")
+            for k, p in enumerate(payloads):
+                key = keys[k % len(keys)]
+                replies = [r for r in c.session.get(key, payload=p, timeout=5)
+                           if r.replier_id is not None and str(r.replier_id.zid) == zid]
+                line.trials += 1
+                try:
+                    msg = json.loads(bytes(replies[0].ok.payload.to_bytes()))
+                    assert str(msg["schema"]).startswith("anyuser.")
+                except Exception:
+                    bad += 1
+                    line.fail(f"{key}: unstructured reply to {p[:60]!r}")
+            alive = c.state("fz")["robot_id"] == "fz"
+        for p in payloads:  # the validator (anyuser validate) in process: only its own errors
+            try:
+                parse_job(p)
+            except AnyuserError:
+                pass
+            except Exception as exc:
+                bad += 1
+                line.fail(f"validate: {type(exc).__name__} on {p[:60]!r}")
+        if "Traceback" in wp.log():
+            line.fail("a traceback in the worker's log")
+        if not alive:
+            line.fail("the worker died")
+    finally:
+        wp.stop()
+    line.figure = f"{bad} unstructured replies or tracebacks; worker alive"
+    return line
+
+
+def _rss_mb(pid: int) -> float:
+    for row in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if row.startswith("VmRSS:"):
+            return int(row.split()[1]) / 1024
+    return float("nan")
+
+
+def big_payloads(n: int, work: Path) -> Line:
+    """8 concurrent 25 MB payloads on ``job`` and on ``register``: refused, the worker's memory
+    barely moves, and STOP answered fast meanwhile."""
+    line = Line("big payloads")
+    wp = start_worker("kinematic", "big", work / "big", extra=SLOW)
+    stops: list[float] = []
+    try:
+        before = _rss_mb(wp.proc.pid)
+        blob = b'{"schema": "anyuser.job/1", "x": "' + b"x" * (25 * 2**20) + b'"}'
+        codes: list[str] = []
+
+        def flood(key: str) -> None:
+            with Client(wp.endpoint, timeout_s=30) as c:
+                try:
+                    c._get(key, blob, what="flood", robot_id="big")
+                except RemoteError as exc:
+                    codes.append(exc.code)
+                except Exception as exc:
+                    codes.append(type(exc).__name__)
+
+        for _round in range(max(1, n)):
+            ths = [threading.Thread(target=flood, args=(k,)) for k in
+                   [tp.job_key("big")] * 8 + [tp.register_key("big")] * 8]
+            for th in ths:
+                th.start()
+            with Client(wp.endpoint) as c:
+                while any(th.is_alive() for th in ths):
+                    t0 = time.perf_counter()
+                    c.estop("big")
+                    stops.append((time.perf_counter() - t0) * 1e3)
+                    c.resume("big")
+                    time.sleep(0.05)
+            for th in ths:
+                th.join()
+        line.trials = len(codes)
+        rise = _rss_mb(wp.proc.pid) - before
+        for code in codes:
+            if code != "payload_too_large":
+                line.fail(f"answered {code}")
+        worst = max(stops) if stops else float("nan")
+        line.figure = (f"RSS rise {rise:.0f} MB (< 50), STOP p50 {statistics.median(stops):.1f} ms, "
+                       f"max {worst:.1f} ms (< 100) over {len(stops)} stops")
+        line.ok = rise < 50 and worst < 100
+    finally:
+        wp.stop()
+    return line
+
+
+def load(n: int, work: Path) -> Line:
+    """8 clients × n submissions, 2 subscribers, an e-stop in the middle: exactly one answer
+    to each (an ack or a structured refusal)."""
+    line = Line("load")
+    wp = start_worker("kinematic", "load", work / "load", extra=[*SLOW, "--queue", str(8 * n + 10)])
+    answers: dict[str, int] = {}
+    lock = threading.Lock()
+    try:
+        subs = [Client(wp.endpoint) for _ in range(2)]
+        got = [0, 0]
+        def counter(i: int) -> Callable[[Any], None]:
+            return lambda _s: got.__setitem__(i, got[i] + 1)
+
+        decl = [s.session.declare_subscriber(tp.event_key("load"), counter(i)) for i, s in enumerate(subs)]
+
+        def client(i: int) -> None:
+            with Client(wp.endpoint, timeout_s=10) as c:
+                for k in range(n):
+                    jid = f"c{i}-{k}"
+                    try:
+                        c.submit("load", _job(jid), retries=0)
+                        out = "ack"
+                    except RemoteError as exc:
+                        out = exc.code
+                    except Exception as exc:
+                        out = type(exc).__name__
+                    with lock:
+                        answers[jid] = answers.get(jid, 0) + 1
+                        if out not in ("ack", "busy") and len(line.notes) < 3:
+                            line.notes.append(f"{jid}: {out}")
+
+        ths = [threading.Thread(target=client, args=(i,)) for i in range(8)]
+        for th in ths:
+            th.start()
+        time.sleep(0.5)
+        with Client(wp.endpoint) as c:
+            c.estop("load")
+            time.sleep(0.3)
+            c.resume("load")
+        for th in ths:
+            th.join()
+        for d in decl:
+            d.undeclare()
+        for s in subs:
+            s.close()
+        line.trials = 8 * n
+        for jid in (f"c{i}-{k}" for i in range(8) for k in range(n)):
+            if answers.get(jid) != 1:
+                line.fail(f"{jid}: {answers.get(jid, 0)} answers")
+        line.figure = f"{sum(answers.values())} answers to {8 * n} submissions; events seen {got}"
+    finally:
+        wp.stop()
+    return line
+
+
+TRIALS: dict[str, tuple[Callable[[int, Path], Line], int, int]] = {
+    "kill9": (kill9, 50, 3),
+    "estop": (estop_restart, 20, 2),
+    "duplicates": (duplicates, 200, 20),
+    "fuzz": (fuzz, 10_000, 300),
+    "big": (big_payloads, 2, 1),
+    "load": (load, 100, 10),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--small", action="store_true", help="a few trials of each (the test suite's)")
+    ap.add_argument("--only", help="comma-separated: " + ", ".join(TRIALS))
+    args = ap.parse_args(argv)
+    names = args.only.split(",") if args.only else list(TRIALS)
+    ok = True
+    with tempfile.TemporaryDirectory(prefix="anyuser-chaos-") as d:
+        for name in names:
+            fn, full, small = TRIALS[name]
+            t0 = time.monotonic()
+            line = fn(small if args.small else full, Path(d))
+            line.figure += f" ({time.monotonic() - t0:.0f} s)"
+            line.show()
+            ok = ok and line.ok and line.failures == 0
+    print("not run here: a full disk during 100 jobs, the router killed mid-job, the robot's link lost "
+          "in a network namespace (tc netem); ack latency: bench/transport.py", flush=True)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("RUST_LOG", "error")
+    sys.exit(main())
