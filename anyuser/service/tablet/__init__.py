@@ -18,7 +18,9 @@ build step) and a JSON API that forwards to the robots through one
 Who may use it (:mod:`anyuser.service.tablet.guard`): requests whose ``Host`` is not this
 server's (DNS rebinding) and browser requests from another origin are refused; an API ``POST``
 must be ``application/json``; beyond loopback every API call must carry the session token
-printed at start (the page takes it from its URL). Bounded: a request that does not arrive
+printed at start (the page loads with it in its URL once; it is a cookie from then on, never in
+an API URL). Each page is its own user (a cookie id that owns the jobs it submits); the
+operator's page (its own token) may cancel any job and resume. Bounded: a request that does not arrive
 within :data:`REQUEST_TIMEOUT_S` is dropped, bodies over :data:`MAX_BODY` are refused before they
 are read, at most :data:`MAX_CONNECTIONS` connections at once and :data:`PER_CLIENT` from one
 client (past either, the oldest connection not in a request makes room, so STOP always gets
