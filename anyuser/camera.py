@@ -19,12 +19,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from anyuser.errors import CameraError
 
 CAMERA_SCHEMA = "anyuser.camera/1"
 MAX_WORLD_M = 1000.0  # cameras and work planes within a kilometre of the world origin
+_CAMERAS: dict[tuple[type, bytes], Any] = {}  # canonical JSON → checked camera (frozen: shared)
 
 
 def homography_jacobian(H: np.ndarray, U: np.ndarray) -> np.ndarray:
@@ -215,6 +217,24 @@ class CameraModel:
         """
         if not isinstance(d, Mapping):
             raise CameraError("camera must be a JSON object", field="camera")
+        try:  # the same camera comes with job after job: checked and inverted once
+            key = msgspec.json.encode(d, order="sorted")
+        except (TypeError, msgspec.EncodeError):  # (numpy values: not from the wire)
+            return cls._from_mapping(d)
+        if b"null" in key:  # (NaN encodes as null: such a camera is checked as it is)
+            return cls._from_mapping(d)
+        cam = _CAMERAS.get((cls, key))
+        if cam is None:
+            cam = _CAMERAS[(cls, key)] = cls._from_mapping(d)
+            while len(_CAMERAS) > 64:
+                try:
+                    _CAMERAS.pop(next(iter(_CAMERAS)), None)
+                except (RuntimeError, StopIteration):  # another thread changed it meanwhile
+                    break
+        return cam
+
+    @classmethod
+    def _from_mapping(cls, d: Mapping[str, Any]) -> CameraModel:
         if d.get("schema", CAMERA_SCHEMA) != CAMERA_SCHEMA:
             raise CameraError(f"unsupported camera schema {d.get('schema')!r}; expected "
                               f"{CAMERA_SCHEMA!r}", code="unsupported_schema", field="schema")
@@ -232,3 +252,4 @@ class CameraModel:
                        str(d.get("name", "camera")))
         except (TypeError, ValueError) as exc:
             raise CameraError(f"malformed camera: {exc}", field="camera") from exc
+

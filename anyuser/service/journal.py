@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from anyuser.errors import JournalCorrupt, JournalError, ValidationError
@@ -85,17 +86,17 @@ def now_ms() -> int:
     return int(time.time() * 1000)
 
 
-DIGEST_VERSION = 2  # 2: of the canonical JSON (1: of the bytes as sent)
+DIGEST_VERSION = 3  # 3: of canonical JSON by msgspec (2: by the json module; 1: of the bytes as sent)
 
 
 def digest(payload: bytes) -> str:
     """What makes two submissions the same job: the SHA-256 of the payload as canonical JSON
     (keys sorted, no spaces), so a retry formatted another way is recognised as the same job; a
     payload that is not JSON, of its bytes."""
+    # msgspec both ways: this is on the ack's path, and the json module took ten times as long
     try:
-        canon = json.dumps(json.loads(payload), sort_keys=True, separators=(",", ":"),
-                           ensure_ascii=False).encode()
-    except (ValueError, UnicodeDecodeError, RecursionError):
+        canon = msgspec.json.encode(msgspec.json.decode(payload), order="sorted")
+    except (msgspec.DecodeError, RecursionError, OverflowError):
         canon = payload
     return hashlib.sha256(canon).hexdigest()
 
@@ -511,10 +512,12 @@ _STORED = b"anyuser-journal-image-ref:"  # a stored payload whose image lives in
 
 def _split_image(payload: bytes) -> tuple[bytes, tuple[str, bytes] | None]:
     """A payload to store, and its image (digest, bytes) to store apart, once, if it has one."""
+    if b'"data_b64"' not in payload:  # (most jobs: no second parse on the ack's path)
+        return payload, None
     try:
-        obj = json.loads(payload)
+        obj = msgspec.json.decode(payload)
         b64 = obj["image"]["data_b64"]
-    except (ValueError, KeyError, TypeError):
+    except (msgspec.DecodeError, RecursionError, KeyError, TypeError):
         return payload, None
     if not isinstance(b64, str) or len(b64) < 4096:  # small images: not worth a row of their own
         return payload, None

@@ -334,7 +334,7 @@ class Worker:
             return self._parsed.pop(job_id, None)
 
     def _on_state(self, query: Any) -> None:
-        self.calls.later(query, tp.state_key(self.id), self._state_message)
+        self.calls.later(query, tp.state_key(self.id), self._state_message, per_tick=True)
 
     def _on_camera(self, query: Any) -> None:
         name = str(query.key_expr).rsplit("/", 1)[-1]
@@ -434,11 +434,13 @@ class Worker:
                 self._current = None
 
     def _halt_check(self) -> bool:
-        """Per control tick, on the robot thread: cache the pose, and say whether to halt."""
+        """Per control tick, on the robot thread: cache the pose, answer state requests, and say
+        whether to halt."""
         if self._estop.is_set() or self._cancel.is_set() or self._stopping.is_set():
             return True
         p = self.robot.pose()
         self._pose_cache = [p.x_m, p.y_m, p.yaw_rad]
+        self.calls.serve_tick()  # a state request waits a tick, not the rest of the primitive
         return False
 
     # -- what the running job may use (anyuser.service.jobrun.JobHost) -----------------

@@ -86,3 +86,18 @@ def test_invalid_camera_rejected(room_camera):
     with pytest.raises(CameraError) as e:
         CameraModel.from_dict(d)
     assert e.value.field == "fx"
+
+
+def test_a_camera_sent_again_is_checked_once_and_a_bad_one_is_never_cached(room_camera):
+    d = room_camera.to_dict()
+    a = CameraModel.from_dict(d)
+    assert CameraModel.from_dict(json.loads(json.dumps(d, indent=2))) is a  # job after job
+    assert CameraModel.from_dict({**d, "fx": d["fx"] + 1}) is not a
+    bad = {**d, "fx": -1.0}
+    for _ in range(2):
+        with pytest.raises(CameraError) as e:
+            CameraModel.from_dict(bad)
+        assert e.value.field == "fx"
+    with pytest.raises(CameraError) as e:
+        CameraModel.from_dict({**d, "cx": float("nan")})
+    assert e.value.code == "non_finite"
