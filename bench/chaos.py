@@ -28,7 +28,7 @@ from typing import Any
 from anyuser.service import transport as tp
 from anyuser.service.client import Client, RemoteError
 from anyuser.service.journal import FINAL, Journal
-from anyuser.testing.workers import WorkerProcess, restart, start_worker
+from anyuser.testing.workers import WorkerProcess, free_port, restart, start_worker
 
 DEMO = Path(__file__).resolve().parents[1] / "anyuser" / "demos" / "living_room"
 JOB = {"schema": "anyuser.job/1", "sketch": json.loads((DEMO / "sketch.json").read_text()),
@@ -375,6 +375,69 @@ def load(n: int, work: Path) -> Line:
     return line
 
 
+def router_death(n: int, work: Path) -> Line:
+    """The router killed -9 mid-job and restarted after 0.5–5 s, n times under one worker and
+    one client: each job runs on, both reconnect by themselves, the client's stream has every
+    event of the job in order (those sent while the router was down asked of the robot), and
+    ``wait`` returns the state the journal holds."""
+    from anyuser.testing.workers import start_router
+
+    line = Line("router death")
+    rng = random.Random(13)
+    hub = f"tcp/127.0.0.1:{free_port()}"
+    router = start_router(hub, work / "router")
+    wp = start_worker("kinematic", "rd", work / "router", connect=hub,
+                      extra=["--option", "time_scale=0.05", "--option", "start=[0, 0, 0]"])
+    missed_all, outages = 0, []
+    try:
+        with Client(hub, timeout_s=2) as c:
+            for t in range(n):
+                jid = f"r{t}"
+                c.submit("rd", _job(jid), retries=5)
+                kill_at, down_s = time.monotonic() + rng.uniform(0.2, 2.0), rng.uniform(0.5, 5.0)
+                events, down = [], None
+                try:
+                    for ev in c.events("rd", jid, timeout_s=120, idle_s=0.1):
+                        if ev is not None:
+                            events.append(ev)
+                        now = time.monotonic()
+                        if down is None and now >= kill_at:
+                            router.kill()
+                            down = [time.time() * 1e3, float("inf")]
+                            back_at = now + down_s
+                        elif down is not None and router.proc.poll() is not None and now >= back_at:
+                            router = start_router(hub, work / "router")
+                            down[1] = time.time() * 1e3
+                            outages.append(down_s)
+                    if router.proc.poll() is not None:  # the job ended first: the router comes back
+                        time.sleep(max(0.0, back_at - time.monotonic()))
+                        router = start_router(hub, work / "router")
+                        outages.append(down_s)
+                    rec = c.wait("rd", jid, timeout_s=60)
+                except Exception as exc:
+                    line.fail(f"trial {t}: {type(exc).__name__}: {exc}")
+                    line.trials += 1
+                    if router.proc.poll() is not None:
+                        router = start_router(hub, work / "router")
+                    continue
+                line.trials += 1
+                seqs = [e["seq"] for e in events]
+                if seqs != list(range(seqs[0], seqs[0] + len(seqs))):
+                    line.fail(f"trial {t}: events with gaps or twice: {seqs[:3]}…")
+                last = events[-1]
+                if last["type"] != "finished" or rec is None or rec["state"] != last["data"].get("state"):
+                    line.fail(f"trial {t}: stream ended {last['type']}, journal {rec and rec['state']}")
+                if down is not None:
+                    missed_all += sum(down[0] < e["t_ms"] < down[1] for e in events)
+    finally:
+        wp.stop()
+        router.stop()
+    line.figure = (f"{missed_all} events sent while the router was down, all replayed in order; outages "
+                   f"{min(outages, default=0):.1f}–{max(outages, default=0):.1f} s")
+    line.ok = missed_all > 0
+    return line
+
+
 TRIALS: dict[str, tuple[Callable[[int, Path], Line], int, int]] = {
     "kill9": (kill9, 50, 3),
     "estop": (estop_restart, 20, 2),
@@ -382,6 +445,7 @@ TRIALS: dict[str, tuple[Callable[[int, Path], Line], int, int]] = {
     "fuzz": (fuzz, 10_000, 300),
     "big": (big_payloads, 2, 1),
     "load": (load, 100, 10),
+    "router": (router_death, 20, 2),
 }
 
 
@@ -400,8 +464,8 @@ def main(argv: list[str] | None = None) -> int:
             line.figure += f" ({time.monotonic() - t0:.0f} s)"
             line.show()
             ok = ok and line.ok and line.failures == 0
-    print("not run here: a full disk during 100 jobs, the router killed mid-job, the robot's link lost "
-          "in a network namespace (tc netem); ack latency: bench/transport.py", flush=True)
+    print("not run here: a full disk during 100 jobs, the robot's link lost in a network namespace; "
+          "ack latency: bench/transport.py", flush=True)
     return 0 if ok else 1
 
 

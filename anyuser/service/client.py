@@ -142,10 +142,13 @@ class Client:
                                             consolidation=zenoh.ConsolidationMode.NONE,
                                             timeout=self.timeout_s, **qos))
             mine = [r for r in replies if r.replier_id is not None and str(r.replier_id.zid) == zid]
-            if len(mine) < len(replies):
+            # (an error reply from this session itself: a timeout, no route, the router gone)
+            own = {zid, str(self.session.info.zid())}
+            foreign = [r for r in replies if r.replier_id is not None and str(r.replier_id.zid) not in own]
+            if foreign:
                 log.warning("%d replies to %s from sessions other than robot %s's dropped",
-                            len(replies) - len(mine), key, robot_id)
-            if mine or not replies:
+                            len(foreign), key, robot_id)
+            if mine or not foreign:
                 return mine
         return []
 
@@ -273,40 +276,68 @@ class Client:
 
     # -- events ----------------------------------------------------------------------
     def events(self, robot_id: str, job_id: str, timeout_s: float | None = None,
-               idle_s: float | None = None) -> Iterator[dict[str, Any] | None]:
+               idle_s: float | None = None, poll_s: float = 1.0) -> Iterator[dict[str, Any] | None]:
         """Every event of a job from now on, starting with the latest one already published,
-        until its final event (``finished``, ``failed``, ``cancelled``, ``interrupted``).
+        until its final event (``finished``, ``failed``, ``cancelled``, ``interrupted``), in
+        order and without gaps: events missed (a router restarted, a link lost for a while) are
+        asked of the robot by number, when a later one shows the gap or after ``poll_s`` with
+        none.
 
         With ``idle_s``, yields None after every ``idle_s`` without an event: a heartbeat for
         bridges, which find out that way when their own client has gone."""
         inbox: queue.Queue = queue.Queue()
         tp.require_id(job_id, "job_id")
-        sub = self.session.declare_subscriber(tp.event_key(tp.require_id(robot_id), job_id),
-                                              lambda s: inbox.put(bytes(s.payload.to_bytes())))
+        key = tp.event_key(tp.require_id(robot_id), job_id)
+        sub = self.session.declare_subscriber(key, lambda s: inbox.put(bytes(s.payload.to_bytes())))
+
+        def ask(selector: str) -> list[dict[str, Any]]:
+            try:
+                got = [json.loads(bytes(r.ok.payload.to_bytes()))
+                       for r in self._replies(robot_id, selector) if r.ok is not None]
+            except tp.TransportError:  # (the robot unreachable now: asked again later)
+                return []
+            return sorted(got, key=lambda e: e["seq"])
+
         try:
             # the latest event (a late joiner's first): subscribe first, then ask, so none is missed
-            for r in self._replies(robot_id, tp.event_key(robot_id, job_id)):
-                if r.ok is not None:
-                    inbox.put(bytes(r.ok.payload.to_bytes()))
+            for ev in ask(key):
+                inbox.put(json.dumps(ev).encode())
             seen = -1
             deadline = None if timeout_s is None else time.monotonic() + timeout_s
+            last_heard = last_beat = time.monotonic()
             while True:
-                left = None if deadline is None else max(0.0, deadline - time.monotonic())
-                wait = left if idle_s is None else (idle_s if left is None else min(left, idle_s))
+                now = time.monotonic()
+                waits = [poll_s - (now - last_heard)]
+                if deadline is not None:
+                    waits.append(deadline - now)
+                if idle_s is not None:
+                    waits.append(idle_s - (now - last_beat))
                 try:
-                    ev = json.loads(inbox.get(timeout=wait))
+                    batch = [json.loads(inbox.get(timeout=max(0.0, min(waits))))]
                 except queue.Empty:
-                    if deadline is not None and time.monotonic() >= deadline:
+                    now = time.monotonic()
+                    if deadline is not None and now >= deadline:
                         raise tp.TransportError(f"no final event for job {job_id} within {timeout_s} s",
                                                 code="timeout", field="job_id") from None
-                    yield None  # idle: a heartbeat
-                    continue
-                if ev["seq"] <= seen and ev["type"] not in FINAL_EVENTS:
-                    continue  # the cached latest event can arrive twice
-                seen = ev["seq"]
-                yield ev
-                if ev["type"] in FINAL_EVENTS:
-                    return
+                    batch = []
+                    if now - last_heard >= poll_s and seen >= 0:  # quiet: anything missed?
+                        batch = ask(f"{key}?after={seen}")
+                        last_heard = now
+                    if not batch:
+                        if idle_s is not None and now - last_beat >= idle_s:
+                            last_beat = now
+                            yield None  # idle: a heartbeat
+                        continue
+                if seen >= 0 and batch[0]["seq"] > seen + 1:  # a gap: the missed ones first
+                    batch = [e for e in ask(f"{key}?after={seen}") if e["seq"] < batch[0]["seq"]] + batch
+                for ev in batch:
+                    if ev["seq"] <= seen and ev["type"] not in FINAL_EVENTS:
+                        continue  # the cached latest event can arrive twice, a replayed one too
+                    seen = max(seen, ev["seq"])
+                    last_heard = last_beat = time.monotonic()
+                    yield ev
+                    if ev["type"] in FINAL_EVENTS:
+                        return
         finally:
             sub.undeclare()
 

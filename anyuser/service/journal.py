@@ -71,6 +71,12 @@ CREATE TABLE IF NOT EXISTS photos (
     mask BLOB,
     mask_shape TEXT
 );
+CREATE TABLE IF NOT EXISTS events (
+    job_id TEXT NOT NULL,
+    seq INTEGER NOT NULL,
+    payload BLOB NOT NULL,
+    PRIMARY KEY (job_id, seq)
+);
 CREATE TABLE IF NOT EXISTS robot_state (
     robot_id TEXT NOT NULL,
     key TEXT NOT NULL,
@@ -375,6 +381,7 @@ class Journal:
     def _forget(db: sqlite3.Connection, job_ids: list[str]) -> None:
         ids = [(j,) for j in job_ids]
         db.executemany("DELETE FROM transitions WHERE job_id=?", ids)
+        db.executemany("DELETE FROM events WHERE job_id=?", ids)
         db.executemany("DELETE FROM jobs WHERE job_id=?", ids)
         db.execute("DELETE FROM images WHERE digest NOT IN "
                    "(SELECT image_digest FROM jobs WHERE image_digest IS NOT NULL)")
@@ -476,6 +483,28 @@ class Journal:
                                    "queue_position, reason, result, owner FROM jobs WHERE job_id=?",
                                    (job_id,)).fetchone()
         return None if row is None else _record(row)
+
+    def add_events(self, rows: list[tuple[str, int, bytes]]) -> None:
+        """Keep published events (job id, seq, the message), for a watcher that missed some.
+
+        Not synced on their own (the next job transition's commit syncs them): an event lost in
+        a power cut is one a watcher also reads from the job's record."""
+        if not rows:
+            return
+        with self._lock:
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            try:
+                with self._tx() as db:
+                    db.executemany("INSERT OR IGNORE INTO events VALUES (?,?,?)", rows)
+            finally:
+                self._db.execute("PRAGMA synchronous=FULL")
+
+    def events(self, job_id: str, after_seq: int = -1, limit: int = 10_000) -> list[bytes]:
+        """The kept events of a job numbered above ``after_seq``, in order."""
+        with self._lock:
+            rows = self._db.execute("SELECT payload FROM events WHERE job_id=? AND seq>? ORDER BY seq "
+                                    "LIMIT ?", (job_id, after_seq, limit)).fetchall()
+        return [bytes(r[0]) for r in rows]
 
     def transitions(self, job_id: str) -> list[tuple[str, int, str | None]]:
         with self._lock:

@@ -115,6 +115,10 @@ def make_config(*, mode: str = "client", listen: Sequence[str] = (), connect: Se
         cfg.insert_json5("mode", json.dumps(mode))
         cfg.insert_json5("scouting/multicast/enabled", "false")
         cfg.insert_json5("connect/timeout_ms", "3000")
+        # a link lost (a router restarted) is tried again every second at most, not every 4 s
+        # (Zenoh's default): a STOP sent meanwhile reaches the robot soon after the link is back
+        cfg.insert_json5("connect/retry", json.dumps({"period_init_ms": 250, "period_max_ms": 1000,
+                                                      "period_increase_factor": 2}))
     if listen:
         cfg.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:

@@ -239,6 +239,7 @@ class Worker:
         if self.session is not None:
             self.session.close()
             self.session = None
+        self.events.close()
         self.journal.close()
 
     # -- events ----------------------------------------------------------------------

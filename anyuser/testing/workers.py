@@ -93,6 +93,52 @@ def restart(wp: WorkerProcess, **kw: Any) -> WorkerProcess:
                         extra=extra, **kw)
 
 
+@dataclass
+class RouterProcess:
+    """A running ``anyuser router`` subprocess (loopback, no access control: tests only)."""
+
+    endpoint: str
+    proc: subprocess.Popen = field(repr=False)
+    log_path: Path = field(repr=False)
+
+    def kill(self) -> None:
+        """SIGKILL: every link through it drops at once."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGKILL)
+            self.proc.wait(10)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.kill()
+
+
+def start_router(endpoint: str, workdir: Path, *, ready_timeout_s: float = 30.0) -> RouterProcess:
+    """Start ``anyuser router --listen endpoint`` (a ``tcp/127.0.0.1:<port>`` endpoint) and wait
+    until its port takes connections."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    log_path = workdir / "router.log"
+    with log_path.open("ab") as log_file:
+        proc = subprocess.Popen([str(Path(sys.executable).with_name("anyuser")), "router",
+                                 "--listen", endpoint], stdout=log_file, stderr=subprocess.STDOUT)
+    rp = RouterProcess(endpoint, proc, log_path)
+    host, port = endpoint.split("/", 1)[1].rsplit(":", 1)
+    deadline = time.monotonic() + ready_timeout_s
+    while True:
+        try:
+            with socket.create_connection((host, int(port)), timeout=0.5):
+                return rp
+        except OSError:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                rp.stop()
+                why = log_path.read_text(errors="replace")
+                raise RuntimeError(f"the router did not start:\n{why}") from None
+            time.sleep(0.05)
+
+
 @contextlib.contextmanager
 def tablet_page(connect: str, workdir: Path, *, timeout_s: float = 30.0) -> Iterator[str]:
     """An ``anyuser tablet`` bridge to ``connect`` on a free loopback port, for as long as the
