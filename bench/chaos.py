@@ -375,6 +375,70 @@ def load(n: int, work: Path) -> Line:
     return line
 
 
+def disk_full(n: int, work: Path) -> Line:
+    """n submissions to a worker whose journal is on a small real disk (a tmpfs) that something
+    else fills a third of the way through: every acked job ends and the journal says how, as
+    the robot's final event did; the jobs after are refused ``disk_full`` (with why); once the
+    room is back a new job is accepted."""
+    from anyuser.testing.disks import NoSmallDisk, fill, small_disk
+
+    line = Line("disk full")
+    try:
+        with small_disk(work / "disk", 32) as disk:
+            wp = start_worker("kinematic", "df", work / "df", journal=disk / "df.sqlite",
+                              extra=[*SLOW, "--queue", str(n + 10)])
+            finals: dict[str, str] = {}
+            acked, refused = [], {}
+            try:
+                with Client(wp.endpoint, timeout_s=10) as c:
+                    def on_event(s: Any) -> None:
+                        ev = json.loads(bytes(s.payload.to_bytes()))
+                        if ev["type"] in ("finished", "failed", "cancelled", "interrupted"):
+                            finals[ev["job_id"]] = ev["data"].get("state", ev["type"])
+
+                    sub = c.session.declare_subscriber(tp.event_key("df"), on_event)
+                    for k in range(n):
+                        if k == n // 3:
+                            fill(disk / "filler")
+                        try:
+                            c.submit("df", _job(f"f{k}"), retries=0)
+                            acked.append(f"f{k}")
+                        except RemoteError as exc:
+                            refused[f"f{k}"] = exc.code
+                        line.trials += 1
+                    for jid in acked:
+                        c.wait("df", jid, timeout_s=120)
+                    time.sleep(0.5)
+                    records = {r["job_id"]: r for r in c.jobs("df")}
+                    (disk / "filler").unlink()
+                    try:
+                        c.submit("df", _job("after"), retries=0)
+                        back = True
+                    except RemoteError as exc:
+                        back = False
+                        line.fail(f"room back, a new job still refused: {exc.code}")
+                    sub.undeclare()
+            finally:
+                wp.stop()
+    except NoSmallDisk as exc:
+        line.figure = f"not run: {exc}"
+        line.ok = False
+        return line
+    for jid in acked:
+        rec = records.get(jid)
+        if rec is None or rec["state"] not in FINAL:
+            line.fail(f"acked {jid}: the journal says {rec and rec['state']}")
+        elif finals.get(jid) != rec["state"]:
+            line.fail(f"acked {jid}: the robot said {finals.get(jid)}, the journal {rec['state']}")
+    codes = sorted(set(refused.values()))
+    if any(code not in ("disk_full", "busy") for code in codes):
+        line.fail(f"refused with {codes}")
+    line.figure = (f"{len(acked)} acked, each journaled as the robot ended it; {len(refused)} refused "
+                   f"({', '.join(codes) or 'none'}); a job accepted once there was room: {back}")
+    line.ok = bool(refused) and back
+    return line
+
+
 def router_death(n: int, work: Path) -> Line:
     """The router killed -9 mid-job and restarted after 0.5–5 s, n times under one worker and
     one client: each job runs on, both reconnect by themselves, the client's stream has every
@@ -446,6 +510,7 @@ TRIALS: dict[str, tuple[Callable[[int, Path], Line], int, int]] = {
     "big": (big_payloads, 2, 1),
     "load": (load, 100, 10),
     "router": (router_death, 20, 2),
+    "disk": (disk_full, 100, 12),
 }
 
 
@@ -464,8 +529,8 @@ def main(argv: list[str] | None = None) -> int:
             line.figure += f" ({time.monotonic() - t0:.0f} s)"
             line.show()
             ok = ok and line.ok and line.failures == 0
-    print("not run here: a full disk during 100 jobs, the robot's link lost in a network namespace; "
-          "ack latency: bench/transport.py", flush=True)
+    print("not run here: the robot's link lost in a network namespace; ack latency: bench/transport.py",
+          flush=True)
     return 0 if ok else 1
 
 

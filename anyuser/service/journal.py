@@ -20,7 +20,7 @@ import os
 import sqlite3
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +30,7 @@ import msgspec
 import numpy as np
 
 from anyuser.errors import JournalCorrupt, JournalError, ValidationError
+from anyuser.service.diskroom import DiskReserve, is_disk_full
 
 log = logging.getLogger(__name__)
 
@@ -177,6 +178,7 @@ class Journal:
         self.robot_id = robot_id
         self.moved_aside: str | None = None
         self._lock = threading.Lock()
+        self.reserve = DiskReserve(self.path)
         try:
             self._db = self._open()
         except sqlite3.DatabaseError as exc:
@@ -257,12 +259,33 @@ class Journal:
 
     def set_state(self, key: str, value: Any) -> None:
         """Keep (None: forget) a value, synced to disk before this returns."""
-        with self._lock, self._tx() as db:
+        def write(db: sqlite3.Connection) -> None:
             if value is None:
                 db.execute("DELETE FROM robot_state WHERE robot_id=? AND key=?", (self.robot_id, key))
             else:
                 db.execute("INSERT OR REPLACE INTO robot_state VALUES (?,?,?,?)",
                            (self.robot_id, key, json.dumps(value), now_ms()))
+
+        self._write(write)
+
+    def _write(self, fn: Callable[[sqlite3.Connection], None]) -> None:
+        """One write transaction of what a job or the robot already has (a transition, an
+        e-stop): on a full disk the reserve is given back and it is tried once more.
+
+        Raises:
+            JournalError: ``disk_full`` when there is no room even so.
+        """
+        for attempt in (0, 1):
+            try:
+                with self._lock, self._tx() as db:
+                    fn(db)
+                return
+            except sqlite3.OperationalError as exc:
+                if not is_disk_full(exc):
+                    raise
+                if attempt or not self.reserve.spend():
+                    raise JournalError(f"the journal's disk is full ({exc})", code="disk_full",
+                                       field="journal") from None
 
     def next_seq_base(self) -> int:
         """The first event number of this boot: above every number the last boot could have used,
@@ -283,10 +306,11 @@ class Journal:
         self._db.execute("BEGIN IMMEDIATE")
         try:
             yield self._db
+            self._db.execute("COMMIT")  # (a COMMIT that fails, a full disk, leaves it open)
         except BaseException:
-            self._db.execute("ROLLBACK")
+            if self._db.in_transaction:
+                self._db.execute("ROLLBACK")
             raise
-        self._db.execute("COMMIT")
 
     def recover(self) -> tuple[list[JobRecord], list[JobRecord]]:
         """After a restart: mark running jobs interrupted. Returns (interrupted, still queued)."""
@@ -318,8 +342,11 @@ class Journal:
             if row is None:
                 stored, image = _split_image(payload)
                 size = len(stored) + (len(image[1]) if image else 0) + (len(photo[1].png) if photo else 0)
-                self._make_room(size)
-                with self._tx() as db:
+                if not self.reserve.has_room(size):
+                    raise _disk_full(self.reserve.free_bytes())
+                with self._no_room_refused():
+                    self._make_room(size)
+                with self._no_room_refused(), self._tx() as db:
                     if image is not None:  # the same photo sent with many jobs is stored once
                         db.execute("INSERT OR IGNORE INTO images VALUES (?,?)", image)
                     if photo is not None:
@@ -341,6 +368,18 @@ class Journal:
         rec = self.get(job_id)
         assert rec is not None
         return rec, created
+
+    @contextmanager
+    def _no_room_refused(self) -> Iterator[None]:
+        """A new job that finds the disk full is refused (the reserve is given back for the
+        jobs already accepted: it is not the new job's)."""
+        try:
+            yield
+        except sqlite3.OperationalError as exc:
+            if not is_disk_full(exc):
+                raise
+            self.reserve.spend()
+            raise _disk_full(self.reserve.free_bytes()) from None
 
     def bytes_used(self) -> int:
         """Bytes of the journal file that hold data (its free pages not counted)."""
@@ -393,7 +432,8 @@ class Journal:
         if state not in STATES:
             raise ValueError(f"unknown job state {state!r}")
         t = now_ms()
-        with self._lock, self._tx() as db:
+
+        def write(db: sqlite3.Connection) -> None:
             if result is not None:
                 db.execute("UPDATE jobs SET state=?, updated_ms=?, reason=?, result=? WHERE job_id=?",
                            (state, t, detail, json.dumps(result), job_id))
@@ -401,6 +441,8 @@ class Journal:
                 db.execute("UPDATE jobs SET state=?, updated_ms=?, reason=? WHERE job_id=?",
                            (state, t, detail, job_id))
             db.execute("INSERT INTO transitions VALUES (?,?,?,?)", (job_id, state, t, detail))
+
+        self._write(write)
 
     def payload(self, job_id: str) -> bytes | None:
         """The job message as it was accepted (its image put back in)."""
@@ -442,14 +484,14 @@ class Journal:
             try:
                 self.transition(job_id, state, detail, result=result)
                 return None
-            except sqlite3.Error as exc:
+            except (sqlite3.Error, JournalError) as exc:
                 last = exc
                 log.warning("journal: the end of %s not written (attempt %d): %s", job_id, k + 1, exc)
                 time.sleep(pause_s)
         note = f"the result could not be journaled ({last}); the state is what is known"
         try:
             self.transition(job_id, state, f"{detail}; {note}" if detail else note)
-        except sqlite3.Error as exc:
+        except (sqlite3.Error, JournalError) as exc:
             raise JournalError(f"job {job_id}: its end state ({state}) could not be journaled: {exc}",
                                field="journal") from exc
         return note
@@ -491,13 +533,16 @@ class Journal:
         a power cut is one a watcher also reads from the job's record."""
         if not rows:
             return
+        if self.reserve.spent:  # the room left is for the accepted jobs' transitions
+            raise JournalError("the journal's disk is full: events not kept", code="disk_full",
+                               field="journal")
         with self._lock:
             self._db.execute("PRAGMA synchronous=NORMAL")
             try:
                 with self._tx() as db:
                     db.executemany("INSERT OR IGNORE INTO events VALUES (?,?,?)", rows)
             finally:
-                self._db.execute("PRAGMA synchronous=FULL")
+                self._db.execute("PRAGMA synchronous=2")  # (2: FULL, for every other commit)
 
     def events(self, job_id: str, after_seq: int = -1, limit: int = 10_000) -> list[bytes]:
         """The kept events of a job numbered above ``after_seq``, in order."""
@@ -563,3 +608,9 @@ def _record(row: tuple[Any, ...]) -> JobRecord:
     job_id, robot_id, dg, state, acc, upd, qpos, reason, result, owner = row
     return JobRecord(job_id, robot_id, dg, state, acc, upd, qpos, reason,
                      json.loads(result) if result else None, owner)
+
+
+def _disk_full(free: int) -> ValidationError:
+    return ValidationError(f"the robot's disk is full ({free >> 20} MB free): new jobs are refused until "
+                           "there is room; the jobs already accepted still run", code="disk_full",
+                           field=None)
