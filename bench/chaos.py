@@ -439,6 +439,89 @@ def disk_full(n: int, work: Path) -> Line:
     return line
 
 
+def link_loss(n: int, work: Path) -> Line:
+    """The robot's own link, in a network namespace (anyuser.testing.lossylink): per trial a job
+    runs, 30 % of packets are lost for 3 s, then none get through for 3 s; a STOP sent 1 s into
+    the blackout must reach the robot within 1 s of the link coming back. Then a robot with a
+    dead-man time (1 s) that loses its link mid-job must stop by itself."""
+    from anyuser.testing.lossylink import LossyLink, NoLossyLink
+
+    line = Line("link loss")
+    late, answered, asked = [], 0, 0
+    deadman_ok = deadman_trials = 0
+    try:
+        with LossyLink(seed=3) as link:
+            ep = f"tcp/{link.robot_ip}:{free_port()}"
+            paced = ["--option", "time_scale=1", "--option", "start=[0, 0, 0]"]
+            wp = start_worker("kinematic", "ln", work / "link", endpoint=ep, wrap=link.wrap([]),
+                              extra=paced)
+            try:
+                with Client(ep, timeout_s=1) as c:
+                    for t in range(n):
+                        c.submit("ln", _job(f"l{t}"))
+                        link.loss, t0 = 0.3, time.monotonic()
+                        while time.monotonic() - t0 < 3.0:  # normal requests under loss
+                            asked += 1
+                            try:
+                                c.jobs("ln", f"l{t}")
+                                answered += 1
+                            except Exception:  # (no link at the moment: asked again soon)
+                                time.sleep(0.05)
+                        link.loss = 1.0
+                        back: list[float] = []
+                        threading.Timer(3.0, lambda b=back: (setattr(link, "loss", 0.0),
+                                                             b.append(time.monotonic()))).start()
+                        time.sleep(1.0)
+                        try:
+                            c.estop("ln", keep_trying_s=10)
+                            late.append(time.monotonic() - back[0])
+                            if late[-1] >= 1.0:
+                                line.notes.append(f"trial {t}: STOP {late[-1]:.2f} s after the link was back")
+                        except Exception as exc:
+                            line.fail(f"trial {t}: no STOP answer: {exc}")
+                        line.trials += 1
+                        c.resume("ln")
+                        c.cancel("ln", f"l{t}")
+            finally:
+                wp.stop()
+            wd = start_worker("kinematic", "dm", work / "deadman",
+                              endpoint=f"tcp/{link.robot_ip}:{free_port()}", wrap=link.wrap([]),
+                              extra=[*paced, "--deadman-s", "1.0"])
+            try:
+                for t in range(max(1, n // 3)):
+                    with Client(wd.endpoint, timeout_s=2) as c:
+                        c.submit("dm", _job(f"d{t}"))
+                        for ev in c.events("dm", f"d{t}", timeout_s=30):
+                            if ev is not None and ev["type"] == "segment_started":
+                                break
+                        link.loss = 1.0
+                        time.sleep(4.0)
+                        link.loss = 0.0
+                        time.sleep(1.0)
+                        rec = c.wait("dm", f"d{t}", timeout_s=30)
+                        st = c.state("dm")
+                        deadman_trials += 1
+                        line.trials += 1
+                        if rec and rec["state"] == "cancelled" and st["estopped"]:
+                            deadman_ok += 1
+                        else:
+                            line.fail(f"dead-man trial {t}: job {rec and rec['state']}, "
+                                      f"e-stopped {st['estopped']}")
+                        c.resume("dm")
+            finally:
+                wd.stop()
+    except NoLossyLink as exc:
+        line.figure, line.ok = f"not run: {exc}", False
+        return line
+    worst = max(late, default=float("nan"))
+    median = statistics.median(late) if late else float("nan")
+    line.figure = (f"STOP after the link came back: median {median:.2f} s, "
+                   f"max {worst:.2f} s (< 1) over {len(late)}; {answered}/{asked} requests answered "
+                   f"under 30 % loss; stopped by the dead-man {deadman_ok}/{deadman_trials}")
+    line.ok = bool(late) and worst < 1.0 and deadman_ok == deadman_trials
+    return line
+
+
 def router_death(n: int, work: Path) -> Line:
     """The router killed -9 mid-job and restarted after 0.5–5 s, n times under one worker and
     one client: each job runs on, both reconnect by themselves, the client's stream has every
@@ -511,6 +594,7 @@ TRIALS: dict[str, tuple[Callable[[int, Path], Line], int, int]] = {
     "load": (load, 100, 10),
     "router": (router_death, 20, 2),
     "disk": (disk_full, 100, 12),
+    "link": (link_loss, 10, 2),
 }
 
 
@@ -529,8 +613,7 @@ def main(argv: list[str] | None = None) -> int:
             line.figure += f" ({time.monotonic() - t0:.0f} s)"
             line.show()
             ok = ok and line.ok and line.failures == 0
-    print("not run here: the robot's link lost in a network namespace; ack latency: bench/transport.py",
-          flush=True)
+    print("ack latency and submit → first motion: bench/transport.py", flush=True)
     return 0 if ok else 1
 
 

@@ -123,8 +123,8 @@ class Client:
         self._zids[robot_id] = zid = next(iter(zids))
         return zid
 
-    def _replies(self, robot_id: str, key: str, payload: bytes | None = None, *, urgent: bool = False
-                 ) -> list[Any]:
+    def _replies(self, robot_id: str, key: str, payload: bytes | None = None, *, urgent: bool = False,
+                 timeout_s: float | None = None) -> list[Any]:
         """The replies to a query from the robot's own session only: asked of every matching
         queryable (an impostor that declares itself ``complete`` cannot take the query away from
         the robot), every reply kept (none consolidated away), those from any other session
@@ -140,7 +140,7 @@ class Client:
             qos = {"priority": zenoh.Priority.REAL_TIME, "express": True} if urgent else {}
             replies = list(self.session.get(key, payload=payload, target=zenoh.QueryTarget.ALL,
                                             consolidation=zenoh.ConsolidationMode.NONE,
-                                            timeout=self.timeout_s, **qos))
+                                            timeout=timeout_s or self.timeout_s, **qos))
             mine = [r for r in replies if r.replier_id is not None and str(r.replier_id.zid) == zid]
             # (an error reply from this session itself: a timeout, no route, the router gone)
             own = {zid, str(self.session.info.zid())}
@@ -153,8 +153,8 @@ class Client:
         return []
 
     def _get(self, key: str, payload: bytes | None = None, *, what: str, robot_id: str,
-             urgent: bool = False) -> dict[str, Any]:
-        for r in self._replies(robot_id, key, payload, urgent=urgent):
+             urgent: bool = False, timeout_s: float | None = None) -> dict[str, Any]:
+        for r in self._replies(robot_id, key, payload, urgent=urgent, timeout_s=timeout_s):
             if r.ok is not None:
                 msg = json.loads(bytes(r.ok.payload.to_bytes()))
                 if msg.get("schema") == "anyuser.error/1":
@@ -264,8 +264,27 @@ class Client:
     def cancel(self, robot_id: str, job_id: str | None = None) -> dict[str, Any]:
         return self.control(robot_id, "cancel", job_id)
 
-    def estop(self, robot_id: str) -> dict[str, Any]:
-        return self.control(robot_id, "estop")
+    def estop(self, robot_id: str, *, keep_trying_s: float | None = None) -> dict[str, Any]:
+        """E-stop the robot, asking again every 0.1 s (each try waiting at most 0.25 s) until
+        it answers or ``keep_trying_s`` (default: the client's timeout) has passed: an e-stop
+        sent while the link is down gets through as soon as the link is back, not after TCP's
+        back-off (an e-stop is the same however often it arrives).
+
+        Raises:
+            RemoteError: The robot refused it (its answer, at once).
+            TransportError: No answer within ``keep_trying_s``.
+        """
+        body = json.dumps({"schema": "anyuser.control/1", "command": "estop"}).encode()
+        give_up = time.monotonic() + (self.timeout_s if keep_trying_s is None else keep_trying_s)
+        while True:
+            left = give_up - time.monotonic()
+            try:
+                return self._get(tp.control_key(robot_id), body, what="estop", robot_id=robot_id,
+                                 urgent=True, timeout_s=max(0.05, min(0.25, left)))
+            except tp.TransportError:
+                if time.monotonic() + 0.1 >= give_up:
+                    raise
+                time.sleep(0.1)
 
     def resume(self, robot_id: str) -> dict[str, Any]:
         return self.control(robot_id, "resume")

@@ -115,10 +115,15 @@ def make_config(*, mode: str = "client", listen: Sequence[str] = (), connect: Se
         cfg.insert_json5("mode", json.dumps(mode))
         cfg.insert_json5("scouting/multicast/enabled", "false")
         cfg.insert_json5("connect/timeout_ms", "3000")
-        # a link lost (a router restarted) is tried again every second at most, not every 4 s
-        # (Zenoh's default): a STOP sent meanwhile reaches the robot soon after the link is back
-        cfg.insert_json5("connect/retry", json.dumps({"period_init_ms": 250, "period_max_ms": 1000,
+        # a link lost (a router restarted, a blackout) is tried again every quarter second at most,
+        # not every 4 s (Zenoh's default), and a link silent for 1 s (not 10 s) is given up and
+        # made again: a TCP link that lost packets backs off for seconds, a fresh one does not,
+        # so a STOP gets through soon after the network is back (and the dead-man sees the loss)
+        cfg.insert_json5("connect/retry", json.dumps({"period_init_ms": 100, "period_max_ms": 250,
                                                       "period_increase_factor": 2}))
+        cfg.insert_json5("transport/link/tx/lease", "1000")
+        cfg.insert_json5("transport/link/tx/keep_alive", "4")
+        cfg.insert_json5("transport/unicast/open_timeout", "400")  # (a lost SYN: a fresh try)
     if listen:
         cfg.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:

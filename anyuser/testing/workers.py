@@ -52,7 +52,8 @@ class WorkerProcess:
 
 def start_worker(robot: str, robot_id: str, workdir: Path, *, endpoint: str | None = None,
                  connect: str | None = None, extra: list[str] | None = None, journal: Path | None = None,
-                 ready_timeout_s: float = 120.0, env: dict[str, str] | None = None) -> WorkerProcess:
+                 ready_timeout_s: float = 120.0, env: dict[str, str] | None = None,
+                 wrap: list[str] | None = None) -> WorkerProcess:
     """Start a worker and wait until it answers on its endpoint.
 
     Args:
@@ -62,11 +63,13 @@ def start_worker(robot: str, robot_id: str, workdir: Path, *, endpoint: str | No
         endpoint: Listen endpoint (default: a free loopback port).
         connect: An endpoint to connect to (another worker) as well.
         extra: More ``anyuser serve`` arguments (``--scene``, ``--option``, ``--zenoh-config``).
+        wrap: A command the worker runs under (``ip netns exec <ns>``: another network).
     """
     workdir.mkdir(parents=True, exist_ok=True)
     endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
     journal = journal or workdir / f"{robot_id}.sqlite"
-    args = [str(Path(sys.executable).with_name("anyuser")), "serve", "--robot", robot, "--id", robot_id,
+    args = [*(wrap or []), str(Path(sys.executable).with_name("anyuser")), "serve", "--robot", robot,
+            "--id", robot_id,
             "--journal", str(journal), "--listen", endpoint, *(["--connect", connect] if connect else []),
             *(extra or [])]
     log_path = workdir / f"{robot_id}.log"
