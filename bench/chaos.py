@@ -77,7 +77,7 @@ def kill9(n: int, work: Path) -> Line:
     acked_all = 0
     for t in range(n):
         wd = work / f"kill{t}"
-        wp = start_worker("kinematic", "k9", wd, extra=SLOW)
+        wp = start_worker("kinematic", "k9", wd, extra=[*SLOW, "--option", "time_scale=0.005"])
         acked: list[str] = []
         stop = threading.Event()
 
@@ -272,49 +272,74 @@ def _rss_mb(pid: int) -> float:
     return float("nan")
 
 
+def _flood(endpoint: str, key: str, copies: int, nbytes: int, out: Any) -> None:
+    """In a process of its own (as an attacker's would be): ``copies`` concurrent payloads of
+    ``nbytes`` to ``key``; each answer's code onto ``out``."""
+    blob = b'{"schema": "anyuser.job/1", "x": "' + b"x" * nbytes + b'"}'
+
+    def one() -> None:
+        with Client(endpoint, timeout_s=5) as c:
+            try:
+                c._get(key, blob, what="flood", robot_id="big")
+                out.put("accepted")
+            except RemoteError as exc:
+                out.put(exc.code)
+            except tp.TransportError as exc:
+                out.put(exc.code)
+            except Exception as exc:
+                out.put(type(exc).__name__)
+
+    ths = [threading.Thread(target=one) for _ in range(copies)]
+    for th in ths:
+        th.start()
+    for th in ths:
+        th.join()
+
+
 def big_payloads(n: int, work: Path) -> Line:
-    """8 concurrent 25 MB payloads on ``job`` and on ``register``: refused, the worker's memory
-    barely moves, and STOP answered fast meanwhile."""
+    """8 concurrent 25 MB payloads on ``job`` and on ``register`` (from two other processes):
+    refused, the worker's memory barely moves, and STOP (from this one) answered fast meanwhile."""
+    import multiprocessing
+
     line = Line("big payloads")
     wp = start_worker("kinematic", "big", work / "big", extra=SLOW)
     stops: list[float] = []
+    ctx = multiprocessing.get_context("spawn")
+    codes_q = ctx.Queue()
+    codes: list[str] = []
     try:
-        before = _rss_mb(wp.proc.pid)
-        blob = b'{"schema": "anyuser.job/1", "x": "' + b"x" * (25 * 2**20) + b'"}'
-        codes: list[str] = []
-
-        def flood(key: str) -> None:
-            with Client(wp.endpoint, timeout_s=30) as c:
-                try:
-                    c._get(key, blob, what="flood", robot_id="big")
-                except RemoteError as exc:
-                    codes.append(exc.code)
-                except Exception as exc:
-                    codes.append(type(exc).__name__)
-
-        for _round in range(max(1, n)):
-            ths = [threading.Thread(target=flood, args=(k,)) for k in
-                   [tp.job_key("big")] * 8 + [tp.register_key("big")] * 8]
-            for th in ths:
-                th.start()
-            with Client(wp.endpoint) as c:
-                while any(th.is_alive() for th in ths):
+        with Client(wp.endpoint) as c:
+            c.estop("big")
+            c.resume("big")  # (the session and the robot's id looked up before the floods)
+            before = _rss_mb(wp.proc.pid)
+            peak = before
+            for _round in range(max(1, n)):
+                procs = [ctx.Process(target=_flood, args=(wp.endpoint, k, 8, 25 * 2**20, codes_q))
+                         for k in (tp.job_key("big"), tp.register_key("big"))]
+                for p in procs:
+                    p.start()
+                while any(p.is_alive() for p in procs):
                     t0 = time.perf_counter()
                     c.estop("big")
                     stops.append((time.perf_counter() - t0) * 1e3)
                     c.resume("big")
+                    peak = max(peak, _rss_mb(wp.proc.pid))
                     time.sleep(0.05)
-            for th in ths:
-                th.join()
+                for p in procs:
+                    p.join()
+            while not codes_q.empty():
+                codes.append(codes_q.get())
+            time.sleep(1.0)
+            rise = _rss_mb(wp.proc.pid) - before
         line.trials = len(codes)
-        rise = _rss_mb(wp.proc.pid) - before
-        for code in codes:
-            if code != "payload_too_large":
+        for code in codes:  # refused by the worker, or dropped by its link unread (no reply)
+            if code not in ("payload_too_large", "no_reply", "TransportError"):
                 line.fail(f"answered {code}")
         worst = max(stops) if stops else float("nan")
-        line.figure = (f"RSS rise {rise:.0f} MB (< 50), STOP p50 {statistics.median(stops):.1f} ms, "
-                       f"max {worst:.1f} ms (< 100) over {len(stops)} stops")
-        line.ok = rise < 50 and worst < 100
+        line.figure = (f"RSS rise {rise:.0f} MB after (< 50; peak +{peak - before:.0f} MB), STOP p50 "
+                       f"{statistics.median(stops):.1f} ms, max {worst:.1f} ms (< 100) over "
+                       f"{len(stops)} stops")
+        line.ok = rise < 50 and worst < 100 and len(codes) == 16 * max(1, n)
     finally:
         wp.stop()
     return line

@@ -25,6 +25,7 @@ from anyuser.camera import CameraModel
 from anyuser.errors import RemoteError
 from anyuser.service import transport as tp
 from anyuser.service.journal import FINAL
+from anyuser.wire.messages import MAX_JOB_BYTES
 
 FINAL_EVENTS = frozenset({"finished", "failed", "cancelled", "interrupted"})
 log = logging.getLogger(__name__)
@@ -210,6 +211,7 @@ class Client:
                 if v is not None:
                     job[k] = v
         payload, job_id = _with_job_id(job)
+        self._fits(payload, "job")
         lost = False  # a try got no reply: that one may have been accepted all the same
         for attempt in range(retries + 1):
             try:
@@ -250,8 +252,18 @@ class Client:
         body = {"schema": "anyuser.register/1",
                 "image": {"data_b64": base64.b64encode(image_png).decode(), "media_type": media},
                 "snapshot": {"camera": camera_name, "id": photo_id}}
-        return self._get(tp.register_key(robot_id), json.dumps(body).encode(), what="registration",
+        data = json.dumps(body).encode()
+        self._fits(data, "registration")
+        return self._get(tp.register_key(robot_id), data, what="registration",
                          robot_id=robot_id)
+
+    @staticmethod
+    def _fits(payload: bytes, what: str) -> None:
+        """Refused here, as the robot would: past the largest message a worker's link takes
+        (:data:`anyuser.service.transport.MAX_MESSAGE_BYTES`) it would not even answer."""
+        if len(payload) > MAX_JOB_BYTES:
+            raise RemoteError(f"the {what} is {len(payload)} bytes; the limit is {MAX_JOB_BYTES}",
+                              code="payload_too_large", field="$")
 
     def control(self, robot_id: str, command: str, job_id: str | None = None) -> dict[str, Any]:
         body = {"schema": "anyuser.control/1", "command": command}

@@ -98,6 +98,10 @@ def _endpoints(value: str | Sequence[str] | None, env: str) -> list[str]:
     return list(value)
 
 
+ZENOH_MAX_MESSAGE = 2**30  # Zenoh's own default for the largest message a link takes
+MAX_MESSAGE_BYTES = 17 * 2**20  # a worker's: the largest job (MAX_JOB_BYTES) and its envelope
+
+
 def make_config(*, mode: str = "client", listen: Sequence[str] = (), connect: Sequence[str] = (),
                 config_file: str | Path | None = None) -> Any:
     """A ``zenoh.Config``: from ``config_file`` if given (endpoints given here are added),
@@ -124,6 +128,11 @@ def make_config(*, mode: str = "client", listen: Sequence[str] = (), connect: Se
         cfg.insert_json5("transport/link/tx/lease", "1000")
         cfg.insert_json5("transport/link/tx/keep_alive", "4")
         cfg.insert_json5("transport/unicast/open_timeout", "400")  # (a lost SYN: a fresh try)
+    rx_max = json.loads(cfg.get_json("transport/link/rx/max_message_size"))
+    if mode != "client" and rx_max == ZENOH_MAX_MESSAGE:
+        # no key takes more than a job: a larger message is dropped as it arrives, not gathered
+        # whole first (a flood of them held ~100 MB of a worker's memory after it refused them)
+        cfg.insert_json5("transport/link/rx/max_message_size", str(MAX_MESSAGE_BYTES))
     if listen:
         cfg.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:

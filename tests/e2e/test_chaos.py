@@ -15,9 +15,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_chaos_small_version_passes_and_prints_each_line():
     out = subprocess.run([sys.executable, str(ROOT / "bench" / "chaos.py"), "--small",
-                          "--only", "duplicates,estop,fuzz,load"], capture_output=True, text=True,
+                          "--only", "duplicates,estop,fuzz,load,link"], capture_output=True, text=True,
                          timeout=600, cwd=ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
     rows = out.stdout.splitlines()
-    for name in ("duplicates", "e-stop+kill", "fuzz", "load"):
+    for name in ("duplicates", "e-stop+kill", "fuzz", "load", "link loss"):
         assert any(row.startswith(name) and row.rstrip().endswith("[ok]") for row in rows), out.stdout

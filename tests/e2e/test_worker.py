@@ -372,11 +372,17 @@ def test_register_and_control_payloads_are_bounded_before_decoding(slow_worker):
 
     with Client(slow_worker.endpoint, timeout_s=10) as c:
         before = _rss_mb(slow_worker.proc.pid)
-        for key, size in ((tp.register_key("slow"), 25 * 2**20), (tp.control_key("slow"), 8192),
+        for key, size in ((tp.register_key("slow"), 15 * 2**20), (tp.control_key("slow"), 8192),
                           (tp.operator_key("slow"), 8192)):
             with pytest.raises(RemoteError) as e:
                 c._get(key, b'{"schema": "x", "junk": "' + b"x" * size + b'"}', what="probe", robot_id="slow")
             assert e.value.code == "payload_too_large", key
+        # past the largest message any key takes the worker's link drops it as it arrives (a
+        # client of ours refuses it before sending: test_oversized_payloads_...)
+        with pytest.raises(tp.TransportError) as e:
+            c._get(tp.register_key("slow"), b"x" * (25 * 2**20), what="probe", robot_id="slow",
+                   timeout_s=3)
+        assert e.value.code == "no_reply"
         assert _rss_mb(slow_worker.proc.pid) - before < 80
         assert c.estop("slow")["ok"] and c.resume("slow")["ok"]  # the keys still work
         assert c.state("slow")["robot_id"] == "slow"
@@ -386,12 +392,17 @@ def test_oversized_payloads_are_refused_before_decoding_and_a_locked_journal_blo
         slow_worker):
     import sqlite3
 
+    from anyuser.service import transport as tp
+
     with Client(slow_worker.endpoint, timeout_s=10) as c:
         before = _rss_mb(slow_worker.proc.pid)
-        with pytest.raises(RemoteError) as e:
-            c.submit("slow", b'{"schema": "anyuser.job/1", "junk": "' + b"x" * (25 * 2**20) + b'"}')
-        assert e.value.code == "payload_too_large"
-        assert _rss_mb(slow_worker.proc.pid) - before < 80  # the 25 MB were not decoded into objects
+        for size in (25 * 2**20, 16 * 2**20 + 100):  # refused by the client; by the worker
+            big = b'{"schema": "anyuser.job/1", "junk": "' + b"x" * size + b'"}'
+            with pytest.raises(RemoteError) as e:
+                c.submit("slow", big) if size > 17 * 2**20 else c._get(
+                    tp.job_key("slow"), big, what="probe", robot_id="slow")
+            assert e.value.code == "payload_too_large"
+        assert _rss_mb(slow_worker.proc.pid) - before < 80  # the big jobs were not decoded into objects
         # another process holds the journal: the submission waits for it, state and e-stop do not
         lock = sqlite3.connect(slow_worker.journal, timeout=10, check_same_thread=False)
         lock.execute("BEGIN EXCLUSIVE")
