@@ -185,38 +185,15 @@ def duplicates(n: int, work: Path) -> Line:
     return line
 
 
-def _fuzz_payloads(n: int, rng: random.Random) -> list[bytes]:
-    """Byte flips of valid messages, and random JSON structures shaped like ours."""
+def _fuzz_payloads(n: int, seed: int) -> list[bytes]:
+    """Hypothesis's structure-aware payloads (messages shaped like ours with wrong values, any
+    JSON, byte flips and cuts of valid messages, raw bytes): anyuser.testing.fuzz."""
+    from anyuser.testing.fuzz import draw_many, payloads
+
     valid = [json.dumps(_job("f")).encode(), b'{"schema": "anyuser.control/1", "command": "cancel"}',
              b'{"schema": "anyuser.register/1", "image": {"data_b64": "QUJD", "media_type": "image/png"}, '
              b'"snapshot": {"camera": "room", "id": "x"}}']
-    words = ["schema", "sketch", "strokes", "job_id", "params", "camera", "command", "image", "text",
-             "snapshot", "plane_points", "policy", "width", "height", "anyuser.job/1"]
-
-    def value(depth: int) -> Any:
-        kind = rng.randrange(7 if depth < 4 else 4)
-        if kind == 0:
-            return rng.choice([None, True, False])
-        if kind == 1:
-            return rng.choice([0, -1, 2**63, 1e308, -0.0, rng.uniform(-1e6, 1e6)])
-        if kind == 2:
-            return rng.choice(words) * rng.randrange(1, 4)
-        if kind == 3:
-            return "".join(chr(rng.randrange(0, 0x3000)) for _ in range(rng.randrange(0, 20)))
-        if kind in (4, 5):
-            return {rng.choice(words): value(depth + 1) for _ in range(rng.randrange(0, 6))}
-        return [value(depth + 1) for _ in range(rng.randrange(0, 6))]
-
-    out = []
-    for k in range(n):
-        if k % 2:
-            b = bytearray(rng.choice(valid))
-            for _ in range(rng.randrange(1, 8)):
-                b[rng.randrange(len(b))] = rng.randrange(256)
-            out.append(bytes(b))
-        else:
-            out.append(json.dumps(value(0), allow_nan=False).encode())
-    return out
+    return draw_many(payloads(valid), n, seed=seed)
 
 
 def fuzz(n: int, work: Path) -> Line:
@@ -226,8 +203,7 @@ def fuzz(n: int, work: Path) -> Line:
     from anyuser.wire import parse_job
 
     line = Line("fuzz")
-    rng = random.Random(11)
-    payloads = _fuzz_payloads(n, rng)
+    payloads = _fuzz_payloads(n, seed=11)
     keys = [tp.job_key("fz"), tp.control_key("fz"), tp.operator_key("fz"), tp.register_key("fz"),
             tp.state_key("fz"), tp.jobs_key("fz")]
     wp = start_worker("kinematic", "fz", work / "fuzz", extra=SLOW)
@@ -424,7 +400,8 @@ def disk_full(n: int, work: Path) -> Line:
                     sub = c.session.declare_subscriber(tp.event_key("df"), on_event)
                     for k in range(n):
                         if k == n // 3:
-                            fill(disk / "filler")
+                            used = sum(f.stat().st_size for f in disk.iterdir())
+                            filled = fill(disk / "filler")
                         try:
                             c.submit("df", _job(f"f{k}"), retries=0)
                             acked.append(f"f{k}")
@@ -458,7 +435,9 @@ def disk_full(n: int, work: Path) -> Line:
     codes = sorted(set(refused.values()))
     if any(code not in ("disk_full", "busy") for code in codes):
         line.fail(f"refused with {codes}")
-    line.figure = (f"{len(acked)} acked, each journaled as the robot ended it; {len(refused)} refused "
+    line.figure = (f"{len(acked)} acked, each journaled as the robot ended it (the disk filled at job "
+                   f"{n // 3}: {used >> 20} MB in use, {filled >> 20} MB more written); "
+                   f"{len(refused)} refused "
                    f"({', '.join(codes) or 'none'}); a job accepted once there was room: {back}")
     line.ok = bool(refused) and back
     return line
@@ -547,6 +526,70 @@ def link_loss(n: int, work: Path) -> Line:
     return line
 
 
+def _http(port: int, method: str, path: str, body: bytes = b"") -> tuple[int, bytes, float]:
+    import http.client
+
+    t0 = time.monotonic()
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+    conn.request(method, path, body=body, headers={"Host": f"127.0.0.1:{port}",
+                                                  "Content-Type": "application/json"})
+    r = conn.getresponse()
+    data = r.read()
+    conn.close()
+    return r.status, data, time.monotonic() - t0
+
+
+def stalled_tablet(n: int, work: Path) -> Line:
+    """n rounds of 500 stalled connections to the tablet bridge (half of them requests sent
+    half-way, half idle, from 16 addresses): STOP and a normal request from a page answered in
+    under 1 s each time."""
+    import socket
+
+    from anyuser.testing.workers import tablet_page
+
+    line = Line("stalled tablet")
+    wp = start_worker("kinematic", "tab", work / "tab", extra=SLOW)
+    took: list[float] = []
+    try:
+        with tablet_page(wp.endpoint, work / "tab") as url:
+            port = int(url.rsplit(":", 1)[1].strip("/"))
+            for t in range(n):
+                socks = []
+                for k in range(500):
+                    s = socket.socket()
+                    s.bind((f"127.0.0.{2 + k % 16}", 0))
+                    s.settimeout(10)
+                    try:
+                        s.connect(("127.0.0.1", port))
+                        if k % 2:
+                            s.sendall(b"POST /api/plan HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-")
+                    except OSError:  # refused or reset: the server protecting itself
+                        pass
+                    socks.append(s)
+                try:
+                    st, data, dt = _http(port, "POST", "/api/robots/tab/control", b'{"command": "estop"}')
+                    took.append(dt)
+                    if st != 200 or not json.loads(data).get("estopped"):
+                        line.fail(f"round {t}: STOP answered {st} {data[:80]!r}")
+                    st, data, dt = _http(port, "GET", "/api/robots")
+                    took.append(dt)
+                    if st != 200:
+                        line.fail(f"round {t}: a normal request answered {st}")
+                finally:
+                    for s in socks:
+                        s.close()
+                with Client(wp.endpoint) as c:
+                    c.resume("tab")
+                line.trials += 1
+    finally:
+        wp.stop()
+    worst = max(took, default=float("nan"))
+    line.figure = (f"STOP and a normal request among 500 stalled connections: max {worst * 1e3:.0f} ms "
+                   "(< 1000)")
+    line.ok = bool(took) and worst < 1.0
+    return line
+
+
 def router_death(n: int, work: Path) -> Line:
     """The router killed -9 mid-job and restarted after 0.5–5 s, n times under one worker and
     one client: each job runs on, both reconnect by themselves, the client's stream has every
@@ -620,6 +663,7 @@ TRIALS: dict[str, tuple[Callable[[int, Path], Line], int, int]] = {
     "router": (router_death, 20, 2),
     "disk": (disk_full, 100, 12),
     "link": (link_loss, 10, 2),
+    "stalled": (stalled_tablet, 5, 1),
 }
 
 

@@ -1,99 +1,181 @@
-"""Transport figures over loopback: ack latency (p50, p99), event throughput, how fast a late
-watcher of a job that ended before a restart is answered from the journal, and the ack
-latency and time from submit to first motion on the SAPIEN AIDAL. Prints figures; asserts
-nothing (the e2e tests check the behaviour, these figures are what they no longer time).
+"""Transport figures over loopback: ack latency (p50, p99) beside raw Zenoh get/reply in the
+same run, event throughput, how fast a late watcher of a job that ended before a restart is
+answered from the journal, and the time from submit to first motion on the SAPIEN AIDAL.
+Prints figures; asserts nothing (the e2e tests check the behaviour).
 
-    .venv/bin/python bench/transport.py [--jobs 300] [--no-sim]
+    .venv/bin/python bench/transport.py [--jobs 300] [--no-sim] [--before REV]
+
+``--before REV`` runs the same measurements first with the code of git revision REV (client
+and worker), then with this tree's, on the same machine in the same run.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import threading
 import time
 from pathlib import Path
 
-from anyuser.demo import draw_on_camera
-from anyuser.service.client import Client
-from anyuser.testing.workers import restart, start_worker
+ROOT = Path(__file__).resolve().parents[1]
+EX = ROOT / "anyuser" / "demos"
+RAW_REPLIER = """
+import json, sys, threading, zenoh
+c = zenoh.Config()
+c.insert_json5("mode", '"peer"'); c.insert_json5("scouting/multicast/enabled", "false")
+c.insert_json5("listen/endpoints", json.dumps([sys.argv[1]]))
+s = zenoh.open(c)
+q = s.declare_queryable("raw/bench", lambda q: q.reply("raw/bench", b'{"ok": true}'), complete=True)
+print("ready", flush=True)
+threading.Event().wait()
+"""
 
-EX = Path(__file__).resolve().parents[1] / "anyuser" / "demos"
+
+def _q(xs: list[float]) -> str:
+    q = statistics.quantiles(xs, n=100)
+    return f"p50 {q[49]:.2f} ms, p99 {q[98]:.2f} ms"
 
 
-def acks_and_events(n: int, workdir: Path) -> None:
-    wp = start_worker("kinematic", "bench", workdir, extra=["--queue", str(n + 10)])
-    job = {"schema": "anyuser.job/1", "sketch": json.loads((EX / "living_room" / "sketch.json").read_text()),
-           "camera": json.loads((EX / "living_room" / "camera.json").read_text())}
-    events: list[float] = []
-    lock = threading.Lock()
+def raw_zenoh(n: int, payload: bytes) -> list[float]:
+    """Zenoh get/reply to a queryable in another process that answers at once (the floor)."""
+    import zenoh
+
+    from anyuser.service import transport as tp
+    from anyuser.testing.workers import free_port
+
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    proc = subprocess.Popen([sys.executable, "-c", RAW_REPLIER, ep], stdout=subprocess.PIPE, text=True)
     try:
-        with Client(wp.endpoint) as c:
-            sub = c.session.declare_subscriber("anyuser/@v1/robot/bench/job/*/event",
-                                               lambda s: (lock.acquire(), events.append(time.perf_counter()),
-                                                          lock.release()))
+        assert proc.stdout is not None and proc.stdout.readline().startswith("ready")
+        with zenoh.open(tp.make_config(mode="client", connect=[ep])) as s:
             lat = []
-            t_start = time.perf_counter()
-            for i in range(n):
+            for _ in range(n + 20):
                 t0 = time.perf_counter()
-                c.submit("bench", {**job, "job_id": f"b{i}"})
+                list(s.get("raw/bench", payload=payload, target=zenoh.QueryTarget.ALL,
+                           consolidation=zenoh.ConsolidationMode.NONE))
                 lat.append((time.perf_counter() - t0) * 1e3)
-            c.wait("bench", f"b{n - 1}", timeout_s=600)
-            t_end = time.perf_counter()
-            sub.undeclare()
-        q = statistics.quantiles(lat, n=100)
-        print(f"ack latency over loopback ({n} submissions, the robot busy running them): "
-              f"p50 {q[49]:.2f} ms, p99 {q[98]:.2f} ms, max {max(lat):.2f} ms")
-        with lock:
-            k = len(events)
-        print(f"events: {k} received by one subscriber in {t_end - t_start:.2f} s "
-              f"({k / (t_end - t_start):.0f} events/s; {k / n:.0f} per 12-segment job)")
-        wp.stop()
-        wp = restart(wp)
-        with Client(wp.endpoint) as c:
-            late, from_journal = [], 0
-            for i in range(min(n, 20)):
-                t0 = time.perf_counter()
-                finals = list(c.events("bench", f"b{i}", timeout_s=30))
-                late.append((time.perf_counter() - t0) * 1e3)
-                from_journal += bool(finals[-1]["data"].get("from_journal"))
-        print(f"late watcher after a restart (final event of a job done before it, {from_journal} of "
-              f"{len(late)} from the journal): median {statistics.median(late):.1f} ms, "
-              f"max {max(late):.1f} ms")
+        return lat[20:]
     finally:
-        wp.stop()
+        proc.kill()
 
 
-def first_motion(workdir: Path) -> None:
+def acks_and_events(n: int, workdir: Path, label: str) -> None:
+    from anyuser.service.client import Client
+    from anyuser.testing.workers import restart, start_worker
+
+    demo = EX / "living_room"
+    job = {"schema": "anyuser.job/1", "sketch": json.loads((demo / "sketch.json").read_text()),
+           "camera": json.loads((demo / "camera.json").read_text())}
+    raw = raw_zenoh(n, json.dumps({**job, "job_id": "raw"}).encode())
+    print(f"[{label}] raw Zenoh get/reply over loopback (same payload, answered at once): {_q(raw)}")
+    for how, opts in (("CPU-bound robot (time_scale 0)", []),
+                      ("robot moving in real time", ["--option", "time_scale=1"])):
+        wp = start_worker("kinematic", "bench", workdir / how[:3], extra=["--queue", str(n + 10), *opts])
+        events: list[float] = []
+        lock = threading.Lock()
+        try:
+            with Client(wp.endpoint) as c:
+                def seen(_s: object, lock: threading.Lock = lock, events: list[float] = events) -> None:
+                    with lock:
+                        events.append(time.perf_counter())
+
+                sub = c.session.declare_subscriber("anyuser/@v1/robot/bench/job/*/event", seen)
+                c.state("bench")
+                lat = []
+                t_start = time.perf_counter()
+                for i in range(n):
+                    t0 = time.perf_counter()
+                    c.submit("bench", {**job, "job_id": f"b{i}"})
+                    lat.append((time.perf_counter() - t0) * 1e3)
+                print(f"[{label}] ack latency, {n} submissions, {how}: {_q(lat)}, max {max(lat):.2f} ms",
+                      flush=True)
+                if opts:
+                    continue
+                c.wait("bench", f"b{n - 1}", timeout_s=600)
+                t_end = time.perf_counter()
+                sub.undeclare()
+            with lock:
+                k = len(events)
+            print(f"[{label}] events: {k} received by one subscriber in {t_end - t_start:.2f} s "
+                  f"({k / (t_end - t_start):.0f} events/s; {k / n:.0f} per job)")
+            wp.stop()
+            wp = restart(wp)
+            with Client(wp.endpoint) as c:
+                late, from_journal = [], 0
+                for i in range(min(n, 20)):
+                    t0 = time.perf_counter()
+                    finals = list(c.events("bench", f"b{i}", timeout_s=30))
+                    late.append((time.perf_counter() - t0) * 1e3)
+                    from_journal += bool(finals[-1]["data"].get("from_journal"))
+            print(f"[{label}] late watcher after a restart (final event of a job done before it, "
+                  f"{from_journal} of {len(late)} from the journal): median "
+                  f"{statistics.median(late):.1f} ms, max {max(late):.1f} ms")
+        finally:
+            wp.stop()
+
+
+def first_motion(workdir: Path, label: str, trials: int = 3) -> None:
+    from anyuser.demo import draw_on_camera
+    from anyuser.service.client import Client
+    from anyuser.testing.workers import start_worker
+
     wp = start_worker("realman_aidal", "aidal", workdir,
                       extra=["--scene", "living_room", "--seed", "4", "--option", "start=[1.2, 2.0, 0.0]"])
     scene = json.loads((EX / "aidal_living_room" / "scene.json").read_text())
     try:
         with Client(wp.endpoint) as c:
             c.photo("aidal")  # first render (shader set-up) outside the timing
-            photo = c.photo("aidal")
-            sketch = draw_on_camera(scene["sketch_world"], photo.camera).to_dict()
-            t0 = time.perf_counter()
-            ack = c.submit("aidal", sketch=sketch, snapshot=photo)
-            t_ack = time.perf_counter() - t0
-            marks: dict[str, float] = {}
-            for ev in c.events("aidal", ack["job_id"], timeout_s=600):
-                marks.setdefault(ev["type"], time.perf_counter() - t0)
-            print(f"AIDAL (SAPIEN, CPU): ack {t_ack * 1e3:.1f} ms; started {marks['started'] * 1e3:.0f} ms; "
-                  f"first segment (first motion command) {marks['segment_started'] * 1e3:.0f} ms; "
-                  f"job done {marks.get('finished', float('nan')):.1f} s")
+            for t in range(trials):
+                photo = c.photo("aidal")
+                sketch = draw_on_camera(scene["sketch_world"], photo.camera).to_dict()
+                t0 = time.perf_counter()
+                ack = c.submit("aidal", sketch=sketch, snapshot=photo)
+                t_ack = time.perf_counter() - t0
+                marks: dict[str, float] = {}
+                for ev in c.events("aidal", ack["job_id"], timeout_s=600):
+                    marks.setdefault(ev["type"], time.perf_counter() - t0)
+                    if ev["type"] == "segment_started":
+                        c.cancel("aidal", ack["job_id"])
+                print(f"[{label}] AIDAL (SAPIEN, CPU) try {t}: ack {t_ack * 1e3:.1f} ms; started "
+                      f"{marks['started'] * 1e3:.0f} ms; first segment (first motion command) "
+                      f"{marks['segment_started'] * 1e3:.0f} ms", flush=True)
     finally:
         wp.stop()
 
 
+def _run_before(rev: str, argv: list[str]) -> None:
+    """This file's measurements with revision ``rev``'s code, in a subprocess."""
+    with tempfile.TemporaryDirectory(prefix="anyuser-before-") as d:
+        tree = Path(d) / "tree"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), rev],
+                       check=True, capture_output=True)
+        try:
+            paths = [tree, *(p.parent for p in tree.glob("plugins/*/*/pyproject.toml"))]
+            env = {**os.environ, "PYTHONPATH": os.pathsep.join(map(str, paths))}
+            subprocess.run([sys.executable, __file__, *argv, "--label", f"before {rev}"], env=env,
+                           check=True)
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)],
+                           capture_output=True)
+
+
 if __name__ == "__main__":
+    os.environ.setdefault("RUST_LOG", "error")
     ap = argparse.ArgumentParser()
     ap.add_argument("--jobs", type=int, default=300)
     ap.add_argument("--no-sim", action="store_true")
+    ap.add_argument("--before", help="a git revision to measure first, in the same run")
+    ap.add_argument("--label", default="this tree")
     a = ap.parse_args()
+    rest = ["--jobs", str(a.jobs), *(["--no-sim"] if a.no_sim else [])]
+    if a.before:
+        _run_before(a.before, rest)
     with tempfile.TemporaryDirectory() as d:
-        acks_and_events(a.jobs, Path(d))
+        acks_and_events(a.jobs, Path(d), a.label)
         if not a.no_sim:
-            first_motion(Path(d))
+            first_motion(Path(d) / "aidal", a.label)

@@ -38,13 +38,13 @@ def small_disk(where: Path, size_mb: int) -> Iterator[Path]:
 def fill(path: Path) -> int:
     """Write ``path`` until its file system has no room left; returns the bytes written."""
     n = 0
-    with path.open("wb") as f:
-        block = b"\xff" * 2**16
-        try:
+    block = b"\xff" * 2**16
+    try:
+        with path.open("wb") as f:
             while True:
                 n += f.write(block)
                 f.flush()
-        except OSError as exc:
-            if exc.errno != errno.ENOSPC:
-                raise
+    except OSError as exc:  # (at the open too: the disk already full)
+        if exc.errno != errno.ENOSPC:
+            raise
     return n

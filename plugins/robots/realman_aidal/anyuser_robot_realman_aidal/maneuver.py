@@ -38,7 +38,6 @@ EDGE_GAP_M = 0.05  # pads' leading edge to the obstacle's edge after the advance
 STICK_MARGIN_M = 0.03  # the stick and arm stay this far below the measured free height
 SWEEPS_HALF_M = (0.10, 0.06, 0.03)  # widest lateral sweep (each way) that reaches and fits wins
 LATERAL_M = (0.0, 0.04, -0.04, 0.08)  # pad offsets tried to pass between legs
-CONTACT_OFF_SHARE = 0.25  # of a move, before what it touched at its start stops it
 REACHES_M = (0.40, 0.35, 0.30, 0.25, 0.20, 0.15, 0.10, 0.05)
 
 
@@ -114,14 +113,11 @@ def _move_to(robot: Any, q_to: dict[str, float], log_: ManeuverLog, label: str) 
     ticks = max(1, math.ceil(dur / robot.control_dt_s))
     from anyuser_robot_realman_aidal.robot import _EXPECTED_CONTACT
 
-    # what the robot touched before this move (a pad resting against a leg) stops it only if
-    # it still does a quarter of the way on: a move off it is not refused for starting there
-    before = set(robot.contacts_now(_EXPECTED_CONTACT))
     for k in range(1, ticks + 1):
         t = k / ticks
         robot.set_joint_targets({n: q_from[n] + t * (q_to[n] - q_from[n]) for n in names})
         robot.world.step(robot.substeps)
-        if (hit := robot.contacts_now(_EXPECTED_CONTACT)) and (t > CONTACT_OFF_SHARE or set(hit) - before):
+        if hit := robot.contacts_now(_EXPECTED_CONTACT):  # any contact: an arm never presses on
             robot.contacts.extend(hit)
             log_.contacts.append(robot.contacts[-1])
             log_.steps.append(f"{label}: stopped by contact with {robot.contacts[-1]}")
