@@ -196,6 +196,8 @@ class Executor:
                         i += 1
                     continue
                 if seg.is_path and first and rest is None:
+                    # the robot's first motion of a stroke: driving (or turning) to where it starts
+                    self._emit({"type": "approach", "index": seg.index})
                     self.ways.approach(seg, _stroke_ground(segs, i))
                 rec, blocks = self._run_segment(seg, overrides.get(seg.index), rest=rest,
                                                 merge=merge.pop(i, None))

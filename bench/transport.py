@@ -141,9 +141,10 @@ def first_motion(workdir: Path, label: str, trials: int = 3) -> None:
                     marks.setdefault(ev["type"], time.perf_counter() - t0)
                     if ev["type"] == "segment_started":
                         c.cancel("aidal", ack["job_id"])
+                first = min(marks.get("approach", float("inf")), marks["segment_started"])
                 print(f"[{label}] AIDAL (SAPIEN, CPU) try {t}: ack {t_ack * 1e3:.1f} ms; started "
-                      f"{marks['started'] * 1e3:.0f} ms; first segment (first motion command) "
-                      f"{marks['segment_started'] * 1e3:.0f} ms", flush=True)
+                      f"{marks['started'] * 1e3:.0f} ms; first motion command (approach, else the "
+                      f"first segment) {first * 1e3:.0f} ms", flush=True)
     finally:
         wp.stop()
 

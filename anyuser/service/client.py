@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import msgspec
+
 from anyuser.camera import CameraModel
 from anyuser.errors import RemoteError
 from anyuser.service import transport as tp
@@ -36,24 +38,40 @@ def new_job_id() -> str:
     return uuid.uuid4().hex[:16]
 
 
+def _encode(obj: dict[str, Any]) -> bytes:
+    """JSON bytes of a message, by msgspec (on the ack's path: ten times the json module's
+    speed); numpy values as lists and numbers. msgspec writes NaN as null: a message with a null
+    is written by the json module instead, so NaN reaches the robot as NaN and is refused as
+    ``non_finite`` with its field."""
+    from anyuser.wire.validate import enc_hook
+
+    out = msgspec.json.encode(obj, enc_hook=enc_hook)
+    return json.dumps(msgspec.to_builtins(obj, enc_hook=enc_hook)).encode() if b"null" in out else out
+
+
 def _with_job_id(job: dict[str, Any] | bytes) -> tuple[bytes, str | None]:
     """The submission's bytes, with a job id of the client's own when it had none, and that id
     (a payload that is not a JSON object goes as it is, with no id: the robot answers why it is
     malformed)."""
     if isinstance(job, bytes):
         try:
-            obj = json.loads(job)
-        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
+            obj = msgspec.json.decode(job)
+        except msgspec.DecodeError:
+            try:  # (NaN and the like: the json module reads them, the robot refuses them)
+                obj = json.loads(job)
+            except (ValueError, RecursionError):
+                return job, None
+        except RecursionError:
             return job, None
         if not isinstance(obj, dict):
             return job, None
         if obj.get("job_id"):
             return job, obj["job_id"]
         obj = {**obj, "job_id": new_job_id()}
-        return json.dumps(obj).encode(), obj["job_id"]
+        return _encode(obj), obj["job_id"]
     if not job.get("job_id"):
         job = {**job, "job_id": new_job_id()}
-    return json.dumps(job).encode(), job["job_id"]
+    return _encode(job), job["job_id"]
 
 
 @dataclass(frozen=True)

@@ -28,8 +28,8 @@ from anyuser.wire import Job, parse_job
 from anyuser.wire.validate import enc_hook
 
 log = logging.getLogger(__name__)
-_PASS = ("segment_started", "segment_finished", "progress", "obstacle", "safety", "under_obstacle",
-         "work_plane")
+_PASS = ("approach", "segment_started", "segment_finished", "progress", "obstacle", "safety",
+         "under_obstacle", "work_plane")
 
 
 class JobHost(Protocol):
