@@ -1,13 +1,18 @@
 """Simulation speed: real-time factor of the robots' primitives in SAPIEN (CPU). Prints
 figures; asserts nothing.
 
-    .venv/bin/python bench/sim.py
+    .venv/bin/python bench/sim.py [--before REV]
+
+``--before REV`` runs the same lanes with git revision REV's code first, in the same run.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import time
+
+LABEL = "this tree"
 
 
 def aidal_base() -> None:
@@ -29,7 +34,7 @@ def aidal_base() -> None:
         r.rotate(math.pi)
     wall = time.perf_counter() - t0
     sim = r.world.time_s - t_sim
-    print(f"AIDAL base: {n * 0.05:.1f} m in 5 cm steps, depth-camera check before each, "
+    print(f"[{LABEL}] AIDAL base: {n * 0.05:.1f} m in 5 cm steps, depth-camera check before each, "
           f"2 × 180° turns: sim {sim:.1f} s, wall {wall:.2f} s, RTF {sim / wall:.1f}×, "
           f"{r.sensors.renders} depth renders, mop height error ≤ {r.mop_height_err_m * 1e3:.1f} mm")
 
@@ -48,7 +53,8 @@ def aidal_table() -> None:
             r.move_step(0.02)
     wall = time.perf_counter() - t0
     sim = r.world.time_s - t_sim
-    print(f"AIDAL table: build + reach map {build:.2f} s; 0.8 m of wiping in 2 cm steps: sim {sim:.1f} s, "
+    print(f"[{LABEL}] AIDAL table: build + reach map {build:.2f} s; 0.8 m of wiping in 2 cm steps: "
+          f"sim {sim:.1f} s, "
           f"wall {wall:.2f} s, RTF {sim / wall:.1f}×, tracking ≤ {max(r.tracking_errors_m) * 1e3:.1f} mm, "
           f"arm clearance ≥ {min(r.arm_clearances_m):.3f} m")
 
@@ -63,11 +69,20 @@ def iiwa() -> None:
         r.move_step(0.015)
     wall = time.perf_counter() - t0
     sim = r.world.time_s - t_sim
-    print(f"iiwa: 0.375 m of wiping in 1.5 cm steps: sim {sim:.1f} s, wall {wall:.2f} s, "
+    print(f"[{LABEL}] iiwa: 0.375 m of wiping in 1.5 cm steps: sim {sim:.1f} s, wall {wall:.2f} s, "
           f"RTF {sim / wall:.1f}×, tracking ≤ {max(r.tracking_errors_m) * 1e3:.1f} mm")
 
 
 if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--before", help="a git revision to measure first, in the same run")
+    ap.add_argument("--label", default=LABEL)
+    a = ap.parse_args()
+    if a.before:
+        from before import run_with_revision
+
+        run_with_revision(a.before, __file__, [])
+    LABEL = a.label
     aidal_base()
     aidal_table()
     iiwa()

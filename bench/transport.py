@@ -149,22 +149,6 @@ def first_motion(workdir: Path, label: str, trials: int = 3) -> None:
         wp.stop()
 
 
-def _run_before(rev: str, argv: list[str]) -> None:
-    """This file's measurements with revision ``rev``'s code, in a subprocess."""
-    with tempfile.TemporaryDirectory(prefix="anyuser-before-") as d:
-        tree = Path(d) / "tree"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), rev],
-                       check=True, capture_output=True)
-        try:
-            paths = [tree, *(p.parent for p in tree.glob("plugins/*/*/pyproject.toml"))]
-            env = {**os.environ, "PYTHONPATH": os.pathsep.join(map(str, paths))}
-            subprocess.run([sys.executable, __file__, *argv, "--label", f"before {rev}"], env=env,
-                           check=True)
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)],
-                           capture_output=True)
-
-
 if __name__ == "__main__":
     os.environ.setdefault("RUST_LOG", "error")
     ap = argparse.ArgumentParser()
@@ -175,7 +159,9 @@ if __name__ == "__main__":
     a = ap.parse_args()
     rest = ["--jobs", str(a.jobs), *(["--no-sim"] if a.no_sim else [])]
     if a.before:
-        _run_before(a.before, rest)
+        from before import run_with_revision
+
+        run_with_revision(a.before, __file__, rest)
     with tempfile.TemporaryDirectory() as d:
         acks_and_events(a.jobs, Path(d), a.label)
         if not a.no_sim:

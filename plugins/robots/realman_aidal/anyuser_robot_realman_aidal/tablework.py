@@ -38,6 +38,7 @@ from anyuser_robot_realman_aidal.wholebody import (
     WholeBody,
     arm_clearance_m,
     arm_points,
+    both_arm_points,
     points_gap_m,
 )
 
@@ -296,7 +297,7 @@ class TableWork:
         planned = self.table.to_world(self.ik.robot.get_T_world_frame("r_mop_head")[:3, 3])
         self.tracking_errors_m.append(float(np.linalg.norm(after - planned)))
         # both arms' points once a tick: the arm–arm gap and each arm's gap to the clutter
-        left, right = arm_points(self.wb, self._q, "l"), arm_points(self.wb, self._q, "r")
+        left, right = both_arm_points(self.wb, self._q)
         self.arm_clearances_m.append(points_gap_m(left, right))
         self.clutter_clearances_m.append(nearest_clutter(self.table, left, LINK_RADIUS_M)[0])
         self.right_clutter_clearances_m.append(nearest_clutter(self.table, right, RIGHT_RADII_M)[0])

@@ -9,8 +9,8 @@ nothing is solved per control step.
 
 from __future__ import annotations
 
-import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -61,13 +61,20 @@ class WholeBody:
 
         self._placo = placo
         self.robot = placo.RobotWrapper(str(URDF_PATH), placo.Flags.ignore_collisions)
+        self._joints = list(self.robot.joint_names())
 
     def fk(self, q: dict[str, float], frame: str) -> np.ndarray:
         """Base-frame pose of a frame at configuration q (base joints at zero)."""
-        for name in self.robot.joint_names():
-            self.robot.set_joint(name, q.get(name, 0.0))
-        self.robot.update_kinematics()
-        return self.robot.get_T_world_frame(frame)
+        return self.frames(q, (frame,))[0]
+
+    def frames(self, q: dict[str, float], names: Sequence[str]) -> list[np.ndarray]:
+        """Base-frame poses of several frames at configuration q: the kinematics updated once
+        for all of them (per tick this is the arm-clearance check's whole cost)."""
+        robot = self.robot
+        for name in self._joints:
+            robot.set_joint(name, q.get(name, 0.0))
+        robot.update_kinematics()
+        return [robot.get_T_world_frame(f) for f in names]
 
     def solve(self, targets: dict[str, np.ndarray], *, lift_m: float,
               seed_q: dict[str, float] | None = None, restarts: int = 12, iterations: int = 300,
@@ -146,21 +153,34 @@ def maneuver_postures(side: str = "r") -> tuple[Posture, Posture]:
     return low, tucked
 
 
+def _arm_frames(side: str) -> list[str]:
+    return [*(f"{side}_link_{i}" for i in range(1, 7)), f"{side}_flange", f"{side}_mop_head"]
+
+
+def _sampled(T: list[np.ndarray], per_link: int) -> np.ndarray:
+    """Points along the chain of frames ``T`` (the last: the mop head, its pad's far face)."""
+    pts = np.array([t[:3, 3] for t in T[:-1]] + [T[-1][:3, 3] + MOP_PAD_SIZE[2] * T[-1][:3, 2]])
+    t = np.arange(per_link) / per_link  # (linspace without its end point)
+    along = pts[:-1, None, :] + t[None, :, None] * (pts[1:] - pts[:-1])[:, None, :]
+    return np.vstack([along.reshape(-1, 3), pts[-1:]])
+
+
 def arm_points(wb: WholeBody, q: dict[str, float], side: str, per_link: int = 5) -> np.ndarray:
     """Points along one arm and its mop, shoulder to pad (each link sampled ``per_link`` times)."""
-    frames = [f"{side}_link_{i}" for i in range(1, 7)] + [f"{side}_flange"]
-    pts = [wb.fk(q, f)[:3, 3] for f in frames]
-    head = wb.fk(q, f"{side}_mop_head")
-    pts.append(head[:3, 3] + MOP_PAD_SIZE[2] * head[:3, 2])
-    out = [a + t * (b - a) for a, b in itertools.pairwise(pts)
-           for t in np.linspace(0, 1, per_link, endpoint=False)]
-    return np.asarray([*out, pts[-1]])
+    return _sampled(wb.frames(q, _arm_frames(side)), per_link)
+
+
+def both_arm_points(wb: WholeBody, q: dict[str, float], per_link: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`arm_points` of the left and the right arm, from one kinematics update."""
+    T = wb.frames(q, [*_arm_frames("l"), *_arm_frames("r")])
+    n = len(T) // 2
+    return _sampled(T[:n], per_link), _sampled(T[n:], per_link)
 
 
 def arm_clearance_m(wb: WholeBody, q: dict[str, float]) -> float:
     """Smallest 3-D distance between the two arms (with their mops), minus the link radii
     (0.045 m each side): the gap between their surfaces."""
-    return points_gap_m(arm_points(wb, q, "l"), arm_points(wb, q, "r"))
+    return points_gap_m(*both_arm_points(wb, q))
 
 
 def points_gap_m(left: np.ndarray, right: np.ndarray) -> float:
