@@ -152,6 +152,14 @@ class TableWork:
         self.tuck, self.reach = table_postures(round(self.pad_z_m, 4), round(self.lift_m, 4))
         self._cell_xy, self._step = cell_xy, REACH_STEP_M
         self.wb = WholeBody()
+        # an arm point moves at most (chain length) × Σ|Δq| when the joints move by Δq (every
+        # lever is shorter than the chain): the arms' gap known at one configuration bounds it
+        # at the next, so it is computed only where that bound comes near a threshold
+        zero = {n: 0.0 for n in (*ARM_JOINTS["l"], *ARM_JOINTS["r"])}
+        self._chain_m = 1.1 * max(float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+                                  for p in both_arm_points(self.wb, zero))
+        self._gap_at: tuple[dict[str, float], float] | None = None  # (configuration, its gap)
+        self._tick_cap = [float(c) for c in ARM_VEL_RAD_S * control_dt_s]  # rad per control tick
         # the pad keeps its yaw (x along the base's heading): coverage is its sweep, world-aligned
         hx, hy = MOP_PAD_SIZE[0] / 2, MOP_PAD_SIZE[1] / 2
         pad = shapely.box(-hx, -hy, hx, hy)
@@ -263,6 +271,7 @@ class TableWork:
     def begin(self, xy: Any, q: dict[str, float], yaw_rad: float = 0.0) -> None:
         """Take over with the arms at ``q`` (base-frame joints, the pad at ``xy`` on the table)."""
         self._q = dict(q)
+        self._gap_at = None
         self.ik.set_q({n: q[n] for n in ARM_JOINTS["r"]})
         self.left = LeftArmYield(self._q, self.tuck.q, self.control_dt_s)
         self.planar.place(np.asarray(xy, float), yaw_rad)
@@ -280,8 +289,8 @@ class TableWork:
         q_prev = {**self.ik.q(), **self.left.q()}
         bx, by = self.table.to_base(xy)
         q = self.ik.step(np.array([bx, by, self.pad_z_m]))
-        cap = ARM_VEL_RAD_S * self.control_dt_s
-        q = {n: q_prev[n] + float(np.clip(q[n] - q_prev[n], -c, c))
+        cap = self._tick_cap
+        q = {n: q_prev[n] + min(max(q[n] - q_prev[n], -c), c)  # (no numpy per joint and tick)
              for n, c in zip(ARM_JOINTS["r"], cap, strict=True)}
         self.ik.set_q(q)
         self._q.update(q)
@@ -299,6 +308,7 @@ class TableWork:
         # both arms' points once a tick: the arm–arm gap and each arm's gap to the clutter
         left, right = both_arm_points(self.wb, self._q)
         self.arm_clearances_m.append(points_gap_m(left, right))
+        self._gap_at = (dict(self._q), self.arm_clearances_m[-1])
         self.clutter_clearances_m.append(nearest_clutter(self.table, left, LINK_RADIUS_M)[0])
         self.right_clutter_clearances_m.append(nearest_clutter(self.table, right, RIGHT_RADII_M)[0])
         skip = self.table.top_names | {"ground"}
@@ -312,17 +322,31 @@ class TableWork:
         """The left arm's step this tick (velocity-capped); not taken if it would bring the arms
         closer than the minimum clearance (and closer than they are now)."""
         q_prev = self.left.q()
-        now = arm_clearance_m(self.wb, self._q)
+        floor = self._gap_floor_m(self._q)  # (≤ the gap now)
+        # the gap itself only where it matters: the yield pushes only inside YIELD_CLEARANCE_M
+        bounded = floor >= YIELD_CLEARANCE_M
+        now = floor if bounded else arm_clearance_m(self.wb, self._q)
         want = self.left.step(right_pad_base, now)
-        cap = ARM_VEL_RAD_S * self.control_dt_s
-        q = {n: q_prev[n] + float(np.clip(want[n] - q_prev[n], -c, c))
+        cap = self._tick_cap
+        q = {n: q_prev[n] + min(max(want[n] - q_prev[n], -c), c)
              for n, c in zip(ARM_JOINTS["l"], cap, strict=True)}
-        after = arm_clearance_m(self.wb, {**self._q, **q})
-        if after < self.limits.min_arm_clearance_m and after < now:
-            q = q_prev
+        moved = sum(abs(q[n] - q_prev[n]) for n in q)
+        if now - self._chain_m * moved < self.limits.min_arm_clearance_m:  # it could come too close
+            if bounded:
+                now = arm_clearance_m(self.wb, self._q)
+            after = arm_clearance_m(self.wb, {**self._q, **q})
+            if after < self.limits.min_arm_clearance_m and after < now:
+                q = q_prev
         self.left.set_q(q)
         self._q.update(q)
         return q
+
+    def _gap_floor_m(self, q: dict[str, float]) -> float:
+        """A lower bound of the arms' gap at ``q``, from the last one computed (−inf: none)."""
+        if self._gap_at is None:
+            return -math.inf
+        q0, gap = self._gap_at
+        return gap - self._chain_m * sum(abs(q.get(n, 0.0) - q0.get(n, 0.0)) for n in q0)
 
     def _right_arm_gap_m(self, q: dict[str, float]) -> float:
         """Smallest 3-D gap between the right arm with its stick and the clutter. The pad is

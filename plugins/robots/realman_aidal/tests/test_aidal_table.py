@@ -10,6 +10,7 @@ import shapely
 from anyuser_robot_realman_aidal import TABLE_PARAMS
 from anyuser_robot_realman_aidal.arms import YIELD_CLEARANCE_M
 from anyuser_robot_realman_aidal.table import TableLimits
+from anyuser_robot_realman_aidal.wholebody import arm_clearance_m
 
 from anyuser.pipeline import run_job
 from anyuser.sketch import Sketch
@@ -148,3 +149,29 @@ def test_the_right_arm_keeps_its_links_and_stick_off_the_clutter(aidal_table):
         np.array([[*r.work._cell_xy(*k), 0.0]]))[0, :2]))]
     assert min(gaps.values()) < 0.10 and kept  # the check is live: some posture would pass closer
     assert all(gaps[k] >= 0.10 for k in kept)
+
+
+def test_the_arms_gap_computed_only_near_a_threshold_changes_nothing(aidal_table, monkeypatch):
+    # issue 30: the gap is bounded from the last one computed (chain length × joint travel) and
+    # computed again only where the bound nears the yield or the minimum clearance; toward the
+    # left arm (inside the yield clearance) the run is the same as computing it every tick
+    r, work = aidal_table, aidal_table.work
+
+    def run() -> tuple[list[float], dict[str, float]]:
+        r.reset((8.52, 0.56))
+        r.rotate(np.pi / 2 - r.pose().yaw_rad)
+        r.arm_clearances_m.clear()
+        while not r.move_step(0.03).refused and r.pose().y_m < 1.05:
+            pass
+        return list(r.arm_clearances_m), r.left.q()
+
+    bounded = run()
+    floors = []
+    real = work._gap_floor_m
+    monkeypatch.setattr(work, "_gap_floor_m",
+                        lambda q: floors.append((real(q), arm_clearance_m(work.wb, q))) or -np.inf)
+    exact = run()
+    assert min(exact[0]) < YIELD_CLEARANCE_M  # the yield did engage
+    assert bounded[0] == pytest.approx(exact[0], abs=1e-9)
+    assert bounded[1] == pytest.approx(exact[1], abs=1e-9)
+    assert len(floors) > 50 and all(f <= g for f, g in floors)  # a floor: never above the gap
