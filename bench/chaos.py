@@ -443,6 +443,18 @@ def disk_full(n: int, work: Path) -> Line:
     return line
 
 
+def _again(fn: Callable[[], Any], within_s: float = 10.0) -> Any:
+    """``fn()``, tried again while the link is not back (TransportError)."""
+    give_up = time.monotonic() + within_s
+    while True:
+        try:
+            return fn()
+        except tp.TransportError:
+            if time.monotonic() > give_up:
+                raise
+            time.sleep(0.1)
+
+
 def link_loss(n: int, work: Path) -> Line:
     """The robot's own link, in a network namespace (anyuser.testing.lossylink): per trial a job
     runs, 30 % of packets are lost for 3 s, then none get through for 3 s; a STOP sent 1 s into
@@ -484,8 +496,10 @@ def link_loss(n: int, work: Path) -> Line:
                         except Exception as exc:
                             line.fail(f"trial {t}: no STOP answer: {exc}")
                         line.trials += 1
-                        c.resume("ln")
-                        c.cancel("ln", f"l{t}")
+                        # (the STOP may have gone on a fresh session: this one's link comes back
+                        # within a second)
+                        _again(lambda c=c: c.resume("ln"))
+                        _again(lambda c=c, t=t: c.cancel("ln", f"l{t}"))
             finally:
                 wp.stop()
             wd = start_worker("kinematic", "dm", work / "deadman",

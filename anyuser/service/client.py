@@ -14,6 +14,7 @@ import base64
 import json
 import logging
 import queue
+import threading
 import time
 import uuid
 from collections.abc import Iterator
@@ -97,6 +98,7 @@ class Client:
     def __init__(self, connect: str | None = None, zenoh_config: str | Path | None = None,
                  timeout_s: float = 10.0):
         self.session = tp.open_client(connect, zenoh_config)
+        self._where = (connect, zenoh_config)  # (an e-stop's fresh sessions go the same way)
         self.timeout_s = timeout_s
         self._zids: dict[str, str] = {}  # robot id → the Zenoh id of the session serving it
 
@@ -296,25 +298,62 @@ class Client:
 
     def estop(self, robot_id: str, *, keep_trying_s: float | None = None) -> dict[str, Any]:
         """E-stop the robot, asking again every 0.1 s (each try waiting at most 0.25 s) until
-        it answers or ``keep_trying_s`` (default: the client's timeout) has passed: an e-stop
-        sent while the link is down gets through as soon as the link is back, not after TCP's
-        back-off (an e-stop is the same however often it arrives).
+        it answers or ``keep_trying_s`` (default: the client's timeout) has passed. After half
+        a second without an answer it is also sent on fresh sessions, one after another: a link
+        that lost packets backs off for seconds (TCP's retransmission and SYN timers), a new
+        connection goes out at once, so an e-stop sent while the link is down gets through as
+        soon as it is back (an e-stop is the same however often it arrives).
 
         Raises:
             RemoteError: The robot refused it (its answer, at once).
             TransportError: No answer within ``keep_trying_s``.
         """
         body = json.dumps({"schema": "anyuser.control/1", "command": "estop"}).encode()
-        give_up = time.monotonic() + (self.timeout_s if keep_trying_s is None else keep_trying_s)
-        while True:
-            left = give_up - time.monotonic()
+        t0 = time.monotonic()
+        give_up = t0 + (self.timeout_s if keep_trying_s is None else keep_trying_s)
+        zid = self.robot_session(robot_id)
+        answer: list[dict[str, Any]] = []
+        done = threading.Event()
+        fresh: threading.Thread | None = None
+        try:
+            while True:
+                left = give_up - time.monotonic()
+                try:
+                    return self._get(tp.control_key(robot_id), body, what="estop", robot_id=robot_id,
+                                     urgent=True, timeout_s=max(0.05, min(0.25, left)))
+                except tp.TransportError:
+                    if answer:
+                        return answer[0]
+                    if time.monotonic() + 0.1 >= give_up:
+                        raise
+                    if fresh is None and time.monotonic() - t0 > 0.5:
+                        fresh = threading.Thread(target=self._estop_on_fresh_sessions, daemon=True,
+                                                 args=(robot_id, zid, body, give_up, done, answer))
+                        fresh.start()
+                    if done.wait(0.1) and answer:
+                        return answer[0]
+        finally:
+            done.set()
+
+    def _estop_on_fresh_sessions(self, robot_id: str, zid: str, body: bytes, give_up: float,
+                                 done: threading.Event, answer: list[dict[str, Any]]) -> None:
+        import zenoh
+
+        while not done.is_set() and time.monotonic() < give_up:
             try:
-                return self._get(tp.control_key(robot_id), body, what="estop", robot_id=robot_id,
-                                 urgent=True, timeout_s=max(0.05, min(0.25, left)))
-            except tp.TransportError:
-                if time.monotonic() + 0.1 >= give_up:
-                    raise
-                time.sleep(0.1)
+                with tp.open_client(*self._where, connect_timeout_ms=500) as s:
+                    for r in s.get(tp.control_key(robot_id), payload=body, target=zenoh.QueryTarget.ALL,
+                                   consolidation=zenoh.ConsolidationMode.NONE, timeout=0.5,
+                                   priority=zenoh.Priority.REAL_TIME, express=True):
+                        if r.ok is not None and r.replier_id is not None and str(r.replier_id.zid) == zid:
+                            msg = json.loads(bytes(r.ok.payload.to_bytes()))
+                            if msg.get("schema") != "anyuser.error/1":
+                                answer.append(msg)
+                                done.set()
+                                return
+            except Exception as exc:  # (no link yet: a new session next)
+                log.debug("e-stop on a fresh session: %s", exc)
+            done.wait(0.05)
 
     def resume(self, robot_id: str) -> dict[str, Any]:
         return self.control(robot_id, "resume")

@@ -140,13 +140,18 @@ def make_config(*, mode: str = "client", listen: Sequence[str] = (), connect: Se
     return cfg
 
 
-def open_client(connect: str | Sequence[str] | None = None, config_file: str | Path | None = None) -> Any:
-    """A client session connected to the hub (or ``connect``: endpoints, comma-separated)."""
+def open_client(connect: str | Sequence[str] | None = None, config_file: str | Path | None = None,
+                *, connect_timeout_ms: int | None = None) -> Any:
+    """A client session connected to the hub (or ``connect``: endpoints, comma-separated);
+    ``connect_timeout_ms``: how long opening may wait for a link (else the config's)."""
     import zenoh
 
     endpoints = _endpoints(connect, "ANYUSER_ZENOH_CONNECT") or ([] if config_file else [HUB_ENDPOINT])
+    cfg = make_config(mode="client", connect=endpoints, config_file=config_file)
+    if connect_timeout_ms is not None:
+        cfg.insert_json5("connect/timeout_ms", str(int(connect_timeout_ms)))
     try:
-        return zenoh.open(make_config(mode="client", connect=endpoints, config_file=config_file))
+        return zenoh.open(cfg)
     except Exception as exc:
         where = ", ".join(endpoints) or "the configured endpoints"
         raise TransportError(f"cannot reach a Zenoh peer at {where}: {exc}. Is a worker running "
