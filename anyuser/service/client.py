@@ -299,10 +299,10 @@ class Client:
     def estop(self, robot_id: str, *, keep_trying_s: float | None = None) -> dict[str, Any]:
         """E-stop the robot, asking again every 0.1 s (each try waiting at most 0.25 s) until
         it answers or ``keep_trying_s`` (default: the client's timeout) has passed. After half
-        a second without an answer it is also sent on fresh sessions, one after another: a link
-        that lost packets backs off for seconds (TCP's retransmission and SYN timers), a new
-        connection goes out at once, so an e-stop sent while the link is down gets through as
-        soon as it is back (an e-stop is the same however often it arrives).
+        a second without an answer it is also sent on fresh sessions (a new one every 0.3 s, at
+        most eight at once): a link that lost packets backs off for seconds (TCP's retransmission
+        and SYN timers), a new connection goes out at once, so an e-stop sent while the link is
+        down gets through as soon as it is back (an e-stop is the same however often it arrives).
 
         Raises:
             RemoteError: The robot refused it (its answer, at once).
@@ -314,7 +314,7 @@ class Client:
         zid = self.robot_session(robot_id)
         answer: list[dict[str, Any]] = []
         done = threading.Event()
-        fresh: threading.Thread | None = None
+        tries: list[threading.Thread] = []
         try:
             while True:
                 left = give_up - time.monotonic()
@@ -326,34 +326,37 @@ class Client:
                         return answer[0]
                     if time.monotonic() + 0.1 >= give_up:
                         raise
-                    if fresh is None and time.monotonic() - t0 > 0.5:
-                        fresh = threading.Thread(target=self._estop_on_fresh_sessions, daemon=True,
-                                                 args=(robot_id, zid, body, give_up, done, answer))
-                        fresh.start()
-                    if done.wait(0.1) and answer:
+                    # a fresh session every 0.3 s, a few at once: opening one waits for its SYN,
+                    # which the kernel sends again only after 1 s, then 3 s
+                    tries = [t for t in tries if t.is_alive()]
+                    if time.monotonic() - t0 > 0.5 and len(tries) < 8:
+                        tries.append(threading.Thread(target=self._estop_on_a_fresh_session, daemon=True,
+                                                      args=(robot_id, zid, body, done, answer)))
+                        tries[-1].start()
+                    if done.wait(0.3 if tries else 0.1) and answer:
                         return answer[0]
         finally:
             done.set()
 
-    def _estop_on_fresh_sessions(self, robot_id: str, zid: str, body: bytes, give_up: float,
-                                 done: threading.Event, answer: list[dict[str, Any]]) -> None:
+    def _estop_on_a_fresh_session(self, robot_id: str, zid: str, body: bytes, done: threading.Event,
+                                  answer: list[dict[str, Any]]) -> None:
         import zenoh
 
-        while not done.is_set() and time.monotonic() < give_up:
-            try:
-                with tp.open_client(*self._where, connect_timeout_ms=500) as s:
-                    for r in s.get(tp.control_key(robot_id), payload=body, target=zenoh.QueryTarget.ALL,
-                                   consolidation=zenoh.ConsolidationMode.NONE, timeout=0.5,
-                                   priority=zenoh.Priority.REAL_TIME, express=True):
-                        if r.ok is not None and r.replier_id is not None and str(r.replier_id.zid) == zid:
-                            msg = json.loads(bytes(r.ok.payload.to_bytes()))
-                            if msg.get("schema") != "anyuser.error/1":
-                                answer.append(msg)
-                                done.set()
-                                return
-            except Exception as exc:  # (no link yet: a new session next)
-                log.debug("e-stop on a fresh session: %s", exc)
-            done.wait(0.05)
+        try:
+            with tp.open_client(*self._where, connect_timeout_ms=500) as s:
+                if done.is_set():
+                    return
+                for r in s.get(tp.control_key(robot_id), payload=body, target=zenoh.QueryTarget.ALL,
+                               consolidation=zenoh.ConsolidationMode.NONE, timeout=0.5,
+                               priority=zenoh.Priority.REAL_TIME, express=True):
+                    if r.ok is not None and r.replier_id is not None and str(r.replier_id.zid) == zid:
+                        msg = json.loads(bytes(r.ok.payload.to_bytes()))
+                        if msg.get("schema") != "anyuser.error/1":
+                            answer.append(msg)
+                            done.set()
+                            return
+        except Exception as exc:  # (no link yet: another fresh session tries)
+            log.debug("e-stop on a fresh session: %s", exc)
 
     def resume(self, robot_id: str) -> dict[str, Any]:
         return self.control(robot_id, "resume")
