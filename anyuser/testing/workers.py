@@ -21,6 +21,22 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def _kill(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+
+
+def _stop(proc: subprocess.Popen, wait_s: float) -> None:
+    """SIGTERM, then SIGKILL if it has not ended within ``wait_s``."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(wait_s)
+        except subprocess.TimeoutExpired:
+            _kill(proc)
+
+
 @dataclass
 class WorkerProcess:
     """A running ``anyuser serve`` subprocess."""
@@ -37,17 +53,10 @@ class WorkerProcess:
 
     def kill(self) -> None:
         """SIGKILL: no clean-up runs (what a crash or power loss does)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGKILL)
-            self.proc.wait(10)
+        _kill(self.proc)
 
     def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(20)
-            except subprocess.TimeoutExpired:
-                self.kill()
+        _stop(self.proc, 20.0)
 
 
 def start_worker(robot: str, robot_id: str, workdir: Path, *, endpoint: str | None = None,
@@ -106,17 +115,10 @@ class RouterProcess:
 
     def kill(self) -> None:
         """SIGKILL: every link through it drops at once."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGKILL)
-            self.proc.wait(10)
+        _kill(self.proc)
 
     def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.kill()
+        _stop(self.proc, 10.0)
 
 
 def start_router(endpoint: str, workdir: Path, *, ready_timeout_s: float = 30.0) -> RouterProcess:
