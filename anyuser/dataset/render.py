@@ -84,6 +84,7 @@ class SceneRenderer:
         for e in list(self.world.scene.entities):
             if e not in self._base:
                 self.world.scene.remove_entity(e)
+        self.world.mark_changed()
         if kind == "tabletop":
             from anyuser.sim.tabletop import build_tabletop
 

@@ -96,6 +96,11 @@ class SimCamera:
         return buf.getvalue()
 
 
+def _real(contact: Any) -> bool:
+    """A contact with penetration or impulse at some point (not a near miss)."""
+    return any(p.separation <= 0 or bool(np.any(p.impulse)) for p in contact.points)
+
+
 class SimWorld:
     """A SAPIEN scene with the settings AnyUser uses.
 
@@ -120,6 +125,13 @@ class SimWorld:
         self._articulations: list[Any] = []
         self._ground: Any = None
         self._textures: dict[int, tuple[np.ndarray, Any]] = {}  # uploaded once per world
+        # Bumped whenever the scene's content changes (an actor or a robot added, one taken
+        # away): what a sensor saw before is stale then (DepthRig's reuse of a render).
+        self.version = 0
+
+    def mark_changed(self) -> None:
+        """Note that the scene's content changed (callers that add or remove entities directly)."""
+        self.version += 1
 
     # -- geometry -------------------------------------------------------------------
     def add_ground(self, color: Sequence[float] = (0.62, 0.48, 0.34)) -> Any:
@@ -144,6 +156,7 @@ class SimWorld:
         if texture is None:
             b.add_box_visual(half_size=list(half_size), material=list(color)[:3])
         actor = b.build_static(name=name) if static else b.build(name=name)
+        self.version += 1
         if texture is not None:
             render = self.sapien.render.RenderBodyComponent()
             render.attach(self._textured_box(half_size, texture))
@@ -203,6 +216,7 @@ class SimWorld:
         b.add_cylinder_visual(pose=up, radius=radius, half_length=half_length,
                               material=list(color)[:3])
         actor = b.build_static(name=name) if static else b.build(name=name)
+        self.version += 1
         actor.set_pose(self.sapien.Pose(list(center)))
         return actor
 
@@ -218,6 +232,7 @@ class SimWorld:
         loader = self.scene.create_urdf_loader()
         loader.fix_root_link = fix_root
         robot = loader.load(path)
+        self.version += 1
         if robot is None:
             raise RuntimeError(f"SAPIEN could not load {path}")
         for link in robot.get_links():
@@ -245,7 +260,8 @@ class SimWorld:
 
     # -- stepping and queries -------------------------------------------------------
     def step(self, n: int = 1) -> None:
-        """Advance physics by n steps, compensating gravity on every articulation."""
+        """Advance physics by n steps, compensating gravity on every articulation (at each
+        step: once per control period instead changes how the AIDAL's arms wipe a table)."""
         for _ in range(n):
             for robot in self._articulations:
                 robot.set_qf(robot.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
@@ -265,8 +281,20 @@ class SimWorld:
 
     def contacts(self) -> list[Any]:
         """Contacts with real penetration or impulse (near misses filtered out)."""
-        out = []
+        return [c for c in self.scene.get_contacts() if _real(c)]
+
+    def touching(self, entities: set[Any] | frozenset[Any], expected: set[str] | frozenset[str]
+                 ) -> list[str]:
+        """Names of what ``entities`` (a robot's links) touch now, those named in ``expected``
+        left out: the same as filtering :meth:`contacts`, checked every control tick, so the
+        pairs are sorted out by who is in them before any contact point is looked at."""
+        hit: list[str] = []
         for c in self.scene.get_contacts():
-            if any(p.separation <= 0 or np.linalg.norm(p.impulse) > 0 for p in c.points):
-                out.append(c)
-        return out
+            a, b = c.bodies[0].entity, c.bodies[1].entity
+            ina, inb = a in entities, b in entities
+            if not (ina or inb):
+                continue
+            others = [e.name for e, mine in ((a, ina), (b, inb)) if not mine and e.name not in expected]
+            if others and _real(c):
+                hit += others
+        return hit

@@ -253,12 +253,7 @@ class IiwaRobot:
     def _check_contacts(self) -> None:
         """Record anything the arm touches besides the table top (the pad's expected contact)
         and the pedestal it is bolted to."""
-        for c in self.world.contacts():
-            ents = [b.entity for b in c.bodies]
-            if not any(e in self._robot_entities for e in ents):
-                continue
-            others = [e.name for e in ents if e not in self._robot_entities and e.name not in _EXPECTED]
-            self.contacts.extend(others)
+        self.contacts += self.world.touching(self._robot_entities, _EXPECTED)
 
     def tip_xyz(self) -> np.ndarray:
         return np.asarray(self._tip.entity_pose.p, float)

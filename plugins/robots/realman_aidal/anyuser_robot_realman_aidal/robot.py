@@ -100,7 +100,7 @@ class AidalRobot:
         self.room = shapely.box(0, 0, W, D)
         self.blocking = [(f.name, f.footprint) for f in scene.obstacles() if f.clearance_m < ROBOT_HEIGHT_M]
         self.posture = mop_posture()
-        self.sensors = DepthRig(self.world, self.art)
+        self.sensors = DepthRig(self.world, self.art, base_joints=BASE_JOINTS)
         self.max_v_cmd = 0.0
         self.max_w_cmd = 0.0
         self.contacts: list[str] = []
@@ -158,6 +158,7 @@ class AidalRobot:
         self.set_joint_targets(q, teleport=True)
         self.world.step(self.substeps * 2)
         self.contacts.clear()
+        self.sensors.forget()  # a teleport: what was seen from before is not where it was
 
     def set_joint_targets(self, q: dict[str, float], *, teleport: bool = False) -> None:
         """Drive targets (and with ``teleport`` the state) for the named joints."""
@@ -268,12 +269,7 @@ class AidalRobot:
 
     def contacts_now(self, expected: set[str]) -> list[str]:
         """What the robot touches now, but the entities named in ``expected``."""
-        hit = []
-        for c in self.world.contacts():
-            ents = [b.entity for b in c.bodies]
-            if any(e in self._robot_entities for e in ents):
-                hit += [e.name for e in ents if e not in self._robot_entities and e.name not in expected]
-        return hit
+        return self.world.touching(self._robot_entities, expected)
 
     def halt(self) -> None:
         """Stop now: the arms where they are at a table; else hold the measured base pose."""

@@ -312,11 +312,7 @@ class TableWork:
         self.clutter_clearances_m.append(nearest_clutter(self.table, left, LINK_RADIUS_M)[0])
         self.right_clutter_clearances_m.append(nearest_clutter(self.table, right, RIGHT_RADII_M)[0])
         skip = self.table.top_names | {"ground"}
-        for c in self.world.contacts():
-            ents = [b.entity for b in c.bodies]
-            if any(e in self._robot_entities for e in ents):
-                self.contacts += [e.name for e in ents
-                                  if e not in self._robot_entities and e.name not in skip]
+        self.contacts += self.world.touching(self._robot_entities, skip)
 
     def _yield_left(self, right_pad_base: np.ndarray) -> dict[str, float]:
         """The left arm's step this tick (velocity-capped); not taken if it would bring the arms

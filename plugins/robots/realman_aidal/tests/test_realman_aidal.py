@@ -88,6 +88,45 @@ def test_obstacle_stops_the_base_before_d_safety(aidal):
     assert 0.3 < float(np.median(depth[depth > 0])) < 4.0
 
 
+def test_a_reused_render_answers_as_a_fresh_one_would(aidal):
+    # straight at the table: each check from the last render agrees with a fresh render
+    table = next(f for f in aidal.scene.furniture if f.kind == "table")
+    tx, ty = table.center_xy
+    aidal.reset((tx - 2.0, ty, 0.0))
+    renders, reused, gaps = aidal.sensors.renders, aidal.sensors.reused, []
+    for _ in range(14):
+        gap = aidal.range_ahead()
+        aidal.sensors.forget()
+        gaps.append((gap, aidal.range_ahead()))
+        aidal.range_ahead()  # from the render just taken
+        assert not aidal.move_step(0.05).refused
+    assert any(g is not None for g, _ in gaps)
+    for cached, fresh in gaps:
+        assert (cached is None) == (fresh is None)
+        assert cached is None or cached == pytest.approx(fresh, abs=0.01)
+    # the straight drive reused most of its renders (each fresh one is three pictures)
+    assert aidal.sensors.reused - reused >= 14
+    assert aidal.sensors.renders - renders == 3 * 14 + 3
+    # a turn is a new view
+    before = aidal.sensors.renders
+    aidal.rotate(math.radians(20))
+    aidal.range_ahead()
+    assert aidal.sensors.renders == before + 3
+
+
+def test_what_appears_after_a_render_is_seen_at_the_next_check(aidal):
+    aidal.reset((1.0, 1.0, 0.0))
+    assert aidal.range_ahead() is None or aidal.range_ahead() > 0.5
+    box = aidal.world.add_box("late", (1.0 + FRONT_X_M + 0.25, 1.0, 0.15), (0.05, 0.3, 0.15),
+                              (0.9, 0.1, 0.1))
+    try:
+        assert aidal.range_ahead() == pytest.approx(0.20, abs=0.03)
+    finally:
+        aidal.world.scene.remove_actor(box)
+    # taken away through SAPIEN itself (not the world): the count of entities says so
+    assert aidal.range_ahead() is None or aidal.range_ahead() > 0.5
+
+
 def test_mop_heads_stay_on_the_floor_while_the_base_drives(aidal):
     aidal.reset((1.0, 1.8, 0.0))
     aidal.mop_height_err_m = 0.0
