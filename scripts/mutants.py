@@ -1,4 +1,5 @@
-"""Hand-written mutants of the core, each a small plausible fault: the suite must fail on every one.
+"""Hand-written mutants of the core and the robot plugins, each a small plausible fault: the suite
+must fail on every one.
 
 Each mutant is applied to a copy of ``anyuser/`` (the working tree is never touched), and the tests
 that should catch it run against that copy (``PYTHONPATH``). Prints killed / survived per module and
@@ -11,6 +12,7 @@ exits 1 when one survives: a fault the project would not notice. ``make mutants`
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 import sys
@@ -20,6 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+AIDAL = "plugins/robots/realman_aidal/anyuser_robot_realman_aidal"
+AIDAL_TABLE_TESTS = "plugins/robots/realman_aidal/tests/test_aidal_table.py"
 
 
 @dataclass(frozen=True)
@@ -84,6 +88,25 @@ MUTANTS = (
     Mutant("a job id may end in a newline", "anyuser/wire/messages.py",
            'JobId = Annotated[str, Meta(pattern=r"^[A-Za-z0-9._-]{1,128}\\Z")]',
            'JobId = Annotated[str, Meta(pattern=r"^[A-Za-z0-9._-]{1,128}$")]', ("tests/unit/test_job.py",)),
+    Mutant("the photo never reaches the network", "anyuser/policy/learned.py",
+           "            self.cls, self.patches = policy.vision(x)",
+           "            self.cls, self.patches = (v * 0 for v in policy.vision(x))",
+           ("tests/unit/test_model.py",)),
+    Mutant("the kinematic robot's halt hook not polled", "anyuser/testing/kinematic.py",
+           "        hook = self.halt_requested\n", "        hook = None\n",
+           ("tests/unit/test_robot_contract.py",)),
+    Mutant("the labels' band edges moved", "anyuser/policy/vocab.py",
+           "TURN_SMALL_DEG = 22.5", "TURN_SMALL_DEG = 30.0", ("tests/unit/test_rules.py",)),
+    Mutant("the free height under an object a stub's 0", "anyuser/sim/tabletop.py",
+           "        return float(hit[0] + 0.001)", "        return 0.0",
+           ("plugins/robots/kuka_iiwa/tests/test_kuka_iiwa.py",)),
+    Mutant("the arms' refusal blind to the left arm", f"{AIDAL}/tablework.py",
+           "        q = {**self._q, **{n: there[n] for n in ARM_JOINTS[\"r\"]}}",
+           "        q = {**self._q, **there}", (AIDAL_TABLE_TESTS,)),
+    Mutant("the left arm does not yield", f"{AIDAL}/arms.py",
+           "        self.solver.solve(True)\n        self.robot.update_kinematics()\n"
+           "        return self.q()\n\n\ndef yield_target",
+           "        return self.q()\n\n\ndef yield_target", (AIDAL_TABLE_TESTS,)),
     Mutant("a half keeps out the whole image", "anyuser/policy/learned.py",
            "        out = area.intersection(halves[opposite[kept]])",
            "        out = shapely.box(0, 0, w, h)", ("tests/unit/test_constraint_grounding.py",)),
@@ -97,7 +120,7 @@ def run(m: Mutant | None, python: str, tests: tuple[str, ...] = ()) -> tuple[boo
     with tempfile.TemporaryDirectory(prefix="anyuser-mutant-") as tmp:
         work = Path(tmp)
         shutil.copytree(ROOT / "anyuser", work / "anyuser", ignore=shutil.ignore_patterns("__pycache__"))
-        for name in ("tests", "examples", "pyproject.toml"):
+        for name in ("tests", "examples", "plugins", "pyproject.toml"):  # (plugins: their tests)
             src = ROOT / name
             (shutil.copytree if src.is_dir() else shutil.copy)(src, work / name)
         if m is not None:
@@ -107,8 +130,11 @@ def run(m: Mutant | None, python: str, tests: tuple[str, ...] = ()) -> tuple[boo
                 raise SystemExit(f"mutant {m.name!r}: its text is not in {m.path} once (the code moved)")
             target.write_text(text.replace(m.old, m.new))
             tests = m.tests
+        # the copy's core and plugins ahead of the installed (editable) ones
+        paths = [work, *(d.parent for d in sorted(work.glob("plugins/*/*/pyproject.toml")))]
         p = subprocess.run([python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
-                           cwd=work, env={"PYTHONPATH": str(work), "PATH": str(Path(python).parent),
+                           cwd=work, env={"PYTHONPATH": os.pathsep.join(map(str, paths)),
+                                          "PATH": str(Path(python).parent),
                                           "HOME": str(Path.home())},
                            capture_output=True, text=True, timeout=900)
     return p.returncode != 0, time.perf_counter() - t0, (p.stdout + p.stderr)[-1500:]

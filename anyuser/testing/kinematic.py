@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -77,6 +77,9 @@ class KinematicRobot:
         tool_reach_m: How far the tool reaches under an obstacle.
         time_scale: Wall-clock seconds slept per second of motion (0: instant). With 1.0
             the robot moves in real time, as a worker's clients would see a real one.
+        control_dt_s: The control tick: with a ``halt_requested`` hook set (a worker sets it:
+            :class:`anyuser.robot.HasHaltHook`) a motion advances tick by tick and polls it at
+            each, so e-stop and cancel stop it part-way, as on the simulated robots.
     """
 
     name = "kinematic"
@@ -86,7 +89,8 @@ class KinematicRobot:
                  bounds_m: tuple[float, float, float, float] = (-10.0, -10.0, 10.0, 10.0),
                  radius_m: float = 0.25, height_m: float = 1.2, v_max_mps: float = 0.30,
                  w_max_rps: float = 1.0, max_step_m: float = 0.10, sensor_range_m: float = 3.0,
-                 tool_height_m: float = 0.10, tool_reach_m: float = 0.40, time_scale: float = 0.0):
+                 tool_height_m: float = 0.10, tool_reach_m: float = 0.40, time_scale: float = 0.0,
+                 control_dt_s: float = 1 / 60):
         p = start if isinstance(start, Pose2D) else Pose2D(*map(float, start))
         self._x, self._y, self._yaw = p.x_m, p.y_m, p.yaw_rad
         self.boxes = tuple(b if isinstance(b, Box) else Box.from_dict(b) for b in boxes)
@@ -106,6 +110,8 @@ class KinematicRobot:
         self.time_scale = float(time_scale)
         self.halts = 0
         self.under_swept: list[BaseGeometry] = []
+        self.control_dt_s = float(control_dt_s)
+        self.halt_requested: Callable[[], bool] | None = None
 
     def scenery_footprints(self) -> list[BaseGeometry]:
         """The boxes' footprints (for plots and recordings)."""
@@ -133,15 +139,47 @@ class KinematicRobot:
         for box, fp in self._prints:
             if self._blocks(box) and fp.distance(body) < self.radius_m - 1e-9:
                 return MotionResult(0.0, d, clamped, True, f"collision: would hit {box.name}")
-        self._x, self._y = nx, ny
-        self._spend(abs(step) / self.v_max_mps)  # the command never exceeds v_max
+        x0, y0, c, s = self._x, self._y, math.cos(self._yaw), math.sin(self._yaw)
+        done = self._ticks(step, self.v_max_mps,  # the command never exceeds v_max
+                           lambda t: self._move_to(x0 + t * c, y0 + t * s))
+        if done != step:
+            return MotionResult(done, d, clamped, True, "halted: e-stop or cancel")
         return MotionResult(step, d, clamped, False, "step length capped" if clamped else "")
 
     def rotate(self, dtheta_rad: float) -> MotionResult:
         d = float(dtheta_rad)
-        self._yaw = math.atan2(math.sin(self._yaw + d), math.cos(self._yaw + d))
-        self._spend(abs(d) / self.w_max_rps)
+        yaw0 = self._yaw
+        done = self._ticks(d, self.w_max_rps, lambda a: self._turn_to(yaw0 + a))
+        if done != d:
+            return MotionResult(done, d, False, True, "halted: e-stop or cancel")
         return MotionResult(d, d)
+
+    def _move_to(self, x: float, y: float) -> None:
+        self._x, self._y = x, y
+
+    def _turn_to(self, yaw: float) -> None:
+        self._yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+
+    def _ticks(self, total: float, rate: float, place: Callable[[float], None]) -> float:
+        """Carry out a motion of ``total`` at ``rate`` (per second) through ``place(done)``:
+        at once without a halt hook, else one control tick at a time, polling the hook before
+        each tick (a halt stops it where it is). Returns how much was done."""
+        hook = self.halt_requested
+        if hook is None:
+            place(total)
+            self._spend(abs(total) / rate)
+            return total
+        per_tick = rate * self.control_dt_s
+        n = max(1, math.ceil(abs(total) / per_tick - 1e-9))
+        done = 0.0
+        for k in range(1, n + 1):
+            if hook():
+                self.halt()
+                return done
+            done = total * k / n
+            place(done)
+            self._spend(abs(total) / n / rate)
+        return total
 
     def obstacle_ahead(self, d_m: float) -> bool:
         hit = self._nearest_hit(blocking_only=True)

@@ -54,6 +54,13 @@ def test_the_intended_path_lies_on_the_drawn_stroke_within_the_noise_bound(hs500
         assert s.noise_bound_px < 0.08 * np.hypot(640, 480)
 
 
+def _paper_band(dpsi_deg: float) -> str:
+    """The paper's base action set, written out here (not the generator's own function):
+    forward below 22.5°, ±45° up to 67.5°, ±90° beyond; left positive."""
+    a, sign = abs(dpsi_deg), "p" if dpsi_deg >= 0 else "n"
+    return "forward" if a < 22.5 else f"turn_{sign}45" if a < 67.5 else f"turn_{sign}90"
+
+
 def test_labels_follow_the_rules_on_the_intended_geometry(hs500):
     agree = total = 0
     for s in hs500:
@@ -63,7 +70,7 @@ def test_labels_follow_the_rules_on_the_intended_geometry(hs500):
                 continue
             if seg.macro == "check_under":
                 continue
-            assert seg.macro == turn_for(seg.intended_dpsi_deg)[0]
+            assert seg.macro == _paper_band(seg.intended_dpsi_deg)
             # where the drawing is clear (its turn near the intended one, far from a band edge),
             # the rules on the drawn segment decide the same
             a = abs(seg.intended_dpsi_deg)

@@ -249,6 +249,29 @@ def test_with_an_obstacle_ahead_the_network_decides_with_p_t(saved):
     assert (low.macro, low.confidence) != (unknown.macro, unknown.confidence)
 
 
+@pytest.mark.parametrize("checkpoint", ["untrained", "shipped"])
+def test_the_photo_reaches_every_decision(saved, checkpoint):
+    # the photo's features are in what the network decides from: another photo of the same
+    # sketch moves the path segments' decisions (with the features zeroed, none moves; the
+    # shipped network is sure enough of one of them that its confidence stays at 1.0)
+    from anyuser.pipeline import decode_image, plan
+    from anyuser.policy.base import DecisionContext
+    from anyuser.policy.learned import DEFAULT_CHECKPOINT
+
+    path = str(saved if checkpoint == "untrained" else DEFAULT_CHECKPOINT)
+    photo = decode_image((EX / "photo.png").read_bytes())
+    other = np.ascontiguousarray(photo[::-1, ::-1])  # the same colours, another room
+    decided = {}
+    for name, image in (("photo", photo), ("other", other)):
+        p = plan(parse_sketch_ex(), camera=camera_ex(), image=image, policy="learned",
+                 policy_options={"checkpoint": path})
+        segs = [s for s in p.segmentation.segments if s.is_path]
+        decided[name] = [p.task_policy.decide(s, DecisionContext(True, False, None, 1.0)) for s in segs]
+    moved = [a.confidence != b.confidence or a.macro != b.macro
+             for a, b in zip(decided["photo"], decided["other"], strict=True)]
+    assert len(moved) >= 5 and sum(moved) >= (len(moved) if checkpoint == "untrained" else len(moved) - 2)
+
+
 def parse_sketch_ex():
     from anyuser.wire import parse_sketch
 

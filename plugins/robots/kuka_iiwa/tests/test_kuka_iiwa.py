@@ -103,6 +103,21 @@ def test_cup_is_seen_ahead_and_clearance_is_measured(iiwa):
     assert iiwa.clearance_under() is None
 
 
+@pytest.mark.parametrize("height_m", [0.04, 0.09])
+def test_the_free_height_under_a_raised_object_is_measured(iiwa, height_m):
+    # a cup's clearance is 0, which a stub answering 0.0 also gives: a shelf raised above the
+    # top has the free height under it measured (two heights: no constant passes both)
+    iiwa.reset(at(iiwa, 0.35, -0.2), 0.0)
+    top = iiwa.scene.top_z_m
+    x, y = at(iiwa, 0.35 + 0.12, -0.2)
+    shelf = iiwa.world.add_box("shelf", (x, y, top + height_m + 0.01), (0.04, 0.06, 0.01), (0.5, 0.4, 0.3))
+    try:
+        assert iiwa.clearance_under() == pytest.approx(height_m, abs=0.005)
+    finally:
+        iiwa.world.scene.remove_actor(shelf)
+    assert iiwa.clearance_under() is None
+
+
 def test_table_coverage_over_0_3_m2(iiwa):
     iiwa.reset(at(iiwa, 0.3, -0.2))
     cam = iiwa.camera_model()

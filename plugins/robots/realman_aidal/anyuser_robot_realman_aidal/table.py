@@ -156,12 +156,14 @@ class AidalTableRobot:
         """The clutter's footprints on the table (for plots and recordings)."""
         return [c.footprint for c in self.scene.clutter]
 
-    def reset(self, xy: tuple[float, float], yaw_rad: float = 0.0) -> None:
-        """Teleport the pad to ``xy`` on the table (left arm tucked), at rest."""
+    def reset(self, xy: tuple[float, float], yaw_rad: float = 0.0, *,
+              left_q: dict[str, float] | None = None) -> None:
+        """Teleport the pad to ``xy`` on the table (the left arm tucked, or at ``left_q``: it
+        yields back toward its tuck from there), at rest."""
         xy_a = np.asarray(xy, float)
         if not self.work.allowed.covers(shapely.Point(*xy_a)):
             raise ValueError(f"start {tuple(xy)} is outside the right arm's table workspace")
-        q = self.work.arm_q(xy_a)
+        q = self.work.arm_q(xy_a, left_q)
         qpos = np.zeros(len(self._names))
         for n, v in {**q, "base_x": self.origin[0], "base_y": self.origin[1]}.items():
             if n in self._names:

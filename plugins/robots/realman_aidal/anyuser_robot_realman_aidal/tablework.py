@@ -374,7 +374,10 @@ class TableWork:
         return out
 
     def _clearance_refusal(self, xy: np.ndarray) -> str | None:
-        q = {**self._q, **self.nearest_posture(xy).q}
+        # the right arm as the reach map has it there, the left arm where it is now (the map's
+        # postures carry the tucked left arm: laid over the present one, they hid it)
+        there = self.nearest_posture(xy).q
+        q = {**self._q, **{n: there[n] for n in ARM_JOINTS["r"]}}
         if arm_clearance_m(self.wb, q) < self.limits.min_arm_clearance_m:
             return "arm clearance: the right arm would come too close to the left"
         return None

@@ -10,7 +10,7 @@ import shapely
 from anyuser_robot_realman_aidal import TABLE_PARAMS
 from anyuser_robot_realman_aidal.arms import YIELD_CLEARANCE_M
 from anyuser_robot_realman_aidal.table import TableLimits
-from anyuser_robot_realman_aidal.wholebody import arm_clearance_m
+from anyuser_robot_realman_aidal.wholebody import ARM_JOINTS, arm_clearance_m, head_pose
 
 from anyuser.pipeline import run_job
 from anyuser.sketch import Sketch
@@ -57,6 +57,32 @@ def test_the_left_arm_yields_to_the_right_and_the_arms_keep_their_clearance(aida
     assert away > 0 and np.hypot(*(head[:2] - tuck[:2])) > 0.02, (head, tuck)
     assert r.left.q() != q0 and min(r.arm_clearances_m) >= TableLimits().min_arm_clearance_m
     assert r.contacts == []
+
+
+def test_where_the_arms_would_meet_the_guards_keep_them_apart(aidal_table):
+    # the left arm caught out of its tuck, its pad 24 cm left of the right one and 6 cm up
+    # (as between the floor and the table): the right pad's next 8 cm toward it would bring
+    # the arms within the minimum clearance; the guards keep them apart
+    r, w = aidal_table, aidal_table.work
+    need = TableLimits().min_arm_clearance_m
+    at = lambda bx, by: (r.origin[0] + bx, r.origin[1] + by)  # noqa: E731 (base frame → world)
+    r.reset(at(0.52, -0.12))
+    left = w.wb.solve({"l": head_pose(0.52, 0.12, w.pad_z_m + 0.06)}, lift_m=w.lift_m, seed_q=w.q(),
+                      restarts=8)
+    assert left.ok
+    ql = {n: left.q[n] for n in ARM_JOINTS["l"]}
+    assert arm_clearance_m(w.wb, {**w.nearest_posture(at(0.52, -0.04)).q, **ql}) < need  # unguarded
+    r.reset(at(0.52, -0.12), np.pi / 2, left_q=ql)
+    assert need <= arm_clearance_m(w.wb, w.q()) < YIELD_CLEARANCE_M
+    r.arm_clearances_m.clear()
+    # the refusal: with the left arm still in the way, that step is not taken at all
+    m = r.move_step(0.08)
+    assert m.refused and m.reason.startswith("arm clearance") and m.done == 0.0, m
+    # the yield: step by step the left arm gets out of the way and the right pad goes on
+    done = sum(r.move_step(0.02).done for _ in range(3))
+    moved = np.abs([w.q()[n] - ql[n] for n in ARM_JOINTS["l"]]).max()
+    assert done >= 0.04 and moved > 0.1
+    assert min(r.arm_clearances_m) >= need and r.contacts == []
 
 
 def test_refusals_outside_the_reach_and_near_the_cup(aidal_table):
