@@ -223,12 +223,17 @@ def test_the_local_commands_run_as_pasted(shell):
         _python(shell, _block(first))
 
 
+def _small(text: str, n: int = 40) -> str:
+    """The README's commands with every ``--n`` at most ``n`` (that they run, not their size)."""
+    return re.sub(r"--n (\d+)", lambda m: f"--n {min(int(m[1]), n)}", text)
+
+
 def test_the_dataset_and_benchmark_commands_run_at_a_small_size(shell):
-    _expect_ok(shell, _block("anyuser dataset generate --out hs-500 --"))
+    _expect_ok(shell, _small(_block("anyuser dataset generate --out hs-500 --")))
     out = _python(shell, _block("from anyuser.dataset import load").replace(
         "for batch in ds.batches(32)", "for batch in list(ds.batches(2))[:1]") + "\nprint(len(ds.samples))")
     assert int(out.split()[-1]) > 0
-    lines = _commands(_block("anyuser dataset generate --out hs-test -"))
+    lines = _commands(_small(_block("anyuser dataset generate --out hs-test -")))
     small = []
     for cmd in lines:
         if cmd.startswith("make benchmark"):

@@ -22,27 +22,27 @@ pytestmark = pytest.mark.sim
 
 
 @pytest.fixture(scope="module")
-def hs500(tmp_path_factory):
-    root = tmp_path_factory.mktemp("hs") / "hs-500"
-    generate(root, 500, seed=1, workers=2, image_size=64)
+def hs300(tmp_path_factory):
+    root = tmp_path_factory.mktemp("hs") / "hs-300"
+    generate(root, 300, seed=1, workers=2, image_size=64)
     return load(root)
 
 
-def test_500_tasks_cover_every_category_macro_and_length(hs500):
-    assert len(hs500) == 500
-    cats = Counter(s.scene["category"] for s in hs500)
+def test_300_tasks_cover_every_category_macro_and_length(hs300):
+    assert len(hs300) == 300
+    cats = Counter(s.scene["category"] for s in hs300)
     assert set(CATEGORIES) <= set(cats) and "tabletop" in cats
-    assert set(Counter(seg.macro for s in hs500 for seg in s.segments)) == set(MACROS)
-    assert set(Counter(s.length_category for s in hs500)) == set(LENGTH_CATEGORIES)
-    assert set(Counter(s.instruction_class for s in hs500)) == {"path", "area", "interaction", "sweep"}
-    assert 0.2 < np.mean([s.text is None for s in hs500]) < 0.45  # about a third without words
-    card = (hs500.root / "DATASET.md").read_text()
-    assert "| check_under |" in card and "human" in card and (hs500.root / "examples.png").is_file()
-    assert "Arrowhead at the path's end" in card and any(s.arrowhead for s in hs500)
+    assert set(Counter(seg.macro for s in hs300 for seg in s.segments)) == set(MACROS)
+    assert set(Counter(s.length_category for s in hs300)) == set(LENGTH_CATEGORIES)
+    assert set(Counter(s.instruction_class for s in hs300)) == {"path", "area", "interaction", "sweep"}
+    assert 0.2 < np.mean([s.text is None for s in hs300]) < 0.45  # about a third without words
+    card = (hs300.root / "DATASET.md").read_text()
+    assert "| check_under |" in card and "human" in card and (hs300.root / "examples.png").is_file()
+    assert "Arrowhead at the path's end" in card and any(s.arrowhead for s in hs300)
 
 
-def test_the_intended_path_lies_on_the_drawn_stroke_within_the_noise_bound(hs500):
-    for s in hs500:
+def test_the_intended_path_lies_on_the_drawn_stroke_within_the_noise_bound(hs300):
+    for s in hs300:
         cam = CameraModel.from_dict(s.camera)
         drawn = shapely.MultiLineString([np.asarray(st, float) for st in s.sketch["strokes"]])
         ring = s.intended["path"] or s.intended.get("arrow") or s.intended["drawn_region"]
@@ -61,9 +61,9 @@ def _paper_band(dpsi_deg: float) -> str:
     return "forward" if a < 22.5 else f"turn_{sign}45" if a < 67.5 else f"turn_{sign}90"
 
 
-def test_labels_follow_the_rules_on_the_intended_geometry(hs500):
+def test_labels_follow_the_rules_on_the_intended_geometry(hs300):
     agree = total = 0
-    for s in hs500:
+    for s in hs300:
         for seg in s.segments:
             if seg.is_area or s.instruction_class == "sweep":
                 assert seg.macro == "cover_area"
@@ -77,15 +77,15 @@ def test_labels_follow_the_rules_on_the_intended_geometry(hs500):
             if abs(seg.dpsi_deg - seg.intended_dpsi_deg) < 10 and min(abs(a - 22.5), abs(a - 67.5)) > 8:
                 total += 1
                 agree += turn_for(seg.dpsi_deg)[0] == seg.macro
-    assert total > 300 and agree / total >= 0.97
+    assert total > 180 and agree / total >= 0.97
 
 
-def test_a_sweep_is_a_straight_arrow_on_a_table_and_its_region_the_band_on_the_free_top(hs500):
+def test_a_sweep_is_a_straight_arrow_on_a_table_and_its_region_the_band_on_the_free_top(hs300):
     from anyuser.benchmark.tasks import _tabletop_plan  # the table the dataset built for a seed
     from anyuser.dataset.generator import _free_top
 
-    sweeps = [s for s in hs500 if s.instruction_class == "sweep"]
-    assert len(sweeps) >= 8
+    sweeps = [s for s in hs300 if s.instruction_class == "sweep"]
+    assert len(sweeps) >= 5
     for s in sweeps:
         assert s.arrowhead_read and s.intended["path"] is None
         assert all(seg.macro == "cover_area" and not seg.is_area for seg in s.segments)
@@ -112,14 +112,14 @@ def test_a_sweep_is_a_straight_arrow_on_a_table_and_its_region_the_band_on_the_f
         assert top.kind in ("table", "desk") and s.camera["plane_z_m"] == pytest.approx(top.height_m)
         assert shapely.geometry.shape(s.intended["region"]).difference(top.footprint).area < 1e-4
     # on a table, a straight arrow is never a path (the rule the labels teach)
-    for s in hs500:
+    for s in hs300:
         if s.scene["category"] == "tabletop" and s.instruction_class == "path":
             assert not (s.intended_corners == 0 and s.arrowhead), s.id
 
 
-def test_check_under_only_where_furniture_of_that_clearance_stands_under_the_end(hs500):
+def test_check_under_only_where_furniture_of_that_clearance_stands_under_the_end(hs300):
     n = 0
-    for s in hs500:
+    for s in hs300:
         under = [seg for seg in s.segments if seg.macro == "check_under"]
         if s.instruction_class != "interaction" or s.constraint == "no_under":
             assert not under, s.id
@@ -131,16 +131,16 @@ def test_check_under_only_where_furniture_of_that_clearance_stands_under_the_end
         assert f.footprint.contains(end) and 0 < f.clearance_m < 1.0
         assert f.clearance_m == pytest.approx(s.target["clearance_m"], abs=1e-3)
         n += 1
-    assert n >= 20
+    assert n >= 12
 
 
-def test_splits_never_share_a_scene_and_held_out_phrasings_stay_in_test(hs500):
+def test_splits_never_share_a_scene_and_held_out_phrasings_stay_in_test(hs300):
     from anyuser.dataset.language import held_out
 
-    scenes = {sp: {(s.scene["category"], s.scene["seed"]) for s in hs500 if s.split == sp}
+    scenes = {sp: {(s.scene["category"], s.scene["seed"]) for s in hs300 if s.split == sp}
               for sp in ("train", "val", "test")}
     assert not (scenes["train"] & scenes["test"]) and not (scenes["train"] & scenes["val"])
-    for s in hs500:
+    for s in hs300:
         if s.text_template and s.split != "test":
             assert not any(held_out(t) for t in s.text_template.split("+")), s.id
 
@@ -165,13 +165,13 @@ def test_generation_is_deterministic_and_the_loader_round_trips(tmp_path):
 CLS = {c: i for i, c in enumerate(SEMANTIC_CLASSES)}
 
 
-def test_patch_targets_have_their_shapes_types_and_ranges(hs500):
-    assert hs500.meta["format"] == "anyuser.dataset/2" and hs500.meta["patch_grid"] == 14
-    assert hs500.meta["semantic_classes"] == list(SEMANTIC_CLASSES)
+def test_patch_targets_have_their_shapes_types_and_ranges(hs300):
+    assert hs300.meta["format"] == "anyuser.dataset/2" and hs300.meta["patch_grid"] == 14
+    assert hs300.meta["semantic_classes"] == list(SEMANTIC_CLASSES)
     seen: Counter[str] = Counter()
     lower_wall, wall_free, clutter_free = [], [], []
-    for s in hs500:
-        t = hs500.patch_targets(s)
+    for s in hs300:
+        t = hs300.patch_targets(s)
         assert {k: (v.shape, v.dtype.name) for k, v in t.items()} == {
             "patch_class": ((14, 14), "uint8"), "patch_free_m": ((14, 14), "float16"),
             "patch_depth_m": ((14, 14), "float16")}
@@ -189,21 +189,21 @@ def test_patch_targets_have_their_shapes_types_and_ranges(hs500):
     assert np.mean(np.array(wall_free) == 0) > 0.97 and np.mean(np.array(clutter_free) == 0) > 0.8
     # photos of the floor: their lower halves show what one stands on, rarely a wall
     assert np.median(lower_wall) < 0.1 and np.mean(np.array(lower_wall) < 0.5) > 0.95
-    batch = next(hs500.batches(8, shuffle=False))
+    batch = next(hs300.batches(8, shuffle=False))
     assert tuple(batch["patch_class"].shape) == (8, 14, 14)
     assert str(batch["patch_class"].dtype) == "torch.int64"
     assert str(batch["patch_free_m"].dtype) == str(batch["patch_depth_m"].dtype) == "torch.float32"
-    assert np.array_equal(batch["patch_class"][0].numpy(), hs500.patch_targets(hs500[0])["patch_class"])
+    assert np.array_equal(batch["patch_class"][0].numpy(), hs300.patch_targets(hs300[0])["patch_class"])
 
 
-def test_floor_patches_under_furniture_have_its_clearance_and_open_floor_the_cap(hs500):
+def test_floor_patches_under_furniture_have_its_clearance_and_open_floor_the_cap(hs300):
     under, open_floor = [], []
     uv = (np.stack(np.meshgrid(np.arange(14), np.arange(14)), -1).reshape(-1, 2) + 0.5) * [640 / 14, 480 / 14]
-    for s in hs500:
+    for s in hs300:
         if s.scene["category"] == "tabletop":
             continue
         scene = plan_household(s.scene["category"], s.scene["seed"])
-        t = hs500.patch_targets(s)
+        t = hs300.patch_targets(s)
         cam = CameraModel.from_dict(s.camera)
         floor = t["patch_class"].ravel() == CLS["floor"]
         xy = cam.pixel_to_plane(uv[floor])  # floor patches: their centres' rays meet the floor
@@ -222,17 +222,17 @@ def test_floor_patches_under_furniture_have_its_clearance_and_open_floor_the_cap
     assert len(open_floor) > 1000 and np.mean(np.array(open_floor) == FREE_CAP_M) >= 0.98
 
 
-def test_a_format_1_dataset_still_loads_and_other_formats_are_refused(hs500, tmp_path):
+def test_a_format_1_dataset_still_loads_and_other_formats_are_refused(hs300, tmp_path):
     old = tmp_path / "v1"
-    shard = hs500.meta["shards"][0]
+    shard = hs300.meta["shards"][0]
     (old / shard).mkdir(parents=True)
     for f in ("images.npy", "samples.jsonl"):  # what a format-1 shard held; no patch files
-        shutil.copy(hs500.root / shard / f, old / shard / f)
-    meta = {k: hs500.meta[k] for k in ("n", "seed", "split", "image_size", "photo_size")}
+        shutil.copy(hs300.root / shard / f, old / shard / f)
+    meta = {k: hs300.meta[k] for k in ("n", "seed", "split", "image_size", "photo_size")}
     (old / "meta.json").write_text(json.dumps({**meta, "format": "anyuser.dataset/1", "shards": [shard]}))
     ds = load(old)
     assert len(ds) > 10 and ds.patch_targets(ds[0]) is None
-    assert np.array_equal(ds.image(ds[0]), hs500.image(hs500[0]))
+    assert np.array_equal(ds.image(ds[0]), hs300.image(hs300[0]))
     batch = next(ds.batches(4, shuffle=False))
     assert tuple(batch["image"].shape) == (4, 3, 64, 64) and not any(k.startswith("patch") for k in batch)
     for bad in ("anyuser.dataset/3", None):

@@ -50,6 +50,18 @@ def test_a_100_task_run_learns_and_resumes(hs, tmp_path):
     assert (tmp_path / "run" / "curves.png").stat().st_size > 1000
 
 
+def test_the_shipped_networks_figures_move_without_the_photo(hs):
+    # the paper's image ablation (a blurred grey photo) on the shipped network moves its eval
+    # figures: the photo is in what it decides from (a network that never saw the image
+    # features would score the same; the small one trained above barely reads them yet)
+    from anyuser.training.evaluate import evaluate_policy
+
+    keys = ("macro_accuracy", "task_all_correct", "per_macro", "check_under")
+    seen = evaluate_policy(str(hs), "train", "learned", {}, limit=40)
+    blind = evaluate_policy(str(hs), "train", "learned", {}, ablate="image", limit=40)
+    assert [blind[k] for k in keys] != [seen[k] for k in keys]
+
+
 def test_the_same_training_runs_under_torchrun_with_two_processes(hs, tmp_path):
     import subprocess
     import sys

@@ -85,6 +85,28 @@ def test_check_under_measures_table_and_tool_works_under(top_camera):
     assert robot.under_swept, "the tool reached under the table"
 
 
+@pytest.mark.parametrize("mode", ["closed_loop", "paper"])
+def test_check_under_with_nothing_in_view_yet_goes_along_and_measures_there(top_camera, mode):
+    # one segment into a table whose front (x 2.0) is beyond what the robot sees straight
+    # ahead from the start (0.6 m past its front at 1.25): closed loop goes along the segment,
+    # stops short of the table and measures there; paper mode measures where it stands: nothing
+    table = Box("table", (2.4, 1.0), (0.8, 0.6), clearance_m=0.45)
+    sk = sketch_of(top_camera, [(1.0, 1.0), (2.3, 1.0)])
+    robot = KinematicRobot((1.0, 1.0, 0.0), [table], sensor_range_m=0.6)
+    assert robot.clearance_under() is None
+    run = run_job(Job(sk, camera=top_camera, params={"mode": mode, "detours": False, "l_max_m": 2.0},
+                      overrides={0: "check_under"}), robot)
+    (o,) = run.result.segments
+    assert o.macro == "check_under"
+    if mode == "paper":
+        assert o.status == "blocked" and o.clearance_m is None
+        assert o.end_pose[0] == pytest.approx(1.0)
+        return
+    assert o.status == "completed" and o.clearance_m == pytest.approx(0.45) and o.traversable is False
+    gap = table.footprint().bounds[0] - (o.end_pose[0] + robot.radius_m)
+    assert ExecutionParams().d_safety_m - 1e-9 <= gap <= ExecutionParams().look_ahead_m and robot.under_swept
+
+
 def test_high_table_is_driven_under(top_camera):
     table = Box("high_table", (2.0, 1.0), (0.6, 0.6), clearance_m=1.3)
     sk = sketch_of(top_camera, [(1.0, 1.0), (3.0, 1.0)])

@@ -60,7 +60,10 @@ class CheckUnder:
 
     Clearance ≥ h_clearance: the robot fits, so it turns as the segment asks and drives
     on. Lower: the base may not go, so the platform's under-obstacle maneuver works
-    under the obstacle with the tool if the tool fits. Unknown: nothing moves.
+    under the obstacle with the tool if the tool fits. Unknown: nothing moves (paper mode);
+    in closed loop nothing straight ahead is not yet unknown: what the look along the
+    segment's corridor saw may lie further along it or round its bend, so the robot first
+    goes along the segment until something stops it short (d_safety), and measures there.
     """
 
     name = "check_under"
@@ -68,13 +71,21 @@ class CheckUnder:
     def run(self, ctx: MacroContext, segment: Segment) -> MacroOutcome:
         clearance = ctx.robot.clearance_under(None)
         h = ctx.params.h_clearance_m
+        approached = False
+        if clearance is None and ctx.params.mode == "closed_loop" and ctx.params.perception:
+            out = follow_segment(ctx, segment)
+            if out.status != "blocked":
+                return out  # along it to its end (or refused) without meeting what to measure
+            approached = True
+            clearance = ctx.robot.clearance_under(None)
         if clearance is None:
             ctx.robot.halt()
             return MacroOutcome("blocked", "clearance under the obstacle could not be measured",
                                 clearance_m=None, traversable=None)
         if clearance >= h:
             _, deg = ctx.actions.nearest(segment.dpsi_deg)
-            if (bad := turn(ctx, math.radians(deg))) is not None:
+            # (after an approach along the segment the robot already heads along it)
+            if not approached and (bad := turn(ctx, math.radians(deg))) is not None:
                 bad.clearance_m, bad.traversable = clearance, True
                 return bad
             out = follow_segment(ctx, segment, check_obstacles=False)

@@ -209,6 +209,7 @@ def under_obstacle(robot: Any) -> ManeuverResult:
         lg.measured_reach_m = float(head[0] + MOP_PAD_SIZE[0] / 2 - edge_x)
         moves = [p for leg in sweeps for p in (*leg, *leg[::-1][1:], path[-1])]
         ok = all(_move_to(robot, p.q, lg, "sweep") for p in moves)
+    failed = "" if ok else lg.steps[-1]  # what stopped it (the retract's steps come after)
     # retract whatever happened, along the same floor path: right mop back, left arm down,
     # lift up, back off
     for p in path[::-1]:
@@ -218,7 +219,7 @@ def under_obstacle(robot: Any) -> ManeuverResult:
     if advance > 1e-3:
         robot.move_step(-advance)
     if not ok:
-        return ManeuverResult(False, 0.0, "; ".join(lg.steps[-1:]) or "maneuver stopped")
+        return ManeuverResult(False, 0.0, failed or "maneuver stopped")
     log.info("under-obstacle maneuver: reach %.2f m (planned %.2f), stick margin %.3f m",
              lg.measured_reach_m, reach, lg.stick_margin_m)
     return ManeuverResult(True, round(lg.measured_reach_m, 3), "")
