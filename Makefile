@@ -29,7 +29,7 @@ lint: $(STAMP)
 	$(BIN)/mypy
 
 test: lint
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadfile  # two processes, each test file in one
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests/unit -q
