@@ -48,14 +48,17 @@ class DepthReuse:
         ahead_m: At most this far driven straight ahead since the render (never backwards:
             what is behind the old view was not seen).
         lateral_m: Sideways drift from the old line, at most.
-        yaw_rad: Heading change, at most.
+        yaw_rad: Heading change, at most. The cameras see ±41.6° across: turned by 3°, what
+            the old view misses of the new one is a 3° sliver at its edges, which meets the
+            lane (±0.37 m) only 0.42–0.46 m in front of the cameras at the lane's very side
+            (the small heading corrections of a path being tracked stay within it).
         posture_rad: Largest change of any arm or lift joint (the arms occlude the view).
         age_s: Simulated seconds since the render, at most (a bound on staleness).
     """
 
     ahead_m: float = 0.5
-    lateral_m: float = 0.01
-    yaw_rad: float = math.radians(0.5)
+    lateral_m: float = 0.03
+    yaw_rad: float = math.radians(3.0)
     posture_rad: float = 1e-3
     age_s: float = 2.0
 
