@@ -130,7 +130,8 @@ class SimWorld:
         self.version = 0
 
     def mark_changed(self) -> None:
-        """Note that the scene's content changed (callers that add or remove entities directly)."""
+        """Note that the scene's content changed (every add here calls it; callers that add or
+        remove entities through SAPIEN directly call it too)."""
         self.version += 1
 
     # -- geometry -------------------------------------------------------------------
@@ -156,7 +157,7 @@ class SimWorld:
         if texture is None:
             b.add_box_visual(half_size=list(half_size), material=list(color)[:3])
         actor = b.build_static(name=name) if static else b.build(name=name)
-        self.version += 1
+        self.mark_changed()
         if texture is not None:
             render = self.sapien.render.RenderBodyComponent()
             render.attach(self._textured_box(half_size, texture))
@@ -216,7 +217,7 @@ class SimWorld:
         b.add_cylinder_visual(pose=up, radius=radius, half_length=half_length,
                               material=list(color)[:3])
         actor = b.build_static(name=name) if static else b.build(name=name)
-        self.version += 1
+        self.mark_changed()
         actor.set_pose(self.sapien.Pose(list(center)))
         return actor
 
@@ -232,7 +233,7 @@ class SimWorld:
         loader = self.scene.create_urdf_loader()
         loader.fix_root_link = fix_root
         robot = loader.load(path)
-        self.version += 1
+        self.mark_changed()
         if robot is None:
             raise RuntimeError(f"SAPIEN could not load {path}")
         for link in robot.get_links():

@@ -45,8 +45,8 @@ class DepthReuse:
     """When a render may answer for the base's new pose (all must hold).
 
     Attributes:
-        ahead_m: At most this far driven straight ahead since the render (never backwards:
-            what is behind the old view was not seen).
+        ahead_m: At most this far driven ahead since the render (never backwards: what is
+            behind the old view was not seen).
         lateral_m: Sideways drift from the old line, at most.
         yaw_rad: Heading change, at most. The cameras see ±41.6° across: turned by 3°, what
             the old view misses of the new one is a 3° sliver at its edges, which meets the
