@@ -315,8 +315,15 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         for k, wi in enumerate(batch):
             corners_at[wi] = forms[wi][0].s_px[at[part[k]:part[k + 1]] - start[k]]  # type: ignore[index]
 
-    heads: list[Arrowhead] = []
+    # First every path's arrowhead, so that a head drawn before its shaft is known when its
+    # strokes come up; then the segments, in drawing order.
+    read: dict[int, tuple] = {}  # work stroke -> (P, T, form, closed, corners, head)
     taken: set[int] = set()  # work strokes that are another path's arrowhead
+
+    def head_stroke(j: int) -> bool:  # a stroke that may be a head: one unmarked stroke
+        return 0 <= j < len(work) and len(work[j].members) == 1 and kinds[work[j].stroke] == "path" \
+            and j not in taken and (j not in read or read[j][5] is None)
+
     for wi, ws in enumerate(work):
         form = forms[wi]
         if wi in taken or form is None:
@@ -324,34 +331,45 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         si = ws.stroke
         P, T = ws.points, ws.t_ms
         st, closed = form
-        members = tuple(j for j, _ in ws.members)
         corners_px = corners_at[wi] if wi in corners_at else corners_of(st, closed)
         head = None
         if not closed and len(P) > 2:
             reach = (gap_px + window) * st.sigma_px / sigma_px
             corners_l = corners_px.tolist()
-            hook = arrowhead.hook_in_stroke(P, st.s_raw, st.S, st.s_px, st.u, diag, corners_l, reach)
+            hook = arrowhead.hook_in_stroke(P, st.s_raw, st.S, st.s_px, st.u, corners_l, reach)
             if hook is not None:  # the path ends at the tip; the barbs after it are the arrowhead
-                k, d, barbs = hook
-                cut = k + 1  # the path keeps the tip; the arrowhead owns what follows
-                head = Arrowhead((float(P[k, 0]), float(P[k, 1])), (float(d[0]), float(d[1])), barbs, "hook",
-                                 (si,), start=cut)
-                P, T = P[:cut], None if T is None else T[:cut]
-                st, closed = prep(P, si)
-                corners_px = corners_of(st, closed)
-            else:
-                # barbs are open path strokes drawn right after this one (never a keep-out or an area)
-                nxt = [j for j in (wi + 1, wi + 2) if j < len(work) and len(work[j].members) == 1
-                       and not alone[work[j].stroke]]
-                shaft = arrowhead.shaft_direction(st.S, st.s_px, float(st.s_px[-1]), diag, corners_l)
-                found = None if shaft is None else arrowhead.barb_strokes(
-                    P[-1], shaft, float(st.s_px[-1]), [work[j].points for j in nxt], diag)
-                if found is not None and shaft is not None:
-                    n, barbs = found
-                    taken.update(nxt[:n])
-                    head = Arrowhead((float(P[-1, 0]), float(P[-1, 1])), (float(shaft[0]), float(shaft[1])),
-                                     barbs, "stroke" if n == 1 else "strokes",
-                                     tuple(work[j].stroke for j in nxt[:n]))
+                k, tip, d, barbs = hook
+                cut = k + 1  # the path keeps the fold; the arrowhead owns what follows
+                shaft_st, shaft_closed = prep(P[:cut], si)
+                if shaft_closed:  # a loop with a tail: an area, not an arrow
+                    hook = None
+                else:
+                    head = Arrowhead((float(tip[0]), float(tip[1])), (float(d[0]), float(d[1])), barbs,
+                                     "hook", (si,), start=cut)
+                    P, T, st, closed = P[:cut], None if T is None else T[:cut], shaft_st, False
+                    corners_px = corners_of(st, closed)
+            if hook is None:
+                ds = arrowhead.shaft_directions(st.S, st.s_px, float(st.s_px[-1]), corners_l)
+                # barbs are unmarked strokes drawn right after this one, or right before it
+                for group in ([j for j in (wi + 1, wi + 2) if head_stroke(j)],
+                              [j for j in (wi - 1, wi - 2) if head_stroke(j)]):
+                    found = None if not ds or not group else arrowhead.barb_strokes(
+                        P[-1], ds, float(st.s_raw[-1]), [work[j].points for j in group], P[0])
+                    if found is not None:
+                        n, tip, d, barbs = found
+                        taken.update(group[:n])
+                        for j in group[:n]:
+                            read.pop(j, None)
+                        head = Arrowhead((float(tip[0]), float(tip[1])), (float(d[0]), float(d[1])),
+                                         barbs, "stroke" if n == 1 else "strokes",
+                                         tuple(sorted(work[j].stroke for j in group[:n])))
+                        break
+        read[wi] = (P, T, st, closed, corners_px, head)
+
+    heads: list[Arrowhead] = []
+    for wi in sorted(read):
+        P, T, st, closed, corners_px, head = read[wi]
+        si, members = work[wi].stroke, tuple(j for j, _ in work[wi].members)
         ctx = _StrokeCtx(si, members, P, T, st, camera, n_segments)
         if closed:
             area = _area_segment(ctx, corners_px, area_min_px2)
