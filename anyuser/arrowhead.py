@@ -113,7 +113,7 @@ def head_shape(points: np.ndarray, tip: np.ndarray, d: np.ndarray, shaft_px: flo
     for mine in (side < 0, side > 0):  # right of the shaft, then left (image y down)
         if not mine.any():
             return None
-        k = int(np.where(mine, r, -np.inf).argmax())
+        k = int(np.where(mine, r, -np.inf).argmax())  # the farthest point on this side
         back = float(-(v[k] @ d))
         ang = math.degrees(math.atan2(abs(float(side[k])), back))
         if r[k] < bmin or not BARB_ANGLE_DEG[0] <= ang <= BARB_ANGLE_DEG[1]:
@@ -170,9 +170,10 @@ def _inside(v: np.ndarray, p: np.ndarray, q: np.ndarray, tol: float) -> bool:
 
 def shaft_directions(S: np.ndarray, s: np.ndarray, at: float, corners_at: Sequence[float] = (),
                      ) -> list[np.ndarray]:
-    """Unit directions of a path arriving at arc length ``at``: over the last stretch of its
-    last straight run (back to the last corner before it), and over the last third of the
-    path whatever its corners (a finger's flick at the end can read as a corner)."""
+    """Unit directions of a path (points ``S``, arc lengths ``s``) arriving at arc length
+    ``at``: over the last stretch of its last straight run (back to the last corner before
+    it), and over the last third of the path whatever its corners (a finger's flick at the
+    end can read as a corner)."""
     before = [c for c in corners_at if c < at - 1e-6]
     run = at - max(before) if before else at
     out: list[np.ndarray] = []
@@ -192,7 +193,9 @@ def _fit(points: np.ndarray, tip: np.ndarray, ds: Sequence[np.ndarray], shaft_px
     ``points`` draw a head at ``tip``, and the head."""
     for d in ds:
         for dk in (d, head_axis(points, tip, d)):
-            found = None if dk is None else head_shape(points, tip, dk, shaft_px, joined)
+            if dk is None:
+                continue
+            found = head_shape(points, tip, dk, shaft_px, joined)
             if found is not None:
                 return dk, found
     return None
@@ -234,7 +237,7 @@ def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarra
         P: The stroke's input points; ``s_raw`` their arc length.
         S: Its smoothed samples, ``s`` their arc length, ``u`` their raw arc length.
         corners_at: Arc lengths (on ``S``) of the stroke's corners: the shaft's direction is
-            measured on its last straight run.
+            measured on its last straight run, on the input points.
         reach_px: How far a corner's measurement reaches (gap + legs): a corner that near the
             tip is the fold of the hook itself, not a corner of the shaft.
     """
@@ -245,8 +248,11 @@ def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarra
         shaft_raw = float(s_raw[k])
         if k >= len(P) - 2 or L - shaft_raw > REST_MAX * shaft_raw:
             continue  # too early: the rest is too long for a head of this shaft
+        # directions on the points as drawn: the smoothed form is image-relative, and would
+        # round a small arrow's head into its shaft
         shaft = float(np.interp(shaft_raw, u, s))
-        ds = shaft_directions(S, s, shaft, [c for c in corners_at if c < shaft - reach_px])
+        before = np.interp([c for c in corners_at if c < shaft - reach_px], s, u)
+        ds = shaft_directions(P, s_raw, shaft_raw, before.tolist())
         rest = P[k + 1:]
         # the tip: the fold, or the head's point farthest ahead (a first barb drawn from
         # short of the tip, out and back to the tip, before the second)

@@ -349,7 +349,9 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
                     P, T, st, closed = P[:cut], None if T is None else T[:cut], shaft_st, False
                     corners_px = corners_of(st, closed)
             if hook is None:
-                ds = arrowhead.shaft_directions(st.S, st.s_px, float(st.s_px[-1]), corners_l)
+                # on the points as drawn: the smoothed form would round a small arrow's end
+                ds = arrowhead.shaft_directions(P, st.s_raw, float(st.s_raw[-1]),
+                                                np.interp(corners_l, st.s_px, st.u).tolist())
                 # barbs are unmarked strokes drawn right after this one, or right before it
                 for group in ([j for j in (wi + 1, wi + 2) if head_stroke(j)],
                               [j for j in (wi - 1, wi - 2) if head_stroke(j)]):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import zlib
 
 import numpy as np
 import pytest
@@ -86,3 +87,87 @@ def test_strokes_far_from_the_end_are_not_barbs():
     strokes[1] = strokes[1] + np.array([0.0, 200.0])  # the caret drawn elsewhere
     r = segment_sketch(Sketch.from_points(1000, 800, strokes))
     assert r.arrowheads == () and {s.stroke for s in r.segments} == {0, 1}
+
+
+# -- as people draw them (issue 25): every form, long and unequal barbs, either hand, the head
+# before or after the shaft, small or filling the image -------------------------------------
+from anyuser.dataset.arrows import ARROW_FORMS, IN_STROKE, HeadPlan, person_arrow  # noqa: E402
+
+
+def _plan(form: str, first_right: bool, shaft_last: bool) -> HeadPlan:
+    small = form in ("triangle", "filled")  # people draw triangles smaller and narrower
+    return HeadPlan(form, (0.3, 0.3) if small else (0.35, 0.85), (35.0, 35.0) if small else (25.0, 60.0),
+                    first_right, -3.0 if form == "person" else 0.0, shaft_last)
+
+
+@pytest.mark.parametrize("form, first_right, shaft_last, heading, shaft", [
+    (f, hand, last, heading, shaft)
+    for f in ARROW_FORMS for hand in (True, False) for last in ((False,) if f in IN_STROKE else (False, True))
+    for heading, shaft in ((20.0, 80.0), (235.0, 420.0))])
+def test_arrows_as_people_draw_them_are_read(form, first_right, shaft_last, heading, shaft):
+    rng = np.random.default_rng(zlib.crc32(repr((form, first_right, shaft_last, heading)).encode()))
+    strokes, tip, _ = person_arrow(rng, _plan(form, first_right, shaft_last), shaft_px=shaft,
+                                   heading_deg=heading, center=(320.0, 240.0), jitter_px=0.6)
+    r = segment_sketch(Sketch.from_points(640, 480, strokes))
+    assert len(r.arrowheads) == 1
+    head = r.arrowheads[0]
+    assert math.dist(head.tip, tip) <= max(6.0, 0.08 * shaft)
+    assert abs(math.remainder(head.heading_deg - heading, 360)) <= 10.0
+    assert all(s.is_path and not s.is_closed for s in r.segments)  # a triangle head is no area
+    if shaft_last:
+        assert head.strokes == tuple(range(len(strokes) - 1))  # the strokes drawn first
+
+
+def test_a_head_reads_the_same_small_and_filling_the_image():
+    plan = HeadPlan("person", (0.4, 0.8), (30.0, 55.0), True, 4.0)
+    strokes, tip, _ = person_arrow(np.random.default_rng(3), plan, shaft_px=300.0, heading_deg=100.0,
+                                   center=(0.0, 0.0))
+    reads = []
+    for k in (0.15, 2.8):  # the same drawing on a 1600 x 1200 photo: a thumbnail, most of the picture
+        at = np.array([800.0, 600.0])
+        r = segment_sketch(Sketch.from_points(1600, 1200, [P * k + at for P in strokes]))
+        assert len(r.arrowheads) == 1
+        assert abs(r.arrowheads[0].heading_deg - 100.0) <= 10.0
+        reads.append((np.asarray(r.arrowheads[0].barbs) - at) / k - tip)
+    assert np.allclose(reads[0], reads[1], atol=3.0)
+
+
+def _drawn(P, rng, size=150.0, rot_deg=0.0):
+    Q = np.array([rot(p, rot_deg) for p in np.asarray(P, float)]) * size + np.array([320.0, 240.0])
+    D = densify([tuple(q) for q in Q], 3.0)
+    return D + rng.normal(0.0, 0.7, D.shape)
+
+
+STAR = [(math.sin(math.radians(144 * k)) * 0.6, -math.cos(math.radians(144 * k)) * 0.6) for k in range(6)]
+NOT_ARROWS = {
+    "x in one stroke": [(-0.5, -0.5), (0.5, 0.5), (0.5, -0.5), (-0.5, 0.5)],
+    "star": STAR,
+    "zigzag": [(-1, 0.3), (-0.5, -0.3), (0, 0.3), (0.5, -0.3), (1, 0.3)],
+    "check": [(-0.5, 0.0), (-0.2, 0.4), (0.6, -0.6)],
+    "v": [(-0.5, -0.6), (0, 0.6), (0.5, -0.6)],
+    "caret": [(-0.6, 0.5), (0, -0.5), (0.6, 0.5)],
+    "open square": [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5), (-0.5, -0.3)],
+    "there and partly back": [(-1, 0), (1, 0), (0.3, 0.06)],
+}
+
+
+@pytest.mark.parametrize("name", NOT_ARROWS)
+@pytest.mark.parametrize("rot_deg", [0.0, 75.0, 200.0])
+def test_shapes_that_are_not_arrows_have_no_head(name, rot_deg):
+    rng = np.random.default_rng(int(rot_deg))
+    r = segment_sketch(Sketch.from_points(640, 480, [_drawn(NOT_ARROWS[name], rng, rot_deg=rot_deg)]))
+    assert r.arrowheads == ()
+
+
+def test_two_strokes_that_meet_end_to_end_are_a_shape_not_an_arrow():
+    # a hexagon drawn as two halves with a gap at the top: the first half is no caret
+    left = densify([(300, 100), (250, 200), (300, 300)], 3.0)
+    right = densify([(420, 100), (470, 200), (300, 301)], 3.0)
+    assert segment_sketch(Sketch.from_points(640, 480, [left, right])).arrowheads == ()
+
+
+def test_a_stroke_across_the_end_short_of_it_is_no_caret():
+    # a T with a gap: a bar behind the path's end that never reaches it
+    shaft = densify([(320, 400), (320, 200)], 3.0)
+    bar = densify([(270, 225), (370, 228)], 3.0)
+    assert segment_sketch(Sketch.from_points(640, 480, [shaft, bar])).arrowheads == ()
