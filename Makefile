@@ -57,6 +57,7 @@ dist: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/segment.py
 	$(BIN)/python bench/segment_robustness.py
+	$(BIN)/python bench/arrow_forms.py
 	$(BIN)/python bench/grounding.py
 	$(BIN)/python bench/registration.py
 	$(BIN)/python bench/plan.py
