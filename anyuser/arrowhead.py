@@ -41,7 +41,10 @@ OUTSIDE_FRAC = 0.15  # head points lie at most this share of the longer barb out
 NOISE_TIMES = 4.0  # a barb is at least this many times the pen's jitter (:func:`pen_noise`)
 TOUCH_FRAC = 0.35  # an extra stroke passes within this share of its own size of the tip
 CUSP_COS = math.cos(math.radians(95.0))  # a fold: the pen turns by more than 95° there
-REST_MAX = 4.5  # what a head draws after the tip: at most this many shaft lengths of pen
+REST_MAX = 3.5  # what a head draws after the tip in the same stroke: at most this many shafts of pen
+HEAD_PEN_MAX = 8.0  # ...and in its own strokes (a triangle scribbled in)
+REST_WIND = 5.0  # ...and at most this many times its own reach from the fold (an open triangle: 4)
+HEAD_FOLDS = 6  # and at most this many folds (out, back, out: three; a few for a shaky hand)
 
 
 @dataclass(frozen=True)
@@ -84,7 +87,8 @@ def barb_limits(shaft_px: float) -> tuple[float, float]:
 
 
 def head_shape(points: np.ndarray, tip: np.ndarray, d: np.ndarray, shaft_px: float,
-               joined: bool) -> tuple[Barbs, int, int, np.ndarray] | None:
+               joined: bool, _vr: tuple[np.ndarray, np.ndarray] | None = None,
+               ) -> tuple[Barbs, int, int, np.ndarray] | None:
     """The barbs, if ``points`` draw a head at ``tip`` for a shaft arriving along ``d``.
 
     Args:
@@ -100,9 +104,7 @@ def head_shape(points: np.ndarray, tip: np.ndarray, d: np.ndarray, shaft_px: flo
     if len(points) < 2:
         return None
     bmin, bmax = barb_limits(shaft_px)
-    bmin = max(bmin, NOISE_TIMES * pen_noise(points))
-    v = points - tip
-    r = np.hypot(v[:, 0], v[:, 1])
+    v, r = _vr if _vr is not None else _from(points, tip)  # the same for every direction tried
     rmax = float(r.max())
     if rmax > 1.1 * bmax or rmax < bmin:
         return None
@@ -129,14 +131,16 @@ def head_shape(points: np.ndarray, tip: np.ndarray, d: np.ndarray, shaft_px: flo
         near = RETURN_FRAC * min(r[a], r[b])
         if float(r[i:j + 1].min()) > near and float(r[-1]) > near:
             return None  # long barbs that never meet at the tip: an X, a star, not a head
+    if min(r[a], r[b]) < NOISE_TIMES * pen_noise(points):  # last: the dearest test
+        return None  # a wobble of the pen, not a head
     barbs = ((float(points[a, 0]), float(points[a, 1])), (float(points[b, 0]), float(points[b, 1])))
     return barbs, a, b, r
 
 
-def head_axis(points: np.ndarray, tip: np.ndarray, d: np.ndarray) -> np.ndarray | None:
-    """The head's own axis (from its points' centroid to the tip), if within 35° of the
+def head_axis(centroid: np.ndarray, tip: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+    """The head's own axis (from its points' ``centroid`` to the tip), if within 35° of the
     shaft's ``d``: where a path's end curls, the head says better where it points."""
-    a = tip - points.mean(axis=0)
+    a = tip - centroid
     n = float(np.hypot(a[0], a[1]))
     if n <= 1e-9:
         return None
@@ -149,7 +153,7 @@ def pen_noise(P: np.ndarray) -> float:
     if len(P) < 3:
         return 0.0
     m = 0.5 * (P[:-2] + P[2:]) - P[1:-1]
-    return float(np.median(np.hypot(m[:, 0], m[:, 1])))
+    return float(np.median(_norms(m)))
 
 
 def _inside(v: np.ndarray, p: np.ndarray, q: np.ndarray, tol: float) -> bool:
@@ -191,35 +195,44 @@ def _fit(points: np.ndarray, tip: np.ndarray, ds: Sequence[np.ndarray], shaft_px
          ) -> tuple[np.ndarray, tuple[Barbs, int, int, np.ndarray]] | None:
     """The first direction (each shaft direction, then the head's axis about it) in which
     ``points`` draw a head at ``tip``, and the head."""
-    for d in ds:
-        for dk in (d, head_axis(points, tip, d)):
-            if dk is None:
-                continue
-            found = head_shape(points, tip, dk, shaft_px, joined)
-            if found is not None:
-                return dk, found
+    bmin, bmax = barb_limits(shaft_px)
+    centroid = np.array([points[:, 0].mean(), points[:, 1].mean()])
+    dirs = [dk for d in ds for dk in (d, head_axis(centroid, tip, d)) if dk is not None]
+    vr = _from(points, tip)
+    rmax = float(vr[1].max())
+    if rmax > 1.1 * bmax or rmax < bmin:
+        return None  # too large or too small in any direction
+    for dk in dirs:
+        found = head_shape(points, tip, dk, shaft_px, joined, vr)
+        if found is not None:
+            return dk, found
     return None
 
 
-def _cusps(P: np.ndarray, s_raw: np.ndarray, step: float) -> np.ndarray:
-    """Indices where the pen folds back (turns by more than 95° within ``step`` of arc),
-    one per fold: its point farthest along the way the pen came."""
-    jb = np.maximum(s_raw.searchsorted(s_raw - step, side="right") - 1, 0)
-    jf = np.minimum(s_raw.searchsorted(s_raw + step, side="left"), len(P) - 1)
-    a, b = P - P[jb], P[jf] - P
-    na, nb = np.hypot(a[:, 0], a[:, 1]), np.hypot(b[:, 0], b[:, 1])
+def _cusps(P: np.ndarray, s_raw: np.ndarray, step: float, first: int = 0, last_n: int = HEAD_FOLDS,
+           ) -> list[int]:
+    """Indices (from ``first`` on) where the pen folds back (turns by more than 95° within
+    ``step`` of arc), one per fold, the last ``last_n``: each its point farthest along the
+    way the pen came. Looked for every quarter step of arc, then found among the points."""
+    L = float(s_raw[-1])
+    at = np.arange(float(s_raw[first]), L, step / 4)
+    q = np.unique(np.minimum(s_raw.searchsorted(at), len(P) - 1))
+    jb = np.maximum(s_raw.searchsorted(s_raw[q] - step, side="right") - 1, 0)
+    jf = np.minimum(s_raw.searchsorted(s_raw[q] + step, side="left"), len(P) - 1)
+    a, b = P[q] - P[jb], P[jf] - P[q]
+    na, nb = _norms(a), _norms(b)
     ok = (na > 1e-9) & (nb > 1e-9)
     cos = np.einsum("ij,ij->i", a, b) / np.where(ok, na * nb, 1.0)
     fold = np.flatnonzero(ok & (cos < CUSP_COS))
     if len(fold) == 0:
-        return fold
-    runs = np.split(fold, np.flatnonzero(np.diff(fold) > 1) + 1)
+        return []
+    starts = np.flatnonzero(np.r_[True, np.diff(fold) > 1])
+    ends = np.r_[starts[1:], len(fold)] - 1
     out = []
-    for run in runs:
-        i0 = int(run[0])
-        come = P[i0] - P[jb[i0]]  # the way in, before the fold
-        out.append(int(run[(P[run] @ come).argmax()]))
-    return np.asarray(out, int)
+    for i, j in zip(fold[starts[-last_n:]].tolist(), fold[ends[-last_n:]].tolist(), strict=True):
+        lo, hi = int(q[max(i - 1, 0)]), int(q[min(j + 1, len(q) - 1)]) + 1
+        out.append(lo + int((P[lo:hi] @ a[i]).argmax()))  # a[i]: the way in, before the fold
+    return out
 
 
 def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarray, u: np.ndarray,
@@ -244,19 +257,37 @@ def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarra
     L = float(s_raw[-1]) if len(s_raw) else 0.0
     if L <= 0 or len(P) < 4:
         return None
-    for k in _cusps(P, s_raw, max(2.0, 0.04 * L)).tolist():
-        shaft_raw = float(s_raw[k])
-        if k >= len(P) - 2 or L - shaft_raw > REST_MAX * shaft_raw:
+    # a head folds a few times (a scribbled triangle a dozen): only the last folds can be its tip
+    first = int(s_raw.searchsorted(L / (1 + REST_MAX)))  # a tip has a shaft of a head's rest
+    folds = _cusps(P, s_raw, max(2.0, 0.04 * L), first)
+    if not folds:
+        return None
+    # a shaft's size: its arc, or its extent where it winds (a head is the size of the drawing)
+    lo, hi = np.minimum.accumulate(P[:folds[-1] + 1]), np.maximum.accumulate(P[:folds[-1] + 1])
+    for k in folds:
+        box = hi[k] - lo[k]
+        shaft_raw = min(float(s_raw[k]), math.hypot(float(box[0]), float(box[1])))
+        if k >= len(P) - 2 or L - float(s_raw[k]) > REST_MAX * shaft_raw:
             continue  # too early: the rest is too long for a head of this shaft
+        reach = (1.1 + RETURN_FRAC) * BARB_MAX_FRAC * shaft_raw + 2.0  # from the fold: a barb
+        if math.dist(P[-1], P[k]) > reach:  # and the tip's distance from it
+            continue  # the pen ends at a barb or at the tip: never farther than a barb
+        w = P[k + 1:] - P[k]
+        extent = float(_norms(w).max())
+        if extent > reach or L - float(s_raw[k]) > REST_WIND * extent:
+            continue  # too far, or the pen winds about: out, back and out is three barbs of pen
         # directions on the points as drawn: the smoothed form is image-relative, and would
         # round a small arrow's head into its shaft
         shaft = float(np.interp(shaft_raw, u, s))
         before = np.interp([c for c in corners_at if c < shaft - reach_px], s, u)
         ds = shaft_directions(P, s_raw, shaft_raw, before.tolist())
         rest = P[k + 1:]
+        ahead_of_fold = [float((w @ d).max()) for d in ds]
+        if not ds or min(ahead_of_fold) > (0.2 + RETURN_FRAC) * reach + 2.0:
+            continue  # the rest goes on ahead of the fold in every direction: no head behind it
         # the tip: the fold, or the head's point farthest ahead (a first barb drawn from
         # short of the tip, out and back to the tip, before the second)
-        for tip in (P[k], *(rest[int((rest @ d).argmax())] for d in ds)):
+        for tip in _tips(P[k], rest, ds, RETURN_FRAC * 1.1 * BARB_MAX_FRAC * shaft_raw):
             grow = float(max((tip - P[k]) @ d for d in ds)) if ds else -1.0
             fit = None if grow < 0 else _fit(rest, tip, ds, shaft_raw + grow, joined=False)
             if fit is None:
@@ -269,24 +300,35 @@ def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarra
 
 
 def barb_strokes(end: np.ndarray, ds: Sequence[np.ndarray], shaft_px: float, candidates: Sequence[np.ndarray],
-                 start: np.ndarray | None = None) -> tuple[int, np.ndarray, np.ndarray, Barbs] | None:
+                 start: np.ndarray | None = None, lengths: Sequence[float] | None = None,
+                 ) -> tuple[int, np.ndarray, np.ndarray, Barbs] | None:
     """How many of the ``candidates`` (the strokes drawn next to the path, nearest first)
     are the path's arrowhead (1: a caret or a triangle, 2: one barb each), the tip, the
     direction and the barbs; None if they are not. Strokes that reach back to the path's
-    ``start`` close a shape with it (a hexagon drawn in two halves): never a head."""
-    for n in (1, 2):
-        if len(candidates) < n:
+    ``start`` close a shape with it (a hexagon drawn in two halves): never a head.
+    ``lengths``: the candidates' pen lengths, if known."""
+    # cheap first: a head's pen is at most HEAD_PEN_MAX shafts long, and every head stroke comes
+    # within half its size of the path's end (a barb or a caret touches it, a triangle holds it)
+    near: list[np.ndarray] = []
+    for i, p in enumerate(candidates[:2]):
+        if lengths is not None and lengths[i] > HEAD_PEN_MAX * shaft_px:
             break
-        pieces = [np.asarray(p, float) for p in candidates[:n]]
-        if any(len(p) < 2 for p in pieces):
+        p = np.asarray(p, float)
+        if len(p) < 2:
             break
-        pts = np.vstack(pieces)
+        gap = float(_norms(p - end).min())
+        if gap > 1.1 * BARB_MAX_FRAC * shaft_px or gap > 0.5 * _size(p) + 2.0:
+            break
+        near.append(p)
+    for n in range(1, len(near) + 1):
+        pieces = near[:n]
+        pts = np.vstack(pieces) if n > 1 else pieces[0]
         reach = TOUCH_FRAC * _size(pts) * 0.5 + 2.0
-        if start is not None and float(np.hypot(*(pts - start).T).min()) <= reach:
+        if start is not None and float(_norms(pts - start).min()) <= reach:
             break
         # each barb its own stroke from the tip; a caret with its vertex there; or the head's
         # point farthest ahead (a triangle the path runs into, a caret it falls short of)
-        for tip in (end, *(pts[int((pts @ d).argmax())] for d in ds)):
+        for tip in _tips(end, pts, ds):
             grow = float(max((tip - end) @ d for d in ds))
             fit = None if grow < -1e-9 else _fit(pts, tip, ds, shaft_px + max(grow, 0.0), joined=n == 2)
             if fit is None:
@@ -308,22 +350,47 @@ def barb_strokes(end: np.ndarray, ds: Sequence[np.ndarray], shaft_px: float, can
     return None
 
 
+def _tips(at: np.ndarray, pts: np.ndarray, ds: Sequence[np.ndarray], within: float = math.inf,
+          ) -> list[np.ndarray]:
+    """Where a head's tip may be: ``at`` (the path's end, the fold), then each of the
+    head's points farthest ahead along a shaft direction (``within`` of ``at``), each once."""
+    out, seen = [at], set()
+    for d in ds:
+        k = int((pts @ d).argmax())
+        if k not in seen and 0.5 < math.dist(pts[k], at) <= within:
+            seen.add(k)
+            out.append(pts[k])
+    return out
+
+
 def _size(P: np.ndarray) -> float:
-    return float(np.hypot(*np.ptp(P, axis=0)))
+    """The diagonal of the points' bounding box."""
+    x, y = P[:, 0], P[:, 1]  # by column: numpy reduces an (n, 2) array along axis 0 slowly
+    return math.hypot(float(x.max() - x.min()), float(y.max() - y.min()))
+
+
+def _from(points: np.ndarray, tip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    v = points - tip
+    return v, _norms(v)
+
+
+def _norms(v: np.ndarray) -> np.ndarray:
+    """Row lengths of an (n, 2) array (a third of np.hypot's time)."""
+    return np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
 
 
 def _touches(P: np.ndarray, end: np.ndarray) -> bool:
     v = P - end
-    return float(np.hypot(v[:, 0], v[:, 1]).min()) <= TOUCH_FRAC * _size(P) + 2.0
+    return float(_norms(v).min()) <= TOUCH_FRAC * _size(P) + 2.0
 
 
 def _vertex_at(P: np.ndarray, end: np.ndarray, tol: float) -> bool:
     """A caret's vertex at the path's end: the stroke passes within ``tol`` of it, away
     from its own ends."""
     v = P - end
-    r = np.hypot(v[:, 0], v[:, 1])
+    r = _norms(v)
     k = int(r.argmin())
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(P, axis=0).T))])
+    s = np.concatenate([[0.0], np.cumsum(_norms(np.diff(P, axis=0)))])
     return bool(r[k] <= tol and 0.2 * s[-1] <= s[k] <= 0.8 * s[-1])
 
 
@@ -331,6 +398,6 @@ def _one_side_each(pieces: Sequence[np.ndarray], tip: np.ndarray, d: np.ndarray)
     sides = []
     for P in pieces:
         v = P - tip
-        far = v[np.argmax(np.hypot(v[:, 0], v[:, 1]))]
+        far = v[int(np.argmax(_norms(v)))]
         sides.append(math.copysign(1.0, d[0] * far[1] - d[1] * far[0]))
     return sides[0] != sides[1]

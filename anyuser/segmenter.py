@@ -352,11 +352,14 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
                 # on the points as drawn: the smoothed form would round a small arrow's end
                 ds = arrowhead.shaft_directions(P, st.s_raw, float(st.s_raw[-1]),
                                                 np.interp(corners_l, st.s_px, st.u).tolist())
+                box = (np.ptp(P[:, 0]), np.ptp(P[:, 1]))  # its size: its arc, or its extent where it winds
+                shaft_size = min(float(st.s_raw[-1]), math.hypot(float(box[0]), float(box[1])))
                 # barbs are unmarked strokes drawn right after this one, or right before it
                 for group in ([j for j in (wi + 1, wi + 2) if head_stroke(j)],
                               [j for j in (wi - 1, wi - 2) if head_stroke(j)]):
                     found = None if not ds or not group else arrowhead.barb_strokes(
-                        P[-1], ds, float(st.s_raw[-1]), [work[j].points for j in group], P[0])
+                        P[-1], ds, shaft_size, [work[j].points for j in group], P[0],
+                        [float(forms[j][0].s_raw[-1]) for j in group])  # type: ignore[index]
                     if found is not None:
                         n, tip, d, barbs = found
                         taken.update(group[:n])
