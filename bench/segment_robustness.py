@@ -73,6 +73,26 @@ def main() -> None:
         m = 0.1 * float((hi - lo).max())
         w, h = (hi - lo + 2 * m).astype(int) + 1
         drawings.append((d["category"], Sketch(int(w), int(h), tuple(s - lo + m for s in strokes))))
+    # the dense pen on real hands: every human drawing x8 points with 1 px jitter keeps its
+    # corner count within 1 and its closure (issue 25's figure), five copies each
+    rng = np.random.default_rng(4)
+    held = n = 0
+    missed: dict[str, int] = defaultdict(int)
+    for cat, sk in every_drawing():
+        r0 = segment_sketch(sk)
+        for _ in range(5):
+            size = [sk.width, sk.height]
+            dense = Sketch(sk.width, sk.height, tuple(
+                np.clip(upsample(P, 8) + rng.normal(0, 1.0, (8 * (len(P) - 1) + 1, 2)), 0, size)
+                for P in sk.strokes))
+            r1 = segment_sketch(dense)
+            ok = abs(r1.corners - r0.corners) <= 1 and closed(r1) == closed(r0)
+            held += ok
+            n += 1
+            missed[cat] += not ok
+    print(f"human drawings x8 points, 1 px jitter: corners within 1 and closure kept in {held}/{n} "
+          f"({held / n:.1%}); missed by category: "
+          + ", ".join(f"{k} {v}" for k, v in sorted(missed.items()) if v))
     print("human drawings as expected (median corners of 5 jittered copies above; here: as drawn,")
     print("and as other pens and hands would give them):")
     rng = np.random.default_rng(1)
@@ -84,6 +104,20 @@ def main() -> None:
         rates = ", ".join(f"{c} {np.mean(v):.0%}" for c, v in sorted(by.items()))
         counts = ", ".join(str(len(v)) for _, v in sorted(by.items()))
         print(f"  {name:<28}{rates}" + (f"  (of {counts})" if name == "as drawn" else ""))
+
+
+def every_drawing() -> list[tuple[str, Sketch]]:
+    """Every human drawing (all nine categories), in its own frame with a 10 % margin."""
+    out = []
+    for line in HUMAN_STROKES.read_text().splitlines():
+        d = json.loads(line)
+        strokes = [np.column_stack(s[:2]).astype(float) for s in d["strokes"]]
+        pts = np.vstack(strokes)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        m = 0.1 * float((hi - lo).max())
+        w, h = (hi - lo + 2 * m).astype(int) + 1
+        out.append((d["category"], Sketch(int(w), int(h), tuple(s - lo + m for s in strokes))))
+    return out
 
 
 def _closed(P: np.ndarray) -> bool:
