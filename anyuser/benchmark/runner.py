@@ -201,9 +201,30 @@ def run_task(task: BenchTask, lane: Lane, cfg: BenchConfig) -> dict[str, Any]:
 _WORKER: dict[str, Any] = {}
 
 
+def share_cores(workers: int) -> int:
+    """Give this process its share of the cores for torch's threads, and return it.
+
+    Each process's torch would start a thread per core: two workers on two cores then ran
+    four spinning OpenMP threads, and the learned lane went 6x slower with two workers than
+    with one. Call before torch is imported (the environment) or after (its setting).
+    """
+    import os
+    import sys
+
+    share = max(1, (os.cpu_count() or 1) // max(1, workers))
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, str(share))
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(share)
+    return share
+
+
 def _init_worker(cfg: BenchConfig) -> None:
-    """A worker process: its own dataset handle and robots (each keeps its SAPIEN state)."""
+    """A worker process: its own dataset handle and robots (each keeps its SAPIEN state),
+    and its share of the cores for torch's threads."""
     from anyuser.dataset.storage import load
+
+    share_cores(cfg.workers)
 
     ds = load(cfg.data, cfg.split)
     _WORKER.update(cfg=cfg, lane=Lane(cfg, ds), by_id={s.id: s for s in ds.samples})

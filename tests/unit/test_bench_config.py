@@ -45,3 +45,21 @@ def test_bad_settings_are_refused_with_their_field(kw, field):
     with pytest.raises(ValidationError) as e:
         cfg(**kw).check()
     assert e.value.field == field and e.value.code == "invalid_value"
+
+
+def test_each_worker_gets_its_share_of_the_cores_for_torch():
+    # two workers on two cores each with torch's default thread per core ran the learned
+    # lane 6x slower than one worker: a worker takes cores / workers threads, torch loaded or not
+    import os
+    import subprocess
+    import sys
+
+    code = ("import os, torch; from anyuser.benchmark.runner import share_cores; "
+            "n = share_cores({w}); print(n, torch.get_num_threads(), os.environ['OMP_NUM_THREADS'])")
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    cores = os.cpu_count() or 1
+    for w in (1, 2, 64):
+        out = subprocess.run([sys.executable, "-c", code.format(w=w)], capture_output=True, text=True,
+                             env=env, check=True).stdout.split()
+        want = max(1, cores // w)
+        assert out == [str(want), str(want), str(want)]
