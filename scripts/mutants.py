@@ -108,8 +108,14 @@ MUTANTS = (
            "        return self.q()\n\n\ndef yield_target",
            "        return self.q()\n\n\ndef yield_target", (AIDAL_TABLE_TESTS,)),
     Mutant("a half keeps out the whole image", "anyuser/policy/learned.py",
-           "        out = area.intersection(halves[opposite[kept]])",
+           "        out = area.intersection(halves[OPPOSITE[kept]])",
            "        out = shapely.box(0, 0, w, h)", ("tests/unit/test_constraint_grounding.py",)),
+    Mutant("the side the words name is ignored", "anyuser/policy/learned.py",
+           "        kept = side if side in halves else max(halves, key=score)",
+           "        kept = max(halves, key=score)", ("tests/unit/test_constraint_grounding.py",)),
+    Mutant("a negated side is kept", "anyuser/policy/sides.py",
+           "            found.add(OPPOSITE[side] if negated else side)",
+           "            found.add(side)", ("tests/unit/test_constraint_grounding.py",)),
 )
 
 

@@ -168,7 +168,9 @@ class _Bound:
         cells = out["mask"].reshape(g, g) > 0.5
         conf = round(float(prob[k]), 4)
         if cls == "half":
-            rings, grounded = _other_halves(seg, out["mask"].reshape(g, g))
+            from anyuser.policy.sides import kept_side
+
+            rings, grounded = _other_halves(seg, out["mask"].reshape(g, g), kept_side(self.task.text))
             return {"class": cls, "confidence": conf, "grounded": grounded, "keepouts_px": rings}
         if cls != "avoid":
             cells = np.zeros_like(cells)
@@ -248,14 +250,19 @@ def cell_rectangles(cells: np.ndarray) -> list[tuple[int, int, int, int]]:
     return out
 
 
-def _other_halves(seg: Any, mask: np.ndarray) -> tuple[list[list[list[float]]], bool]:
-    """"Only the left half" read off the network's mask, decoded onto what the words can mean: of
-    each drawn area's four halves as the user sees it (left / right of its centroid's column, above
-    / below its row), the one the mask favours is kept and the opposite half kept out. (The mask's
-    cells alone, thresholded, keep a ragged patch: most of the half the user meant would go
-    uncleaned.) A mask that keeps no cell of an area at all is a grounding that failed: that area
-    gets no keep-out (``grounded`` false) rather than all of it."""
+def _other_halves(seg: Any, mask: np.ndarray, side: str | None = None,
+                  ) -> tuple[list[list[list[float]]], bool]:
+    """"Only the left half", decoded onto what the words can mean: of each drawn area's four
+    halves as the user sees it (left / right of its centroid's column, above / below its row),
+    the one the words name (``side``, :func:`anyuser.policy.sides.kept_side`) or else the one
+    the network's mask favours is kept and the opposite half kept out. (The mask's cells alone,
+    thresholded, keep a ragged patch: most of the half the user meant would go uncleaned; and
+    the mask does not tell the halves apart, see :mod:`anyuser.policy.sides`.) A mask that
+    keeps no cell of an area at all is a grounding that failed: that area gets no keep-out
+    (``grounded`` false) rather than all of it."""
     import shapely
+
+    from anyuser.policy.sides import OPPOSITE
 
     g = mask.shape[0]
     w, h = seg.width, seg.height
@@ -271,20 +278,18 @@ def _other_halves(seg: Any, mask: np.ndarray) -> tuple[list[list[list[float]]], 
         if area.is_empty:
             continue
         inside = shapely.contains(area, centres)
-        if not (flat[inside] > 0.5).any():
-            grounded = False
+        if side not in OPPOSITE and not (flat[inside] > 0.5).any():
+            grounded = False  # no side in the words, and the mask says nothing of this area
             continue
         c = area.centroid
         halves = {"left": shapely.box(-1, -1, c.x, h + 1), "right": shapely.box(c.x, -1, w + 1, h + 1),
                   "top": shapely.box(-1, -1, w + 1, c.y), "bottom": shapely.box(-1, c.y, w + 1, h + 1)}
-        opposite = {"left": "right", "right": "left", "top": "bottom", "bottom": "top"}
-
         def score(name: str, halves: Any = halves, inside: Any = inside) -> float:
             sel = inside & shapely.contains(halves[name], centres)
             return float(flat[sel].mean()) if sel.any() else 0.0
 
-        kept = max(halves, key=score)
-        out = area.intersection(halves[opposite[kept]])
+        kept = side if side in halves else max(halves, key=score)
+        out = area.intersection(halves[OPPOSITE[kept]])
         for p in getattr(out, "geoms", [out]):
             if p.geom_type == "Polygon" and not p.is_empty:
                 rings.append(np.round(np.asarray(p.exterior.coords)[:-1], 1).tolist())
