@@ -4,10 +4,9 @@ People end routes with arrowheads in several ways, all recognised here, determin
 
 * **in the same stroke**: the pen folds back at the tip and draws the barbs: out along
   one barb, back toward the tip (short of it or a little past), out along the other;
-  or out, across to the other barb's end (and back to the tip: an open triangle), or
-  such a triangle scribbled in;
+  or out, across to the other barb's end (and back to the tip: an open triangle);
 * **one extra stroke**: a caret (``<``) whose vertex is at the path's end, or a triangle
-  (open or filled) that the path's end reaches;
+  (open or scribbled in) that the path's end reaches;
 * **two extra strokes**: one barb each, each starting or ending at the path's end;
 
 and the extra strokes may be drawn before the path (the shaft drawn last).
