@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
@@ -223,18 +223,26 @@ def corner_radius(strokes: Sequence[np.ndarray], min_turn_deg: float = 45.0) -> 
     return out
 
 
-ARROW_STYLES = ("hook", "caret", "two")
+# the arrowhead forms of anyuser.dataset.arrows a route's sketch ends in: those its pen (points
+# a finger's stride apart, corners rounded) draws legibly at a route's head size; the triangles
+# and the open triangle in one stroke are drawn by bench/arrow_forms.py's fast pen only
+ARROW_STYLES = ("hook", "person", "caret", "two")
 
 
 def arrowhead(strokes: list[np.ndarray], times: list[np.ndarray], rng: np.random.Generator,
               model: StrokeModel | None = None, diag_px: float | None = None,
               direction: np.ndarray | None = None) -> str | None:
     """Maybe end the last stroke of a path with an arrowhead, as people do: the barbs drawn
-    back from the tip in the same stroke, as a caret stroke, or as two short strokes.
+    back from the tip in the same stroke (alike, or as people draw them fast: unequal, the
+    return short of the tip or past it), as a caret stroke, or as two short strokes; the extra
+    strokes after the path or, for a path of one stroke, before it.
 
-    Appends to ``strokes``/``times`` in place; returns the style drawn (None: no arrowhead).
-    ``direction`` is the intended path's last leg (px); by default the drawn end's.
+    Appends to ``strokes``/``times`` in place (or puts the head before the path's stroke);
+    returns the style drawn (None: no arrowhead). ``direction`` is the intended path's last
+    leg (px); by default the drawn end's.
     """
+    from anyuser.dataset.arrows import head_polylines, plan_head
+
     m = model or StrokeModel()
     if not strokes or rng.random() >= m.arrow_prob:
         return None
@@ -249,27 +257,31 @@ def arrowhead(strokes: list[np.ndarray], times: list[np.ndarray], rng: np.random
     if float(np.hypot(*d)) <= 1e-9:
         return None
     d = d / np.hypot(*d)
-    barb = min(diag * rng.uniform(*m.arrow_barb), 0.3 * shaft)
-    spread = math.radians(rng.uniform(*m.arrow_spread_deg))
-    back = math.atan2(-d[1], -d[0])
-    left = tip + barb * np.array([math.cos(back - spread), math.sin(back - spread)])
-    right = tip + barb * np.array([math.cos(back + spread), math.sin(back + spread)])
-    if rng.random() < 0.5:
-        left, right = right, left  # either barb first
-    quiet = StrokeModel(**{**m.__dict__, "hook_prob": 0.0})
     style = ARROW_STYLES[int(rng.integers(len(ARROW_STYLES)))]
-    t_end = float(times[-1][-1])
-    if style == "hook":
-        pts, t, _ = draw(np.array([tip, left, tip, right]), rng, quiet, diag)
+    # a route's head is drawn to the drawing's size, not to its (long) shaft's
+    frac = [min(diag * rng.uniform(*m.arrow_barb), 0.3 * shaft) / shaft for _ in range(2)]
+    plan = plan_head(rng, style, barbs_frac=(min(frac), max(frac)), spread_deg=m.arrow_spread_deg)
+    if len(strokes) > 1 and plan.shaft_last:  # a path drawn in pieces: its head comes last
+        plan = replace(plan, shaft_last=False)
+    cont, extra, _ = head_polylines(plan, tip, d, shaft)
+    quiet = StrokeModel(**{**m.__dict__, "hook_prob": 0.0})
+    if cont is not None:  # in the path's own stroke
+        pts, t, _ = draw(np.vstack([tip, cont]), rng, quiet, diag)
         strokes[-1] = np.vstack([P, pts[1:]])
-        times[-1] = np.concatenate([times[-1], t_end + t[1:]])
+        times[-1] = np.concatenate([times[-1], float(times[-1][-1]) + t[1:]])
         return style
-    lifts = ([np.array([left, tip, right])] if style == "caret"
-             else [np.array([tip, left]), np.array([right, tip])])
-    for line in lifts:
+    heads = []
+    t_end = 0.0 if plan.shaft_last else float(times[-1][-1])
+    for line in extra:
         pts, t, _ = draw(line, rng, quiet, diag)
         t_end += float(rng.uniform(150, 400))  # the pen lifts and comes back
-        strokes.append(pts)
-        times.append(t_end + t)
-        t_end = float(times[-1][-1])
+        heads.append((pts, t_end + t))
+        t_end = float(heads[-1][1][-1])
+    if plan.shaft_last:  # the head first, from the drawing's first moment; the path after it
+        t0 = float(heads[0][1][0])
+        shaft_t = times[-1] + (t_end - t0) + float(rng.uniform(150, 400))
+        strokes[-1:], times[-1:] = [h for h, _ in heads] + [P], [t - t0 for _, t in heads] + [shaft_t]
+    else:
+        strokes.extend(h for h, _ in heads)
+        times.extend(t for _, t in heads)
     return style
