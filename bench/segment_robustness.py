@@ -62,23 +62,14 @@ def main() -> None:
                 now.append(segment_sketch(dense).corners)
             cells.append(f"{int(np.median(before)):>6} / {int(np.median(now)):<3}")
         print(f"{f.stem:<12} {segment_sketch(sk).corners:>8}   " + "   ".join(f"{c:>16}" for c in cells))
-    drawings = []
-    for line in HUMAN_STROKES.read_text().splitlines():
-        d = json.loads(line)
-        if d["category"] not in EXPECTED:
-            continue
-        strokes = [np.column_stack(s[:2]).astype(float) for s in d["strokes"]]
-        pts = np.vstack(strokes)
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        m = 0.1 * float((hi - lo).max())
-        w, h = (hi - lo + 2 * m).astype(int) + 1
-        drawings.append((d["category"], Sketch(int(w), int(h), tuple(s - lo + m for s in strokes))))
+    everything = every_drawing()
+    drawings = [(cat, sk) for cat, sk in everything if cat in EXPECTED]
     # the dense pen on real hands: every human drawing x8 points with 1 px jitter keeps its
     # corner count within 1 and its closure (issue 25's figure), five copies each
     rng = np.random.default_rng(4)
     held = n = 0
     missed: dict[str, int] = defaultdict(int)
-    for cat, sk in every_drawing():
+    for cat, sk in everything:
         r0 = segment_sketch(sk)
         for _ in range(5):
             size = [sk.width, sk.height]
