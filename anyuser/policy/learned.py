@@ -190,7 +190,10 @@ class _Bound:
         if j is None:  # a remainder of a segment (after an obstacle): decided as the segment it comes from
             j = min(self.index.values(), key=lambda k: abs(k - segment.index))
         c = context.clearance_m
-        clear = not context.obstacle_ahead and c is None
+        # P_t is gated in while a route meets an obstacle (the network learnt it on routes); an
+        # area's obstacles are its coverage plan's to go around: asked with what a robot saw
+        # beside a drawn area, the network answered check_under for it (5 SAPIEN tasks of 200)
+        clear = (not context.obstacle_ahead and c is None) or segment.is_area
         if not context.perception or clear:
             key = bool(context.perception)
             if key not in self._probs:  # η = 1, nothing ahead: once for all segments

@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import densify
+
 torch = pytest.importorskip("torch")
 pytest.importorskip("anyuser_encoders_standard")
 
@@ -247,6 +249,32 @@ def test_with_an_obstacle_ahead_the_network_decides_with_p_t(saved):
     assert {clear.rule, unknown.rule, low.rule} == {"learned"}
     assert (unknown.macro, unknown.confidence) != (clear.macro, clear.confidence)
     assert (low.macro, low.confidence) != (unknown.macro, unknown.confidence)
+
+
+@pytest.mark.parametrize("checkpoint", ["untrained", "shipped"])
+def test_an_area_is_decided_without_what_the_robot_saw_beside_it(saved, checkpoint):
+    # P_t is the network's while a route meets an obstacle; asked with it for a drawn area, the
+    # shipped network answered check_under on 5 of 200 SAPIEN tasks: an area's obstacles are
+    # its coverage plan's, so its decision is the one without P_t
+    from anyuser.pipeline import plan
+    from anyuser.policy.base import DecisionContext
+    from anyuser.policy.learned import DEFAULT_CHECKPOINT
+    from anyuser.sketch import Sketch
+
+    path = str(saved) if checkpoint == "untrained" else str(DEFAULT_CHECKPOINT)
+    cam = camera_ex()
+    cx, cy = cam.width / 2, cam.height * 0.6
+    square = [(cx - 60, cy - 40), (cx + 60, cy - 40), (cx + 60, cy + 40), (cx - 60, cy + 40),
+              (cx - 60, cy - 40)]
+    sk = Sketch.from_points(cam.width, cam.height, [densify(square, 4.0)])
+    p = plan(sk, camera=cam, policy="learned", policy_options={"checkpoint": path})
+    seg = next(s for s in p.segmentation.segments if s.is_area)
+    clear = p.task_policy.decide(seg, DecisionContext(True, False, None, 1.0))
+    for ctx in (DecisionContext(True, True, None, 1.0), DecisionContext(True, True, 0.3, 1.0)):
+        seen = p.task_policy.decide(seg, ctx)
+        assert (seen.macro, seen.confidence) == (clear.macro, clear.confidence)
+    if checkpoint == "shipped":
+        assert clear.macro == "cover_area"
 
 
 @pytest.mark.parametrize("checkpoint", ["untrained", "shipped"])
