@@ -116,7 +116,7 @@ MUTANTS = (
     Mutant("an area is decided with P_t", "anyuser/policy/learned.py",
            "        clear = (not context.obstacle_ahead and c is None) or segment.is_area",
            "        clear = not context.obstacle_ahead and c is None",
-           ("tests/unit/test_model.py::test_an_area_is_decided_without_what_the_robot_saw_beside_it",)),
+           ("tests/unit/test_model.py",)),
     Mutant("a negated side is kept", "anyuser/policy/sides.py",
            "            found.add(OPPOSITE[side] if negated else side)",
            "            found.add(side)", ("tests/unit/test_constraint_grounding.py",)),
