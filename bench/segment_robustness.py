@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import segment_v0
 
-from anyuser.dataset.strokes import HUMAN_STROKES
+from anyuser.dataset.strokes import human_sketches
 from anyuser.polyline import arclength, interp
 from anyuser.sketch import Sketch, segment_sketch
 
@@ -62,7 +62,7 @@ def main() -> None:
                 now.append(segment_sketch(dense).corners)
             cells.append(f"{int(np.median(before)):>6} / {int(np.median(now)):<3}")
         print(f"{f.stem:<12} {segment_sketch(sk).corners:>8}   " + "   ".join(f"{c:>16}" for c in cells))
-    everything = every_drawing()
+    everything = human_sketches()
     drawings = [(cat, sk) for cat, sk in everything if cat in EXPECTED]
     # the dense pen on real hands: every human drawing x8 points with 1 px jitter keeps its
     # corner count within 1 and its closure (issue 25's figure), five copies each
@@ -95,20 +95,6 @@ def main() -> None:
         rates = ", ".join(f"{c} {np.mean(v):.0%}" for c, v in sorted(by.items()))
         counts = ", ".join(str(len(v)) for _, v in sorted(by.items()))
         print(f"  {name:<28}{rates}" + (f"  (of {counts})" if name == "as drawn" else ""))
-
-
-def every_drawing() -> list[tuple[str, Sketch]]:
-    """Every human drawing (all nine categories), in its own frame with a 10 % margin."""
-    out = []
-    for line in HUMAN_STROKES.read_text().splitlines():
-        d = json.loads(line)
-        strokes = [np.column_stack(s[:2]).astype(float) for s in d["strokes"]]
-        pts = np.vstack(strokes)
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        m = 0.1 * float((hi - lo).max())
-        w, h = (hi - lo + 2 * m).astype(int) + 1
-        out.append((d["category"], Sketch(int(w), int(h), tuple(s - lo + m for s in strokes))))
-    return out
 
 
 def _closed(P: np.ndarray) -> bool:

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -44,6 +45,25 @@ class StrokeModel:
     arrow_spread_deg: tuple[float, float] = (20.0, 45.0)  # barb angle from the shaft
     dt_median_ms: float = 14.0
     dt_sigma: float = 0.45
+
+
+def human_sketches() -> list[tuple[str, Any]]:
+    """Every drawing of :data:`HUMAN_STROKES` as (its category, a Sketch in its own frame
+    with a 10 % margin): what segmentation is measured against real hands with."""
+    import json
+
+    from anyuser.sketch import Sketch
+
+    out = []
+    for line in HUMAN_STROKES.read_text().splitlines():
+        d = json.loads(line)
+        strokes = [np.column_stack(s[:2]).astype(float) for s in d["strokes"]]
+        pts = np.vstack(strokes)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        m = 0.1 * float((hi - lo).max())
+        w, h = (hi - lo + 2 * m).astype(int) + 1
+        out.append((d["category"], Sketch(int(w), int(h), tuple(s - lo + m for s in strokes))))
+    return out
 
 
 def _turning(p: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from anyuser.dataset.strokes import HUMAN_STROKES
+from anyuser.dataset.strokes import human_sketches
 from anyuser.sketch import Sketch, segment_sketch
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -36,16 +36,7 @@ def examples() -> tuple[Sketch, ...]:
 
 @cache
 def human() -> tuple[tuple[str, Sketch], ...]:
-    out = []
-    for line in HUMAN_STROKES.read_text().splitlines():
-        d = json.loads(line)
-        strokes = [np.column_stack(s[:2]).astype(float) for s in d["strokes"]]
-        pts = np.vstack(strokes)
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        margin = 0.1 * float((hi - lo).max())
-        w, h = (hi - lo + 2 * margin).astype(int) + 1
-        out.append((d["category"], Sketch(int(w), int(h), tuple(s - lo + margin for s in strokes))))
-    return tuple(out)
+    return tuple(human_sketches())
 
 
 def upsample(P: np.ndarray, k: int) -> np.ndarray:
