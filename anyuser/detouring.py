@@ -36,6 +36,10 @@ REPLANS = 6  # a way blocked on the drive is marked and planned again, this many
 BACK_OUT_M = 2.0  # how far a robot that stopped where it cannot travel stowed backs out the way it came
 BACK_STRAIGHT_RAD = math.radians(12)  # a step back this near the heading is backed without a turn
 STARTS = 6  # places along a stroke's start a base with its tool ahead tries (approach)
+BACK_IN_TURN_RAD = math.radians(20)  # arriving this far off the stroke's heading needs a turn there
+BACK_IN_STEP_M = 0.1  # places ahead of a start where a robot may turn to back onto it, this far apart
+BACK_IN_STEPS = 20  # ... up to 2 m ahead
+BACK_IN_TOL_M = 0.03  # backed onto the start this near it: the approach is done
 
 
 class Detours:
@@ -204,6 +208,11 @@ class Detours:
         try:
             ctx = self._ctx(Decision("approach", 1.0))
             for start, head in starts:
+                if self.params.detours and self._cannot_turn_at(start, head):
+                    # it would arrive facing the wrong way where it cannot turn (a stroke that
+                    # leaves a wall): turned further on, it backs onto the start instead
+                    if self._back_in(seg, start, head):
+                        return
                 out = drive_to(ctx, start, heading_rad=head)
                 if out.status != "refused":  # refused (its turn there sweeps a wall): the next
                     break
@@ -242,6 +251,109 @@ class Detours:
             return out[:1]
         fits = [(b, h) for b, h in out if inner.fits_at(Pose2D(float(b[0]), float(b[1]), h))]
         return fits or out[:1]
+
+    def _cannot_turn_at(self, start: np.ndarray, heading: float) -> bool:
+        """Driven straight to ``start`` the robot would arrive more than a small turn off
+        ``heading`` where its stowed footprint does not fit (so it could not turn there)."""
+        free = self.free_space()
+        if free.contains(np.array([start]))[0]:
+            return False
+        pose = self.robot.pose()
+        v = np.asarray(start, float) - np.array(pose.xy)
+        arrive = math.atan2(v[1], v[0]) if float(np.hypot(*v)) > 0.01 else pose.yaw_rad
+        return abs(wrap_rad(heading - arrive)) > BACK_IN_TURN_RAD
+
+    def _back_in(self, seg: Segment, start: np.ndarray, heading: float) -> bool:
+        """Onto a start where the robot cannot turn: to the nearest place ahead of it on the
+        stroke's heading where it can (stowed), turned there to the heading, the tool lowered,
+        then backed onto the start with the tool down (the footprint it mops with fits where the
+        stowed one, its arms over the base, may not). False where there is no such place (nothing
+        driven); else the approach is done (its detour record says how it went)."""
+        inner = self.inner
+        if not isinstance(inner, HasToolAhead):
+            return False
+        free = self.free_space()
+        u = np.array([math.cos(heading), math.sin(heading)])
+        start = np.asarray(start, float)
+        line = [start + BACK_IN_STEP_M * k * u for k in range(1, BACK_IN_STEPS + 1)]
+        turnable = free.contains(np.array(line))
+        pose = self.robot.pose()
+        if not free.contains(np.array([pose.xy]))[0]:
+            # where it stands it cannot turn either: straight on or back first, as it stands
+            for d in self._line_into(free):
+                if self._straight(d) or self.robot.pose() != pose:
+                    break
+            pose = self.robot.pose()
+        for k, (q, ok) in enumerate(zip(line, turnable, strict=True)):
+            # the tool-down footprint along the way back, every step of it
+            if not inner.fits_at(Pose2D(float(q[0]), float(q[1]), heading)):
+                return False  # further on the way back only gets longer
+            if not ok:
+                continue
+            way = free.way(pose.xy, q)
+            if way is None:
+                continue
+            det = Detour(len(self.records), seg.index - 1, "approach: no turn at the start, backed in",
+                         "stopped", rejoin_segment=seg.index)
+            t0 = len(self.robot.trajectory) - 1
+            det.waypoints = np.round(np.vstack([way, start[None]]), 4).tolist()
+            det.length_m = round(way_length(way) + BACK_IN_STEP_M * (k + 1), 4)
+            res, driven, _ = self.drive_way(way, heading, lower=True)
+            det.driven_m = round(det.driven_m + driven, 4)
+            if res.status == "completed":
+                backed = self._back_onto(start, heading)
+                det.driven_m = round(det.driven_m + backed, 4)
+                if math.dist(self.robot.pose().xy, start) <= BACK_IN_TOL_M:
+                    det.status = "approach"
+            det.trajectory_range = (t0, len(self.robot.trajectory))
+            self.records.append(det)
+            self._emit({"type": "detour", **det.to_dict()})
+            log.info("approach to segment %d backed in: %s", seg.index, det.status)
+            return True
+        return False
+
+    def _line_into(self, free: FreeSpace) -> list[float]:
+        """How far to drive straight as the robot stands (negative: backwards) to the nearest
+        point of its own line where it can turn, each way that has one within 2 m, nearest first
+        (whether its footprint fits on the way is the robot's to say when it drives)."""
+        pose = self.robot.pose()
+        h = np.array([math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)])
+        out = []
+        for sign in (-1.0, 1.0):
+            d = sign * BACK_IN_STEP_M * np.arange(1, BACK_IN_STEPS + 1)
+            ok = free.contains(np.array(pose.xy) + np.outer(d, h))
+            if ok.any():
+                out.append(float(d[int(np.argmax(ok))]))
+        return sorted(out, key=abs)
+
+    def _straight(self, d_m: float) -> bool:
+        """Drive ``d_m`` (negative: backwards) straight as the robot stands, in steps; done."""
+        left = d_m
+        while abs(left) > 1e-3:
+            step = math.copysign(min(self.params.d_step_m, abs(left)), left)
+            res = self.robot.move_step(step)
+            left -= res.done
+            if res.refused or abs(res.done) < 1e-6:
+                log.info("straight drive stopped: %s", res.reason)
+                return False
+        return True
+
+    def _back_onto(self, start: np.ndarray, heading: float) -> float:
+        """Reverse along ``heading`` in steps of ``d_step_m`` until the pose point is at
+        ``start``; the metres backed."""
+        backed = 0.0
+        for _ in range(100):
+            pose = self.robot.pose()
+            v = start - np.array(pose.xy)
+            along = -float(v[0] * math.cos(pose.yaw_rad) + v[1] * math.sin(pose.yaw_rad))
+            if along <= 1e-3:
+                break
+            res = self.robot.move_step(-min(self.params.d_step_m, along))
+            backed += abs(res.done)
+            if res.refused or abs(res.done) < 1e-6:
+                log.info("backing onto the start stopped: %s", res.reason)
+                break
+        return backed
 
     def _around_to(self, seg: Segment, start: np.ndarray, heading: float, out: MacroOutcome) -> None:
         """The way to a stroke's start around what blocked the straight one: planned to the

@@ -123,3 +123,50 @@ def test_paper_mode_and_a_tool_at_the_pose_point_are_unchanged(top_camera):
     assert not turns
     yaws = np.unique(np.round(paper.result.trajectory[:, 2], 3))
     assert len(yaws) <= 5  # headings change only by the discrete turns
+
+
+class TurnsOnlyClearOfWalls(MopAhead):
+    """The AIDAL beside a wall: its pose point may go to 0.2 m of the room's walls, but it turns
+    only where a 0.5 m disc fits (its stowed sweep), and it says so (free space, body radius)."""
+
+    TURN_M = 0.5
+
+    @property
+    def body_radius_m(self):
+        return self.TURN_M
+
+    def free_space(self):
+        return shapely.box(*self.bounds_m).buffer(-self.TURN_M, join_style="mitre")
+
+    def fits_at(self, pose):
+        x0, y0, x1, y1 = self.bounds_m
+        return x0 + 0.2 <= pose.x_m <= x1 - 0.2 and y0 + 0.2 <= pose.y_m <= y1 - 0.2
+
+    def rotate(self, dtheta_rad):
+        from anyuser.robot import MotionResult
+
+        if not shapely.contains_xy(self.free_space(), self._x, self._y):
+            return MotionResult(0.0, dtheta_rad, False, True, "workspace: the turn sweeps a wall")
+        return super().rotate(dtheta_rad)
+
+
+def test_a_start_beside_a_wall_facing_it_is_backed_onto_after_turning_where_it_can(top_camera):
+    # the route leaves the west wall heading east, its base point 0.3 m from the wall where the
+    # robot cannot turn; the robot stands between, facing the wall. Before, it drove onto the
+    # start facing the wall and every segment was refused; now it turns where it can (0.55 m on)
+    # and backs onto the start
+    route = [(0.9, 1.0), (2.5, 1.0)]
+    sk = sketch_of(top_camera, route)
+    robot = TurnsOnlyClearOfWalls((0.7, 1.0, math.pi), bounds_m=(0.0, 0.0, 5.0, 5.0))
+    run = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}), robot)
+    assert run.result.status == "completed", [(o.macro, o.status, o.detail) for o in run.result.segments]
+    first = run.result.segments[0].start_pose
+    assert abs(first[0] - 0.9) < 0.03 and abs(first[1] - 1.0) < 0.03
+    assert np.hypot(*(run.result.trajectory[-1, :2] - route[-1])) <= 0.05
+    (det,) = [d for d in run.result.detours if d.status == "approach"]
+    assert "backed in" in det.why and det.driven_m > 0.3
+    # with detours off (the paper's behaviour) nothing of this is tried
+    off = run_job(Job(sketch_of(top_camera, route), camera=top_camera,
+                      params={"mode": "closed_loop", "detours": False}),
+                  TurnsOnlyClearOfWalls((0.7, 1.0, math.pi), bounds_m=(0.0, 0.0, 5.0, 5.0)))
+    assert not any("backed in" in d.why for d in off.result.detours)

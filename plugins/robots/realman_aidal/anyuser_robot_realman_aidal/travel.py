@@ -40,14 +40,30 @@ TRANSIT_M = 0.03
 # (measured on the stowed posture: links back to −0.34 m, pads forward to 0.35 m, ±0.32 m across
 # with the links' thickness): behind, ahead, to each side of the base's centre
 STOW_BOX_M = (0.34, 0.35, 0.32)
+STOW_SOLVE_STEPS = 10  # the stowed posture solved along the pads' way up, in this many steps
 
 
 @lru_cache(maxsize=1)
 def stow_posture() -> Posture:
-    """Both pads lifted over the base, flat, the lift where it mops (solved once per process)."""
+    """Both pads lifted over the base, flat, the lift where it mops (solved once per process).
+
+    Solved the way the arms get there, along the pads' straight lines up from the mop posture
+    (each step seeded by the last): the same IK branch a stow reaches, so a robot put down
+    stowed lowers its pads as one that stowed itself does (a free solve can land the right arm
+    on its mirrored branch, from which the pads' straight way down is out of reach)."""
+    wb = WholeBody()
+    q = dict(mop_posture().q)
     x, y, z = STOW_PAD_M
-    targets = {"l": head_pose(x, y, z), "r": head_pose(x, -y, z)}
-    return WholeBody().solve(targets, lift_m=MOP_LIFT_M, seed_q=mop_posture().q, restarts=8)
+    ends = {"l": np.array([x, y, z]), "r": np.array([x, -y, z])}
+    starts = {s: wb.fk(q, f"{s}_mop_head")[:3, 3] for s in ends}
+    posture = None
+    for k in range(1, STOW_SOLVE_STEPS + 1):
+        f = k / STOW_SOLVE_STEPS
+        targets = {s: head_pose(*(starts[s] + (ends[s] - starts[s]) * f)) for s in ends}
+        posture = wb.solve(targets, lift_m=MOP_LIFT_M, seed_q=q, restarts=1)
+        q = dict(posture.q)
+    assert posture is not None
+    return posture
 
 
 @lru_cache(maxsize=1)

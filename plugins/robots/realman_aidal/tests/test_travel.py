@@ -163,3 +163,20 @@ def test_the_stowed_robot_turns_wherever_its_disc_fits(aidal):
         assert not r.refused, r.reason
     finally:
         aidal.reset(before, stowed=was_stowed)
+
+
+def test_a_robot_put_down_stowed_lowers_its_pads(aidal):
+    # a benchmark start where the mop does not fit puts the robot down stowed; its posture was
+    # a free IK solve whose right arm sat on the mirrored branch, from which the pads' straight
+    # way down was out of reach ("did not reach their posture (11 cm off)"): it never mopped
+    x, y = _free_spot(aidal, lambda x, y: True)
+    before, was_stowed = aidal.base_pose(), aidal.travel.stowed
+    try:
+        for yaw in (0.0, math.pi / 2):
+            aidal.reset((x, y, yaw), stowed=True)
+            assert aidal.travel.stow(False) is None
+            assert not aidal.travel.stowed
+            for head in aidal.mop_heads_world().values():
+                assert head[2] == pytest.approx(MOP_Z_M, abs=0.01)
+    finally:
+        aidal.reset(before, stowed=was_stowed)
