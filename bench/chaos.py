@@ -589,6 +589,8 @@ def stalled_tablet(n: int, work: Path) -> Line:
                     took.append(dt)
                     if st != 200:
                         line.fail(f"round {t}: a normal request answered {st}")
+                except OSError as exc:  # refused, reset or timed out: a failure, not a crash
+                    line.fail(f"round {t}: not answered: {exc}")
                 finally:
                     for s in socks:
                         s.close()

@@ -372,3 +372,20 @@ def test_request_bodies_are_parsed_off_the_event_loop(tablet, monkeypatch):
     status, _, _ = request(tablet, "POST", "/api/plan", b'{"sketch": {}}',
                            {"Content-Type": "application/json"})
     assert status == 400 and on_loop == [False]
+
+
+def test_a_page_opened_as_soon_as_the_url_is_out_is_answered_not_refused(worker):
+    # the URL is printed when the server is made, before uvicorn starts: the socket was bound
+    # but not listening, so a page (or STOP) in that window was refused outright
+    with Client(worker.endpoint) as c:
+        server = TabletServer(c, "127.0.0.1", 0)
+        try:
+            early = socket.create_connection(("127.0.0.1", server.port), timeout=2)
+            early.sendall(f"GET /api/robots HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\n"
+                          "Connection: close\r\n\r\n".encode())
+            server.start()
+            early.settimeout(10)
+            assert early.recv(64).startswith(b"HTTP/1.1 200")
+            early.close()
+        finally:
+            server.stop()

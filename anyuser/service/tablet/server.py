@@ -28,6 +28,7 @@ CONTROL_THREADS = 4  # control (cancel, e-stop, resume) on threads of its own, n
 REQUEST_TIMEOUT_S = 30.0  # a whole request (head and body) must arrive within this
 THREADS = 32  # blocking Zenoh calls in flight at once
 EVENT_STREAMS = 32  # open event streams (pages watching a job), on threads of their own
+BACKLOG = 2048  # connections the kernel queues before the server accepts them (as uvicorn)
 
 
 def _error(status: int, code: str, message: str, field: str | None = None) -> Any:
@@ -385,6 +386,9 @@ class TabletServer:
         self._sock = socket.socket(family, socket.SOCK_STREAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self._sock.bind((host, port))
+        # listening from here on: a page opened as soon as the URL is out waits in the kernel's
+        # queue for the server to start, instead of being refused (uvicorn's own backlog)
+        self._sock.listen(BACKLOG)
         self.host, self.port = host, int(self._sock.getsockname()[1])
         allowed = {"localhost", "127.0.0.1", "::1", host, *allow_hosts}
         if host in ("0.0.0.0", "::"):
