@@ -369,6 +369,8 @@ class Detours:
         behind = [start + 0.1 * k * back for k in range(9)]
         goal = next((p for p, ok in zip(behind, free.contains(np.array(behind)), strict=True) if ok), None)
         way = free.way(self.robot.pose().xy, goal) if goal is not None else None
+        if way is None and self._back_in(seg, start, heading):  # no way in from behind: from ahead
+            return
         if way is not None:
             det.waypoints, det.length_m = np.round(way, 4).tolist(), round(way_length(way), 4)
             res, det.driven_m, _ = self.drive_way(way, heading, lower=False)
