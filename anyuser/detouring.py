@@ -34,6 +34,7 @@ log = logging.getLogger(__name__)
 MAX_TRIES = 8  # rejoin candidates planned to before the way counts as none
 REPLANS = 6  # a way blocked on the drive is marked and planned again, this many times in all
 BACK_OUT_M = 2.0  # how far a robot that stopped where it cannot travel stowed backs out the way it came
+CONTACT_BACK_M = 0.15  # a robot stopped by touching something backs off at least this far first
 BACK_STRAIGHT_RAD = math.radians(12)  # a step back this near the heading is backed without a turn
 STARTS = 6  # places along a stroke's start a base with its tool ahead tries (approach)
 BACK_IN_TURN_RAD = math.radians(20)  # arriving this far off the stroke's heading needs a turn there
@@ -100,10 +101,15 @@ class Detours:
         at most). Returns the segment it joined, or None."""
         free = self.free_space()
         r = free.body_radius_m
-        if not free.contains(np.array([self.robot.pose().xy]))[0]:
-            # where it stopped, the robot as it travels (stowed) does not fit: back out the way it
-            # came until it does, and plan from there
-            det.driven_m = round(det.driven_m + self.back_out(free), 4)
+        touched = "contact with" in det.why
+        if touched:  # what it touched goes into the free space, as what stopped it short would
+            self.mark_ahead(None)
+        if touched or not free.contains(np.array([self.robot.pose().xy]))[0]:
+            # where it stopped, the robot as it travels (stowed) does not fit, or it touched
+            # something its map does not show there (a turn there would rub on it): back out the
+            # way it came until it fits (and, touched, at least CONTACT_BACK_M), plan from there
+            det.driven_m = round(det.driven_m + self.back_out(
+                free, at_least_m=CONTACT_BACK_M if touched else 0.0), 4)
         for _attempt in range(REPLANS):
             pose = self.robot.pose()
             cands = rejoin_candidates(pieces, free, beyond_m=self.params.look_ahead_m + 2 * r)
@@ -130,17 +136,18 @@ class Detours:
         det.status = "stopped"
         return None
 
-    def back_out(self, free: FreeSpace, max_m: float = BACK_OUT_M) -> float:
+    def back_out(self, free: FreeSpace, max_m: float = BACK_OUT_M, *, at_least_m: float = 0.0) -> float:
         """Reverse the base along the way it came, as it stands (each step the reverse of one it
-        drove: where it just was, so its footprint fitted), until it stands inside ``free`` or
-        has backed ``max_m``, or a step is refused. Returns the metres backed."""
+        drove: where it just was, so its footprint fitted), until it stands inside ``free``
+        having backed ``at_least_m``, or has backed ``max_m``, or a step is refused. Returns the
+        metres backed."""
         ahead = self.robot.ahead_m
         came = [np.asarray(p[:2], float) - ahead * np.array([math.cos(p[2]), math.sin(p[2])])
                 for p in self.robot.trajectory[::-1]]
         # only as far as the nearest free point of the way it came: none within reach, no backing
         within = np.cumsum([0.0, *np.hypot(*np.diff(np.array(came), axis=0).T)]) <= max_m \
             if len(came) > 1 else np.array([True])
-        if not free.contains(np.array(came)[within]).any():
+        if not free.contains(np.array(came)[within]).any() and at_least_m <= 0:
             return 0.0
         ctx = self._ctx(Decision("detour", 1.0, "back out"))
         backed = 0.0
@@ -150,7 +157,7 @@ class Detours:
             d = float(np.hypot(*v))
             if d < 0.01:
                 continue
-            if backed + d > max_m or free.contains(np.array([here]))[0]:
+            if backed + d > max_m or (backed >= at_least_m and free.contains(np.array([here]))[0]):
                 break
             # face away from where it was (its heading when it drove here: a step of a path it
             # tracked is nearly along it, and is backed straight), then back up to it

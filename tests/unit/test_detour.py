@@ -4,6 +4,7 @@ beyond it, a corner in front of furniture is driven to, paper mode keeps Algorit
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -129,3 +130,43 @@ def test_a_robot_stopped_where_it_cannot_travel_backs_out_the_way_it_came_then_d
     xy = run.result.trajectory[:, :2]
     assert np.hypot(*(xy[-1] - route[-1])) < 0.05
     assert not shapely.LineString(xy).intersects(box.footprint())
+
+
+class TouchesWhatItsMapLacks(KinematicRobot):
+    """Leaves over the route that neither its map nor its sensors show: driving into them stops
+    it touching them, and it cannot turn while it touches them (the AIDAL against a plant)."""
+
+    LEAVES = shapely.box(1.9, 0.8, 2.1, 1.2)
+
+    def _touching(self, x, y):
+        return self.LEAVES.distance(shapely.Point(x, y)) < self.radius_m - 1e-9
+
+    def move_step(self, d_m):
+        from anyuser.robot import MotionResult
+
+        x, y = self._x + d_m * math.cos(self._yaw), self._y + d_m * math.sin(self._yaw)
+        gap = self.LEAVES.distance
+        nearer = gap(shapely.Point(x, y)) <= gap(shapely.Point(self._x, self._y))
+        if self._touching(x, y) and nearer:
+            return MotionResult(0.0, d_m, False, True, "collision: contact with leaves")
+        return super().move_step(d_m)
+
+    def rotate(self, dtheta_rad):
+        from anyuser.robot import MotionResult
+
+        if self.LEAVES.distance(shapely.Point(self._x, self._y)) < self.radius_m + 0.02:
+            return MotionResult(0.0, dtheta_rad, False, True, "collision: contact with leaves")
+        return super().rotate(dtheta_rad)
+
+
+def test_a_robot_stopped_touching_what_its_map_lacks_backs_off_and_goes_round(top_camera):
+    # before, it planned from where it touched them: every way round began with a turn, refused
+    # while it touched them, and the rest of the stroke was never driven
+    route = [(0.6, 1.0), (3.4, 1.0)]
+    robot = TouchesWhatItsMapLacks((0.6, 1.0, 0.0), bounds_m=(0.0, 0.0, 5.0, 5.0))
+    run = run_job(Job(sketch_of(top_camera, route), camera=top_camera,
+                      params={"mode": "closed_loop", "perception": False}), robot)
+    assert any(d.status == "driven" and "contact with" in d.why for d in run.result.detours), \
+        [(d.status, d.why) for d in run.result.detours]
+    assert np.hypot(*(run.result.trajectory[-1, :2] - route[-1])) <= 0.1
+    assert not any(robot.LEAVES.contains(shapely.Point(p)) for p in run.result.trajectory[:, :2])
