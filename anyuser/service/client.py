@@ -31,6 +31,7 @@ from anyuser.service.journal import FINAL
 from anyuser.wire.messages import MAX_JOB_BYTES
 
 FINAL_EVENTS = frozenset({"finished", "failed", "cancelled", "interrupted"})
+FRESH_SESSION_S = 1.5  # an e-stop on a fresh session is asked again on it for this long
 log = logging.getLogger(__name__)
 
 
@@ -344,17 +345,20 @@ class Client:
 
         try:
             with tp.open_client(*self._where, connect_timeout_ms=500) as s:
-                if done.is_set():
-                    return
-                for r in s.get(tp.control_key(robot_id), payload=body, target=zenoh.QueryTarget.ALL,
-                               consolidation=zenoh.ConsolidationMode.NONE, timeout=0.5,
-                               priority=zenoh.Priority.REAL_TIME, express=True):
-                    if r.ok is not None and r.replier_id is not None and str(r.replier_id.zid) == zid:
-                        msg = json.loads(bytes(r.ok.payload.to_bytes()))
-                        if msg.get("schema") != "anyuser.error/1":
-                            answer.append(msg)
-                            done.set()
-                            return
+                # once open, asked again on it for a while: a query sent before the robot's
+                # queryable was declared to the new session has no one to go to and ends at once
+                until = time.monotonic() + FRESH_SESSION_S
+                while not done.is_set() and time.monotonic() < until:
+                    for r in s.get(tp.control_key(robot_id), payload=body, target=zenoh.QueryTarget.ALL,
+                                   consolidation=zenoh.ConsolidationMode.NONE, timeout=0.25,
+                                   priority=zenoh.Priority.REAL_TIME, express=True):
+                        if r.ok is not None and r.replier_id is not None and str(r.replier_id.zid) == zid:
+                            msg = json.loads(bytes(r.ok.payload.to_bytes()))
+                            if msg.get("schema") != "anyuser.error/1":
+                                answer.append(msg)
+                                done.set()
+                                return
+                    done.wait(0.02)
         except Exception as exc:  # (no link yet: another fresh session tries)
             log.debug("e-stop on a fresh session: %s", exc)
 
