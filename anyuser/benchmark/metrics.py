@@ -153,6 +153,17 @@ class TaskScore:
             return list(self.segments)
         return self.segments[:k + 1 if including else k]
 
+    def macro_right(self, k: int) -> bool:
+        """Segment ``k``'s macro is its label's; or, in an interaction task, it is ``check_under``
+        on a segment before the labelled one that met the obstacle and measured its clearance
+        right (the interaction's label goes with the segment that met the obstacle, as
+        :attr:`interaction_ok` does: the drawn piece under it starts later than the robot meets it)."""
+        s = self.segments[k]
+        if s.macro == s.label:
+            return True
+        first = next((j for j, x in enumerate(self.segments) if x.label == "check_under"), None)
+        return s.macro == "check_under" and first is not None and k < first and bool(s.measured_ok)
+
     @property
     def interaction_ok(self) -> bool:
         """An interaction task's clearance was measured right and handled, by whichever segment
@@ -425,9 +436,13 @@ def summary(tasks: Sequence[TaskScore]) -> dict[str, Any]:
     res["per_scene"] = {
         c: {r: by_length([t for t in tasks if t.category == c], r) for r in RATES} for c in cats
     }
-    labelled = [s for t in tasks for s in t.segments if s.label is not None and s.driven]
+    labelled = [(t, k, s) for t in tasks for k, s in enumerate(t.segments)
+                if s.label is not None and s.driven]
     res["macro_accuracy"] = (
-        round(float(np.mean([s.macro == s.label for s in labelled])), 4) if labelled else None
+        round(float(np.mean([t.macro_right(k) for t, k, _ in labelled])), 4) if labelled else None
+    )
+    res["macro_accuracy_as_labelled"] = (
+        round(float(np.mean([s.macro == s.label for _, _, s in labelled])), 4) if labelled else None
     )
     fails = [s for t in tasks for s in t.segments if not s.success]
     reasons: dict[str, int] = {}

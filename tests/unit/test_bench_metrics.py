@@ -321,6 +321,33 @@ def test_an_interaction_counts_where_the_obstacle_was_met():
     assert not t.ftc and not t.ftspa
 
 
+def test_macro_accuracy_gives_the_interactions_label_to_the_segment_that_met_the_obstacle():
+    # the robot meets the table one segment before the drawn piece under it (the label's):
+    # check_under decided there, the clearance measured right, is the interaction, not a wrong
+    # macro; as labelled it is one (kept as macro_accuracy_as_labelled)
+    def task(measured):
+        t = M.TaskScore("i", "kitchen", "short", "partial", 3)
+        t.segments = [
+            M.SegmentScore(0, "forward", "forward", True, True, True, ""),
+            M.SegmentScore(1, "check_under", "forward", True, True, True, "", measured_ok=measured),
+            M.SegmentScore(2, "turn_p45", "check_under", True, False, False, "end_off"),
+        ]
+        return t
+
+    s = M.summary([task(True)])
+    assert s["macro_accuracy"] == pytest.approx(2 / 3, abs=1e-4)
+    assert s["macro_accuracy_as_labelled"] == pytest.approx(1 / 3, abs=1e-4)
+    # measured wrong, it is a wrong macro; so is check_under after the labelled segment, or in a
+    # task without an interaction
+    assert M.summary([task(False)])["macro_accuracy"] == pytest.approx(1 / 3, abs=1e-4)
+    late = task(True)
+    late.segments[0].label, late.segments[1].label = "check_under", "forward"
+    assert not late.macro_right(1)
+    plain = task(True)
+    plain.segments[2].label = "turn_p45"
+    assert not plain.macro_right(1)
+
+
 def test_only_the_left_half_scores_the_other_half_as_kept_out():
     # the rules read no words and clean all of it: that enters the half the user left out
     from types import SimpleNamespace
