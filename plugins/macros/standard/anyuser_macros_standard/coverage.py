@@ -23,7 +23,6 @@ from shapely.geometry.base import BaseGeometry
 from anyuser.polyline import arclength
 
 EPS = 1e-6
-OUTLINE_INSET = 0.25  # of the tool's width: how far inside the drawn outline its centre keeps
 EDGE_MISS = 0.05  # lanes leaving more of the region than this get an edge pass (a disc on a
 # rectangle leaves ~4 % at its corners: no pass needed there)
 
@@ -203,19 +202,12 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
         lane_deg: The lanes' direction when the user gave one (a sweeping arrow's); None:
             the direction that needs the fewest lane pieces.
     """
-    keepouts = list(keepouts)
     region = allowed_region(area, keepouts)
     if region.is_empty or region.area <= 0:
         return CoveragePlan(region, np.zeros((0, 2)), (), 0.0, spacing_m, 0)
     # Hand-drawn outlines jitter by a few centimetres on the ground; lanes follow the
     # outline simplified to a tenth of the tool width, not every wiggle.
-    # The tool's centre keeps half its width from what it must not enter (the keep-outs), and a
-    # quarter from the drawn outline: it may mop a little past a rough outline, not leave its
-    # edges unmopped (a small area, or the half of one, had a single lane down its middle)
-    clear_m = tool_width_m / 2
-    inner = allowed_region(area.simplify(0.1 * tool_width_m).buffer(-OUTLINE_INSET * tool_width_m,
-                                                                      join_style="mitre"),
-                           [shapely.make_valid(k).buffer(clear_m, join_style="mitre") for k in keepouts])
+    inner = region.simplify(0.1 * tool_width_m).buffer(-tool_width_m / 2, join_style="mitre")
     if inner.is_empty or inner.area <= EPS:
         inner = region.buffer(-tool_width_m / 4, join_style="mitre")
         if inner.is_empty:
