@@ -288,7 +288,7 @@ class Detours:
         if not free.contains(np.array([pose.xy]))[0]:
             # where it stands it cannot turn either: straight on or back first, as it stands
             for d in self._line_into(free):
-                if self._straight(d) or self.robot.pose() != pose:
+                if self._straight(d) > 0:  # (refused before it moved: the other way)
                     break
             pose = self.robot.pose()
         for k, (q, ok) in enumerate(zip(line, turnable, strict=True)):
@@ -308,8 +308,10 @@ class Detours:
             res, driven, _ = self.drive_way(way, heading, lower=True)
             det.driven_m = round(det.driven_m + driven, 4)
             if res.status == "completed":
-                backed = self._back_onto(start, heading)
-                det.driven_m = round(det.driven_m + backed, 4)
+                # back along the heading it now faces, onto the start
+                p = self.robot.pose()
+                along = float((start - np.array(p.xy)) @ np.array([math.cos(p.yaw_rad), math.sin(p.yaw_rad)]))
+                det.driven_m = round(det.driven_m + self._straight(min(0.0, along)), 4)
                 if math.dist(self.robot.pose().xy, start) <= BACK_IN_TOL_M:
                     det.status = "approach"
             det.trajectory_range = (t0, len(self.robot.trajectory))
@@ -333,34 +335,18 @@ class Detours:
                 out.append(float(d[int(np.argmax(ok))]))
         return sorted(out, key=abs)
 
-    def _straight(self, d_m: float) -> bool:
-        """Drive ``d_m`` (negative: backwards) straight as the robot stands, in steps; done."""
-        left = d_m
+    def _straight(self, d_m: float) -> float:
+        """Drive ``d_m`` (negative: backwards) straight as the robot stands, in steps of
+        ``d_step_m``, until done or a step is refused; the metres driven."""
+        left, driven = d_m, 0.0
         while abs(left) > 1e-3:
-            step = math.copysign(min(self.params.d_step_m, abs(left)), left)
-            res = self.robot.move_step(step)
+            res = self.robot.move_step(math.copysign(min(self.params.d_step_m, abs(left)), left))
             left -= res.done
+            driven += abs(res.done)
             if res.refused or abs(res.done) < 1e-6:
                 log.info("straight drive stopped: %s", res.reason)
-                return False
-        return True
-
-    def _back_onto(self, start: np.ndarray, heading: float) -> float:
-        """Reverse along ``heading`` in steps of ``d_step_m`` until the pose point is at
-        ``start``; the metres backed."""
-        backed = 0.0
-        for _ in range(100):
-            pose = self.robot.pose()
-            v = start - np.array(pose.xy)
-            along = -float(v[0] * math.cos(pose.yaw_rad) + v[1] * math.sin(pose.yaw_rad))
-            if along <= 1e-3:
                 break
-            res = self.robot.move_step(-min(self.params.d_step_m, along))
-            backed += abs(res.done)
-            if res.refused or abs(res.done) < 1e-6:
-                log.info("backing onto the start stopped: %s", res.reason)
-                break
-        return backed
+        return driven
 
     def _around_to(self, seg: Segment, start: np.ndarray, heading: float, out: MacroOutcome) -> None:
         """The way to a stroke's start around what blocked the straight one: planned to the

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -150,14 +151,16 @@ class TurnsOnlyClearOfWalls(MopAhead):
         return super().rotate(dtheta_rad)
 
 
-def test_a_start_beside_a_wall_facing_it_is_backed_onto_after_turning_where_it_can(top_camera):
+@pytest.mark.parametrize("start_x", [0.7, 0.35], ids=["where-it-can-turn", "where-it-cannot-turn"])
+def test_a_start_beside_a_wall_facing_it_is_backed_onto_after_turning_where_it_can(top_camera, start_x):
     # the route leaves the west wall heading east, its base point 0.3 m from the wall where the
     # robot cannot turn; the robot stands between, facing the wall. Before, it drove onto the
     # start facing the wall and every segment was refused; now it turns where it can (0.55 m on)
-    # and backs onto the start
+    # and backs onto the start. Standing where it cannot turn either (0.35 m from the wall), it
+    # first backs straight out along its own line to where it can
     route = [(0.9, 1.0), (2.5, 1.0)]
     sk = sketch_of(top_camera, route)
-    robot = TurnsOnlyClearOfWalls((0.7, 1.0, math.pi), bounds_m=(0.0, 0.0, 5.0, 5.0))
+    robot = TurnsOnlyClearOfWalls((start_x, 1.0, math.pi), bounds_m=(0.0, 0.0, 5.0, 5.0))
     run = run_job(Job(sk, camera=top_camera, params={"mode": "closed_loop"}), robot)
     assert run.result.status == "completed", [(o.macro, o.status, o.detail) for o in run.result.segments]
     first = run.result.segments[0].start_pose
