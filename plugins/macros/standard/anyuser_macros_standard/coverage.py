@@ -23,6 +23,9 @@ from shapely.geometry.base import BaseGeometry
 from anyuser.polyline import arclength
 
 EPS = 1e-6
+OUTLINE_INSET = 0.25  # of the tool's width: how far inside the drawn outline its centre keeps
+WITHIN_MARGIN_M = 0.005  # lanes along a workspace's edge keep this inside it: the tool tracks its
+# commands to a few millimetres, and a chord of a reach circle's edge runs just outside it
 EDGE_MISS = 0.05  # lanes leaving more of the region than this get an edge pass (a disc on a
 # rectangle leaves ~4 % at its corners: no pass needed there)
 
@@ -190,28 +193,44 @@ def _sweep_candidates(region: BaseGeometry) -> list[float]:
 
 def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
                   keepouts: Iterable[BaseGeometry] = (), start_xy: Sequence[float] | None = None,
-                  lane_deg: float | None = None) -> CoveragePlan:
+                  lane_deg: float | None = None, within: BaseGeometry | None = None) -> CoveragePlan:
     """Plan a boustrophedon over ``area`` minus ``keepouts``.
+
+    The tool's centre keeps half its width from the keep-outs (never entered) and a quarter
+    from the drawn outline (a rough hand-drawn edge, no wall: a lane half a tool inside it
+    left a small area's edges, or the half of one, unmopped), and never leaves ``within``.
 
     Args:
         area: The grounded area polygon (metres).
-        tool_width_m: Tool width: lanes stay half of it inside the region.
+        tool_width_m: Tool width.
         spacing_m: Distance between lanes (tool width × (1 − overlap)).
         keepouts: Polygons never to enter.
         start_xy: Where the robot is; the plan starts at the nearest cell corner.
         lane_deg: The lanes' direction when the user gave one (a sweeping arrow's); None:
             the direction that needs the fewest lane pieces.
+        within: Where the tool's centre can go (a robot's workspace), if it is bounded:
+            the region to cover is what the tool reaches from there, and every lane and
+            connection stays inside it.
     """
+    keepouts = [shapely.make_valid(k) for k in keepouts]
+    if within is not None:
+        area = shapely.make_valid(area).intersection(within.buffer(tool_width_m / 2))
     region = allowed_region(area, keepouts)
     if region.is_empty or region.area <= 0:
         return CoveragePlan(region, np.zeros((0, 2)), (), 0.0, spacing_m, 0)
+    moves = region if within is None else region.intersection(within)  # where the centre may go
     # Hand-drawn outlines jitter by a few centimetres on the ground; lanes follow the
     # outline simplified to a tenth of the tool width, not every wiggle.
-    inner = region.simplify(0.1 * tool_width_m).buffer(-tool_width_m / 2, join_style="mitre")
+    clear_m = tool_width_m / 2
+    inner = allowed_region(area.simplify(0.1 * tool_width_m).buffer(-OUTLINE_INSET * tool_width_m,
+                                                                      join_style="mitre"),
+                           [k.buffer(clear_m, join_style="mitre") for k in keepouts])
+    if within is not None:
+        inner = inner.intersection(within.buffer(-WITHIN_MARGIN_M, join_style="mitre"))
     if inner.is_empty or inner.area <= EPS:
-        inner = region.buffer(-tool_width_m / 4, join_style="mitre")
+        inner = moves.buffer(-tool_width_m / 4, join_style="mitre")
         if inner.is_empty:
-            inner = region
+            inner = moves
     best = None
     for ang in ([lane_deg % 180.0] if lane_deg is not None else _sweep_candidates(region)):
         lanes = _lane_pieces(inner, ang, spacing_m)
@@ -258,7 +277,7 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
             ltr = left_first if k % 2 == 0 else not left_first
             a, b = (world(x0, y), world(x1, y)) if ltr else (world(x1, y), world(x0, y))
             if waypoints:
-                go(_connect(region, waypoints[-1], a, cell, k, ltr, world)[1:], False)
+                go(_connect(moves, waypoints[-1], a, cell, k, ltr, world)[1:], False)
             go([a], False)
             go([b], True)
         cur = waypoints[-1] if waypoints else cur
@@ -279,7 +298,7 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
             loop = np.vstack([np.roll(loop, -k, axis=0), loop[k:k + 1]])
             entry = tuple(loop[0])
             if waypoints:
-                go(shortest_path(region, waypoints[-1], entry)[1:], False)
+                go(shortest_path(moves, waypoints[-1], entry)[1:], False)
             else:
                 go([entry], False)
             go([tuple(q) for q in loop[1:]], True)

@@ -111,10 +111,10 @@ class CoverArea:
         start = ctx.robot.tool_pose().xy  # where the tool is (HasToolAhead: ahead of the base)
         if segment.sweep_deg is not None:  # a sweep: lanes along the arrow, the first from its tail
             start = tuple((np.asarray(ground[0]) + np.asarray(ground[3])) / 2)
-        if ctx.robot.workspace is not None:  # what the tool can reach: the pad's centre stays inside
-            area = area.intersection(ctx.robot.workspace.buffer(p.tool_width_m / 2))
+        # what the tool can reach: the pad's centre stays inside the workspace
         plan = plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
-                             keepouts=ctx.keepouts, start_xy=start, lane_deg=segment.sweep_deg)
+                             keepouts=ctx.keepouts, start_xy=start, lane_deg=segment.sweep_deg,
+                             within=ctx.robot.workspace)
         first = len(ctx.robot.trajectory) - 1
         skipped: dict[str, int] = {}
         wp = plan.waypoints

@@ -95,14 +95,31 @@ def test_a_non_turning_footprint_sweeps_its_own_shape():
 
 
 def test_a_curved_outline_gets_an_edge_pass(monkeypatch):
-    # an ellipse about two tool widths across: lanes half a tool inside it leave its rim
+    # an ellipse about two tool widths across: lanes inside it leave its rim
     ellipse = affinity.scale(shapely.Point(0, 0).buffer(1.0), 0.6, 0.45)
     p = plan_coverage(ellipse, tool_width_m=0.45, spacing_m=0.405)
     with_rim = covered_fraction(p.region, p.waypoints, 0.45)
     monkeypatch.setattr("anyuser_macros_standard.coverage.EDGE_MISS", 1.0)
     q = plan_coverage(ellipse, tool_width_m=0.45, spacing_m=0.405)
     lanes_only = covered_fraction(q.region, q.waypoints, 0.45)
-    assert with_rim >= 0.88 and with_rim > lanes_only + 0.15, (with_rim, lanes_only)
+    assert with_rim >= 0.95 and with_rim > lanes_only + 0.05, (with_rim, lanes_only)
     # a rectangle's lanes leave only its corners: no edge pass, right-angle connections kept
     box = plan(shapely.box(0, 0, 1.2, 1.0))
     assert covered_fraction(box.region, box.waypoints, TOOL) >= 0.95
+
+
+def test_a_small_half_beside_its_keepout_is_covered_to_its_edges(monkeypatch):
+    # "keep to the left half" of a small area: the other half is a keep-out the tool never
+    # enters (its centre half a tool width from it), but the drawn outline is no wall: with the
+    # centre kept half a tool inside the outline too, a hand-drawn 0.8 x 0.7 m half got one lane
+    # down its middle (65 % covered in the benchmark); a quarter inside, it is covered
+    area = shapely.Polygon([(0, 0), (1.62, 0.03), (1.58, 0.71), (0.02, 0.68)])
+    other = shapely.box(0.8, -1, 3, 2).intersection(area)
+    half = area.difference(other)
+    p = plan_coverage(area, tool_width_m=0.45, spacing_m=0.36, keepouts=[other])
+    assert covered_fraction(half, p.waypoints, 0.45) >= 0.97
+    # (the lanes keep half a tool width from it; a connection between them may graze it by mm)
+    assert min(other.distance(shapely.Point(*w)) for w in p.waypoints) >= 0.225 - 0.01
+    monkeypatch.setattr("anyuser_macros_standard.coverage.OUTLINE_INSET", 0.5)  # as before
+    q = plan_coverage(area, tool_width_m=0.45, spacing_m=0.36, keepouts=[other])
+    assert covered_fraction(half, q.waypoints, 0.45) < 0.95
