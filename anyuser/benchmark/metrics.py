@@ -27,6 +27,10 @@ ends onto it (areas: the intended region minus the keep-outs the words name).
   detour) and the route's end reached within the band; no keep-out entered.
   Minor departures from the path do not fail it. **FTSPAR**: FTCR and every segment adherent, so
   FTSPAR ≤ FTCR.
+- **Drivable**: a route piece with no point where the robot's tool can be at any heading (its
+  body does not fit there, or it lies beyond an arm's reach: :mod:`anyuser.benchmark.drivable`)
+  is not asked for by FTCR, and a route whose end lies there ends at its last drivable point.
+  ``ftcr_as_drawn`` asks for every part of the drawn route all the same.
 - The stricter figures of before are kept under their own names: ``ftcr_every_segment`` (every
   segment processed and successful) and ``ftspar_every_segment`` (every segment adherent).
 """
@@ -46,7 +50,7 @@ from anyuser.polyline import arclength, point_at, project, split_at
 
 LENGTHS = ("short", "medium", "long")
 RATES = ("sssr", "ssspar", "ftcr", "ftspar")
-STRICT_RATES = ("ftcr_every_segment", "ftspar_every_segment")
+STRICT_RATES = ("ftcr_as_drawn", "ftcr_every_segment", "ftspar_every_segment")
 ALL_RATES = RATES + STRICT_RATES
 # A segment that was not driven but that a detour drove past (the route went on beyond it).
 DETOURED = "detoured"
@@ -100,6 +104,12 @@ class SegmentScore:
     objective: bool = False  # its part of the task's primary objective was met (FTCR)
     end_ok: bool | None = None  # a path segment ended within the band of its intended end (None: none)
     measured_ok: bool | None = None  # it measured a clearance, right, and completed (None: measured none)
+    # the robot's tool can be somewhere on its intended piece (anyuser.benchmark.drivable; None:
+    # not judged: its part was driven and its end reached, or the robot says nothing of its reach)
+    drivable: bool | None = None
+    # its intended end lies where the tool cannot be, and the tool came within the band of the
+    # piece's last drivable point (None: not judged, end_ok stands)
+    drivable_end_ok: bool | None = None
 
     @property
     def route(self) -> bool:
@@ -129,7 +139,17 @@ class TaskScore:
 
     @property
     def ftc(self) -> bool:
-        """The paper's full-task completion: the primary objective achieved (module docstring)."""
+        """The paper's full-task completion: the primary objective achieved, every *drivable* part
+        of the route driven (module docstring)."""
+        return self._ftc(drivable_only=True)
+
+    @property
+    def ftc_as_drawn(self) -> bool:
+        """The stricter figure: as :attr:`ftc`, but every part of the drawn route asked for, also
+        where the robot's body cannot be."""
+        return self._ftc(drivable_only=False)
+
+    def _ftc(self, *, drivable_only: bool) -> bool:
         if not self.complete:
             return False
         interaction = any(s.label == "check_under" for s in self.segments)
@@ -138,11 +158,19 @@ class TaskScore:
         # an interaction's route ends where the obstacle was met (the base rightly stops there; what
         # the stroke draws beyond lies under it, the tool's part)
         segs = self._before_interaction()
+        if drivable_only:  # a route piece where the tool cannot be, anywhere: not drivable
+            segs = [s for s in segs if not (s.route and s.drivable is False)]
         if not all(s.objective or s.label == "check_under" for s in segs):
             return False
         # the route's end: that of its last segment with something of the intended route in it
+        # (an end where the tool cannot be: the last drivable point of that piece)
         routes = [s for s in segs if s.route and s.end_ok is not None]
-        return not routes or bool(routes[-1].end_ok)
+        if not routes:
+            return True
+        last = routes[-1]
+        if drivable_only and last.drivable_end_ok is not None:
+            return last.drivable_end_ok
+        return bool(last.end_ok)
 
     def _before_interaction(self, *, including: bool = False) -> list[SegmentScore]:
         """The segments up to the one that measured the interaction's clearance right (``including``
@@ -195,6 +223,7 @@ class TaskScore:
             "n_segments": self.n_segments,
             "ftc": self.ftc,
             "ftspa": self.ftspa,
+            "ftc_as_drawn": self.ftc_as_drawn,
             "ftc_every_segment": self.ftc_every_segment,
             "ftspa_every_segment": self.ftspa_every_segment,
             "segments": [asdict(s) for s in self.segments],
@@ -399,7 +428,8 @@ def failure_mode(s: SegmentScore) -> str | None:
     return "safety_halt"
 
 
-_TASK_RATE = {"ftcr": "ftc", "ftspar": "ftspa", "ftcr_every_segment": "ftc_every_segment",
+_TASK_RATE = {"ftcr": "ftc", "ftspar": "ftspa", "ftcr_as_drawn": "ftc_as_drawn",
+              "ftcr_every_segment": "ftc_every_segment",
               "ftspar_every_segment": "ftspa_every_segment"}
 
 

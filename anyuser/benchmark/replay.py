@@ -42,7 +42,7 @@ def record_tasks(run_dir: str, ids: Sequence[str], out: str, *, data: str | None
             continue
         task = from_sample(by_id[tid])
         try:
-            run, photo = execute_task(task, lane, cfg)
+            run, photo, _ = execute_task(task, lane, cfg)
         except AnyuserError as exc:
             log.info("task %s did not run again: %s", tid, exc)
             continue

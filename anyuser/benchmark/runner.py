@@ -22,6 +22,7 @@ import numpy as np
 
 from anyuser.benchmark import metrics as M
 from anyuser.benchmark.config import DEFAULTS, IDENTITY, BenchConfig
+from anyuser.benchmark.drivable import Reach, along, tool_reach
 from anyuser.benchmark.tasks import (
     BenchTask,
     Perturbation,
@@ -53,12 +54,15 @@ def _labels(task: BenchTask, segmentation: Any, actions: Any = None) -> list[str
     ]
 
 
-def score_run(task: BenchTask, run: Any, actions: Any) -> M.TaskScore:
+def score_run(task: BenchTask, run: Any, actions: Any, reach: Reach | None = None) -> M.TaskScore:
     """Score an executed job (:class:`anyuser.pipeline.JobRun`) against the task's intent.
 
     Args:
         actions: The job's action set (:class:`anyuser.specs.ActionSet`): what counts as a turn
-            (whose heading is then scored) and what each segment's label is."""
+            (whose heading is then scored) and what each segment's label is.
+        reach: Where the robot's tool can be (:func:`anyuser.benchmark.drivable.tool_reach`):
+            a route piece it did not drive, or whose end it did not reach, is judged against
+            it (FTCR asks for the drivable parts only)."""
     import shapely
 
     th = M.thresholds_for(task.category)
@@ -95,8 +99,23 @@ def score_run(task: BenchTask, run: Any, actions: Any) -> M.TaskScore:
                 keepouts=keep,
             )
             sc.progress = after / total
+            if reach is not None and sc.route and (not sc.objective or sc.end_ok is False):
+                _judge_drivable(sc, piece, M._traj(traj, o["trajectory_range"]) if sc.driven else None,
+                                reach, th.band_m)
         ts.segments.append(sc)
     return ts
+
+
+def _judge_drivable(sc: M.SegmentScore, piece: np.ndarray, pts: np.ndarray | None, reach: Reach,
+                    band_m: float) -> None:
+    """Whether the tool can be anywhere on the piece, and, its end out of reach, whether the tool
+    came within the band of the piece's last drivable point (``pts``: what it drove there)."""
+    at, ok = along(reach, piece)
+    sc.drivable = bool(ok.any())
+    if sc.end_ok is False and sc.drivable and not ok[-1]:
+        q = at[np.flatnonzero(ok)[-1]]
+        sc.drivable_end_ok = pts is not None and len(pts) > 0 and \
+            bool(np.hypot(*(pts[:, :2] - q).T).min() <= band_m)
 
 
 def uoms_of(p: Perturbation, run: Any) -> dict[str, Any]:
@@ -153,8 +172,9 @@ class Lane:
         return name, defaults, robot
 
 
-def execute_task(task: BenchTask, lane: Lane, cfg: BenchConfig) -> tuple[Any, bytes]:
-    """The task's job, parsed and run as ``anyuser submit`` would: (its JobRun, the photo)."""
+def execute_task(task: BenchTask, lane: Lane, cfg: BenchConfig) -> tuple[Any, bytes, Any]:
+    """The task's job, parsed and run as ``anyuser submit`` would: (its JobRun, the photo, the
+    robot it ran on)."""
     from anyuser.pipeline import run_job
     from anyuser.wire import parse_job
 
@@ -169,7 +189,7 @@ def execute_task(task: BenchTask, lane: Lane, cfg: BenchConfig) -> tuple[Any, by
         robot=name,
     )
     job = parse_job(json.dumps(msg).encode(), catalog=lane.catalog)
-    return run_job(job, robot, robot_defaults=defaults, catalog=lane.catalog), photo
+    return run_job(job, robot, robot_defaults=defaults, catalog=lane.catalog), photo, robot
 
 
 def run_task(task: BenchTask, lane: Lane, cfg: BenchConfig) -> dict[str, Any]:
@@ -177,8 +197,8 @@ def run_task(task: BenchTask, lane: Lane, cfg: BenchConfig) -> dict[str, Any]:
     t0 = time.perf_counter()
     row: dict[str, Any] = {"id": task.id}
     try:
-        run, _ = execute_task(task, lane, cfg)
-        score = score_run(task, run, lane.catalog.action_set(cfg.actions))
+        run, _, robot = execute_task(task, lane, cfg)
+        score = score_run(task, run, lane.catalog.action_set(cfg.actions), tool_reach(robot))
         row.update(score.to_dict())
         extra = perturbation(task) if cfg.perturb else None
         if extra is not None:

@@ -193,12 +193,14 @@ def _sweep_candidates(region: BaseGeometry) -> list[float]:
 
 def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
                   keepouts: Iterable[BaseGeometry] = (), start_xy: Sequence[float] | None = None,
-                  lane_deg: float | None = None, within: BaseGeometry | None = None) -> CoveragePlan:
+                  lane_deg: float | None = None, within: BaseGeometry | None = None,
+                  outline_inset: float = OUTLINE_INSET) -> CoveragePlan:
     """Plan a boustrophedon over ``area`` minus ``keepouts``.
 
-    The tool's centre keeps half its width from the keep-outs (never entered) and a quarter
-    from the drawn outline (a rough hand-drawn edge, no wall: a lane half a tool inside it
-    left a small area's edges, or the half of one, unmopped), and never leaves ``within``.
+    The tool's centre keeps half its width from the keep-outs (never entered) and
+    ``outline_inset`` of it from the drawn outline (a quarter: a rough hand-drawn edge, no
+    wall; a lane half a tool inside it left a small area's edges, or the half of one,
+    unmopped), and never leaves ``within``.
 
     Args:
         area: The grounded area polygon (metres).
@@ -211,6 +213,7 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
         within: Where the tool's centre can go (a robot's workspace), if it is bounded:
             the region to cover is what the tool reaches from there, and every lane and
             connection stays inside it.
+        outline_inset: How far inside the drawn outline the tool's centre keeps, in tool widths.
     """
     keepouts = [shapely.make_valid(k) for k in keepouts]
     if within is not None:
@@ -222,7 +225,7 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
     # Hand-drawn outlines jitter by a few centimetres on the ground; lanes follow the
     # outline simplified to a tenth of the tool width, not every wiggle.
     clear_m = tool_width_m / 2
-    inner = allowed_region(area.simplify(0.1 * tool_width_m).buffer(-OUTLINE_INSET * tool_width_m,
+    inner = allowed_region(area.simplify(0.1 * tool_width_m).buffer(-outline_inset * tool_width_m,
                                                                       join_style="mitre"),
                            [k.buffer(clear_m, join_style="mitre") for k in keepouts])
     if within is not None:

@@ -16,7 +16,7 @@ from anyuser.macro import (
     turn,
 )
 from anyuser.sketch import Segment
-from anyuser_macros_standard.coverage import covered_fraction, plan_coverage
+from anyuser_macros_standard.coverage import OUTLINE_INSET, covered_fraction, plan_coverage
 
 
 class Forward:
@@ -111,10 +111,14 @@ class CoverArea:
         start = ctx.robot.tool_pose().xy  # where the tool is (HasToolAhead: ahead of the base)
         if segment.sweep_deg is not None:  # a sweep: lanes along the arrow, the first from its tail
             start = tuple((np.asarray(ground[0]) + np.asarray(ground[3])) / 2)
+        # A tool carried ahead of a base keeps half its width inside the outline: the base trails
+        # it where the drawing does not show, and an outline drawn along furniture then puts the
+        # base against it (a quarter, the planner's default, left such areas a fifth mopped)
+        inset = 0.5 if ctx.robot.ahead_m > 0 else OUTLINE_INSET
         # what the tool can reach: the pad's centre stays inside the workspace
         plan = plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
                              keepouts=ctx.keepouts, start_xy=start, lane_deg=segment.sweep_deg,
-                             within=ctx.robot.workspace)
+                             within=ctx.robot.workspace, outline_inset=inset)
         first = len(ctx.robot.trajectory) - 1
         skipped: dict[str, int] = {}
         wp = plan.waypoints
@@ -125,11 +129,30 @@ class CoverArea:
             if out.status in ("blocked", "refused"):
                 # An obstacle or a workspace limit costs that leg, not the whole area.
                 skipped[out.status] = skipped.get(out.status, 0) + 1
+                if out.status == "refused" and ctx.robot.ahead_m > 0:
+                    _back_off(ctx)
             elif out.status != "completed":
                 return _with_coverage(out, plan, ctx, first, skipped)
         status = "completed" if not skipped else ("blocked" if "blocked" in skipped else "refused")
         detail = "" if not skipped else f"skipped legs: {skipped}"
         return _with_coverage(MacroOutcome(status, detail), plan, ctx, first, skipped)
+
+
+BACK_OFF_M = 0.15  # a base refused mid-lane backs up at most this far before the next leg
+
+
+def _back_off(ctx: MacroContext) -> None:
+    """Back the base straight up, step by step, until it has backed :data:`BACK_OFF_M` or a step
+    is refused. Refused, a base with its tool ahead often stands where it meets what it could
+    not pass: every turn toward the next leg would rub on it, and all the area's remaining legs
+    would be refused from there (a pad against a plant's leaves)."""
+    step = ctx.params.d_step_m
+    backed = 0.0
+    while backed < BACK_OFF_M - 1e-9:
+        r = ctx.robot.move_step(-min(step, BACK_OFF_M - backed))
+        if r.refused or abs(r.done) <= 1e-9:
+            return
+        backed += abs(r.done)
 
 
 def _leg_heading(wp: np.ndarray, i: int) -> float | None:
