@@ -262,6 +262,53 @@ def test_a_detour_drives_the_route_but_leaves_its_band_and_no_way_fails_it():
     assert not skipped.ftc
 
 
+def test_a_route_part_where_the_robot_cannot_be_is_not_asked_for_but_ftcr_as_drawn_asks():
+    from anyuser.benchmark.runner import _judge_drivable
+
+    def reach(points):  # the tool can be anywhere but on 0.8 < x < 1.2 (a gap narrower than the body)
+        p = np.asarray(points, float)
+        return ~((p[:, 0] > 0.8) & (p[:, 0] < 1.2))
+
+    traj = line([0, 0], [2, 0])
+    first, gap = np.array([[0, 0], [0.8, 0]]), np.array([[0.85, 0], [1.15, 0]])
+    last = np.array([[1.2, 0], [2, 0]])
+    segs = [M.score_path(out(0, "forward", 0, 9), first, traj, M.FLOOR, label="forward", turn_deg=0.0,
+                         truth_clearance_m=None, keepouts=None),
+            M.score_path(out(1, "none", 9, 9, status="no_way"), gap, traj, M.FLOOR, label="forward",
+                         turn_deg=0.0, truth_clearance_m=None, keepouts=None),
+            M.score_path(out(2, "forward", 12, len(traj)), last, traj, M.FLOOR, label="forward",
+                         turn_deg=0.0, truth_clearance_m=None, keepouts=None)]
+    t = M.TaskScore("g", "corridor", "short", "completed", 3, segs)
+    assert not t.ftc and not t.ftc_as_drawn  # not judged yet: the gap's part is asked for
+    _judge_drivable(segs[1], gap, None, reach, M.FLOOR.band_m)
+    assert segs[1].drivable is False
+    assert t.ftc and not t.ftc_as_drawn and not t.ftspa
+    # a gap the tool could be in somewhere (its first 5 cm) is asked for
+    wider = np.array([[0.7, 0], [1.15, 0]])
+    segs[1] = M.score_path(out(1, "none", 9, 9, status="no_way"), wider, traj, M.FLOOR, label="forward",
+                           turn_deg=0.0, truth_clearance_m=None, keepouts=None)
+    _judge_drivable(segs[1], wider, None, reach, M.FLOOR.band_m)
+    assert segs[1].drivable is True and not t.ftc
+
+
+def test_a_route_whose_end_the_robot_cannot_reach_ends_at_its_last_drivable_point():
+    from anyuser.benchmark.runner import _judge_drivable
+
+    def reach(points):  # nothing beyond x = 1.5 (a sofa the drawing ends in)
+        return np.asarray(points, float)[:, 0] <= 1.5
+
+    piece = np.array([[0.0, 0.0], [2.0, 0.0]])
+    for stop, reached in ((1.4, True), (0.9, False)):  # refused there; within the band of 1.5, or not
+        traj = line([0, 0], [stop, 0])
+        s = M.score_path(out(0, "forward", 0, len(traj), status="refused"), piece, traj, M.FLOOR,
+                         label="forward", turn_deg=0.0, truth_clearance_m=None, keepouts=None)
+        assert s.end_ok is False
+        _judge_drivable(s, piece, traj, reach, M.FLOOR.band_m)
+        t = M.TaskScore("e", "bedroom", "short", "completed", 1, [s])
+        assert s.drivable and s.drivable_end_ok is reached
+        assert t.ftc is reached and not t.ftc_as_drawn
+
+
 def test_a_keepout_entered_fails_the_task_and_an_area_needs_its_coverage():
     region = shapely.box(0, 0, 1, 1)
     tool = shapely.Point(0, 0).buffer(0.15)
@@ -279,21 +326,29 @@ def test_a_keepout_entered_fails_the_task_and_an_area_needs_its_coverage():
 
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.tuples(st.booleans(), st.booleans(), st.booleans(), st.booleans(),
-                          st.sampled_from(["", "end_off", "detoured", "no_way", "keepout_entered"])),
+                          st.sampled_from(["", "end_off", "detoured", "no_way", "keepout_entered"]),
+                          st.booleans(), st.booleans()),
                 min_size=1, max_size=8),
        st.integers(0, 2))
 def test_ftspar_never_exceeds_ftcr_and_ssspar_counts_successes_only(segs, missing):
     tasks = []
     for k in range(3):
         t = M.TaskScore(f"t{k}", "bedroom", "long", "completed", len(segs) + (missing if k == 0 else 0))
-        for i, (ok, adh, obj, end, reason) in enumerate(segs):
+        for i, (ok, adh, obj, end, reason, drivable, end_there) in enumerate(segs):
+            # as the runner judges: reach only where the part was not driven or its end not reached
+            judged = not obj or not end
             t.segments.append(M.SegmentScore(i, "forward", "forward", reason not in ("detoured", "no_way"),
                                              ok, adh, "" if ok else reason, objective=obj, end_ok=end,
-                                             keepout_entered=reason == "keepout_entered"))
+                                             keepout_entered=reason == "keepout_entered",
+                                             drivable=drivable if judged else None,
+                                             drivable_end_ok=end_there if judged and drivable and not end
+                                             else None))
         tasks.append(t)
     for t in tasks:
         assert t.ftspa <= t.ftc
+        assert t.ftc_as_drawn <= t.ftc  # asking for the undrivable parts too only takes tasks away
     assert M.rate(tasks, "ftspar") <= M.rate(tasks, "ftcr")
+    assert M.rate(tasks, "ftcr_as_drawn") <= M.rate(tasks, "ftcr")
     succ = [s for t in tasks for s in t.segments if s.success]
     want = np.mean([s.adherent for s in succ]) if succ else None
     assert M.rate(tasks, "ssspar") == (None if want is None else pytest.approx(want, abs=1e-4))

@@ -173,3 +173,65 @@ def test_a_start_beside_a_wall_facing_it_is_backed_onto_after_turning_where_it_c
                       params={"mode": "closed_loop", "detours": False}),
                   TurnsOnlyClearOfWalls((0.7, 1.0, math.pi), bounds_m=(0.0, 0.0, 5.0, 5.0)))
     assert not any("backed in" in d.why for d in off.result.detours)
+
+
+class RubsOnAPlant(MopAhead):
+    """A plant at ``PLANT`` whose leaves the pad cannot enter (``PLANT_R_M``); a pad within
+    ``RUB_R_M`` of it rubs on them, and every turn there is refused (as the AIDAL's translator
+    refuses a footprint that would hit a plant's collision shape)."""
+
+    def _near(self, r):
+        c, s = math.cos(self._yaw), math.sin(self._yaw)
+        return math.dist((self._x + AHEAD_M * c, self._y + AHEAD_M * s), PLANT) < r
+
+    def move_step(self, d_m):
+        x, y = self._x, self._y
+        res = super().move_step(d_m)
+        if not res.refused and self._near(PLANT_R_M):
+            self._x, self._y = x, y
+            return type(res)(0.0, d_m, False, True, "collision: would hit plant")
+        return res
+
+    def rotate(self, dtheta_rad):
+        if self._near(RUB_R_M):
+            return type(super().rotate(0.0))(0.0, dtheta_rad, False, True, "collision: would hit plant")
+        return super().rotate(dtheta_rad)
+
+
+PLANT, PLANT_R_M, RUB_R_M = (3.05, 2.0), 0.3, 0.4
+
+
+@pytest.mark.parametrize("back_off_m", [0.15, 0.0])
+def test_a_pad_refused_against_a_plant_backs_off_and_mops_the_rest(top_camera, monkeypatch, back_off_m):
+    # an area drawn up to a plant: the lane that runs into its leaves is refused there, the pad
+    # against them; every turn from there rubs on them. Backing up first, the other lanes are mopped
+    monkeypatch.setattr("anyuser_macros_standard.macros.BACK_OFF_M", back_off_m)
+    square = np.array([[1.0, 1.2], [3.0, 1.2], [3.0, 2.8], [1.0, 2.8], [1.0, 1.2]])
+    robot = RubsOnAPlant((1.0 - AHEAD_M - 0.3, 1.3, 0.0))
+    run = run_job(Job(sketch_of(top_camera, square), camera=top_camera, params={"mode": "closed_loop"}),
+                  robot)
+    (o,) = run.result.segments
+    assert o.macro == "cover_area" and "refused" in o.detail
+    if back_off_m:
+        assert o.covered_fraction >= 0.85, o.detail
+    else:  # as before: stuck against the plant, the area's remaining lanes refused
+        assert o.covered_fraction < 0.7, o.detail
+
+
+@pytest.mark.parametrize("robot_cls", [MopAhead, KinematicRobot])
+def test_a_pad_carried_ahead_keeps_half_its_width_inside_the_outline(top_camera, robot_cls):
+    # a base trailing its pad goes where the drawing does not show: its lanes keep half a pad
+    # inside the outline (drawn along furniture, a quarter put the base against it); a tool at
+    # the pose point mops to a quarter of its width from the outline
+    square = np.array([[1.0, 1.2], [3.0, 1.2], [3.0, 2.8], [1.0, 2.8], [1.0, 1.2]])
+    robot = robot_cls((0.2, 1.3, 0.0))
+    run = run_job(Job(sketch_of(top_camera, square), camera=top_camera, params={"mode": "closed_loop"}),
+                  robot)
+    (o,) = run.result.segments
+    assert o.status == "completed", o.detail
+    w = run.params.tool_width_m
+    lanes = run.result.trajectory[o.trajectory_range[0]:o.trajectory_range[1], :2]
+    # the far sides (the approach comes in across the near ones): how close the tool came to them
+    gaps = (3.0 - lanes[:, 0].max(), 2.8 - lanes[:, 1].max())
+    want = 0.5 * w if robot_cls is MopAhead else 0.25 * w
+    assert all(want - 0.02 <= g <= want + 0.02 for g in gaps), (gaps, w)
