@@ -37,16 +37,17 @@ def main(before: Path, after: Path, names: list[str]) -> str:
         sb = M.summary([M.TaskScore.from_dict(r) for r in b if r["id"] in ids])
         sa = M.summary([M.TaskScore.from_dict(r) for r in a if r["id"] in ids])
         out += [f"### {name} ({len(ids)} tasks)", "",
-                "| round | length | SSSR | SSSPAR | FTCR | FTSPAR | FTCR every seg. | macro acc. |",
-                "|---|---|---|---|---|---|---|---|"]
+                "| round | length | SSSR | SSSPAR | FTCR | FTSPAR | FTCR as drawn | FTCR every seg. "
+                "| macro acc. |",
+                "|---|---|---|---|---|---|---|---|---|"]
         for label, s in (("before", sb), ("after", sa)):
             for g in ("short", "medium", "long", "all"):
-                out.append(f"| {label} | {g} | " + " | ".join(pct(s[r][g]) for r in M.ALL_RATES[:5])
+                out.append(f"| {label} | {g} | " + " | ".join(pct(s[r][g]) for r in M.ALL_RATES[:6])
                            + f" | {pct(s['macro_accuracy']) if g == 'all' else ''} |")
         pb = PAPER["overall_by_length"]
         for g in ("short", "medium", "long", "all"):
             out.append(f"| *paper, on its own data* | {g} | " + " | ".join(pct(pb[r][g]) for r in M.RATES)
-                       + " | – | – |")
+                       + " | – | – | – |")
         for label, rows in (("before", b), ("after", a)):
             c: Counter = Counter()
             for r in rows:

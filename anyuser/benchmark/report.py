@@ -60,8 +60,8 @@ def _table_i(run: dict[str, Any], paper: dict[str, Any] | None) -> list[str]:
 def _compare(runs: list[dict[str, Any]], paper: dict[str, Any] | None = None) -> list[str]:
     out = [
         "| run | policy | robot | mode | actions | ablated | prompt | tasks | macro acc. | SSSR | SSSPAR "
-        "| FTCR | FTSPAR | UOMS | tasks/min |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| FTCR | FTSPAR | FTCR as drawn | UOMS | tasks/min |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in runs:
         s, c = r["summary"], r["config"]
@@ -72,13 +72,14 @@ def _compare(runs: list[dict[str, Any]], paper: dict[str, Any] | None = None) ->
             f"{c.get('ablate') or '–'} | "
             f"{prompt} | {s['n_tasks']} | {_pct(s['macro_accuracy'])} | "
             + " | ".join(_pct(s[k]["all"]) for k in M.RATES)
+            + f" | {_pct((s.get('ftcr_as_drawn') or {}).get('all'))}"
             + f" | {_pct(u.get('uoms'))} | {s['tasks_per_min'] or '–'} |"
         )
     if paper:
         pb = paper.get("overall_by_length") or {}
         out.append(f"| *{paper.get('label', 'paper, on its own data')}* | | | | | | | – | "
                    f"{_pct(paper.get('macro_accuracy'))} | "
-                   + " | ".join(_pct((pb.get(k) or {}).get("all")) for k in M.RATES) + " | – | – |")
+                   + " | ".join(_pct((pb.get(k) or {}).get("all")) for k in M.RATES) + " | – | – | – |")
     return out
 
 

@@ -80,6 +80,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     for r in ("sssr", "ssspar", "ftcr", "ftspar"):
         print(f"  {r.upper():7s} " + "  ".join(f"{k} {v}" for k, v in res[r].items()))
+    print("  FTCR as drawn (also where the robot cannot be) "
+          + "  ".join(f"{k} {v}" for k, v in res["ftcr_as_drawn"].items()))
     print(f"  macro accuracy {res['macro_accuracy']}; failures {res['failure_reasons']}")
     if res.get("uoms"):
         print(f"  UOMS {res['uoms']}")
