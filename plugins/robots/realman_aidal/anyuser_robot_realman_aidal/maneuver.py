@@ -159,6 +159,45 @@ def _plan(wb: WholeBody, side: str, edge_x: float, clearance: float, legs: np.nd
     return None
 
 
+def _run(robot: Any, found: tuple, advance: float, home: dict[str, float], lg: ManeuverLog,
+         ) -> tuple[bool, str, bool]:
+    """Carry out one planned maneuver and retract, whatever happened: (done, what stopped it,
+    whether the mop had gone under the obstacle)."""
+    side, low, tucked, reach, path, sweeps = found
+    wb = WholeBody()
+    edge_x = MOP_X_M + MOP_PAD_SIZE[0] / 2 + EDGE_GAP_M
+    lg.side = side
+    lg.planned_reach_m = reach
+    lg.stick_margin_m = min(_stick_margin(wb, p.q, edge_x, lg.clearance_m or 0.0, side) for p in path)
+    r = robot.move_step(advance) if advance > 1e-3 else None
+    if r is not None and r.refused:
+        return False, f"advance refused: {r.reason}", False
+    lg.advance_m = advance
+    mop, other = ("right", "left") if side == "r" else ("left", "right")
+    went_under = False
+    ok = (_move_to(robot, low.q, lg, "lower the lift")
+          and _move_to(robot, tucked.q, lg, f"tuck the {other} arm"))
+    if ok:
+        went_under = True
+        ok = all(_move_to(robot, p.q, lg, f"extend the {mop} mop") for p in path)
+    if ok:
+        T_base_world = np.linalg.inv(robot.T_world_base())
+        head = T_base_world @ np.append(robot.mop_heads_world()[side], 1.0)
+        lg.measured_reach_m = float(head[0] + MOP_PAD_SIZE[0] / 2 - edge_x)
+        moves = [p for leg in sweeps for p in (*leg, *leg[::-1][1:], path[-1])]
+        ok = all(_move_to(robot, p.q, lg, "sweep") for p in moves)
+    failed = "" if ok else lg.steps[-1]  # what stopped it (the retract's steps come after)
+    # retract whatever happened, along the same floor path: the mop back, the other arm down,
+    # lift up, back off
+    for p in path[::-1]:
+        _move_to(robot, p.q, lg, f"retract the {mop} mop")
+    _move_to(robot, low.q, lg, f"lower the {other} mop")
+    _move_to(robot, home, lg, f"raise the lift to {MOP_LIFT_M:.2f} m")
+    if advance > 1e-3:
+        robot.move_step(-advance)
+    return ok, failed, went_under
+
+
 def under_obstacle(robot: Any) -> ManeuverResult:
     """Run the maneuver on an :class:`AidalRobot` facing an obstacle it cannot pass under."""
     lg = ManeuverLog()
@@ -185,41 +224,25 @@ def under_obstacle(robot: Any) -> ManeuverResult:
     home = robot.posture.q
     # After the advance the edge sits EDGE_GAP_M past the pads' leading edge.
     edge_x = MOP_X_M + MOP_PAD_SIZE[0] / 2 + EDGE_GAP_M
-    # the right mop first, else the left (a leg in front of one pad leaves the other's way free)
-    plans = (_plan(wb, side, edge_x, clearance, legs, lg) for side in ("r", "l"))
-    found = next((p for p in plans if p is not None), None)
-    if found is None:
-        return ManeuverResult(False, 0.0, f"the mop cannot reach under {clearance:.2f} m of free height")
-    side, low, tucked, reach, path, sweeps = found
-    lg.side = side
-    lg.planned_reach_m = reach
-    lg.stick_margin_m = min(_stick_margin(wb, p.q, edge_x, clearance, side) for p in path)
-
-    r = robot.move_step(advance) if advance > 1e-3 else None
-    if r is not None and r.refused:
-        return ManeuverResult(False, 0.0, f"advance refused: {r.reason}")
-    lg.advance_m = advance
-    mop, other = ("right", "left") if side == "r" else ("left", "right")
-    ok = (_move_to(robot, low.q, lg, "lower the lift")
-          and _move_to(robot, tucked.q, lg, f"tuck the {other} arm")
-          and all(_move_to(robot, p.q, lg, f"extend the {mop} mop") for p in path))
-    if ok:
-        T_base_world = np.linalg.inv(robot.T_world_base())
-        head = T_base_world @ np.append(robot.mop_heads_world()[side], 1.0)
-        lg.measured_reach_m = float(head[0] + MOP_PAD_SIZE[0] / 2 - edge_x)
-        moves = [p for leg in sweeps for p in (*leg, *leg[::-1][1:], path[-1])]
-        ok = all(_move_to(robot, p.q, lg, "sweep") for p in moves)
-    failed = "" if ok else lg.steps[-1]  # what stopped it (the retract's steps come after)
-    # retract whatever happened, along the same floor path: right mop back, left arm down,
-    # lift up, back off
-    for p in path[::-1]:
-        _move_to(robot, p.q, lg, f"retract the {mop} mop")
-    _move_to(robot, low.q, lg, f"lower the {other} mop")
-    _move_to(robot, home, lg, f"raise the lift to {MOP_LIFT_M:.2f} m")
-    if advance > 1e-3:
-        robot.move_step(-advance)
-    if not ok:
+    # the right mop first, else the left (a leg in front of one pad leaves the other's way free);
+    # the left too when the right's way was stopped by a contact before the mop went under (the
+    # left arm tucking in swung into a wall beside the robot: the right arm tucks away from it)
+    failed = ""
+    tried = 0
+    for side in ("r", "l"):
+        found = _plan(wb, side, edge_x, clearance, legs, lg)
+        if found is None:
+            continue
+        tried += 1
+        ok, failed, went_under = _run(robot, found, advance, home, lg)
+        if ok:
+            break
+        if went_under or "contact" not in failed:
+            return ManeuverResult(False, 0.0, failed or "maneuver stopped")
+    else:
+        if not tried:
+            return ManeuverResult(False, 0.0, f"the mop cannot reach under {clearance:.2f} m of free height")
         return ManeuverResult(False, 0.0, failed or "maneuver stopped")
     log.info("under-obstacle maneuver: reach %.2f m (planned %.2f), stick margin %.3f m",
-             lg.measured_reach_m, reach, lg.stick_margin_m)
+             lg.measured_reach_m, lg.planned_reach_m, lg.stick_margin_m)
     return ManeuverResult(True, round(lg.measured_reach_m, 3), "")

@@ -61,10 +61,11 @@ def test_forward_and_turn_land_within_1_cm_and_1_degree(aidal):
     assert aidal.max_v_cmd <= 0.30 + 1e-9 and aidal.max_w_cmd <= 0.8 + 1e-9
 
 
-def _approach_table(aidal, d_safety=0.30, d_step=0.05):
+def _approach_table(aidal, d_safety=0.30, d_step=0.05, from_south=False):
     table = next(f for f in aidal.scene.furniture if f.kind == "table")
     tx, ty = table.center_xy
-    aidal.reset((tx - 2.0, ty, 0.0))
+    # from the west along its long axis, or from the south (where neither pad meets a leg)
+    aidal.reset((tx, ty - 2.0, math.pi / 2) if from_south else (tx - 2.0, ty, 0.0))
     for _ in range(100):
         if aidal.obstacle_ahead(d_safety + d_step):
             break
@@ -171,6 +172,38 @@ def test_under_obstacle_maneuver_reaches_under_the_table_without_touching_it(aid
     assert all(h[2] == pytest.approx(MOP_Z_M, abs=0.005) for h in aidal.mop_heads_world().values())
     # both ways, within the depth rig's tolerance (a clearance fixed at 0.30 m passed the one-sided check)
     assert lg.clearance_m == pytest.approx(table.clearance_m, abs=0.03)
+
+
+def test_a_contact_tucking_one_arm_in_tries_the_other_mop(aidal, monkeypatch):
+    # the left arm tucking in swings its stick into something beside the robot (a wall, a cabinet):
+    # the right mop's way is given up before it went under, and the left mop (the right arm tucking
+    # away from it) works under the table instead
+    from anyuser_robot_realman_aidal import maneuver
+
+    real = maneuver._move_to
+
+    def move_to(robot, q, lg, label):
+        if label == "tuck the left arm":
+            lg.contacts.append("wall_s")
+            lg.steps.append(f"{label}: stopped by contact with wall_s")
+            return False
+        return real(robot, q, lg, label)
+
+    monkeypatch.setattr(maneuver, "_move_to", move_to)
+    _approach_table(aidal, from_south=True)
+    before = aidal.pose()
+    m = aidal.under_obstacle_maneuver()
+    lg = aidal.last_maneuver
+    assert m.ok, (m.reason, lg.steps)
+    assert lg.side == "l" and "tuck the right arm" in lg.steps and m.reach_m >= 0.10
+    assert math.dist(aidal.pose().xy, before.xy) <= 0.01  # backed off after each attempt
+    # a contact once the mop went under is not retried: its way is the stopped one
+    monkeypatch.setattr(maneuver, "_move_to", lambda robot, q, lg, label: (
+        lg.steps.append(f"{label}: stopped by contact with table_0") or False)
+        if label.startswith("extend") else real(robot, q, lg, label))
+    _approach_table(aidal, from_south=True)
+    m = aidal.under_obstacle_maneuver()
+    assert not m.ok and "extend the right mop" in m.reason and aidal.last_maneuver.side == "r"
 
 
 def test_a_contact_stops_the_base(aidal):
