@@ -25,6 +25,7 @@ log = logging.getLogger(__name__)
 ENTRY_POINT_GROUP = "anyuser"
 LOAD_ENV = "ANYUSER_LOAD_PLUGINS"
 DISABLE_ENV = "ANYUSER_DISABLE_PLUGINS"
+TRACE_ENV = "ANYUSER_TRACE_PLUGINS"  # "1": log each hook call and what it returned
 
 
 @dataclass(frozen=True)
@@ -102,7 +103,30 @@ def create_plugin_manager(
     for name, obj in plugins:
         _register(pm, obj, name, "this process")
         infos[name] = PluginInfo(name, "(registered in process)", "")
+    _check_pending(pm)
     return pm, infos
+
+
+def _check_pending(pm: pluggy.PluginManager) -> None:
+    """Every ``anyuser_*`` function a plugin defines implements a hook: a misspelled one
+    (marked ``@hookimpl`` or not) would register nothing, silently."""
+    known = sorted(n for n in dir(hookspecs) if n.startswith(f"{hookspecs.PROJECT}_"))
+    try:
+        pm.check_pending()
+    except pluggy.PluginValidationError as exc:
+        raise PluginError(f"{exc}; the hooks are: {', '.join(known)}",
+                          field=getattr(exc.plugin, "__name__", None) or pm.get_name(exc.plugin)) from None
+    for _, plugin in pm.list_name_plugin():
+        for attr in dir(plugin):
+            if not attr.startswith(f"{hookspecs.PROJECT}_") or not callable(getattr(plugin, attr, None)):
+                continue
+            name = pm.get_name(plugin)
+            if attr not in known:
+                raise PluginError(f"plugin {name!r} defines {attr}(), which is no hook; the hooks are: "
+                                  f"{', '.join(known)}", field=name)
+            if pm.parse_hookimpl_opts(plugin, attr) is None:
+                raise PluginError(f"plugin {name!r} defines {attr}() without @anyuser.hookimpl: "
+                                  "it would be called never", field=name)
 
 
 def _register(pm: pluggy.PluginManager, obj: object, name: str, origin: str) -> None:
@@ -154,7 +178,12 @@ class Catalog:
                 registry.add(spec.name, Registration(spec, _info.name, _info.distribution,
                                                      _info.version), origin=_info.name)
 
+            before = set(registry.names())
             impl.function(register=register)
+            if os.environ.get(TRACE_ENV, "") not in ("", "0"):  # only the CLI shows warnings by default
+                new = sorted(set(registry.names()) - before)
+                log.warning("plugin hook: %s.%s(register) registered %d %s: %s", impl.plugin_name, hook.name,
+                            len(new), family, ", ".join(new) or "(none)")
         return registry
 
     def robot(self, name: str) -> RobotSpec:

@@ -93,3 +93,38 @@ def test_plugins_cli_is_light_and_complete():
     assert {macros[m]["distribution"] for m in STANDARD} == {"anyuser-macros-standard"}
     robot = next(r for r in rows if r["name"] == "kinematic")
     assert {"platform", "urdf_path", "version"} <= set(robot)
+
+
+def test_a_misspelled_hook_is_refused_by_name():
+    marked = types.ModuleType("typo_marked")
+
+    @hookimpl
+    def anyuser_register_robot(register):  # the hook is anyuser_register_robots
+        pass
+
+    marked.anyuser_register_robot = anyuser_register_robot
+    with pytest.raises(PluginError, match=r"anyuser_register_robot.*anyuser_register_robots") as exc:
+        create_plugin_manager(entry_points=False, plugins=[("typo_marked", marked)])
+    assert exc.value.field == "typo_marked"
+    unmarked = types.ModuleType("typo_unmarked")
+    unmarked.anyuser_register_macro = lambda register: None
+    with pytest.raises(PluginError, match=r"typo_unmarked.*anyuser_register_macro\(\), which is no hook"):
+        create_plugin_manager(entry_points=False, plugins=[("typo_unmarked", unmarked)])
+    forgot = types.ModuleType("no_marker")
+    forgot.anyuser_register_macros = lambda register: None
+    with pytest.raises(PluginError, match=r"without @anyuser\.hookimpl"):
+        create_plugin_manager(entry_points=False, plugins=[("no_marker", forgot)])
+
+
+def test_tracing_logs_each_hook_call(caplog, monkeypatch):
+    pm, infos = create_plugin_manager()
+    monkeypatch.setenv("ANYUSER_TRACE_PLUGINS", "1")
+    with caplog.at_level("WARNING", logger="anyuser.plugins"):
+        Catalog(pm, infos)
+    said = [r.getMessage() for r in caplog.records]
+    assert any(m.startswith("plugin hook: macros_standard.anyuser_register_macros(register) registered")
+               and "cover_area" in m for m in said), said
+    monkeypatch.setenv("ANYUSER_TRACE_PLUGINS", "0")
+    caplog.clear()
+    Catalog(pm, infos)
+    assert not caplog.records
