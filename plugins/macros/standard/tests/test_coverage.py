@@ -108,7 +108,7 @@ def test_a_curved_outline_gets_an_edge_pass(monkeypatch):
     assert covered_fraction(box.region, box.waypoints, TOOL) >= 0.95
 
 
-def test_a_small_half_beside_its_keepout_is_covered_to_its_edges(monkeypatch):
+def test_a_small_half_beside_its_keepout_is_covered_to_its_edges():
     # "keep to the left half" of a small area: the other half is a keep-out the tool never
     # enters (its centre half a tool width from it), but the drawn outline is no wall: with the
     # centre kept half a tool inside the outline too, a hand-drawn 0.8 x 0.7 m half got one lane
@@ -120,6 +120,6 @@ def test_a_small_half_beside_its_keepout_is_covered_to_its_edges(monkeypatch):
     assert covered_fraction(half, p.waypoints, 0.45) >= 0.97
     # (the lanes keep half a tool width from it; a connection between them may graze it by mm)
     assert min(other.distance(shapely.Point(*w)) for w in p.waypoints) >= 0.225 - 0.01
-    monkeypatch.setattr("anyuser_macros_standard.coverage.OUTLINE_INSET", 0.5)  # as before
-    q = plan_coverage(area, tool_width_m=0.45, spacing_m=0.36, keepouts=[other])
+    # as before: half a tool inside the outline
+    q = plan_coverage(area, tool_width_m=0.45, spacing_m=0.36, keepouts=[other], outline_inset=0.5)
     assert covered_fraction(half, q.waypoints, 0.45) < 0.95
