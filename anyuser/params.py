@@ -51,7 +51,7 @@ class ExecutionParams:
             the grounded segment (±25 cm floor, ±5 cm table in the paper).
         max_heading_residual_deg: Bound of the closed-loop heading correction per step.
         merge_short_m: Merge segments shorter than this (None: no merge pass).
-        arrow_sweeps: Which open strokes are sweeps (:mod:`anyuser.sweep`: wipe the band the
+        arrow_sweeps: Which open strokes are sweeps (:mod:`anyuser.sketch.sweep`: wipe the band the
             stroke spans, lanes along it). None: the policy decides (the rules policy: a
             straight arrow on a raised plane, rule R7; the learned one: as it learnt); true:
             every straight arrow; false: only strokes marked ``sweep``.

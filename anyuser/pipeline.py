@@ -8,13 +8,13 @@ from typing import Any
 
 from anyuser.errors import AnyuserError, JobCancelled, WorkPlaneError
 from anyuser.executor import ExecutionResult, Executor
-from anyuser.homography import Grounding, PlaneHomography
+from anyuser.grounding.homography import Grounding, PlaneHomography
 from anyuser.params import ExecutionParams, require_no_looser
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import Decision, DecisionContext, GroundsConstraints, Task, TaskPolicy, get_policy
 from anyuser.robot import HasJobMetrics, HasWorkPlanes, Robot, WorkPlane
 from anyuser.sketch import Segmentation, SegmentationConfig, Sketch, segment_sketch
-from anyuser.sweep import apply_sweeps, decided_sweeps, marked_sweeps, swept_indices
+from anyuser.sketch.sweep import apply_sweeps, decided_sweeps, marked_sweeps, swept_indices
 from anyuser.wire import Job
 
 NOT_GROUNDED = ("the sketch is not grounded on the work plane, so it cannot be executed: sketch on the "
@@ -120,7 +120,7 @@ def plan(sketch: Sketch, *, camera: Grounding | None = None, text: str | None = 
     Args:
         sketch: The strokes.
         camera: How the image maps to the work plane: its camera model, or a
-            :class:`~anyuser.homography.PlaneHomography` from plane points (metric
+            :class:`~anyuser.grounding.homography.PlaneHomography` from plane points (metric
             segmentation and grounding); None: the pixel proxy, planning only.
         text: Optional language cue (kept with the plan; the rules policy does not read it).
         policy: Policy name.

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 if TYPE_CHECKING:
-    from anyuser.camera import CameraModel
+    from anyuser.grounding.camera import CameraModel
 
 
 @dataclass(frozen=True)
@@ -132,7 +132,7 @@ class HasPhotoDepth(Protocol):
     """The user camera also measures depth (a depth camera, or the simulator's render).
 
     The worker keeps, with each photo it serves, which of its pixels lie on the work plane
-    (:func:`anyuser.registration.plane_mask`), so a photo from another camera can be
+    (:func:`anyuser.grounding.registration.plane_mask`), so a photo from another camera can be
     registered to it on the plane only (furniture does not fit one plane homography).
     """
 

@@ -20,9 +20,9 @@ import math
 
 import numpy as np
 
-from anyuser.camera import CameraModel
 from anyuser.errors import AnyuserError
-from anyuser.homography import PlaneHomography
+from anyuser.grounding.camera import CameraModel
+from anyuser.grounding.homography import PlaneHomography
 
 
 def viewpoint(rng: np.random.Generator) -> CameraModel:

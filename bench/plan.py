@@ -69,7 +69,7 @@ def main() -> None:
 
     from PIL import Image
 
-    from anyuser.camera import CameraModel
+    from anyuser.grounding.camera import CameraModel
     from anyuser.pipeline import decode_image, plan
     from anyuser.policy.base import DecisionContext, Task, get_policy
     from anyuser.policy.learned import DEFAULT_CHECKPOINT

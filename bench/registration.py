@@ -6,7 +6,7 @@ photo from their own viewpoint: eye 1.2–1.8 m high, 1–3 m from the robot cam
 field of view (vertical 45–75°) and resolution, looking at the floor the robot camera looks
 at (± 0.6 m). The person's photo is then grounded two ways:
 
-* **registration** (:func:`anyuser.registration.register`) to the robot snapshot;
+* **registration** (:func:`anyuser.grounding.registration.register`) to the robot snapshot;
 * **four points**: four floor marks (a 1–2 m rectangle ahead of the person) clicked with
   ``--noise-px`` Gaussian noise, fitted as ``plane_points``.
 
@@ -29,8 +29,8 @@ import time
 import numpy as np
 
 from anyuser.errors import AnyuserError, RegistrationError
-from anyuser.homography import PlaneHomography
-from anyuser.registration import plane_mask, register
+from anyuser.grounding.homography import PlaneHomography
+from anyuser.grounding.registration import plane_mask, register
 from anyuser.sim.household import CATEGORIES, plan_household
 from anyuser.sim.world import SimWorld
 

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import segment_v0
 
-from anyuser.camera import CameraModel
+from anyuser.grounding.camera import CameraModel
 from anyuser.sketch import Sketch, segment_sketch
 
 

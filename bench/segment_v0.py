@@ -29,7 +29,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from anyuser.camera import CameraModel
+from anyuser.grounding.camera import CameraModel
 from anyuser.polyline import (
     arclength,
     area_px,

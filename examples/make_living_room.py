@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from anyuser.camera import CameraModel
+from anyuser.grounding.camera import CameraModel
 
 HERE = Path(__file__).resolve().parents[1] / "anyuser" / "demos" / "living_room"
 W, H = 640, 480

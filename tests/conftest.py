@@ -5,7 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
-from anyuser.camera import CameraModel
+from anyuser.grounding.camera import CameraModel
 
 
 def densify(points, spacing=4.0):

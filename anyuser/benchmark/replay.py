@@ -24,8 +24,8 @@ def record_tasks(run_dir: str, ids: Sequence[str], out: str, *, data: str | None
     segment's outcome). Tasks are rebuilt from their seeds, so the run repeats itself.
 
     Returns the files written (a task that cannot run again is left out, logged)."""
-    from anyuser.camera import CameraModel
     from anyuser.dataset.storage import load
+    from anyuser.grounding.camera import CameraModel
     from anyuser.viz.recording import write_recording
 
     conf = json.loads((Path(run_dir) / "config.json").read_text())

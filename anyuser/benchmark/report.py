@@ -127,8 +127,8 @@ def _worst(run: dict[str, Any], data: str | None, out: Path, k: int = 5, *, reco
     import numpy as np
 
     from anyuser.benchmark.tasks import from_sample, scenery
-    from anyuser.camera import CameraModel
     from anyuser.dataset.storage import load
+    from anyuser.grounding.camera import CameraModel
 
     ds = load(data, run["config"].get("split", "test"))
     by_id = {s.id: s for s in ds.samples}

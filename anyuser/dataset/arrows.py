@@ -1,4 +1,4 @@
-"""Arrowheads as people draw them: every form the arrowhead reader (:mod:`anyuser.arrowhead`)
+"""Arrowheads as people draw them: every form the arrowhead reader (:mod:`anyuser.sketch.arrowhead`)
 reads, with its parameters ranged as real people's arrows show them.
 
 A form is the pen's plan for a head at ``tip`` on a shaft arriving along ``d``: which

@@ -19,13 +19,13 @@ from typing import Any
 import numpy as np
 import shapely
 
-from anyuser.camera import CameraModel
 from anyuser.dataset import intents as it
 from anyuser.dataset.language import phrase
 from anyuser.dataset.render import PHOTO_WH, SceneRenderer
 from anyuser.dataset.strokes import StrokeModel, arrowhead, draw
 from anyuser.dataset.sweeps import as_sweep, room_top, sample_sweep, top_viewpoint
 from anyuser.errors import AnyuserError
+from anyuser.grounding.camera import CameraModel
 from anyuser.sim.household import CATEGORIES
 from anyuser.sketch import SegmentationConfig, Sketch, segment_sketch
 

@@ -14,7 +14,7 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
-from anyuser.camera import CameraModel
+from anyuser.grounding.camera import CameraModel
 from anyuser.policy.vocab import turn_for
 
 LENGTHS = {"short": (0, 2), "medium": (3, 5), "long": (6, 12)}

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 import shapely
 
-from anyuser.camera import CameraModel
 from anyuser.dataset.storage import FREE_CAP_M, PATCH_GRID, SEMANTIC_CLASSES
+from anyuser.grounding.camera import CameraModel
 from anyuser.sim.household import plan_household
 
 PHOTO_WH = (640, 480)

@@ -1,6 +1,6 @@
 """Sweeping arrows on a table top: "wipe this part, this way", drawn as one straight arrow.
 
-A sweep's intended region is the band the arrow spans (:func:`anyuser.sweep.sweep_region`,
+A sweep's intended region is the band the arrow spans (:func:`anyuser.sketch.sweep.sweep_region`,
 docs/formats.md "Sweeping arrows"), clipped to the free top: the table minus what stands on it.
 Every segment of the arrow is labelled ``cover_area``. A tabletop path the user meant with no
 corner and drew with an arrowhead is the same drawing, so it is a sweep too: on a table, a
@@ -19,7 +19,7 @@ import numpy as np
 import shapely
 
 from anyuser.dataset.intents import Intent, Space
-from anyuser.sweep import sweep_region
+from anyuser.sketch.sweep import sweep_region
 
 SWEEP_LENGTH_M = (0.18, 0.45)  # the arrow's length on a table top
 SWEEP_TOOL_M = 0.10  # the narrowest band (a pad's width); the band is half the arrow's length wide

@@ -4,7 +4,7 @@ pixel-to-metre homography, with the local metric scale from the Jacobian of its 
 A user with a phone has no camera model; four points on the floor (or the table top) whose
 plane coordinates are known (the corners of a rug of known size, tape marks the robot has
 seen) give the plane homography H: pixel → plane. :class:`PlaneHomography` offers the same
-grounding interface as :class:`anyuser.camera.CameraModel` (``pixel_to_plane``,
+grounding interface as :class:`anyuser.grounding.camera.CameraModel` (``pixel_to_plane``,
 ``plane_to_pixel``, ``local_scale_m_per_px``), so segmentation and execution take either.
 
 The fit is the normalised direct linear transform (Hartley): both point sets are shifted
@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from anyuser.camera import CameraModel, homography_jacobian
 from anyuser.errors import CameraError
+from anyuser.grounding.camera import CameraModel, homography_jacobian
 
 MIN_POINTS = 4
 MIN_TRIANGLE_FRAC = 2e-3  # a triangle of three of the points, relative to the set's spread²
@@ -96,7 +96,7 @@ class PlaneHomography:
         plane_z_m: Height of the work plane (0: the floor).
         name: Where the photo came from.
         source: How the pairs were found: ``plane_points`` (given by the user) or
-            ``registration`` (matched to a robot snapshot, :mod:`anyuser.registration`).
+            ``registration`` (matched to a robot snapshot, :mod:`anyuser.grounding.registration`).
         quality: The registration's figures (``source == "registration"``).
         H: The pixel → plane mapping when it was estimated elsewhere (a registration's
             robust fit); ``pixels``/``plane`` are then its support points. None: fitted

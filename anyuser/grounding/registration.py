@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
-from anyuser.camera import CameraModel
 from anyuser.errors import RegistrationError
-from anyuser.homography import PlaneHomography
+from anyuser.grounding.camera import CameraModel
+from anyuser.grounding.homography import PlaneHomography
 
 log = logging.getLogger(__name__)
 
@@ -381,7 +381,7 @@ def _apply(H: np.ndarray, P: np.ndarray) -> np.ndarray:
 
 def _mirrored(H: np.ndarray, pu: np.ndarray) -> bool:
     """The mapping reverses orientation at the inliers (a reflection: never a real view)."""
-    from anyuser.camera import homography_jacobian
+    from anyuser.grounding.camera import homography_jacobian
 
     J = homography_jacobian(np.asarray(H, float), pu.astype(float))
     return bool(np.median(np.linalg.det(J)) < 0)
@@ -391,7 +391,7 @@ def _collapsing(H: np.ndarray, pu: np.ndarray) -> bool:
     """The mapping's local area scale spans more than 400× over the inliers (20× in length):
     two views of one plane from 1–6 m never differ that much, a near-singular fit through
     a few points does."""
-    from anyuser.camera import homography_jacobian
+    from anyuser.grounding.camera import homography_jacobian
 
     det = np.abs(np.linalg.det(homography_jacobian(np.asarray(H, float), pu.astype(float))))
     lo, hi = np.percentile(det, [5, 95])

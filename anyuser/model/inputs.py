@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from anyuser.polyline import resample
-from anyuser.sweep import RAISED_PLANE_M, SWEEP_MAX_TURN_DEG
+from anyuser.sketch.sweep import RAISED_PLANE_M, SWEEP_MAX_TURN_DEG
 
 POINTS = 32  # points per segment given to φ_S
 GEOMETRY_DIM = 20
@@ -50,7 +50,7 @@ def geometry(dpsi_deg: float, is_area: bool, index: int, n: int, length_m: float
 
 def stroke_flags(segs: Sequence[dict[str, Any]]) -> dict[int, tuple[bool, bool]]:
     """Per stroke: (it ends in an arrowhead, it is straight: open, and its segments' headings,
-    from the turns between them, within rule R7's :data:`~anyuser.sweep.SWEEP_MAX_TURN_DEG` of
+    from the turns between them, within rule R7's :data:`~anyuser.sketch.sweep.SWEEP_MAX_TURN_DEG` of
     their mean)."""
     by: dict[int, list[dict[str, Any]]] = {}
     for s in segs:

@@ -51,7 +51,7 @@ class Task:
         vocabulary: The macro tokens it may choose from (those of the job's action set).
         actions: The job's action resolution (its turns); None: the paper's base set.
         arrow_sweeps: The job's ``arrow_sweeps``: None, the policy decides which open strokes
-            are sweeps (its ``cover_area`` answer; :mod:`anyuser.sweep`); true or false, the
+            are sweeps (its ``cover_area`` answer; :mod:`anyuser.sketch.sweep`); true or false, the
             job has decided (straight arrows were made bands before the policy, or none is one).
     """
 

@@ -15,8 +15,8 @@ from anyuser.policy.base import Decision, DecisionContext, Task, TaskPolicy
 from anyuser.policy.prompt import RULE_TEXT
 from anyuser.policy.vocab import TURN_SMALL_DEG, turn_for
 from anyuser.sketch import Segment
+from anyuser.sketch.sweep import RAISED_PLANE_M, straight_arrows
 from anyuser.specs import ActionSet
-from anyuser.sweep import RAISED_PLANE_M, straight_arrows
 
 
 class RulesPolicy:

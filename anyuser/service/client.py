@@ -24,8 +24,8 @@ from typing import Any
 
 import msgspec
 
-from anyuser.camera import CameraModel
 from anyuser.errors import RemoteError
+from anyuser.grounding.camera import CameraModel
 from anyuser.service import transport as tp
 from anyuser.service.journal import FINAL
 from anyuser.wire.messages import MAX_JOB_BYTES

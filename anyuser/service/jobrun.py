@@ -80,8 +80,9 @@ class JobHost(Protocol):
 
     def register_photo(self, image: bytes, photo_id: str | None, camera: str | None = None,
                        snap: Any = None) -> Any:
-        """The user's photo registered to a served photo (an :class:`anyuser.registration.Registration`):
-        ``snap``, the one kept with the job, else the worker's photo ``photo_id``.
+        """The user's photo registered to a served photo (a
+        :class:`anyuser.grounding.registration.Registration`): ``snap``, the one kept with the
+        job, else the worker's photo ``photo_id``.
 
         Raises:
             RegistrationError: The photos do not register.

@@ -3,7 +3,7 @@
 A worker keeps its last :data:`MAX_PHOTOS` photos (PNG, the camera model they were taken
 with, and which pixels are the work plane when the robot measures depth), so a job drawn on
 one is grounded with the camera of that moment, and a user's own photo can be registered
-to it (:mod:`anyuser.registration`). Registrations are cached by (photo digest, snapshot
+to it (:mod:`anyuser.grounding.registration`). Registrations are cached by (photo digest, snapshot
 id): the tablet's preview and the job that follows it pay for one.
 """
 
@@ -77,7 +77,7 @@ class PhotoStore:
         Raises:
             RegistrationError: ``registration_failed`` with the figures.
         """
-        from anyuser.registration import register
+        from anyuser.grounding.registration import register
 
         key = (hashlib.sha256(image).hexdigest(), photo_id)
         with self._lock:
@@ -97,7 +97,7 @@ class PhotoStore:
         """On the robot thread: a fresh photo, kept with its camera (and plane pixels, when the
         robot measures depth), so a job on it is grounded as the photo was taken. ``name``: the
         camera, for a robot with several (:class:`~anyuser.robot.HasWorkPlanes`)."""
-        from anyuser.registration import plane_mask
+        from anyuser.grounding.registration import plane_mask
 
         if name is not None and isinstance(robot, HasWorkPlanes):
             png, camera, depth = robot.photo(name, may_move=may_move)

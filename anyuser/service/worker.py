@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from anyuser.camera import CameraModel
 from anyuser.errors import AnyuserError
+from anyuser.grounding.camera import CameraModel
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import policy_names
 from anyuser.robot import HasCamera, HasHaltHook, HasWorkPlanes

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from anyuser.camera import CameraModel
+from anyuser.grounding.camera import CameraModel
 from anyuser.sim.textures import Texture
 
 log = logging.getLogger(__name__)

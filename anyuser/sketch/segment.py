@@ -1,9 +1,9 @@
 """Segmentation: strokes → ordered atomic segments (the algorithm; the types it produces are
 in :mod:`anyuser.sketch`, which re-exports :func:`segment_sketch`).
 
-Per stroke: the resolution-relative form (:mod:`anyuser.pen`), turning angles and corners
+Per stroke: the resolution-relative form (:mod:`anyuser.sketch.pen`), turning angles and corners
 (:mod:`anyuser.polyline`), loops drawn in pieces joined, arrowheads taken off
-(:mod:`anyuser.arrowhead`), then cuts at corners and by L_max, and one segment per
+(:mod:`anyuser.sketch.arrowhead`), then cuts at corners and by L_max, and one segment per
 interval, everything per cut computed at once.
 """
 
@@ -14,9 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from anyuser import arrowhead, pen
-from anyuser.arrowhead import Arrowhead
-from anyuser.homography import Grounding
+from anyuser.grounding.homography import Grounding
 from anyuser.polyline import (
     arc_intervals,
     arclength,
@@ -28,7 +26,9 @@ from anyuser.polyline import (
     turning_angles,
     vertex_turning,
 )
-from anyuser.sketch import (
+from anyuser.sketch import arrowhead, pen
+from anyuser.sketch.arrowhead import Arrowhead
+from anyuser.sketch.types import (
     KeepOut,
     Keypoint,
     KeypointType,

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from anyuser.polyline import arclength
-from anyuser.sketch import Keypoint, Segment, Segmentation, length_category
+from anyuser.sketch.types import Keypoint, Segment, Segmentation, length_category
 
 SWEEP_MAX_TURN_DEG = 30.0  # a segment of a straight arrow heads within this of the arrow's chord
 SWEEP_WIDTH_FRAC = 0.5  # the band is this share of the arrow's length wide (at least the tool)

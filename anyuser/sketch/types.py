@@ -1,8 +1,8 @@
-"""Sketches and their segmentation: the types (:class:`Sketch`, :class:`Segment`,
-:class:`Segmentation`, :class:`KeepOut`) and :func:`segment_sketch` (in
-:mod:`anyuser.segmenter`), strokes → ordered atomic segments, deterministically.
+"""The types of a sketch and its segmentation (:class:`Sketch`, :class:`Segment`,
+:class:`Segmentation`, :class:`KeepOut`); :func:`anyuser.sketch.segment_sketch` (in
+:mod:`anyuser.sketch.segment`) turns strokes into ordered atomic segments, deterministically.
 
-Each stroke is first brought to a resolution-relative form (:mod:`anyuser.pen`). A
+Each stroke is first brought to a resolution-relative form (:mod:`anyuser.sketch.pen`). A
 boundary is cut where the turning angle exceeds ``theta_turn_deg`` (with hysteresis, so a
 noisy bend near the threshold gives one cut, not a chatter of cuts), and wherever a segment
 would be longer than ``l_max_m`` (metric through the camera model or plane points, or the
@@ -28,10 +28,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from anyuser.arrowhead import Arrowhead
 from anyuser.polyline import (
     normalize,
 )
+from anyuser.sketch.arrowhead import Arrowhead
 
 SKETCH_SCHEMA = "anyuser.sketch/1"
 LengthCategory = Literal["short", "medium", "long"]
@@ -187,7 +187,7 @@ class Segment:
             the loop, a piece drawn the other way round reversed).
         arrowhead: The arrowhead that ends this path, on its last segment (its barbs are
             not segments: an arrowhead is a direction mark, not a place to go).
-        sweep_deg: A sweep (:mod:`anyuser.sweep`): the area is the band the arrow spans, and its
+        sweep_deg: A sweep (:mod:`anyuser.sketch.sweep`): the area is the band the arrow spans, and its
             lanes run this way (work-frame heading, degrees); None for every other segment.
     """
 
@@ -300,7 +300,3 @@ def wrap_deg(a: float) -> float:
     a = math.fmod(a + 180.0, 360.0)
     a = a + 360.0 if a <= 0 else a
     return a - 180.0
-
-
-# The algorithm lives in anyuser.segmenter (it needs the types above).
-from anyuser.segmenter import segment_sketch as segment_sketch  # noqa: E402

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from anyuser.errors import ValidationError
+from anyuser.training.batches import torch_batch
 from anyuser.training.tasks import IGNORE, TaskArrays
 
 ABLATIONS = ("image", "sketch", "language")
@@ -29,14 +30,13 @@ def predict(model: Any, a: TaskArrays, feats: Any, device: str, *, ablate: str |
     ``prompt``: the L_0 variant the text channel reads."""
     import torch
 
-    from anyuser.training.train import _torch_batch
 
     model.eval()
     macros, cons, masks = [], [], []
     with torch.inference_mode():
         for k in range(0, len(a), batch_size):
             idx = np.arange(k, min(k + batch_size, len(a)))
-            b = _torch_batch(a, idx, feats, None, device, prompt)
+            b = torch_batch(a, idx, feats, None, device, prompt)
             if ablate == "image":
                 b["cls"] = feats.blank_cls.expand_as(b["cls"]).to(device)
                 b["patches"] = feats.blank_patches.expand_as(b["patches"]).to(device)
@@ -132,7 +132,7 @@ def _r7_strokes(sample: Any) -> set[int]:
     """The strokes rule R7 holds for in a stored sample: straight arrows (what the network reads
     of them, :func:`anyuser.model.inputs.stroke_flags`) on a raised plane."""
     from anyuser.model.inputs import sample_segments, stroke_flags
-    from anyuser.sweep import RAISED_PLANE_M
+    from anyuser.sketch.sweep import RAISED_PLANE_M
 
     if float(sample.camera.get("plane_z_m", 0.0)) < RAISED_PLANE_M:
         return set()

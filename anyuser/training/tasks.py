@@ -58,7 +58,7 @@ def _region_px(sample: Any) -> list[Any]:
     import shapely
     from shapely.geometry import shape
 
-    from anyuser.camera import CameraModel
+    from anyuser.grounding.camera import CameraModel
 
     cam = CameraModel.from_dict({**sample.camera, "schema": "anyuser.camera/1"})
     if sample.constraint == "avoid":

@@ -29,7 +29,7 @@ def write_recording(run: Any, path: str | Path, *, photo_png: bytes | None = Non
         run: An :class:`anyuser.pipeline.JobRun`.
         path: The ``.rrd`` file to write.
         photo_png: The photo the sketch was drawn on.
-        camera: Its :class:`anyuser.camera.CameraModel` (logged as a pinhole in the world).
+        camera: Its :class:`anyuser.grounding.camera.CameraModel` (logged as a pinhole in the world).
         obstacles: Work-plane footprints (shapely polygons) to draw.
         name: Recording id shown in the viewer.
         intended: Work-plane polylines (N×2) of what the user meant (a benchmark task's

@@ -14,7 +14,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 from msgspec import Meta
 
-from anyuser.camera import CAMERA_SCHEMA
+from anyuser.grounding.camera import CAMERA_SCHEMA
 from anyuser.params import PARAM_RANGES, ExecutionParams
 from anyuser.sketch import SKETCH_SCHEMA
 

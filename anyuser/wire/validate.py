@@ -16,9 +16,9 @@ from typing import Any
 import msgspec
 import numpy as np
 
-from anyuser.camera import CAMERA_SCHEMA, CameraModel
 from anyuser.errors import CameraError, JobError, ValidationError
-from anyuser.homography import Grounding, PlaneHomography
+from anyuser.grounding.camera import CAMERA_SCHEMA, CameraModel
+from anyuser.grounding.homography import Grounding, PlaneHomography
 from anyuser.params import ExecutionParams
 from anyuser.sketch import SKETCH_SCHEMA, SegmentationConfig, Sketch
 from anyuser.wire.decode import decode_json, error_from_msgspec
@@ -149,7 +149,7 @@ def _check_keepouts(strokes: list[np.ndarray], kinds: tuple[str, ...], prefix: s
     """A keep-out is a closed outline, and it may not cover the whole of an area to clean."""
     import shapely
 
-    from anyuser.pen import is_closed
+    from anyuser.sketch.pen import is_closed
 
     cfg = SegmentationConfig()
     keep = []

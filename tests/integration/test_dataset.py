@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import shapely
 
-from anyuser.camera import CameraModel
 from anyuser.dataset import generate, load
 from anyuser.dataset.storage import FREE_CAP_M, LENGTH_CATEGORIES, MACROS, SEMANTIC_CLASSES
 from anyuser.errors import ValidationError
+from anyuser.grounding.camera import CameraModel
 from anyuser.policy.vocab import turn_for
 from anyuser.sim.household import CATEGORIES, plan_household
 

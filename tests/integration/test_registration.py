@@ -11,11 +11,11 @@ import io
 import numpy as np
 import pytest
 
-from anyuser.camera import CameraModel
 from anyuser.errors import RegistrationError
-from anyuser.homography import PlaneHomography
+from anyuser.grounding.camera import CameraModel
+from anyuser.grounding.homography import PlaneHomography
+from anyuser.grounding.registration import plane_mask, register
 from anyuser.pipeline import grounding_report
-from anyuser.registration import plane_mask, register
 from anyuser.sim.textures import make
 
 pytest.importorskip("cv2")

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from anyuser.camera import CameraModel
 from anyuser.errors import CameraError
+from anyuser.grounding.camera import CameraModel
 
 
 @settings(max_examples=100, deadline=None)

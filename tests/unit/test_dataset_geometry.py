@@ -44,9 +44,9 @@ def _spaces(n: int):
     """Photographed free floors of planned rooms (no simulator: no occlusion mask)."""
     import math
 
-    from anyuser.camera import CameraModel
     from anyuser.dataset.generator import _free_space, _viewpoint
     from anyuser.dataset.intents import Space
+    from anyuser.grounding.camera import CameraModel
     from anyuser.sim.household import CATEGORIES, plan_household
 
     out = []

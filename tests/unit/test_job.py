@@ -46,7 +46,7 @@ DELETE = object()
 
 
 def _camera(eye, target, **change):
-    from anyuser.camera import CameraModel
+    from anyuser.grounding.camera import CameraModel
 
     return {**CameraModel.look_at(eye, target, width=64, height=48).to_dict(), **change}
 

@@ -142,7 +142,7 @@ def test_what_rule_r7_reads_reaches_the_network_alike_from_a_job_and_a_dataset_s
     segmentation (a user's job) and from the stored segments of a dataset sample."""
     from types import SimpleNamespace
 
-    from anyuser.camera import CameraModel
+    from anyuser.grounding.camera import CameraModel
     from anyuser.model.inputs import live_segments, sample_segments, segment_arrays
     from anyuser.sketch import segment_sketch
     from tests.unit.test_sweep import table_arrow

@@ -97,7 +97,7 @@ def test_a_queued_job_keeps_its_photo_across_newer_photos_and_a_restart(tmp_path
 
     import numpy as np
 
-    from anyuser.camera import CameraModel
+    from anyuser.grounding.camera import CameraModel
     from anyuser.service.photos import PhotoStore
     from anyuser.service.worker import Worker
 

@@ -10,9 +10,9 @@ import json
 import numpy as np
 import pytest
 
-from anyuser.camera import CameraModel
 from anyuser.errors import AnyuserError, CameraError
-from anyuser.homography import PlaneHomography, fit_homography
+from anyuser.grounding.camera import CameraModel
+from anyuser.grounding.homography import PlaneHomography, fit_homography
 from anyuser.pipeline import plan, run_job
 from anyuser.sketch import Sketch, segment_sketch
 from anyuser.testing.kinematic import KinematicRobot

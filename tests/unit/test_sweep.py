@@ -11,7 +11,7 @@ import pytest
 from anyuser.params import ExecutionParams
 from anyuser.pipeline import plan, run_job
 from anyuser.sketch import Sketch
-from anyuser.sweep import SWEEP_WIDTH_FRAC, sweep_region
+from anyuser.sketch.sweep import SWEEP_WIDTH_FRAC, sweep_region
 from anyuser.testing.kinematic import KinematicRobot
 from anyuser.wire import Job
 from tests.conftest import densify
@@ -95,7 +95,7 @@ def test_a_marked_stroke_that_is_not_straight_sweeps_its_own_extent_and_a_dot_do
 @pytest.fixture
 def table_camera():
     """Looking straight down at a table top 0.72 m high (a raised plane: rule R7 holds)."""
-    from anyuser.camera import CameraModel
+    from anyuser.grounding.camera import CameraModel
 
     return CameraModel.look_at((0.0, 0.0, 1.72), (0.0, 0.0, 0.72), width=640, height=480, hfov_deg=60.0,
                                plane_z_m=0.72, name="head")
@@ -141,7 +141,7 @@ def test_a_stroke_the_policy_sweeps_becomes_its_band_and_the_segments_after_it_k
             asked.append(s.index)
             return Decision("forward", 0.5, "x")
 
-    from anyuser.sweep import decided_sweeps
+    from anyuser.sketch.sweep import decided_sweeps
 
     macros = ["cover_area" if s.stroke == 1 else "forward" for s in seg.segments]
     assert decided_sweeps(seg, macros) == {1}

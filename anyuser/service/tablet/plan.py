@@ -25,7 +25,7 @@ def _finite(value: Any, field: str) -> Any:
 def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -> dict[str, Any]:
     """The plan overlay for a sketch on a photo: segments (px polylines) and their macros, and
     the arrowheads that end paths (drawn as direction marks, not driven)."""
-    from anyuser.homography import PlaneHomography
+    from anyuser.grounding.homography import PlaneHomography
     from anyuser.params import ExecutionParams
     from anyuser.pipeline import plan
     from anyuser.viz import macro_color

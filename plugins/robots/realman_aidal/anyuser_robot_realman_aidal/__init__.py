@@ -11,16 +11,11 @@ from __future__ import annotations
 from typing import Any
 
 from anyuser import RobotSpec, hookimpl
+from anyuser_robot_realman_aidal.body import DEFAULT_PARAMS, TABLE_PARAMS
 from anyuser_robot_realman_aidal.urdf_gen import URDF_PATH
 
 __version__ = "0.1.0"
-
-DEFAULT_PARAMS = {"d_step_m": 0.05, "d_safety_m": 0.30, "h_clearance_m": 1.0, "tool_width_m": 0.45,
-                  "adherence_band_m": 0.25}
-
-
-TABLE_PARAMS = {"d_step_m": 0.02, "d_safety_m": 0.03, "h_clearance_m": 0.05, "tool_width_m": 0.15,
-                "adherence_band_m": 0.05, "coverage_overlap": 0.15}
+__all__ = ["DEFAULT_PARAMS", "TABLE_PARAMS", "__version__", "anyuser_register_robots"]
 
 
 def _make(**options: Any) -> Any:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from anyuser.robot import ManeuverResult
+from anyuser_robot_realman_aidal.body import EXPECTED_CONTACT
 from anyuser_robot_realman_aidal.urdf_gen import LIFT_VEL_MPS, MOP_PAD_SIZE
 from anyuser_robot_realman_aidal.wholebody import (
     ARM_JOINTS,
@@ -111,13 +112,11 @@ def _move_to(robot: Any, q_to: dict[str, float], log_: ManeuverLog, label: str) 
     caps["lift"] = LIFT_VEL_MPS
     dur = max(abs(q_to[n] - q_from[n]) / (0.5 * caps.get(n, 1.0)) for n in names)
     ticks = max(1, math.ceil(dur / robot.control_dt_s))
-    from anyuser_robot_realman_aidal.robot import _EXPECTED_CONTACT
-
     for k in range(1, ticks + 1):
         t = k / ticks
         robot.set_joint_targets({n: q_from[n] + t * (q_to[n] - q_from[n]) for n in names})
         robot.world.step(robot.substeps)
-        if hit := robot.contacts_now(_EXPECTED_CONTACT):  # any contact: an arm never presses on
+        if hit := robot.contacts_now(EXPECTED_CONTACT):  # any contact: an arm never presses on
             robot.contacts.extend(hit)
             log_.contacts.append(robot.contacts[-1])
             log_.steps.append(f"{label}: stopped by contact with {robot.contacts[-1]}")

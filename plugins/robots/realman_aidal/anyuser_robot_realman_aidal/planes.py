@@ -200,7 +200,7 @@ class AidalPlanes:
         Raises:
             WorkPlaneError: The table cannot be worked at from here, and why.
         """
-        from anyuser_robot_realman_aidal.table import lift_for_top
+        from anyuser_robot_realman_aidal.reachmap import lift_for_top
 
         if self._prepared is not None and self._prepared[0] is v:
             return self._prepared[1]

@@ -22,16 +22,15 @@ import shapely
 from shapely import affinity
 
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
+from anyuser_robot_realman_aidal.body import EXPECTED_CONTACT, FRONT_X_M, ROBOT_HEIGHT_M, TABLE_PARAMS
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE, URDF_PATH
 from anyuser_robot_realman_aidal.wholebody import MOP_X_M, MOP_Y_M, MOP_Z_M, mop_posture
 
-ROBOT_HEIGHT_M = 1.72
-FRONT_X_M = MOP_X_M + MOP_PAD_SIZE[0] / 2  # the pads' leading edge, base frame
 FLOOR_Z_M = 0.025  # points below this are floor (rugs are 6 mm)
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
 # a drive that starts against something and backs off it may touch it this far on
 CONTACT_OFF_M = 0.04
-_EXPECTED_CONTACT = {"ground"}
+_EXPECTED_CONTACT = EXPECTED_CONTACT
 
 
 @dataclass(frozen=True)
@@ -110,7 +109,6 @@ class AidalRobot:
         # The user's photo: a person at the room's south wall photographing the floor.
         self.camera = self.world.add_camera("room", width=640, height=480, fovy_deg=62.0,
                                             eye=scene.camera_eye, target=scene.camera_target)
-        from anyuser_robot_realman_aidal import TABLE_PARAMS
         from anyuser_robot_realman_aidal.planes import AidalPlanes
 
         # on a table the robot parks at, a straight arrow means a sweep (docs/formats.md)
@@ -267,7 +265,7 @@ class AidalRobot:
               for p in c.points]
         return bool(xs) and all((x > 0) == (v < 0) for x in xs)
 
-    def contacts_now(self, expected: set[str]) -> list[str]:
+    def contacts_now(self, expected: set[str] | frozenset[str]) -> list[str]:
         """What the robot touches now, but the entities named in ``expected``."""
         return self.world.touching(self._robot_entities, expected)
 

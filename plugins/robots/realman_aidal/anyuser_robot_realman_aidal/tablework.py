@@ -5,7 +5,7 @@ the base there: the stand-alone ``realman_aidal_table`` robot builds a table cel
 its origin; the two-plane ``realman_aidal`` parks at a household table by itself
 (:mod:`.parking`). It takes the table as an input (top outline in the world, top height, what
 stands on it) and the base's parked pose (x, y, yaw), and works in the base frame inside:
-the right pad's reach map (:func:`anyuser_robot_realman_aidal.table.table_postures`) is solved
+the right pad's reach map (:func:`anyuser_robot_realman_aidal.reachmap.table_postures`) is solved
 once per table height.
 
 Asymmetric dual-arm coordination as in the paper: the left arm's posture is solved with placo
@@ -31,6 +31,13 @@ from anyuser.robot import ManeuverResult, MotionResult, Pose2D
 from anyuser.sim.planar import PlanarToolLimits, PlanarToolTranslator
 from anyuser_robot_realman_aidal.arms import YIELD_CLEARANCE_M, LeftArmYield, RightArmStream
 from anyuser_robot_realman_aidal.clutter import LINK_RADIUS_M, RIGHT_RADII_M, nearest_clutter
+from anyuser_robot_realman_aidal.reachmap import (
+    MIN_ARM_CLEARANCE_M,
+    REACH_STEP_M,
+    cell_xy,
+    lift_for_top,
+    table_postures,
+)
 from anyuser_robot_realman_aidal.urdf_gen import MOP_PAD_SIZE
 from anyuser_robot_realman_aidal.wholebody import (
     ARM_JOINTS,
@@ -55,7 +62,7 @@ class TableLimits:
 
     tool_speed_mps: float = 0.10
     yaw_rate_rps: float = 1.0
-    min_arm_clearance_m: float = 0.10
+    min_arm_clearance_m: float = MIN_ARM_CLEARANCE_M
     edge_margin_m: float = 0.02
     keepout_margin_m: float = 0.13  # the pad's half-diagonal: its centre this far off keeps it clear
     ik_tol_m: float = 2e-3
@@ -137,7 +144,6 @@ class TableWork:
     def __init__(self, world: Any, art: Any, table: ParkedTable, *, limits: TableLimits | None = None,
                  control_dt_s: float = 1 / 60, time_scale: float = 0.0,
                  halt_requested: Callable[[], bool] = lambda: False):
-        from anyuser_robot_realman_aidal.table import REACH_STEP_M, cell_xy, lift_for_top, table_postures
 
         self.world, self.art, self.table = world, art, table
         self.limits = L = limits or TableLimits()

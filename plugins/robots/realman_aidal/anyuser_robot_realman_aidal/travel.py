@@ -19,6 +19,7 @@ import numpy as np
 import shapely
 
 from anyuser.errors import WorkPlaneError
+from anyuser_robot_realman_aidal.body import FRONT_X_M, ROBOT_HEIGHT_M
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE
 from anyuser_robot_realman_aidal.wholebody import (
     MOP_LIFT_M,
@@ -187,7 +188,6 @@ class Travel:
         (the mop's, or the stowed disc) would meet a point the depth cameras see now, between
         the floor and the robot's height; None: clear as far as they see."""
         from anyuser.polyline import sample
-        from anyuser_robot_realman_aidal.robot import FRONT_X_M, ROBOT_HEIGHT_M
 
         r = self.r
         path = np.asarray(path_xy, float)
