@@ -1,5 +1,6 @@
 """Segmentation throughput, today's segmenter beside the one before the resolution-relative
-form (bench/segment_v0.py, commit 54e601b), in the same run. Prints figures; asserts nothing.
+form (commit 54e601b, run from the git history by bench/segment_before.py), in the same run. Prints
+figures; asserts nothing.
 
     .venv/bin/python bench/segment.py
 
@@ -13,7 +14,7 @@ import statistics
 import time
 
 import numpy as np
-import segment_v0
+import segment_before
 
 from anyuser.grounding.camera import CameraModel
 from anyuser.sketch import Sketch, segment_sketch
@@ -51,17 +52,17 @@ def main() -> None:
         ("64 strokes x 10 000 points (job maximum)", Sketch(w, h, tuple(
             random_walk(10_000, w, h, seed=s) for s in range(64))), None),
     ]
-    for name, sk, camera in cases:
-        repeat = 3 if sk.n_points > 200_000 else 11
+    repeats = [3 if sk.n_points > 200_000 else 11 for _, sk, _ in cases]
+    before = segment_before.timings([(sk.width, sk.height, list(sk.strokes),
+                                      None if camera is None else camera.to_dict(), repeat)
+                                     for (_, sk, camera), repeat in zip(cases, repeats, strict=True)])
+    for k, ((name, sk, camera), repeat) in enumerate(zip(cases, repeats, strict=True)):
         res = segment_sketch(sk, camera=camera)
         med, best = timeit(lambda sk=sk, camera=camera: segment_sketch(sk, camera=camera), repeat=repeat)
-        old = segment_v0.segment_sketch(sk, camera=camera)
-        med0, _ = timeit(lambda sk=sk, camera=camera: segment_v0.segment_sketch(sk, camera=camera),
-                         repeat=repeat)
+        old = (f"{before[k][0]:>12} {before[k][1] * 1e3:>7.1f}ms {sk.n_points / before[k][1] / 1e6:>7.2f}"
+               if before is not None else f"{'(no history)':>12} {'–':>9} {'–':>7}")
         print(f"{name:<42} {sk.n_points:>8} {len(res.segments):>9} {med * 1e3:>7.1f}ms "
-              f"{best * 1e3:>7.1f}ms {sk.n_points / med / 1e6:>8.2f}   {len(old.segments):>12} "
-              f"{med0 * 1e3:>7.1f}ms {sk.n_points / med0 / 1e6:>7.2f}")
-
+              f"{best * 1e3:>7.1f}ms {sk.n_points / med / 1e6:>8.2f}   {old}")
 
 if __name__ == "__main__":
     main()

@@ -1,8 +1,9 @@
 """Dense pen input: the example sketches upsampled ×8/×16 with Gaussian jitter (what a
 120–240 Hz stylus or coalesced pointer events deliver), corner counts before the
-resolution-relative form (bench/segment_v0.py) and now; and the human Quick, Draw! drawings
-per category as expected, as drawn and as a dense stylus, a mouse and a hand that runs on
-past a closed shape's start would give them. Prints figures; asserts nothing.
+resolution-relative form (commit 54e601b, from the git history: bench/segment_before.py) and
+now; and the human Quick, Draw! drawings per category as expected, as drawn and as a dense
+stylus, a mouse and a hand that runs on past a closed shape's start would give them. Prints
+figures; asserts nothing.
 
     .venv/bin/python bench/segment_robustness.py
 """
@@ -14,7 +15,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-import segment_v0
+import segment_before
 
 from anyuser.dataset.strokes import human_sketches
 from anyuser.polyline import arclength, interp
@@ -47,21 +48,32 @@ def main() -> None:
     rng = np.random.default_rng(0)
     print(f"{'sketch':<12} {'as drawn':>8}   {'x8, 1 px':>16}   {'x16, 1 px':>16}   {'x16, 0.3 % diag':>16}")
     print(f"{'':<12} {'':>8}   {'before / now':>16}   {'before / now':>16}   {'before / now':>16}")
+    rows = []  # (name, as drawn, [(dense copies of one pen)...])
     for f in sorted(EX.glob("*.json")):
         d = json.loads(f.read_text())
         sk = Sketch.from_points(d["width"], d["height"], d["strokes"])
-        cells = []
+        pens = []
         for k, sigma in ((8, 1.0), (16, 1.0), (16, 0.003 * sk.diagonal_px)):
-            before, now = [], []
+            copies = []
             for _ in range(5):
                 ups = [upsample(np.asarray(s, float), k) for s in sk.strokes]
                 size = [sk.width, sk.height]
-                strokes = tuple(np.clip(u + rng.normal(0, sigma, u.shape), 0, size) for u in ups)
-                dense = Sketch(sk.width, sk.height, strokes)
-                before.append(segment_v0.segment_sketch(dense).corners)
-                now.append(segment_sketch(dense).corners)
-            cells.append(f"{int(np.median(before)):>6} / {int(np.median(now)):<3}")
-        print(f"{f.stem:<12} {segment_sketch(sk).corners:>8}   " + "   ".join(f"{c:>16}" for c in cells))
+                copies.append(Sketch(sk.width, sk.height,
+                                     tuple(np.clip(u + rng.normal(0, sigma, u.shape), 0, size) for u in ups)))
+            pens.append(copies)
+        rows.append((f.stem, sk, pens))
+    # the old segmenter on every dense copy at once (one subprocess with the old tree)
+    flat = [c for _, _, pens in rows for copies in pens for c in copies]
+    old = segment_before.corners([(c.width, c.height, list(c.strokes)) for c in flat])
+    at = 0
+    for name, sk, pens in rows:
+        cells = []
+        for copies in pens:
+            now = [segment_sketch(c).corners for c in copies]
+            before = "–" if old is None else str(int(np.median(old[at:at + len(copies)])))
+            at += len(copies)
+            cells.append(f"{before:>6} / {int(np.median(now)):<3}")
+        print(f"{name:<12} {segment_sketch(sk).corners:>8}   " + "   ".join(f"{c:>16}" for c in cells))
     everything = human_sketches()
     drawings = [(cat, sk) for cat, sk in everything if cat in EXPECTED]
     # the dense pen on real hands: every human drawing x8 points with 1 px jitter keeps its
