@@ -20,7 +20,7 @@ from anyuser.errors import AnyuserError
 from anyuser.errors import JobCancelled as JobCancelled  # (re-exported: macros catch it from here)
 from anyuser.params import ExecutionParams
 from anyuser.policy.base import Decision
-from anyuser.polyline import arclength, point_at, project, split_at
+from anyuser.polyline import arclength, point_at, project, split_at, wrap_rad
 from anyuser.proxy import RecordingRobot
 from anyuser.robot import MotionResult, Pose2D
 from anyuser.sketch import Segment
@@ -109,11 +109,6 @@ def nearest_turn(dpsi_deg: float, turns: Mapping[str, float] | ActionSet) -> tup
     if isinstance(turns, ActionSet):
         return turns.nearest(dpsi_deg)
     return ActionSet("", tuple(turns), turns).nearest(dpsi_deg)
-
-
-def wrap_rad(a: float) -> float:
-    """Wrap an angle to (-π, π]."""
-    return math.atan2(math.sin(a), math.cos(a))
 
 
 def _motion_failed(r: MotionResult) -> MacroOutcome | None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -389,3 +390,22 @@ def area_px(P: np.ndarray) -> float:
     # np.roll(., -1) by hand: the same products and sums, without its overhead
     x1, y1 = np.concatenate((x[1:], x[:1])), np.concatenate((y[1:], y[:1]))
     return 0.5 * abs(float(np.dot(x, y1) - np.dot(y, x1)))
+
+
+def wrap_deg(a: Any) -> Any:
+    """An angle (degrees; a float or an array) wrapped to (-180, 180]: the one definition every
+    module uses (the segmenter's turns, the executor's headings, the scorer's errors)."""
+    if isinstance(a, np.ndarray):
+        w = np.fmod(a + 180.0, 360.0)
+        return np.where(w <= 0, w + 360.0, w) - 180.0
+    x = math.fmod(float(a) + 180.0, 360.0)
+    return (x + 360.0 if x <= 0 else x) - 180.0
+
+
+def wrap_rad(a: Any) -> Any:
+    """An angle (radians; a float or an array) wrapped to (-π, π], as :func:`wrap_deg`."""
+    if isinstance(a, np.ndarray):
+        w = np.fmod(a + math.pi, 2 * math.pi)
+        return np.where(w <= 0, w + 2 * math.pi, w) - math.pi
+    x = math.fmod(float(a) + math.pi, 2 * math.pi)
+    return (x + 2 * math.pi if x <= 0 else x) - math.pi

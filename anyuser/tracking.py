@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from anyuser.polyline import arclength, point_at
+from anyuser.polyline import arclength, point_at, wrap_rad
 
 XY = Sequence[float] | np.ndarray  # a point on the work plane (metres)
 
@@ -38,7 +38,7 @@ def aim(pose_xy: XY, yaw_rad: float, target_xy: XY, ahead_m: float,
     if dist < 1e-9:  # the target under the base: no turn reaches it; back off along the heading
         return 0.0, -ahead_m
     turn = math.atan2(dy, dx) - yaw_rad
-    return math.atan2(math.sin(turn), math.cos(turn)), dist - ahead_m
+    return wrap_rad(turn), dist - ahead_m
 
 
 def base_path(pose_xy: XY, tool_path: np.ndarray, ahead_m: float, step_m: float) -> np.ndarray:

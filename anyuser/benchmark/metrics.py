@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from anyuser.polyline import arclength, point_at, project, split_at
+from anyuser.polyline import arclength, point_at, project, split_at, wrap_deg
 
 LENGTHS = ("short", "medium", "long")
 RATES = ("sssr", "ssspar", "ftcr", "ftspar")
@@ -241,10 +241,6 @@ class TaskScore:
         )
 
 
-def _wrap_deg(a: float) -> float:
-    return (a + 180.0) % 360.0 - 180.0
-
-
 def intended_piece(
     path: np.ndarray, ground: np.ndarray, cum: np.ndarray | None = None, after: float = 0.0
 ) -> tuple[np.ndarray, float]:
@@ -326,7 +322,7 @@ def score_path(
     d = piece[-1] - piece[0]
     if turn_deg and np.hypot(*d) > 1e-6:
         want = math.degrees(math.atan2(d[1], d[0]))
-        s.heading_error_deg = round(abs(_wrap_deg(math.degrees(float(pts[-1, 2])) - want)), 2)
+        s.heading_error_deg = round(abs(wrap_deg(math.degrees(float(pts[-1, 2])) - want)), 2)
     # the base rightly stopped in front of an obstacle it cannot pass under, its clearance measured
     # right (the paper's "not traversable": this segment ends there): its end lies beyond reach
     stopped_right = out.get("traversable") is False and bool(s.measured_ok)

@@ -16,6 +16,7 @@ from shapely.geometry.base import BaseGeometry
 
 from anyuser.grounding.camera import CameraModel
 from anyuser.policy.vocab import turn_for
+from anyuser.polyline import wrap_rad
 
 LENGTHS = {"short": (0, 2), "medium": (3, 5), "long": (6, 12)}
 ROBOT_HALF_WIDTH_M = 0.3
@@ -204,16 +205,12 @@ def _goal(
     d = c - p
     cost = np.abs(np.hypot(d[:, 0], d[:, 1]) - reach * rng.uniform(0.7, 1.0))
     if heading is not None:
-        off = np.abs(_wrap(np.arctan2(d[:, 1], d[:, 0]) - heading))
+        off = np.abs(wrap_rad(np.arctan2(d[:, 1], d[:, 0]) - heading))
         cost = cost + reach * np.clip(off - math.radians(60), 0, None)
     if away is not None:
         near = shapely.distance(away, shapely.points(c))
         cost = cost + 2 * np.clip(0.5 * reach - near, 0, None)
     return np.asarray(c[int(np.argmin(cost))])
-
-
-def _wrap(a: Any) -> Any:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def _route(
@@ -280,9 +277,9 @@ def _toward(rng: np.random.Generator, h: float, bearing: float) -> float:
     """A drawn turn (:func:`_turn`'s sizes) to the side of the goal, mostly; never one that
     leaves the heading more than ``MAX_OFF_GOAL`` off the goal's bearing."""
     t = abs(_turn(rng))
-    sides = sorted((-t, t), key=lambda s: abs(_wrap(h + s - bearing)))
+    sides = sorted((-t, t), key=lambda s: abs(wrap_rad(h + s - bearing)))
     pick = sides[0] if rng.random() < 0.8 else sides[1]
-    if abs(_wrap(h + pick - bearing)) > MAX_OFF_GOAL:
+    if abs(wrap_rad(h + pick - bearing)) > MAX_OFF_GOAL:
         pick = sides[0]
     return pick
 

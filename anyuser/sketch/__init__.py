@@ -13,6 +13,7 @@ this package, so no import goes in a circle.
 
 from __future__ import annotations
 
+from anyuser.polyline import wrap_deg
 from anyuser.sketch.segment import segment_sketch
 from anyuser.sketch.types import (
     SKETCH_SCHEMA,
@@ -26,7 +27,6 @@ from anyuser.sketch.types import (
     Sketch,
     StrokeKind,
     length_category,
-    wrap_deg,
 )
 
 __all__ = [

@@ -25,6 +25,7 @@ from anyuser.polyline import (
     open_turning_angles,
     turning_angles,
     vertex_turning,
+    wrap_deg,
 )
 from anyuser.sketch import arrowhead, pen
 from anyuser.sketch.arrowhead import Arrowhead
@@ -184,7 +185,7 @@ def _path_segments(strokes: list[_Cuts]) -> list[list[Segment]]:
                 head[j] = head[j - 1] if j > g else 0.0
         h_in.extend((head[g], *head[g:g + n - 1]))
         g += n
-    dpsi = _wrap_deg(np.array(head) - np.array(h_in)).tolist()
+    dpsi = wrap_deg(np.array(head) - np.array(h_in)).tolist()
     out: list[list[Segment]] = []
     g = 0  # segments so far, over all strokes
     for i, k in enumerate(strokes):
@@ -207,13 +208,6 @@ def _path_segments(strokes: list[_Cuts]) -> list[list[Segment]]:
         out.append(new)
         g += n
     return out
-
-
-def _wrap_deg(a: np.ndarray) -> np.ndarray:
-    """:func:`anyuser.sketch.wrap_deg` of every angle at once (the same operations: C's fmod,
-    then the shift into (-180, 180])."""
-    a = np.fmod(a + 180.0, 360.0)
-    return np.where(a <= 0, a + 360.0, a) - 180.0
 
 
 def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,

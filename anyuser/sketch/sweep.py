@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from anyuser.polyline import arclength
+from anyuser.polyline import arclength, wrap_deg
 from anyuser.sketch.types import Keypoint, Segment, Segmentation, length_category
 
 SWEEP_MAX_TURN_DEG = 30.0  # a segment of a straight arrow heads within this of the arrow's chord
@@ -90,7 +90,7 @@ def is_straight_arrow(segs: list[Segment]) -> bool:
     for s in segs:
         if s.length_px <= 0:
             continue
-        off = (s.heading_deg - math.degrees(chord) + 180.0) % 360.0 - 180.0
+        off = wrap_deg(s.heading_deg - math.degrees(chord))
         if abs(off) > SWEEP_MAX_TURN_DEG:
             return False
     return True

@@ -293,10 +293,3 @@ class Segmentation:
 def length_category(corners: int) -> LengthCategory:
     """Task length category by number of corners: Short ≤ 2, Medium 3–5, Long ≥ 6."""
     return "short" if corners <= 2 else "medium" if corners <= 5 else "long"
-
-
-def wrap_deg(a: float) -> float:
-    """Wrap an angle to (-180, 180]."""
-    a = math.fmod(a + 180.0, 360.0)
-    a = a + 360.0 if a <= 0 else a
-    return a - 180.0

@@ -18,6 +18,7 @@ from typing import Any
 import shapely
 from shapely.geometry.base import BaseGeometry
 
+from anyuser.polyline import wrap_rad
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
 
 
@@ -158,7 +159,7 @@ class KinematicRobot:
         self._x, self._y = x, y
 
     def _turn_to(self, yaw: float) -> None:
-        self._yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+        self._yaw = wrap_rad(yaw)
 
     def _ticks(self, total: float, rate: float, place: Callable[[float], None]) -> float:
         """Carry out a motion of ``total`` at ``rate`` (per second) through ``place(done)``:
