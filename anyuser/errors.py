@@ -37,6 +37,33 @@ class AnyuserError(Exception):
         return f"{self.code}: {self.message}{where}"
 
 
+class MissingExtraError(AnyuserError):
+    """A feature needs an optional dependency that is not installed: the error names the extra
+    to install (``pip install 'anyuser[learned]'``).
+
+    Attributes:
+        extra: The extra that brings it.
+        module: The module that could not be imported.
+    """
+
+    code = "missing_extra"
+
+    def __init__(self, what: str, *, extra: str, module: str, field: str | None = None):
+        super().__init__(f"{what} needs {module}, which is not installed: pip install 'anyuser[{extra}]'",
+                         field=field)
+        self.extra, self.module = extra, module
+
+
+def require(module: str, *, extra: str, what: str, field: str | None = None) -> Any:
+    """Import ``module`` (an optional dependency) or raise :class:`MissingExtraError`."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise MissingExtraError(what, extra=extra, module=module, field=field) from None
+
+
 class PluginError(AnyuserError):
     """A plugin failed to load or registered something invalid."""
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from anyuser.errors import ValidationError
+from anyuser.errors import ValidationError, require
 from anyuser.policy.base import Decision, DecisionContext, Task, TaskPolicy
 from anyuser.sketch import Segment
 
@@ -36,6 +36,7 @@ class LearnedPolicy:
     def __init__(self, checkpoint: str | None = None, device: str = "cpu", prompt: str = "zero",
                  ablate: str | None = None):
 
+        require("torch", extra="learned", what="the learned policy", field="policy")
         from anyuser.model import checkpoint as ckpt
         from anyuser.model.net import AnyUserNet, NetConfig
         from anyuser.model.runtime import build_encoders

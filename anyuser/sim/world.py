@@ -111,8 +111,9 @@ class SimWorld:
     """
 
     def __init__(self, *, timestep_s: float = 1 / 240, ambient: float = 0.45, sun: float = 0.8):
-        import sapien
+        from anyuser.errors import require
 
+        sapien = require("sapien", extra="sim", what="a SAPIEN robot or scene")
         self.sapien = sapien
         self.scene = sapien.Scene()
         self.scene.set_timestep(timestep_s)

@@ -1,7 +1,9 @@
 """The built distributions work outside the checkout: wheels of the core and the standard
 macros, installed into a fresh virtual environment in a temporary folder, run
 ``anyuser plugins`` and ``anyuser demo --example living_room`` there (the example data
-ships inside the wheel)."""
+ships inside the wheel); without torch or SAPIEN (the ``learned`` and ``sim`` extras) the core
+segments, plans with the rules, serves the kinematic robot, and a command that needs an extra
+says which."""
 
 from __future__ import annotations
 
@@ -47,3 +49,28 @@ def test_wheels_install_and_run_outside_the_checkout(tmp_path):
     assert {s["macro"] for s in result["segments"]} >= {"forward", "check_under", "cover_area"}
     for f in ("overlay.png", "topdown.png", "recording.rrd"):
         assert (tmp_path / "out" / "living_room" / f).stat().st_size > 1000
+    # the extras are not installed: the core works without them, and says which one a command needs
+    for mod in ("torch", "sapien", "placo"):
+        found = _run([str(py), "-c", f"import importlib.util as u; print(u.find_spec({mod!r}) is not None)"],
+                     cwd=tmp_path).stdout.strip()
+        assert found == "False", mod
+    sketch = ROOT / "examples" / "sketches" / "square.json"
+    seg = json.loads(_run([str(exe), "segment", str(sketch), "--json"], cwd=tmp_path).stdout)
+    assert seg["segments"]
+    plan = json.loads(_run([str(exe), "plan", "--sketch", str(sketch), "--policy", "rules", "--json",
+                            "--out", str(tmp_path / "plan.png")], cwd=tmp_path).stdout)
+    assert plan["macros"]
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    learned = subprocess.run([str(exe), "plan", "--sketch", str(sketch), "--policy", "learned"], cwd=tmp_path,
+                             env=env, capture_output=True, text=True, timeout=120)
+    assert learned.returncode == 2 and "missing_extra" in learned.stderr, learned.stderr
+    assert "pip install 'anyuser[learned]'" in learned.stderr
+    serve = subprocess.Popen([str(exe), "serve", "--robot", "kinematic", "--journal", str(tmp_path / "j.db")],
+                             cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             text=True)
+    try:
+        line = serve.stdout.readline() if serve.stdout else ""
+        assert line.startswith("serving robot 'kinematic'"), line
+    finally:
+        serve.terminate()
+        serve.wait(timeout=30)
