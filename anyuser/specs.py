@@ -161,6 +161,12 @@ class ActionSet:
         token = min(self.turns, key=lambda t: (abs(dpsi_deg - self.turns[t]), -abs(self.turns[t])))
         return token, float(self.turns[token])
 
+    def band_edges_deg(self) -> list[float]:
+        """Where :meth:`nearest` changes its answer: the midpoints between admissible angles
+        (rule R2's band edges for the base set: ±22.5°, ±67.5°), ascending."""
+        angles = sorted(set(self.turns.values()))
+        return [(a + b) / 2 for a, b in itertools.pairwise(angles)]
+
     def confidence(self, dpsi_deg: float) -> float:
         """How far ``dpsi_deg`` lies from the edge of its band: 0.5 on an edge (the midpoint
         between two admissible angles) up to 1 half the smallest gap away (rule R2's
@@ -169,7 +175,7 @@ class ActionSet:
         if self.regressed is not None or len(angles) < 2:
             return 1.0
         pairs = list(itertools.pairwise(angles))
-        edges = [(a + b) / 2 for a, b in pairs]
+        edges = self.band_edges_deg()
         scale = min(b - a for a, b in pairs) / 2
         margin = min(abs(dpsi_deg - e) for e in edges)
         return 0.5 + 0.5 * min(1.0, margin / scale)

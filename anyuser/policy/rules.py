@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from anyuser.policy.base import Decision, DecisionContext, Task, TaskPolicy
 from anyuser.policy.prompt import RULE_TEXT
-from anyuser.policy.vocab import TURN_SMALL_DEG, turn_for
+from anyuser.policy.vocab import BASE_ACTIONS, TURN_SMALL_DEG, turn_for
 from anyuser.sketch import Segment
 from anyuser.sketch.sweep import RAISED_PLANE_M, straight_arrows
 from anyuser.specs import ActionSet
@@ -85,11 +85,9 @@ def _decide(segment: Segment, context: DecisionContext, actions: ActionSet | Non
                 # R6: the safest action that still progresses is the small turn to
                 # the side the sketch leans toward.
                 sign = 1.0 if segment.dpsi_deg >= 0 else -1.0
-                if actions is None:
-                    macro, yaw = ("turn_p45" if sign > 0 else "turn_n45"), None
-                else:
-                    macro, deg = actions.small_turn(sign)
-                    yaw = deg if macro == actions.regressed else None
+                acts = actions if actions is not None else BASE_ACTIONS
+                macro, deg = acts.small_turn(sign)
+                yaw = deg if macro == acts.regressed else None
                 conf = 0.6
             return Decision(macro, conf, "R4", RULE_TEXT["R4"], yaw)
     return Decision(macro, conf, "R2", RULE_TEXT["R2"], yaw)
