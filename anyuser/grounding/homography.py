@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from anyuser.errors import CameraError
-from anyuser.grounding.camera import CameraModel, homography_jacobian
+from anyuser.grounding.base import Grounding
+from anyuser.grounding.camera import homography_jacobian
 
 MIN_POINTS = 4
 MIN_TRIANGLE_FRAC = 2e-3  # a triangle of three of the points, relative to the set's spread²
@@ -191,5 +192,6 @@ class PlaneHomography:
         return float(np.sqrt(np.mean((e ** 2).sum(axis=1))))
 
 
-# What a sketch can be grounded through: a calibrated camera, or point pairs.
-Grounding = CameraModel | PlaneHomography
+# What a sketch can be grounded through (a calibrated camera, or point pairs): the protocol
+# both meet, anyuser.grounding.base.Grounding (re-exported here, where it was a Union)
+__all__ = ["Grounding", "PlaneHomography", "fit_homography"]
