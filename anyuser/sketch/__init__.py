@@ -4,6 +4,7 @@
   :class:`KeepOut`, :class:`SegmentationConfig` (the public names, re-exported here);
 * :mod:`anyuser.sketch.pen`: the resolution-relative form of a stroke, loops drawn in pieces;
 * :mod:`anyuser.sketch.arrowhead`: arrowheads (they mark a path's direction, no place to go);
+* :mod:`anyuser.sketch.heads`: the arrowheads read off a sketch's strokes, before it is cut;
 * :mod:`anyuser.sketch.segment`: :func:`segment_sketch`, strokes → ordered atomic segments;
 * :mod:`anyuser.sketch.sweep`: a sweeping arrow's band of lanes over what it crosses.
 

@@ -10,6 +10,7 @@ interval, everything per cut computed at once.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -27,7 +28,8 @@ from anyuser.polyline import (
     vertex_turning,
     wrap_deg,
 )
-from anyuser.sketch import arrowhead, pen
+from anyuser.sketch import heads as heads_mod
+from anyuser.sketch import pen
 from anyuser.sketch.arrowhead import Arrowhead
 from anyuser.sketch.types import (
     KeepOut,
@@ -271,11 +273,7 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
     # a stroke the user marked (an area, a keep-out) is whole by itself: never a loop's piece
     alone = [c or k != "path" for (_, c), k in zip(prepared, kinds, strict=True)]
     work = pen.assemble_loops(raw, sketch.t_ms, alone=alone, join_frac=cfg.join_frac, closes=loop)
-    keepouts = []
-    for i in (i for i, k in enumerate(kinds) if k == "keepout"):
-        outline = _closed_outline(raw[i])
-        ground = None if camera is None else camera.pixel_to_plane(outline, field_name=f"sketch.strokes[{i}]")
-        keepouts.append(KeepOut(i, outline, ground))
+    keepouts = _keepouts(raw, kinds, camera)
 
     def corners_of(st: pen.Stroke, closed: bool) -> np.ndarray:
         """Corner positions (arc length on S)."""
@@ -293,77 +291,12 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         return st, closed or kinds[ws.stroke] == "area"  # the user said: the region inside it
 
     forms = [None if kinds[ws.stroke] == "keepout" else form_of(ws) for ws in work]
-    # The corners of every open stroke in one pass: its turning is 0 within a window of
-    # either end, so the strokes' runs of turning never meet when their angles are joined.
-    batch = [wi for wi, f in enumerate(forms) if f is not None and not f[1] and len(f[0].S) >= 3
-             and f[0].s_px[-1] > 1e-6]
-    corners_at: dict[int, np.ndarray] = {}
-    if batch:
-        sts = [forms[wi][0] for wi in batch]  # type: ignore[index]
-        legs = [(st.S, st.s_px, window * g, gap_px * g)  # g: the growth corners_of measures with
-                for st, g in ((st, st.sigma_px / sigma_px) for st in sts)]
-        theta = open_turning_angles(legs)
-        start = np.cumsum([0, *(len(st.S) for st in sts)])
-        at = np.array(corner_indices(theta, on, off, False, cfg.prominence_deg), int)
-        part = at.searchsorted(start)
-        for k, wi in enumerate(batch):
-            corners_at[wi] = forms[wi][0].s_px[at[part[k]:part[k + 1]] - start[k]]  # type: ignore[index]
+    corners_at = _open_corners(forms, window, gap_px, sigma_px, (on, off, cfg.prominence_deg))
 
     # First every path's arrowhead, so that a head drawn before its shaft is known when its
     # strokes come up; then the segments, in drawing order.
-    read: dict[int, tuple] = {}  # work stroke -> (P, T, form, closed, corners, head)
-    taken: set[int] = set()  # work strokes that are another path's arrowhead
-
-    def head_stroke(j: int) -> bool:  # a stroke that may be a head: one unmarked stroke
-        return 0 <= j < len(work) and len(work[j].members) == 1 and kinds[work[j].stroke] == "path" \
-            and j not in taken and (j not in read or read[j][5] is None)
-
-    for wi, ws in enumerate(work):
-        form = forms[wi]
-        if wi in taken or form is None:
-            continue
-        si = ws.stroke
-        P, T = ws.points, ws.t_ms
-        st, closed = form
-        corners_px = corners_at[wi] if wi in corners_at else corners_of(st, closed)
-        head = None
-        if not closed and len(P) > 2:
-            reach = (gap_px + window) * st.sigma_px / sigma_px
-            corners_l = corners_px.tolist()
-            hook = arrowhead.hook_in_stroke(P, st.s_raw, st.S, st.s_px, st.u, corners_l, reach)
-            if hook is not None:  # the path ends at the tip; the barbs after it are the arrowhead
-                k, tip, d, barbs = hook
-                cut = k + 1  # the path keeps the fold; the arrowhead owns what follows
-                shaft_st, shaft_closed = prep(P[:cut], si)
-                if shaft_closed:  # a loop with a tail: an area, not an arrow
-                    hook = None
-                else:
-                    head = Arrowhead((float(tip[0]), float(tip[1])), (float(d[0]), float(d[1])), barbs,
-                                     "hook", (si,), start=cut)
-                    P, T, st, closed = P[:cut], None if T is None else T[:cut], shaft_st, False
-                    corners_px = corners_of(st, closed)
-            if hook is None:
-                # on the points as drawn: the smoothed form would round a small arrow's end
-                ds = arrowhead.shaft_directions(P, st.s_raw, float(st.s_raw[-1]),
-                                                np.interp(corners_l, st.s_px, st.u).tolist())
-                box = (np.ptp(P[:, 0]), np.ptp(P[:, 1]))  # its size: its arc, or its extent where it winds
-                shaft_size = min(float(st.s_raw[-1]), math.hypot(float(box[0]), float(box[1])))
-                # barbs are unmarked strokes drawn right after this one, or right before it
-                for group in ([j for j in (wi + 1, wi + 2) if head_stroke(j)],
-                              [j for j in (wi - 1, wi - 2) if head_stroke(j)]):
-                    found = None if not ds or not group else arrowhead.barb_strokes(
-                        P[-1], ds, shaft_size, [work[j].points for j in group], P[0],
-                        [float(forms[j][0].s_raw[-1]) for j in group])  # type: ignore[index]
-                    if found is not None:
-                        n, tip, d, barbs = found
-                        taken.update(group[:n])
-                        for j in group[:n]:
-                            read.pop(j, None)
-                        head = Arrowhead((float(tip[0]), float(tip[1])), (float(d[0]), float(d[1])),
-                                         barbs, "stroke" if n == 1 else "strokes",
-                                         tuple(sorted(work[j].stroke for j in group[:n])))
-                        break
-        read[wi] = (P, T, st, closed, corners_px, head)
+    read = heads_mod.read_strokes(work, forms, kinds, corners_at, corners_of, prep,
+                                  reach_px=gap_px + window, sigma_px=sigma_px)
 
     heads: list[Arrowhead] = []
     for wi in sorted(read):
@@ -392,6 +325,39 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
     return Segmentation(tuple(segments), total_corners, length_category(total_corners),
                         camera is not None, l_max_px, sketch.width, sketch.height, tuple(heads),
                         tuple(keepouts))
+
+
+def _open_corners(forms: Sequence[tuple[pen.Stroke, bool] | None], window: float, gap_px: float,
+                  sigma_px: float, picking: tuple[float, float, float]) -> dict[int, np.ndarray]:
+    """The corners (arc length on each form) of every open work stroke, in one pass: a stroke's
+    turning is 0 within a window of either end, so the strokes' runs of turning never meet when
+    their angles are joined. ``picking``: the hysteresis' on and off angles and the prominence."""
+    batch = [wi for wi, f in enumerate(forms) if f is not None and not f[1] and len(f[0].S) >= 3
+             and f[0].s_px[-1] > 1e-6]
+    corners_at: dict[int, np.ndarray] = {}
+    if not batch:
+        return corners_at
+    sts = [forms[wi][0] for wi in batch]  # type: ignore[index]
+    legs = [(st.S, st.s_px, window * g, gap_px * g)  # g: the growth corners_of measures with
+            for st, g in ((st, st.sigma_px / sigma_px) for st in sts)]
+    theta = open_turning_angles(legs)
+    start = np.cumsum([0, *(len(st.S) for st in sts)])
+    on, off, prominence = picking
+    at = np.array(corner_indices(theta, on, off, False, prominence), int)
+    part = at.searchsorted(start)
+    for k, wi in enumerate(batch):
+        corners_at[wi] = sts[k].s_px[at[part[k]:part[k + 1]] - start[k]]
+    return corners_at
+
+
+def _keepouts(raw: list[np.ndarray], kinds: Sequence[str], camera: Grounding | None) -> list[KeepOut]:
+    """The strokes the user marked as keep-outs, closed, on the plane with a grounding."""
+    out = []
+    for i in (i for i, k in enumerate(kinds) if k == "keepout"):
+        outline = _closed_outline(raw[i])
+        ground = None if camera is None else camera.pixel_to_plane(outline, field_name=f"sketch.strokes[{i}]")
+        out.append(KeepOut(i, outline, ground))
+    return out
 
 
 def _closed_outline(P: np.ndarray) -> np.ndarray:
