@@ -10,6 +10,7 @@ import importlib
 from typing import Any
 
 _LAZY = {
+    "CameraPhotos": "anyuser.sim.world",
     "SimCamera": "anyuser.sim.world",
     "SimWorld": "anyuser.sim.world",
     "PlanarToolLimits": "anyuser.sim.planar",

@@ -96,6 +96,29 @@ class SimCamera:
         return buf.getvalue()
 
 
+class CameraPhotos:
+    """The photo abilities of a simulated robot whose users sketch on one camera's picture
+    (:class:`anyuser.robot.HasCamera`, :class:`anyuser.robot.HasPhotoDepth`), written once for
+    every robot here: the robot has ``camera`` (a :class:`SimCamera`) and ``photo_plane_z_m``, the
+    height of the plane the photo is grounded on (the floor, a table top)."""
+
+    camera: SimCamera
+    photo_plane_z_m: float
+
+    def camera_model(self) -> CameraModel:
+        """The photo camera's model, grounded on the work plane of the photo."""
+        return self.camera.model(plane_z_m=self.photo_plane_z_m)
+
+    def photo_png(self) -> bytes:
+        """A fresh photo from the camera (the image users sketch on)."""
+        self.camera.capture()
+        return self.camera.png()
+
+    def photo_depth_m(self) -> np.ndarray:
+        """Depth of the latest photo (the same render), metres along the optical axis."""
+        return self.camera.depth_m()
+
+
 def _real(contact: Any) -> bool:
     """A contact with penetration or impulse at some point (not a near miss)."""
     return any(p.separation <= 0 or bool(np.any(p.impulse)) for p in contact.points)

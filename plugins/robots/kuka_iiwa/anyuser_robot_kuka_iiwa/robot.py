@@ -18,6 +18,7 @@ import shapely
 
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
 from anyuser.sim.planar import PlanarToolLimits, PlanarToolTranslator, named_keepouts
+from anyuser.sim.world import CameraPhotos
 from anyuser_robot_kuka_iiwa.kinematics import JOINT_NAMES, JOINT_VEL_RAD_S, ToolIK
 from anyuser_robot_kuka_iiwa.urdf_gen import PAD_RADIUS_M, PAD_THICK_M, URDF_PATH
 
@@ -50,7 +51,7 @@ class IiwaLimits:
     ik_tol_m: float = 0.002
 
 
-class IiwaRobot:
+class IiwaRobot(CameraPhotos):
     """KUKA LBR iiwa 7 R800 with a wiping pad, beside a table, in SAPIEN.
 
     Args:
@@ -171,18 +172,10 @@ class IiwaRobot:
         self._set_qpos(q)
         self.world.step(self.substeps * 4)
 
-    def camera_model(self) -> Any:
-        """The overhead camera's model, grounded on the table plane."""
-        return self.camera.model(plane_z_m=self.scene.top_z_m)
-
-    def photo_png(self) -> bytes:
-        """A fresh photo from the overhead camera (the image users sketch on)."""
-        self.camera.capture()
-        return self.camera.png()
-
-    def photo_depth_m(self) -> Any:
-        """Depth of the latest photo (the same render), metres along the optical axis."""
-        return self.camera.depth_m()
+    @property
+    def photo_plane_z_m(self) -> float:
+        """The overhead photo is grounded on the table top (:class:`anyuser.sim.CameraPhotos`)."""
+        return float(self.scene.top_z_m)
 
     def scenery_footprints(self) -> list[Any]:
         """The clutter's footprints on the table (for plots and recordings)."""

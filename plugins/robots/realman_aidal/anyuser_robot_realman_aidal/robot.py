@@ -22,6 +22,7 @@ import shapely
 from shapely import affinity
 
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
+from anyuser.sim.world import CameraPhotos
 from anyuser_robot_realman_aidal.body import EXPECTED_CONTACT, FRONT_X_M, ROBOT_HEIGHT_M, TABLE_PARAMS
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE, URDF_PATH
 from anyuser_robot_realman_aidal.wholebody import MOP_X_M, MOP_Y_M, MOP_Z_M, mop_posture
@@ -43,7 +44,7 @@ class BaseLimits:
     sensor_range_m: float = 3.0
 
 
-class AidalRobot:
+class AidalRobot(CameraPhotos):
     """The Realman AIDAL dual-arm lifting mobile manipulator in a SAPIEN household scene.
 
     Args:
@@ -125,18 +126,7 @@ class AidalRobot:
         if start_free:
             self.travel.start_free()
 
-    def camera_model(self) -> Any:
-        """The room camera's model, grounded on the floor."""
-        return self.camera.model(plane_z_m=0.0)
-
-    def photo_png(self) -> bytes:
-        """A fresh photo from the room camera (the image users sketch on)."""
-        self.camera.capture()
-        return self.camera.png()
-
-    def photo_depth_m(self) -> Any:
-        """Depth of the latest photo (the same render), metres along the optical axis."""
-        return self.camera.depth_m()
+    photo_plane_z_m = 0.0  # the room camera's photo is grounded on the floor (CameraPhotos)
 
     def scenery_footprints(self) -> list[Any]:
         """The furniture's footprints on the floor and what stands on the tables (for plots and

@@ -16,6 +16,7 @@ import numpy as np
 import shapely
 
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
+from anyuser.sim.world import CameraPhotos
 from anyuser_robot_realman_aidal.reachmap import lift_for_top, table_postures
 from anyuser_robot_realman_aidal.tablework import TABLE_TOOL_WIDTH_M, ParkedTable, TableLimits, TableWork
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, URDF_PATH
@@ -25,7 +26,7 @@ __all__ = ["TABLE_TOOL_WIDTH_M", "AidalTableRobot", "TableLimits", "lift_for_top
 TABLE_GAP_M = 0.03  # base front to the table's near edge
 
 
-class AidalTableRobot:
+class AidalTableRobot(CameraPhotos):
     """The AIDAL parked at a SAPIEN table cell, wiping it with the right arm.
 
     Args:
@@ -82,17 +83,10 @@ class AidalTableRobot:
         self.reset(start_xy or self.work.start_point())
 
     # -- what the cell shows ---------------------------------------------------------
-    def camera_model(self) -> Any:
-        """The overhead camera's model, grounded on the table plane."""
-        return self.camera.model(plane_z_m=self.scene.top_z_m)
-
-    def photo_png(self) -> bytes:
-        self.camera.capture()
-        return self.camera.png()
-
-    def photo_depth_m(self) -> Any:
-        """Depth of the latest photo (the same render), metres along the optical axis."""
-        return self.camera.depth_m()
+    @property
+    def photo_plane_z_m(self) -> float:
+        """The overhead photo is grounded on the table top (:class:`anyuser.sim.CameraPhotos`)."""
+        return float(self.scene.top_z_m)
 
     def scenery_footprints(self) -> list[Any]:
         """The clutter's footprints on the table (for plots and recordings)."""
