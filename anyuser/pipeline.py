@@ -217,10 +217,35 @@ def work_plane_for(robot: Any, camera: Any) -> WorkPlane | None:
     return best
 
 
-def job_defaults(robot: Any, camera: Any, robot_defaults: dict[str, Any] | None) -> dict[str, Any]:
-    """The execution defaults of a job: the robot's, then its work plane's (a table's)."""
-    plane = work_plane_for(robot, camera)
-    return {**(robot_defaults or {}), **(dict(plane.params) if plane is not None else {})}
+@dataclass(frozen=True)
+class JobSetting:
+    """What a job runs with, resolved once per job: its grounding, the work plane that puts it on
+    (a robot with several), and its execution parameters (the robot's defaults, then its plane's,
+    then the job's own)."""
+
+    grounding: Any
+    plane: WorkPlane | None
+    params: ExecutionParams
+
+
+def job_setting(job: Job, robot: Any, *, camera: Grounding | None = None,
+                robot_defaults: dict[str, Any] | None = None, operator: bool = True) -> JobSetting:
+    """Resolve a job's grounding, work plane and parameters (:func:`run_job` does it itself when
+    not given them; a worker resolves them first, for its events).
+
+    Raises:
+        AnyuserError: ``not_grounded``: neither the job nor ``camera`` grounds it.
+        WorkPlaneError: The grounding's plane is none the robot can work on now.
+        ValidationError: ``safety_loosened`` (``operator`` False).
+    """
+    cam = job.grounding or camera
+    if cam is None:
+        raise AnyuserError(NOT_GROUNDED, code="not_grounded", field="camera")
+    plane = work_plane_for(robot, cam)
+    defaults = {**(robot_defaults or {}), **(dict(plane.params) if plane else {})}
+    if not operator:
+        require_no_looser(job.params, ExecutionParams().updated(**defaults))
+    return JobSetting(cam, plane, job.execution_params(defaults))
 
 
 @dataclass(frozen=True)
@@ -237,7 +262,8 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
             catalog: Catalog | None = None, robot_defaults: dict[str, Any] | None = None,
             keepouts: Sequence[Any] = (), should_stop: Callable[[], bool] = lambda: False,
             on_event: Callable[[dict[str, Any]], None] | None = None, image_png: bytes | None = None,
-            policy_options: dict[str, Any] | None = None, operator: bool = True) -> JobRun:
+            policy_options: dict[str, Any] | None = None, operator: bool = True,
+            setting: JobSetting | None = None) -> JobRun:
     """Plan and execute a validated job on a robot.
 
     Args:
@@ -257,18 +283,16 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
             loosen its safety settings (an ablation with perception off); False (a worker's
             jobs, from anyone on the network): the job may only tighten them
             (:func:`anyuser.params.require_no_looser`).
+        setting: The job's grounding, plane and parameters, if the caller resolved them
+            (:func:`job_setting`); else resolved here from ``camera``, ``robot_defaults`` and
+            ``operator``.
 
     Raises:
         ValidationError: ``safety_loosened`` (``operator`` False): nothing moved.
     """
-    cam = job.grounding or camera
-    if cam is None:
-        raise AnyuserError(NOT_GROUNDED, code="not_grounded", field="camera")
-    plane = work_plane_for(robot, cam)
-    defaults = {**(robot_defaults or {}), **(dict(plane.params) if plane else {})}
-    if not operator:
-        require_no_looser(job.params, ExecutionParams().updated(**defaults))
-    params = job.execution_params(defaults)
+    if setting is None:
+        setting = job_setting(job, robot, camera=camera, robot_defaults=robot_defaults, operator=operator)
+    cam, plane, params = setting.grounding, setting.plane, setting.params
     catalog = catalog or get_catalog()
     p = plan(job.sketch, camera=cam, text=job.text, policy=job.policy, params=params,
              overrides=job.overrides, grounding_method=None if job.grounding is not None else "snapshot",

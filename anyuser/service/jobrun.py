@@ -19,7 +19,7 @@ from typing import Any, Protocol
 import msgspec
 
 from anyuser.errors import AnyuserError, ValidationError
-from anyuser.pipeline import job_defaults, result_message, run_job
+from anyuser.pipeline import job_setting, result_message, run_job
 from anyuser.plugins import Catalog
 from anyuser.robot import HasCamera
 from anyuser.service.journal import Journal
@@ -120,9 +120,10 @@ def execute(host: JobHost, job_id: str) -> None:
                     code="photo_expired", field="snapshot.id")
             camera = None if job.grounding is not None else \
                 (photo[1] if photo else _snapshot_camera(host, job))
-        # the robot's defaults, then those of the plane the sketch is on (a table's)
-        defaults = job_defaults(host.robot, job.grounding or camera, host.spec.execution_defaults)
-        h_clear = job.execution_params(defaults).h_clearance_m
+        # the robot's defaults, then those of the plane the sketch is on (a table's): once per job
+        setting = job_setting(job, host.robot, camera=camera, robot_defaults=host.spec.execution_defaults,
+                              operator=False)
+        h_clear = setting.params.h_clearance_m
 
         def on_event(ev: dict[str, Any]) -> None:
             kind = ev.get("type")
@@ -134,8 +135,7 @@ def execute(host: JobHost, job_id: str) -> None:
             elif kind in _PASS:
                 host.emit(job_id, kind, **data)
 
-        run = run_job(job, host.robot, camera=camera, catalog=host.catalog,
-                      robot_defaults=host.spec.execution_defaults,
+        run = run_job(job, host.robot, catalog=host.catalog, setting=setting,
                       should_stop=host.should_stop, on_event=on_event,
                       image_png=photo[0] if photo else None,  # a snapshot job's photo, for the policy
                       policy_options=host.policy_options, operator=False)
