@@ -164,6 +164,7 @@ class Catalog:
 
     def _collect(self, family: str, hook: Any, spec_type: type[SpecT]) -> Registry[Registration[SpecT]]:
         registry: Registry[Registration[SpecT]] = Registry(family)
+        trace = os.environ.get(TRACE_ENV, "") not in ("", "0")
         # Calling each implementation ourselves tells us which plugin registered what.
         for impl in reversed(hook.get_hookimpls()):
             info: PluginInfo = self.infos.get(impl.plugin_name, PluginInfo(impl.plugin_name, "?", "?"))
@@ -178,9 +179,9 @@ class Catalog:
                 registry.add(spec.name, Registration(spec, _info.name, _info.distribution,
                                                      _info.version), origin=_info.name)
 
-            before = set(registry.names())
+            before = set(registry.names()) if trace else set()
             impl.function(register=register)
-            if os.environ.get(TRACE_ENV, "") not in ("", "0"):  # only the CLI shows warnings by default
+            if trace:  # a warning: only the CLI shows warnings by default
                 new = sorted(set(registry.names()) - before)
                 log.warning("plugin hook: %s.%s(register) registered %d %s: %s", impl.plugin_name, hook.name,
                             len(new), family, ", ".join(new) or "(none)")

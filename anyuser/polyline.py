@@ -395,17 +395,19 @@ def area_px(P: np.ndarray) -> float:
 def wrap_deg(a: Any) -> Any:
     """An angle (degrees; a float or an array) wrapped to (-180, 180]: the one definition every
     module uses (the segmenter's turns, the executor's headings, the scorer's errors)."""
-    if isinstance(a, np.ndarray):
-        w = np.fmod(a + 180.0, 360.0)
-        return np.where(w <= 0, w + 360.0, w) - 180.0
-    x = math.fmod(float(a) + 180.0, 360.0)
-    return (x + 360.0 if x <= 0 else x) - 180.0
+    return _wrap(a, 180.0)
 
 
 def wrap_rad(a: Any) -> Any:
     """An angle (radians; a float or an array) wrapped to (-π, π], as :func:`wrap_deg`."""
+    return _wrap(a, math.pi)
+
+
+def _wrap(a: Any, half: float) -> Any:
+    """``a`` wrapped to (-half, half]: C's fmod, then the shift (the same numbers for a float and
+    for each element of an array)."""
     if isinstance(a, np.ndarray):
-        w = np.fmod(a + math.pi, 2 * math.pi)
-        return np.where(w <= 0, w + 2 * math.pi, w) - math.pi
-    x = math.fmod(float(a) + math.pi, 2 * math.pi)
-    return (x + 2 * math.pi if x <= 0 else x) - math.pi
+        w = np.fmod(a + half, 2 * half)
+        return np.where(w <= 0, w + 2 * half, w) - half
+    x = math.fmod(float(a) + half, 2 * half)
+    return (x + 2 * half if x <= 0 else x) - half

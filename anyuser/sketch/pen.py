@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from anyuser.grounding.homography import Grounding
+from anyuser.grounding.base import Grounding
 from anyuser.polyline import arclength, area_px, bounds, interp, nearest_pair, smooth_z
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from anyuser.grounding.homography import Grounding
+from anyuser.grounding.base import Grounding
 from anyuser.polyline import (
     arc_intervals,
     arclength,

@@ -99,6 +99,9 @@ class CheckUnder:
                             extra={"reach_m": m.reach_m})
 
 
+CARRIED_TOOL_INSET = 0.5  # tool widths inside the outline for a tool carried ahead of its base
+
+
 class CoverArea:
     """Boustrophedon coverage of the grounded area, as forward runs and ±90° turns."""
 
@@ -114,7 +117,7 @@ class CoverArea:
         # A tool carried ahead of a base keeps half its width inside the outline: the base trails
         # it where the drawing does not show, and an outline drawn along furniture then puts the
         # base against it (a quarter, the planner's default, left such areas a fifth mopped)
-        inset = 0.5 if ctx.robot.ahead_m > 0 else OUTLINE_INSET
+        inset = CARRIED_TOOL_INSET if ctx.robot.ahead_m > 0 else OUTLINE_INSET
         # what the tool can reach: the pad's centre stays inside the workspace
         plan = plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
                              keepouts=ctx.keepouts, start_xy=start, lane_deg=segment.sweep_deg,

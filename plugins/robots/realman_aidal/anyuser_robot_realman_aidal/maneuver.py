@@ -158,13 +158,11 @@ def _plan(wb: WholeBody, side: str, edge_x: float, clearance: float, legs: np.nd
     return None
 
 
-def _run(robot: Any, found: tuple, advance: float, home: dict[str, float], lg: ManeuverLog,
-         ) -> tuple[bool, str, bool]:
+def _run(robot: Any, wb: WholeBody, edge_x: float, found: tuple, advance: float, home: dict[str, float],
+         lg: ManeuverLog) -> tuple[bool, str, bool]:
     """Carry out one planned maneuver and retract, whatever happened: (done, what stopped it,
     whether the mop had gone under the obstacle)."""
     side, low, tucked, reach, path, sweeps = found
-    wb = WholeBody()
-    edge_x = MOP_X_M + MOP_PAD_SIZE[0] / 2 + EDGE_GAP_M
     lg.side = side
     lg.planned_reach_m = reach
     lg.stick_margin_m = min(_stick_margin(wb, p.q, edge_x, lg.clearance_m or 0.0, side) for p in path)
@@ -226,22 +224,20 @@ def under_obstacle(robot: Any) -> ManeuverResult:
     # the right mop first, else the left (a leg in front of one pad leaves the other's way free);
     # the left too when the right's way was stopped by a contact before the mop went under (the
     # left arm tucking in swung into a wall beside the robot: the right arm tucks away from it)
-    failed = ""
-    tried = 0
+    failed = f"the mop cannot reach under {clearance:.2f} m of free height"
     for side in ("r", "l"):
+        lg.sweep_m = 0.0  # the plan's own (a side given up leaves none of its sweep)
         found = _plan(wb, side, edge_x, clearance, legs, lg)
         if found is None:
             continue
-        tried += 1
-        ok, failed, went_under = _run(robot, found, advance, home, lg)
+        ok, failed, went_under = _run(robot, wb, edge_x, found, advance, home, lg)
         if ok:
             break
+        failed = failed or "maneuver stopped"
         if went_under or "contact" not in failed:
-            return ManeuverResult(False, 0.0, failed or "maneuver stopped")
+            return ManeuverResult(False, 0.0, failed)
     else:
-        if not tried:
-            return ManeuverResult(False, 0.0, f"the mop cannot reach under {clearance:.2f} m of free height")
-        return ManeuverResult(False, 0.0, failed or "maneuver stopped")
+        return ManeuverResult(False, 0.0, failed)
     log.info("under-obstacle maneuver: reach %.2f m (planned %.2f), stick margin %.3f m",
              lg.measured_reach_m, lg.planned_reach_m, lg.stick_margin_m)
     return ManeuverResult(True, round(lg.measured_reach_m, 3), "")
