@@ -63,7 +63,10 @@ class RecordingRobot:
             raise JobCancelled("job stopped by cancel or e-stop")
 
     def _motion(self, kind: str, result: MotionResult) -> MotionResult:
-        self.trajectory.append(tuple(self.tool_pose().to_list()))
+        pose = tuple(self.tool_pose().to_list())
+        self.trajectory.append(pose)
+        if self.on_event is not None:  # where the tool is now: a live view's, not the result's
+            self.on_event({"type": "moved", "pose": list(pose)})
         if result.refused or result.clamped:
             self._event("safety", primitive=kind, refused=result.refused, clamped=result.clamped,
                         requested=result.requested, done=result.done, reason=result.reason)

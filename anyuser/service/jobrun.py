@@ -13,6 +13,7 @@ leaves it), ``segment_finished`` (outcome), ``progress`` (percent), and one fina
 from __future__ import annotations
 
 import logging
+import time
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -29,7 +30,8 @@ from anyuser.wire.validate import enc_hook
 
 log = logging.getLogger(__name__)
 _PASS = ("approach", "segment_started", "segment_finished", "progress", "obstacle", "safety",
-         "under_obstacle", "work_plane")
+         "under_obstacle", "work_plane", "detour")
+MOVED_EVERY_S = 0.2  # the tool's pose goes out at most this often while the robot moves
 
 
 class JobHost(Protocol):
@@ -124,11 +126,16 @@ def execute(host: JobHost, job_id: str) -> None:
         setting = job_setting(job, host.robot, camera=camera, robot_defaults=host.spec.execution_defaults,
                               operator=False)
         h_clear = setting.params.h_clearance_m
+        last_moved = [0.0]
 
         def on_event(ev: dict[str, Any]) -> None:
             kind = ev.get("type")
             data = {k: v for k, v in ev.items() if k != "type"}
-            if kind == "clearance":  # a measured clearance is the protocol's check_under event
+            if kind == "moved":  # where the tool is, for a page drawing it: a few times a second
+                if (now := time.monotonic()) - last_moved[0] >= MOVED_EVERY_S:
+                    last_moved[0] = now
+                    host.emit(job_id, "moved", pose=[round(float(v), 4) for v in ev["pose"]])
+            elif kind == "clearance":  # a measured clearance is the protocol's check_under event
                 c = ev.get("clearance_m")
                 host.emit(job_id, "check_under", clearance_m=c,
                              traversable=None if c is None else bool(c >= h_clear), pose=ev.get("pose"))

@@ -61,8 +61,7 @@ def test_draw_submit_watch_and_estop_in_headless_chromium(stack):
         page.click("#submit")
         expect(page.locator("body")).to_have_attribute("data-state", "completed", timeout=120_000)
         assert page.locator("#progress").evaluate("e => e.value") == 100
-        status = page.locator("#status").inner_text()
-        job_id = status.split()[1].rstrip(":")
+        job_id = page.locator("body").get_attribute("data-job")
         # the job reached the worker with the drawn points and finished there
         with Client(wp.endpoint) as c:
             (rec,) = c.jobs("iiwa", job_id)
@@ -132,7 +131,7 @@ def test_the_no_go_pen_draws_a_keepout_the_plan_respects(stack, tmp_path):
         page.screenshot(path=str(tmp_path / "nogo.png"))
         page.click("#submit")  # and the arm wipes the area around it, never in it
         expect(page.locator("body")).to_have_attribute("data-state", "completed", timeout=120_000)
-        job_id = page.locator("#status").inner_text().split()[1].rstrip(":")
+        job_id = page.locator("body").get_attribute("data-job")
         browser.close()
     last = plans[-1]
     assert last["req"]["sketch"]["kinds"] == ["keepout", "path"]
@@ -225,13 +224,13 @@ def test_my_photo_is_registered_shown_and_drives_the_arm(stack, tmp_path):
         page.click("#nogo")
         draw(np.linspace(start, end, 12))
         expect(page.locator("#legend li[data-macro=forward]")).to_have_count(1, timeout=10_000)
-        expect(page.locator("#status")).to_contain_text("on your photo (registered:")
+        expect(page.locator("#status")).to_contain_text("On your photo, matched")
         # ANYUSER_SCREENSHOTS=docs/img refreshes the README's picture
         shots = Path(os.environ.get("ANYUSER_SCREENSHOTS", tmp_path))
         page.screenshot(path=str(shots / "tablet_registered.png"))
         page.click("#submit")
         expect(page.locator("body")).to_have_attribute("data-state", "completed", timeout=120_000)
-        job_id = page.locator("#status").inner_text().split()[1].rstrip(":")
+        job_id = page.locator("body").get_attribute("data-job")
         browser.close()
     with Client(wp.endpoint) as c:
         (rec,) = c.jobs("iiwa", job_id)

@@ -45,14 +45,52 @@ def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -
             raise ValidationError("registration.H_plane_user must be 3×3 and robot_outline_px [[u, v], …]",
                                   code="invalid_value", field="registration")
         camera = PlaneHomography.from_matrix(sketch.width, sketch.height, H, outline, source="registration")
-    p = plan(sketch, camera=camera, params=ExecutionParams().updated(**(defaults or {})),
-             policy=str(body.get("policy") or "rules"), text=text)
+    params = ExecutionParams().updated(**(defaults or {}))
+    p = plan(sketch, camera=camera, params=params, policy=str(body.get("policy") or "rules"), text=text)
     return {"corners": p.segmentation.corners, "length_category": p.segmentation.length_category,
             "segments": [{"index": s.index, "points": [[round(float(u), 1), round(float(v), 1)]
                                                        for u, v in s.polyline],
                           "is_area": s.is_area, "macro": d.macro, "confidence": round(d.confidence, 3),
-                          "color": "rgb({},{},{})".format(*macro_color(d.macro))}
+                          "color": "rgb({},{},{})".format(*macro_color(d.macro)),
+                          **_size(s, camera)}
                          for s, d in zip(p.segmentation.segments, p.decisions, strict=True)],
+            "macros": offered_macros(params.action_set),
             "arrowheads": [h.to_dict() for h in p.segmentation.arrowheads],
             "keepouts": [[[round(float(u), 1), round(float(v), 1)] for u, v in k.polygon]
                          for k in p.segmentation.keepouts]}
+
+
+def _size(segment: Any, camera: Any) -> dict[str, float]:
+    """How long a path segment is, or how large an area, on the work plane (the read-back's
+    "go forward 1.2 m"); nothing when the sketch is not grounded or leaves the plane."""
+    import shapely
+
+    from anyuser.errors import AnyuserError
+
+    if camera is None:
+        return {}
+    try:
+        xy = camera.pixel_to_plane(segment.polyline)
+    except AnyuserError:
+        return {}
+    if segment.is_area and len(xy) >= 3:
+        return {"area_m2": round(float(shapely.Polygon(xy).buffer(0).area), 2)}
+    return {"length_m": round(float(shapely.LineString(xy).length), 2)} if len(xy) >= 2 else {}
+
+
+def offered_macros(action_set: str) -> list[dict[str, Any]]:
+    """The macros a user may choose for a segment instead of the policy's (the job's
+    ``macro_overrides``): those of the job's action resolution, with their category, turn and
+    colour, in the catalog's order."""
+    from anyuser.plugins import get_catalog
+    from anyuser.viz import macro_color
+
+    cat = get_catalog()
+    out = []
+    for name, reg in cat.macros.items():
+        spec = reg.spec
+        if action_set in spec.action_sets:
+            out.append({"name": name, "category": spec.category, "turn_deg": spec.turn_deg,
+                        "regressed": spec.regressed, "description": spec.description,
+                        "color": "rgb({},{},{})".format(*macro_color(name, cat))})
+    return out

@@ -20,12 +20,15 @@ _TURN_SETS: dict[str, tuple[str, ...]] = {
     "turn_p90": ("base", "coarse", "fine"), "turn_n90": ("base", "coarse", "fine"),
     "turn_p22": ("fine",), "turn_n22": ("fine",),
 }
-# Colours drawn in overlays, plots, recordings and on the tablet (left turns blue, right purple).
+# Colours drawn in overlays, plots, recordings and on the tablet, told apart by people with any
+# of the common colour-vision deficiencies too: every two colours of an action resolution, and the
+# keep-out red, stay >= 12 apart (CAM02-UCS) under normal, deutan, protan and tritan vision
+# (tests/test_colors.py; the tablet also numbers every step, so colour is never the only cue).
 _COLORS: dict[str, tuple[int, int, int]] = {
-    "forward": (46, 204, 113), "turn_p45": (52, 152, 219), "turn_n45": (155, 89, 182),
-    "turn_p90": (41, 128, 185), "turn_n90": (142, 68, 173), "check_under": (230, 126, 34),
-    "cover_area": (231, 76, 60), "turn_p22": (93, 173, 226), "turn_n22": (187, 143, 206),
-    "turn_yaw": (22, 160, 133),
+    "forward": (0, 170, 170), "turn_p45": (85, 119, 170), "turn_n45": (187, 119, 255),
+    "turn_p90": (119, 0, 238), "turn_n90": (136, 68, 102), "check_under": (255, 187, 0),
+    "cover_area": (187, 102, 119), "turn_p22": (221, 187, 255), "turn_n22": (153, 170, 102),
+    "turn_yaw": (170, 221, 170),
 }
 
 
