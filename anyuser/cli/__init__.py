@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     from anyuser.cli.local import add_local_commands
     from anyuser.cli.model import add_model_commands
     from anyuser.cli.remote import add_remote_commands
+    from anyuser.cli.study import add_study_commands
 
     p = argparse.ArgumentParser(prog="anyuser", description="Instruct robots by drawing on a photo.")
     p.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
@@ -35,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_dataset_commands(sub)
     add_model_commands(sub)
     add_benchmark_commands(sub)
+    add_study_commands(sub)
     return p
 
 

@@ -213,12 +213,17 @@ def _raise_interrupt(*_: Any) -> None:
 
 def cmd_tablet(args: argparse.Namespace) -> int:
     from anyuser.service.tablet import TabletServer
+    from anyuser.service.tablet.study import StudyStore, load_tasks
 
+    study = StudyStore(args.study, load_tasks(args.study_tasks)) if args.study else None
     with _client(args) as c:
         server = TabletServer(c, args.host, args.port, token=args.token,
                               allow_hosts=tuple(args.allow_host or ()), operator_token=args.operator_token,
-                              tls_cert=args.tls_cert, tls_key=args.tls_key)
+                              tls_cert=args.tls_cert, tls_key=args.tls_key, study=study)
         print(f"tablet page: {server.url} (robots via Zenoh); Ctrl-C to stop", flush=True)
+        if study:
+            print(f"user study: consented tasks are recorded in {study.root}/sessions.jsonl "
+                  "(anyuser study report)", flush=True)
         if server.operator_url:
             print(f"operator page: {server.operator_url} (cancel any job, resume after an e-stop)",
                   flush=True)
@@ -352,6 +357,10 @@ def add_remote_commands(sub: Any) -> None:
                                             "random one printed at start beyond it)")
     t.add_argument("--tls-cert", help="a PEM certificate: serve the page over HTTPS (with --tls-key)")
     t.add_argument("--tls-key", help="the certificate's private key (PEM)")
+    t.add_argument("--study", metavar="DIR", help="run the user study: the page records each task a "
+                                                  "participant consents to, here (sessions.jsonl)")
+    t.add_argument("--study-tasks", metavar="FILE", help="the study's tasks, a JSON list of {id, "
+                                                         "instruction, robot?} (default: the paper's two)")
     t.set_defaults(func=cmd_tablet)
 
     ro = sub.add_parser("router", help="run a Zenoh router for a fleet (see examples/zenoh/router.json5)")

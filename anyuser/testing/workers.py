@@ -145,14 +145,16 @@ def start_router(endpoint: str, workdir: Path, *, ready_timeout_s: float = 30.0)
 
 
 @contextlib.contextmanager
-def tablet_page(connect: str, workdir: Path, *, timeout_s: float = 30.0) -> Iterator[str]:
+def tablet_page(connect: str, workdir: Path, *, timeout_s: float = 30.0,
+                extra: list[str] | None = None) -> Iterator[str]:
     """An ``anyuser tablet`` bridge to ``connect`` on a free loopback port, for as long as the
-    block runs; yields its page URL once it says it serves."""
+    block runs; yields its page URL once it says it serves (``extra``: more arguments, such as
+    ``--study DIR``)."""
     port = free_port()
     log_path = workdir / "tablet.log"
     with log_path.open("wb") as log:
         tab = subprocess.Popen([str(Path(sys.executable).with_name("anyuser")), "tablet", "--port", str(port),
-                                "--connect", connect], stdout=log, stderr=subprocess.STDOUT)
+                                "--connect", connect, *(extra or [])], stdout=log, stderr=subprocess.STDOUT)
     try:
         deadline = time.monotonic() + timeout_s
         while "tablet page:" not in log_path.read_text():

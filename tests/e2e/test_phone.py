@@ -8,8 +8,11 @@ robot drawn on the photo while it moves, the outcome in words.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -279,3 +282,77 @@ def test_a_refusal_is_said_in_words_with_what_to_do_and_the_code_in_the_details(
     assert "snapshot" in page.locator("#errcode").inner_text()
     phone.shot("phone_refused")
     phone.close()
+
+
+@pytest.fixture(scope="module")
+def study(stack, tmp_path_factory):
+    """A second page bridge to the same robot, running the user study."""
+    wp, _, cam = stack
+    d = tmp_path_factory.mktemp("study")
+    with tablet_page(wp.endpoint, d, extra=["--study", str(d / "study")]) as url:
+        yield url, d / "study", cam
+
+
+def _do_task(phone, cam, *, undo: bool) -> None:
+    from playwright.sync_api import expect
+
+    page = phone.page
+    page.select_option("#task", "wipe_avoid_cup")
+    page.click("#task-start")
+    expect(page.locator("#task-shown")).to_contain_text("avoiding the cup")
+    expect(page.locator("body")).to_have_attribute("data-state", "ready", timeout=30_000)
+    page.wait_for_timeout(200)
+    if undo:  # a first try taken back: one more attempt
+        phone.finger_line(phone.screen(cam, np.linspace(START, START + np.array([0.0, 0.1]), 8)))
+        expect(page.locator("#steps li")).to_have_count(1, timeout=15_000)
+        page.locator("#undo").scroll_into_view_if_needed()
+        page.click("#undo")
+        expect(page.locator("#steps li")).to_have_count(0, timeout=15_000)
+    phone.finger_line(phone.screen(cam, np.linspace(START, CORNER, 10)))
+    expect(page.locator("#steps li")).to_have_count(1, timeout=15_000)
+    page.locator("#submit").scroll_into_view_if_needed()
+    page.click("#submit")
+    page.wait_for_function("() => ['completed', 'partial'].includes(document.body.dataset.state)",
+                           timeout=120_000)
+
+
+def test_the_study_records_a_task_only_with_consent_and_the_report_reads_it(study, browser, tmp_path):
+    from playwright.sync_api import expect
+
+    url, root, cam = study
+    phone = Phone(browser, url + "?participant=P01&group=control", PORTRAIT)
+    page = phone.page
+    expect(page.locator("#study")).to_be_visible(timeout=10_000)
+    assert not page.locator("#consent").is_checked()  # off by default, and said so on screen
+    assert "Nothing is recorded" in page.locator("#study-note").inner_text()
+    assert page.locator("#participant").input_value() == "P01"  # the experimenter's link prefilled it
+    _do_task(phone, cam, undo=False)
+    page.wait_for_timeout(500)
+    assert page.locator("#questions").is_hidden()
+    assert not (root / "sessions.jsonl").exists()  # no consent: nothing kept
+    page.check("#consent")
+    _do_task(phone, cam, undo=True)
+    expect(page.locator("#questions")).to_be_visible(timeout=10_000)
+    for q, v in (("ease", 5), ("confidence", 4), ("understood", 4), ("satisfaction", 3)):
+        page.locator(f"input[name=q-{q}][value='{v}']").check()
+    phone.shot("phone_study_questions")
+    page.click("#questions-send")
+    expect(page.locator("#study-note")).to_contain_text("recorded", timeout=10_000)
+    phone.close()
+    (rec,) = [json.loads(x) for x in (root / "sessions.jsonl").read_text().splitlines()]
+    assert rec["participant"] == "P01" and rec["group"] == "control" and rec["task"] == "wipe_avoid_cup"
+    assert rec["attempts"]["undo"] == 1 and rec["attempts"]["clear"] == 0
+    assert 0 < rec["spec_time_s"] < 120 and rec["job_state"] in ("completed", "partial")
+    assert rec["answers"] == {"ease": 5, "confidence": 4, "understood": 4, "satisfaction": 3}
+    assert len(rec["strokes"]) == 1 and len(rec["executed_px"]) > 3 and (root / rec["photo"]).is_file()
+    assert "name" not in json.dumps(rec).lower()  # a code and a group, nothing personal
+    out = tmp_path / "report"
+    r = subprocess.run([str(Path(sys.executable).with_name("anyuser")), "study", "report", str(root),
+                        "--out", str(out), "--json"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    row = rep["groups"]["control"]
+    assert row["ours"]["attempts"]["mean"] == 2.0 and row["ours"]["ease"]["mean"] == 5.0
+    assert row["paper"]["spec_time_s"]["mean"] == 49.8  # the paper's control row beside ours
+    assert "paper, on its own data: control" in (out / "report.md").read_text()
+    assert (out / "sheet" / "0000.png").is_file() and "0000.png" in (out / "rating_sheet.html").read_text()

@@ -10,7 +10,7 @@ from pathlib import Path
 
 STATIC = Path(__file__).resolve().parents[2] / "anyuser" / "service" / "tablet" / "static"
 # keys the page builds from a value: an error's code, a segment's status
-DYNAMIC = ("error.", "status.")
+DYNAMIC = ("error.", "status.", "study.q.", "study.scale.")
 
 
 def _catalogue() -> dict[str, str]:

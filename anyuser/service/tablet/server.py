@@ -94,6 +94,7 @@ def _routes(server: TabletServer) -> list[Any]:
 
     from anyuser.service import transport as tp
     from anyuser.service.client import RemoteError
+    from anyuser.service.tablet.study import study_routes
 
     c = server.client
 
@@ -243,6 +244,7 @@ def _routes(server: TabletServer) -> list[Any]:
         Route("/api/robots/{rid}/jobs/{job_id}", api(job), methods=["GET"]),
         # STOP must always get through: photos (10 s), plans and registrations never hold its threads
         Route("/api/robots/{rid}/control", api(control, own="controls"), methods=["POST"]),
+        *study_routes(server.study, api),
         Route("/api/{rest:path}", not_found, methods=["GET", "POST", "PUT", "DELETE", "PATCH"]),
         Route("/", static, methods=["GET"]),
         Route("/{name:path}", static, methods=["GET"]),
@@ -357,6 +359,8 @@ class TabletServer:
             page is the operator's.
         tls_cert: A PEM certificate (with ``tls_key``): serve HTTPS, cookies ``Secure``.
         tls_key: Its private key.
+        study: A :class:`anyuser.service.tablet.study.StudyStore`: the page runs the user study
+            (records a task only with the participant's consent) and stores here.
     """
 
     def __init__(
@@ -370,10 +374,12 @@ class TabletServer:
         operator_token: str | None = None,
         tls_cert: str | None = None,
         tls_key: str | None = None,
+        study: Any = None,
     ):
         from starlette.applications import Starlette
 
         self.client = client
+        self.study = study
         self._defaults: dict[str, dict[str, Any]] = {}
         loopback = is_loopback(host)
         self.token = token if token or loopback else secrets.token_urlsafe(18)

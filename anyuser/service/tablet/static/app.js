@@ -3,6 +3,7 @@
 // API (anyuser/service/tablet). Every text comes from the catalogue (i18n/en.json).
 import { applyTo, loadCatalogue, t } from "./i18n.js";
 import { planeToPhoto } from "./project.js";
+import { startStudy } from "./study.js";
 import { PhotoView } from "./view.js";
 import { errorWords, outcomeWords, stepWords, summary } from "./words.js";
 
@@ -50,7 +51,10 @@ function setError(err, state, prefix) {
 
 // The session token the server printed came in the page's URL: the server put it into this page's
 // cookie (sent with every API call, event streams too); it leaves the address bar and history now.
+// (the study's participant code and group may come in it too: read first)
+const query = new URLSearchParams(location.search);
 if (location.search) history.replaceState(null, "", location.pathname);
+const tell = (name, detail) => document.dispatchEvent(new CustomEvent(`anyuser:${name}`, { detail }));
 
 async function api(method, path, body) {
   const headers = body ? { "Content-Type": "application/json" } : {};
@@ -68,7 +72,8 @@ async function api(method, path, body) {
 async function loadRobots() {
   let robots = [];
   try { robots = await api("GET", "/api/robots"); } catch (e) { setStatus(t("state.bridge", { message: e.message })); }
-  const ids = robots.filter((r) => !r.error).map((r) => r.robot_id);
+  st.robots = robots.filter((r) => !r.error);
+  const ids = st.robots.map((r) => r.robot_id);
   const current = ui.robot.value;
   ui.robot.replaceChildren(...ids.map((id) => new Option(id, id)));
   if (!ids.length) { setStatus(t("state.no_robots")); setTimeout(loadRobots, 2000); return; }
@@ -123,6 +128,7 @@ ui.own.onchange = async () => {
   const file = ui.own.files && ui.own.files[0];
   ui.own.value = "";
   if (!file || !st.photo) return;
+  tell("restart");
   setStatus(t("state.reading_photo"));
   const img = new Image();
   img.src = URL.createObjectURL(file);
@@ -150,7 +156,7 @@ ui.own.onchange = async () => {
   } catch (e) { setError(e, "refused"); }
   redraw();
 };
-ui.robotphoto.onclick = () => { showRobotPhoto(); clearAll(); setStatus(t("state.draw"), "ready"); };
+ui.robotphoto.onclick = () => { tell("restart"); showRobotPhoto(); clearAll(); setStatus(t("state.draw"), "ready"); };
 
 // -- drawing -----------------------------------------------------------------------------
 function fitCanvas() {  // the canvas covers the photo as laid out (object-fit: contain), unzoomed
@@ -304,6 +310,7 @@ function choose(index) {
     r.type = "radio"; r.name = "macro"; r.value = name; r.checked = macroOf(seg) === name;
     r.onchange = () => {
       if (name === planned) delete st.overrides[index]; else st.overrides[index] = name;
+      tell("step_changes");
       showPlan(); redraw();
     };
     const sw = document.createElement("span"); sw.className = "swatch"; sw.style.setProperty("--c", colorOf(name));
@@ -441,8 +448,8 @@ function clearAll() {
   st.result = null; st.live = []; st.current = null; st.selected = null; st.key = null;
   view.reset(); showPlan(); fitCanvas();
 }
-ui.undo.onclick = () => { st.strokes.pop(); st.times.pop(); st.kinds.pop(); previewPlan(); };
-ui.clear.onclick = () => clearAll();
+ui.undo.onclick = () => { tell("undo"); st.strokes.pop(); st.times.pop(); st.kinds.pop(); previewPlan(); };
+ui.clear.onclick = () => { tell("clear"); clearAll(); };
 
 // -- jobs ----------------------------------------------------------------------------------
 ui.submit.onclick = async () => {
@@ -461,8 +468,13 @@ ui.submit.onclick = async () => {
   job.job_id = st.pendingId;
   let ack;
   try { ack = await api("POST", `/api/robots/${encodeURIComponent(st.robot)}/jobs`, job); }
-  catch (e) { setError(e, "refused"); return; }
+  catch (e) { tell("refused"); setError(e, "refused"); return; }
   st.pendingId = null;
+  tell("accepted", { job_id: ack.job_id, robot: st.robot, words: job.text || null, strokes: st.strokes,
+    plan_px: st.plan ? st.plan.segments.map((g) => g.points) : [], keepouts_px: (st.plan && st.plan.keepouts) || [],
+    photo_b64: st.own ? st.own.b64 : st.photo.image.data_b64,
+    photo_media: st.own ? st.own.media : (st.photo.image.media_type || "image/png"),
+    photo_size: [ui.photo.naturalWidth, ui.photo.naturalHeight] });
   watch(ack.job_id, ack.queue_position);
 };
 
@@ -514,13 +526,19 @@ async function finish(jobId, ev) {
   if (state === "failed") setError({ code: ev.data.code, message: ev.data.reason, field: ev.data.field }, "failed", "state.failed");
   else setStatus(`${words} ${t("state.next")}`, state);
   showPlan(); redraw();
+  const proj = planeToPhoto(st.photo && st.photo.camera, st.own ? st.registration : null);
+  tell("finished", { job_id: jobId, state,
+    segments: ((st.result && st.result.segments) || []).map((r) => ({ index: r.index, macro: r.macro, status: r.status,
+                                                                        success: r.success })),
+    executed_px: proj && st.result ? st.result.trajectory.map((p) => proj(p)).filter(Boolean)
+      .map(([u, v]) => [Math.round(u * 10) / 10, Math.round(v * 10) / 10]) : [] });
   loadRobots();  // the cameras it serves may have changed (a table in front of it now)
 }
 
 // The next job of a chain ("go there, then wipe this") is drawn on a photo taken after the last one
 // ended: the robot has moved, and so has what its camera sees.
-ui.fresh.onclick = () => st.robot && selectRobot(st.robot);
-ui.camera.onchange = () => st.robot && selectRobot(st.robot);
+ui.fresh.onclick = () => { tell("restart"); if (st.robot) selectRobot(st.robot); };
+ui.camera.onchange = () => { tell("restart"); if (st.robot) selectRobot(st.robot); };
 
 ui.cancel.onclick = () => st.job && api("POST", `/api/robots/${encodeURIComponent(st.robot)}/control`,
                                          { command: "cancel", job_id: st.job }).catch((e) => setError(e));
@@ -537,7 +555,14 @@ ui.resume.onclick = async () => {
     document.body.dataset.estopped = "false"; ui.resume.hidden = true; setStatus(t("state.ready"));
   } catch (e) { setError(e); }
 };
-ui.robot.onchange = () => selectRobot(ui.robot.value);
+ui.robot.onchange = () => { tell("restart"); selectRobot(ui.robot.value); };
+
+/** The study's task names its robot (an id or a type): take that one, with a fresh photo. */
+async function selectRobotFor(name) {
+  const r = name && (st.robots || []).find((x) => x.robot_id === name || x.robot === name);
+  if (r) { ui.robot.value = r.robot_id; setCameras(r); }
+  if (st.robot && !st.job) await selectRobot(r ? r.robot_id : st.robot);
+}
 ui.policy.onchange = () => previewPlan();
 ui.cue.addEventListener("focus", () => setTimeout(() => ui.cue.scrollIntoView({ block: "nearest" }), 300));
 ui.cue.addEventListener("keydown", (ev) => { if (ev.key === "Enter") ui.submit.click(); });
@@ -548,4 +573,5 @@ await loadCatalogue();
 applyTo(document);
 setStatus(t("state.looking"));
 showPlan();
-loadRobots();
+await loadRobots();
+startStudy(api, selectRobotFor, query);
