@@ -26,6 +26,7 @@ PARAM_RANGES: dict[str, tuple[float, float]] = {
     "theta_turn_deg": (5.0, 90.0),
     "tool_width_m": (0.01, 2.0),
     "coverage_overlap": (0.0, 0.9),
+    "coverage_min": (0.5, 1.0),
     "adherence_band_m": (0.005, 2.0),
     "max_heading_residual_deg": (0.0, 45.0),
     "merge_short_m": (0.0, 2.0),
@@ -47,6 +48,8 @@ class ExecutionParams:
             (bounded heading residual toward the grounded segment).
         tool_width_m: Cleaning tool width; coverage lanes are this wide.
         coverage_overlap: Fraction by which coverage lanes overlap.
+        coverage_min: An area swept to this share of its region is done, though an obstacle
+            or the workspace cost some legs (the benchmark's area objective, 0.90).
         adherence_band_m: A segment adheres when its executed path stays this close to
             the grounded segment (±25 cm floor, ±5 cm table in the paper).
         max_heading_residual_deg: Bound of the closed-loop heading correction per step.
@@ -73,6 +76,7 @@ class ExecutionParams:
     mode: ExecutorMode = "paper"
     tool_width_m: float = 0.30
     coverage_overlap: float = 0.10
+    coverage_min: float = 0.90
     adherence_band_m: float = 0.25
     max_heading_residual_deg: float = 15.0
     merge_short_m: float | None = None

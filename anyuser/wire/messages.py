@@ -303,6 +303,15 @@ MESSAGES: dict[str, type[msgspec.Struct]] = {
 }
 
 
+def _study() -> None:  # (the study record lives in its own module, which reads these limits)
+    from anyuser.wire.study import STUDY_SCHEMA, StudyRecordMsg
+
+    MESSAGES[STUDY_SCHEMA] = StudyRecordMsg
+
+
+_study()
+
+
 def json_schema(schema_id: str) -> dict[str, Any]:
     """The JSON Schema of one message, generated from its struct."""
     doc = msgspec.json.schema(MESSAGES[schema_id])

@@ -225,6 +225,11 @@ def test_two_fingers_zoom_the_photo_and_a_line_drawn_zoomed_lands_where_it_was_d
     assert np.linalg.norm(drawn[0] - want[0]) < 4 and np.linalg.norm(drawn[-1] - want[1]) < 4
     page.click("#fit")
     assert page.locator("#ink").bounding_box()["width"] == pytest.approx(before["width"], abs=1)
+    # words typed after drawing are read back too: the plan is asked for again with them
+    page.fill("#cue", "wipe along here")
+    page.wait_for_function("() => true", timeout=100)
+    page.wait_for_timeout(1500)
+    assert phone.plans[-1]["text"] == "wipe along here"
     phone.shot("phone_zoomed")
     phone.close()
 

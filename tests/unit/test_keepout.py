@@ -128,3 +128,20 @@ def test_the_approach_to_a_stroke_does_not_cross_a_keepout(top_camera):
     run = run_job(Job(job, camera=top_camera), KinematicRobot((1.2, 2.0, 0.0)))
     assert not shapely.LineString(run.result.trajectory[:, :2]).intersects(shapely.Polygon(RUG))
     assert run.result.status == "completed" and run.result.detours[0].status == "driven"
+
+
+def _area_around_a_box(top_camera, coverage_min):
+    from anyuser.testing.kinematic import Box
+
+    box = Box("stool", (2.0, 2.0), (0.2, 0.2), 0.0, 0.5, 0.0, known=False)  # put down after the photo
+    job = Job(sketch(top_camera, (AREA, "path")), camera=top_camera, params={"coverage_min": coverage_min})
+    (o,) = run_job(job, KinematicRobot((0.8, 0.8, 0.0), [box])).result.segments
+    return o
+
+
+def test_an_area_swept_to_coverage_min_is_done_though_an_obstacle_cost_legs(top_camera):
+    o = _area_around_a_box(top_camera, 0.80)
+    assert o.covered_fraction >= 0.8 and "skipped legs" in o.detail and o.status == "completed"
+    # asked for more than an obstacle in its middle leaves sweepable: not done
+    o = _area_around_a_box(top_camera, 1.0)
+    assert o.status == "blocked" and "skipped legs" in o.detail

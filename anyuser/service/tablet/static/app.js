@@ -4,26 +4,12 @@
 import { applyTo, loadCatalogue, t } from "./i18n.js";
 import { planeToPhoto } from "./project.js";
 import { startStudy } from "./study.js";
-import { PhotoView } from "./view.js";
-import { errorWords, outcomeWords, stepWords, summary } from "./words.js";
+import { errorWords, stepWords } from "./words.js";
+import { fitCanvas, redraw, toImage } from "./draw.js";
+import { choose, nearestSegment, showPlan } from "./readback.js";
+import { macroOf, OWN_MAX_SIDE, st, TAP_MS, TAP_PX, tell, ui, view } from "./state.js";
 
-const $ = (id) => document.getElementById(id);
-const ui = Object.fromEntries(["robot", "status", "progress", "stage", "view", "photo", "ink", "legend", "fit",
-  "undo", "clear", "cue", "submit", "cancel", "resume", "fresh", "estop", "nogo", "sweep", "own", "robotphoto",
-  "policy", "camera", "more", "tools", "summary", "steps", "choices", "choice-list", "choices-close", "errbox",
-  "errcode"].map((id) => [id.replace(/-(\w)/g, (_, c) => c.toUpperCase()), $(id)]));
-// photo: the robot's (anyuser.photo/1); own: the user's photo {b64, media} once chosen, with its
-// registration to the robot's photo (anyuser.registration/1) — sketches then go on the own photo.
-// overrides: the macro the user chose per segment index, instead of the plan's; live: the tool's
-// poses while a job runs; result: the finished job's record (anyuser.result/1).
-const st = { robot: null, photo: null, own: null, registration: null, strokes: [], times: [], kinds: [],
-             nogo: false, sweep: false, drawing: null, plan: null, job: null, events: null, overrides: {},
-             selected: null, current: null, live: [], result: null, pointers: new Map(), key: null };
-const OWN_MAX_SIDE = 1600;  // a phone's 12 MP photo is scaled down here: registration needs no more
-const NOGO = "rgba(214,48,49,.95)";  // keep-out strokes: red, as on the plan overlay
-const SWEEP = "rgba(22,160,133,.95)";
-const TAP_PX = 10, TAP_MS = 350, PICK_PX = 28;  // a tap on the plan picks the segment nearest it
-const view = new PhotoView(ui.stage, ui.view, () => { ui.fit.hidden = !view.zoomed; });
+let cueTimer = null;  // the words' read-back again, once typing pauses
 
 // The pens: no-go (a keep-out outline) or sweep (wipe the band a stroke spans, its way); one at a time.
 function setPen(nogo, sweep) {
@@ -54,7 +40,6 @@ function setError(err, state, prefix) {
 // (the study's participant code and group may come in it too: read first)
 const query = new URLSearchParams(location.search);
 if (location.search) history.replaceState(null, "", location.pathname);
-const tell = (name, detail) => document.dispatchEvent(new CustomEvent(`anyuser:${name}`, { detail }));
 
 async function api(method, path, body) {
   const headers = body ? { "Content-Type": "application/json" } : {};
@@ -158,191 +143,6 @@ ui.own.onchange = async () => {
 };
 ui.robotphoto.onclick = () => { tell("restart"); showRobotPhoto(); clearAll(); setStatus(t("state.draw"), "ready"); };
 
-// -- drawing -----------------------------------------------------------------------------
-function fitCanvas() {  // the canvas covers the photo as laid out (object-fit: contain), unzoomed
-  const W = ui.photo.offsetWidth, H = ui.photo.offsetHeight;
-  const ar = (ui.photo.naturalWidth || 4) / (ui.photo.naturalHeight || 3);
-  let w = W, h = W / ar;
-  if (h > H) { h = H; w = h * ar; }
-  Object.assign(ui.ink.style, { left: `${(W - w) / 2}px`, top: `${(H - h) / 2}px`, width: `${w}px`, height: `${h}px` });
-  const dpr = window.devicePixelRatio || 1;
-  ui.ink.width = Math.round(w * dpr); ui.ink.height = Math.round(h * dpr);
-  redraw();
-}
-
-function toImage(ev) {  // a screen point → photo pixels (the job's coordinates), through any zoom
-  const r = ui.ink.getBoundingClientRect();
-  const w = ui.photo.naturalWidth, h = ui.photo.naturalHeight;
-  const x = Math.min(w, Math.max(0, (ev.clientX - r.left) * w / r.width));
-  const y = Math.min(h, Math.max(0, (ev.clientY - r.top) * h / r.height));
-  return [Math.round(x * 100) / 100, Math.round(y * 100) / 100];
-}
-
-const macroOf = (seg) => st.overrides[seg.index] || seg.macro;
-const colorOf = (name) => ((st.plan && st.plan.macros.find((m) => m.name === name)) || {}).color || "#bbb";
-
-function redraw() {
-  const g = ui.ink.getContext("2d"), s = ui.ink.width / (ui.photo.naturalWidth || 1);
-  const dpr = window.devicePixelRatio || 1;
-  g.clearRect(0, 0, ui.ink.width, ui.ink.height);
-  g.lineCap = "round"; g.lineJoin = "round";
-  const path = (pts) => { g.beginPath(); pts.forEach(([x, y], i) => (i ? g.lineTo(x * s, y * s) : g.moveTo(x * s, y * s))); };
-  const line = (pts, color, width) => {
-    if (pts.length < 2) return;
-    g.strokeStyle = color; g.lineWidth = width; path(pts); g.stroke();
-  };
-  const outline = st.registration && st.registration.robot_outline_px;
-  if (outline && outline.length > 2) {  // the robot's view of the plane, in the user's photo
-    g.fillStyle = "rgba(46,204,113,.12)"; path(outline); g.closePath(); g.fill();
-    line([...outline, outline[0]], "rgba(39,174,96,.95)", 3 * dpr);
-  }
-  if (st.plan) {
-    for (const k of st.plan.keepouts || []) {  // hatched red, never entered (as on the plan overlay)
-      g.fillStyle = hatch(g, dpr); path(k); g.closePath(); g.fill(); line([...k, k[0]], NOGO, 5 * dpr);
-    }
-    for (const seg of st.plan.segments) {
-      if (seg.index === st.current || seg.index === st.selected) line(seg.points, "#fff", 13 * dpr);
-      line(seg.points, colorOf(macroOf(seg)), 7 * dpr);
-    }
-    for (const h of st.plan.arrowheads || []) {  // a direction mark: a filled head at the path's end
-      g.fillStyle = "rgba(20,20,20,.85)"; path([h.barbs[0], h.tip, h.barbs[1]]); g.closePath(); g.fill();
-    }
-    // each step's number on the photo, as in the read-back: colour is never the only cue
-    g.font = `bold ${Math.round(13 * dpr)}px system-ui, sans-serif`; g.textAlign = "center"; g.textBaseline = "middle";
-    st.plan.segments.forEach((seg, i) => {
-      const [x, y] = seg.points[Math.floor(seg.points.length / 2)];
-      g.fillStyle = "rgba(0,0,0,.75)"; g.beginPath(); g.arc(x * s, y * s, 10 * dpr, 0, 2 * Math.PI); g.fill();
-      g.fillStyle = "#fff"; g.fillText(String(i + 1), x * s, y * s);
-    });
-  } else {
-    st.strokes.forEach((pts, i) => line(pts, st.kinds[i] === "keepout" ? NOGO : st.kinds[i] === "sweep" ? SWEEP
-      : "rgba(255,255,255,.9)", 5 * dpr));
-  }
-  drawExecuted(g, s, dpr, line);
-  if (st.drawing) line(st.drawing.pts, st.nogo ? NOGO : st.sweep ? SWEEP : "#fdcb6e", 5 * dpr);
-  if (st.key && document.activeElement === ui.ink) {  // the keyboard pen's cross-hair
-    const [x, y] = st.key.at, r = 9 * dpr;
-    g.strokeStyle = "#fdcb6e"; g.lineWidth = 2 * dpr; g.beginPath();
-    g.moveTo(x * s - r, y * s); g.lineTo(x * s + r, y * s); g.moveTo(x * s, y * s - r); g.lineTo(x * s, y * s + r); g.stroke();
-  }
-}
-
-/** Where the robot has been and is now, projected onto the photo through its grounding. */
-function drawExecuted(g, s, dpr, line) {
-  const poses = st.result ? st.result.trajectory : st.live;
-  const proj = planeToPhoto(st.photo && st.photo.camera, st.own ? st.registration : null);
-  if (!proj || !poses.length) return;
-  const px = poses.map((p) => proj(p)).filter(Boolean);
-  line(px, "rgba(0,0,0,.8)", 5 * dpr); line(px, "rgba(255,255,255,.95)", 2.5 * dpr);
-  if (st.result || !px.length) return;
-  const [x, y] = px[px.length - 1], p = poses[poses.length - 1];
-  const ahead = proj([p[0] + 0.1 * Math.cos(p[2]), p[1] + 0.1 * Math.sin(p[2])]);
-  g.fillStyle = "#fdcb6e"; g.strokeStyle = "#000"; g.lineWidth = 2 * dpr;
-  g.beginPath(); g.arc(x * s, y * s, 9 * dpr, 0, 2 * Math.PI); g.fill(); g.stroke();
-  if (ahead) { g.beginPath(); g.moveTo(x * s, y * s); g.lineTo(ahead[0] * s, ahead[1] * s); g.stroke(); }
-}
-
-function hatch(g, dpr) {  // a red diagonal hatch: keep-outs read apart from a red cover_area
-  const c = document.createElement("canvas"), n = Math.round(10 * dpr);
-  c.width = c.height = n;
-  const h = c.getContext("2d");
-  h.fillStyle = "rgba(214,48,49,.18)"; h.fillRect(0, 0, n, n);
-  h.strokeStyle = "rgba(214,48,49,.9)"; h.lineWidth = Math.max(1, dpr * 1.5);
-  h.beginPath(); h.moveTo(0, n); h.lineTo(n, 0); h.stroke();
-  return g.createPattern(c, "repeat");
-}
-
-// -- the read-back: the plan in words, each step a button that offers the other macros ----
-function showPlan() {
-  const seen = new Map();
-  for (const seg of st.plan ? st.plan.segments : []) seen.set(macroOf(seg), colorOf(macroOf(seg)));
-  ui.legend.replaceChildren(...[...seen].map(([macro, color]) => {
-    const li = document.createElement("li");
-    li.textContent = stepWords({}, macro, st.plan.macros);  // plain words, never the token
-    li.style.setProperty("--c", color); li.dataset.macro = macro;
-    return li;
-  }));
-  if (!st.plan) { ui.summary.textContent = t("readback.empty"); ui.steps.replaceChildren(); ui.choices.hidden = true; return; }
-  const res = st.result && new Map(st.result.segments.map((r) => [r.index, r]));
-  const words = st.plan.segments.map((seg) => stepWords(seg, macroOf(seg), st.plan.macros));
-  ui.summary.textContent = res ? t("result.title")
-    : `${summary(words, (st.plan.keepouts || []).length > 0)}${st.job ? "" : ` ${t("readback.tap")}`}`;
-  ui.steps.replaceChildren(...st.plan.segments.map((seg, i) => {
-    const li = document.createElement("li");
-    const sw = document.createElement("span"); sw.className = "swatch"; sw.style.setProperty("--c", colorOf(macroOf(seg)));
-    const text = document.createElement("span");
-    text.textContent = t("readback.step", { n: i + 1, words: words[i] }) + (st.overrides[seg.index] ? ` ${t("readback.chosen")}` : "");
-    if (res) {  // after the job: done, or not done and why (words to read, not a button)
-      const o = outcomeWords(res.get(seg.index));
-      const state = document.createElement("span"); state.className = "state"; state.textContent = o.text;
-      li.className = o.done ? "done" : "not-done"; li.append(sw, text, state);
-      return li;
-    }
-    const b = document.createElement("button");
-    b.type = "button"; b.dataset.index = seg.index; b.append(sw, text);
-    if (seg.index === st.current) b.setAttribute("aria-current", "step");
-    b.onclick = () => choose(seg.index);
-    li.append(b);
-    return li;
-  }), ...detourWords());
-}
-
-function detourWords() {
-  if (!st.result) return [];
-  return (st.result.detours || []).filter((d) => d.status !== "approach").map((d) => {
-    const li = document.createElement("li");
-    li.className = "detour";
-    li.textContent = d.status === "no_way" ? t("result.detour_no_way", { n: d.after_segment + 1 })
-      : t("result.detour", { m: Number(d.driven_m || d.length_m).toFixed(1) });
-    return li;
-  });
-}
-
-/** The other macros for one segment: a path's path, turn and interaction macros, an area's area ones. */
-function choose(index) {
-  if (st.job || !st.plan) return;
-  const seg = st.plan.segments.find((x) => x.index === index);
-  st.selected = index;
-  const fits = (m) => (seg.is_area ? m.category === "area" : m.category !== "area");
-  const planned = seg.macro;
-  const option = (name, label) => {
-    const l = document.createElement("label"), r = document.createElement("input");
-    r.type = "radio"; r.name = "macro"; r.value = name; r.checked = macroOf(seg) === name;
-    r.onchange = () => {
-      if (name === planned) delete st.overrides[index]; else st.overrides[index] = name;
-      tell("step_changes");
-      showPlan(); redraw();
-    };
-    const sw = document.createElement("span"); sw.className = "swatch"; sw.style.setProperty("--c", colorOf(name));
-    l.append(r, sw, document.createTextNode(label));
-    return l;
-  };
-  ui.choiceList.replaceChildren(
-    option(planned, t("choices.planned", { words: stepWords(seg, planned, st.plan.macros) })),
-    ...st.plan.macros.filter((m) => fits(m) && m.name !== planned && !m.regressed)
-      .map((m) => option(m.name, stepWords(seg, m.name, st.plan.macros))));
-  ui.choices.hidden = false;
-  ui.choiceList.querySelector("input:checked").focus();
-  redraw();
-}
-ui.choicesClose.onclick = () => { ui.choices.hidden = true; st.selected = null; redraw(); };
-
-function nearestSegment(pt) {  // the plan's segment nearest a tap, within PICK_PX on screen
-  const k = ui.photo.naturalWidth / ui.ink.getBoundingClientRect().width;
-  let best = null, bestD = PICK_PX * k;
-  for (const seg of st.plan.segments) {
-    for (let i = 0; i + 1 < seg.points.length || i === 0; i++) {
-      const a = seg.points[i], b = seg.points[Math.min(i + 1, seg.points.length - 1)];
-      const dx = b[0] - a[0], dy = b[1] - a[1], L = dx * dx + dy * dy;
-      const u = L ? Math.max(0, Math.min(1, ((pt[0] - a[0]) * dx + (pt[1] - a[1]) * dy) / L)) : 0;
-      const d = Math.hypot(pt[0] - a[0] - u * dx, pt[1] - a[1] - u * dy);
-      if (d < bestD) { bestD = d; best = seg.index; }
-      if (i + 1 >= seg.points.length) break;
-    }
-  }
-  return best;
-}
-
 // -- pointers: one finger (or the mouse) draws, two pinch-zoom and pan, a tap picks a step ----
 ui.stage.addEventListener("pointerdown", (ev) => {
   if (ev.target.closest("button")) return;  // Fit, over the photo: a button, not a finger on the photo
@@ -424,16 +224,26 @@ function sketch() {
            ...(st.kinds.some((k) => k !== "path") ? { kinds: st.kinds } : {}) };
 }
 
-async function previewPlan() {
+async function previewPlan(keepChoices = false) {
   st.pendingId = null;  // the sketch changed: a new job
+  // (new words only: the steps the user changed stay changed if the plan keeps its steps)
+  const kept = keepChoices && st.plan ? { n: st.plan.segments.length, overrides: st.overrides } : null;
   st.overrides = {}; st.selected = null; st.result = null; st.live = []; st.current = null; ui.choices.hidden = true;
   if (!st.strokes.length) { st.plan = null; showPlan(); redraw(); return; }
+  const seq = st.planSeq = (st.planSeq || 0) + 1;
   try {
     const grounding = st.own ? { registration: st.registration } : { camera: st.photo.camera };
-    st.plan = await api("POST", "/api/plan", { sketch: sketch(), robot: st.robot, policy: ui.policy.value,
-                                               text: ui.cue.value.trim() || null, ...grounding });
+    const plan = await api("POST", "/api/plan", { sketch: sketch(), robot: st.robot, policy: ui.policy.value,
+                                                  text: ui.cue.value.trim() || null, ...grounding });
+    // a plan asked for before the last change, or before Go was pressed, is not this one's
+    if (seq !== st.planSeq || st.job || st.submitting) return;
+    st.plan = plan;
+    if (kept && kept.n === plan.segments.length) st.overrides = kept.overrides;
     setStatus(t(st.own ? "state.planned_own" : "state.planned"), "ready");
-  } catch (e) { st.plan = null; setError(e, "ready", "state.planning_failed"); }
+  } catch (e) {
+    if (seq !== st.planSeq || st.job || st.submitting) return;
+    st.plan = null; setError(e, "ready", "state.planning_failed");
+  }
   showPlan(); redraw();
 }
 
@@ -466,9 +276,12 @@ ui.submit.onclick = async () => {
   // press again after a lost reply resubmits the same job, which the robot accepts only once.
   st.pendingId = st.pendingId || newJobId();
   job.job_id = st.pendingId;
+  clearTimeout(cueTimer);
   let ack;
+  st.submitting = true;
   try { ack = await api("POST", `/api/robots/${encodeURIComponent(st.robot)}/jobs`, job); }
   catch (e) { tell("refused"); setError(e, "refused"); return; }
+  finally { st.submitting = false; }
   st.pendingId = null;
   tell("accepted", { job_id: ack.job_id, robot: st.robot, words: job.text || null, strokes: st.strokes,
     plan_px: st.plan ? st.plan.segments.map((g) => g.points) : [], keepouts_px: (st.plan && st.plan.keepouts) || [],
@@ -564,8 +377,13 @@ async function selectRobotFor(name) {
   if (st.robot && !st.job) await selectRobot(r ? r.robot_id : st.robot);
 }
 ui.policy.onchange = () => previewPlan();
-ui.cue.addEventListener("focus", () => setTimeout(() => ui.cue.scrollIntoView({ block: "nearest" }), 300));
+ui.cue.addEventListener("focus", () => setTimeout(() => ui.cue.scrollIntoView({ block: "center" }), 300));
 ui.cue.addEventListener("keydown", (ev) => { if (ev.key === "Enter") ui.submit.click(); });
+// the words may change what the robot does (the learned policy reads them): read back again
+ui.cue.addEventListener("input", () => {
+  clearTimeout(cueTimer);
+  cueTimer = setTimeout(() => { if (st.strokes.length && !st.job) previewPlan(true); }, 600);
+});
 window.addEventListener("resize", fitCanvas);
 ui.photo.addEventListener("load", fitCanvas);
 
