@@ -172,6 +172,9 @@ class Executor:
         stopped_at: SegmentOutcome | None = None  # a keep-out ended this stroke (detours off)
         try:
             while i < n:
+                # a stop asked between segments ends the job here, whether or not the next one
+                # moves (an area with nothing to sweep would otherwise end it "completed")
+                self.robot.check_stop()
                 seg = segs[i]
                 require_ground(seg)
                 first = i == 0 or segs[i - 1].stroke != seg.stroke

@@ -11,6 +11,7 @@ from anyuser.robot import (
     HasCorridorSensing,
     HasToolAhead,
     HasToolFootprint,
+    HasWorkPlanes,
     HasWorkspace,
     ManeuverResult,
     MotionResult,
@@ -38,8 +39,7 @@ class RecordingRobot:
         self.inner = robot
         self.name = robot.name
         self.tool_footprint = robot.tool_footprint if isinstance(robot, HasToolFootprint) else None
-        # where the tool point may go, once per job (None: the robot does not say)
-        self.workspace = robot.workspace() if isinstance(robot, HasWorkspace) else None
+        self._workspaces: dict[str | None, Any] = {}  # per work plane: a job may change planes
         # the robot senses the corridor a path sweeps (else a ray along its heading)
         self.senses_corridor = isinstance(robot, HasCorridorSensing)
         # (off: the base is driven and reported, as Algorithm 1 moves the paper's robot)
@@ -62,6 +62,10 @@ class RecordingRobot:
             self.inner.halt()
             raise JobCancelled("job stopped by cancel or e-stop")
 
+    def check_stop(self) -> None:
+        """Raise :class:`JobCancelled` (the robot halted) if a cancel or e-stop was asked."""
+        self._check()
+
     def _motion(self, kind: str, result: MotionResult) -> MotionResult:
         pose = tuple(self.tool_pose().to_list())
         self.trajectory.append(pose)
@@ -71,6 +75,19 @@ class RecordingRobot:
             self._event("safety", primitive=kind, refused=result.refused, clamped=result.clamped,
                         requested=result.requested, done=result.done, reason=result.reason)
         return result
+
+    @property
+    def workspace(self) -> Any:
+        """Where the tool point may go on the plane the robot works on now (None: the robot does
+        not say), asked once per plane: a job that parks at a table reads the table's."""
+        if not isinstance(self.inner, HasWorkspace):
+            return None
+        plane = None
+        if isinstance(self.inner, HasWorkPlanes):
+            plane = next((w.name for w in self.inner.work_planes() if w.active), None)
+        if plane not in self._workspaces:
+            self._workspaces[plane] = self.inner.workspace()
+        return self._workspaces[plane]
 
     def pose(self) -> Pose2D:
         return self.inner.pose()

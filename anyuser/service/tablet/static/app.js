@@ -368,7 +368,11 @@ ui.resume.onclick = async () => {
     document.body.dataset.estopped = "false"; ui.resume.hidden = true; setStatus(t("state.ready"));
   } catch (e) { setError(e); }
 };
-ui.robot.onchange = () => { tell("restart"); selectRobot(ui.robot.value); };
+ui.robot.onchange = () => {
+  tell("restart");
+  setCameras((st.robots || []).find((x) => x.robot_id === ui.robot.value));  // that robot's cameras
+  selectRobot(ui.robot.value);
+};
 
 /** The study's task names its robot (an id or a type): take that one, with a fresh photo. */
 async function selectRobotFor(name) {

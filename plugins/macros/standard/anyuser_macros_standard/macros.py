@@ -138,7 +138,11 @@ class CoverArea:
                 return _with_coverage(out, plan, ctx, first, skipped)
         status = "completed" if not skipped else ("blocked" if "blocked" in skipped else "refused")
         detail = "" if not skipped else f"skipped legs: {skipped}"
-        return _with_coverage(MacroOutcome(status, detail), plan, ctx, first, skipped)
+        out = _with_coverage(MacroOutcome(status, detail), plan, ctx, first, skipped)
+        if skipped and out.covered_fraction is not None and out.covered_fraction >= p.coverage_min:
+            # swept to the share asked for: the area is done, the legs an obstacle cost said
+            out.status = "completed"
+        return out
 
 
 BACK_OFF_M = 0.15  # a base refused mid-lane backs up at most this far before the next leg

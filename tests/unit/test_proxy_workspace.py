@@ -1,0 +1,59 @@
+"""The workspace a job's macros read is the one of the plane the robot works on now (a job that
+parks at a table wipes within the table's reach, not the floor's), asked once per plane; and a
+stop asked between segments ends the job cancelled even when the next segment would not move."""
+
+from __future__ import annotations
+
+import shapely
+
+from anyuser.pipeline import run_job
+from anyuser.proxy import RecordingRobot
+from anyuser.robot import WorkPlane
+from anyuser.sketch import Sketch
+from anyuser.testing.kinematic import KinematicRobot
+from anyuser.wire import Job
+from tests.conftest import densify
+
+TABLE = shapely.box(5.0, 5.0, 6.0, 6.0)
+
+
+class TwoPlanes(KinematicRobot):
+    """A kinematic base that says where its tool may go on each of two planes."""
+
+    def __init__(self, *a, workspace_floor=None, **kw):
+        super().__init__(*a, **kw)
+        self.active, self.asked, self.floor_ws = "floor", 0, workspace_floor
+
+    def work_planes(self):
+        return [WorkPlane("floor", 0.0, ("top",), self.active == "floor"),
+                WorkPlane("table", 0.7, (), self.active == "table")]
+
+    def enter_plane(self, name, *, where=None):
+        self.active = name
+
+    def photo(self, camera, *, may_move=False):
+        raise NotImplementedError
+
+    def workspace(self):
+        self.asked += 1
+        return TABLE if self.active == "table" else self.floor_ws
+
+
+def test_the_workspace_follows_the_plane_and_is_asked_once_per_plane():
+    robot = TwoPlanes((0.0, 0.0, 0.0))
+    proxy = RecordingRobot(robot)
+    assert proxy.workspace is None and proxy.workspace is None
+    robot.enter_plane("table")
+    assert proxy.workspace is TABLE and proxy.workspace is TABLE
+    assert robot.asked == 2
+
+
+def test_a_stop_between_segments_cancels_a_job_whose_next_segment_would_not_move(top_camera):
+    # an area wholly outside where the tool may go: its coverage plans no lane, moves nothing
+    area = [(1.0, 1.0), (2.0, 1.0), (2.0, 2.0), (1.0, 2.0), (1.0, 1.0)]
+    sketch = Sketch(top_camera.width, top_camera.height, (top_camera.plane_to_pixel(densify(area, 0.02)),))
+    robot = TwoPlanes((1.5, 0.8, 0.0), workspace_floor=TABLE)
+    run = run_job(Job(sketch, camera=top_camera), robot, should_stop=lambda: True)
+    assert run.result.status == "cancelled"
+    run = run_job(Job(sketch, camera=top_camera), robot)  # not stopped: it ends, nothing swept
+    assert run.result.status != "cancelled"
