@@ -36,7 +36,9 @@ class IiwaLimits:
         reach_min_m: Closest horizontal distance of the pad to the base axis.
         reach_max_m: Farthest horizontal distance of the pad to the base axis.
         edge_margin_m: The pad centre stays this far inside the table edge.
-        keepout_margin_m: Clearance kept around clutter footprints.
+        keepout_margin_m: Clearance the pad's edge keeps from clutter footprints (the pad's
+            centre keeps this plus the pad's radius: a plan around a cup then never meets it
+            closer than the robot's sensing stops for, d_safety_m 3 cm).
         press_m: How far below the table surface the pad is commanded (contact force).
         ik_tol_m: A target is unreachable if IK ends farther than this.
     """
@@ -132,7 +134,7 @@ class IiwaRobot(CameraPhotos):
         self.planar = PlanarToolTranslator(
             PlanarToolLimits(L.tool_speed_mps, L.yaw_rate_rps, control_dt_s=control_dt_s,
                              tool_half_width_m=PAD_RADIUS_M, time_scale=float(time_scale)),
-            allowed=self._workspace(), keepouts=named_keepouts(self.scene, L.keepout_margin_m),
+            allowed=self._workspace(), keepouts=named_keepouts(self.scene, L.keepout_margin_m + PAD_RADIUS_M),
             sensing=self.sensing, tick=lambda xy: self._tick(self._target_xyz(xy)), halt=self.halt,
             halt_requested=lambda: self.halt_requested is not None and self.halt_requested(),
             workspace_reason="workspace: outside the table or the arm's reach")

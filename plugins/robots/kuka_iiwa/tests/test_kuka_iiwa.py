@@ -143,3 +143,24 @@ def test_overhead_photo_and_camera_model(iiwa):
     if not np.isnan(pts[v, u]).any() and abs(pts[v, u, 2] - iiwa.scene.top_z_m) < 1e-3:
         assert cam.pixel_to_plane([[u + 0.5, v + 0.5]])[0] == pytest.approx(pts[v, u, :2], abs=2e-3)
     assert JOINT_NAMES[0] == "lbr_A1"
+
+
+def test_a_section_with_the_cup_in_it_is_wiped_around_the_cup(iiwa):
+    """The paper's study task ("wipe this section of the table, avoiding the cup") drawn with no
+    no-go outline: the lanes keep the pad clear of the cup by what the sensing stops for, so no
+    leg is cut short at it and the section is done (it once lost a third of its legs there)."""
+    from anyuser_robot_kuka_iiwa.urdf_gen import PAD_RADIUS_M
+
+    iiwa.reset(at(iiwa, 0.3, -0.2))
+    cam = iiwa.camera_model()
+    area = [at(iiwa, x, y) for x, y in ((0.36, 0.22), (0.62, 0.22), (0.62, 0.55), (0.36, 0.55), (0.36, 0.22))]
+    px = cam.plane_to_pixel(np.array(area))
+    dense = np.vstack([np.linspace(a, b, 30, endpoint=False) for a, b in itertools.pairwise(px)])
+    sk = Sketch(cam.width, cam.height, (np.vstack([dense, px[-1:]]),))
+    run = run_job(Job(sk, camera=cam), iiwa, robot_defaults=DEFAULT_PARAMS)
+    (o,) = run.result.segments
+    assert o.macro == "cover_area" and o.status == "completed", o.detail
+    assert "blocked" not in o.detail
+    cup = next(c.footprint for c in iiwa.scene.clutter if "cup" in c.name)
+    pads = shapely.LineString(run.result.trajectory[:, :2]).buffer(PAD_RADIUS_M)
+    assert pads.distance(cup) >= 0.02
