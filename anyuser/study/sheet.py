@@ -41,10 +41,15 @@ def sheet_picture(rec: dict[str, Any], root: Path, out: Path) -> None:
                 if len(poly) > 2:
                     d.polygon(scaled(poly), outline=NO_GO, width=lw)
             segs = rec.get("segments") or []
+            fill = Image.new("RGBA", im.size, (0, 0, 0, 0))
+            fd = ImageDraw.Draw(fill)
             for i, pts in enumerate(rec.get("plan_px", [])):
                 macro = segs[i]["macro"] if i < len(segs) and segs[i].get("macro") else "forward"
+                if len(pts) > 2 and macro == "cover_area":  # an area: filled, as the page shows it
+                    fd.polygon(scaled(pts), fill=(*macro_color("cover_area"), 70))
                 if len(pts) > 1:
                     d.line(scaled(pts), fill=macro_color(str(macro)), width=lw, joint="curve")
+            im.paste(Image.alpha_composite(im.convert("RGBA"), fill).convert("RGB"))
         else:
             pts = rec.get("executed_px", [])
             if len(pts) > 1:
