@@ -17,13 +17,14 @@ import numpy as np
 import shapely
 
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
-from anyuser.sim.planar import PlanarToolLimits, PlanarToolTranslator, named_keepouts
+from anyuser.sim.planar import PlanarToolLimits, PlanarToolTranslator
 from anyuser.sim.world import CameraPhotos
 from anyuser_robot_kuka_iiwa.kinematics import JOINT_NAMES, JOINT_VEL_RAD_S, ToolIK
 from anyuser_robot_kuka_iiwa.urdf_gen import PAD_RADIUS_M, PAD_THICK_M, URDF_PATH
 
 log = logging.getLogger(__name__)
 _EXPECTED = {"table_top", "pedestal"}
+TALL_MARGIN_M = 0.06  # more clearance around a tall object, which the wrist would brush
 
 
 @dataclass(frozen=True)
@@ -134,7 +135,7 @@ class IiwaRobot(CameraPhotos):
         self.planar = PlanarToolTranslator(
             PlanarToolLimits(L.tool_speed_mps, L.yaw_rate_rps, control_dt_s=control_dt_s,
                              tool_half_width_m=PAD_RADIUS_M, time_scale=float(time_scale)),
-            allowed=self._workspace(), keepouts=named_keepouts(self.scene, L.keepout_margin_m + PAD_RADIUS_M),
+            allowed=self._workspace(), keepouts=self._keepouts(),
             sensing=self.sensing, tick=lambda xy: self._tick(self._target_xyz(xy)), halt=self.halt,
             halt_requested=lambda: self.halt_requested is not None and self.halt_requested(),
             workspace_reason="workspace: outside the table or the arm's reach")
@@ -202,6 +203,15 @@ class IiwaRobot(CameraPhotos):
         """Where the tool point may go (:class:`anyuser.robot.HasWorkspace`): the table within
         reach, minus the clutter's keep-outs (what the translator refuses)."""
         return self.planar.reachable()
+
+    def _keepouts(self) -> list[tuple[str, Any]]:
+        """Where the pad's centre may not go: each clutter footprint grown by the pad's radius and
+        the margin its edge keeps, and a tall object's by at least the margin the wrist keeps
+        (0.06 m more than the pad's margin: already wider than the pad)."""
+        pad = self.limits.keepout_margin_m + PAD_RADIUS_M
+        wrist = self.limits.keepout_margin_m + TALL_MARGIN_M
+        names = [c.name for c in self.scene.clutter]
+        return list(zip(names, self.scene.keepouts(pad, tall_margin_m=max(0.0, wrist - pad)), strict=True))
 
     def _workspace(self) -> Any:
         L = self.limits
