@@ -11,7 +11,6 @@ from anyuser.robot import (
     HasCorridorSensing,
     HasToolAhead,
     HasToolFootprint,
-    HasWorkPlanes,
     HasWorkspace,
     ManeuverResult,
     MotionResult,
@@ -19,6 +18,8 @@ from anyuser.robot import (
     Robot,
 )
 from anyuser.tracking import tool_xy
+
+_UNASKED = object()
 
 
 class RecordingRobot:
@@ -39,7 +40,7 @@ class RecordingRobot:
         self.inner = robot
         self.name = robot.name
         self.tool_footprint = robot.tool_footprint if isinstance(robot, HasToolFootprint) else None
-        self._workspaces: dict[str | None, Any] = {}  # per work plane: a job may change planes
+        self._workspace: Any = _UNASKED
         # the robot senses the corridor a path sweeps (else a ray along its heading)
         self.senses_corridor = isinstance(robot, HasCorridorSensing)
         # (off: the base is driven and reported, as Algorithm 1 moves the paper's robot)
@@ -78,16 +79,11 @@ class RecordingRobot:
 
     @property
     def workspace(self) -> Any:
-        """Where the tool point may go on the plane the robot works on now (None: the robot does
-        not say), asked once per plane: a job that parks at a table reads the table's."""
-        if not isinstance(self.inner, HasWorkspace):
-            return None
-        plane = None
-        if isinstance(self.inner, HasWorkPlanes):
-            plane = next((w.name for w in self.inner.work_planes() if w.active), None)
-        if plane not in self._workspaces:
-            self._workspaces[plane] = self.inner.workspace()
-        return self._workspaces[plane]
+        """Where the tool point may go (None: the robot does not say), asked once per job, when a
+        macro first needs it (the job's plane was entered before the executor began)."""
+        if self._workspace is _UNASKED:
+            self._workspace = self.inner.workspace() if isinstance(self.inner, HasWorkspace) else None
+        return self._workspace
 
     def pose(self) -> Pose2D:
         return self.inner.pose()

@@ -17,6 +17,7 @@ from msgspec import Meta
 from anyuser.grounding.camera import CAMERA_SCHEMA
 from anyuser.params import PARAM_RANGES, ExecutionParams
 from anyuser.sketch import SKETCH_SCHEMA
+from anyuser.wire.study import STUDY_SCHEMA, StudyRecordMsg
 
 JOB_SCHEMA = "anyuser.job/1"
 ACK_SCHEMA = "anyuser.ack/1"
@@ -299,17 +300,8 @@ MESSAGES: dict[str, type[msgspec.Struct]] = {
     ERROR_SCHEMA: ErrorMsg, EVENT_SCHEMA: EventMsg, RESULT_SCHEMA: ResultMsg,
     CONTROL_SCHEMA: ControlMsg, CONTROL_REPLY_SCHEMA: ControlReplyMsg, STATE_SCHEMA: StateMsg,
     PHOTO_SCHEMA: PhotoMsg, JOBS_SCHEMA: JobsMsg, REGISTER_SCHEMA: RegisterMsg,
-    REGISTRATION_SCHEMA: RegistrationMsg,
+    REGISTRATION_SCHEMA: RegistrationMsg, STUDY_SCHEMA: StudyRecordMsg,
 }
-
-
-def _study() -> None:  # (the study record lives in its own module, which reads these limits)
-    from anyuser.wire.study import STUDY_SCHEMA, StudyRecordMsg
-
-    MESSAGES[STUDY_SCHEMA] = StudyRecordMsg
-
-
-_study()
 
 
 def json_schema(schema_id: str) -> dict[str, Any]:

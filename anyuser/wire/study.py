@@ -8,7 +8,7 @@ drawing, the plan and the executed path are in that photo's pixels.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import msgspec
 from msgspec import Meta
@@ -83,17 +83,20 @@ class StudyRecordMsg(msgspec.Struct, forbid_unknown_fields=True):
         return 1 + a.undo + a.clear + a.restart
 
 
-def parse_study_record(data: bytes | str) -> StudyRecordMsg:
-    """An ``anyuser.study/1`` record from JSON.
+def parse_study_record(data: bytes | str | dict[str, Any]) -> StudyRecordMsg:
+    """An ``anyuser.study/1`` record from JSON (or from the JSON object a server already decoded).
 
     Raises:
         ValidationError: Not one (code, message and the offending field, as for a job); a record
             without the participant's consent is refused (``consent``).
     """
-    if len(data) > MAX_STUDY_BYTES + 1024 * 1024:
-        raise ValidationError(f"a study record is at most {MAX_STUDY_BYTES} bytes", code="payload_too_large",
-                              field="$")
-    raw = decode_json(data)
+    if isinstance(data, dict):
+        raw: Any = data
+    else:
+        if len(data) > MAX_STUDY_BYTES + 1024 * 1024:
+            raise ValidationError(f"a study record is at most {MAX_STUDY_BYTES} bytes",
+                                  code="payload_too_large", field="$")
+        raw = decode_json(data)
     if isinstance(raw, dict) and raw.get("consent") is not True:
         raise ValidationError("nothing is recorded without the participant's consent", code="no_consent",
                               field="consent")

@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 
 from anyuser.service.client import Client
-from anyuser.testing.workers import start_worker, tablet_page
+from anyuser.testing.workers import tablet_page
+from tests.e2e.conftest import start_iiwa_at_a_clear_table
 
 pytestmark = pytest.mark.e2e
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -31,9 +32,7 @@ START, CORNER, END = np.array([0.30, -0.30]), np.array([0.52, -0.30]), np.array(
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
     d = tmp_path_factory.mktemp("phone")
-    wp = start_worker("kuka_iiwa", "iiwa", d, extra=["--seed", "3", "--option", "clutter=0",
-                                                      "--option", "start_xy=[0.3, -0.3]",
-                                                      "--option", "table_size_xy=[0.75, 1.0]"])
+    wp = start_iiwa_at_a_clear_table(d)
     with Client(wp.endpoint) as c:
         cam = c.photo("iiwa").camera
     with tablet_page(wp.endpoint, d) as url:

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from anyuser.service.client import Client
-from anyuser.testing.workers import start_worker, tablet_page
+from anyuser.testing.workers import tablet_page
+from tests.e2e.conftest import start_iiwa_at_a_clear_table
 
 pytestmark = pytest.mark.e2e
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -21,9 +22,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
     d = tmp_path_factory.mktemp("tablet")
-    wp = start_worker("kuka_iiwa", "iiwa", d, extra=["--seed", "3", "--option", "clutter=0",
-                                                      "--option", "start_xy=[0.3, -0.3]",
-                                                      "--option", "table_size_xy=[0.75, 1.0]"])
+    wp = start_iiwa_at_a_clear_table(d)
     with tablet_page(wp.endpoint, d) as url:
         yield wp, url
     wp.stop()

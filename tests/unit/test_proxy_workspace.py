@@ -1,5 +1,4 @@
-"""The workspace a job's macros read is the one of the plane the robot works on now (a job that
-parks at a table wipes within the table's reach, not the floor's), asked once per plane; and a
+"""The workspace a job's macros read is asked of the robot once per job, when first needed; and a
 stop asked between segments ends the job cancelled even when the next segment would not move."""
 
 from __future__ import annotations
@@ -39,13 +38,12 @@ class TwoPlanes(KinematicRobot):
         return TABLE if self.active == "table" else self.floor_ws
 
 
-def test_the_workspace_follows_the_plane_and_is_asked_once_per_plane():
-    robot = TwoPlanes((0.0, 0.0, 0.0))
+def test_the_workspace_is_asked_once_per_job_when_first_needed():
+    robot = TwoPlanes((0.0, 0.0, 0.0), workspace_floor=TABLE)
     proxy = RecordingRobot(robot)
-    assert proxy.workspace is None and proxy.workspace is None
-    robot.enter_plane("table")
+    assert robot.asked == 0  # a job without an area never asks
     assert proxy.workspace is TABLE and proxy.workspace is TABLE
-    assert robot.asked == 2
+    assert robot.asked == 1
 
 
 def test_a_stop_between_segments_cancels_a_job_whose_next_segment_would_not_move(top_camera):

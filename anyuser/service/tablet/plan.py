@@ -51,7 +51,7 @@ def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -
             "segments": [{"index": s.index, "points": [[round(float(u), 1), round(float(v), 1)]
                                                        for u, v in s.polyline],
                           "is_area": s.is_area, "macro": d.macro, "confidence": round(d.confidence, 3),
-                          "color": "rgb({},{},{})".format(*macro_color(d.macro)),
+                          "color": css_rgb(macro_color(d.macro)),
                           **_size(s, camera)}
                          for s, d in zip(p.segmentation.segments, p.decisions, strict=True)],
             "macros": offered_macros(params.action_set),
@@ -92,5 +92,10 @@ def offered_macros(action_set: str) -> list[dict[str, Any]]:
         if action_set in spec.action_sets:
             out.append({"name": name, "category": spec.category, "turn_deg": spec.turn_deg,
                         "regressed": spec.regressed, "description": spec.description,
-                        "color": "rgb({},{},{})".format(*macro_color(name, cat))})
+                        "color": css_rgb(macro_color(name, cat))})
     return out
+
+
+def css_rgb(rgb: tuple[int, int, int]) -> str:
+    """A colour as the page's canvas takes it."""
+    return "rgb({},{},{})".format(*rgb)

@@ -77,7 +77,7 @@ class StudyStore:
         """What the page needs to run the study: the tasks and the questions."""
         return {"enabled": True, "tasks": [t.__dict__ for t in self.tasks], "questions": list(QUESTIONS)}
 
-    def add(self, raw: bytes) -> dict[str, Any]:
+    def add(self, raw: bytes | dict[str, Any]) -> dict[str, Any]:
         """Check and keep one record; its photo goes to ``photos/<sha256>.png`` (or .jpg) once.
 
         Raises:
@@ -122,7 +122,9 @@ def study_routes(store: StudyStore | None, api: Any) -> list[Any]:
         if store is None:
             raise ValidationError("this tablet runs no study (anyuser tablet --study DIR)", code="no_study",
                                   field=None)
-        return JSONResponse(store.add(json.dumps(body).encode()))
+        if not isinstance(body, dict):
+            raise ValidationError("a study record is a JSON object", code="invalid_value", field="$")
+        return JSONResponse(store.add(body))  # (the body is decoded once, by the endpoint)
 
     return [Route("/api/study", api(describe), methods=["GET"]),
             Route("/api/study/sessions", api(add), methods=["POST"])]
