@@ -16,7 +16,7 @@ from typing import Any
 
 from anyuser.errors import AnyuserError, PluginError, ValidationError
 from anyuser.hookspecs import hookimpl
-from anyuser.specs import EncoderSpec, MacroSpec, RobotSpec
+from anyuser.specs import CommandSpec, EncoderSpec, MacroSpec, RobotSpec
 
 __version__ = "0.1.0"
 
@@ -49,7 +49,7 @@ _LAZY = {
     "WorkerConfig": "anyuser.service.worker",
 }
 
-__all__ = ["AnyuserError", "EncoderSpec", "MacroSpec", "PluginError", "RobotSpec",
+__all__ = ["AnyuserError", "CommandSpec", "EncoderSpec", "MacroSpec", "PluginError", "RobotSpec",
            "ValidationError", "__version__", "hookimpl", *sorted(_LAZY)]
 
 

@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 import pluggy
 
-from anyuser.specs import EncoderSpec, MacroSpec, RobotSpec
+from anyuser.specs import CommandSpec, EncoderSpec, MacroSpec, RobotSpec
 
 PROJECT = "anyuser"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -15,6 +15,7 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 RegisterRobot = Callable[[RobotSpec], None]
 RegisterMacro = Callable[[MacroSpec], None]
 RegisterEncoder = Callable[[EncoderSpec], None]
+RegisterCommand = Callable[[CommandSpec], None]
 
 
 @hookspec
@@ -30,3 +31,8 @@ def anyuser_register_macros(register: RegisterMacro) -> None:
 @hookspec
 def anyuser_register_encoders(register: RegisterEncoder) -> None:
     """Call ``register(EncoderSpec(...))`` once for each encoder the plugin provides."""
+
+
+@hookspec
+def anyuser_register_commands(register: RegisterCommand) -> None:
+    """Call ``register(CommandSpec(...))`` once for each ``anyuser`` subcommand the plugin adds."""

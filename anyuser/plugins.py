@@ -18,7 +18,7 @@ import pluggy
 from anyuser import hookspecs
 from anyuser.errors import DuplicateNameError, PluginError, UnknownNameError
 from anyuser.registry import Registry
-from anyuser.specs import ActionSet, EncoderSpec, MacroSpec, Registration, RobotSpec, SpecT
+from anyuser.specs import ActionSet, CommandSpec, EncoderSpec, MacroSpec, Registration, RobotSpec, SpecT
 
 log = logging.getLogger(__name__)
 
@@ -156,6 +156,8 @@ class Catalog:
             "macro", pm.hook.anyuser_register_macros, MacroSpec)
         self.encoders: Registry[Registration[EncoderSpec]] = self._collect(
             "encoder", pm.hook.anyuser_register_encoders, EncoderSpec)
+        self.commands: Registry[Registration[CommandSpec]] = self._collect(
+            "command", pm.hook.anyuser_register_commands, CommandSpec)
 
     @classmethod
     def load(cls, **kwargs: Any) -> Catalog:

@@ -258,6 +258,29 @@ class HasToolStow(Protocol):
         ...
 
 
+@runtime_checkable
+class HasVelocityDrive(Protocol):
+    """The base takes velocity commands, as a ROS 2 base takes ``cmd_vel``: a simulator serves
+    such a robot as a ROS 2 robot (``anyuser sim-ros2``: twist in, odometry out)."""
+
+    def drive(self, v_mps: float, w_rps: float, dt_s: float) -> str | None:
+        """Drive at ``v_mps`` forward and ``w_rps`` CCW, each clamped to the robot's caps, for
+        ``dt_s``; None when done, else why it stopped or did not move (a collision, the
+        workspace, a halt)."""
+        ...
+
+
+@runtime_checkable
+class HasEstopSignal(Protocol):
+    """The platform has an e-stop line of its own (a ROS 2 robot's e-stop topic): the worker
+    tells it the moment an e-stop is taken and when an operator resumes, from the thread that
+    took the request (not the robot thread, which may be inside a primitive)."""
+
+    def estop(self, on: bool) -> None:
+        """Assert (``on``) or release the platform's e-stop. Must return at once."""
+        ...
+
+
 @dataclass(frozen=True)
 class WorkPlane:
     """A plane a robot can work on now (:class:`HasWorkPlanes`).

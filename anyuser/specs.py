@@ -212,7 +212,27 @@ class EncoderSpec:
     output_dim: int
 
 
-SpecT = TypeVar("SpecT", RobotSpec, MacroSpec, EncoderSpec)
+@dataclass(frozen=True)
+class CommandSpec:
+    """One ``anyuser`` subcommand a plugin adds (``anyuser sim-ros2``), as thin as the
+    built-in ones: parse, build a config, call one library function, render.
+
+    Attributes:
+        name: The subcommand (``sim-ros2``); a built-in command's name is refused.
+        help: One line for ``anyuser --help``.
+        add_arguments: ``add_arguments(parser)`` declares its options on an
+            :class:`argparse.ArgumentParser`; keep it cheap (no heavy imports).
+        run: ``run(args) -> exit code``; heavy imports go inside. It raises
+            :class:`~anyuser.errors.AnyuserError` for the CLI to render, never prints errors.
+    """
+
+    name: str
+    help: str
+    add_arguments: Callable[[Any], None]
+    run: Callable[[Any], int]
+
+
+SpecT = TypeVar("SpecT", RobotSpec, MacroSpec, EncoderSpec, CommandSpec)
 
 
 @dataclass(frozen=True)

@@ -37,12 +37,33 @@ def build_parser() -> argparse.ArgumentParser:
     add_model_commands(sub)
     add_benchmark_commands(sub)
     add_study_commands(sub)
+    _add_plugin_commands(sub)
     return p
+
+
+def _add_plugin_commands(sub: argparse._SubParsersAction) -> None:
+    """The subcommands plugins register (``anyuser_register_commands``); a plugin may not take
+    a built-in command's name."""
+    from anyuser.errors import PluginError
+    from anyuser.plugins import get_catalog
+
+    for name, reg in get_catalog().commands.items():
+        if name in sub.choices:
+            raise PluginError(f"plugin {reg.plugin!r} registers the command {name!r}, which is built in",
+                              code="duplicate_command", field=reg.plugin)
+        c = sub.add_parser(name, help=f"{reg.spec.help} (plugin {reg.plugin})")
+        reg.spec.add_arguments(c)
+        c.set_defaults(func=reg.spec.run)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``anyuser`` console script."""
-    args = build_parser().parse_args(argv)
+    try:
+        parser = build_parser()
+    except AnyuserError as exc:  # a broken plugin: said, not a traceback
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                         format="%(levelname)s %(name)s: %(message)s")
     try:

@@ -21,7 +21,7 @@ from anyuser.errors import AnyuserError
 from anyuser.grounding.camera import CameraModel
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import policy_names
-from anyuser.robot import HasCamera, HasHaltHook, HasWorkPlanes
+from anyuser.robot import HasCamera, HasEstopSignal, HasHaltHook, HasWorkPlanes
 from anyuser.service import transport as tp
 from anyuser.service.calls import RobotCalls
 from anyuser.service.control import Controls
@@ -300,14 +300,26 @@ class Worker:
         """E-stop on (the robot halts at its next control tick; returns the record) or off."""
         if not on:
             self._estop.clear()
+            self._signal_estop(False)
             with self._wake:
                 self._wake.notify_all()
             return None
         self._estop.set()
+        self._signal_estop(True)
         rec = {"t_ms": now_ms(), "pose_at_request": list(self._pose_cache)}
         self.estop_log.append(rec)
         del self.estop_log[:-100]
         return rec
+
+    def _signal_estop(self, on: bool) -> None:
+        """Tell a platform with an e-stop line of its own (:class:`HasEstopSignal`), now, from
+        this thread: the robot thread may be inside a primitive."""
+        robot = self.robot  # None until the robot thread built it (which then signals a held e-stop)
+        if isinstance(robot, HasEstopSignal):
+            try:
+                robot.estop(on)
+            except Exception:  # the latch and the halt hook stop it regardless
+                log.exception("robot %s: its e-stop line failed", self.id)
 
     def cancel(self, job_id: str | None) -> tuple[str | None, str | None, int]:
         """Cancel a job (the running one if None): (its id, ``queued`` — removed from the queue,
@@ -396,6 +408,8 @@ class Worker:
             self.robot = self.spec.create(**self.config.options)
             if isinstance(self.robot, HasHaltHook):
                 self.robot.halt_requested = self._halt_check  # checked every control tick
+            if self._estop.is_set():  # an e-stop held across a restart: the platform's line too
+                self._signal_estop(True)
             if isinstance(self.robot, HasCamera):
                 # the first render of a textured scene costs seconds (the renderer uploads
                 # everything): paid before serving, not by the first client's photo request

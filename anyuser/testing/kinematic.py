@@ -155,6 +155,31 @@ class KinematicRobot:
             return MotionResult(done, d, False, True, "halted: e-stop or cancel")
         return MotionResult(d, d)
 
+    def drive(self, v_mps: float, w_rps: float, dt_s: float) -> str | None:
+        """One velocity command (:class:`anyuser.robot.HasVelocityDrive`): (v, ω) clamped to the
+        caps, integrated on an arc for ``dt_s``; refused, nothing moved, where it would leave the
+        bounds or come within its radius of a box it cannot pass under."""
+        v = max(-self.v_max_mps, min(self.v_max_mps, float(v_mps)))
+        w = max(-self.w_max_rps, min(self.w_max_rps, float(w_rps)))
+        dt = max(0.0, float(dt_s))
+        yaw1 = self._yaw + w * dt
+        if abs(w * dt) > 1e-9:  # exact arc: the chord at the mean heading, shortened
+            chord = 2 * v / w * math.sin(w * dt / 2)
+        else:
+            chord = v * dt
+        mid = self._yaw + w * dt / 2
+        nx, ny = self._x + chord * math.cos(mid), self._y + chord * math.sin(mid)
+        x0, y0, x1, y1 = self.bounds_m
+        if not (x0 <= nx <= x1 and y0 <= ny <= y1):
+            return "workspace: outside the room bounds"
+        body = shapely.Point(nx, ny)
+        for box, fp in self._prints:
+            if self._blocks(box) and fp.distance(body) < self.radius_m - 1e-9:
+                return f"collision: would hit {box.name}"
+        self._x, self._y, self._yaw = nx, ny, wrap_rad(yaw1)
+        self._spend(dt)
+        return None
+
     def _move_to(self, x: float, y: float) -> None:
         self._x, self._y = x, y
 

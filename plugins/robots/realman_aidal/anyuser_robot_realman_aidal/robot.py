@@ -369,6 +369,27 @@ class AidalRobot(CameraPhotos):
             return MotionResult(d, d, refused=True, reason=f"turned with the pads up; {why}")
         return MotionResult(d, d)
 
+    def drive(self, v_mps: float, w_rps: float, dt_s: float) -> str | None:
+        """One velocity command on the floor (:class:`anyuser.robot.HasVelocityDrive`, what
+        ``anyuser sim-ros2`` drives from ``cmd_vel``): (v, ω) clamped to the caps for ``dt_s`` in
+        control ticks; refused, nothing moved, where the footprint would leave the room or meet
+        furniture; stopped by a contact or a halt request like every motion."""
+        if self.planes.work is not None:
+            return "parked at a table: the base does not drive"
+        self.travel.settle()
+        ticks = max(1, round(float(dt_s) / self.control_dt_s))
+        v = max(-self.limits.v_max_mps, min(self.limits.v_max_mps, float(v_mps)))
+        w = max(-self.limits.w_max_rps, min(self.limits.w_max_rps, float(w_rps)))
+        t = ticks * self.control_dt_s
+        yaw1 = self._yaw + w * t
+        nx = self._x + v * t * math.cos((self._yaw + yaw1) / 2)
+        ny = self._y + v * t * math.sin((self._yaw + yaw1) / 2)
+        if v == 0.0 and w == 0.0:
+            return None
+        if (why := self._refusal(self.footprint(nx, ny, yaw1, stowed=self.travel.stowed))) is not None:
+            return why
+        return self._drive(v, w, ticks)
+
     @property
     def tool_ahead_m(self) -> float:
         """On the floor the mop's centre is this far ahead of the base's (the executor takes the

@@ -1,0 +1,128 @@
+"""The base's command line: twists out at the control rate, with a watchdog and an e-stop latch.
+
+A ROS 2 base keeps the last ``cmd_vel`` it got; a planner that stalls (a long state request, a
+stuck thread) would leave it driving. The watchdog publishes a zero twist once nothing was sent
+for ``watchdog_s``; while the e-stop is latched nothing but zero twists leaves, and the e-stop
+topic repeats ``true`` until it is released.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+
+class Latest:
+    """The newest message of a subscription and when it came (monotonic seconds)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.msg: Any = None
+        self.t_s = -1e18
+        self.count = 0
+        self._event = threading.Event()
+
+    def put(self, msg: Any) -> None:
+        with self._lock:
+            self.msg, self.t_s = msg, time.monotonic()
+            self.count += 1
+        self._event.set()
+
+    def get(self) -> tuple[Any, float]:
+        """The message and its age (s; huge before the first)."""
+        with self._lock:
+            return self.msg, time.monotonic() - self.t_s
+
+    def wait(self, timeout_s: float) -> bool:
+        """Whether a message came within ``timeout_s``."""
+        return self._event.wait(timeout_s)
+
+
+class TwistLine:
+    """Publishes twists (``send``), zeroes the base when sending stops, and latches the e-stop.
+
+    Args:
+        publish_twist: ``publish_twist(v_mps, w_rps)``.
+        publish_estop: ``publish_estop(on)``, or None without an e-stop topic.
+        watchdog_s: A zero twist goes out once no command was sent for this long.
+        period_s: How often the watchdog looks (and the latched e-stop repeats, every 10th).
+    """
+
+    def __init__(
+        self,
+        publish_twist: Callable[[float, float], None],
+        publish_estop: Callable[[bool], None] | None,
+        *,
+        watchdog_s: float = 0.2,
+        period_s: float = 0.02,
+    ):
+        self._twist = publish_twist
+        self._estop_out = publish_estop
+        self.watchdog_s = float(watchdog_s)
+        self._period_s = float(period_s)
+        self._lock = threading.Lock()
+        self._last_s = time.monotonic()
+        self._moving = False
+        self.estopped = False
+        self.trips = 0  # how often the watchdog stopped the base
+        self.last_trip_s: float | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._watch, name="ros2-watchdog", daemon=True)
+        self._thread.start()
+
+    def send(self, v_mps: float, w_rps: float) -> bool:
+        """One command (the caller clamps it); refused (a zero twist sent instead, False) while the
+        e-stop is latched."""
+        with self._lock:
+            if self.estopped:
+                v_mps = w_rps = 0.0
+            self._twist(v_mps, w_rps)
+            self._last_s = time.monotonic()
+            self._moving = v_mps != 0.0 or w_rps != 0.0
+            return not self.estopped
+
+    def stop(self) -> None:
+        """A zero twist now."""
+        self.send(0.0, 0.0)
+
+    def estop(self, on: bool) -> None:
+        """Latch (``on``) or release the e-stop: the base gets a zero twist and the e-stop topic
+        ``true`` at once, repeated while latched."""
+        with self._lock:
+            self.estopped = on
+            if on:
+                self._twist(0.0, 0.0)
+                self._moving = False
+            if self._estop_out is not None:
+                self._estop_out(on)
+
+    def _watch(self) -> None:
+        n = 0
+        while not self._stop.wait(self._period_s):
+            n += 1
+            try:
+                with self._lock:
+                    if self._moving and time.monotonic() - self._last_s > self.watchdog_s:
+                        self._twist(0.0, 0.0)
+                        self._moving = False
+                        self.trips += 1
+                        self.last_trip_s = time.monotonic()
+                        log.warning("no command for %.2f s: the base was sent a zero twist", self.watchdog_s)
+                    if self.estopped and self._estop_out is not None and n % 10 == 0:
+                        self._estop_out(True)
+            except Exception:  # a closed session at shutdown: nothing left to stop
+                log.debug("watchdog publish failed", exc_info=True)
+
+    def close(self) -> None:
+        """Zero the base and stop watching."""
+        try:
+            self.stop()
+        except Exception:
+            log.debug("final zero twist failed", exc_info=True)
+        self._stop.set()
+        self._thread.join(timeout=1.0)

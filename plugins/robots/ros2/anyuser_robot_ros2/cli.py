@@ -1,0 +1,87 @@
+"""``anyuser sim-ros2``: parse, build a :class:`SimRos2Config`, serve, say what it served."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from anyuser.errors import ValidationError
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--robot", required=True, help="registered robot with velocity control (realman_aidal, kinematic)"
+    )
+    p.add_argument("--scene", help="household scene category of the robot (its 'category' option)")
+    p.add_argument(
+        "--option", action="append", default=[], metavar="KEY=VALUE", help="robot option (JSON value)"
+    )
+    p.add_argument("--domain-id", type=int, default=0)
+    p.add_argument("--namespace", default="/")
+    p.add_argument("--node-name", default="anyuser_sim")
+    p.add_argument("--distro", default="jazzy")
+    p.add_argument("--attachment", default="positional", choices=("positional", "labelled"))
+    p.add_argument("--rate-hz", type=float, default=50.0, help="control, odometry and tf rate")
+    p.add_argument("--scan-hz", type=float, default=10.0)
+    p.add_argument("--camera-hz", type=float, default=1.0, help="user camera rate (0: none)")
+    p.add_argument("--cmd-timeout-s", type=float, default=0.2, help="the base stops when cmd_vel is older")
+    p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
+    p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
+    p.add_argument("--duration-s", type=float, default=0.0, help="stop after this long (0: until Ctrl-C)")
+
+
+def run(args: Any) -> int:
+    from anyuser.cli._common import parse_kv
+    from anyuser_robot_ros2.simserve import SimRos2, SimRos2Config
+
+    options = parse_kv(args.option, "option")
+    if args.scene:
+        options["category"] = args.scene
+    for name, lo, hi in (
+        ("rate_hz", 5, 500),
+        ("scan_hz", 0, 50),
+        ("camera_hz", 0, 30),
+        ("cmd_timeout_s", 0.02, 5),
+    ):
+        if not lo <= getattr(args, name) <= hi:
+            raise ValidationError(
+                f"--{name.replace('_', '-')} must lie in [{lo}, {hi}]", code="invalid_value", field=name
+            )
+    cfg = SimRos2Config(
+        args.robot,
+        options,
+        args.domain_id,
+        args.namespace,
+        args.node_name,
+        args.distro,
+        args.attachment,
+        args.rate_hz,
+        camera_hz=args.camera_hz,
+        scan_hz=args.scan_hz,
+        cmd_timeout_s=args.cmd_timeout_s,
+        listen=tuple(args.listen),
+        connect=tuple(args.connect),
+        duration_s=args.duration_s,
+    )
+    sim = SimRos2(cfg)
+    try:
+        print(
+            json.dumps(
+                {
+                    "serving": args.robot,
+                    "node": sim.node.token_key,
+                    "zid": sim.node.zid,
+                    "topics": sorted(k for k in sim.topics()),
+                }
+            ),
+            flush=True,
+        )
+        sim.run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        sim.close()
+        print(json.dumps({"ticks": sim.ticks, "refused": sim.refusals[-5:]}), file=sys.stderr, flush=True)
+    return 0
