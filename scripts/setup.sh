@@ -69,4 +69,7 @@ plugins=$(find plugins -mindepth 3 -maxdepth 3 -name pyproject.toml -printf '%h\
 args=(-e ".[dev]")
 for p in $plugins; do args+=(-e "$p"); done
 $PIP install -q --no-build-isolation "${args[@]}"
+# an independent rmw_zenoh implementation the ROS 2 plugin's wire tests compare against; only its
+# pure-Python modules are read (its own dependencies are a git client and progress bars)
+$PIP install -q --no-deps "zenoh-ros2-sdk==0.1.8"
 log "done: $("$VENV/bin/anyuser" version)"

@@ -68,6 +68,8 @@ PLAN: dict[str, str] = {
                                                "examples/plugin_template is the whole of one",
     "from anyuser.plugins import get_robots": "run",
     "anyuser/             the core: flat modu": "the layout: test_the_layout_names_what_is_there checks it",
+    "anyuser sim-ros2 --robot realman_aidal -": "three processes and your own sketch: "
+                                                "plugins/robots/ros2/tests/test_e2e_sim_ros2.py runs them",
     "anyuser tablet --port 8080 --study study": "needs participants on phones: tests/e2e/test_phone.py "
                                                 "runs a study task through the page and reports it",
 }

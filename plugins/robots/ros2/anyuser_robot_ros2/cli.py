@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from typing import Any
 
@@ -66,6 +67,7 @@ def run(args: Any) -> int:
         duration_s=args.duration_s,
     )
     sim = SimRos2(cfg)
+    signal.signal(signal.SIGTERM, lambda *_: sim.stop())  # a terminate ends the loop, figures said
     try:
         print(
             json.dumps(
@@ -83,5 +85,10 @@ def run(args: Any) -> int:
         pass
     finally:
         sim.close()
-        print(json.dumps({"ticks": sim.ticks, "refused": sim.refusals[-5:]}), file=sys.stderr, flush=True)
+        lat = sorted(sim.cmd_latency_s())
+        figures = {"ticks": sim.ticks, "refused": sim.refusals[-5:], "cmd_vel_received": len(lat)}
+        if lat:
+            figures |= {"cmd_vel_latency_p50_ms": round(1e3 * lat[len(lat) // 2], 3),
+                        "cmd_vel_latency_p99_ms": round(1e3 * lat[int(0.99 * (len(lat) - 1))], 3)}
+        print(json.dumps(figures), file=sys.stderr, flush=True)
     return 0

@@ -22,7 +22,7 @@ OPTIONS: dict[str, str] = {
     "wire": "rmw_zenoh (ROS 2 nodes on rmw_zenoh_cpp) or bridge (zenoh-bridge-ros2dds keys)",
     "attachment": "rmw_zenoh's sample attachment: positional (rmw_zenoh 0.2.4 and later of Jazzy; Kilted, "
     "Rolling) or labelled (Jazzy 0.2.0-0.2.3)",
-    "distro": "ROS 2 distribution of the message definitions (type hashes): jazzy, kilted, humble, iron",
+    "distro": "ROS 2 distribution of the message definitions: jazzy, kilted, iron (humble: wire=bridge only)",
     "domain_id": "ROS_DOMAIN_ID (0-232)",
     "namespace": "namespace the robot's topics are resolved in (relative names)",
     "node_name": "name of AnyUser's node on the ROS graph (ros2 node list)",
@@ -107,6 +107,12 @@ class Ros2Config:
         kw["wire"] = _choice(o, "wire", ("rmw_zenoh", "bridge"), base.wire)
         kw["attachment"] = _choice(o, "attachment", ("positional", "labelled"), base.attachment)
         kw["distro"] = _choice(o, "distro", DISTROS, base.distro)
+        if kw["distro"] == "humble" and kw["wire"] == "rmw_zenoh":
+            # Humble's rmw_zenoh (0.1) writes no type hashes in its keys (TypeHashNotSupported)
+            # and has its own attachment: not verified here, so not offered
+            raise ValidationError("ROS 2 Humble's rmw_zenoh is not supported (its keys carry no type hash); "
+                                  "reach a Humble robot through zenoh-bridge-ros2dds: wire=bridge",
+                                  code="invalid_option", field="options.distro")
         kw["cmd_vel_type"] = _choice(
             o,
             "cmd_vel_type",

@@ -164,6 +164,11 @@ class SimRos2:
             self.last_cmd = (float(msg.linear.x), float(msg.angular.z))
         return self.last_cmd
 
+    def cmd_latency_s(self) -> list[float]:
+        """How old the last ``cmd_vel`` samples were when they came (source timestamp to arrival)."""
+        subs = [p for p in self.node._parts if p.topic.endswith("/cmd_vel")]
+        return [x for p in subs for x in getattr(p, "latency_s", [])]
+
     def topics(self) -> list[str]:
         """The topics it publishes and subscribes to."""
         return [p.topic for p in self.node._parts]

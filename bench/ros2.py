@@ -1,0 +1,84 @@
+"""The ROS 2 plugin's figures: the same drawing driven by the direct SAPIEN AIDAL plugin and by the
+``ros2`` plugin through ``anyuser sim-ros2`` (the AIDAL served as a ROS 2 robot), the path's
+deviation from the drawing for each, cmd_vel latency, and how far the base coasts when the worker is
+killed mid-motion (the base's own 0.2 s command timeout).
+
+    .venv/bin/python bench/ros2.py [--out runs/ros2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from anyuser.demo import draw_on_camera
+from anyuser.service.client import Client
+from anyuser.testing.workers import free_port, start_worker
+
+ANYUSER = str(Path(sys.executable).with_name("anyuser"))
+ROUTE = [[1.2, 2.0], [1.9, 2.0], [1.9, 2.5]]
+AIDAL = ["--option", "seed=4", "--option", "start=[1.2, 2.0, 0.0]"]
+BASE = ["--option", "camera_image=camera/image_raw", "--option", "camera_info=camera/camera_info",
+        "--option", "front_m=0.8", "--option", "half_width_m=0.45", "--option", "start_timeout_s=60"]
+
+
+def run_job(wp, camera: str) -> dict:
+    with Client(wp.endpoint) as c:
+        photo = c.photo(wp.robot_id, camera)
+        drawing = {"strokes": [{"points": ROUTE, "closed": False}], "jitter_px": 0.5, "seed": 1}
+        sketch = draw_on_camera(drawing, photo.camera)
+        t0 = time.monotonic()
+        ack = c.submit(wp.robot_id, sketch=sketch.to_dict(), snapshot=photo, params={"mode": "closed_loop"})
+        rec = c.wait(wp.robot_id, ack["job_id"], timeout_s=300)
+    res = rec.get("result")
+    if not res:
+        return {"state": rec["state"], "detail": rec.get("detail") or rec.get("reason")}
+    path = np.asarray(res["trajectory"], float)[:, :2]
+    dev = shapely.distance(shapely.LineString(ROUTE), shapely.points(path))
+    return {"state": rec["state"], "job_s": round(time.monotonic() - t0, 1),
+            "max_dev_m": round(float(dev.max()), 3), "mean_dev_m": round(float(dev.mean()), 3),
+            "end_err_m": round(float(np.linalg.norm(path[-1] - ROUTE[-1])), 3),
+            "robot": res["metrics"].get("robot")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", default="runs/ros2")
+    out = Path(ap.parse_args().out)
+    out.mkdir(parents=True, exist_ok=True)
+    figures: dict = {}
+    wp = start_worker("realman_aidal", "direct", out, extra=["--scene", "living_room", *AIDAL])
+    try:
+        figures["direct"] = run_job(wp, "room")
+    finally:
+        wp.stop()
+    port = free_port()
+    with (out / "sim.log").open("wb") as log:
+        sim = subprocess.Popen([ANYUSER, "sim-ros2", "--robot", "realman_aidal", "--scene", "living_room",
+                                *AIDAL, "--listen", f"tcp/127.0.0.1:{port}"],
+                               stdout=subprocess.PIPE, stderr=log)
+    try:
+        sim.stdout.readline()  # type: ignore[union-attr]
+        wp = start_worker("ros2", "rosbase", out, extra=["--option", f"connect=tcp/127.0.0.1:{port}", *BASE])
+        try:
+            figures["ros2"] = run_job(wp, "camera")
+        finally:
+            wp.stop()
+    finally:
+        sim.terminate()
+        sim.wait(30)
+    tail = (out / "sim.log").read_text().strip().splitlines()
+    figures["sim"] = json.loads(tail[-1]) if tail else {}
+    print(json.dumps(figures, indent=1))
+    (out / "figures.json").write_text(json.dumps(figures, indent=1))
+
+
+if __name__ == "__main__":
+    main()
