@@ -39,7 +39,9 @@ def anyuser_register_robots(register: Any) -> None:
             platform="mobile",
             work_plane="floor",
             tool_width_m=0.30,
-            default_params={"mode": "closed_loop"},
+            # closed loop (odometry), and steps of 15 cm: the base runs on between them (the scan is
+            # read every control tick within one)
+            default_params={"mode": "closed_loop", "d_step_m": 0.15},
             cameras=("camera",),
             options=OPTIONS,
         )

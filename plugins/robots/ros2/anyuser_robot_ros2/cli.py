@@ -34,10 +34,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: Any) -> int:
-    from anyuser.cli._common import parse_kv
     from anyuser_robot_ros2.simserve import SimRos2, SimRos2Config
 
-    options = parse_kv(args.option, "option")
+    options = _options(args.option)
     if args.scene:
         options["category"] = args.scene
     for name, lo, hi in (
@@ -92,3 +91,18 @@ def run(args: Any) -> int:
                         "cmd_vel_latency_p99_ms": round(1e3 * lat[int(0.99 * (len(lat) - 1))], 3)}
         print(json.dumps(figures), file=sys.stderr, flush=True)
     return 0
+
+
+def _options(items: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` robot options, as ``anyuser serve --option`` reads them (JSON, else text)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise ValidationError(f"--option takes KEY=VALUE, got {item!r}", code="bad_option",
+                                  field="option")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw
+    return out

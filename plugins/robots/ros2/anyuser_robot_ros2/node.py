@@ -12,7 +12,7 @@ import itertools
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from anyuser_robot_ros2 import keys
@@ -213,6 +213,52 @@ class Ros2Node:
             self.session.close()
 
 
+HUB_ENDPOINT = "tcp/127.0.0.1:7447"  # where rmw_zenoh's nodes look for their router (and AnyUser's hub)
+
+
+def zenoh_config(*, mode: str = "peer", connect: Sequence[str] = (), listen: Sequence[str] = ()) -> Any:
+    """A ``zenoh.Config`` as rmw_zenoh's nodes open theirs: multicast scouting off, the given
+    endpoints (a peer without ``listen`` listens on a free loopback port, as rmw_zenoh's nodes
+    do: other peers that learn of it connect to it directly, and another host reaches it through
+    a router); opening fails within 3 s when a ``connect`` endpoint answers nothing."""
+    import json
+
+    import zenoh
+
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", json.dumps(mode))
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("connect/timeout_ms", "3000")
+    cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    if listen or mode == "peer":
+        cfg.insert_json5("listen/endpoints", json.dumps(list(listen) or ["tcp/127.0.0.1:0"]))
+    return cfg
+
+
+def open_peer(listen: Sequence[str] = (), connect: Sequence[str] = ()) -> Any:
+    """A peer session for a served robot: on the endpoints given, else listening on the hub
+    endpoint, else (it is taken: a router or a worker there) on a free loopback port connected to
+    it, as an AnyUser worker joins the hub.
+
+    Raises:
+        TransportError: The session cannot be opened.
+    """
+    import zenoh
+
+    from anyuser.errors import TransportError
+
+    tries = [(list(listen), list(connect))] if (listen or connect) else \
+        [([HUB_ENDPOINT], []), (["tcp/127.0.0.1:0"], [HUB_ENDPOINT])]
+    for i, (lis, con) in enumerate(tries):
+        try:
+            return zenoh.open(zenoh_config(mode="peer", listen=lis, connect=con))
+        except Exception as exc:
+            if i == len(tries) - 1:
+                raise TransportError(f"cannot open the Zenoh session (listen {lis}, connect {con}): {exc}",
+                                     field="listen") from exc
+    raise AssertionError("unreachable")
+
+
 def open_node(config: Any) -> Ros2Node:
     """AnyUser's node for a :class:`~anyuser_robot_ros2.config.Ros2Config`, on a session of its own
     connected to the ROS 2 side (rmw_zenohd's router at ``tcp/localhost:7447`` by default).
@@ -223,11 +269,9 @@ def open_node(config: Any) -> Ros2Node:
     import zenoh
 
     from anyuser.errors import TransportError
-    from anyuser.service.transport import make_config
 
-    cfg = make_config(mode=config.mode, connect=config.connect)
     try:
-        session = zenoh.open(cfg)
+        session = zenoh.open(zenoh_config(mode=config.mode, connect=config.connect))
     except Exception as exc:
         raise TransportError(
             f"cannot reach the ROS 2 side at {', '.join(config.connect)}: {exc} (is "

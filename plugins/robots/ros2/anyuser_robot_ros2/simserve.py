@@ -74,11 +74,11 @@ class SimRos2:
     """
 
     def __init__(self, config: SimRos2Config, *, robot: Any = None, session: Any = None):
-        from anyuser.plugins import get_catalog
-        from anyuser.service.transport import open_worker
+        from anyuser import get_robots
+        from anyuser_robot_ros2.node import open_peer
 
         self.config = c = config
-        self.robot = robot if robot is not None else get_catalog().robot(c.robot).create(**dict(c.options))
+        self.robot = robot if robot is not None else get_robots().get(c.robot).spec.create(**dict(c.options))
         if not isinstance(self.robot, HasVelocityDrive):
             raise ValidationError(
                 f"robot {c.robot!r} takes no velocity commands (it has no drive()): it "
@@ -87,7 +87,7 @@ class SimRos2:
                 field="robot",
             )
         self._own_session = session is None
-        self.session = session if session is not None else open_worker(c.listen or None, c.connect or None)
+        self.session = session if session is not None else open_peer(c.listen, c.connect)
         self.node = Ros2Node(
             self.session, c.node_name, c.namespace, c.domain_id, distro=c.distro, attachment=c.attachment
         )

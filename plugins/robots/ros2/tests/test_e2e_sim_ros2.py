@@ -16,11 +16,10 @@ import pytest
 import shapely
 import zenoh
 from anyuser_robot_ros2.base import Latest
-from anyuser_robot_ros2.node import Ros2Node
+from anyuser_robot_ros2.node import Ros2Node, zenoh_config
 
 from anyuser.demo import draw_on_camera
 from anyuser.service.client import Client
-from anyuser.service.transport import make_config
 from anyuser.testing.workers import free_port, start_worker
 
 pytestmark = [pytest.mark.e2e, pytest.mark.sim]
@@ -60,7 +59,7 @@ class Observer:
     """A ROS 2 node of the test's own on the sim's endpoint: what ``ros2 topic echo`` would see."""
 
     def __init__(self, endpoint: str):
-        self.session = zenoh.open(make_config(mode="peer", connect=[endpoint]))
+        self.session = zenoh.open(zenoh_config(mode="peer", connect=[endpoint]))
         self.node = Ros2Node(self.session, "observer")
         self.odom, self.estop = Latest(), Latest()
         self.node.subscribe("/odom", "nav_msgs/msg/Odometry", self.odom.put)

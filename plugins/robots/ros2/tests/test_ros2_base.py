@@ -13,11 +13,10 @@ import zenoh
 from anyuser_robot_ros2.base import Latest
 from anyuser_robot_ros2.config import Ros2Config
 from anyuser_robot_ros2.errors import SensorStale, TopicError
-from anyuser_robot_ros2.node import Ros2Node
+from anyuser_robot_ros2.node import Ros2Node, zenoh_config
 from anyuser_robot_ros2.robot import Ros2Robot
 from anyuser_robot_ros2.simserve import SimRos2, SimRos2Config
 
-from anyuser.service.transport import make_config
 from anyuser.testing.kinematic import KinematicRobot
 from anyuser.testing.workers import free_port
 
@@ -29,7 +28,7 @@ class Sim:
 
     def __init__(self, port: int):
         self.endpoint = f"tcp/127.0.0.1:{port}"
-        self.session = zenoh.open(make_config(mode="peer", listen=[self.endpoint]))
+        self.session = zenoh.open(zenoh_config(mode="peer", listen=[self.endpoint]))
         self.start()
 
     def start(self, **kw) -> None:
