@@ -271,6 +271,22 @@ class HasVelocityDrive(Protocol):
 
 
 @runtime_checkable
+class HasDepthCameras(Protocol):
+    """The robot carries depth cameras that move with it (what it senses obstacles and free
+    heights with): a simulator serves them as ROS 2 depth images (``anyuser sim-ros2``)."""
+
+    @property
+    def depth_cameras(self) -> tuple[str, ...]:
+        """Their names."""
+        ...
+
+    def depth_image(self, name: str) -> tuple[Any, CameraModel]:
+        """A fresh H×W depth picture from camera ``name`` (metres along the optical axis; 0 where
+        nothing was hit and on the robot's own pixels) and the camera's model now."""
+        ...
+
+
+@runtime_checkable
 class HasEstopSignal(Protocol):
     """The platform has an e-stop line of its own (a ROS 2 robot's e-stop topic): the worker
     tells it the moment an e-stop is taken and when an operator resumes, from the thread that

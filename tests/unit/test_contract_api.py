@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from anyuser import EncoderSpec, MacroSpec, RobotSpec, hookimpl, hookspecs
+from anyuser import CommandSpec, EncoderSpec, MacroSpec, RobotSpec, hookimpl, hookspecs
 from anyuser.errors import DuplicateNameError, ValidationError
 from anyuser.macro import nearest_turn
 from anyuser.params import PARAM_RANGES, ExecutionParams
@@ -25,7 +25,8 @@ ROOT = Path(__file__).resolve().parents[2]
 HOOKS = {n: f for n, f in inspect.getmembers(hookspecs, inspect.isfunction) if n.startswith("anyuser_")}
 SPEC_OF = {"anyuser_register_robots": (RobotSpec("r", "d", lambda **kw: None, "mobile"), "robots"),
            "anyuser_register_macros": (MacroSpec("m", "d", lambda: None), "macros"),
-           "anyuser_register_encoders": (EncoderSpec("e", "d", "text", lambda **kw: None, 8), "encoders")}
+           "anyuser_register_encoders": (EncoderSpec("e", "d", "text", lambda **kw: None, 8), "encoders"),
+           "anyuser_register_commands": (CommandSpec("c", "d", lambda p: None, lambda a: 0), "commands")}
 
 
 def test_every_hookspec_is_documented_and_exercised(make_catalog):

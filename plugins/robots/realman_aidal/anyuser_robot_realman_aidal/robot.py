@@ -369,6 +369,15 @@ class AidalRobot(CameraPhotos):
             return MotionResult(d, d, refused=True, reason=f"turned with the pads up; {why}")
         return MotionResult(d, d)
 
+    @property
+    def depth_cameras(self) -> tuple[str, ...]:
+        """The depth cameras it senses with (:class:`anyuser.robot.HasDepthCameras`)."""
+        return tuple(self.sensors.cameras)
+
+    def depth_image(self, name: str) -> tuple[Any, Any]:
+        """A fresh depth picture of one of them, its own pixels blanked, and its model."""
+        return self.sensors.depth_image(name)
+
     def drive(self, v_mps: float, w_rps: float, dt_s: float) -> str | None:
         """One velocity command on the floor (:class:`anyuser.robot.HasVelocityDrive`, what
         ``anyuser sim-ros2`` drives from ``cmd_vel``): (v, ω) clamped to the caps for ``dt_s`` in

@@ -116,6 +116,15 @@ class DepthRig:
                           self._posture())
         return pts @ T_base_world[:3, :3].T + T_base_world[:3, 3]
 
+    def depth_image(self, name: str) -> tuple[np.ndarray, Any]:
+        """A fresh depth picture of camera ``name`` (metres; 0: no return, and the robot's own
+        pixels) and its camera model."""
+        cam = self.cameras[name]
+        cam.capture()
+        self.renders += 1
+        depth = cam.depth_m()
+        return np.where(np.isin(cam.segmentation(), self._robot_ids), 0.0, depth), cam.model()
+
     def forget(self) -> None:
         """Render afresh at the next call (something changed that the reuse rule cannot see)."""
         self._seen = None

@@ -28,26 +28,17 @@ class Ros2CameraRobot(Ros2Robot):
 
     def __init__(self, config: Any):
         self.image, self.info = Latest(), Latest()
-        self.tf: dict[str, Any] = {}
         super().__init__(config)
         c = config
         try:
             self.node.subscribe(c.camera_image_topic, "sensor_msgs/msg/Image", self.image.put)
             self.node.subscribe(c.camera_info_topic, "sensor_msgs/msg/CameraInfo", self.info.put)
-            for topic in ("/tf", "/tf_static"):
-                self.node.subscribe(topic, "tf2_msgs/msg/TFMessage", self._on_tf)
-            self._wait_for(
-                self.info, c.camera_info_topic, "sensor_msgs/msg/CameraInfo", "options.camera_info"
-            )
-            self._wait_for(self.image, c.camera_image_topic, "sensor_msgs/msg/Image", "options.camera_image")
+            info, image = c.camera_info_topic, c.camera_image_topic
+            self._wait_for(self.info, info, "sensor_msgs/msg/CameraInfo", "options.camera_info")
+            self._wait_for(self.image, image, "sensor_msgs/msg/Image", "options.camera_image")
         except BaseException:
             self.close()
             raise
-
-    def _on_tf(self, msg: Any) -> None:
-        for t in msg.transforms:
-            if t.header.frame_id.lstrip("/") == self.config.odom_frame:
-                self.tf[t.child_frame_id.lstrip("/")] = t.transform
 
     def photo_png(self) -> bytes:
         """The latest image, PNG-encoded."""
@@ -83,18 +74,14 @@ class Ros2CameraRobot(Ros2Robot):
         from anyuser.grounding.camera import CameraModel
 
         info, _ = self.info.get()
-        t = self.tf.get(self.config.camera_frame)
-        if t is None:
+        T = self.tf.lookup(self.config.odom_frame, self.config.camera_frame)
+        if T is None:
             raise TopicError(
                 f"tf has no transform {self.config.odom_frame} -> {self.config.camera_frame} "
                 "(on /tf or /tf_static): the photo cannot be put on the floor",
                 field="options.camera_frame",
             )
         k = np.asarray(info.k, float)
-        T = np.eye(4)
-        q = t.rotation
-        T[:3, :3] = _rot(q.x, q.y, q.z, q.w)
-        T[:3, 3] = [t.translation.x, t.translation.y, t.translation.z]
         return CameraModel(
             int(info.width),
             int(info.height),
@@ -107,8 +94,3 @@ class Ros2CameraRobot(Ros2Robot):
             name="camera",
         )
 
-
-def _rot(x: float, y: float, z: float, w: float) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_quat([x, y, z, w]).as_matrix()

@@ -27,6 +27,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate-hz", type=float, default=50.0, help="control, odometry and tf rate")
     p.add_argument("--scan-hz", type=float, default=10.0)
     p.add_argument("--camera-hz", type=float, default=1.0, help="user camera rate (0: none)")
+    p.add_argument("--depth-camera", default="", help="one of the robot's depth cameras to publish (front)")
+    p.add_argument("--depth-hz", type=float, default=5.0)
     p.add_argument("--cmd-timeout-s", type=float, default=0.2, help="the base stops when cmd_vel is older")
     p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
@@ -42,7 +44,7 @@ def run(args: Any) -> int:
     for name, lo, hi in (
         ("rate_hz", 5, 500),
         ("scan_hz", 0, 50),
-        ("camera_hz", 0, 30),
+        ("camera_hz", 0, 30), ("depth_hz", 0.1, 30),
         ("cmd_timeout_s", 0.02, 5),
     ):
         if not lo <= getattr(args, name) <= hi:
@@ -59,6 +61,8 @@ def run(args: Any) -> int:
         args.attachment,
         args.rate_hz,
         camera_hz=args.camera_hz,
+        depth_camera=args.depth_camera,
+        depth_hz=args.depth_hz,
         scan_hz=args.scan_hz,
         cmd_timeout_s=args.cmd_timeout_s,
         listen=tuple(args.listen),

@@ -32,6 +32,12 @@ OPTIONS: dict[str, str] = {
     "scan": "sensor_msgs/msg/LaserScan topic for obstacle_ahead ('' for none: the robot senses nothing)",
     "scan_x_m": "how far ahead of the base frame the scan's frame is (m)",
     "estop": "std_msgs/msg/Bool e-stop topic ('' for none); true while AnyUser's e-stop holds",
+    "depth_image": "a depth camera as range source, sensor_msgs/msg/Image (32FC1 m, 16UC1 mm; '' for none): "
+                   "obstacles above the floor and the free height under furniture",
+    "depth_info": "its sensor_msgs/msg/CameraInfo topic",
+    "depth_frame": "its optical frame, located by tf from odom_frame (a chain through base_link composed)",
+    "depth_stale_s": "a depth picture older than this stops the robot (sensor_stale; cameras run slower)",
+    "height_m": "the robot's height: what the depth camera sees lower than this in its lane blocks it (m)",
     "camera_image": "the user's camera, sensor_msgs/msg/Image ('' for none: jobs bring their own photo)",
     "camera_info": "its sensor_msgs/msg/CameraInfo topic",
     "camera_frame": "its optical frame, located by tf2_msgs/msg/TFMessage on /tf and /tf_static",
@@ -47,6 +53,7 @@ OPTIONS: dict[str, str] = {
     "start_timeout_s": "how long to wait for each topic's first message at start",
     "front_m": "how far the robot reaches ahead of its base frame (m)",
     "half_width_m": "half the robot's width: the lane the scan is checked in (m)",
+    "time_scale": "a ROS 2 robot moves in real time: 1 (the only value)",
     "stop_distance_m": "the robot stops this far from what the scan sees ahead (m)",
 }
 
@@ -69,6 +76,11 @@ class Ros2Config:
     scan_topic: str = "/scan"
     scan_x_m: float = 0.0
     estop_topic: str = ""
+    depth_image_topic: str = ""
+    depth_info_topic: str = ""
+    depth_frame: str = "depth_optical"
+    height_m: float = 0.5
+    depth_stale_s: float = 1.0
     camera_image_topic: str = ""
     camera_info_topic: str = ""
     camera_frame: str = "camera_optical"
@@ -95,6 +107,9 @@ class Ros2Config:
         """
         o = dict(options)
         base = cls()
+        if _number(o, "time_scale", 1.0, 0.0, 1e9) != 1.0:
+            raise ValidationError("a ROS 2 robot moves in real time: time_scale can only be 1",
+                                  code="invalid_option", field="options.time_scale")
         ns = names.namespace(str(o.get("namespace", "/")))
         kw: dict[str, Any] = {"namespace": ns}
         connect = o.get("connect", base.connect)
@@ -131,6 +146,8 @@ class Ros2Config:
             ("odom", "odom_topic", "odom"),
             ("scan", "scan_topic", "scan"),
             ("estop", "estop_topic", ""),
+            ("depth_image", "depth_image_topic", ""),
+            ("depth_info", "depth_info_topic", ""),
             ("camera_image", "camera_image_topic", ""),
             ("camera_info", "camera_info_topic", ""),
         ):
@@ -147,7 +164,10 @@ class Ros2Config:
                 code="invalid_option",
                 field="options.camera_info",
             )
-        for opt in ("camera_frame", "odom_frame", "base_frame"):
+        if bool(kw["depth_image_topic"]) != bool(kw["depth_info_topic"]):
+            raise ValidationError("depth_image and depth_info go together (the picture is placed by its "
+                                  "camera info)", code="invalid_option", field="options.depth_info")
+        for opt in ("camera_frame", "depth_frame", "odom_frame", "base_frame"):
             value = str(o.get(opt, getattr(base, opt)))
             if not value or value.startswith("/") or " " in value:
                 raise ValidationError(
@@ -167,6 +187,8 @@ class Ros2Config:
             ("half_width_m", 0.05, 2.0),
             ("stop_distance_m", 0.0, 1.0),
             ("scan_x_m", -2.0, 2.0),
+            ("height_m", 0.05, 3.0),
+            ("depth_stale_s", 0.05, 10.0),
         ):
             kw[opt] = _number(o, opt, getattr(base, opt), lo, hi)
         return dataclasses.replace(base, **kw)

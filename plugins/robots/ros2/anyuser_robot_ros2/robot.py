@@ -21,8 +21,10 @@ from anyuser.polyline import wrap_rad
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
 from anyuser_robot_ros2.base import Latest, TwistLine
 from anyuser_robot_ros2.config import Ros2Config
+from anyuser_robot_ros2.depth import DepthSource, clearance, lane
 from anyuser_robot_ros2.errors import SensorStale, TopicError
 from anyuser_robot_ros2.messages import yaw_of
+from anyuser_robot_ros2.tf import TfBuffer
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +84,15 @@ class Ros2Robot:
             self._wait_for(self.odom, c.odom_topic, "nav_msgs/msg/Odometry", "options.odom")
             if c.scan_topic:
                 self._wait_for(self.scan, c.scan_topic, "sensor_msgs/msg/LaserScan", "options.scan")
+            self.tf = TfBuffer()
+            if c.depth_image_topic or c.camera_image_topic:  # a camera is placed by tf
+                for topic in ("/tf", "/tf_static"):
+                    self.node.subscribe(topic, "tf2_msgs/msg/TFMessage", self.tf.on_tf)
+            self.depth = DepthSource(self.node, c, self.tf) if c.depth_image_topic else None
+            if self.depth is not None:
+                d = self.depth
+                self._wait_for(d.info, c.depth_info_topic, "sensor_msgs/msg/CameraInfo", "options.depth_info")
+                self._wait_for(d.image, c.depth_image_topic, "sensor_msgs/msg/Image", "options.depth_image")
         except BaseException:
             self.close()
             raise
@@ -112,15 +123,13 @@ class Ros2Robot:
         )
 
     # -- what it measures ----------------------------------------------------------------
-    def _fresh(self, latest: Latest, topic: str) -> Any:
+    def _fresh(self, latest: Latest, topic: str, limit_s: float | None = None) -> Any:
         msg, age = latest.get()
-        if age > self.config.stale_s:
+        limit = self.config.stale_s if limit_s is None else limit_s
+        if age > limit:
             self.line.stop()
-            raise SensorStale(
-                f"{topic} was last heard {age:.2f} s ago (limit {self.config.stale_s:g} s): "
-                "the base was stopped",
-                field=topic,
-            )
+            raise SensorStale(f"{topic} was last heard {age:.2f} s ago (limit {limit:g} s): the base was "
+                              "stopped", field=topic)
         return msg
 
     def pose(self) -> Pose2D:
@@ -144,21 +153,37 @@ class Ros2Robot:
         ok = np.isfinite(r) & (r >= s.range_min) & (r <= s.range_max)
         return np.column_stack([r[ok] * np.cos(a[ok]) + self.config.scan_x_m, r[ok] * np.sin(a[ok])])
 
+    def depth_points(self) -> np.ndarray:
+        """The depth camera's last picture as base-frame points (N×3; none without a camera)."""
+        if self.depth is None:
+            return np.zeros((0, 3))
+        p = self.pose()
+        T = np.eye(4)
+        T[:2, :2] = [[math.cos(p.yaw_rad), -math.sin(p.yaw_rad)], [math.sin(p.yaw_rad), math.cos(p.yaw_rad)]]
+        T[:2, 3] = p.xy
+        return self.depth.points_base(T, self._fresh)
+
     def range_ahead(self) -> float | None:
-        """From the robot's front to the nearest return in its lane (None: clear)."""
+        """From the robot's front to the nearest return in its lane, of the scan's and the depth
+        camera's (below the robot's height), None: clear."""
+        c = self.config
         pts = self.scan_points()
-        lane = pts[
-            (np.abs(pts[:, 1]) <= self.config.half_width_m) & (pts[:, 0] >= self.config.front_m - 0.02)
-        ]
-        return None if len(lane) == 0 else float(lane[:, 0].min() - self.config.front_m)
+        near = pts[(np.abs(pts[:, 1]) <= c.half_width_m) & (pts[:, 0] >= c.front_m - 0.02)][:, 0]
+        seen = lane(self.depth_points(), c.front_m, c.half_width_m, c.height_m)[:, 0]
+        xs = np.concatenate([near, seen])
+        return None if len(xs) == 0 else float(xs.min() - c.front_m)
 
     def obstacle_ahead(self, d_m: float) -> bool:
         r = self.range_ahead()
         return r is not None and r <= d_m
 
     def clearance_under(self, region: Any = None) -> float | None:
-        """A planar scan measures no heights: unknown."""
-        return None
+        """The free height under what is ahead, from the depth camera (:func:`depth.clearance`);
+        unknown (None) without one: a planar scan measures no heights."""
+        if self.depth is None:
+            return None
+        c = self.config
+        return clearance(self.depth_points(), c.front_m, c.half_width_m)
 
     def under_obstacle_maneuver(self) -> ManeuverResult:
         return ManeuverResult(False, 0.0, "a ROS 2 base has no tool to reach under furniture with")

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from anyuser.errors import ValidationError
-from anyuser.robot import HasCamera, HasScenery, HasVelocityDrive
+from anyuser.robot import HasCamera, HasDepthCameras, HasScenery, HasVelocityDrive
 from anyuser_robot_ros2.base import Latest
 from anyuser_robot_ros2.keys import Attachment
 from anyuser_robot_ros2.node import Ros2Node
@@ -41,6 +41,8 @@ class SimRos2Config:
         rate_hz: Control, odometry and tf rate.
         scan_hz: Laser scan rate (0: none); ``scan_beams`` over 360°, ``scan_range_m``.
         camera_hz: User camera rate (0: none).
+        depth_camera: One of the robot's depth cameras to publish (:class:`HasDepthCameras`;
+            '' for none), at ``depth_hz``.
         cmd_timeout_s: The base stops when ``cmd_vel`` is older than this (as base drivers do).
         listen, connect: Zenoh endpoints (none: the hub's loopback default, as workers take it).
         duration_s: Stop after this long (0: until interrupted).
@@ -58,6 +60,8 @@ class SimRos2Config:
     scan_beams: int = 360
     scan_range_m: float = 8.0
     camera_hz: float = 1.0
+    depth_camera: str = ""
+    depth_hz: float = 5.0
     cmd_timeout_s: float = 0.2
     listen: tuple[str, ...] = ()
     connect: tuple[str, ...] = ()
@@ -99,6 +103,16 @@ class SimRos2:
         self._odom = self.node.publisher(f"{ns}/odom", "nav_msgs/msg/Odometry")
         self._tf = self.node.publisher("/tf", "tf2_msgs/msg/TFMessage")
         self._scan = self.node.publisher(f"{ns}/scan", "sensor_msgs/msg/LaserScan") if c.scan_hz > 0 else None
+        if c.depth_camera and not (isinstance(self.robot, HasDepthCameras)
+                                   and c.depth_camera in self.robot.depth_cameras):
+            have = ", ".join(self.robot.depth_cameras) if isinstance(self.robot, HasDepthCameras) else "none"
+            raise ValidationError(f"robot {c.robot!r} has no depth camera {c.depth_camera!r} (it has {have})",
+                                  code="invalid_value", field="depth_camera")
+        self._depth = self._depth_info = None
+        if c.depth_camera:
+            base = f"{ns}/{c.depth_camera}/depth"
+            self._depth = self.node.publisher(f"{base}/image_raw", "sensor_msgs/msg/Image")
+            self._depth_info = self.node.publisher(f"{base}/camera_info", "sensor_msgs/msg/CameraInfo")
         has_cam = c.camera_hz > 0 and isinstance(self.robot, HasCamera)
         self._image = (
             self.node.publisher(f"{ns}/camera/image_raw", "sensor_msgs/msg/Image") if has_cam else None
@@ -124,7 +138,7 @@ class SimRos2:
         c = self.config
         dt = 1.0 / c.rate_hz
         t0 = time.monotonic()
-        next_scan = next_cam = t0
+        next_scan = next_cam = next_depth = t0
         prev = self.robot.pose()
         k = 0
         while not self._stop.is_set():
@@ -144,6 +158,9 @@ class SimRos2:
             if self._scan is not None and now >= next_scan:
                 next_scan = max(next_scan + 1.0 / c.scan_hz, now)
                 self._publish_scan(pose, stamp)
+            if self._depth is not None and now >= next_depth:
+                next_depth = max(next_depth + 1.0 / c.depth_hz, time.monotonic())
+                self._publish_depth(stamp)
             if self._image is not None and now >= next_cam:
                 next_cam = max(next_cam + 1.0 / c.camera_hz, time.monotonic())
                 self._publish_camera(stamp)
@@ -260,55 +277,36 @@ class SimRos2:
     def _publish_camera(self, stamp: float) -> None:
         from PIL import Image
 
-        m = self._msgs
-        image_pub, info_pub = self._image, self._info
-        assert image_pub is not None and info_pub is not None
-        cam = self.robot.camera_model()
         rgb = np.asarray(Image.open(io.BytesIO(self.robot.photo_png())).convert("RGB"))
-        h, w = rgb.shape[:2]
-        frame = "camera_optical"
-        image_pub.publish(
-            m.new(
-                "sensor_msgs/msg/Image",
-                header=m.header(stamp, frame),
-                height=h,
-                width=w,
-                encoding="rgb8",
-                is_bigendian=0,
-                step=3 * w,
-                data=np.ascontiguousarray(rgb).reshape(-1),
-            )
-        )
+        w = rgb.shape[1]
+        self._publish_picture(stamp, self._image, self._info, "camera_optical", self.robot.camera_model(),
+                              "rgb8", 3 * w, np.ascontiguousarray(rgb).reshape(-1))
+
+    def _publish_depth(self, stamp: float) -> None:
+        depth, cam = self.robot.depth_image(self.config.depth_camera)
+        d = np.ascontiguousarray(depth, np.float32)
+        frame = f"{self.config.depth_camera}_depth_optical"
+        self._publish_picture(stamp, self._depth, self._depth_info, frame, cam, "32FC1", 4 * d.shape[1],
+                              np.frombuffer(d.tobytes(), np.uint8))
+
+    def _publish_picture(self, stamp: float, image_pub: Any, info_pub: Any, frame: str, cam: Any,
+                         encoding: str, step: int, data: np.ndarray) -> None:
+        """An Image, its CameraInfo and the camera's pose on ``/tf`` (odom → ``frame``)."""
+        m = self._msgs
+        h, w = int(cam.height), int(cam.width)
+        image_pub.publish(m.new("sensor_msgs/msg/Image", header=m.header(stamp, frame), height=h, width=w,
+                                encoding=encoding, is_bigendian=0, step=step, data=data))
         k = np.array([cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1], float)
         p = np.array([cam.fx, 0, cam.cx, 0, 0, cam.fy, cam.cy, 0, 0, 0, 1, 0], float)
-        roi = m.new(
-            "sensor_msgs/msg/RegionOfInterest", x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
-        )
-        info_pub.publish(
-            m.new(
-                "sensor_msgs/msg/CameraInfo",
-                header=m.header(stamp, frame),
-                height=h,
-                width=w,
-                distortion_model="plumb_bob",
-                d=np.zeros(5),
-                k=k,
-                r=np.eye(3).reshape(-1),
-                p=p,
-                binning_x=0,
-                binning_y=0,
-                roi=roi,
-            )
-        )
+        roi = m.new("sensor_msgs/msg/RegionOfInterest", x_offset=0, y_offset=0, height=0, width=0,
+                    do_rectify=False)
+        info_pub.publish(m.new("sensor_msgs/msg/CameraInfo", header=m.header(stamp, frame), height=h, width=w,
+                               distortion_model="plumb_bob", d=np.zeros(5), k=k, r=np.eye(3).reshape(-1), p=p,
+                               binning_x=0, binning_y=0, roi=roi))
         T = np.asarray(cam.T_world_camera, float)
         q = _quat(T[:3, :3])
-        tf = self._transform(
-            stamp,
-            "odom",
-            frame,
-            T[:3, 3],
-            m.new("geometry_msgs/msg/Quaternion", x=q[0], y=q[1], z=q[2], w=q[3]),
-        )
+        tf = self._transform(stamp, "odom", frame, T[:3, 3],
+                             m.new("geometry_msgs/msg/Quaternion", x=q[0], y=q[1], z=q[2], w=q[3]))
         self._tf.publish(m.new("tf2_msgs/msg/TFMessage", transforms=[tf]))
 
 

@@ -1,6 +1,7 @@
 """End to end, three processes on loopback: ``anyuser sim-ros2`` serves the SAPIEN AIDAL as a ROS 2
 robot over rmw_zenoh; ``anyuser serve --robot ros2`` drives it as a ROS 2 base; a job drawn on the
-ROS camera's photo goes in with ``anyuser submit``. The base's path in SAPIEN (its odometry, as the
+ROS camera's photo goes in with ``anyuser submit``; the base senses with the scan and the AIDAL's
+front depth camera, both published by the simulator. The base's path in SAPIEN (its odometry, as the
 job reports it) must keep to the drawing within the adherence band, as the direct plugin's does."""
 
 from __future__ import annotations
@@ -25,10 +26,12 @@ from anyuser.testing.workers import free_port, start_worker
 pytestmark = [pytest.mark.e2e, pytest.mark.sim]
 ANYUSER = str(Path(sys.executable).with_name("anyuser"))
 ROUTE = [[1.2, 2.0], [1.9, 2.0], [1.9, 2.5]]  # an L in front of the robot, in the living room of seed 4
-AIDAL = ["--option", "seed=4", "--option", "start=[1.2, 2.0, 0.0]"]
+AIDAL = ["--option", "seed=4", "--option", "start=[1.2, 2.0, 0.0]", "--depth-camera", "front"]
 BASE = ["--option", "estop=estop", "--option", "camera_image=camera/image_raw",
         "--option", "camera_info=camera/camera_info", "--option", "front_m=0.8",
-        "--option", "half_width_m=0.45", "--option", "start_timeout_s=60"]
+        "--option", "half_width_m=0.45", "--option", "start_timeout_s=60",
+        "--option", "depth_image=front/depth/image_raw", "--option", "depth_info=front/depth/camera_info",
+        "--option", "depth_frame=front_depth_optical", "--option", "height_m=1.72"]
 
 
 def start_sim(workdir: Path, port: int, extra: list[str]) -> subprocess.Popen:
