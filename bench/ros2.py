@@ -1,7 +1,6 @@
 """The ROS 2 plugin's figures: the same drawing driven by the direct SAPIEN AIDAL plugin and by the
-``ros2`` plugin through ``anyuser sim-ros2`` (the AIDAL served as a ROS 2 robot), the path's
-deviation from the drawing for each, cmd_vel latency, and how far the base coasts when the worker is
-killed mid-motion (the base's own 0.2 s command timeout).
+``ros2`` plugin through ``anyuser sim-ros2`` (the AIDAL served as a ROS 2 robot), the base path's
+deviation from the drawing for each, and cmd_vel's latency as the simulator measured it.
 
     .venv/bin/python bench/ros2.py [--out runs/ros2]
 """
@@ -29,13 +28,13 @@ BASE = ["--option", "camera_image=camera/image_raw", "--option", "camera_info=ca
         "--option", "front_m=0.8", "--option", "half_width_m=0.45", "--option", "start_timeout_s=60"]
 
 
-def run_job(wp, camera: str) -> dict:
+def run_job(wp, camera: str, mode: str) -> dict:
     with Client(wp.endpoint) as c:
         photo = c.photo(wp.robot_id, camera)
         drawing = {"strokes": [{"points": ROUTE, "closed": False}], "jitter_px": 0.5, "seed": 1}
         sketch = draw_on_camera(drawing, photo.camera)
         t0 = time.monotonic()
-        ack = c.submit(wp.robot_id, sketch=sketch.to_dict(), snapshot=photo, params={"mode": "closed_loop"})
+        ack = c.submit(wp.robot_id, sketch=sketch.to_dict(), snapshot=photo, params={"mode": mode})
         rec = c.wait(wp.robot_id, ack["job_id"], timeout_s=300)
     res = rec.get("result")
     if not res:
@@ -48,17 +47,8 @@ def run_job(wp, camera: str) -> dict:
             "robot": res["metrics"].get("robot")}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--out", default="runs/ros2")
-    out = Path(ap.parse_args().out)
-    out.mkdir(parents=True, exist_ok=True)
-    figures: dict = {}
-    wp = start_worker("realman_aidal", "direct", out, extra=["--scene", "living_room", *AIDAL])
-    try:
-        figures["direct"] = run_job(wp, "room")
-    finally:
-        wp.stop()
+def ros2_run(out: Path, mode: str) -> tuple[dict, dict]:
+    """A fresh sim-ros2 and a ros2 worker; one job; the job's figures and the simulator's."""
     port = free_port()
     with (out / "sim.log").open("wb") as log:
         sim = subprocess.Popen([ANYUSER, "sim-ros2", "--robot", "realman_aidal", "--scene", "living_room",
@@ -68,14 +58,32 @@ def main() -> None:
         sim.stdout.readline()  # type: ignore[union-attr]
         wp = start_worker("ros2", "rosbase", out, extra=["--option", f"connect=tcp/127.0.0.1:{port}", *BASE])
         try:
-            figures["ros2"] = run_job(wp, "camera")
+            job = run_job(wp, "camera", mode)
         finally:
             wp.stop()
     finally:
         sim.terminate()
         sim.wait(30)
     tail = (out / "sim.log").read_text().strip().splitlines()
-    figures["sim"] = json.loads(tail[-1]) if tail else {}
+    return job, json.loads(tail[-1]) if tail else {}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", default="runs/ros2")
+    out = Path(ap.parse_args().out)
+    out.mkdir(parents=True, exist_ok=True)
+    figures: dict = {}
+    # paper mode: the base follows the drawing (closed loop takes the AIDAL's mop, 0.6 m ahead of its
+    # base, along it), as the ROS 2 base, which knows no mop, does in both modes; in real time
+    wp = start_worker("realman_aidal", "direct", out, extra=["--scene", "living_room", *AIDAL,
+                                                               "--option", "time_scale=1"])
+    try:
+        figures["direct, paper mode"] = run_job(wp, "room", "paper")
+    finally:
+        wp.stop()
+    for mode in ("paper", "closed_loop"):
+        figures[f"ros2, {mode}"], figures[f"sim, {mode}"] = ros2_run(out, mode)
     print(json.dumps(figures, indent=1))
     (out / "figures.json").write_text(json.dumps(figures, indent=1))
 
