@@ -36,6 +36,7 @@ def run_job(wp, camera: str, mode: str) -> dict:
         t0 = time.monotonic()
         ack = c.submit(wp.robot_id, sketch=sketch.to_dict(), snapshot=photo, params={"mode": mode})
         rec = c.wait(wp.robot_id, ack["job_id"], timeout_s=300)
+    (wp.log_path.parent / f"job-{wp.robot_id}-{mode}.json").write_text(json.dumps(rec, indent=1))
     res = rec.get("result")
     if not res:
         return {"state": rec["state"], "detail": rec.get("detail") or rec.get("reason")}
@@ -44,7 +45,9 @@ def run_job(wp, camera: str, mode: str) -> dict:
     return {"state": rec["state"], "job_s": round(time.monotonic() - t0, 1),
             "max_dev_m": round(float(dev.max()), 3), "mean_dev_m": round(float(dev.mean()), 3),
             "end_err_m": round(float(np.linalg.norm(path[-1] - ROUTE[-1])), 3),
-            "robot": res["metrics"].get("robot")}
+            "robot": res["metrics"].get("robot"),
+            "segments": [f"{s['macro']}: {s['status']}" + (f" ({s['detail']})" if s.get("detail") else "")
+                         for s in res["segments"]]}
 
 
 def ros2_run(out: Path, mode: str) -> tuple[dict, dict]:

@@ -199,9 +199,12 @@ class Ros2Robot:
         return False
 
     def move_step(self, d_m: float) -> MotionResult:
-        """Drive ``d_m`` along the heading at the start, on odometry, braking to stop on it."""
+        """Drive ``d_m`` along the heading at the start, on odometry, braking to stop on it (within
+        1.5 mm: a step shorter than that is done where the base stands)."""
         c = self.config
         d = float(d_m)
+        if abs(d) <= _TOL_M:
+            return MotionResult(d, d)
         p0 = self._pose_fresh()
         ux, uy = math.cos(p0.yaw_rad), math.sin(p0.yaw_rad)
         if d > 0 and (r := self.range_ahead()) is not None and r < d + c.stop_distance_m:
@@ -246,9 +249,12 @@ class Ros2Robot:
         return MotionResult(self._along(p0, ux, uy), d)
 
     def rotate(self, dtheta_rad: float) -> MotionResult:
-        """Turn in place by ``dtheta_rad`` on odometry's heading, braking to stop on it."""
+        """Turn in place by ``dtheta_rad`` on odometry's heading, braking to stop on it (within
+        0.15°: a smaller turn is done as the base stands)."""
         c = self.config
         d = float(dtheta_rad)
+        if abs(d) <= _TOL_RAD:
+            return MotionResult(d, d)
         yaw_prev = self._pose_fresh().yaw_rad
         turned = w = 0.0
         dt = 1.0 / c.rate_hz

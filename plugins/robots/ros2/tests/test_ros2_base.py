@@ -17,6 +17,7 @@ from anyuser_robot_ros2.node import Ros2Node, zenoh_config
 from anyuser_robot_ros2.robot import Ros2Robot
 from anyuser_robot_ros2.simserve import SimRos2, SimRos2Config
 
+from anyuser.robot import MotionResult
 from anyuser.testing.kinematic import KinematicRobot
 from anyuser.testing.workers import free_port
 
@@ -65,6 +66,16 @@ def test_steps_and_turns_close_on_odometry_under_the_caps(sim):
         assert abs(r.pose().yaw_rad - sim.base.pose().yaw_rad) <= math.radians(0.5)  # odometry is the sim's
         assert r.max_v_cmd <= 0.30 + 1e-9 and r.max_w_cmd <= 1.0 + 1e-9
         assert sim.sim.last_cmd == (0.0, 0.0)  # stopped at the end of each primitive
+    finally:
+        r.close()
+
+
+def test_a_step_or_turn_within_the_tolerance_is_done_where_the_base_stands(sim):
+    # (the paper's macros ask for the rest of a segment: often a millimetre)
+    r = sim.robot()
+    try:
+        assert r.move_step(0.001) == MotionResult(0.001, 0.001) and sim.base.pose().x_m == 0.0
+        assert r.rotate(0.001).done == 0.001 and sim.base.pose().yaw_rad == 0.0
     finally:
         r.close()
 
