@@ -287,6 +287,17 @@ class HasDepthCameras(Protocol):
 
 
 @runtime_checkable
+class HasClose(Protocol):
+    """The robot holds connections or threads of its own (a ROS 2 base's Zenoh session and its
+    node on the ROS graph): the worker closes it when its robot thread ends, or when starting it
+    failed after it was built."""
+
+    def close(self) -> None:
+        """Stop the platform and let go of what it holds."""
+        ...
+
+
+@runtime_checkable
 class HasEstopSignal(Protocol):
     """The platform has an e-stop line of its own (a ROS 2 robot's e-stop topic): the worker
     tells it the moment an e-stop is taken and when an operator resumes, from the thread that

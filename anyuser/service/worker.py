@@ -21,7 +21,7 @@ from anyuser.errors import AnyuserError
 from anyuser.grounding.camera import CameraModel
 from anyuser.plugins import Catalog, get_catalog
 from anyuser.policy.base import policy_names
-from anyuser.robot import HasCamera, HasEstopSignal, HasHaltHook, HasWorkPlanes
+from anyuser.robot import HasCamera, HasClose, HasEstopSignal, HasHaltHook, HasWorkPlanes
 from anyuser.service import transport as tp
 from anyuser.service.calls import RobotCalls
 from anyuser.service.control import Controls
@@ -418,8 +418,24 @@ class Worker:
             self._prune()
         except BaseException as exc:
             self._startup_error = exc
+            self._close_robot()
             self._ready.set()
             return
+        try:
+            self._serve_jobs(interrupted, queued)
+        finally:
+            self._close_robot()
+
+    def _close_robot(self) -> None:
+        """Let go of a robot that holds connections of its own (:class:`HasClose`: a ROS 2 base's
+        session and its node on the ROS graph) when the robot thread ends."""
+        if isinstance(self.robot, HasClose):
+            try:
+                self.robot.close()
+            except Exception:
+                log.exception("robot %s: closing it failed", self.id)
+
+    def _serve_jobs(self, interrupted: list, queued: list) -> None:
         with self._lock:
             self._queue.extend(r.job_id for r in queued)
         self._ready.set()

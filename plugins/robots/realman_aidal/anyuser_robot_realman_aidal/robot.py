@@ -102,6 +102,7 @@ class AidalRobot(CameraPhotos):
         self.posture = mop_posture()
         self.sensors = DepthRig(self.world, self.art, base_joints=BASE_JOINTS)
         self.max_v_cmd = 0.0
+        self._drive_carry_s = 0.0  # (drive(): control time asked for and not yet a whole tick)
         self.max_w_cmd = 0.0
         self.contacts: list[str] = []
         self.mop_height_err_m = 0.0  # worst |pad height − commanded| seen while driving
@@ -386,7 +387,13 @@ class AidalRobot(CameraPhotos):
         if self.planes.work is not None:
             return "parked at a table: the base does not drive"
         self.travel.settle()
-        ticks = max(1, round(float(dt_s) / self.control_dt_s))
+        # whole control ticks; the rest is carried to the next call, so the base covers v × the
+        # time asked for over any number of calls (at 50 Hz: 0, 1 or 2 ticks of 1/60 s each)
+        carry = self._drive_carry_s + max(0.0, float(dt_s))
+        ticks = int(carry / self.control_dt_s + 1e-9)
+        self._drive_carry_s = carry - ticks * self.control_dt_s
+        if ticks == 0:
+            return None
         v = max(-self.limits.v_max_mps, min(self.limits.v_max_mps, float(v_mps)))
         w = max(-self.limits.w_max_rps, min(self.limits.w_max_rps, float(w_rps)))
         t = ticks * self.control_dt_s

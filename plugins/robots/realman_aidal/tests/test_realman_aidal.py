@@ -61,6 +61,18 @@ def test_forward_and_turn_land_within_1_cm_and_1_degree(aidal):
     assert aidal.max_v_cmd <= 0.30 + 1e-9 and aidal.max_w_cmd <= 0.8 + 1e-9
 
 
+def test_velocity_commands_cover_v_times_the_time_asked_for(aidal):
+    # (anyuser sim-ros2 drives the base at 50 Hz; its physics ticks at 60 Hz: a tick rounding
+    # per call drove it at 83 % of the command)
+    aidal.reset((0.6, 1.8, 0.0))
+    for _ in range(100):
+        assert aidal.drive(0.2, 0.0, 0.02) is None
+    p = aidal.pose()
+    assert abs(p.x_m - (0.6 + 0.2 * 2.0)) <= 0.2 / 60 + 0.005 and abs(p.y_m - 1.8) < 0.005
+    assert aidal.drive(1.0, 5.0, 0.02) is None and aidal.max_v_cmd <= 0.30 + 1e-9  # clamped to the caps
+    assert aidal.max_w_cmd <= 0.8 + 1e-9
+
+
 def _approach_table(aidal, d_safety=0.30, d_step=0.05, from_south=False):
     table = next(f for f in aidal.scene.furniture if f.kind == "table")
     tx, ty = table.center_xy

@@ -69,6 +69,8 @@ class TwistLine:
         self._last_s = time.monotonic()
         self._moving = False
         self.estopped = False
+        self.closed = False
+        self._zero_until = 0.0  # zeros are repeated until then after a stop (one may be lost)
         self.trips = 0  # how often the watchdog stopped the base
         self.last_trip_s: float | None = None
         self._stop = threading.Event()
@@ -79,12 +81,17 @@ class TwistLine:
         """One command (the caller clamps it); refused (a zero twist sent instead, False) while the
         e-stop is latched."""
         with self._lock:
+            if self.closed:  # its last zero went out at close; the publisher is gone
+                return False
             if self.estopped:
                 v_mps = w_rps = 0.0
             self._twist(v_mps, w_rps)
             self._last_s = time.monotonic()
-            self._moving = v_mps != 0.0 or w_rps != 0.0
-            return not self.estopped
+            moving = v_mps != 0.0 or w_rps != 0.0
+            if self._moving and not moving:
+                self._zero_until = self._last_s + 0.5
+            self._moving = moving
+            return not (self.estopped or self.closed)
 
     def stop(self) -> None:
         """A zero twist now."""
@@ -107,22 +114,29 @@ class TwistLine:
             n += 1
             try:
                 with self._lock:
-                    if self._moving and time.monotonic() - self._last_s > self.watchdog_s:
+                    now = time.monotonic()
+                    if self._moving and now - self._last_s > self.watchdog_s:
                         self._twist(0.0, 0.0)
                         self._moving = False
+                        self._zero_until = now + 0.5
                         self.trips += 1
-                        self.last_trip_s = time.monotonic()
+                        self.last_trip_s = now
                         log.warning("no command for %.2f s: the base was sent a zero twist", self.watchdog_s)
+                    elif not self._moving and n % 10 == 0 and (self.estopped or now < self._zero_until):
+                        self._twist(0.0, 0.0)  # a stop is one sample: repeated, in case it was lost
                     if self.estopped and self._estop_out is not None and n % 10 == 0:
                         self._estop_out(True)
             except Exception:  # a closed session at shutdown: nothing left to stop
                 log.debug("watchdog publish failed", exc_info=True)
 
     def close(self) -> None:
-        """Zero the base and stop watching."""
-        try:
-            self.stop()
-        except Exception:
-            log.debug("final zero twist failed", exc_info=True)
+        """Zero the base (nothing is sent after this) and stop watching."""
+        with self._lock:  # the last zero and the end together: no command can slip in between
+            try:
+                self._twist(0.0, 0.0)
+            except Exception:
+                log.debug("final zero twist failed", exc_info=True)
+            self.closed = True
+            self._moving = False
         self._stop.set()
         self._thread.join(timeout=1.0)

@@ -11,6 +11,7 @@ from anyuser_robot_ros2.base import Latest
 from anyuser_robot_ros2.errors import TopicError
 from anyuser_robot_ros2.robot import Ros2Robot
 
+PHOTO_STALE_S = 5.0  # a photo older than this is refused (cameras here publish at 1 Hz or more)
 _ENCODINGS = {
     "rgb8": (3, False),
     "bgr8": (3, True),
@@ -55,11 +56,15 @@ class Ros2CameraRobot(Ros2Robot):
         return out.getvalue()
 
     def _fresh_image(self) -> Any:
-        msg, _ = self.image.get()
+        msg, age = self.image.get()
         if msg is None:
             raise TopicError(
                 f"no image on {self.config.camera_image_topic} yet", field="options.camera_image"
             )
+        if age > PHOTO_STALE_S:  # a dead camera's last frame is not what a user should draw on
+            raise TopicError(f"{self.config.camera_image_topic} was last heard {age:.1f} s ago (limit "
+                             f"{PHOTO_STALE_S:g} s): no fresh photo", code="camera_stale",
+                             field="options.camera_image")
         if msg.encoding not in _ENCODINGS:
             raise TopicError(
                 f"{self.config.camera_image_topic} is {msg.encoding!r}; AnyUser reads "
@@ -79,6 +84,7 @@ class Ros2CameraRobot(Ros2Robot):
             raise TopicError(
                 f"tf has no transform {self.config.odom_frame} -> {self.config.camera_frame} "
                 "(on /tf or /tf_static): the photo cannot be put on the floor",
+                code="tf_missing",
                 field="options.camera_frame",
             )
         k = np.asarray(info.k, float)

@@ -36,9 +36,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: Any) -> int:
+    from anyuser_robot_ros2 import names
+    from anyuser_robot_ros2.messages import typestore
     from anyuser_robot_ros2.simserve import SimRos2, SimRos2Config
 
     options = _options(args.option)
+    args.namespace = names.namespace(args.namespace, field="namespace")
+    names.node_name(args.node_name, field="node_name")
+    if args.distro == "humble":
+        raise ValidationError("sim-ros2 speaks rmw_zenoh, whose Humble release writes no type hashes: "
+                              "not supported", code="invalid_value", field="distro")
+    typestore(args.distro)  # an unknown distribution is named here
     if args.scene:
         options["category"] = args.scene
     for name, lo, hi in (

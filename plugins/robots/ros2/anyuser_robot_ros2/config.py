@@ -54,6 +54,7 @@ OPTIONS: dict[str, str] = {
     "front_m": "how far the robot reaches ahead of its base frame (m)",
     "half_width_m": "half the robot's width: the lane the scan is checked in (m)",
     "time_scale": "a ROS 2 robot moves in real time: 1 (the only value)",
+    "rear_m": "how far the robot reaches behind its base frame (m): the lane a backward step is checked in",
     "stop_distance_m": "the robot stops this far from what the scan sees ahead (m)",
 }
 
@@ -97,6 +98,7 @@ class Ros2Config:
     front_m: float = 0.20
     half_width_m: float = 0.20
     stop_distance_m: float = 0.05
+    rear_m: float = 0.20
 
     @classmethod
     def from_options(cls, options: Mapping[str, Any]) -> Ros2Config:
@@ -188,9 +190,16 @@ class Ros2Config:
             ("stop_distance_m", 0.0, 1.0),
             ("scan_x_m", -2.0, 2.0),
             ("height_m", 0.05, 3.0),
+            ("rear_m", 0.0, 3.0),
             ("depth_stale_s", 0.05, 10.0),
         ):
             kw[opt] = _number(o, opt, getattr(base, opt), lo, hi)
+        if kw["watchdog_s"] < 2.0 / kw["rate_hz"]:
+            floor = 2.0 / kw["rate_hz"]
+            raise ValidationError(f"watchdog_s {kw['watchdog_s']:g} must be at least two control periods "
+                                  f"({floor:g} s at rate_hz {kw['rate_hz']:g}): else it trips between "
+                                  "commands",
+                                  code="invalid_option", field="options.watchdog_s")
         return dataclasses.replace(base, **kw)
 
 

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from anyuser_robot_ros2.base import Latest
-from anyuser_robot_ros2.errors import TopicError
+from anyuser_robot_ros2.errors import SensorError
 from anyuser_robot_ros2.tf import TfBuffer
 
 _SCALE = {"32FC1": 1.0, "16UC1": 1e-3}  # to metres (16UC1: millimetres, as RealSense sends)
@@ -69,11 +69,11 @@ class DepthSource:
         msg = fresh(self.image, c.depth_image_topic, c.depth_stale_s)
         info, _ = self.info.get()
         if msg.encoding not in _SCALE:
-            raise TopicError(f"{c.depth_image_topic} is {msg.encoding!r}; AnyUser reads {', '.join(_SCALE)}",
-                             code="topic_type", field="options.depth_image")
+            raise SensorError(f"{c.depth_image_topic} is {msg.encoding!r}; AnyUser reads {', '.join(_SCALE)}",
+                              field="options.depth_image")
         T_odom_cam = self.tf.lookup(c.odom_frame, c.depth_frame)
         if T_odom_cam is None:
-            raise TopicError(f"tf has no chain {c.odom_frame} -> {c.depth_frame}: the depth picture cannot "
+            raise SensorError(f"tf has no chain {c.odom_frame} -> {c.depth_frame}: the depth picture cannot "
                              "be placed", field="options.depth_frame")
         dtype = np.float32 if msg.encoding == "32FC1" else np.uint16
         raw = np.frombuffer(bytes(np.asarray(msg.data, np.uint8)), dtype=dtype)

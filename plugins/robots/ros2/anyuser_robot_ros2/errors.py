@@ -15,3 +15,10 @@ class SensorStale(ExecutionError):
     """Odometry or a sensor went silent while the robot moved: it was stopped."""
 
     code = "sensor_stale"
+
+
+class SensorError(ExecutionError):
+    """A sensor's data cannot be used while the robot moves (an encoding AnyUser does not read,
+    no tf chain to place it): the robot was stopped."""
+
+    code = "sensor_unusable"

@@ -29,7 +29,14 @@ class Publisher:
         self.topic, self.type = topic, node.msgs.type(type_name)
         self._node = node
         self.key = keys.topic_key(node.domain_id, topic, self.type, node.wire)
-        self._pub = node.session.declare_publisher(self.key)
+        import zenoh
+
+        # a reliable QoS is sent reliably and never dropped under congestion (a zero twist, an
+        # e-stop); best effort (sensor data) may be
+        reliable = {"reliability": zenoh.Reliability.RELIABLE,
+                    "congestion_control": zenoh.CongestionControl.BLOCK} if qos.reliable else \
+            {"reliability": zenoh.Reliability.BEST_EFFORT}
+        self._pub = node.session.declare_publisher(self.key, **reliable)
         self.token_key = ""
         self.gid = b"\0" * keys.GID_BYTES
         self._token = None
@@ -278,13 +285,9 @@ def open_node(config: Any) -> Ros2Node:
             "rmw_zenohd, a bridge or anyuser sim-ros2 running?)",
             field="options.connect",
         ) from exc
-    return Ros2Node(
-        session,
-        config.node_name,
-        config.namespace,
-        config.domain_id,
-        wire=config.wire,
-        distro=config.distro,
-        attachment=config.attachment,
-        owns_session=True,
-    )
+    try:
+        return Ros2Node(session, config.node_name, config.namespace, config.domain_id, wire=config.wire,
+                        distro=config.distro, attachment=config.attachment, owns_session=True)
+    except BaseException:
+        session.close()
+        raise

@@ -104,23 +104,28 @@ class Ros2Robot:
         that says what the ROS graph has on that topic instead."""
         if latest.wait(self.config.start_timeout_s):
             return
-        seen = self.node.publishers_of(topic)
+        graph = [t for t in self.node.graph()
+                 if t.kind == "MP" and t.topic == topic and t.zid != self.node.zid]
+        seen = {t.ros_type for t in graph}
         if seen and type_name not in seen:
-            raise TopicError(
-                f"{topic} is published as {', '.join(sorted(seen))}, not {type_name}",
-                code="topic_type",
-                field=field,
-            )
+            raise TopicError(f"{topic} is published as {', '.join(sorted(seen))}, not {type_name}",
+                             code="topic_type", field=field)
+        ours = self.node.msgs.type(type_name).hash
+        if seen and all(t.type_hash != ours for t in graph if t.ros_type == type_name):
+            theirs = sorted({t.type_hash for t in graph if t.ros_type == type_name})
+            raise TopicError(f"{topic} is published as {type_name} with type hash {', '.join(theirs)}, not "
+                             f"{self.config.distro}'s {ours}: another ROS 2 distribution? (option distro)",
+                             code="topic_type", field=field)
         where = f"domain {self.config.domain_id}, wire {self.config.wire}"
-        said = (
-            f"a publisher of {type_name} is on the graph but sent nothing" if seen else "no node publishes it"
-        )
-        raise TopicError(
-            f"no {type_name} on {topic} within {self.config.start_timeout_s:g} s ({where}): {said}; "
-            "is the robot's driver running, on this domain, reachable at "
-            f"{', '.join(self.config.connect) or 'the configured endpoints'}?",
-            field=field,
-        )
+        if self.config.wire == "bridge":
+            said = "the bridge wire shows no ROS graph to say more"
+        elif seen:
+            said = f"a publisher of {type_name} is on the graph but sent nothing"
+        else:
+            said = "no node publishes it"
+        raise TopicError(f"no {type_name} on {topic} within {self.config.start_timeout_s:g} s ({where}): "
+                         f"{said}; is the robot's driver running, on this domain, reachable at "
+                         f"{', '.join(self.config.connect) or 'the configured endpoints'}?", field=field)
 
     # -- what it measures ----------------------------------------------------------------
     def _fresh(self, latest: Latest, topic: str, limit_s: float | None = None) -> Any:
@@ -173,6 +178,14 @@ class Ros2Robot:
         xs = np.concatenate([near, seen])
         return None if len(xs) == 0 else float(xs.min() - c.front_m)
 
+    def range_behind(self) -> float | None:
+        """From the robot's back (``rear_m`` behind the base frame) to the nearest return in the
+        lane behind it, None: clear (the scan's; a forward depth camera sees nothing there)."""
+        c = self.config
+        pts = self.scan_points()
+        near = pts[(np.abs(pts[:, 1]) <= c.half_width_m) & (pts[:, 0] <= -(c.rear_m - 0.02))][:, 0]
+        return None if len(near) == 0 else float(-near.max() - c.rear_m)
+
     def obstacle_ahead(self, d_m: float) -> bool:
         r = self.range_ahead()
         return r is not None and r <= d_m
@@ -199,62 +212,93 @@ class Ros2Robot:
         return False
 
     def move_step(self, d_m: float) -> MotionResult:
-        """Drive ``d_m`` along the heading at the start, on odometry, braking to stop on it (within
-        1.5 mm: a step shorter than that is done where the base stands)."""
+        """Drive ``d_m`` along the heading at the start (backwards when negative), on odometry,
+        braking to stop on it (within 1.5 mm: a step shorter than that is done where the base
+        stands). What the sensors see in the lane it drives into shortens the braking curve, and
+        the base stops once it could no longer stop ``stop_distance_m`` short of it. Any error
+        inside the step stops the base before it goes up."""
+        if abs(float(d_m)) <= _TOL_M:
+            return MotionResult(float(d_m), float(d_m))
+        try:
+            return self._move(float(d_m))
+        except BaseException:
+            self.line.stop()
+            raise
+
+    def _room(self, d: float) -> float | None:
+        """How far the base may still go in the direction of ``d`` and stop ``stop_distance_m``
+        short of what it senses (None: nothing sensed)."""
+        r = self.range_ahead() if d > 0 else self.range_behind()
+        return None if r is None else r - self.config.stop_distance_m
+
+    def _move(self, d: float) -> MotionResult:
         c = self.config
-        d = float(d_m)
-        if abs(d) <= _TOL_M:
-            return MotionResult(d, d)
         p0 = self._pose_fresh()
         ux, uy = math.cos(p0.yaw_rad), math.sin(p0.yaw_rad)
-        if d > 0 and (r := self.range_ahead()) is not None and r < d + c.stop_distance_m:
-            return MotionResult(
-                0.0, d, refused=True, reason=f"obstacle: the scan sees something {r:.2f} m ahead"
-            )
-        v = done = 0.0
+        where = "ahead" if d > 0 else "behind"
+        if (room := self._room(d)) is not None and room <= _TOL_M:
+            seen = room + c.stop_distance_m
+            return MotionResult(0.0, d, refused=True,
+                                reason=f"obstacle: the sensors see something {seen:.2f} m {where}")
+        v = done = w = 0.0
         dt = 1.0 / c.rate_hz
         t0 = time.monotonic()
         give_up_s = 3.0 + 3.0 * abs(d) / c.v_max_mps
         for k in range(1, 10**9):
             self._tick(k, t0)
             if self._halted():
-                return MotionResult(
-                    self._along(p0, ux, uy), d, refused=True, reason="halted: e-stop or cancel"
-                )
+                return MotionResult(self._along(p0, ux, uy), d, refused=True,
+                                    reason="halted: e-stop or cancel")
             p = self._pose_fresh()
             done = (p.x_m - p0.x_m) * ux + (p.y_m - p0.y_m) * uy
             rem = d - done
             if abs(rem) <= _TOL_M or rem * d < 0:
                 break
-            if d > 0 and (r := self.range_ahead()) is not None and r < c.stop_distance_m:
+            room = self._room(d)
+            # the distance it needs to stop: braking, a tick, and how old the sensing is
+            stopping = v * v / (2 * c.a_max_mps2) + abs(v) * (dt + self._sensing_age_s())
+            if room is not None and room <= stopping:
                 self.line.stop()
-                return MotionResult(
-                    done, d, refused=True, reason=f"obstacle: the scan sees something {r:.2f} m ahead"
-                )
+                seen = room + c.stop_distance_m
+                return MotionResult(done, d, refused=True,
+                                    reason=f"obstacle: the sensors see something {seen:.2f} m {where}")
             if time.monotonic() - t0 > give_up_s:
                 self.line.stop()
-                return MotionResult(
-                    done,
-                    d,
-                    refused=True,
-                    reason="the base did not follow cmd_vel (odometry did "
-                    f"not reach {d:.3f} m in {give_up_s:.1f} s)",
-                )
-            brake = math.sqrt(2 * c.a_max_mps2 * max(0.0, abs(rem) - abs(v) * dt))
+                return MotionResult(done, d, refused=True, reason="the base did not follow cmd_vel (odometry "
+                                    f"did not reach {d:.3f} m in {give_up_s:.1f} s)")
+            to_go = abs(rem) if room is None else min(abs(rem), room)
+            brake = math.sqrt(2 * c.a_max_mps2 * max(0.0, to_go - abs(v) * dt))
             v_goal = math.copysign(max(_V_MIN_MPS, min(c.v_max_mps, brake)), rem)
             v += max(-c.a_max_mps2 * dt, min(c.a_max_mps2 * dt, v_goal - v))
-            w = max(-c.w_max_rps / 2, min(c.w_max_rps / 2, 2.0 * wrap_rad(p0.yaw_rad - p.yaw_rad)))
+            # hold the heading; the correction too is ramped under the yaw acceleration cap
+            w_goal = max(-c.w_max_rps / 2, min(c.w_max_rps / 2, 2.0 * wrap_rad(p0.yaw_rad - p.yaw_rad)))
+            w += max(-c.alpha_max_rps2 * dt, min(c.alpha_max_rps2 * dt, w_goal - w))
             self._send(v, w)
         self._settle(t0, k)
         return MotionResult(self._along(p0, ux, uy), d)
 
+    def _sensing_age_s(self) -> float:
+        """How old the newest range data is (the scan's; the depth picture's when there is no scan)."""
+        ages = []
+        if self.config.scan_topic:
+            ages.append(self.scan.get()[1])
+        if self.depth is not None:
+            ages.append(self.depth.image.get()[1])
+        return min(ages) if ages else 0.0
+
     def rotate(self, dtheta_rad: float) -> MotionResult:
         """Turn in place by ``dtheta_rad`` on odometry's heading, braking to stop on it (within
         0.15°: a smaller turn is done as the base stands)."""
+        if abs(float(dtheta_rad)) <= _TOL_RAD:
+            return MotionResult(float(dtheta_rad), float(dtheta_rad))
+        try:
+            return self._turn(float(dtheta_rad))
+        except BaseException:
+            self.line.stop()
+            raise
+
+    def _turn(self, d: float) -> MotionResult:
         c = self.config
-        d = float(dtheta_rad)
-        if abs(d) <= _TOL_RAD:
-            return MotionResult(d, d)
         yaw_prev = self._pose_fresh().yaw_rad
         turned = w = 0.0
         dt = 1.0 / c.rate_hz
@@ -341,9 +385,3 @@ class Ros2Robot:
         if line is not None:
             line.close()
         self.node.close()
-
-    def __del__(self) -> None:  # a worker that forgets: the session's threads must not hang exit
-        try:
-            self.close()
-        except Exception:
-            pass

@@ -24,7 +24,7 @@ import numpy as np
 from anyuser.errors import ValidationError
 from anyuser.robot import HasCamera, HasDepthCameras, HasScenery, HasVelocityDrive
 from anyuser_robot_ros2.base import Latest
-from anyuser_robot_ros2.keys import Attachment
+from anyuser_robot_ros2.keys import SENSOR_QOS, Attachment
 from anyuser_robot_ros2.node import Ros2Node
 
 log = logging.getLogger(__name__)
@@ -90,6 +90,11 @@ class SimRos2:
                 code="invalid_value",
                 field="robot",
             )
+        if c.depth_camera and not (isinstance(self.robot, HasDepthCameras)
+                                   and c.depth_camera in self.robot.depth_cameras):
+            have = ", ".join(self.robot.depth_cameras) if isinstance(self.robot, HasDepthCameras) else "none"
+            raise ValidationError(f"robot {c.robot!r} has no depth camera {c.depth_camera!r} (it has {have})",
+                                  code="invalid_value", field="depth_camera")
         self._own_session = session is None
         self.session = session if session is not None else open_peer(c.listen, c.connect)
         self.node = Ros2Node(
@@ -102,20 +107,17 @@ class SimRos2:
         self.node.subscribe(f"{ns}/estop", "std_msgs/msg/Bool", self.estop.put)
         self._odom = self.node.publisher(f"{ns}/odom", "nav_msgs/msg/Odometry")
         self._tf = self.node.publisher("/tf", "tf2_msgs/msg/TFMessage")
-        self._scan = self.node.publisher(f"{ns}/scan", "sensor_msgs/msg/LaserScan") if c.scan_hz > 0 else None
-        if c.depth_camera and not (isinstance(self.robot, HasDepthCameras)
-                                   and c.depth_camera in self.robot.depth_cameras):
-            have = ", ".join(self.robot.depth_cameras) if isinstance(self.robot, HasDepthCameras) else "none"
-            raise ValidationError(f"robot {c.robot!r} has no depth camera {c.depth_camera!r} (it has {have})",
-                                  code="invalid_value", field="depth_camera")
+        self._scan = (self.node.publisher(f"{ns}/scan", "sensor_msgs/msg/LaserScan", SENSOR_QOS)
+                      if c.scan_hz > 0 else None)
         self._depth = self._depth_info = None
         if c.depth_camera:
             base = f"{ns}/{c.depth_camera}/depth"
-            self._depth = self.node.publisher(f"{base}/image_raw", "sensor_msgs/msg/Image")
+            self._depth = self.node.publisher(f"{base}/image_raw", "sensor_msgs/msg/Image", SENSOR_QOS)
             self._depth_info = self.node.publisher(f"{base}/camera_info", "sensor_msgs/msg/CameraInfo")
         has_cam = c.camera_hz > 0 and isinstance(self.robot, HasCamera)
         self._image = (
-            self.node.publisher(f"{ns}/camera/image_raw", "sensor_msgs/msg/Image") if has_cam else None
+            self.node.publisher(f"{ns}/camera/image_raw", "sensor_msgs/msg/Image", SENSOR_QOS)
+            if has_cam else None
         )
         self._info = (
             self.node.publisher(f"{ns}/camera/camera_info", "sensor_msgs/msg/CameraInfo") if has_cam else None
@@ -128,6 +130,7 @@ class SimRos2:
             self._obstacles = shapely.union_all(prints)
             shapely.prepare(self._obstacles)
         self._stop = threading.Event()
+        self._poses: list[Any] = []
         self.ticks = 0
         self.refusals: list[str] = []
         self.last_cmd: tuple[float, float] = (0.0, 0.0)
@@ -139,7 +142,6 @@ class SimRos2:
         dt = 1.0 / c.rate_hz
         t0 = time.monotonic()
         next_scan = next_cam = next_depth = t0
-        prev = self.robot.pose()
         k = 0
         while not self._stop.is_set():
             k += 1
@@ -153,8 +155,7 @@ class SimRos2:
                 log.info("cmd_vel (%.2f, %.2f) not driven: %s", v, w, why)
             pose = self.robot.pose()
             stamp = time.time()
-            self._publish_odom(pose, prev, dt, stamp)
-            prev = pose
+            self._publish_odom(pose, dt, stamp)
             if self._scan is not None and now >= next_scan:
                 next_scan = max(next_scan + 1.0 / c.scan_hz, now)
                 self._publish_scan(pose, stamp)
@@ -208,13 +209,22 @@ class SimRos2:
             transform=m.new("geometry_msgs/msg/Transform", translation=m.vector3(*xyz), rotation=quat),
         )
 
-    def _publish_odom(self, pose: Any, prev: Any, dt: float, stamp: float) -> None:
+    def _publish_odom(self, pose: Any, dt: float, stamp: float) -> None:
         m = self._msgs
         yaw = pose.yaw_rad
         q = m.quaternion_yaw(yaw)
-        dx, dy = pose.x_m - prev.x_m, pose.y_m - prev.y_m
-        v = (dx * math.cos(yaw) + dy * math.sin(yaw)) / dt
-        w = math.remainder(yaw - prev.yaw_rad, math.tau) / dt
+        # the twist over the last few ticks: a robot that steps its physics in ticks of its own
+        # moves 0, 1 or 2 of them per loop
+        self._poses.append(pose)
+        del self._poses[:-6]
+        span = (len(self._poses) - 1) * dt
+        first = self._poses[0]
+        if span <= 0:
+            v = w = 0.0
+        else:
+            dx, dy = pose.x_m - first.x_m, pose.y_m - first.y_m
+            v = (dx * math.cos(yaw) + dy * math.sin(yaw)) / span
+            w = math.remainder(yaw - first.yaw_rad, math.tau) / span
         zeros36 = np.zeros(36)
         odom = m.new(
             "nav_msgs/msg/Odometry",

@@ -17,6 +17,7 @@ from anyuser_robot_ros2.node import Ros2Node, zenoh_config
 from anyuser_robot_ros2.robot import Ros2Robot
 from anyuser_robot_ros2.simserve import SimRos2, SimRos2Config
 
+from anyuser.errors import ValidationError
 from anyuser.robot import MotionResult
 from anyuser.testing.kinematic import KinematicRobot
 from anyuser.testing.workers import free_port
@@ -202,3 +203,48 @@ def test_latest_reports_age():
     assert latest.get()[0] is None and latest.get()[1] > 1e9
     latest.put("m")
     assert latest.get()[0] == "m" and latest.get()[1] < 0.1
+
+
+def test_a_long_step_toward_a_wall_stops_short_of_it_at_speed(sim):
+    r = sim.robot(front_m=0.25, half_width_m=0.25)
+    try:
+        res = r.move_step(1.5)  # the wall's face is 1.4 m ahead: full speed, then the wall
+        assert res.refused and res.reason.startswith("obstacle"), res
+        time.sleep(0.3)
+        gap = (WALL_X - 0.1) - (sim.base.pose().x_m + 0.25)
+        assert 0.05 - 0.005 <= gap <= 0.20, gap  # braked in time, not stopped far off
+    finally:
+        r.close()
+
+
+def test_a_step_backwards_into_what_the_scan_sees_behind_is_refused(sim):
+    sim.stop()
+    sim.start(start=(WALL_X + 0.45, 0.0, 0.0))  # the wall's back face 0.35 m behind the base
+    r = sim.robot(rear_m=0.25, half_width_m=0.25)
+    try:
+        res = r.move_step(-0.3)  # 0.10 m of room behind, less the 5 cm it keeps
+        assert res.refused and "behind" in res.reason and -0.06 <= res.done <= -0.01, res
+        assert r.move_step(0.1).done > 0.09  # forward, away from it: free
+    finally:
+        r.close()
+
+
+def test_after_close_only_zeros_leave_and_a_stop_is_repeated(sim):
+    r = sim.robot()
+    zeros = []
+    sim.sim.node.subscribe("/cmd_vel", "geometry_msgs/msg/Twist",
+                           lambda m: zeros.append(m.linear.x == 0.0 and m.angular.z == 0.0))
+    r.line.send(0.1, 0.0)
+    r.line.stop()
+    time.sleep(0.45)
+    assert sum(zeros) >= 3  # the stop, and repeats of it (one sample may be lost)
+    r.close()
+    r.line.send(0.3, 0.0)  # a primitive still running after close
+    time.sleep(0.1)
+    assert sim.sim.cmd.get()[0].linear.x == 0.0
+
+
+def test_a_watchdog_shorter_than_two_control_periods_is_refused():
+    with pytest.raises(ValidationError) as e:
+        Ros2Config.from_options({"rate_hz": 5, "watchdog_s": 0.2})
+    assert e.value.field == "options.watchdog_s"

@@ -677,6 +677,7 @@ class FakeSession:
         self.info = types.SimpleNamespace(zid=lambda: _Zid(zid))
         self.tokens: list[_Recorder] = []
         self.pubs: list[_Recorder] = []
+        self.pub_qos: list[dict[str, Any]] = []
         self.subs: list[_Recorder] = []
         self.gets: list[str] = []
         self._graph = graph
@@ -692,8 +693,9 @@ class FakeSession:
 
         return types.SimpleNamespace(declare_token=declare_token, get=get)
 
-    def declare_publisher(self, key: str) -> _Recorder:
+    def declare_publisher(self, key: str, **qos: Any) -> _Recorder:
         self.pubs.append(_Recorder(key))
+        self.pub_qos.append(qos)
         return self.pubs[-1]
 
     def declare_subscriber(self, key: str, callback: Any) -> _Recorder:
@@ -721,6 +723,10 @@ class TestNode:
         assert pub.token_key == DESIGN_MP_TALKER.replace("/0/10/MP/", "/0/1/MP/")
         assert [t.key for t in s.tokens] == [node.token_key, pub.token_key]
         assert s.pubs[0].key == "2/chatter/std_msgs::msg::dds_::String_/" + STRING_HASH
+        import zenoh  # a reliable topic (the default: a twist, an e-stop) is never dropped under congestion
+
+        assert s.pub_qos[0] == {"reliability": zenoh.Reliability.RELIABLE,
+                                "congestion_control": zenoh.CongestionControl.BLOCK}
         h = xxhash.xxh3_128_intdigest(pub.token_key.encode())
         gid = struct.pack("<QQ", h & (2**64 - 1), h >> 64)
         t0 = time.time_ns()
