@@ -143,7 +143,8 @@ def test_a_killed_worker_leaves_a_base_that_stops_within_its_command_timeout(sta
         time.sleep(1.0)
         coasted = float(np.linalg.norm(obs.xy() - at_kill))
         assert obs.speed() < 1e-3
-        assert coasted <= 0.30 * (0.2 + 0.05), coasted  # v_max for the 0.2 s cmd_vel timeout and a tick
+        # v_max for the 0.2 s cmd_vel timeout, and up to 0.1 s of the simulator's tick and odometry lag
+        assert coasted <= 0.30 * (0.2 + 0.1), coasted
         (d / "coast.json").write_text(json.dumps({"coasted_m": coasted}))
     finally:
         obs.close()
