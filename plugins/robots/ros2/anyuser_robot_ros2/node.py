@@ -22,6 +22,16 @@ from anyuser_robot_ros2.messages import Messages
 log = logging.getLogger(__name__)
 
 
+def _undeclare(*entities: Any) -> None:
+    """Undeclare Zenoh entities (None: never declared); one that fails (a closed session) is logged."""
+    for z in entities:
+        if z is not None:
+            try:
+                z.undeclare()
+            except Exception:
+                log.debug("undeclare failed", exc_info=True)
+
+
 class Publisher:
     """One topic's publisher (``publish(msg)``; thread-safe)."""
 
@@ -69,12 +79,7 @@ class Publisher:
             self._pub.put(payload, attachment=att)
 
     def close(self) -> None:
-        for z in (self._token, self._pub):
-            if z is not None:
-                try:
-                    z.undeclare()
-                except Exception:
-                    log.debug("undeclare failed", exc_info=True)
+        _undeclare(self._token, self._pub)
 
 
 class Subscription:
@@ -126,12 +131,7 @@ class Subscription:
             self._token = node.session.liveliness().declare_token(token)
 
     def close(self) -> None:
-        for z in (self._token, self._sub):
-            if z is not None:
-                try:
-                    z.undeclare()
-                except Exception:
-                    log.debug("undeclare failed", exc_info=True)
+        _undeclare(self._token, self._sub)
 
 
 class Ros2Node:
@@ -211,11 +211,7 @@ class Ros2Node:
         self._closed = True
         for part in reversed(self._parts):
             part.close()
-        if self._token is not None:
-            try:
-                self._token.undeclare()
-            except Exception:
-                log.debug("undeclare failed", exc_info=True)
+        _undeclare(self._token)
         if self.owns_session:
             self.session.close()
 
