@@ -24,6 +24,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--node-name", default="anyuser_sim")
     p.add_argument("--distro", default="jazzy")
     p.add_argument("--attachment", default="positional", choices=("positional", "labelled"))
+    p.add_argument("--wire", default="rmw_zenoh", choices=("rmw_zenoh", "bridge"),
+                   help="bridge: zenoh-bridge-ros2dds' keys, as a robot behind a bridge shows them")
     p.add_argument("--rate-hz", type=float, default=50.0, help="control, odometry and tf rate")
     p.add_argument("--scan-hz", type=float, default=10.0)
     p.add_argument("--camera-hz", type=float, default=1.0, help="user camera rate (0: none)")
@@ -70,6 +72,7 @@ def run(args: Any) -> int:
         args.rate_hz,
         camera_hz=args.camera_hz,
         depth_camera=args.depth_camera,
+        wire=args.wire,
         depth_hz=args.depth_hz,
         scan_hz=args.scan_hz,
         cmd_timeout_s=args.cmd_timeout_s,

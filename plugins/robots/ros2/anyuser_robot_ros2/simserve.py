@@ -38,6 +38,8 @@ class SimRos2Config:
         robot: Registered robot name (it must take velocity commands).
         options: Its factory options.
         domain_id, namespace, node_name, distro: Where it appears on the ROS graph.
+        attachment, wire: rmw_zenoh's attachment form; ``bridge``: zenoh-bridge-ros2dds' keys
+            instead (what a robot behind a bridge looks like; tests).
         rate_hz: Control, odometry and tf rate.
         scan_hz: Laser scan rate (0: none); ``scan_beams`` over 360°, ``scan_range_m``.
         camera_hz: User camera rate (0: none).
@@ -55,6 +57,7 @@ class SimRos2Config:
     node_name: str = "anyuser_sim"
     distro: str = "jazzy"
     attachment: Attachment = "positional"
+    wire: str = "rmw_zenoh"
     rate_hz: float = 50.0
     scan_hz: float = 10.0
     scan_beams: int = 360
@@ -98,7 +101,8 @@ class SimRos2:
         self._own_session = session is None
         self.session = session if session is not None else open_peer(c.listen, c.connect)
         self.node = Ros2Node(
-            self.session, c.node_name, c.namespace, c.domain_id, distro=c.distro, attachment=c.attachment
+            self.session, c.node_name, c.namespace, c.domain_id, distro=c.distro, attachment=c.attachment,
+            wire=c.wire,
         )
         m = self.node.msgs
         ns = c.namespace.rstrip("/")

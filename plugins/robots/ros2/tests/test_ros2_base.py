@@ -33,10 +33,11 @@ class Sim:
         self.session = zenoh.open(zenoh_config(mode="peer", listen=[self.endpoint]))
         self.start()
 
-    def start(self, **kw) -> None:
+    def start(self, wire: str = "rmw_zenoh", **kw) -> None:
         wall = {"name": "wall", "center_xy": [WALL_X, 0.0], "size_xy": [0.2, 3.0]}
         self.base = KinematicRobot(boxes=[wall], **kw)
-        self.sim = SimRos2(SimRos2Config("kinematic", scan_hz=20.0), robot=self.base, session=self.session)
+        self.sim = SimRos2(SimRos2Config("kinematic", scan_hz=20.0, wire=wire), robot=self.base,
+                           session=self.session)
         self.thread = threading.Thread(target=self.sim.run, daemon=True)
         self.thread.start()
 
@@ -248,3 +249,17 @@ def test_a_watchdog_shorter_than_two_control_periods_is_refused():
     with pytest.raises(ValidationError) as e:
         Ros2Config.from_options({"rate_hz": 5, "watchdog_s": 0.2})
     assert e.value.field == "options.watchdog_s"
+
+
+def test_on_the_bridge_wire_the_same_base_drives_on_plain_keys(sim):
+    sim.stop()
+    sim.start(wire="bridge")  # a robot behind zenoh-bridge-ros2dds: keys are the topic names
+    r = sim.robot(wire="bridge")
+    try:
+        assert r.node.token_key == "" and r._cmd.key == "cmd_vel"  # no graph, no domain or type in keys
+        assert not r.move_step(0.1).refused and abs(sim.base.pose().x_m - 0.1) <= 0.003
+        with pytest.raises(TopicError) as e:
+            sim.robot(wire="bridge", odom="wheel_odom", start_timeout_s=0.3)
+        assert "bridge wire shows no ROS graph" in e.value.message
+    finally:
+        r.close()
