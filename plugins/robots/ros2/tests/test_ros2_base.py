@@ -4,6 +4,7 @@ refusal, the watchdog, silent odometry, missing and mistyped topics, the latched
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
@@ -263,3 +264,15 @@ def test_on_the_bridge_wire_the_same_base_drives_on_plain_keys(sim):
         assert "bridge wire shows no ROS graph" in e.value.message
     finally:
         r.close()
+
+
+def test_the_sim_ros2_command_serves_what_its_options_say(capsys):
+    from anyuser.cli import main
+
+    assert main(["sim-ros2", "--robot", "kinematic", "--wire", "bridge", "--rate-hz", "40",
+                 "--duration-s", "0.5", "--namespace", "bot1", "--listen", f"tcp/127.0.0.1:{free_port()}"]) == 0
+    out, err = capsys.readouterr()
+    said = json.loads(out.splitlines()[0])
+    assert said["node"] == "" and "/bot1/cmd_vel" in said["topics"]  # the bridge wire: no graph token
+    assert 15 <= json.loads(err.strip().splitlines()[-1])["ticks"] <= 21  # 40 Hz for 0.5 s
+    assert main(["sim-ros2", "--robot", "kinematic", "--namespace", "9bad", "--duration-s", "0.1"]) == 2
