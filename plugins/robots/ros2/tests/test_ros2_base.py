@@ -269,8 +269,9 @@ def test_on_the_bridge_wire_the_same_base_drives_on_plain_keys(sim):
 def test_the_sim_ros2_command_serves_what_its_options_say(capsys):
     from anyuser.cli import main
 
+    listen = f"tcp/127.0.0.1:{free_port()}"
     assert main(["sim-ros2", "--robot", "kinematic", "--wire", "bridge", "--rate-hz", "40",
-                 "--duration-s", "0.5", "--namespace", "bot1", "--listen", f"tcp/127.0.0.1:{free_port()}"]) == 0
+                 "--duration-s", "0.5", "--namespace", "bot1", "--listen", listen]) == 0
     out, err = capsys.readouterr()
     said = json.loads(out.splitlines()[0])
     assert said["node"] == "" and "/bot1/cmd_vel" in said["topics"]  # the bridge wire: no graph token
