@@ -37,6 +37,7 @@ class Ros2CameraRobot(Ros2Robot):
             info, image = c.camera_info_topic, c.camera_image_topic
             self._wait_for(self.info, info, "sensor_msgs/msg/CameraInfo", "options.camera_info")
             self._wait_for(self.image, image, "sensor_msgs/msg/Image", "options.camera_image")
+            self._wait_for_tf(c.camera_frame, "options.camera_frame")
         except BaseException:
             self.close()
             raise

@@ -93,6 +93,7 @@ class Ros2Robot:
                 d = self.depth
                 self._wait_for(d.info, c.depth_info_topic, "sensor_msgs/msg/CameraInfo", "options.depth_info")
                 self._wait_for(d.image, c.depth_image_topic, "sensor_msgs/msg/Image", "options.depth_image")
+                self._wait_for_tf(c.depth_frame, "options.depth_frame")
         except BaseException:
             self.close()
             raise
@@ -126,6 +127,17 @@ class Ros2Robot:
         raise TopicError(f"no {type_name} on {topic} within {self.config.start_timeout_s:g} s ({where}): "
                          f"{said}; is the robot's driver running, on this domain, reachable at "
                          f"{', '.join(self.config.connect) or 'the configured endpoints'}?", field=field)
+
+    def _wait_for_tf(self, frame: str, field: str) -> None:
+        """The tf chain from the odometry frame to ``frame`` within the start timeout, else a
+        :class:`TopicError` (``tf_missing``) naming both frames."""
+        deadline = time.monotonic() + self.config.start_timeout_s
+        while self.tf.lookup(self.config.odom_frame, frame) is None:
+            if time.monotonic() > deadline:
+                raise TopicError(f"tf has no chain {self.config.odom_frame} -> {frame} within "
+                                 f"{self.config.start_timeout_s:g} s (on /tf or /tf_static)",
+                                 code="tf_missing", field=field)
+            time.sleep(0.02)
 
     # -- what it measures ----------------------------------------------------------------
     def _fresh(self, latest: Latest, topic: str, limit_s: float | None = None) -> Any:

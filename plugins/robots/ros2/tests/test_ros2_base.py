@@ -184,8 +184,14 @@ def test_the_node_and_its_topics_are_on_the_ros_graph(sim):
     finally:
         viewer.close()
         r.close()
-    gone = {t.zid for t in Ros2Node(sim.session, "viewer2").graph()}
-    assert r.node.zid not in gone  # closing withdraws it
+    deadline = time.monotonic() + 3.0  # closing withdraws it (tokens take a moment to go)
+    later = Ros2Node(sim.session, "viewer2")
+    try:
+        while r.node.zid in {t.zid for t in later.graph()}:
+            assert time.monotonic() < deadline, "the node stayed on the graph after close"
+            time.sleep(0.05)
+    finally:
+        later.close()
 
 
 def test_the_simulated_base_stops_on_its_own_when_cmd_vel_goes_quiet(sim):
