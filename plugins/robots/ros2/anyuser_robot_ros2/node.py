@@ -13,7 +13,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Literal
 
 from anyuser_robot_ros2 import keys
 from anyuser_robot_ros2.keys import Attachment, Qos
@@ -51,19 +51,7 @@ class Publisher:
         self.gid = b"\0" * keys.GID_BYTES
         self._token = None
         if node.wire == "rmw_zenoh":
-            self.token_key = keys.entity_token(
-                node.domain_id,
-                node.zid,
-                node.node_id,
-                node.next_id(),
-                "MP",
-                node.namespace,
-                node.name,
-                topic,
-                self.type,
-                qos,
-                node.attachment,
-            )
+            self.token_key = node.entity_token("MP", topic, self.type, qos)
             self.gid = keys.gid_of(self.token_key)
             self._token = node.session.liveliness().declare_token(self.token_key)
         self._seq = itertools.count(1)
@@ -115,19 +103,7 @@ class Subscription:
         self._sub = node.session.declare_subscriber(self.key, on_sample)
         self._token = None
         if node.wire == "rmw_zenoh":
-            token = keys.entity_token(
-                node.domain_id,
-                node.zid,
-                node.node_id,
-                node.next_id(),
-                "MS",
-                node.namespace,
-                node.name,
-                topic,
-                self.type,
-                qos,
-                node.attachment,
-            )
+            token = node.entity_token("MS", topic, self.type, qos)
             self._token = node.session.liveliness().declare_token(token)
 
     def close(self) -> None:
@@ -175,6 +151,11 @@ class Ros2Node:
 
     def next_id(self) -> int:
         return next(self._ids)
+
+    def entity_token(self, kind: Literal["MP", "MS"], topic: str, msg: Any, qos: Qos) -> str:
+        """The liveliness token of a new publisher (``MP``) or subscription (``MS``) of this node."""
+        return keys.entity_token(self.domain_id, self.zid, self.node_id, self.next_id(), kind, self.namespace,
+                                 self.name, topic, msg, qos, self.attachment)
 
     def publisher(self, topic: str, type_name: str, qos: Qos | None = None) -> Publisher:
         """A publisher on ``topic`` (fully qualified) of message type ``type_name``."""
