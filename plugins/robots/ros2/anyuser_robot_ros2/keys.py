@@ -86,7 +86,7 @@ def entity_token(
     zid: str,
     node_id: int,
     entity_id: int,
-    kind: Literal["MP", "MS"],
+    kind: Literal["MP", "MS", "SS", "SC"],
     namespace: str,
     node: str,
     topic: str,
@@ -95,7 +95,8 @@ def entity_token(
     attachment: Attachment = "positional",
     enclave: str = "/",
 ) -> str:
-    """A publisher's (``MP``) or subscription's (``MS``) token (``ros2 topic list / info``)."""
+    """A publisher's (``MP``), subscription's (``MS``), service server's (``SS``) or client's
+    (``SC``) token (``ros2 topic list``, ``ros2 service list``)."""
     return (
         f"{ADMIN}/{domain_id}/{zid}/{node_id}/{entity_id}/{kind}/{mangle(enclave)}/{mangle(namespace)}/"
         f"{node}/{mangle(topic)}/{msg.dds_name}/{msg.hash}/{qos.token(attachment)}"

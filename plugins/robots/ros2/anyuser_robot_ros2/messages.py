@@ -36,7 +36,8 @@ class MsgType:
     """One message type as the wire names it.
 
     Attributes:
-        name: ``geometry_msgs/msg/Twist``.
+        name: ``geometry_msgs/msg/Twist`` (a service's or an action service's own type too:
+            ``action_msgs/srv/CancelGoal``, ``control_msgs/action/FollowJointTrajectory_SendGoal``).
         dds_name: ``geometry_msgs::msg::dds_::Twist_`` (what rmw_zenoh puts in keys and tokens).
         hash: ``RIHS01_<64 hex>`` (REP 2011).
     """
@@ -60,8 +61,11 @@ class Messages:
     """
 
     def __init__(self, distro: str = "jazzy"):
+        from anyuser_robot_ros2 import interfaces
+
         self.distro = distro
         self.store = typestore(distro)
+        interfaces.install(self.store)  # services, actions, control_msgs (once per store)
 
     def type(self, name: str) -> MsgType:
         """The wire names of message type ``name``.
@@ -110,3 +114,37 @@ class Messages:
 def yaw_of(q: Any) -> float:
     """Heading (rad) of a quaternion message (``x, y, z, w``)."""
     return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+
+
+_NUMPY = {"bool": "bool", "byte": "uint8", "char": "uint8", **{t: t for t in (
+    "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "float32", "float64")}}
+
+
+def zero(msgs: Messages, name: str, **fields: Any) -> Any:
+    """A message of type ``name`` with every field not given at its zero (empty sequences, empty
+    strings, nested messages zeroed): the big messages (a trajectory goal) are then built from the
+    few fields that matter."""
+    import numpy as np
+    from rosbags.typesys.base import Nodetype
+
+    def value(spec: Any) -> Any:
+        kind, rest = spec
+        if kind == Nodetype.NAME:
+            return zero(msgs, rest)
+        if kind == Nodetype.BASE:
+            typ = rest[0]
+            if typ == "string":
+                return ""
+            return False if typ == "bool" else 0.0 if typ.startswith("float") else 0
+        inner, count = rest
+        n = count if kind == Nodetype.ARRAY else 0
+        if inner[0] == Nodetype.BASE and inner[1][0] in _NUMPY:
+            return np.zeros(n, _NUMPY[inner[1][0]])
+        return [value(inner) for _ in range(n)]
+
+    _, defs = msgs.store.fielddefs[name]
+    kw = {f: fields[f] if f in fields else value(spec) for f, spec in defs}
+    unknown = set(fields) - {f for f, _ in defs}
+    if unknown:
+        raise TypeError(f"{name} has no field(s) {', '.join(sorted(unknown))}")
+    return msgs.new(name, **kw)

@@ -140,7 +140,7 @@ class Ros2Node:
         self.zid = str(session.info.zid())
         self._ids = itertools.count(0)
         self.node_id = self.next_id()
-        self._parts: list[Publisher | Subscription] = []
+        self._parts: list[Any] = []  # publishers, subscriptions, services: closed with the node
         self.token_key = (
             keys.node_token(self.domain_id, self.zid, self.node_id, namespace, name)
             if wire == "rmw_zenoh"
@@ -152,8 +152,9 @@ class Ros2Node:
     def next_id(self) -> int:
         return next(self._ids)
 
-    def entity_token(self, kind: Literal["MP", "MS"], topic: str, msg: Any, qos: Qos) -> str:
-        """The liveliness token of a new publisher (``MP``) or subscription (``MS``) of this node."""
+    def entity_token(self, kind: Literal["MP", "MS", "SS", "SC"], topic: str, msg: Any, qos: Qos) -> str:
+        """The liveliness token of a new publisher (``MP``), subscription (``MS``), service server
+        (``SS``) or client (``SC``) of this node."""
         return keys.entity_token(self.domain_id, self.zid, self.node_id, self.next_id(), kind, self.namespace,
                                  self.name, topic, msg, qos, self.attachment)
 
@@ -170,6 +171,11 @@ class Ros2Node:
         s = Subscription(self, topic, type_name, callback, qos or Qos())
         self._parts.append(s)
         return s
+
+    def add_part(self, part: Any) -> Any:
+        """Keep ``part`` (anything with ``close()``: a service, an action end) to close with the node."""
+        self._parts.append(part)
+        return part
 
     def graph(self, timeout_s: float = 1.0) -> list[keys.Token]:
         """Every rmw_zenoh entity of this domain now alive (nodes, publishers, subscriptions)."""
