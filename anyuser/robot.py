@@ -271,6 +271,41 @@ class HasVelocityDrive(Protocol):
 
 
 @runtime_checkable
+class HasJointDrive(Protocol):
+    """The arm takes joint position targets, as a ROS 2 arm's trajectory controller does: a
+    simulator serves such a robot as a ROS 2 arm (``anyuser sim-ros2``: FollowJointTrajectory in,
+    ``joint_states`` out)."""
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The driven joints, in the order of every array here (as its URDF names them)."""
+        ...
+
+    @property
+    def joint_velocity_limits(self) -> Any:
+        """Each joint's velocity cap (rad/s)."""
+        ...
+
+    @property
+    def urdf_path(self) -> str:
+        """The arm's URDF (what a controller's client solves its kinematics with)."""
+        ...
+
+    def T_world_base(self) -> Any:
+        """4×4 pose of the URDF's root link in the world."""
+        ...
+
+    def joint_positions(self) -> Any:
+        """The joints' positions now (rad)."""
+        ...
+
+    def drive_joints(self, q_target: Any, dt_s: float) -> str | None:
+        """Move toward ``q_target`` for ``dt_s``, each joint at most at its velocity cap; None
+        when done, else why it stopped (a contact, a halt)."""
+        ...
+
+
+@runtime_checkable
 class HasDepthCameras(Protocol):
     """The robot carries depth cameras that move with it (what it senses obstacles and free
     heights with): a simulator serves them as ROS 2 depth images (``anyuser sim-ros2``)."""

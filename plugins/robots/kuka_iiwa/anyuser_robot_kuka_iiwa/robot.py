@@ -19,7 +19,7 @@ import shapely
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
 from anyuser.sim.planar import PlanarToolLimits, PlanarToolTranslator
 from anyuser.sim.world import CameraPhotos
-from anyuser_robot_kuka_iiwa.kinematics import JOINT_NAMES, JOINT_VEL_RAD_S, ToolIK
+from anyuser_robot_kuka_iiwa.kinematics import JOINT_LIMITS_RAD, JOINT_NAMES, JOINT_VEL_RAD_S, ToolIK
 from anyuser_robot_kuka_iiwa.urdf_gen import PAD_RADIUS_M, PAD_THICK_M, URDF_PATH
 
 log = logging.getLogger(__name__)
@@ -287,6 +287,46 @@ class IiwaRobot(CameraPhotos):
         if c is None or c < PAD_THICK_M + 0.01:
             return ManeuverResult(False, 0.0, "no room under the object for the pad")
         return ManeuverResult(False, 0.0, "the wiping pad does not reach under table objects")
+
+    # -- joint drive (anyuser.robot.HasJointDrive: what sim-ros2 serves as a ROS 2 arm) ---------------
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(JOINT_NAMES)
+
+    @property
+    def joint_velocity_limits(self) -> np.ndarray:
+        return JOINT_VEL_RAD_S.copy()
+
+    @property
+    def urdf_path(self) -> str:
+        return str(URDF_PATH)
+
+    def T_world_base(self) -> np.ndarray:
+        return self.ik.T_world_base.copy()
+
+    def joint_positions(self) -> np.ndarray:
+        return self._qpos()
+
+    def drive_joints(self, q_target: np.ndarray, dt_s: float) -> str | None:
+        """Toward ``q_target`` for ``dt_s`` in control ticks, each joint within its velocity cap and
+        its limits, unpaced (the caller keeps time); a halt request stops it where it is; what the
+        arm touches (besides the table top under the pad) is kept in ``contacts``."""
+        q_goal = np.clip(np.asarray(q_target, float), -JOINT_LIMITS_RAD, JOINT_LIMITS_RAD)
+        step = JOINT_VEL_RAD_S * self.control_dt_s
+        for _ in range(max(1, round(dt_s / self.control_dt_s))):
+            if self.halt_requested is not None and self.halt_requested():
+                self.halt()
+                return "halted"
+            q_prev = self.ik.q()
+            dq = np.clip(q_goal - q_prev, -step, step)
+            q = q_prev + dq
+            self.ik.set_q(q)
+            for i, name in enumerate(JOINT_NAMES):
+                self.joints[name].set_drive_target(float(q[i]))
+                self.joints[name].set_drive_velocity_target(float(dq[i] / self.control_dt_s))
+            self.world.step(self.substeps)
+            self._check_contacts()
+        return None
 
     def halt(self) -> None:
         q = self._qpos()

@@ -1,6 +1,7 @@
-"""AnyUser robot plugin ``ros2``: a ROS 2 mobile base driven over Zenoh (rmw_zenoh or
+"""AnyUser robot plugin ``ros2``: a ROS 2 mobile base (``ros2``) and a ROS 2 table arm
+(``ros2_arm``, a FollowJointTrajectory controller) driven over Zenoh (rmw_zenoh or
 zenoh-bridge-ros2dds), with no ROS installed on the AnyUser side; and ``anyuser sim-ros2``, which
-serves a simulated robot as a ROS 2 robot.
+serves a simulated robot (a base, or an arm) as a ROS 2 robot.
 
 Importing this module is cheap: rosbags and the Zenoh session load inside the factory.
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from anyuser import CommandSpec, RobotSpec, hookimpl
+from anyuser_robot_ros2.armconfig import OPTIONS as ARM_OPTIONS
 from anyuser_robot_ros2.config import OPTIONS
 
 __version__ = "0.1.0"
@@ -29,6 +31,19 @@ def _make(**options: Any) -> Any:
     return Ros2Robot(config)
 
 
+def _make_arm(**options: Any) -> Any:
+    from anyuser_robot_ros2.armconfig import ArmConfig
+
+    config = ArmConfig.from_options(options)
+    if config.camera_image_topic:
+        from anyuser_robot_ros2.arm import Ros2ArmCameraRobot
+
+        return Ros2ArmCameraRobot(config)
+    from anyuser_robot_ros2.arm import Ros2ArmRobot
+
+    return Ros2ArmRobot(config)
+
+
 @hookimpl
 def anyuser_register_robots(register: Any) -> None:
     register(
@@ -44,6 +59,22 @@ def anyuser_register_robots(register: Any) -> None:
             default_params={"mode": "closed_loop", "d_step_m": 0.15},
             cameras=("camera",),
             options=OPTIONS,
+        )
+    )
+    register(
+        RobotSpec(
+            name="ros2_arm",
+            description="A ROS 2 arm on a table over Zenoh: FollowJointTrajectory out, joint states in",
+            factory=_make_arm,
+            platform="arm",
+            work_plane="table",
+            tool_width_m=0.09,
+            # a table: 1.5 cm steps, the paper's ±5 cm band; closed loop (each step measured by
+            # forward kinematics of the joint states)
+            default_params={"mode": "closed_loop", "d_step_m": 0.015, "d_safety_m": 0.03,
+                            "h_clearance_m": 0.05, "adherence_band_m": 0.05, "coverage_overlap": 0.15},
+            cameras=("camera",),
+            options=ARM_OPTIONS,
         )
     )
 

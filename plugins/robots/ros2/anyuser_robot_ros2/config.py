@@ -112,37 +112,14 @@ class Ros2Config:
         if _number(o, "time_scale", 1.0, 0.0, 1e9) != 1.0:
             raise ValidationError("a ROS 2 robot moves in real time: time_scale can only be 1",
                                   code="invalid_option", field="options.time_scale")
-        ns = names.namespace(str(o.get("namespace", "/")))
-        kw: dict[str, Any] = {"namespace": ns}
-        connect = o.get("connect", base.connect)
-        kw["connect"] = (
-            tuple(v.strip() for v in connect.split(",") if v.strip())
-            if isinstance(connect, str)
-            else tuple(str(v) for v in connect)
-        )
-        kw["mode"] = _choice(o, "mode", ("peer", "client"), base.mode)
-        kw["wire"] = _choice(o, "wire", ("rmw_zenoh", "bridge"), base.wire)
-        kw["attachment"] = _choice(o, "attachment", ("positional", "labelled"), base.attachment)
-        kw["distro"] = _choice(o, "distro", DISTROS, base.distro)
-        if kw["distro"] == "humble" and kw["wire"] == "rmw_zenoh":
-            # Humble's rmw_zenoh (0.1) writes no type hashes in its keys (TypeHashNotSupported)
-            # and has its own attachment: not verified here, so not offered
-            raise ValidationError("ROS 2 Humble's rmw_zenoh is not supported (its keys carry no type hash); "
-                                  "reach a Humble robot through zenoh-bridge-ros2dds: wire=bridge",
-                                  code="invalid_option", field="options.distro")
+        kw = connection(o, base)
+        ns = kw["namespace"]
         kw["cmd_vel_type"] = _choice(
             o,
             "cmd_vel_type",
             ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped"),
             base.cmd_vel_type,
         )
-        domain = _number(o, "domain_id", base.domain_id, 0, 232)
-        if domain != int(domain):
-            raise ValidationError(
-                "domain_id must be a whole number", code="invalid_option", field="options.domain_id"
-            )
-        kw["domain_id"] = int(domain)
-        kw["node_name"] = names.node_name(str(o.get("node_name", base.node_name)))
         for opt, fld, default in (
             ("cmd_vel", "cmd_vel_topic", "cmd_vel"),
             ("odom", "odom_topic", "odom"),
@@ -201,6 +178,37 @@ class Ros2Config:
                                   "commands",
                                   code="invalid_option", field="options.watchdog_s")
         return dataclasses.replace(base, **kw)
+
+
+def connection(o: Mapping[str, Any], base: Any) -> dict[str, Any]:
+    """The options every ROS 2 robot here shares (where the ROS 2 side is, which wire, which
+    distribution, the node's name and namespace), checked; ``base`` holds their defaults."""
+    ns = names.namespace(str(o.get("namespace", "/")))
+    kw: dict[str, Any] = {"namespace": ns}
+    connect = o.get("connect", base.connect)
+    kw["connect"] = (
+        tuple(v.strip() for v in connect.split(",") if v.strip())
+        if isinstance(connect, str)
+        else tuple(str(v) for v in connect)
+    )
+    kw["mode"] = _choice(o, "mode", ("peer", "client"), base.mode)
+    kw["wire"] = _choice(o, "wire", ("rmw_zenoh", "bridge"), base.wire)
+    kw["attachment"] = _choice(o, "attachment", ("positional", "labelled"), base.attachment)
+    kw["distro"] = _choice(o, "distro", DISTROS, base.distro)
+    if kw["distro"] == "humble" and kw["wire"] == "rmw_zenoh":
+        # Humble's rmw_zenoh (0.1) writes no type hashes in its keys (TypeHashNotSupported)
+        # and has its own attachment: not verified here, so not offered
+        raise ValidationError("ROS 2 Humble's rmw_zenoh is not supported (its keys carry no type hash); "
+                              "reach a Humble robot through zenoh-bridge-ros2dds: wire=bridge",
+                              code="invalid_option", field="options.distro")
+    domain = _number(o, "domain_id", base.domain_id, 0, 232)
+    if domain != int(domain):
+        raise ValidationError(
+            "domain_id must be a whole number", code="invalid_option", field="options.domain_id"
+        )
+    kw["domain_id"] = int(domain)
+    kw["node_name"] = names.node_name(str(o.get("node_name", base.node_name)))
+    return kw
 
 
 def _choice(o: Mapping[str, Any], key: str, allowed: tuple[str, ...], default: str) -> Any:

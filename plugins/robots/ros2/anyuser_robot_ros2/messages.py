@@ -79,9 +79,9 @@ class Messages:
             )
         return MsgType(name, dds_type_name(name), self.store.hash_rihs01(name))
 
-    def new(self, name: str, **fields: Any) -> Any:
-        """A message of type ``name`` (rosbags' dataclass)."""
-        return self.store.types[name](**fields)
+    def new(self, type_name: str, /, **fields: Any) -> Any:
+        """A message of type ``type_name`` (rosbags' dataclass)."""
+        return self.store.types[type_name](**fields)
 
     def encode(self, msg: Any) -> bytes:
         """CDR, little-endian, with its encapsulation header."""
@@ -120,8 +120,8 @@ _NUMPY = {"bool": "bool", "byte": "uint8", "char": "uint8", **{t: t for t in (
     "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "float32", "float64")}}
 
 
-def zero(msgs: Messages, name: str, **fields: Any) -> Any:
-    """A message of type ``name`` with every field not given at its zero (empty sequences, empty
+def zero(msgs: Messages, type_name: str, /, **fields: Any) -> Any:
+    """A message of type ``type_name`` with every field not given at its zero (empty sequences, empty
     strings, nested messages zeroed): the big messages (a trajectory goal) are then built from the
     few fields that matter."""
     import numpy as np
@@ -142,6 +142,7 @@ def zero(msgs: Messages, name: str, **fields: Any) -> Any:
             return np.zeros(n, _NUMPY[inner[1][0]])
         return [value(inner) for _ in range(n)]
 
+    name = type_name
     _, defs = msgs.store.fielddefs[name]
     kw = {f: fields[f] if f in fields else value(spec) for f, spec in defs}
     unknown = set(fields) - {f for f, _ in defs}

@@ -101,43 +101,10 @@ class Ros2Robot:
 
     # -- start -----------------------------------------------------------------------
     def _wait_for(self, latest: Latest, topic: str, type_name: str, field: str) -> None:
-        """The first message of ``topic`` within the start timeout, else a :class:`TopicError`
-        that says what the ROS graph has on that topic instead."""
-        if latest.wait(self.config.start_timeout_s):
-            return
-        graph = [t for t in self.node.graph()
-                 if t.kind == "MP" and t.topic == topic and t.zid != self.node.zid]
-        seen = {t.ros_type for t in graph}
-        if seen and type_name not in seen:
-            raise TopicError(f"{topic} is published as {', '.join(sorted(seen))}, not {type_name}",
-                             code="topic_type", field=field)
-        ours = self.node.msgs.type(type_name).hash
-        if seen and all(t.type_hash != ours for t in graph if t.ros_type == type_name):
-            theirs = sorted({t.type_hash for t in graph if t.ros_type == type_name})
-            raise TopicError(f"{topic} is published as {type_name} with type hash {', '.join(theirs)}, not "
-                             f"{self.config.distro}'s {ours}: another ROS 2 distribution? (option distro)",
-                             code="topic_type", field=field)
-        where = f"domain {self.config.domain_id}, wire {self.config.wire}"
-        if self.config.wire == "bridge":
-            said = "the bridge wire shows no ROS graph to say more"
-        elif seen:
-            said = f"a publisher of {type_name} is on the graph but sent nothing"
-        else:
-            said = "no node publishes it"
-        raise TopicError(f"no {type_name} on {topic} within {self.config.start_timeout_s:g} s ({where}): "
-                         f"{said}; is the robot's driver running, on this domain, reachable at "
-                         f"{', '.join(self.config.connect) or 'the configured endpoints'}?", field=field)
+        wait_for(self, latest, topic, type_name, field)
 
     def _wait_for_tf(self, frame: str, field: str) -> None:
-        """The tf chain from the odometry frame to ``frame`` within the start timeout, else a
-        :class:`TopicError` (``tf_missing``) naming both frames."""
-        deadline = time.monotonic() + self.config.start_timeout_s
-        while self.tf.lookup(self.config.odom_frame, frame) is None:
-            if time.monotonic() > deadline:
-                raise TopicError(f"tf has no chain {self.config.odom_frame} -> {frame} within "
-                                 f"{self.config.start_timeout_s:g} s (on /tf or /tf_static)",
-                                 code="tf_missing", field=field)
-            time.sleep(0.02)
+        wait_for_tf(self, frame, field)
 
     # -- what it measures ----------------------------------------------------------------
     def _fresh(self, latest: Latest, topic: str, limit_s: float | None = None) -> Any:
@@ -397,3 +364,44 @@ class Ros2Robot:
         if line is not None:
             line.close()
         self.node.close()
+
+
+def wait_for(robot: Any, latest: Latest, topic: str, type_name: str, field: str) -> None:
+    """The first message of ``topic`` within ``robot``'s start timeout, else a :class:`TopicError`
+    that says what the ROS graph has on that topic instead."""
+    if latest.wait(robot.config.start_timeout_s):
+        return
+    graph = [t for t in robot.node.graph()
+             if t.kind == "MP" and t.topic == topic and t.zid != robot.node.zid]
+    seen = {t.ros_type for t in graph}
+    if seen and type_name not in seen:
+        raise TopicError(f"{topic} is published as {', '.join(sorted(seen))}, not {type_name}",
+                         code="topic_type", field=field)
+    ours = robot.node.msgs.type(type_name).hash
+    if seen and all(t.type_hash != ours for t in graph if t.ros_type == type_name):
+        theirs = sorted({t.type_hash for t in graph if t.ros_type == type_name})
+        raise TopicError(f"{topic} is published as {type_name} with type hash {', '.join(theirs)}, not "
+                         f"{robot.config.distro}'s {ours}: another ROS 2 distribution? (option distro)",
+                         code="topic_type", field=field)
+    where = f"domain {robot.config.domain_id}, wire {robot.config.wire}"
+    if robot.config.wire == "bridge":
+        said = "the bridge wire shows no ROS graph to say more"
+    elif seen:
+        said = f"a publisher of {type_name} is on the graph but sent nothing"
+    else:
+        said = "no node publishes it"
+    raise TopicError(f"no {type_name} on {topic} within {robot.config.start_timeout_s:g} s ({where}): "
+                     f"{said}; is the robot's driver running, on this domain, reachable at "
+                     f"{', '.join(robot.config.connect) or 'the configured endpoints'}?", field=field)
+
+
+def wait_for_tf(robot: Any, frame: str, field: str) -> None:
+    """The tf chain from the odometry frame to ``frame`` within the start timeout, else a
+    :class:`TopicError` (``tf_missing``) naming both frames."""
+    deadline = time.monotonic() + robot.config.start_timeout_s
+    while robot.tf.lookup(robot.config.odom_frame, frame) is None:
+        if time.monotonic() > deadline:
+            raise TopicError(f"tf has no chain {robot.config.odom_frame} -> {frame} within "
+                             f"{robot.config.start_timeout_s:g} s (on /tf or /tf_static)",
+                             code="tf_missing", field=field)
+        time.sleep(0.02)

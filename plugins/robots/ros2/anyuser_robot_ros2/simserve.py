@@ -5,7 +5,10 @@ std_msgs/msg/Bool obeyed); ``odom`` (nav_msgs/msg/Odometry) and ``/tf`` (odom �
 control rate, ``scan`` (sensor_msgs/msg/LaserScan) ray-cast against the scene's footprints, and the
 user camera's ``image_raw`` + ``camera_info`` (with its pose on ``/tf``) at their own rates. The
 simulator's world frame is the odometry frame. Any robot with
-:class:`anyuser.robot.HasVelocityDrive` can be served (the AIDAL in SAPIEN, the kinematic one).
+:class:`anyuser.robot.HasVelocityDrive` can be served (the AIDAL in SAPIEN, the kinematic one);
+an arm with :class:`anyuser.robot.HasJointDrive` (the iiwa) is served as a ros2_control arm
+instead (:mod:`anyuser_robot_ros2.simarm`: joint states, the FollowJointTrajectory action, its
+base and camera on ``/tf`` in ``world``).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from anyuser.errors import ValidationError
-from anyuser.robot import HasCamera, HasDepthCameras, HasScenery, HasVelocityDrive
+from anyuser.robot import HasCamera, HasDepthCameras, HasJointDrive, HasScenery, HasVelocityDrive
 from anyuser_robot_ros2.base import Latest
 from anyuser_robot_ros2.keys import SENSOR_QOS, Attachment
 from anyuser_robot_ros2.node import Ros2Node
@@ -86,13 +89,15 @@ class SimRos2:
 
         self.config = c = config
         self.robot = robot if robot is not None else get_robots().get(c.robot).spec.create(**dict(c.options))
-        if not isinstance(self.robot, HasVelocityDrive):
+        self.is_arm = isinstance(self.robot, HasJointDrive) and not isinstance(self.robot, HasVelocityDrive)
+        if not (self.is_arm or isinstance(self.robot, HasVelocityDrive)):
             raise ValidationError(
-                f"robot {c.robot!r} takes no velocity commands (it has no drive()): it "
-                "cannot be served as a ROS 2 base",
+                f"robot {c.robot!r} takes neither velocity commands (drive()) nor joint targets "
+                "(drive_joints()): it cannot be served as a ROS 2 robot",
                 code="invalid_value",
                 field="robot",
             )
+        self.world_frame = "world" if self.is_arm else "odom"
         if c.depth_camera and not (isinstance(self.robot, HasDepthCameras)
                                    and c.depth_camera in self.robot.depth_cameras):
             have = ", ".join(self.robot.depth_cameras) if isinstance(self.robot, HasDepthCameras) else "none"
@@ -107,12 +112,19 @@ class SimRos2:
         m = self.node.msgs
         ns = c.namespace.rstrip("/")
         self.cmd, self.estop = Latest(), Latest()
-        self.node.subscribe(f"{ns}/cmd_vel", "geometry_msgs/msg/Twist", self.cmd.put)
-        self.node.subscribe(f"{ns}/estop", "std_msgs/msg/Bool", self.estop.put)
-        self._odom = self.node.publisher(f"{ns}/odom", "nav_msgs/msg/Odometry")
         self._tf = self.node.publisher("/tf", "tf2_msgs/msg/TFMessage")
-        self._scan = (self.node.publisher(f"{ns}/scan", "sensor_msgs/msg/LaserScan", SENSOR_QOS)
-                      if c.scan_hz > 0 else None)
+        self.arm = None
+        if self.is_arm:  # joint_states, the trajectory action, /estop (simarm)
+            from anyuser_robot_ros2.simarm import SimArmServer
+
+            self.arm = SimArmServer(self.node, self.robot, ns)
+            self._odom = self._scan = None
+        else:
+            self.node.subscribe(f"{ns}/cmd_vel", "geometry_msgs/msg/Twist", self.cmd.put)
+            self.node.subscribe(f"{ns}/estop", "std_msgs/msg/Bool", self.estop.put)
+            self._odom = self.node.publisher(f"{ns}/odom", "nav_msgs/msg/Odometry")
+            self._scan = (self.node.publisher(f"{ns}/scan", "sensor_msgs/msg/LaserScan", SENSOR_QOS)
+                          if c.scan_hz > 0 else None)
         self._depth = self._depth_info = None
         if c.depth_camera:
             base = f"{ns}/{c.depth_camera}/depth"
@@ -152,14 +164,21 @@ class SimRos2:
             now = time.monotonic()
             if c.duration_s and now - t0 >= c.duration_s:
                 break
-            v, w = self._command()
-            why = self.robot.drive(v, w, dt) if (v or w) else None
-            if why is not None and (not self.refusals or self.refusals[-1] != why):
-                self.refusals.append(why)
-                log.info("cmd_vel (%.2f, %.2f) not driven: %s", v, w, why)
-            pose = self.robot.pose()
             stamp = time.time()
-            self._publish_odom(pose, dt, stamp)
+            if self.arm is not None:
+                self.arm.tick(dt, stamp)
+                if now >= next_scan:  # the arm's base in the world, as robot_state_publisher says it
+                    next_scan = max(next_scan + 0.1, now)
+                    self._publish_base(stamp)
+                pose = None
+            else:
+                v, w = self._command()
+                why = self.robot.drive(v, w, dt) if (v or w) else None
+                if why is not None and (not self.refusals or self.refusals[-1] != why):
+                    self.refusals.append(why)
+                    log.info("cmd_vel (%.2f, %.2f) not driven: %s", v, w, why)
+                pose = self.robot.pose()
+                self._publish_odom(pose, dt, stamp)
             if self._scan is not None and now >= next_scan:
                 next_scan = max(next_scan + 1.0 / c.scan_hz, now)
                 self._publish_scan(pose, stamp)
@@ -193,7 +212,7 @@ class SimRos2:
 
     def topics(self) -> list[str]:
         """The topics it publishes and subscribes to."""
-        return [p.topic for p in self.node._parts]
+        return [p.topic for p in self.node._parts if hasattr(p, "topic")]
 
     def stop(self) -> None:
         self._stop.set()
@@ -212,6 +231,21 @@ class SimRos2:
             child_frame_id=child,
             transform=m.new("geometry_msgs/msg/Transform", translation=m.vector3(*xyz), rotation=quat),
         )
+
+    def _publish_base(self, stamp: float) -> None:
+        """``world`` → the arm URDF's root link on ``/tf``."""
+        import xml.etree.ElementTree as ET
+
+        if not hasattr(self, "_root_link"):
+            urdf = ET.parse(self.robot.urdf_path).getroot()
+            children = {c.get("link") for j in urdf.iter("joint") if (c := j.find("child")) is not None}
+            self._root_link = sorted({e.get("name") for e in urdf.iter("link")} - children)[0]
+        T = np.asarray(self.robot.T_world_base(), float)
+        q = _quat(T[:3, :3])
+        m = self._msgs
+        tf = self._transform(stamp, "world", self._root_link, T[:3, 3],
+                             m.new("geometry_msgs/msg/Quaternion", x=q[0], y=q[1], z=q[2], w=q[3]))
+        self._tf.publish(m.new("tf2_msgs/msg/TFMessage", transforms=[tf]))
 
     def _publish_odom(self, pose: Any, dt: float, stamp: float) -> None:
         m = self._msgs
@@ -305,7 +339,7 @@ class SimRos2:
 
     def _publish_picture(self, stamp: float, image_pub: Any, info_pub: Any, frame: str, cam: Any,
                          encoding: str, step: int, data: np.ndarray) -> None:
-        """An Image, its CameraInfo and the camera's pose on ``/tf`` (odom → ``frame``)."""
+        """An Image, its CameraInfo and the camera's pose on ``/tf`` (odom, an arm's world → ``frame``)."""
         m = self._msgs
         h, w = int(cam.height), int(cam.width)
         image_pub.publish(m.new("sensor_msgs/msg/Image", header=m.header(stamp, frame), height=h, width=w,
@@ -319,7 +353,7 @@ class SimRos2:
                                binning_x=0, binning_y=0, roi=roi))
         T = np.asarray(cam.T_world_camera, float)
         q = _quat(T[:3, :3])
-        tf = self._transform(stamp, "odom", frame, T[:3, 3],
+        tf = self._transform(stamp, self.world_frame, frame, T[:3, 3],
                              m.new("geometry_msgs/msg/Quaternion", x=q[0], y=q[1], z=q[2], w=q[3]))
         self._tf.publish(m.new("tf2_msgs/msg/TFMessage", transforms=[tf]))
 
