@@ -34,6 +34,8 @@ log = logging.getLogger(__name__)
 
 FJT = "control_msgs/action/FollowJointTrajectory"
 _RESULT_SLACK_S = 3.0  # how long past a trajectory's end its result may take to come
+_EDGE_SLACK_M = 0.002  # the tool measured this close outside the workspace still counts as at its edge
+_MIN_STEP_M = 0.001  # less than this left inside the workspace and reach: refused, nothing sent
 
 
 class Ros2ArmRobot:
@@ -87,7 +89,7 @@ class Ros2ArmRobot:
             raise
         import shapely
 
-        self._workspace = shapely.Polygon(c.workspace)
+        self._workspace = shapely.Polygon(c.workspace[0], c.workspace[1:])
         shapely.prepare(self._workspace)
         self.yaw_rad = 0.0
         self.goals = self.rejected = 0
@@ -165,9 +167,10 @@ class Ros2ArmRobot:
         if not self._workspace.covers(line):
             inside = self._workspace.intersection(line)
             start = shapely.Point(p0[:2])
+            # the piece inside from where the tool is (measured: it may sit a hair past the edge)
             parts = [g for g in getattr(inside, "geoms", [inside])
-                     if not g.is_empty and g.distance(start) < 1e-6]
-            reach = max((g.length for g in parts), default=0.0)
+                     if not g.is_empty and g.distance(start) < _EDGE_SLACK_M]
+            reach = max((line.project(shapely.Point(g.coords[-1])) for g in parts), default=0.0)
             why = "workspace: the step would leave the table's workspace"
         n = max(1, math.ceil(reach / c.waypoint_m))
         s = np.linspace(reach / n, reach, n) if reach > 1e-6 else np.zeros(0)
@@ -177,7 +180,7 @@ class Ros2ArmRobot:
         if ok < len(s):
             why = why or "reach: the step would leave the arm's reach"
             s = s[:ok]
-        if ok == 0 or s[-1] < 1e-4:
+        if ok == 0 or s[-1] < _MIN_STEP_M:
             return MotionResult(0.0, d_m, refused=True, reason=why or "nothing to do")
         done = self._run(q0, qs, np.concatenate([[0.0], s]), xyz[ok - 1])
         measured = float(np.dot(self.ik.tool_xyz(self._q_fresh())[:2] - p0[:2], u))

@@ -24,7 +24,8 @@ OPTIONS: dict[str, str] = {k: BASE_OPTIONS[k] for k in _SHARED} | {
     "tool_frame": "the URDF frame of the tool's contact point (default tool_tip)",
     "world_frame": "the frame the table, the workspace and the camera are in; tf places the URDF's "
                    "root in it (default world)",
-    "workspace": "where the tool may go on the table: [[x, y], ...] in world_frame (m), a polygon",
+    "workspace": "where the tool may go on the table, in world_frame (m): a polygon [[x, y], ...], or "
+                 "[outline, hole, ...] of them (keep-outs around what stands on the table)",
     "table_z_m": "the table top's height in world_frame (default: the tool's height at start)",
     "press_m": "how far below the table top the tool is commanded (contact; default 0.002 m)",
     "tool_speed_mps": "the tool's speed cap on the table (default 0.08)",
@@ -57,7 +58,7 @@ class ArmConfig:
     urdf: str = ""
     tool_frame: str = "tool_tip"
     world_frame: str = "world"
-    workspace: tuple[tuple[float, float], ...] = ()
+    workspace: tuple[tuple[tuple[float, float], ...], ...] = ()  # the outline, then any holes
     table_z_m: float | None = None
     press_m: float = 0.002
     tool_speed_mps: float = 0.08
@@ -126,16 +127,28 @@ class ArmConfig:
         return dataclasses.replace(base, **kw)
 
 
-def _polygon(raw: Any) -> tuple[tuple[float, float], ...]:
+def _polygon(raw: Any) -> tuple[tuple[tuple[float, float], ...], ...]:
     import shapely
 
     try:
-        pts = json.loads(raw) if isinstance(raw, str) else raw
-        ring = tuple((float(x), float(y)) for x, y in pts)
-    except (TypeError, ValueError):
-        ring = ()
-    if len(ring) < 3 or not shapely.Polygon(ring).is_valid or shapely.Polygon(ring).area <= 0:
+        rings = json.loads(raw) if isinstance(raw, str) else raw
+        if rings and not isinstance(rings[0][0], (list, tuple)):
+            rings = [rings]  # one ring: the outline alone
+        out = tuple(tuple((float(x), float(y)) for x, y in ring) for ring in rings)
+        poly = shapely.Polygon(out[0], out[1:])
+        ok = all(len(r) >= 3 for r in out) and poly.is_valid and poly.area > 0
+    except (TypeError, ValueError, IndexError):
+        ok = False
+    if not ok:
         raise ValidationError("option workspace must be a polygon [[x, y], ...] of three or more points in "
-                              "world_frame (m): where the tool may go on the table", code="invalid_option",
-                              field="options.workspace")
-    return ring
+                              "world_frame (m), or [outline, hole, ...]: where the tool may go on the table",
+                              code="invalid_option", field="options.workspace")
+    return out
+
+
+def workspace_rings(region: Any, simplify_m: float = 0.005) -> list[list[list[float]]]:
+    """A region (a shapely polygon or multipolygon) as the ``workspace`` option writes it: the
+    largest part's outline, then its holes (what ``anyuser sim-ros2`` prints for an arm)."""
+    part = max(getattr(region, "geoms", [region]), key=lambda g: g.area).simplify(simplify_m)
+    rings = [part.exterior, *part.interiors]
+    return [[[round(x, 4), round(y, 4)] for x, y in list(r.coords)[:-1]] for r in rings]

@@ -13,7 +13,9 @@ from anyuser.errors import ValidationError
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "--robot", required=True, help="registered robot with velocity control (realman_aidal, kinematic)"
+        "--robot", required=True,
+        help="registered robot with velocity control (realman_aidal, kinematic: a ROS 2 base) or joint "
+             "control (kuka_iiwa: a ROS 2 arm)"
     )
     p.add_argument("--scene", help="household scene category of the robot (its 'category' option)")
     p.add_argument(
@@ -83,17 +85,16 @@ def run(args: Any) -> int:
     sim = SimRos2(cfg)
     signal.signal(signal.SIGTERM, lambda *_: sim.stop())  # a terminate ends the loop, figures said
     try:
-        print(
-            json.dumps(
-                {
-                    "serving": args.robot,
-                    "node": sim.node.token_key,
-                    "zid": sim.node.zid,
-                    "topics": sorted(k for k in sim.topics()),
-                }
-            ),
-            flush=True,
-        )
+        said: dict[str, Any] = {"serving": args.robot, "node": sim.node.token_key, "zid": sim.node.zid,
+                                "topics": sorted(k for k in sim.topics())}
+        if sim.arm is not None:  # what ros2_arm needs told: its URDF and where the tool may go
+            from anyuser.robot import HasWorkspace
+            from anyuser_robot_ros2.armconfig import workspace_rings
+
+            said |= {"action": sim.arm.action, "urdf": sim.robot.urdf_path}
+            if isinstance(sim.robot, HasWorkspace):
+                said["workspace"] = workspace_rings(sim.robot.workspace())
+        print(json.dumps(said), flush=True)
         sim.run()
     except KeyboardInterrupt:
         pass

@@ -50,7 +50,8 @@ class SimArmServer:
         self._states = node.publisher(f"{ns}/joint_states", "sensor_msgs/msg/JointState")
         self.estop = Latest()
         node.subscribe(f"{ns}/estop", "std_msgs/msg/Bool", self.estop.put)
-        self.server = actions.ActionServer(node, f"{ns}{ACTION}", FJT, self._execute, self._accept)
+        self.action = f"{ns}{ACTION}"
+        self.server = actions.ActionServer(node, self.action, FJT, self._execute, self._accept)
         self._lock = threading.Lock()
         self._active: tuple[actions.Goal, np.ndarray, np.ndarray, float] | None = None
         self._finished: dict[bytes, tuple[int, Any]] = {}
