@@ -25,7 +25,7 @@ from anyuser.polyline import wrap_rad
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
 from anyuser_robot_ros2 import actions
 from anyuser_robot_ros2.armconfig import ArmConfig
-from anyuser_robot_ros2.base import Latest
+from anyuser_robot_ros2.base import EstopLatch, Latest
 from anyuser_robot_ros2.errors import SensorStale, TopicError
 from anyuser_robot_ros2.robot import wait_for, wait_for_tf
 from anyuser_robot_ros2.tf import TfBuffer
@@ -54,6 +54,8 @@ class Ros2ArmRobot:
         self.config = c = config
         self.halt_requested: Callable[[], bool] | None = None
         self._goal: bytes | None = None
+        self.estopped = False
+        self._estop: EstopLatch | None = None
         self.root, vel, pos = urdf_joints(c.urdf)
         self.node = open_node(c)
         try:
@@ -63,8 +65,10 @@ class Ros2ArmRobot:
             for topic in ("/tf", "/tf_static"):
                 self.node.subscribe(topic, "tf2_msgs/msg/TFMessage", self.tf.on_tf)
             self.fjt = actions.ActionClient(self.node, c.action, FJT)
-            self._estop_pub = (self.node.publisher(c.estop_topic, "std_msgs/msg/Bool")
-                               if c.estop_topic else None)
+            self._estop = None
+            if c.estop_topic:
+                pub, m = self.node.publisher(c.estop_topic, "std_msgs/msg/Bool"), self.node.msgs
+                self._estop = EstopLatch(lambda on: pub.publish(m.new("std_msgs/msg/Bool", data=on)))
             wait_for(self, self.joints, c.joint_states_topic, "sensor_msgs/msg/JointState",
                      "options.joint_states")
             msg, _ = self.joints.get()
@@ -159,6 +163,8 @@ class Ros2ArmRobot:
         c = self.config
         if self.halt_requested is not None and self.halt_requested():
             return MotionResult(0.0, d_m, refused=True, reason="halted")
+        if self.estopped:
+            return MotionResult(0.0, d_m, refused=True, reason="e-stop")
         q0 = self._q_fresh()
         p0 = self.ik.tool_xyz(q0)
         u = np.array([math.cos(self.yaw_rad), math.sin(self.yaw_rad)])
@@ -259,9 +265,11 @@ class Ros2ArmRobot:
                 log.warning("cancelling the trajectory goal failed", exc_info=True)
 
     def estop(self, on: bool) -> None:
-        """:class:`anyuser.robot.HasEstopSignal`: the e-stop topic set; the running goal cancelled."""
-        if self._estop_pub is not None:
-            self._estop_pub.publish(self.node.msgs.new("std_msgs/msg/Bool", data=bool(on)))
+        """:class:`anyuser.robot.HasEstopSignal`: the e-stop topic latched (repeated while it holds), the
+        running goal cancelled, no step taken until it is released."""
+        self.estopped = bool(on)
+        if self._estop is not None:
+            self._estop.set(on)
         if on:
             self.halt()
 
@@ -284,6 +292,8 @@ class Ros2ArmRobot:
     def close(self) -> None:
         if hasattr(self, "fjt"):
             self.halt()
+        if self._estop is not None:
+            self._estop.close()
         self.node.close()
 
 

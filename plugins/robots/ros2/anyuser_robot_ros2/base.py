@@ -140,3 +140,40 @@ class TwistLine:
             self._moving = False
         self._stop.set()
         self._thread.join(timeout=1.0)
+
+
+class EstopLatch:
+    """An e-stop topic latched: ``true`` at once and every ``repeat_s`` while on (a driver that
+    starts late, or a lost sample, still learns it), ``false`` once released.
+
+    Args:
+        publish: ``publish(on)``.
+    """
+
+    def __init__(self, publish: Callable[[bool], None], repeat_s: float = 0.2):
+        self._publish, self._repeat_s = publish, repeat_s
+        self.on = False
+        self._wake = threading.Event()
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="ros2-estop", daemon=True)
+        self._thread.start()
+
+    def set(self, on: bool) -> None:
+        self.on = bool(on)
+        self._publish(self.on)
+        self._wake.set()
+
+    def _run(self) -> None:
+        while not self._closed:
+            self._wake.wait(self._repeat_s)
+            self._wake.clear()
+            if self.on and not self._closed:
+                try:
+                    self._publish(True)
+                except Exception:  # a closed session at shutdown
+                    log.debug("e-stop repeat failed", exc_info=True)
+
+    def close(self) -> None:
+        self._closed = True
+        self._wake.set()
+        self._thread.join(timeout=1.0)

@@ -28,7 +28,7 @@ log = logging.getLogger(__name__)
 
 FJT = "control_msgs/action/FollowJointTrajectory"
 ACTION = "/joint_trajectory_controller/follow_joint_trajectory"
-GOAL_TOL_RAD = 0.01       # the controller's default goal tolerance, per joint
+GOAL_TOL_RAD = 0.004      # the goal tolerance, per joint (about 3 mm at the iiwa's reach)
 GOAL_TIME_TOL_S = 1.0     # how long after the trajectory's end the joints may take to get there
 SPEED_SLACK = 1.02        # what a goal may ask over a joint's cap (rounding in its timing)
 
