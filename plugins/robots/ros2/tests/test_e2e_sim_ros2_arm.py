@@ -145,3 +145,39 @@ def test_an_estop_taken_by_the_worker_stops_the_arm_and_reaches_its_topic(stack)
             c.control("rosarm", "resume")
     finally:
         obs.close()
+
+
+def test_a_killed_worker_leaves_an_arm_that_stops_within_one_step(stack):
+    """Each step is one goal: with AnyUser gone mid-job, the controller ends the running goal (at most
+    d_step_m, 1.5 cm) and the arm holds."""
+    from anyuser_robot_ros2.armik import ArmIK
+
+    d, wp, endpoint, said = stack
+    obs = Observer(endpoint)
+    try:
+        with Client(wp.endpoint) as c:
+            state = c.state("rosarm")
+            photo = c.photo("rosarm", "camera")
+            x, y = state["pose"][:2]
+            ws = shapely.Polygon(said["workspace"][0], said["workspace"][1:])
+            dx = 0.15 if ws.covers(shapely.Point(x + 0.15, y)) else -0.15
+            far = [[x, y], [x + dx, y]]
+            sketch = draw_on_camera({"strokes": [{"points": far, "closed": False}]}, photo.camera)
+            c.submit("rosarm", sketch=sketch.to_dict(), snapshot=photo)
+        names = tuple(obs.joints.get()[0].name)
+        ik = ArmIK(said["urdf"], "tool_tip", names, np.eye(4))  # the base's offset cancels in a distance
+        q0 = obs.q()
+        deadline = time.monotonic() + 60
+        while np.linalg.norm(ik.tool_xyz(obs.q()) - ik.tool_xyz(q0)) < 0.03 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        at_kill = ik.tool_xyz(obs.q())
+        wp.kill()
+        time.sleep(1.5)
+        q_end = obs.q()
+        after = float(np.linalg.norm(ik.tool_xyz(q_end) - at_kill))
+        time.sleep(0.5)
+        assert np.abs(obs.q() - q_end).max() < 1e-3  # it holds
+        assert after <= 0.015 + 0.003, after  # one step (d_step_m) and the pose's millimetres
+        (d / "kill.json").write_text(json.dumps({"moved_after_kill_m": after}))
+    finally:
+        obs.close()
