@@ -12,7 +12,7 @@ from typing import Any
 from anyuser.errors import ValidationError
 from anyuser_robot_ros2 import names
 from anyuser_robot_ros2.config import OPTIONS as BASE_OPTIONS
-from anyuser_robot_ros2.config import _number, connection
+from anyuser_robot_ros2.config import Link, _number, connection
 
 _SHARED = ("connect", "mode", "wire", "attachment", "distro", "domain_id", "namespace", "node_name", "estop",
            "camera_image", "camera_info", "camera_frame", "start_timeout_s", "time_scale")
@@ -38,17 +38,9 @@ OPTIONS: dict[str, str] = {k: BASE_OPTIONS[k] for k in _SHARED} | {
 
 
 @dataclass(frozen=True)
-class ArmConfig:
+class ArmConfig(Link):
     """Resolved ``ros2_arm`` options (topics fully qualified)."""
 
-    connect: tuple[str, ...] = ("tcp/localhost:7447",)
-    mode: str = "peer"
-    wire: str = "rmw_zenoh"
-    attachment: str = "positional"
-    distro: str = "jazzy"
-    domain_id: int = 0
-    namespace: str = "/"
-    node_name: str = "anyuser"
     action: str = "/joint_trajectory_controller/follow_joint_trajectory"
     joint_states_topic: str = "/joint_states"
     estop_topic: str = ""

@@ -60,8 +60,10 @@ OPTIONS: dict[str, str] = {
 
 
 @dataclass(frozen=True)
-class Ros2Config:
-    """Resolved options (topic names fully qualified)."""
+class Link:
+    """Where the ROS 2 side is and how it speaks: the options every ROS 2 robot here shares
+    (what :func:`~anyuser_robot_ros2.node.open_node` opens the node with; :func:`connection` reads
+    them)."""
 
     connect: tuple[str, ...] = ("tcp/localhost:7447",)
     mode: str = "peer"
@@ -71,6 +73,12 @@ class Ros2Config:
     domain_id: int = 0
     namespace: str = "/"
     node_name: str = "anyuser"
+
+
+@dataclass(frozen=True)
+class Ros2Config(Link):
+    """Resolved options of the ``ros2`` base (topic names fully qualified)."""
+
     cmd_vel_topic: str = "/cmd_vel"
     cmd_vel_type: str = "geometry_msgs/msg/Twist"
     odom_topic: str = "/odom"
