@@ -6,8 +6,9 @@ non-zero when a figure misses its bound (issue 23).
     .venv/bin/python bench/chaos.py --small    # a few of each (the test suite runs this)
     .venv/bin/python bench/chaos.py --only kill9,fuzz
 
-Not here yet (said so in the output): a full disk, the router killed mid-job, the robot's link
-lost in a network namespace (tc netem), and ack latency (bench/transport.py has it).
+The ``ack`` and ``motion`` lines time what bench/transport.py times (its functions), with
+their bounds: ack p50 ≤ 1.5 ms and p99 ≤ 5 ms beside raw Zenoh, every acked job in the journal
+after a kill -9 that follows the last ack; submit → first motion ≤ 150 ms on the SAPIEN AIDAL.
 """
 
 from __future__ import annotations
@@ -669,6 +670,65 @@ def router_death(n: int, work: Path) -> Line:
     return line
 
 
+ACK_P50_MS, ACK_P99_MS, FIRST_MOTION_MS = 1.5, 5.0, 150.0
+
+
+def ack_latency(n: int, work: Path) -> Line:
+    """Submit → ack, ``n`` jobs to a kinematic worker whose robot computes flat out and ``n`` to
+    one that moves in real time, raw Zenoh get/reply in the same run; then kill -9 after the
+    last ack: every acked job must be in the journal (acked only once journaled and synced)."""
+    from transport import WARM_UP, bench_job, raw_zenoh, submit_latencies  # (bench/, beside this file)
+
+    line = Line("ack")
+    job = bench_job()
+    raw = raw_zenoh(n, json.dumps({**job, "job_id": "raw"}).encode())
+    figs = [f"raw Zenoh p50 {_pct(raw, 50):.2f} / p99 {_pct(raw, 99):.2f} ms"]
+    for how, opts in (("robot computing", []), ("robot in real time", ["--option", "time_scale=1"])):
+        wp = start_worker("kinematic", "ack", work / f"ack-{len(figs)}",
+                          extra=["--queue", str(n + WARM_UP + 10), *opts])
+        try:
+            with Client(wp.endpoint) as c:
+                c.state("ack")
+                submit_latencies(c, "ack", WARM_UP, job, prefix="warm")
+                lat = submit_latencies(c, "ack", n, job, prefix="a")
+            wp.kill()  # at once after the last ack: what was acked must be on disk
+        finally:
+            wp.stop()
+        kept = _final_records(wp.journal, "ack")
+        lost = [f"a{i}" for i in range(n) if f"a{i}" not in kept]
+        for jid in lost[:3]:
+            line.fail(f"{how}: acked job {jid} not in the journal after kill -9")
+        line.failures += max(0, len(lost) - 3)
+        p50, p99 = _pct(lat, 50), _pct(lat, 99)
+        line.ok = line.ok and p50 <= ACK_P50_MS and p99 <= ACK_P99_MS
+        figs.append(f"{how} p50 {p50:.2f} / p99 {p99:.2f} ms")
+        line.trials += n
+    line.figure = "; ".join(figs) + f" (bound {ACK_P50_MS} / {ACK_P99_MS} ms)"
+    return line
+
+
+def first_motion(n: int, work: Path) -> Line:
+    """Submit → the AIDAL's first motion command (SAPIEN, CPU), ``n`` tries."""
+    import contextlib
+    import io
+
+    from transport import first_motion as timed_first_motion
+
+    line = Line("first motion")
+    with contextlib.redirect_stdout(io.StringIO()):  # (its own lines: bench/transport.py prints them)
+        ms = timed_first_motion(work / "motion", "chaos", trials=n)
+    line.trials = len(ms)
+    worst = max(ms, default=float("inf"))
+    line.ok = len(ms) == n and worst <= FIRST_MOTION_MS
+    line.figure = (f"submit → first motion on the AIDAL {', '.join(f'{m:.0f}' for m in ms)} ms "
+                   f"(bound {FIRST_MOTION_MS:.0f} ms)")
+    return line
+
+
+def _pct(xs: list[float], q: int) -> float:
+    return float(statistics.quantiles(xs, n=100)[q - 1]) if len(xs) > 1 else float(xs[0])
+
+
 TRIALS: dict[str, tuple[Callable[[int, Path], Line], int, int]] = {
     "kill9": (kill9, 50, 3),
     "estop": (estop_restart, 20, 2),
@@ -680,6 +740,8 @@ TRIALS: dict[str, tuple[Callable[[int, Path], Line], int, int]] = {
     "disk": (disk_full, 100, 12),
     "link": (link_loss, 10, 2),
     "stalled": (stalled_tablet, 5, 1),
+    "ack": (ack_latency, 300, 20),
+    "motion": (first_motion, 3, 1),
 }
 
 
@@ -698,7 +760,6 @@ def main(argv: list[str] | None = None) -> int:
             line.figure += f" ({time.monotonic() - t0:.0f} s)"
             line.show()
             ok = ok and line.ok and line.failures == 0
-    print("ack latency and submit → first motion: bench/transport.py", flush=True)
     return 0 if ok else 1
 
 

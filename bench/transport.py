@@ -36,6 +36,9 @@ threading.Event().wait()
 """
 
 
+WARM_UP = 5  # submissions before the timed ones: a fresh worker's first (its first routes, decoders)
+
+
 def _q(xs: list[float]) -> str:
     q = statistics.quantiles(xs, n=100)
     return f"p50 {q[49]:.2f} ms, p99 {q[98]:.2f} ms"
@@ -64,18 +67,34 @@ def raw_zenoh(n: int, payload: bytes) -> list[float]:
         proc.kill()
 
 
+def bench_job() -> dict:
+    """The job every ack is timed with: the living-room demo's sketch and camera (3.6 kB)."""
+    demo = EX / "living_room"
+    return {"schema": "anyuser.job/1", "sketch": json.loads((demo / "sketch.json").read_text()),
+            "camera": json.loads((demo / "camera.json").read_text())}
+
+
+def submit_latencies(c, robot_id: str, n: int, job: dict, prefix: str = "b") -> list[float]:
+    """Submit ``n`` jobs one after another (ids ``<prefix><i>``); each one's submit → ack (ms)."""
+    lat = []
+    for i in range(n):
+        t0 = time.perf_counter()
+        c.submit(robot_id, {**job, "job_id": f"{prefix}{i}"})
+        lat.append((time.perf_counter() - t0) * 1e3)
+    return lat
+
+
 def acks_and_events(n: int, workdir: Path, label: str) -> None:
     from anyuser.service.client import Client
     from anyuser.testing.workers import restart, start_worker
 
-    demo = EX / "living_room"
-    job = {"schema": "anyuser.job/1", "sketch": json.loads((demo / "sketch.json").read_text()),
-           "camera": json.loads((demo / "camera.json").read_text())}
+    job = bench_job()
     raw = raw_zenoh(n, json.dumps({**job, "job_id": "raw"}).encode())
     print(f"[{label}] raw Zenoh get/reply over loopback (same payload, answered at once): {_q(raw)}")
     for how, opts in (("CPU-bound robot (time_scale 0)", []),
                       ("robot moving in real time", ["--option", "time_scale=1"])):
-        wp = start_worker("kinematic", "bench", workdir / how[:3], extra=["--queue", str(n + 10), *opts])
+        wp = start_worker("kinematic", "bench", workdir / how[:3],
+                          extra=["--queue", str(n + WARM_UP + 10), *opts])
         events: list[float] = []
         lock = threading.Lock()
         try:
@@ -86,12 +105,9 @@ def acks_and_events(n: int, workdir: Path, label: str) -> None:
 
                 sub = c.session.declare_subscriber("anyuser/@v1/robot/bench/job/*/event", seen)
                 c.state("bench")
-                lat = []
+                submit_latencies(c, "bench", WARM_UP, job, prefix="warm")  # (not timed, as raw's first 20)
                 t_start = time.perf_counter()
-                for i in range(n):
-                    t0 = time.perf_counter()
-                    c.submit("bench", {**job, "job_id": f"b{i}"})
-                    lat.append((time.perf_counter() - t0) * 1e3)
+                lat = submit_latencies(c, "bench", n, job)
                 print(f"[{label}] ack latency, {n} submissions, {how}: {_q(lat)}, max {max(lat):.2f} ms",
                       flush=True)
                 if opts:
@@ -102,7 +118,7 @@ def acks_and_events(n: int, workdir: Path, label: str) -> None:
             with lock:
                 k = len(events)
             print(f"[{label}] events: {k} received by one subscriber in {t_end - t_start:.2f} s "
-                  f"({k / (t_end - t_start):.0f} events/s; {k / n:.0f} per job)")
+                  f"({k / (t_end - t_start):.0f} events/s; {k / (n + WARM_UP):.0f} per job)")
             wp.stop()
             wp = restart(wp)
             with Client(wp.endpoint) as c:
@@ -119,7 +135,8 @@ def acks_and_events(n: int, workdir: Path, label: str) -> None:
             wp.stop()
 
 
-def first_motion(workdir: Path, label: str, trials: int = 3) -> None:
+def first_motion(workdir: Path, label: str, trials: int = 3) -> list[float]:
+    """Submit → first motion command on the SAPIEN AIDAL, ``trials`` times (ms each)."""
     from anyuser.demo import draw_on_camera
     from anyuser.service.client import Client
     from anyuser.testing.workers import start_worker
@@ -127,6 +144,7 @@ def first_motion(workdir: Path, label: str, trials: int = 3) -> None:
     wp = start_worker("realman_aidal", "aidal", workdir,
                       extra=["--scene", "living_room", "--seed", "4", "--option", "start=[1.2, 2.0, 0.0]"])
     scene = json.loads((EX / "aidal_living_room" / "scene.json").read_text())
+    firsts = []
     try:
         with Client(wp.endpoint) as c:
             c.photo("aidal")  # first render (shader set-up) outside the timing
@@ -142,11 +160,13 @@ def first_motion(workdir: Path, label: str, trials: int = 3) -> None:
                     if ev["type"] == "segment_started":
                         c.cancel("aidal", ack["job_id"])
                 first = min(marks.get("approach", float("inf")), marks["segment_started"])
+                firsts.append(first * 1e3)
                 print(f"[{label}] AIDAL (SAPIEN, CPU) try {t}: ack {t_ack * 1e3:.1f} ms; started "
                       f"{marks['started'] * 1e3:.0f} ms; first motion command (approach, else the "
                       f"first segment) {first * 1e3:.0f} ms", flush=True)
     finally:
         wp.stop()
+    return firsts
 
 
 if __name__ == "__main__":

@@ -20,6 +20,9 @@ def _client(args: argparse.Namespace) -> Any:
     return Client(args.connect, args.zenoh_config, timeout_s=args.timeout)
 
 
+SERVE_SWITCH_INTERVAL_S = 0.001
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     from anyuser.service.worker import Worker, WorkerConfig, wait_forever
 
@@ -40,6 +43,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
         from anyuser.policy.base import get_policy
 
         get_policy("learned", **cfg.policy_options)
+    # this process serves one robot: a thread that waits on Zenoh or the disk (an ack, a STOP)
+    # gets the GIL back from a robot thread that computes within 1 ms, not Python's 5 ms
+    sys.setswitchinterval(SERVE_SWITCH_INTERVAL_S)
     worker = Worker(cfg)
     if worker.journal.moved_aside:
         print(f"the journal was corrupt: moved to {worker.journal.moved_aside}; a new one started",

@@ -146,11 +146,12 @@ class Client:
         return zid
 
     def _replies(self, robot_id: str, key: str, payload: bytes | None = None, *, urgent: bool = False,
-                 timeout_s: float | None = None) -> list[Any]:
+                 timeout_s: float | None = None, first: bool = False) -> list[Any]:
         """The replies to a query from the robot's own session only: asked of every matching
         queryable (an impostor that declares itself ``complete`` cannot take the query away from
         the robot), every reply kept (none consolidated away), those from any other session
-        dropped (logged)."""
+        dropped (logged). ``first``: a key the robot answers once: its answer is returned as it
+        comes, not when the query's end reaches this side."""
         import zenoh
 
         for fresh in (False, True):  # (a robot restarted since: its new session, asked once)
@@ -160,9 +161,13 @@ class Client:
             # control (an e-stop) at real-time priority, sent at once: it overtakes bulk data
             # (a 25 MB job) queued on the same link
             qos = {"priority": zenoh.Priority.REAL_TIME, "express": True} if urgent else {}
-            replies = list(self.session.get(key, payload=payload, target=zenoh.QueryTarget.ALL,
-                                            consolidation=zenoh.ConsolidationMode.NONE,
-                                            timeout=timeout_s or self.timeout_s, **qos))
+            replies = []
+            for r in self.session.get(key, payload=payload, target=zenoh.QueryTarget.ALL,
+                                      consolidation=zenoh.ConsolidationMode.NONE,
+                                      timeout=timeout_s or self.timeout_s, **qos):
+                if first and r.ok is not None and r.replier_id is not None and str(r.replier_id.zid) == zid:
+                    return [r]
+                replies.append(r)
             mine = [r for r in replies if r.replier_id is not None and str(r.replier_id.zid) == zid]
             # (an error reply from this session itself: a timeout, no route, the router gone)
             own = {zid, str(self.session.info.zid())}
@@ -176,7 +181,7 @@ class Client:
 
     def _get(self, key: str, payload: bytes | None = None, *, what: str, robot_id: str,
              urgent: bool = False, timeout_s: float | None = None) -> dict[str, Any]:
-        for r in self._replies(robot_id, key, payload, urgent=urgent, timeout_s=timeout_s):
+        for r in self._replies(robot_id, key, payload, urgent=urgent, timeout_s=timeout_s, first=True):
             if r.ok is not None:
                 msg = json.loads(bytes(r.ok.payload.to_bytes()))
                 if msg.get("schema") == "anyuser.error/1":

@@ -85,7 +85,18 @@ CREATE TABLE IF NOT EXISTS robot_state (
     t_ms INTEGER NOT NULL,
     PRIMARY KEY (robot_id, key)
 );
+-- a job's first transition is written by the statement that journals it (one synced statement
+-- on the ack's path)
+CREATE TRIGGER IF NOT EXISTS jobs_queued AFTER INSERT ON jobs BEGIN
+    INSERT INTO transitions VALUES (NEW.job_id, NEW.state, NEW.accepted_ms, NULL);
+END;
 """
+_INSERT_JOB = ("INSERT INTO jobs (job_id, robot_id, digest, payload, state, accepted_ms, updated_ms, "
+               "queue_position, image_digest, photo_id, owner) VALUES (?,?,?,?,?,?,?,?,?,?,?) "
+               "ON CONFLICT (job_id) DO NOTHING")
+# how close to the cap a journal's size is measured exactly before each new job (farther from it,
+# the size measured when events were last written plus what was accepted since is enough)
+MEASURE_MARGIN_BYTES = 1 << 20
 SEQ_STRIDE = 1 << 32  # event numbers of one boot: each boot starts this far above the last
 
 
@@ -178,6 +189,10 @@ class Journal:
         self.robot_id = robot_id
         self.moved_aside: str | None = None
         self._lock = threading.Lock()
+        # bytes in use at the last exact measure (None: not measured since the last forget),
+        # and bytes of jobs accepted since
+        self._used_base: int | None = None
+        self._used_added = 0
         self.reserve = DiskReserve(self.path)
         try:
             self._db = self._open()
@@ -337,37 +352,53 @@ class Journal:
         """
         d = digest(payload)
         t = now_ms()
+        stored, image = _split_image(payload)
+        size = len(stored) + (len(image[1]) if image else 0) + (len(photo[1].png) if photo else 0)
+        row = (job_id, self.robot_id, d, stored, "queued", t, t, queue_position,
+               None if image is None else image[0], None if photo is None else photo[0], owner)
+        # as few statements as can be under the lock: each gives the GIL away and waits to get it
+        # back (a robot thread computing holds it), so an ack costs that wait per statement
         with self._lock:
-            row = self._db.execute("SELECT digest FROM jobs WHERE job_id=?", (job_id,)).fetchone()
-            if row is None:
-                stored, image = _split_image(payload)
-                size = len(stored) + (len(image[1]) if image else 0) + (len(photo[1].png) if photo else 0)
-                if not self.reserve.has_room(size):
-                    raise _disk_full(self.reserve.free_bytes())
-                with self._no_room_refused():
-                    self._make_room(size)
-                with self._no_room_refused(), self._tx() as db:
-                    if image is not None:  # the same photo sent with many jobs is stored once
-                        db.execute("INSERT OR IGNORE INTO images VALUES (?,?)", image)
-                    if photo is not None:
-                        db.execute("INSERT OR IGNORE INTO photos VALUES (?,?,?,?,?)",
-                                   (photo[0], *photo[1].to_row()))
-                    db.execute("INSERT INTO jobs (job_id, robot_id, digest, payload, state, accepted_ms, "
-                               "updated_ms, queue_position, image_digest, photo_id, owner) "
-                               "VALUES (?,?,?,?,?,?,?,?,?,?,?)",
-                               (job_id, self.robot_id, d, stored, "queued", t, t, queue_position,
-                                None if image is None else image[0], None if photo is None else photo[0],
-                                owner))
-                    db.execute("INSERT INTO transitions VALUES (?,?,?,?)", (job_id, "queued", t, None))
-                created = True
-            elif row[0] != d:
-                raise ValidationError(f"job id {job_id!r} was already used for another job",
-                                      code="job_id_conflict", field="job_id")
-            else:
-                created = False
-        rec = self.get(job_id)
-        assert rec is not None
-        return rec, created
+            if not self.reserve.has_room(size):
+                known = self._same_job(job_id, d)  # a retry of a job accepted before: its ack
+                if known is not None:
+                    return known, False
+                raise _disk_full(self.reserve.free_bytes())
+            with self._no_room_refused():
+                self._make_room(size)
+            with self._no_room_refused():
+                if image is None and photo is None:  # one statement: its own synced transaction
+                    created = self._db.execute(_INSERT_JOB, row).rowcount == 1
+                else:
+                    with self._tx() as db:
+                        created = db.execute(_INSERT_JOB, row).rowcount == 1
+                        if created and image is not None:  # the same photo sent with many jobs: once
+                            db.execute("INSERT OR IGNORE INTO images VALUES (?,?)", image)
+                        if created and photo is not None:
+                            db.execute("INSERT OR IGNORE INTO photos VALUES (?,?,?,?,?)",
+                                       (photo[0], *photo[1].to_row()))
+            if not created:
+                known = self._same_job(job_id, d)
+                if known is None:  # (forgotten between the two statements: cannot happen under the lock)
+                    raise JournalError(f"job {job_id!r} was neither journaled nor found", field="journal")
+                return known, False
+            self._used_added += size
+        return JobRecord(job_id, self.robot_id, d, "queued", t, t, queue_position, owner=owner), True
+
+    def _same_job(self, job_id: str, d: str) -> JobRecord | None:
+        """Under the lock: the record of ``job_id`` if it was journaled with digest ``d``, None
+        if there is none.
+
+        Raises:
+            ValidationError: ``job_id_conflict`` when the id exists with another payload.
+        """
+        row = self._db.execute(f"SELECT {_COLUMNS} FROM jobs WHERE job_id=?", (job_id,)).fetchone()
+        if row is None:
+            return None
+        if row[2] != d:
+            raise ValidationError(f"job id {job_id!r} was already used for another job",
+                                  code="job_id_conflict", field="job_id")
+        return _record(row)
 
     @contextmanager
     def _no_room_refused(self) -> Iterator[None]:
@@ -387,10 +418,11 @@ class Journal:
             return self._used()
 
     def _used(self) -> int:
-        pages = self._db.execute("PRAGMA page_count").fetchone()[0]
-        free = self._db.execute("PRAGMA freelist_count").fetchone()[0]
-        size = self._db.execute("PRAGMA page_size").fetchone()[0]
-        return int((pages - free) * size)
+        row = self._db.execute("SELECT (p.page_count - f.freelist_count) * s.page_size FROM "
+                               "pragma_page_count() p, pragma_freelist_count() f, pragma_page_size() s"
+                               ).fetchone()
+        self._used_base, self._used_added = int(row[0]), 0
+        return self._used_base
 
     def _make_room(self, size: int) -> None:
         """Under the lock, before a new job of ``size`` bytes: the oldest ended jobs forgotten
@@ -402,6 +434,9 @@ class Journal:
         if self.max_bytes is None:
             return
         need = size + 4 * 4096
+        if (self._used_base is not None
+                and self._used_base + self._used_added + need + MEASURE_MARGIN_BYTES <= self.max_bytes):
+            return
         while self._used() + need > self.max_bytes:
             final = tuple(FINAL)
             rows = self._db.execute(
@@ -416,8 +451,7 @@ class Journal:
                 self._forget(db, [r[0] for r in rows])
             log.info("journal: %d ended jobs forgotten to stay under %d bytes", len(rows), self.max_bytes)
 
-    @staticmethod
-    def _forget(db: sqlite3.Connection, job_ids: list[str]) -> None:
+    def _forget(self, db: sqlite3.Connection, job_ids: list[str]) -> None:
         ids = [(j,) for j in job_ids]
         db.executemany("DELETE FROM transitions WHERE job_id=?", ids)
         db.executemany("DELETE FROM events WHERE job_id=?", ids)
@@ -426,6 +460,7 @@ class Journal:
                    "(SELECT image_digest FROM jobs WHERE image_digest IS NOT NULL)")
         db.execute("DELETE FROM photos WHERE photo_id NOT IN "
                    "(SELECT photo_id FROM jobs WHERE photo_id IS NOT NULL)")
+        self._used_base = None  # (measured again before the next job)
 
     def transition(self, job_id: str, state: str, detail: str | None = None,
                    result: dict[str, Any] | None = None) -> None:
@@ -433,10 +468,13 @@ class Journal:
             raise ValueError(f"unknown job state {state!r}")
         t = now_ms()
 
+        text = None if result is None else json.dumps(result)  # (encoded before the lock is taken)
+
         def write(db: sqlite3.Connection) -> None:
-            if result is not None:
+            if text is not None:
                 db.execute("UPDATE jobs SET state=?, updated_ms=?, reason=?, result=? WHERE job_id=?",
-                           (state, t, detail, json.dumps(result), job_id))
+                           (state, t, detail, text, job_id))
+                self._used_added += len(text)
             else:
                 db.execute("UPDATE jobs SET state=?, updated_ms=?, reason=? WHERE job_id=?",
                            (state, t, detail, job_id))
@@ -521,9 +559,7 @@ class Journal:
 
     def get(self, job_id: str) -> JobRecord | None:
         with self._lock:
-            row = self._db.execute("SELECT job_id, robot_id, digest, state, accepted_ms, updated_ms, "
-                                   "queue_position, reason, result, owner FROM jobs WHERE job_id=?",
-                                   (job_id,)).fetchone()
+            row = self._db.execute(f"SELECT {_COLUMNS} FROM jobs WHERE job_id=?", (job_id,)).fetchone()
         return None if row is None else _record(row)
 
     def add_events(self, rows: list[tuple[str, int, bytes]]) -> None:
@@ -536,13 +572,19 @@ class Journal:
         if self.reserve.spent:  # the room left is for the accepted jobs' transitions
             raise JournalError("the journal's disk is full: events not kept", code="disk_full",
                                field="journal")
+        # one statement for the whole batch, built before the lock is taken: row by row, each
+        # row's statement would give the GIL away and wait for it back while a job's ack waits
+        # for the lock
+        batch = msgspec.json.encode([(j, s, p.decode()) for j, s, p in rows]).decode()
         with self._lock:
             self._db.execute("PRAGMA synchronous=NORMAL")
             try:
-                with self._tx() as db:
-                    db.executemany("INSERT OR IGNORE INTO events VALUES (?,?,?)", rows)
+                self._db.execute("INSERT OR IGNORE INTO events SELECT value->>0, value->>1, "
+                                 "CAST(value->>2 AS BLOB) FROM json_each(?)", (batch,))
             finally:
                 self._db.execute("PRAGMA synchronous=2")  # (2: FULL, for every other commit)
+            if self.max_bytes is not None:
+                self._used()  # (the size measured here, off the ack's path)
 
     def events(self, job_id: str, after_seq: int = -1, limit: int = 10_000) -> list[bytes]:
         """The kept events of a job numbered above ``after_seq``, in order."""
@@ -602,6 +644,9 @@ def _split_image(payload: bytes) -> tuple[bytes, tuple[str, bytes] | None]:
     dg = hashlib.sha256(data).hexdigest()  # the image's own bytes: however its base64 was written
     obj["image"] = {**{k: v for k, v in obj["image"].items() if k != "data_b64"}, "stored_sha256": dg}
     return _STORED + json.dumps(obj).encode(), (dg, data)
+
+
+_COLUMNS = "job_id, robot_id, digest, state, accepted_ms, updated_ms, queue_position, reason, result, owner"
 
 
 def _record(row: tuple[Any, ...]) -> JobRecord:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -24,6 +25,12 @@ from anyuser.wire.messages import ErrorMsg
 
 log = logging.getLogger(__name__)
 MAX_SUBMITS_IN_FLIGHT = 4  # submissions being decoded and checked at once (then: busy)
+# Between two primitives the robot thread waits for the submissions being answered, at most this
+# long and at most once in ACK_YIELD_EVERY_S (a flood of them never starves it): a robot thread
+# computing holds the GIL, and every statement and reply of an ack gives it away and waits to
+# get it back
+ACK_YIELD_S = 0.005
+ACK_YIELD_EVERY_S = 0.02
 
 
 class Submissions:
@@ -33,6 +40,30 @@ class Submissions:
         self.w = worker
         self._slots = threading.BoundedSemaphore(MAX_SUBMITS_IN_FLIGHT)
         self._pool = ThreadPoolExecutor(2, thread_name_prefix=f"submit-{worker.id}")
+        self._answering = 0  # submissions taken and not answered yet
+        self._answered = threading.Condition()
+        self._next_yield = 0.0
+        # (the robot's type does not change: asked once, not per submission)
+        self._planes: bool | None = None
+        self._safe: Any = None
+
+    def yield_to_acks(self) -> None:
+        """On the robot thread, between primitives: let the submissions being answered run
+        (bounded by :data:`ACK_YIELD_S`, once in :data:`ACK_YIELD_EVERY_S`)."""
+        if not self._answering:
+            return
+        now = time.monotonic()
+        if now < self._next_yield:
+            return
+        self._next_yield = now + ACK_YIELD_EVERY_S
+        with self._answered:
+            self._answered.wait_for(lambda: self._answering == 0, timeout=ACK_YIELD_S)
+
+    def _taken(self, n: int) -> None:
+        with self._answered:
+            self._answering += n
+            if not self._answering:
+                self._answered.notify_all()
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
@@ -52,9 +83,11 @@ class Submissions:
             self._reply(query, ErrorMsg("busy", f"{MAX_SUBMITS_IN_FLIGHT} submissions are being checked; "
                                         "try again", None))
             return
+        self._taken(1)
         try:
             self._pool.submit(self._answer, query)
         except RuntimeError:  # the pool is shut down: the worker is stopping
+            self._taken(-1)
             self._slots.release()
             self._reply(query, ErrorMsg("stopping", "the worker is stopping", None))
 
@@ -69,10 +102,11 @@ class Submissions:
                 except Exception as exc:  # every query gets one reply, whatever went wrong
                     log.exception("submission failed")
                     reply = ErrorMsg("worker_error", f"{type(exc).__name__}: {exc}", None)
-                tp.reply_json(query, tp.job_key(self.w.id), reply)
+                tp.reply_json(query, tp.job_key(self.w.id), reply, express=True)
         except Exception as exc:  # the session closed meanwhile
             log.debug("submission reply dropped: %s", exc)
         finally:
+            self._taken(-1)
             self._slots.release()
 
     def check(self, payload: bytes) -> Job:
@@ -82,7 +116,14 @@ class Submissions:
         # a robot with several work planes serves photos from its other cameras too (which ones
         # changes as it moves; checked here without the robot, off its thread): the photo id
         # below must be one it served
-        served = w.spec.cameras if isinstance(w.robot, HasWorkPlanes) else w.spec.cameras[:1]
+        if self._safe is None or w.robot is None:  # (kept once the robot is built)
+            self._planes = isinstance(w.robot, HasWorkPlanes)
+            safe = ExecutionParams().updated(**w.spec.execution_defaults)
+            if self._planes:
+                safe = safe.updated(d_safety_m=PARAM_RANGES["d_safety_m"][0],
+                                    h_clearance_m=PARAM_RANGES["h_clearance_m"][0])
+            self._safe = safe
+        served = w.spec.cameras if self._planes else w.spec.cameras[:1]
         if job.snapshot is not None and job.snapshot[0] not in served:
             raise ValidationError(f"robot {w.id!r} serves no camera {job.snapshot[0]!r} "
                                   f"(cameras: {', '.join(served) or 'none'})",
@@ -94,11 +135,7 @@ class Submissions:
             w.photos.require(job.snapshot[1], job.snapshot[0])
         # safety settings are the operator's: refused here, before the ack, against the robot's
         # defaults (a robot with work planes: checked again against its plane's when the job runs)
-        safe = ExecutionParams().updated(**w.spec.execution_defaults)
-        if isinstance(w.robot, HasWorkPlanes):
-            safe = safe.updated(d_safety_m=PARAM_RANGES["d_safety_m"][0],
-                                h_clearance_m=PARAM_RANGES["h_clearance_m"][0])
-        require_no_looser(job.params, safe)
+        require_no_looser(job.params, self._safe)
         for k, v in job.policy_options.items():
             if w.policy_options.get(k) != v:
                 # the option names only: their values (a checkpoint's path on the robot's disk) are

@@ -182,14 +182,17 @@ def open_worker(listen: str | Sequence[str] | None = None, connect: str | Sequen
         raise TransportError(f"cannot open the worker's Zenoh session: {exc}", field="listen") from exc
 
 
-def reply_json(query: Any, key: str, obj: Any, *, urgent: bool = False) -> None:
+def reply_json(query: Any, key: str, obj: Any, *, urgent: bool = False, express: bool = False) -> None:
     """Answer a query with a JSON payload (msgspec struct or plain data); ``urgent`` (control)
-    at real-time priority, sent at once."""
+    at real-time priority, sent at once; ``express``: sent at once (not batched with the events
+    going out meanwhile) at the usual priority."""
     import msgspec
     import zenoh
 
     from anyuser.wire.validate import enc_hook
 
     data = obj if isinstance(obj, bytes | bytearray) else msgspec.json.encode(obj, enc_hook=enc_hook)
-    qos = {"priority": zenoh.Priority.REAL_TIME, "express": True} if urgent else {}
+    qos: dict[str, Any] = {"priority": zenoh.Priority.REAL_TIME, "express": True} if urgent else {}
+    if express:
+        qos["express"] = True
     query.reply(key, bytes(data), encoding=zenoh.Encoding.APPLICATION_JSON, **qos)

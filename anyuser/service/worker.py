@@ -252,13 +252,19 @@ class Worker:
         """Journal a checked job and queue it (:class:`anyuser.service.submissions.Submissions`
         checked it); an id the journal has already returns its ack."""
         job_id = job.job_id or uuid.uuid4().hex[:16]
-        existing = self.journal.get(job_id)  # the journal is read and written outside the worker lock:
-        with self._lock:                     # a slow disk never blocks cancel, e-stop or state
-            if existing is None and len(self._queue) + self._accepting >= self.config.queue_max:
+        # the journal is read and written outside the worker lock: a slow disk never blocks
+        # cancel, e-stop or state
+        with self._lock:
+            ahead = len(self._queue) + (self._current is not None) + self._accepting
+            full = len(self._queue) + self._accepting >= self.config.queue_max
+            if not full:
+                self._accepting += 1
+        if full:  # a retry of a job journaled before is answered its ack, a new one busy
+            existing = self.journal.get(job_id)
+            if existing is None:
                 return ErrorMsg("busy", f"robot {self.id!r} has {len(self._queue)} jobs waiting "
                                 f"(at most {self.config.queue_max}); try again later", None, job_id)
-            ahead = len(self._queue) + (self._current is not None) + self._accepting
-            self._accepting += 1
+            return AckMsg(job_id, existing.queue_position, existing.accepted_ms)
         try:
             rec, created = self.journal.accept(job_id, payload, ahead, self._kept_photo(job), job.owner)
         finally:
@@ -416,6 +422,7 @@ class Worker:
                 self.robot.photo_png()
             interrupted, queued = self.journal.recover()
             self._prune()
+            self._warm_up()
         except BaseException as exc:
             self._startup_error = exc
             self._close_robot()
@@ -425,6 +432,19 @@ class Worker:
             self._serve_jobs(interrupted, queued)
         finally:
             self._close_robot()
+
+    def _warm_up(self) -> None:
+        """Before serving, what the first job would import (the rules policy, every macro's
+        module): paid here, not by the first jobs' acks (an import holds the GIL for tens of
+        milliseconds) nor by the first job's start."""
+        from anyuser.policy.base import get_policy
+
+        get_policy("rules")
+        for name in self.catalog.macros.names():
+            try:
+                self.catalog.macro(name).factory()
+            except Exception:  # a plugin's macro that cannot be made fails its jobs, not the start
+                log.warning("macro %s could not be made at start", name, exc_info=True)
 
     def _close_robot(self) -> None:
         """Let go of a robot that holds connections of its own (:class:`HasClose`: a ROS 2 base's
@@ -478,6 +498,7 @@ class Worker:
     def should_stop(self) -> bool:
         """Between primitives, on the robot thread: serve waiting photo and state requests,
         then say whether the job must stop (cancel, e-stop, shutdown)."""
+        self.submissions.yield_to_acks()
         self.calls.serve()
         return self._cancel.is_set() or self._estop.is_set() or self._stopping.is_set()
 

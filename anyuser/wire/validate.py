@@ -110,9 +110,21 @@ class Job:
 
 
 def _check_strokes(sk: SketchMsg, prefix: str) -> Sketch:
+    arrays = [np.asarray(s, dtype=float) for s in sk.strokes]
+    every = np.concatenate(arrays) if arrays else np.zeros((0, 2))
+    # all points at once (a submission's check is on the ack's path); stroke by stroke only to
+    # name the first bad point
+    if (np.isfinite(every).all() and (every[:, 0] >= 0).all() and (every[:, 0] <= sk.width).all()
+            and (every[:, 1] >= 0).all() and (every[:, 1] <= sk.height).all()):
+        strokes = arrays
+    else:
+        strokes = _checked_strokes(arrays, sk, prefix)
+    return _with_times_and_kinds(strokes, sk, prefix)
+
+
+def _checked_strokes(arrays: list[np.ndarray], sk: SketchMsg, prefix: str) -> list[np.ndarray]:
     strokes = []
-    for i, s in enumerate(sk.strokes):
-        arr = np.asarray(s, dtype=float)
+    for i, arr in enumerate(arrays):
         bad = ~np.isfinite(arr).all(axis=1)
         if bad.any():
             j = int(np.argmax(bad))
@@ -124,6 +136,10 @@ def _check_strokes(sk: SketchMsg, prefix: str) -> Sketch:
             raise JobError(f"point {arr[j].tolist()} lies outside the {sk.width}x{sk.height} "
                            f"image", code="point_outside_image", field=f"{prefix}strokes[{i}][{j}]")
         strokes.append(arr)
+    return strokes
+
+
+def _with_times_and_kinds(strokes: list[np.ndarray], sk: SketchMsg, prefix: str) -> Sketch:
     ts = None
     if sk.t_ms is not None:
         if len(sk.t_ms) != len(sk.strokes):
@@ -274,6 +290,12 @@ def _decode_image(img: ImageMsg) -> tuple[bytes, tuple[int, int]]:
 def _check_grounded(sketch: Sketch, grounding: Any) -> None:
     """Every stroke point lands on the work plane (below the horizon), so an accepted job can be
     grounded when it runs (a snapshot job is checked against the robot's photo when it is made)."""
+    if sketch.strokes:
+        try:  # all points at once; stroke by stroke only to name the first that fails
+            grounding.pixel_to_plane(np.concatenate(sketch.strokes), field_name="sketch.strokes")
+            return
+        except CameraError:
+            pass
     for i, stroke in enumerate(sketch.strokes):
         try:
             grounding.pixel_to_plane(stroke, field_name=f"sketch.strokes[{i}]")

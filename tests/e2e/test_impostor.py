@@ -84,3 +84,29 @@ def test_a_wildcard_robot_id_never_becomes_a_key_expression(worker, rid):
         assert (e.value.code, e.value.field) == ("invalid_value", "robot_id")
         with pytest.raises(ValidationError):
             c.jobs(ROBOT, "*")
+
+
+def test_every_key_the_worker_serves_is_declared_complete(worker):
+    # finding 4: the worker's queryables were declared without `complete`, so a query for complete
+    # answers only (QueryTarget.ALL_COMPLETE) reached an impostor's and never the robot's own
+    from pathlib import Path
+
+    import zenoh
+
+    import anyuser
+
+    demo = Path(anyuser.__file__).parent / "demos" / "living_room"
+    job = {"schema": "anyuser.job/1", "job_id": "complete-check",
+           "sketch": json.loads((demo / "sketch.json").read_text()),
+           "camera": json.loads((demo / "camera.json").read_text())}
+    with Client(worker.endpoint) as c:  # a job the worker knows: its events key answers for it
+        c.submit(ROBOT, job)
+    keys = [tp.job_key(ROBOT), tp.control_key(ROBOT), tp.operator_key(ROBOT), tp.state_key(ROBOT),
+            tp.camera_key(ROBOT, "nocamera"), tp.jobs_key(ROBOT), tp.register_key(ROBOT),
+            tp.event_key(ROBOT, "complete-check")]
+    with zenoh.open(tp.make_config(mode="client", connect=[worker.endpoint])) as s:
+        time.sleep(0.3)
+        for key in keys:
+            replies = list(s.get(key, payload=b"{}", target=zenoh.QueryTarget.ALL_COMPLETE,
+                                 consolidation=zenoh.ConsolidationMode.NONE, timeout=5.0))
+            assert replies, f"{key}: no complete queryable answered"

@@ -204,3 +204,52 @@ def test_the_tablet_serves_https_with_secure_cookies(tmp_path):
                 server.stop()
     finally:
         wp.stop()
+
+
+def test_the_development_router_config_is_reachable_from_this_machine_only(tmp_path, monkeypatch):
+    # finding 4: the development config (no authentication, no access control) must listen on
+    # loopback only: a worker and a client here work through it, another host's address is refused
+    import re
+    import signal
+    import socket
+    import sys
+    import time
+
+    text = (EXAMPLES / "zenoh" / "router-loopback-dev.json5").read_text()
+    assert "DEVELOPMENT ONLY" in text
+    endpoints = re.findall(r'"(?:tcp|udp|tls|quic|ws)/([^"]+)"', text)
+    assert endpoints and all(e.rsplit(":", 1)[0] in ("127.0.0.1", "[::1]", "localhost") for e in endpoints)
+    port = free_port()
+    (tmp_path / "dev.json5").write_text(text.replace("127.0.0.1:7447", f"127.0.0.1:{port}"))
+    monkeypatch.chdir(tmp_path)
+    log = (tmp_path / "router.log").open("wb")
+    router = subprocess.Popen([str(Path(sys.executable).with_name("anyuser")), "router", "--zenoh-config",
+                               "dev.json5"], stdout=log, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+                break
+            except OSError:
+                assert router.poll() is None and time.monotonic() < deadline
+                time.sleep(0.1)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:  # this host's LAN address
+            try:
+                probe.connect(("10.255.255.255", 1))
+                lan = probe.getsockname()[0]
+            except OSError:
+                lan = None
+        if lan and not lan.startswith("127."):
+            with pytest.raises(OSError):
+                socket.create_connection((lan, port), timeout=1).close()
+        wp = start_worker("kinematic", "dev1", tmp_path, connect=f"tcp/127.0.0.1:{port}")
+        try:
+            with Client(f"tcp/127.0.0.1:{port}") as c:
+                assert c.state("dev1")["robot_id"] == "dev1"
+        finally:
+            wp.stop()
+    finally:
+        router.send_signal(signal.SIGTERM)
+        router.wait(10)
+        log.close()

@@ -225,3 +225,52 @@ def test_a_job_resent_with_other_json_formatting_is_the_same_job_in_old_journals
     db.close()
     j = Journal(tmp_path / "j.sqlite", "r1")  # migrated on open
     assert j.accept("j", pretty, 0)[1] is False
+
+
+def test_an_accept_is_one_synced_statement_that_writes_the_job_and_its_first_transition(tmp_path):
+    # the ack's path: the job row and its "queued" transition in one statement (a trigger), and
+    # the record it returns is the one the journal gives back
+    j = Journal(tmp_path / "j.sqlite", "r1")
+    statements: list[str] = []
+    j._db.set_trace_callback(statements.append)
+    rec, created = j.accept("a", b'{"x": 1}', 3, owner="ana")
+    j._db.set_trace_callback(None)
+    # (the trace reports the statement again for each trigger program it runs)
+    assert created and len(set(statements)) == 1 and statements[0].startswith("INSERT INTO jobs")
+    assert rec == j.get("a") and rec.owner == "ana" and rec.queue_position == 3
+    assert [s for s, *_ in j.transitions("a")] == ["queued"]
+    again, created = j.accept("a", b'{ "x" : 1 }', 0)  # the same job, other formatting
+    assert not created and again == rec and [s for s, *_ in j.transitions("a")] == ["queued"]
+
+
+def test_events_are_kept_byte_for_byte_in_one_statement_per_batch(tmp_path):
+    j = Journal(tmp_path / "j.sqlite", "r1")
+    j.accept("a", b"{}", 0)
+    rows = [("a", k, f'{{"seq": {k}, "text": "caf\\u00e9 \\"q\\" \\\\ {chr(0x1F916)}"}}'.encode())
+            for k in range(300)]
+    statements: list[str] = []
+    j._db.set_trace_callback(statements.append)
+    j.add_events(rows)
+    j._db.set_trace_callback(None)
+    assert len({s for s in statements if s.startswith("INSERT")}) == 1
+    assert j.events("a") == [p for _, _, p in rows]
+    assert j.events("a", after_seq=297) == [p for _, _, p in rows[298:]]
+    j.add_events(rows[:5])  # written twice (a retried flush): kept once
+    assert len(j.events("a")) == 300
+
+
+def test_the_byte_cap_holds_while_its_size_is_measured_only_near_it(tmp_path):
+    # far from the cap the journal's size is the last measure plus what was accepted since
+    # (measured again when events are written); near it, measured before each job
+    import base64
+    import os
+
+    cap = 6 * 2**20
+    j = Journal(tmp_path / "j.sqlite", "r1", max_bytes=cap)
+    for k in range(60):
+        j.accept(f"j{k}", _job(base64.b64encode(os.urandom(100_000)).decode()), 0)
+        j.add_events([(f"j{k}", s, b'{"pad": "' + b"x" * 2000 + b'"}') for s in range(20)])
+        j.transition(f"j{k}", "completed", result={"pad": "y" * 5000})
+        assert j.bytes_used() <= cap
+    kept = [r.job_id for r in j.list()]
+    assert "j59" in kept and "j0" not in kept

@@ -1,0 +1,105 @@
+"""Each kind of request has its own limit (issue 23, finding 6): registrations shared the 16
+places of state and photo queries, so a flood of them left a page unable to load."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import msgspec
+
+from anyuser.service.calls import MAX_PENDING_CALLS
+from anyuser.service.photos import REGISTERS_AT_ONCE
+from anyuser.service.worker import Worker, WorkerConfig
+
+
+class Query:
+    """What a worker's handler sees of a Zenoh query: a payload, replies, a context."""
+
+    def __init__(self, key: str, payload: bytes = b"{}"):
+        self.key_expr, self.parameters, self.replies = key, None, []
+        self.payload = _Payload(payload)
+
+    def reply(self, key, data, **_):
+        self.replies.append(msgspec.json.decode(data))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+class _Payload:
+    def __init__(self, b: bytes):
+        self.b = b
+
+    def __len__(self):
+        return len(self.b)
+
+    def to_bytes(self):
+        return self.b
+
+
+def test_a_flood_of_registrations_leaves_state_and_photo_queries_their_places(tmp_path, monkeypatch):
+    w = Worker(WorkerConfig("kinematic", "r1", journal_path=tmp_path / "j.sqlite"))
+    matching = threading.Event()
+    try:
+        monkeypatch.setattr("anyuser.wire.parse_register", lambda payload: (b"png", ("cam", "p1")))
+        monkeypatch.setattr(w.photos, "require", lambda photo_id, cam: None)
+        monkeypatch.setattr(w.photos, "register", lambda *a: matching.wait(10))  # a slow match
+        regs = [Query("anyuser/@v1/robot/r1/register") for _ in range(REGISTERS_AT_ONCE + 8)]
+        for q in regs:
+            w._on_register(q)
+        busy = [q for q in regs if q.replies and q.replies[0].get("code") == "busy"]
+        assert len(busy) == 8  # past its own limit a registration is refused at once ...
+        # ... and every place of the state and photo queries is still free
+        states = [Query("anyuser/@v1/robot/r1/state") for _ in range(MAX_PENDING_CALLS)]
+        for q in states:
+            w._on_state(q)
+        assert not any(q.replies for q in states)  # waiting for the robot's next tick, none busy
+        one_more = Query("anyuser/@v1/robot/r1/state")
+        w._on_state(one_more)
+        assert one_more.replies[0]["code"] == "busy"  # (and state queries have a limit of their own)
+    finally:
+        matching.set()
+        time.sleep(0.1)
+        w.calls.fail_all()
+        w.events.close()
+        w.journal.close()
+
+
+def test_the_robot_thread_waits_for_acks_being_answered_but_never_long(tmp_path):
+    # between primitives the robot thread gives way to submissions being answered (a computing
+    # thread holds the GIL an ack needs at each statement and reply), bounded so a flood of
+    # them never starves the robot
+    from anyuser.service.submissions import ACK_YIELD_EVERY_S, ACK_YIELD_S
+
+    w = Worker(WorkerConfig("kinematic", "r1", journal_path=tmp_path / "j.sqlite"))
+    subs = w.submissions
+    waits: list[float] = []
+    real_wait_for = subs._answered.wait_for
+
+    def wait_for(predicate, timeout=None):
+        waits.append(timeout)
+        return real_wait_for(predicate, timeout)
+
+    subs._answered.wait_for = wait_for
+    try:
+        subs.yield_to_acks()  # nothing being answered: no wait
+        assert waits == []
+        subs._taken(1)
+        threading.Timer(0.002, subs._taken, (-1,)).start()  # answered 2 ms later
+        t0 = time.monotonic()
+        subs.yield_to_acks()
+        assert waits == [ACK_YIELD_S] and time.monotonic() - t0 >= 0.0015  # it waited for it
+        subs._taken(1)  # one that is not answered yet
+        subs.yield_to_acks()  # within ACK_YIELD_EVERY_S of the last wait: none
+        assert waits == [ACK_YIELD_S]
+        time.sleep(ACK_YIELD_EVERY_S)
+        subs.yield_to_acks()  # later: a wait, at most ACK_YIELD_S
+        assert waits == [ACK_YIELD_S, ACK_YIELD_S]
+        subs._taken(-1)
+    finally:
+        w.events.close()
+        w.journal.close()
