@@ -25,12 +25,12 @@ from anyuser.wire.messages import ErrorMsg
 
 log = logging.getLogger(__name__)
 MAX_SUBMITS_IN_FLIGHT = 4  # submissions being decoded and checked at once (then: busy)
-# Between two primitives the robot thread waits for the submissions being answered, at most this
-# long and at most once in ACK_YIELD_EVERY_S (a flood of them never starves it): a robot thread
-# computing holds the GIL, and every statement and reply of an ack gives it away and waits to
-# get it back
+# Between two primitives and at each control tick the robot thread waits for the submissions
+# being answered, at most ACK_YIELD_S at a time and ACK_YIELD_SHARE of its time overall (a flood
+# of them never starves it): a robot thread that computes holds the GIL, and every statement and
+# reply of an ack gives it away and waits to get it back
 ACK_YIELD_S = 0.005
-ACK_YIELD_EVERY_S = 0.02
+ACK_YIELD_SHARE = 0.5
 
 
 class Submissions:
@@ -42,22 +42,26 @@ class Submissions:
         self._pool = ThreadPoolExecutor(2, thread_name_prefix=f"submit-{worker.id}")
         self._answering = 0  # submissions taken and not answered yet
         self._answered = threading.Condition()
-        self._next_yield = 0.0
+        self._budget_s, self._budget_at = ACK_YIELD_S, time.monotonic()  # robot time acks may take
         # (the robot's type does not change: asked once, not per submission)
         self._planes: bool | None = None
         self._safe: Any = None
 
     def yield_to_acks(self) -> None:
-        """On the robot thread, between primitives: let the submissions being answered run
-        (bounded by :data:`ACK_YIELD_S`, once in :data:`ACK_YIELD_EVERY_S`)."""
+        """On the robot thread, between primitives and at control ticks: let the submissions
+        being answered run (at most :data:`ACK_YIELD_S` at a time, :data:`ACK_YIELD_SHARE` of
+        the robot thread's time: a budget refilled as time passes)."""
         if not self._answering:
             return
         now = time.monotonic()
-        if now < self._next_yield:
+        self._budget_s = min(ACK_YIELD_S, self._budget_s + ACK_YIELD_SHARE * (now - self._budget_at))
+        self._budget_at = now
+        if self._budget_s <= 0.0:
             return
-        self._next_yield = now + ACK_YIELD_EVERY_S
         with self._answered:
-            self._answered.wait_for(lambda: self._answering == 0, timeout=ACK_YIELD_S)
+            self._answered.wait_for(lambda: self._answering == 0, timeout=self._budget_s)
+        self._budget_at = time.monotonic()
+        self._budget_s -= self._budget_at - now
 
     def _taken(self, n: int) -> None:
         with self._answered:

@@ -492,6 +492,7 @@ class Worker:
         p = self.robot.pose()
         self._pose_cache = [p.x_m, p.y_m, p.yaw_rad]
         self.calls.serve_tick()  # a state request waits a tick, not the rest of the primitive
+        self.submissions.yield_to_acks()  # (bounded: a few ms at most, once in 20 ms)
         return False
 
     # -- what the running job may use (anyuser.service.jobrun.JobHost) -----------------

@@ -70,10 +70,11 @@ def test_a_flood_of_registrations_leaves_state_and_photo_queries_their_places(tm
 
 
 def test_the_robot_thread_waits_for_acks_being_answered_but_never_long(tmp_path):
-    # between primitives the robot thread gives way to submissions being answered (a computing
-    # thread holds the GIL an ack needs at each statement and reply), bounded so a flood of
-    # them never starves the robot
-    from anyuser.service.submissions import ACK_YIELD_EVERY_S, ACK_YIELD_S
+    # between primitives and at control ticks the robot thread gives way to submissions being
+    # answered (a computing thread holds the GIL an ack needs at each statement and reply),
+    # at most ACK_YIELD_S at a time and ACK_YIELD_SHARE of its time: a flood of them never
+    # starves the robot
+    from anyuser.service.submissions import ACK_YIELD_S, ACK_YIELD_SHARE
 
     w = Worker(WorkerConfig("kinematic", "r1", journal_path=tmp_path / "j.sqlite"))
     subs = w.submissions
@@ -92,13 +93,16 @@ def test_the_robot_thread_waits_for_acks_being_answered_but_never_long(tmp_path)
         threading.Timer(0.002, subs._taken, (-1,)).start()  # answered 2 ms later
         t0 = time.monotonic()
         subs.yield_to_acks()
-        assert waits == [ACK_YIELD_S] and time.monotonic() - t0 >= 0.0015  # it waited for it
-        subs._taken(1)  # one that is not answered yet
-        subs.yield_to_acks()  # within ACK_YIELD_EVERY_S of the last wait: none
-        assert waits == [ACK_YIELD_S]
-        time.sleep(ACK_YIELD_EVERY_S)
-        subs.yield_to_acks()  # later: a wait, at most ACK_YIELD_S
-        assert waits == [ACK_YIELD_S, ACK_YIELD_S]
+        assert len(waits) == 1 and waits[0] <= ACK_YIELD_S and time.monotonic() - t0 >= 0.0015
+        subs._taken(1)  # one that is never answered: the budget runs out ...
+        t0 = time.monotonic()
+        for _ in range(200):
+            subs.yield_to_acks()
+            time.sleep(0.001)
+        spent = sum(waits[1:])
+        assert all(t <= ACK_YIELD_S for t in waits)
+        # ... after at most its share of the time (and what was left of it at the start)
+        assert spent <= ACK_YIELD_SHARE * (time.monotonic() - t0) + ACK_YIELD_S
         subs._taken(-1)
     finally:
         w.events.close()
