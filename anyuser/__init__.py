@@ -37,7 +37,7 @@ _LAZY = {
     "MacroContext": "anyuser.macro",
     "MacroOutcome": "anyuser.macro",
     "Executor": "anyuser.executor",
-    "ExecutionResult": "anyuser.executor",
+    "ExecutionResult": "anyuser.execution.executor",
     "get_policy": "anyuser.policy",
     "get_robots": "anyuser.plugins",
     "get_macros": "anyuser.plugins",
@@ -54,7 +54,7 @@ __all__ = ["AnyuserError", "CommandSpec", "EncoderSpec", "MacroSpec", "PluginErr
 
 
 # Modules that moved into packages (0.2): their old paths import the new module, with a
-# DeprecationWarning, for one release (removed in 0.3).
+# DeprecationWarning, for one release (removed in 0.3). (anyuser.job: the wire messages' first home.)
 MOVED = {
     "anyuser.segmenter": "anyuser.sketch.segment",
     "anyuser.pen": "anyuser.sketch.pen",
@@ -63,6 +63,13 @@ MOVED = {
     "anyuser.camera": "anyuser.grounding.camera",
     "anyuser.homography": "anyuser.grounding.homography",
     "anyuser.registration": "anyuser.grounding.registration",
+    "anyuser.executor": "anyuser.execution.executor",
+    "anyuser.proxy": "anyuser.execution.proxy",
+    "anyuser.detour": "anyuser.execution.detour",
+    "anyuser.detouring": "anyuser.execution.detouring",
+    "anyuser.observation": "anyuser.execution.observation",
+    "anyuser.outcome": "anyuser.execution.outcome",
+    "anyuser.job": "anyuser.wire",
 }
 
 

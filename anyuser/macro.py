@@ -18,10 +18,10 @@ import numpy as np
 
 from anyuser.errors import AnyuserError
 from anyuser.errors import JobCancelled as JobCancelled  # (re-exported: macros catch it from here)
+from anyuser.execution.proxy import RecordingRobot
 from anyuser.params import ExecutionParams
 from anyuser.policy.base import Decision
 from anyuser.polyline import arclength, point_at, project, split_at, wrap_rad
-from anyuser.proxy import RecordingRobot
 from anyuser.robot import MotionResult, Pose2D
 from anyuser.sketch import Segment
 from anyuser.specs import ActionSet

@@ -60,7 +60,7 @@ class ExecutionParams:
             every straight arrow; false: only strokes marked ``sweep``.
         detours: When the base cannot go on along a stroke (an obstacle it cannot pass under, a
             keep-out on the way), drive a detour through free space to the first point of the
-            stroke beyond it that it can reach (:mod:`anyuser.detour`). False: that segment ends
+            stroke beyond it that it can reach (:mod:`anyuser.execution.detour`). False: that segment ends
             and the next one runs from where the robot is (the paper's Algorithm 1).
         action_set: The action resolution the policy answers in (``base``: the paper's
             0°/±45°/±90°; ``coarse``, ``fine``, ``continuous`` and any a macro plugin names;

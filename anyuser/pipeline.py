@@ -7,7 +7,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from anyuser.errors import AnyuserError, JobCancelled, WorkPlaneError
-from anyuser.executor import ExecutionResult, Executor
+from anyuser.execution.executor import ExecutionResult, Executor
 from anyuser.grounding.homography import Grounding, PlaneHomography
 from anyuser.params import ExecutionParams, require_no_looser
 from anyuser.plugins import Catalog, get_catalog

@@ -139,7 +139,7 @@ def vertex_turning(P: np.ndarray) -> np.ndarray:
         return out
     d = P[1:] - P[:-1]
     h = np.arctan2(d[:, 1], d[:, 0])
-    out[1:-1] = np.abs((h[1:] - h[:-1] + np.pi) % (2 * np.pi) - np.pi)
+    out[1:-1] = np.abs(wrap_rad(h[1:] - h[:-1]))
     return out
 
 

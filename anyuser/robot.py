@@ -204,7 +204,7 @@ class HasScenery(Protocol):
 class HasFreeSpace(Protocol):
     """The robot knows where its base may go: the scene it was given and what its cameras have
     seen, inflated by the footprint it moves in (pads lifted, arms carried in). The executor
-    plans detours in it (:mod:`anyuser.detour`) when a stroke is blocked."""
+    plans detours in it (:mod:`anyuser.execution.detour`) when a stroke is blocked."""
 
     @property
     def body_radius_m(self) -> float:

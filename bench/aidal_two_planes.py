@@ -28,6 +28,8 @@ import time
 
 import numpy as np
 
+from anyuser.polyline import wrap_rad
+
 
 def _arrow(ws, cam, rng):
     """A straight arrow (shaft + barbs, pixel strokes) through the workspace's middle, along its
@@ -160,7 +162,7 @@ def trial(category: str, seed: int, policy: str = "rules") -> dict:
     plan = r.planes.plan
     base = np.asarray(r.base_pose())
     out["park_error_m"] = round(float(np.hypot(*(base[:2] - plan.pose[:2]))), 4)
-    out["park_yaw_error_deg"] = round(abs(math.degrees(math.remainder(base[2] - plan.pose[2], math.tau))), 2)
+    out["park_yaw_error_deg"] = round(abs(math.degrees(wrap_rad(base[2] - plan.pose[2]))), 2)
     import shapely
 
     front = base[:2] + pk.BASE_SIZE[0] / 2 * np.array([math.cos(base[2]), math.sin(base[2])])

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from anyuser.dataset.arrows import ARROW_FORMS, _dense, _rot, person_arrow, plan_head
+from anyuser.polyline import wrap_deg
 from anyuser.sketch import Sketch, segment_sketch
 
 W, H = 640, 480
@@ -41,7 +42,7 @@ def read_ok(strokes: list[np.ndarray], tip: np.ndarray, d: np.ndarray, shaft_px:
     h = r.arrowheads[0]
     want = math.degrees(math.atan2(-d[1], d[0]))
     return (math.dist(h.tip, tip) <= max(6.0, 0.1 * shaft_px)
-            and abs(math.remainder(h.heading_deg - want, 360.0)) <= 15.0)
+            and abs(wrap_deg(h.heading_deg - want)) <= 15.0)
 
 
 def not_arrows(rng: np.random.Generator) -> dict[str, list[np.ndarray]]:

@@ -17,7 +17,7 @@ import time
 import numpy as np
 import shapely
 
-from anyuser.detour import FreeSpace, ompl_way, shortest_way, way_length
+from anyuser.execution.detour import FreeSpace, ompl_way, shortest_way, way_length
 from anyuser.sim.household import CATEGORIES, plan_household
 from anyuser.testing.kinematic import KinematicRobot
 

@@ -2,7 +2,7 @@
 the stroke they drew. Definitions, thresholds and where they depart from the paper:
 ``docs/metrics.md``.
 
-Per executed segment (an :class:`anyuser.executor.SegmentOutcome` as a dict) the intended
+Per executed segment (an :class:`anyuser.execution.executor.SegmentOutcome` as a dict) the intended
 piece is the part of the intended path between the projections of the segment's grounded
 ends onto it (areas: the intended region minus the keep-outs the words name).
 

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from anyuser.cli._common import parse_kv, print_json
+from anyuser.errors import require
 
 
 class _Bars:
@@ -41,6 +42,7 @@ def _encoders(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
 
 
 def cmd_pretrain(args: argparse.Namespace) -> int:
+    require("torch", extra="learned", what="anyuser model pretrain-vision")  # named, not a bare ImportError
     from anyuser.training.pretrain import PretrainConfig, pretrain_vision
 
     cfg = PretrainConfig(args.data, args.out, args.epochs, args.batch_size, device=args.device,
@@ -55,6 +57,7 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    require("torch", extra="learned", what="anyuser model train")  # named, not a bare ImportError
     from anyuser.training.train import TrainConfig, train
 
     cfg = TrainConfig(args.data, args.out, args.stage, args.epochs, args.batch_size, args.lr, seed=args.seed,
@@ -93,6 +96,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    require("torch", extra="learned", what="anyuser model export")  # named, not a bare ImportError
     from anyuser.model.checkpoint import export
 
     path, size = export(args.checkpoint, args.out)

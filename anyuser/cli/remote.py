@@ -273,13 +273,52 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 def add_remote_commands(sub: Any) -> None:
     """Add the networked subcommands to the main parser's subparsers."""
+    _add_serve(sub)
+    r = sub.add_parser("robots", help="list the robots serving now")
+    _common(r)
+    r.set_defaults(func=cmd_robots)
 
-    def common(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--connect", help="Zenoh endpoints to connect to (default tcp/127.0.0.1:7447)")
-        p.add_argument("--zenoh-config", help="a Zenoh JSON5 config file (routers, TLS, credentials)")
-        p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for a reply")
-        p.add_argument("--json", action="store_true", help="machine-readable output")
+    _add_submit(sub)
+    g = sub.add_parser("register", help="register your own photo to the robot's view (preview before submit)")
+    _common(g)
+    g.add_argument("--robot", required=True)
+    g.add_argument("--image", required=True, help="your photo of the robot's floor or table (PNG/JPEG)")
+    g.add_argument("--camera-name", help="the robot camera to register to (default: its first)")
+    g.add_argument("--overlay", metavar="PNG", help="write your photo with the robot's view outlined")
+    g.set_defaults(func=cmd_register)
 
+    j = sub.add_parser("jobs", help="a robot's journal")
+    _common(j)
+    j.add_argument("--robot", required=True)
+    j.add_argument("--job", help="one job, with its result and transitions")
+    j.set_defaults(func=cmd_jobs)
+
+    _add_tablet(sub)
+    ro = sub.add_parser("router", help="run a Zenoh router for a fleet (see examples/zenoh/router.json5)")
+    ro.add_argument("--zenoh-config", help="router config (JSON5)")
+    ro.add_argument("--listen", action="append", help="listen endpoint (default tcp/[::]:7447)")
+    ro.set_defaults(func=cmd_router)
+
+    for name, text in (("cancel", "cancel a job (the running one by default)"),
+                       ("estop", "emergency stop: halt now, refuse motion until resume"),
+                       ("resume", "allow motion again after an e-stop")):
+        c = sub.add_parser(name, help=text)
+        _common(c)
+        c.add_argument("--robot", required=True)
+        if name == "cancel":
+            c.add_argument("--job", help="job id (default: the running job)")
+        c.set_defaults(func=cmd_control)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", help="Zenoh endpoints to connect to (default tcp/127.0.0.1:7447)")
+    p.add_argument("--zenoh-config", help="a Zenoh JSON5 config file (routers, TLS, credentials)")
+    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for a reply")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def _add_serve(sub: Any) -> None:
+    """``anyuser serve``: one robot on Zenoh."""
     s = sub.add_parser("serve", help="serve one robot on Zenoh (jobs, events, control, photos)")
     s.add_argument("--robot", required=True, help="registered robot name (anyuser plugins)")
     s.add_argument("--id", help="robot id on the network (default: the robot name)")
@@ -308,12 +347,11 @@ def add_remote_commands(sub: Any) -> None:
                    help="options of the jobs' policies, e.g. checkpoint=FILE for --policy learned jobs")
     s.set_defaults(func=cmd_serve)
 
-    r = sub.add_parser("robots", help="list the robots serving now")
-    common(r)
-    r.set_defaults(func=cmd_robots)
 
+def _add_submit(sub: Any) -> None:
+    """``anyuser submit``: a sketch job to a robot."""
     m = sub.add_parser("submit", help="submit a sketch job to a robot")
-    common(m)
+    _common(m)
     m.add_argument("--robot", required=True)
     src = m.add_mutually_exclusive_group(required=True)
     src.add_argument("--image", help="the photo the sketch was drawn on (PNG/JPEG)")
@@ -336,22 +374,11 @@ def add_remote_commands(sub: Any) -> None:
     m.add_argument("--wait-timeout", type=float, default=900.0)
     m.set_defaults(func=cmd_submit)
 
-    g = sub.add_parser("register", help="register your own photo to the robot's view (preview before submit)")
-    common(g)
-    g.add_argument("--robot", required=True)
-    g.add_argument("--image", required=True, help="your photo of the robot's floor or table (PNG/JPEG)")
-    g.add_argument("--camera-name", help="the robot camera to register to (default: its first)")
-    g.add_argument("--overlay", metavar="PNG", help="write your photo with the robot's view outlined")
-    g.set_defaults(func=cmd_register)
 
-    j = sub.add_parser("jobs", help="a robot's journal")
-    common(j)
-    j.add_argument("--robot", required=True)
-    j.add_argument("--job", help="one job, with its result and transitions")
-    j.set_defaults(func=cmd_jobs)
-
+def _add_tablet(sub: Any) -> None:
+    """``anyuser tablet``: the touch page, bridged to Zenoh."""
     t = sub.add_parser("tablet", help="serve the touch web page for sketching jobs (bridged to Zenoh)")
-    common(t)
+    _common(t)
     t.add_argument("--port", type=int, default=8080, help="HTTP port (0: any free one)")
     t.add_argument("--host", default="127.0.0.1", help="interface to bind (0.0.0.0: the whole network)")
     t.add_argument("--token", help="the session token pages must carry (default: none on loopback, a "
@@ -368,18 +395,3 @@ def add_remote_commands(sub: Any) -> None:
     t.add_argument("--study-tasks", metavar="FILE", help="the study's tasks, a JSON list of {id, "
                                                          "instruction, robot?} (default: the paper's two)")
     t.set_defaults(func=cmd_tablet)
-
-    ro = sub.add_parser("router", help="run a Zenoh router for a fleet (see examples/zenoh/router.json5)")
-    ro.add_argument("--zenoh-config", help="router config (JSON5)")
-    ro.add_argument("--listen", action="append", help="listen endpoint (default tcp/[::]:7447)")
-    ro.set_defaults(func=cmd_router)
-
-    for name, text in (("cancel", "cancel a job (the running one by default)"),
-                       ("estop", "emergency stop: halt now, refuse motion until resume"),
-                       ("resume", "allow motion again after an e-stop")):
-        c = sub.add_parser(name, help=text)
-        common(c)
-        c.add_argument("--robot", required=True)
-        if name == "cancel":
-            c.add_argument("--job", help="job id (default: the running job)")
-        c.set_defaults(func=cmd_control)

@@ -1,6 +1,6 @@
 """Driving detours: the free space a job knows, what blocked it on the way, the way planned and
 driven with the tool stowed, and the approach to a stroke's start around what is in its way.
-The executor (:mod:`anyuser.executor`) decides when; this drives.
+The executor (:mod:`anyuser.execution.executor`) decides when; this drives.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from anyuser.detour import Detour, FreeSpace, rejoin_candidates, way_length
+from anyuser.execution.detour import Detour, FreeSpace, rejoin_candidates, way_length
 from anyuser.macro import (
     MacroContext,
     MacroOutcome,

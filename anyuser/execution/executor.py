@@ -5,7 +5,7 @@ choose one macro, run it against the robot primitives, and record an outcome. Th
 approach from the robot's pose to the start of each stroke is executed but not scored.
 
 When the base cannot go on along a stroke (an obstacle it cannot pass under, a keep-out on the
-way), it takes a detour through free space (:mod:`anyuser.detour`) to the first point of the
+way), it takes a detour through free space (:mod:`anyuser.execution.detour`) to the first point of the
 stroke beyond it that it can reach, and goes on from there; the detour is its own record. With
 ``detours`` off (the paper's behaviour) that segment ends and the next one runs.
 """
@@ -20,9 +20,11 @@ from typing import Any
 import numpy as np
 import shapely
 
-from anyuser.detour import Detour, rejoin_candidates
-from anyuser.detouring import Detours
 from anyuser.errors import ExecutionError, JobCancelled
+from anyuser.execution.detour import Detour, rejoin_candidates
+from anyuser.execution.detouring import Detours
+from anyuser.execution.observation import ClearanceMemory, WorkedUnder, ahead_of, remainder
+from anyuser.execution.outcome import ExecutionResult, SegmentOutcome, score_segment
 from anyuser.macro import (
     Macro,
     MacroContext,
@@ -30,8 +32,6 @@ from anyuser.macro import (
     RecordingRobot,
     require_ground,
 )
-from anyuser.observation import ClearanceMemory, WorkedUnder, ahead_of, remainder
-from anyuser.outcome import ExecutionResult, SegmentOutcome, score_segment
 from anyuser.params import ExecutionParams
 from anyuser.plugins import Catalog
 from anyuser.policy.base import Decision, DecisionContext, TaskPolicy

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from anyuser.detour import Detour
+from anyuser.execution.detour import Detour
 
 
 @dataclass

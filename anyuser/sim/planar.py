@@ -24,6 +24,7 @@ import shapely
 from numpy.typing import ArrayLike
 from shapely.geometry.base import BaseGeometry
 
+from anyuser.polyline import wrap_rad
 from anyuser.robot import MotionResult
 
 if TYPE_CHECKING:
@@ -209,7 +210,7 @@ class PlanarToolTranslator:
             pace(n + j)
             self._tick(target)
         pace(n + L.settle_ticks)
-        self.cmd_xy, self.yaw_rad = target.copy(), math.remainder(yaw_rad, math.tau)
+        self.cmd_xy, self.yaw_rad = target.copy(), wrap_rad(yaw_rad)
         return True
 
     def move_step(self, d_m: float) -> MotionResult:

@@ -23,6 +23,7 @@ import math
 
 import pytest
 
+from anyuser.polyline import wrap_rad
 from anyuser.robot import HasHaltHook, ManeuverResult, MotionResult, Pose2D, Robot
 
 
@@ -31,7 +32,7 @@ def _dist(a: Pose2D, b: Pose2D) -> float:
 
 
 def _dyaw(a: Pose2D, b: Pose2D) -> float:
-    return math.remainder(b.yaw_rad - a.yaw_rad, math.tau)
+    return wrap_rad(b.yaw_rad - a.yaw_rad)
 
 
 class RobotContract:
@@ -80,7 +81,7 @@ class RobotContract:
         moved = math.hypot(p1.x_m - p0.x_m, p1.y_m - p0.y_m)
         assert moved == pytest.approx(r.done, abs=self.tol_m)
         heading = math.atan2(p1.y_m - p0.y_m, p1.x_m - p0.x_m)
-        assert abs(math.remainder(heading - p0.yaw_rad, math.tau)) < 0.05
+        assert abs(wrap_rad(heading - p0.yaw_rad)) < 0.05
 
     def test_rotate_turns_in_place(self, robot: Robot) -> None:
         p0 = robot.pose()
@@ -88,7 +89,7 @@ class RobotContract:
         assert isinstance(r, MotionResult) and not r.refused
         p1 = robot.pose()
         assert math.hypot(p1.x_m - p0.x_m, p1.y_m - p0.y_m) < self.tol_m
-        assert abs(math.remainder(p1.yaw_rad - p0.yaw_rad - math.pi / 2, math.tau)) < self.tol_rad
+        assert abs(wrap_rad(p1.yaw_rad - p0.yaw_rad - math.pi / 2)) < self.tol_rad
 
     def test_huge_step_is_clamped_or_refused(self, robot: Robot) -> None:
         # Velocity caps, step caps and workspace limits hold on every command: a step of

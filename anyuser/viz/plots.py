@@ -114,7 +114,7 @@ def topdown_plot(plan: Any, result: Any, path: str | Path, *, obstacles: Sequenc
 
     Args:
         plan: The plan (its segments must be grounded).
-        result: The :class:`anyuser.executor.ExecutionResult`.
+        result: The :class:`anyuser.execution.executor.ExecutionResult`.
         path: PNG to write.
         obstacles: Shapely polygons to draw as obstacles.
         tool_width_m: If given, the swept area is shaded.

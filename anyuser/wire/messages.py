@@ -204,7 +204,7 @@ class ResultMsg(msgspec.Struct):
     segments: list[dict[str, Any]]
     trajectory: list[list[float]]
     metrics: dict[str, Any] = msgspec.field(default_factory=dict)
-    # detours around what blocked a stroke (anyuser.detour.Detour as a dict): optional, added
+    # detours around what blocked a stroke (anyuser.execution.detour.Detour as a dict): optional, added
     # within version 1 (a client of before ignores it)
     detours: list[dict[str, Any]] = msgspec.field(default_factory=list)
     schema: Literal["anyuser.result/1"] = "anyuser.result/1"

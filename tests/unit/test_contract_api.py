@@ -144,10 +144,11 @@ def test_no_module_outside_the_layering_contract():
     import tomllib
 
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"][0]
-    layered = {m.strip() for layer in cfg["layers"] for m in layer.replace("|", ":").split(":")}
+    # (a package whose modules sit in several layers is named by them: execution.executor)
+    layered = {m.strip().split(".")[0] for layer in cfg["layers"] for m in layer.replace("|", ":").split(":")}
     top = {p.stem if p.is_file() else p.name for p in (ROOT / "anyuser").iterdir()
            if (p.suffix == ".py" or (p.is_dir() and (p / "__init__.py").exists()))}
-    top -= {"__init__", "__main__", "job"}  # the package itself, python -m, the deprecated alias
+    top -= {"__init__", "__main__"}  # the package itself, python -m
     assert top <= layered, f"not in any layer: {sorted(top - layered)}"
 
 

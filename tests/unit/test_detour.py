@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import shapely
 
-from anyuser.detour import FreeSpace, rejoin_candidates, shortest_way
+from anyuser.execution.detour import FreeSpace, rejoin_candidates, shortest_way
 from anyuser.pipeline import run_job
 from anyuser.testing.kinematic import Box, KinematicRobot
 from anyuser.wire import Job

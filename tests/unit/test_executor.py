@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import shapely
 
-from anyuser.executor import Executor
+from anyuser.execution.executor import Executor
 from anyuser.params import ExecutionParams
 from anyuser.pipeline import plan, run_job
 from anyuser.policy import get_policy

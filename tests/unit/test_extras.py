@@ -32,3 +32,16 @@ def test_a_sapien_world_without_sapien_names_anyuser_sim(monkeypatch):
     monkeypatch.setitem(sys.modules, "sapien", None)
     with pytest.raises(MissingExtraError, match=r"anyuser\[sim\]"):
         SimWorld()
+
+
+@pytest.mark.parametrize("argv", [["model", "train", "--data", "x", "--out", "y"],
+                                  ["model", "pretrain-vision", "--data", "x", "--out", "y"],
+                                  ["model", "export", "x.pt", "--out", "y.pt"]])
+def test_training_commands_without_torch_name_anyuser_learned(monkeypatch, capsys, argv):
+    # (issue 24) they failed with a bare ModuleNotFoundError deep inside the training code
+    from anyuser.cli import main
+
+    monkeypatch.setitem(sys.modules, "torch", None)
+    assert main(argv) != 0
+    err = capsys.readouterr().err
+    assert "anyuser[learned]" in err and "Traceback" not in err

@@ -10,7 +10,7 @@ import grimp
 import pytest
 
 PACKAGES = ("anyuser", "anyuser_macros_standard", "anyuser_robot_kuka_iiwa", "anyuser_robot_realman_aidal",
-            "anyuser_encoders_standard")
+            "anyuser_encoders_standard", "anyuser_robot_ros2")
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +99,11 @@ def test_every_module_imports_alone(graph):
     ("anyuser.segmenter", "anyuser.sketch.segment"), ("anyuser.pen", "anyuser.sketch.pen"),
     ("anyuser.arrowhead", "anyuser.sketch.arrowhead"), ("anyuser.sweep", "anyuser.sketch.sweep"),
     ("anyuser.camera", "anyuser.grounding.camera"), ("anyuser.homography", "anyuser.grounding.homography"),
-    ("anyuser.registration", "anyuser.grounding.registration")])
+    ("anyuser.registration", "anyuser.grounding.registration"),
+    ("anyuser.executor", "anyuser.execution.executor"), ("anyuser.proxy", "anyuser.execution.proxy"),
+    ("anyuser.detour", "anyuser.execution.detour"), ("anyuser.detouring", "anyuser.execution.detouring"),
+    ("anyuser.observation", "anyuser.execution.observation"),
+    ("anyuser.outcome", "anyuser.execution.outcome")])
 def test_a_moved_module_keeps_its_old_path_for_a_release(old, new):
     import importlib
 
@@ -107,3 +111,14 @@ def test_a_moved_module_keeps_its_old_path_for_a_release(old, new):
     with pytest.deprecated_call(match=f"{old} is deprecated: import {new}"):
         mod = importlib.import_module(old)
     assert mod is importlib.import_module(new) and mod.__spec__.name == new  # the module itself
+
+
+def test_the_core_keeps_at_most_twelve_flat_modules():
+    # (issue 24) modules of one job live in its package: sketch, grounding, execution, ...
+    from pathlib import Path
+
+    import anyuser
+
+    flat = sorted(p.stem for p in Path(anyuser.__file__).parent.glob("*.py")
+                  if p.stem not in ("__init__", "__main__"))
+    assert len(flat) <= 12, flat

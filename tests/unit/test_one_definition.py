@@ -36,3 +36,19 @@ def test_r4s_small_turn_is_the_action_sets(anyuser_catalog):
     for acts in (BASE_ACTIONS, anyuser_catalog.action_set("base")):
         assert acts.small_turn(1.0) == ("turn_p45", 45.0) and acts.small_turn(-1.0) == ("turn_n45", -45.0)
     assert rules.BASE_ACTIONS is BASE_ACTIONS
+
+
+def test_angles_are_wrapped_by_polyline_alone():
+    # (issue 24) angle wrapping was written five times with two boundary conventions
+    # ([-π, π] by math.remainder, (-π, π] by polyline): every module of the core and of the
+    # built-in plugins now calls polyline.wrap_deg / wrap_rad
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    wraps = re.compile(r"math\.remainder\(|%\s*\(?2\s*\*\s*(np|math)\.pi|%\s*math\.tau|%\s*360\b")
+    sources = [*(root / "anyuser").rglob("*.py"),
+               *(p for p in (root / "plugins").rglob("*.py") if "tests" not in p.parts)]
+    found = [f"{p.relative_to(root)}:{i}" for p in sources if p.name != "polyline.py"
+             for i, line in enumerate(p.read_text().splitlines(), 1) if wraps.search(line)]
+    assert not found, found

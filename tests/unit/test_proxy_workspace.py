@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import shapely
 
+from anyuser.execution.proxy import RecordingRobot
 from anyuser.pipeline import run_job
-from anyuser.proxy import RecordingRobot
 from anyuser.robot import WorkPlane
 from anyuser.sketch import Sketch
 from anyuser.testing.kinematic import KinematicRobot

@@ -33,15 +33,9 @@ It binds 127.0.0.1 unless told otherwise; ``--host 0.0.0.0`` lets tablets on the
 
 from __future__ import annotations
 
+from anyuser.service.tablet.api import MAX_BODY, REQUEST_TIMEOUT_S, STATIC
 from anyuser.service.tablet.plan import plan_payload
-from anyuser.service.tablet.server import (
-    MAX_BODY,
-    MAX_CONNECTIONS,
-    PER_CLIENT,
-    REQUEST_TIMEOUT_S,
-    STATIC,
-    TabletServer,
-)
+from anyuser.service.tablet.server import MAX_CONNECTIONS, PER_CLIENT, TabletServer
 
 __all__ = ["MAX_BODY", "MAX_CONNECTIONS", "PER_CLIENT", "REQUEST_TIMEOUT_S", "STATIC", "TabletServer",
            "plan_payload"]

@@ -2,249 +2,49 @@
 
 from __future__ import annotations
 
-import asyncio
-import base64
 import contextlib
-import json
 import logging
 import secrets
 import socket
 import threading
-from pathlib import Path
 from typing import Any
 
 from anyuser.errors import AnyuserError
+from anyuser.service.tablet.api import REQUEST_TIMEOUT_S, Endpoints, endpoint, not_found, static
 from anyuser.service.tablet.guard import Guard, is_loopback
-from anyuser.service.tablet.plan import plan_payload
-from anyuser.wire.messages import MAX_JOB_BYTES
 
 log = logging.getLogger(__name__)
-STATIC = Path(__file__).resolve().parent / "static"
-MAX_BODY = MAX_JOB_BYTES + 64 * 1024  # a whole job (its 10 MiB image in base64) and a little more
 MAX_CONNECTIONS = 256  # open at once (each a few kB); past it, or past a client's share, the
 PER_CLIENT = 32  # oldest connection not in a request is closed to make room: STOP always gets in
 IDLE_GRACE_S = 0.2  # a connection this new (its head on the way) is not taken for an idle one
 CONTROL_THREADS = 4  # control (cancel, e-stop, resume) on threads of its own, never behind photos
-REQUEST_TIMEOUT_S = 30.0  # a whole request (head and body) must arrive within this
 THREADS = 32  # blocking Zenoh calls in flight at once
 EVENT_STREAMS = 32  # open event streams (pages watching a job), on threads of their own
 BACKLOG = 2048  # connections the kernel queues before the server accepts them (as uvicorn)
 
 
-def _error(status: int, code: str, message: str, field: str | None = None) -> Any:
-    from starlette.responses import JSONResponse
-
-    return JSONResponse(
-        {"schema": "anyuser.error/1", "code": code, "message": message, "field": field},
-        status_code=status,
-        headers={"Cache-Control": "no-store"},
-    )
-
-
-async def _body(request: Any) -> bytes:
-    """The request's body: its size bounded before it is read, its arrival within the timeout
-    (parsed by :func:`_parse` on the thread pool, never on the event loop: 16 MiB of JSON would
-    hold every other request, STOP among them, while it parses)."""
-    n = request.headers.get("content-length")
-    if n is not None and (not n.isdigit() or int(n) > MAX_BODY):
-        raise _Refused(413, "too_large", f"request body over {MAX_BODY} bytes", "body")
-    chunks, size = [], 0
-
-    async def read() -> None:
-        nonlocal size
-        async for chunk in request.stream():
-            size += len(chunk)
-            if size > MAX_BODY:
-                raise _Refused(413, "too_large", f"request body over {MAX_BODY} bytes", "body")
-            chunks.append(chunk)
-
-    try:
-        await asyncio.wait_for(read(), REQUEST_TIMEOUT_S)
-    except TimeoutError:
-        raise _Refused(
-            408, "timeout", f"the request body did not arrive within {REQUEST_TIMEOUT_S:g} s", "body"
-        ) from None
-    return b"".join(chunks)
-
-
-def _parse(raw: bytes) -> Any:
-    """A request body as JSON (on the thread pool), or a 400 refusal."""
-    try:
-        return json.loads(raw or b"{}")
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise _Refused(400, "invalid_json", f"request body is not JSON: {exc}", "body") from None
-    except RecursionError:
-        raise _Refused(400, "invalid_json", "request body is nested too deeply", "body") from None
-
-
-def _call(fn: Any, params: dict, raw: bytes | None, who: dict[str, Any]) -> Any:
-    return fn(params, None if raw is None else _parse(raw), who)
-
-
-class _Refused(Exception):
-    def __init__(self, status: int, code: str, message: str, field: str | None):
-        super().__init__(message)
-        self.status, self.code, self.message, self.field = status, code, message, field
-
-
 def _routes(server: TabletServer) -> list[Any]:
-    from starlette.concurrency import run_in_threadpool
-    from starlette.responses import FileResponse, JSONResponse, StreamingResponse
     from starlette.routing import Route
 
-    from anyuser.service import transport as tp
-    from anyuser.service.client import RemoteError
     from anyuser.service.tablet.study import study_routes
 
-    c = server.client
+    e = Endpoints(server)
 
-    def api(fn: Any, *, own: str | None = None) -> Any:
-        """An endpoint: its blocking work on the thread pool (``own``: on the threads of that
-        limiter of the server), every failure a JSON error."""
-
-        async def endpoint(request: Any) -> Any:
-            try:
-                raw = await _body(request) if request.method == "POST" else None
-                who = request.scope.get("anyuser") or {"owner": None, "operator": False}
-                if own is not None:
-                    import anyio.to_thread
-
-                    return await anyio.to_thread.run_sync(_call, fn, request.path_params, raw, who,
-                                                          limiter=getattr(server, own))
-                return await run_in_threadpool(_call, fn, request.path_params, raw, who)
-            except _Refused as r:
-                return _error(r.status, r.code, r.message, r.field)
-            except RemoteError as exc:
-                return JSONResponse({"schema": "anyuser.error/1", **exc.to_dict()}, status_code=422)
-            except AnyuserError as exc:
-                status = 502 if exc.code in ("no_reply", "transport_error") else 400
-                return _error(status, exc.code, exc.message, exc.field)
-            except (KeyError, TypeError, ValueError, AttributeError) as exc:
-                return _error(400, "bad_request", f"{type(exc).__name__}: {exc}")
-
-        return endpoint
-
-    def robots(p: dict, _: Any, who: dict) -> Any:
-        out = []
-        for rid in c.robots():
-            try:
-                out.append(c.state(rid))
-            except AnyuserError as exc:
-                out.append({"robot_id": rid, "error": exc.message})
-        return JSONResponse(out)
-
-    def photo(p: dict, _: Any, who: dict) -> Any:
-        """A fresh photo from the camera named in the path (default: the robot's first): one the
-        robot serves now (its state's ``cameras``: a head camera looking at a table, say)."""
-        cams = c.state(p["rid"])["cameras"]
-        if not cams:
-            return _error(404, "no_camera", f"robot {p['rid']} serves no camera", "camera")
-        cam = p.get("camera") or cams[0]
-        if cam not in cams:
-            return _error(404, "unknown_camera", f"robot {p['rid']} serves cameras {', '.join(cams)} now, "
-                          f"not {cam!r}", "camera")
-        return JSONResponse(c._get(tp.camera_key(p["rid"], cam), what="photo", robot_id=p["rid"])
-                            | {"camera_name": cam})
-
-    def plan(p: dict, body: Any, who: dict) -> Any:
-        defaults = server.robot_defaults(body["robot"]) if body.get("robot") else {}
-        return JSONResponse(plan_payload(body, defaults))
-
-    def submit(p: dict, body: Any, who: dict) -> Any:
-        if not isinstance(body, dict):
-            return _error(400, "invalid_value", "a job is a JSON object", "body")
-        # the job is the page's (its id, from its cookie), whatever the page says
-        return JSONResponse(c.submit(p["rid"], {**body, "owner": who["owner"]} if who["owner"]
-                                     else {k: v for k, v in body.items() if k != "owner"}))
-
-    def mine(rid: str, job_id: str, who: dict) -> dict[str, Any] | None:
-        """The job's record, if this page may see it: its owner's, or an operator's."""
-        jobs = c.jobs(rid, job_id)
-        if not jobs:
-            return None
-        rec = jobs[0]
-        return rec if who["operator"] or (who["owner"] and rec.get("owner") == who["owner"]) else None
-
-    def register(p: dict, body: Any, who: dict) -> Any:
-        try:
-            image = base64.b64decode(body["image"]["data_b64"], validate=True)
-            snap = (str(body["snapshot"]["camera"]), str(body["snapshot"]["id"]))
-        except (KeyError, TypeError, ValueError):
-            return _error(
-                400, "invalid_value", "expected {image: {data_b64}, snapshot: {camera, id}}", "image"
-            )
-        return JSONResponse(c.register(p["rid"], image, snap))
-
-    def job(p: dict, _: Any, who: dict) -> Any:
-        rec = mine(p["rid"], p["job_id"], who)
-        if rec is None:  # (another page's job is as unknown here as one that is not)
-            return _error(404, "unknown_job", f"robot {p['rid']} has no job {p['job_id']} of yours", "job_id")
-        return JSONResponse(rec)
-
-    def control(p: dict, body: Any, who: dict) -> Any:
-        command, job_id = str(body.get("command", "")), body.get("job_id")
-        if command == "resume" and not who["operator"]:
-            return _error(403, "operator_only", "only an operator may resume a robot after an e-stop "
-                          "(open the page with the operator's URL)", "command")
-        if command == "cancel" and not who["operator"]:
-            # a page cancels its own jobs: without an id, the one running, if it is this page's
-            job_id = job_id or c.state(p["rid"]).get("current_job")
-            if job_id is None:
-                return _error(409, "nothing_to_cancel", f"robot {p['rid']} runs no job", "job_id")
-            if mine(p["rid"], str(job_id), who) is None:
-                return _error(403, "not_owner", f"job {job_id} is not this page's: only the page that "
-                              "submitted it, or an operator, may cancel it", "job_id")
-        return JSONResponse(c.control(p["rid"], command, job_id))
-
-    def events(p: dict, _: Any, who: dict) -> Any:
-        if mine(p["rid"], p["job_id"], who) is None:
-            return _error(404, "unknown_job", f"robot {p['rid']} has no job {p['job_id']} of yours", "job_id")
-
-        def stream() -> Any:
-            try:
-                for ev in c.events(p["rid"], p["job_id"], timeout_s=3600, idle_s=10):
-                    # a comment every 10 s without events: a closed page is noticed, its thread freed
-                    yield ": ping\n\n" if ev is None else f"data: {json.dumps(ev)}\n\n"
-            except AnyuserError as exc:
-                yield f"event: error\ndata: {json.dumps(exc.to_dict())}\n\n"
-
-        async def on_own_threads() -> Any:
-            # streams wait on threads of their own: open pages never starve control and e-stop
-            import anyio.to_thread
-
-            it = stream()
-            done = object()
-            while (
-                chunk := await anyio.to_thread.run_sync(next, it, done, limiter=server.streams)
-            ) is not done:
-                yield chunk
-
-        return StreamingResponse(
-            on_own_threads(), media_type="text/event-stream", headers={"Cache-Control": "no-store"}
-        )
-
-    async def static(request: Any) -> Any:
-        name = request.path_params.get("name") or "index.html"
-        f = (STATIC / name).resolve()
-        if STATIC not in f.parents or not f.is_file():
-            return _error(404, "not_found", f"no page /{name}")
-        return FileResponse(f, headers={"Cache-Control": "no-store"})
-
-    async def not_found(request: Any) -> Any:
-        return _error(404, "not_found", f"no {request.method} {request.url.path}")
+    def route(fn: Any, *, own: str | None = None) -> Any:
+        return endpoint(fn, server, own=own)
 
     return [
-        Route("/api/robots", api(robots), methods=["GET"]),
-        Route("/api/robots/{rid}/photo", api(photo), methods=["GET"]),
-        Route("/api/robots/{rid}/photo/{camera}", api(photo), methods=["GET"]),
-        Route("/api/plan", api(plan), methods=["POST"]),
-        Route("/api/robots/{rid}/jobs", api(submit), methods=["POST"]),
-        Route("/api/robots/{rid}/register", api(register), methods=["POST"]),
-        Route("/api/robots/{rid}/jobs/{job_id}/events", api(events), methods=["GET"]),
-        Route("/api/robots/{rid}/jobs/{job_id}", api(job), methods=["GET"]),
+        Route("/api/robots", route(e.robots), methods=["GET"]),
+        Route("/api/robots/{rid}/photo", route(e.photo), methods=["GET"]),
+        Route("/api/robots/{rid}/photo/{camera}", route(e.photo), methods=["GET"]),
+        Route("/api/plan", route(e.plan), methods=["POST"]),
+        Route("/api/robots/{rid}/jobs", route(e.submit), methods=["POST"]),
+        Route("/api/robots/{rid}/register", route(e.register), methods=["POST"]),
+        Route("/api/robots/{rid}/jobs/{job_id}/events", route(e.events), methods=["GET"]),
+        Route("/api/robots/{rid}/jobs/{job_id}", route(e.job), methods=["GET"]),
         # STOP must always get through: photos (10 s), plans and registrations never hold its threads
-        Route("/api/robots/{rid}/control", api(control, own="controls"), methods=["POST"]),
-        *study_routes(server.study, api),
+        Route("/api/robots/{rid}/control", route(e.control, own="controls"), methods=["POST"]),
+        *study_routes(server.study, route),
         Route("/api/{rest:path}", not_found, methods=["GET", "POST", "PUT", "DELETE", "PATCH"]),
         Route("/", static, methods=["GET"]),
         Route("/{name:path}", static, methods=["GET"]),

@@ -9,6 +9,7 @@ import math
 from typing import Any
 
 from anyuser.errors import JobCancelled, WorkPlaneError
+from anyuser.polyline import wrap_rad
 from anyuser_robot_realman_aidal import parking as pk
 
 BACK_OFF_M = (0.25, 0.5, -0.15)  # where no turn is free, back off (or on) this far first, and retry
@@ -86,7 +87,7 @@ class CarriedDrive:
         if d > 0.01:
             bearing = math.atan2(gy - y, gx - x)
             ways = sorted(((bearing, d), (bearing + math.pi, -d)),
-                          key=lambda w: abs(math.remainder(w[0] - yaw, math.tau)))
+                          key=lambda w: abs(wrap_rad(w[0] - yaw)))
             if d < SHORT_M:  # last: no turn, the goal's share along the heading (off by the rest)
                 ways.append((yaw, d * math.cos(bearing - yaw)))
             for i, (face, dist) in enumerate(ways):
@@ -107,7 +108,7 @@ class CarriedDrive:
 
     def check_turn(self, pose: tuple[float, float, float], yaw_goal: float, top: float, name: str) -> float:
         x, y, yaw = pose
-        dth = math.remainder(yaw_goal - yaw, math.tau)
+        dth = wrap_rad(yaw_goal - yaw)
         k = max(1, math.ceil(abs(dth) / math.radians(10)))
         self.check([self.carry_shape(x, y, yaw + dth * i / k) for i in range(k + 1)], top, name)
         return dth

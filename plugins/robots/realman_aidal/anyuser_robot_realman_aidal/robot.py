@@ -21,6 +21,7 @@ import numpy as np
 import shapely
 from shapely import affinity
 
+from anyuser.polyline import wrap_rad
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
 from anyuser.sim.world import CameraPhotos
 from anyuser_robot_realman_aidal.body import EXPECTED_CONTACT, FRONT_X_M, ROBOT_HEIGHT_M, TABLE_PARAMS
@@ -314,7 +315,7 @@ class AidalRobot(CameraPhotos):
         """The base's measured planar pose (x, y, yaw)."""
         q = np.asarray(self.art.get_qpos())
         x, y, yaw = (float(q[self._names.index(n)]) for n in BASE_JOINTS)
-        return (x, y, math.remainder(yaw, math.tau))
+        return (x, y, wrap_rad(yaw))
 
     def pose(self) -> Pose2D:
         """The base's pose on the floor; parked at a table, the right pad's on the table."""
@@ -365,7 +366,7 @@ class AidalRobot(CameraPhotos):
                 return MotionResult(0.0, d, refused=True, reason=f"cannot stow the pads to turn: {why}")
         ticks = max(1, math.ceil(abs(d) / (self.limits.w_max_rps * self.control_dt_s) - 1e-9))
         if (why := self._drive(0.0, d / (ticks * self.control_dt_s), ticks)) is not None:
-            return MotionResult(math.remainder(self._yaw - yaw0, math.tau), d, refused=True, reason=why)
+            return MotionResult(wrap_rad(self._yaw - yaw0), d, refused=True, reason=why)
         if stow and (why := self.travel.stow(False)) is not None:
             return MotionResult(d, d, refused=True, reason=f"turned with the pads up; {why}")
         return MotionResult(d, d)

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from anyuser.errors import ValidationError
+from anyuser.polyline import wrap_rad
 from anyuser.robot import HasCamera, HasDepthCameras, HasJointDrive, HasScenery, HasVelocityDrive
 from anyuser_robot_ros2.base import Latest
 from anyuser_robot_ros2.keys import SENSOR_QOS, Attachment
@@ -262,7 +263,7 @@ class SimRos2:
         else:
             dx, dy = pose.x_m - first.x_m, pose.y_m - first.y_m
             v = (dx * math.cos(yaw) + dy * math.sin(yaw)) / span
-            w = math.remainder(yaw - first.yaw_rad, math.tau) / span
+            w = wrap_rad(yaw - first.yaw_rad) / span
         zeros36 = np.zeros(36)
         odom = m.new(
             "nav_msgs/msg/Odometry",
