@@ -305,7 +305,7 @@ class Client:
     def estop(self, robot_id: str, *, keep_trying_s: float | None = None) -> dict[str, Any]:
         """E-stop the robot, asking again every 0.1 s (each try waiting at most 0.25 s) until
         it answers or ``keep_trying_s`` (default: the client's timeout) has passed. After half
-        a second without an answer it is also sent on fresh sessions (a new one every 0.3 s, at
+        a second without an answer it is also sent on fresh sessions (a new one at each try, at
         most eight at once): a link that lost packets backs off for seconds (TCP's retransmission
         and SYN timers), a new connection goes out at once, so an e-stop sent while the link is
         down gets through as soon as it is back (an e-stop is the same however often it arrives).
@@ -332,14 +332,15 @@ class Client:
                         return answer[0]
                     if time.monotonic() + 0.1 >= give_up:
                         raise
-                    # a fresh session every 0.3 s, a few at once: opening one waits for its SYN,
-                    # which the kernel sends again only after 1 s, then 3 s
+                    # a fresh session at each try, a few at once: opening one waits for its SYN,
+                    # which the kernel sends again only after 1 s, then 3 s (each gives up after
+                    # 0.5 s: when the link comes back, the next one's SYN goes out within a try)
                     tries = [t for t in tries if t.is_alive()]
                     if time.monotonic() - t0 > 0.5 and len(tries) < 8:
                         tries.append(threading.Thread(target=self._estop_on_a_fresh_session, daemon=True,
                                                       args=(robot_id, zid, body, done, answer)))
                         tries[-1].start()
-                    if done.wait(0.3 if tries else 0.1) and answer:
+                    if done.wait(0.1) and answer:
                         return answer[0]
         finally:
             done.set()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import subprocess
@@ -15,6 +16,22 @@ from anyuser.testing.workers import free_port, start_worker
 
 pytestmark = pytest.mark.e2e
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+@contextlib.contextmanager
+def _router(config: str, log_path: Path):
+    """``anyuser router --zenoh-config CONFIG`` (in the current directory), stopped after."""
+    import signal
+    import sys
+
+    with log_path.open("wb") as log:
+        router = subprocess.Popen([str(Path(sys.executable).with_name("anyuser")), "router", "--zenoh-config",
+                                   config], stdout=log, stderr=subprocess.STDOUT)
+        try:
+            yield router
+        finally:
+            router.send_signal(signal.SIGTERM)
+            router.wait(10)
 DEMOS = Path(__file__).resolve().parents[2] / "anyuser" / "demos"
 
 
@@ -115,8 +132,6 @@ def _viewers_cannot_forge(endpoint: str, tablet: Client) -> None:
 def test_the_shipped_router_lets_only_workers_speak_for_robots(tmp_path, monkeypatch):
     # issue 23, finding 4: examples/zenoh/router.json5 listened on the LAN with no authentication
     # or access control; any session could declare a robot's queryables and presence
-    import signal
-    import sys
     import time
 
     _certs(tmp_path / "certs")
@@ -129,11 +144,8 @@ def test_the_shipped_router_lets_only_workers_speak_for_robots(tmp_path, monkeyp
                      .replace("localhost:7447", f"localhost:{port}"))
     (tmp_path / "users.txt").write_text("tablet:change-me-too\nworker:change-me-worker\n")
     monkeypatch.chdir(tmp_path)
-    log = (tmp_path / "router.log").open("wb")
-    router = subprocess.Popen([str(Path(sys.executable).with_name("anyuser")), "router", "--zenoh-config",
-                               "router.json5"], stdout=log, stderr=subprocess.STDOUT)
     endpoint = f"tls/localhost:{port}"
-    try:
+    with _router("router.json5", tmp_path / "router.log") as router:
         deadline = time.monotonic() + 30
         while "running" not in (tmp_path / "router.log").read_text():
             assert router.poll() is None and time.monotonic() < deadline, \
@@ -162,10 +174,6 @@ def test_the_shipped_router_lets_only_workers_speak_for_robots(tmp_path, monkeyp
                 q.undeclare()
         finally:
             wp.stop()
-    finally:
-        router.send_signal(signal.SIGTERM)
-        router.wait(10)
-        log.close()
 
 
 @pytest.mark.skipif(shutil.which("openssl") is None, reason="openssl is not installed")
@@ -210,9 +218,7 @@ def test_the_development_router_config_is_reachable_from_this_machine_only(tmp_p
     # finding 4: the development config (no authentication, no access control) must listen on
     # loopback only: a worker and a client here work through it, another host's address is refused
     import re
-    import signal
     import socket
-    import sys
     import time
 
     text = (EXAMPLES / "zenoh" / "router-loopback-dev.json5").read_text()
@@ -222,10 +228,7 @@ def test_the_development_router_config_is_reachable_from_this_machine_only(tmp_p
     port = free_port()
     (tmp_path / "dev.json5").write_text(text.replace("127.0.0.1:7447", f"127.0.0.1:{port}"))
     monkeypatch.chdir(tmp_path)
-    log = (tmp_path / "router.log").open("wb")
-    router = subprocess.Popen([str(Path(sys.executable).with_name("anyuser")), "router", "--zenoh-config",
-                               "dev.json5"], stdout=log, stderr=subprocess.STDOUT)
-    try:
+    with _router("dev.json5", tmp_path / "router.log") as router:
         deadline = time.monotonic() + 30
         while True:
             try:
@@ -249,7 +252,3 @@ def test_the_development_router_config_is_reachable_from_this_machine_only(tmp_p
                 assert c.state("dev1")["robot_id"] == "dev1"
         finally:
             wp.stop()
-    finally:
-        router.send_signal(signal.SIGTERM)
-        router.wait(10)
-        log.close()

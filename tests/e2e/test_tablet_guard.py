@@ -30,9 +30,9 @@ def worker(tmp_path_factory):
 
 @pytest.fixture
 def tablet(worker, monkeypatch):
-    import anyuser.service.tablet.server as srv
+    import anyuser.service.tablet.api as api
 
-    monkeypatch.setattr(srv, "REQUEST_TIMEOUT_S", 1.5)  # a slow client is dropped after 1.5 s here
+    monkeypatch.setattr(api, "REQUEST_TIMEOUT_S", 1.5)  # a slow client is dropped after 1.5 s here
     with Client(worker.endpoint) as c:
         server = TabletServer(c, "127.0.0.1", 0)
         server.start()
@@ -355,7 +355,7 @@ def test_request_bodies_are_parsed_off_the_event_loop(tablet, monkeypatch):
     # (STOP among them) while it parses; it is parsed on the thread pool
     import asyncio
 
-    import anyuser.service.tablet.server as srv
+    import anyuser.service.tablet.api as srv
 
     on_loop: list[bool] = []
     real = srv.json.loads

@@ -9,8 +9,9 @@ import socket
 import threading
 from typing import Any
 
+import anyuser.service.tablet.api as api
 from anyuser.errors import AnyuserError
-from anyuser.service.tablet.api import REQUEST_TIMEOUT_S, Endpoints, endpoint, not_found, static
+from anyuser.service.tablet.api import Endpoints, endpoint, not_found, static
 from anyuser.service.tablet.guard import Guard, is_loopback
 
 log = logging.getLogger(__name__)
@@ -96,7 +97,7 @@ def _timed_h11(conns: _Connections | None = None) -> type:
     import h11
     from uvicorn.protocols.http.h11_impl import H11Protocol
 
-    deadline_s = REQUEST_TIMEOUT_S
+    deadline_s = api.REQUEST_TIMEOUT_S  # (read as the server starts: one setting for head and body)
 
     class TimedH11(H11Protocol):
         def connection_made(self, transport: Any) -> None:
