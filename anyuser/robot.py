@@ -148,7 +148,9 @@ class HasHaltHook(Protocol):
 
     The worker sets it to a callable returning True when the robot must stop; a
     primitive that sees True stops the platform and returns a refused
-    :class:`MotionResult`.
+    :class:`MotionResult`. The call may take a few milliseconds (at most 5, and at most half
+    the robot thread's time): it answers waiting state requests and lets job submissions being
+    acknowledged run first. Call it where a pause that long is safe (between control commands).
     """
 
     halt_requested: Callable[[], bool] | None

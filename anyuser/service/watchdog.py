@@ -57,9 +57,13 @@ class Watchdog:
         return len(list(info.routers_zid())) + len(list(info.peers_zid()))
 
     def _run(self) -> None:
+        from anyuser.service.memory import Trimmer
+
+        trimmer = Trimmer()
         while not self._done.wait(self.period_s):
             try:
                 self.check()
+                trimmer.maybe_trim()
             except Exception:  # the watchdog must outlive whatever it watches
                 log.exception("watchdog check failed")
 

@@ -107,3 +107,27 @@ def test_the_robot_thread_waits_for_acks_being_answered_but_never_long(tmp_path)
     finally:
         w.events.close()
         w.journal.close()
+
+
+def test_freed_memory_is_given_back_at_most_every_two_seconds(monkeypatch):
+    # after a flood of large messages (gathered and dropped by Zenoh) glibc kept the freed
+    # megabytes: the worker's RSS stayed ~45 MB up (chaos 'big payloads' bound: 50); the watchdog
+    # gives them back now and then
+    from anyuser.service import memory
+
+    t = memory.Trimmer()
+    assert t._trim is not None  # (glibc here)
+    calls: list[int] = []
+    t._trim = lambda pad: calls.append(pad) or 1
+    now = [1000.0]
+    monkeypatch.setattr(memory.time, "monotonic", lambda: now[0])
+    t._last = now[0]
+    t.maybe_trim()
+    assert calls == []  # not yet
+    now[0] += memory.TRIM_EVERY_S
+    t.maybe_trim()
+    t.maybe_trim()
+    assert calls == [0]  # once, then not before the next period
+    now[0] += memory.TRIM_EVERY_S
+    t.maybe_trim()
+    assert calls == [0, 0]
