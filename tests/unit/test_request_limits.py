@@ -89,17 +89,30 @@ def test_the_robot_thread_waits_for_acks_being_answered_but_never_long(tmp_path)
     try:
         subs.yield_to_acks()  # nothing being answered: no wait
         assert waits == []
-        subs._taken(1)
-        threading.Timer(0.002, subs._taken, (-1,)).start()  # answered 2 ms later
+        subs._taken(1)  # one being answered: the robot waits, its budget at most
         t0 = time.monotonic()
         subs.yield_to_acks()
-        assert len(waits) == 1 and waits[0] <= ACK_YIELD_S and time.monotonic() - t0 >= 0.0015
+        assert len(waits) == 1 and 0 < waits[0] <= ACK_YIELD_S and time.monotonic() - t0 >= 0.9 * waits[0]
+        subs._taken(-1)
+        subs._budget_s, subs._budget_at = ACK_YIELD_S, time.monotonic()
+        subs._taken(1)
+
+        def answer_once_waited() -> None:  # answered while the robot waits: the wait ends with it
+            while len(waits) < 2:
+                time.sleep(0.0005)
+            subs._taken(-1)
+
+        answered = threading.Thread(target=answer_once_waited)
+        answered.start()
+        subs.yield_to_acks()
+        answered.join(5)
+        assert len(waits) == 2 and subs._answering == 0
         subs._taken(1)  # one that is never answered: the budget runs out ...
         t0 = time.monotonic()
         for _ in range(200):
             subs.yield_to_acks()
             time.sleep(0.001)
-        spent = sum(waits[1:])
+        spent = sum(waits[2:])
         assert all(t <= ACK_YIELD_S for t in waits)
         # ... after at most its share of the time (and what was left of it at the start)
         assert spent <= ACK_YIELD_SHARE * (time.monotonic() - t0) + ACK_YIELD_S
