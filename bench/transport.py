@@ -138,6 +138,7 @@ def acks_and_events(n: int, workdir: Path, label: str) -> None:
 def first_motion(workdir: Path, label: str, trials: int = 3) -> list[float]:
     """Submit → first motion command on the SAPIEN AIDAL, ``trials`` times (ms each)."""
     from anyuser.demo import draw_on_camera
+    from anyuser.service import transport as tp
     from anyuser.service.client import Client
     from anyuser.testing.workers import start_worker
 
@@ -151,19 +152,32 @@ def first_motion(workdir: Path, label: str, trials: int = 3) -> list[float]:
             for t in range(trials):
                 photo = c.photo("aidal")
                 sketch = draw_on_camera(scene["sketch_world"], photo.camera).to_dict()
-                t0 = time.perf_counter()
-                ack = c.submit("aidal", sketch=sketch, snapshot=photo)
-                t_ack = time.perf_counter() - t0
+                job_id = f"motion-{label}-{t}".replace(" ", "-")
                 marks: dict[str, float] = {}
-                for ev in c.events("aidal", ack["job_id"], timeout_s=600):
-                    marks.setdefault(ev["type"], time.perf_counter() - t0)
-                    if ev["type"] == "segment_started":
-                        c.cancel("aidal", ack["job_id"])
-                first = min(marks.get("approach", float("inf")), marks["segment_started"])
+                moving = threading.Event()
+                # subscribed before the submission: a job that starts at once has its first events
+                # out before a watcher asking for the latest one would see them
+                def seen(sample: object, marks: dict = marks, moving: threading.Event = moving) -> None:
+                    kind = json.loads(bytes(sample.payload.to_bytes()))["type"]  # type: ignore[attr-defined]
+                    marks.setdefault(kind, time.perf_counter())
+                    if kind in ("approach", "segment_started"):
+                        moving.set()
+
+                sub = c.session.declare_subscriber(tp.event_key("aidal", job_id), seen)
+                t0 = time.perf_counter()
+                ack = c.submit("aidal", sketch=sketch, snapshot=photo, job_id=job_id)
+                t_ack = time.perf_counter() - t0
+                moving.wait(600)
+                c.cancel("aidal", job_id)
+                c.wait("aidal", job_id, timeout_s=600)
+                sub.undeclare()
+                inf = float("inf")
+                first = min(marks.get("approach", inf), marks.get("segment_started", inf)) - t0
                 firsts.append(first * 1e3)
-                print(f"[{label}] AIDAL (SAPIEN, CPU) try {t}: ack {t_ack * 1e3:.1f} ms; started "
-                      f"{marks['started'] * 1e3:.0f} ms; first motion command (approach, else the "
-                      f"first segment) {first * 1e3:.0f} ms", flush=True)
+                started = (marks.get("started", inf) - t0) * 1e3
+                print(f"[{label}] AIDAL (SAPIEN, CPU) try {t}: ack {t_ack * 1e3:.1f} ms ({ack['job_id']}); "
+                      f"started {started:.0f} ms; first motion command (approach, else the first segment) "
+                      f"{first * 1e3:.0f} ms", flush=True)
     finally:
         wp.stop()
     return firsts
