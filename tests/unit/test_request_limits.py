@@ -144,3 +144,34 @@ def test_freed_memory_is_given_back_at_most_every_two_seconds(monkeypatch):
     now[0] += memory.TRIM_EVERY_S
     t.maybe_trim()
     assert calls == [0, 0]
+
+
+def test_the_worker_makes_the_policy_and_every_macro_before_serving_and_a_broken_macro_is_no_stop(
+        tmp_path, monkeypatch, caplog):
+    # the first jobs' acks paid for these imports on the robot thread (17-25 ms); a plugin's macro
+    # that cannot be made fails its own jobs, not the worker's start
+    from anyuser.specs import MacroSpec
+
+    w = Worker(WorkerConfig("kinematic", "r1", journal_path=tmp_path / "j.sqlite"))
+    made: list[str] = []
+    real = w.catalog.macro
+
+    def macro(name: str) -> MacroSpec:
+        spec = real(name)
+
+        def factory(spec: MacroSpec = spec) -> object:
+            made.append(spec.name)
+            if spec.name == "forward":
+                raise RuntimeError("a broken plugin")
+            return spec.factory()
+
+        return MacroSpec(spec.name, spec.description, factory, spec.category, spec.turn_deg)
+
+    monkeypatch.setattr(w.catalog, "macro", macro)
+    try:
+        w._warm_up()
+    finally:
+        w.events.close()
+        w.journal.close()
+    assert sorted(made) == sorted(w.catalog.macros.names())
+    assert "macro forward could not be made at start" in caplog.text

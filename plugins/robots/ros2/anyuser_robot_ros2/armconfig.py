@@ -77,9 +77,6 @@ class ArmConfig(Link):
         if unknown:
             raise ValidationError(f"ros2_arm has no option {unknown[0]!r}; known: {', '.join(OPTIONS)}",
                                   code="invalid_option", field=f"options.{unknown[0]}")
-        if _number(o, "time_scale", 1.0, 0.0, 1e9) != 1.0:
-            raise ValidationError("a ROS 2 robot moves in real time: time_scale can only be 1",
-                                  code="invalid_option", field="options.time_scale")
         kw = connection(o, base)
         ns = kw["namespace"]
         for opt, fld, default in (

@@ -117,9 +117,6 @@ class Ros2Config(Link):
         """
         o = dict(options)
         base = cls()
-        if _number(o, "time_scale", 1.0, 0.0, 1e9) != 1.0:
-            raise ValidationError("a ROS 2 robot moves in real time: time_scale can only be 1",
-                                  code="invalid_option", field="options.time_scale")
         kw = connection(o, base)
         ns = kw["namespace"]
         kw["cmd_vel_type"] = _choice(
@@ -191,6 +188,9 @@ class Ros2Config(Link):
 def connection(o: Mapping[str, Any], base: Any) -> dict[str, Any]:
     """The options every ROS 2 robot here shares (where the ROS 2 side is, which wire, which
     distribution, the node's name and namespace), checked; ``base`` holds their defaults."""
+    if _number(o, "time_scale", 1.0, 0.0, 1e9) != 1.0:
+        raise ValidationError("a ROS 2 robot moves in real time: time_scale can only be 1",
+                              code="invalid_option", field="options.time_scale")
     ns = names.namespace(str(o.get("namespace", "/")))
     kw: dict[str, Any] = {"namespace": ns}
     connect = o.get("connect", base.connect)
