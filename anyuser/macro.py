@@ -33,6 +33,7 @@ OutcomeStatus = Literal["completed", "blocked", "refused", "not_traversable", "c
 NEAR_M = 0.05  # drive_to: a goal this close on the robot's line is reached along it, never turned to
 # …but backwards no further than a base overshoots (nothing senses behind it: farther back, it turns)
 BACK_M = 0.02
+FACE_TOL_RAD = math.radians(5)  # face_obstacle: a base this near the way's heading already faces it
 
 
 @dataclass
@@ -145,6 +146,39 @@ def way_blocked(ctx: MacroContext, rest: np.ndarray, step_m: float) -> bool:
         return False
     length = float(arclength(rest)[-1]) if len(rest) > 1 else 0.0
     return robot.obstacle_ahead(min(look, length + 1e-3))
+
+
+def measure_clearance(ctx: MacroContext, segment: Segment) -> float | None:
+    """The free height under what blocks the rest of ``segment`` (``clearance_under``).
+
+    A robot that senses corridors, in the closed loop, looks along the path: what it met may
+    lie round the path's bend while the base (trailing a tool ahead of it through a corner)
+    still faces the old way, at a wall. It first turns to the heading its way has where the
+    footprint meets the thing, and measures straight ahead; where that turn is refused, it
+    measures along the way as it stands (``clearance_under`` of the way as a LineString). Any
+    other robot measures straight ahead."""
+    robot, p = ctx.robot, ctx.params
+    if p.mode != "closed_loop" or not p.perception or not robot.senses_corridor or segment.ground is None:
+        return robot.clearance_under(None)
+    tool = robot.tool_pose()
+    poly = np.asarray(segment.ground, float)
+    cum = arclength(poly)
+    rest = np.vstack([np.array(tool.xy), split_at(poly, project(poly, np.array(tool.xy), cum), cum)])
+    ahead = robot.ahead_m
+    way = base_path(robot.pose().xy, rest, ahead, p.d_step_m) if ahead > 0 else rest
+    d = robot.clear_along_m(way) if len(way) >= 2 else None
+    if d is None:
+        return robot.clearance_under(None)
+    wcum = arclength(way)
+    at = min(float(wcum[-1]), float(d) + p.d_step_m)
+    a, b = point_at(way, max(0.0, at - p.d_step_m), wcum), point_at(way, at, wcum)
+    if float(np.hypot(*(b - a))) > 1e-6:
+        want = math.atan2(b[1] - a[1], b[0] - a[0])
+        if abs(wrap_rad(want - robot.pose().yaw_rad)) > FACE_TOL_RAD and rotate_to(ctx, want) is not None:
+            import shapely
+
+            return robot.clearance_under(shapely.LineString(way))
+    return robot.clearance_under(None)
 
 
 def _rest_of(poly: np.ndarray, cum: np.ndarray, pose: Pose2D) -> np.ndarray:

@@ -95,7 +95,12 @@ class Robot(Protocol):
         ...
 
     def clearance_under(self, region: Any = None) -> float | None:
-        """Free height (m) under the obstacle ahead (or under ``region``), None if unknown."""
+        """Free height (m) under the obstacle ahead (or under ``region``), None if unknown.
+
+        ``region`` a LineString: a path the base would drive (world x, y), as a robot that
+        senses corridors is asked when its base does not face where the path meets the
+        obstacle (:func:`anyuser.macro.measure_clearance`): under what its footprint first meets
+        along it."""
         ...
 
     def under_obstacle_maneuver(self) -> ManeuverResult:

@@ -11,6 +11,7 @@ from anyuser.macro import (
     MacroContext,
     MacroOutcome,
     follow_segment,
+    measure_clearance,
     require_ground,
     tool_to,
     turn,
@@ -69,7 +70,7 @@ class CheckUnder:
     name = "check_under"
 
     def run(self, ctx: MacroContext, segment: Segment) -> MacroOutcome:
-        clearance = ctx.robot.clearance_under(None)
+        clearance = measure_clearance(ctx, segment)  # (what the look along the path met)
         h = ctx.params.h_clearance_m
         approached = False
         if clearance is None and ctx.params.mode == "closed_loop" and ctx.params.perception:
@@ -77,7 +78,7 @@ class CheckUnder:
             if out.status != "blocked":
                 return out  # along it to its end (or refused) without meeting what to measure
             approached = True
-            clearance = ctx.robot.clearance_under(None)
+            clearance = measure_clearance(ctx, segment)
         if clearance is None:
             ctx.robot.halt()
             return MacroOutcome("blocked", "clearance under the obstacle could not be measured",

@@ -25,6 +25,7 @@ from anyuser.polyline import wrap_rad
 from anyuser.robot import ManeuverResult, MotionResult, Pose2D
 from anyuser.sim.world import CameraPhotos
 from anyuser_robot_realman_aidal.body import EXPECTED_CONTACT, FRONT_X_M, ROBOT_HEIGHT_M, TABLE_PARAMS
+from anyuser_robot_realman_aidal.travel import lane_opening
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE, URDF_PATH
 from anyuser_robot_realman_aidal.wholebody import MOP_X_M, MOP_Y_M, MOP_Z_M, mop_posture
 
@@ -469,22 +470,19 @@ class AidalRobot(CameraPhotos):
     def clearance_under(self, region: Any = None) -> float | None:
         """Free height under the nearest thing ahead, from the points the cameras see on it
         within 25 cm past its front: across the lane, the best opening one pad wide (a
-        table leg at one side is not the height under the table)."""
+        table leg at one side is not the height under the table). ``region`` a path (a
+        shapely LineString, world x, y): under what the footprint first meets along it, in the
+        frame of the pose where it meets it (:meth:`Travel.clearance_along`)."""
         if self.planes.work is not None:
             return self.planes.work.clearance_under(region)
+        if region is not None and region.geom_type == "LineString":
+            return self.travel.clearance_along(np.asarray(region.coords, float))
         pts = self._corridor_points()
         if len(pts) == 0:
             return None
         band = pts[pts[:, 0] <= pts[:, 0].min() + 0.25]
         half = BASE_SIZE[1] / 2 + self.limits.footprint_margin_m
-        edges = np.arange(-half, half + 1e-9, 0.02)
-        lowest = np.full(len(edges) - 1, np.inf)
-        idx = np.clip(np.digitize(band[:, 1], edges) - 1, 0, len(lowest) - 1)
-        np.minimum.at(lowest, idx, band[:, 2])
-        w = max(1, round(MOP_PAD_SIZE[1] / 0.02))
-        windows = [lowest[i:i + w].min() for i in range(len(lowest) - w + 1)]
-        seen = [v for v in windows if np.isfinite(v)]
-        return float(max(seen)) if seen else None
+        return lane_opening(band[:, 1], band[:, 2], half, MOP_PAD_SIZE[1])
 
     def face_angle(self) -> float | None:
         """Yaw that squares the base to the nearest face ahead (a line fitted to it), or None."""

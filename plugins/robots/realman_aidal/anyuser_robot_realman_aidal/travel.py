@@ -187,6 +187,33 @@ class Travel:
         """How far the base can go along ``path_xy`` (the heading along it) before its footprint
         (the mop's, or the stowed disc) would meet a point the depth cameras see now, between
         the floor and the robot's height; None: clear as far as they see."""
+        hit = self._first_hit(path_xy)
+        return None if hit is None else hit[0]
+
+    def clearance_along(self, path_xy: Any) -> float | None:
+        """Free height under what the footprint first meets along ``path_xy``, measured as
+        :meth:`AidalRobot.clearance_under` measures straight ahead, but in the frame of the pose
+        on the path where the footprint meets it: the points seen within 25 cm past its nearest,
+        across the lane, the best opening one pad wide. None: nothing met."""
+        hit = self._first_hit(path_xy)
+        if hit is None:
+            return None
+        _, p, h, world = hit
+        c, sn = math.cos(h), math.sin(h)
+        d = world[:, :2] - p
+        u, v = d[:, 0] * c + d[:, 1] * sn, -d[:, 0] * sn + d[:, 1] * c
+        half = BASE_SIZE[1] / 2 + self.r.limits.footprint_margin_m
+        ahead = (u > BASE_SIZE[0] / 2) & (np.abs(v) <= half)
+        if not ahead.any():
+            return None
+        u, v, z = u[ahead], v[ahead], world[ahead, 2]
+        near = u <= u.min() + 0.25
+        return lane_opening(v[near], z[near], half, MOP_PAD_SIZE[1])
+
+    def _first_hit(self, path_xy: Any) -> tuple[float, np.ndarray, float, np.ndarray] | None:
+        """Where along ``path_xy`` the footprint first meets a point the cameras see: (the
+        distance it is clear to, the pose there (xy, heading), the seen points near the path:
+        world x, y and height); None: nothing met."""
         from anyuser.polyline import sample
 
         r = self.r
@@ -198,12 +225,12 @@ class Travel:
         pts = pts[(pts[:, 2] > FLOOR_Z_M) & (pts[:, 2] < ROBOT_HEIGHT_M)]
         if len(pts) == 0:
             return None
-        world = pts[:, :2] @ T[:2, :2].T + T[:2, 3]
+        world = np.column_stack([pts[:, :2] @ T[:2, :2].T + T[:2, 3], pts[:, 2]])
         s, poses = sample(path, SAMPLE_M, r.limits.sensor_range_m)
         # only what lies within the footprint's reach of the path can meet it
         reach = max(self.radius_m, math.hypot(FRONT_X_M, r.footprint_half_width_m())) + 0.05
         lo, hi = poses.min(axis=0) - reach, poses.max(axis=0) + reach
-        world = world[np.all((world >= lo) & (world <= hi), axis=1)]
+        world = world[np.all((world[:, :2] >= lo) & (world[:, :2] <= hi), axis=1)]
         if len(world) == 0:
             return None
         tangent = np.gradient(poses, axis=0)
@@ -212,7 +239,7 @@ class Travel:
         lx, ly = BASE_SIZE[0] / 2 + m, BASE_SIZE[1] / 2 + m
         pad_y = r.footprint_half_width_m()
         for k, (p, h) in enumerate(zip(poses, heads, strict=True)):
-            d = world - p
+            d = world[:, :2] - p
             c, sn = math.cos(h), math.sin(h)
             u, v = d[:, 0] * c + d[:, 1] * sn, -d[:, 0] * sn + d[:, 1] * c
             if self.stowed:  # the base and the arms over it
@@ -221,5 +248,21 @@ class Travel:
                 hit = ((np.abs(u) <= lx) & (np.abs(v) <= ly)) | \
                       ((u > BASE_SIZE[0] / 2) & (u <= FRONT_X_M + m) & (np.abs(v) <= pad_y))
             if hit.any():
-                return float(s[max(0, k - 1)])
+                j = max(0, k - 1)
+                return float(s[j]), poses[j], float(heads[j]), world
         return None
+
+
+def lane_opening(lateral_m: np.ndarray, height_m: np.ndarray, half_width_m: float,
+                 opening_m: float) -> float | None:
+    """The free height under something seen across a lane: the lowest point in each 2 cm of
+    the lane's width, then the best opening ``opening_m`` wide (a table leg at one side is
+    not the height under the table); None: nothing seen."""
+    edges = np.arange(-half_width_m, half_width_m + 1e-9, 0.02)
+    lowest = np.full(len(edges) - 1, np.inf)
+    idx = np.clip(np.digitize(lateral_m, edges) - 1, 0, len(lowest) - 1)
+    np.minimum.at(lowest, idx, height_m)
+    w = max(1, round(opening_m / 0.02))
+    windows = [lowest[i:i + w].min() for i in range(len(lowest) - w + 1)]
+    seen = [v for v in windows if np.isfinite(v)]
+    return float(max(seen)) if seen else None
