@@ -155,8 +155,9 @@ def measure_clearance(ctx: MacroContext, segment: Segment) -> float | None:
     lie round the path's bend while the base (trailing a tool ahead of it through a corner)
     still faces the old way, at a wall. It first turns to the heading its way has where the
     footprint meets the thing, and measures straight ahead; where that turn is refused, it
-    measures along the way as it stands (``clearance_under`` of the way as a LineString). Any
-    other robot measures straight ahead."""
+    measures along the way as it stands (``clearance_under`` of the way as a LineString), and
+    straight ahead where nothing it met lies ahead of the way. Any other robot measures
+    straight ahead."""
     robot, p = ctx.robot, ctx.params
     if p.mode != "closed_loop" or not p.perception or not robot.senses_corridor or segment.ground is None:
         return robot.clearance_under(None)
@@ -177,7 +178,9 @@ def measure_clearance(ctx: MacroContext, segment: Segment) -> float | None:
         if abs(wrap_rad(want - robot.pose().yaw_rad)) > FACE_TOL_RAD and rotate_to(ctx, want) is not None:
             import shapely
 
-            return robot.clearance_under(shapely.LineString(way))
+            along = robot.clearance_under(shapely.LineString(way))
+            if along is not None:  # (None: what it met is not ahead of the way: beside the base)
+                return along
     return robot.clearance_under(None)
 
 

@@ -193,8 +193,9 @@ class Travel:
     def clearance_along(self, path_xy: Any) -> float | None:
         """Free height under what the footprint first meets along ``path_xy``, measured as
         :meth:`AidalRobot.clearance_under` measures straight ahead, but in the frame of the pose
-        on the path where the footprint meets it: the points seen within 25 cm past its nearest,
-        across the lane, the best opening one pad wide. None: nothing met."""
+        on the path where the footprint meets it and across the footprint's whole width (what
+        it met may be beside the base, at a pad): the points seen within 25 cm past the nearest,
+        the best opening one pad wide. None: nothing met."""
         hit = self._first_hit(path_xy)
         if hit is None:
             return None
@@ -202,11 +203,11 @@ class Travel:
         c, sn = math.cos(h), math.sin(h)
         d = world[:, :2] - p
         u, v = d[:, 0] * c + d[:, 1] * sn, -d[:, 0] * sn + d[:, 1] * c
-        half = BASE_SIZE[1] / 2 + self.r.limits.footprint_margin_m
-        ahead = (u > BASE_SIZE[0] / 2) & (np.abs(v) <= half)
-        if not ahead.any():
+        half = self.r.footprint_half_width_m()
+        there = (u >= -BASE_SIZE[0] / 2) & (np.abs(v) <= half)
+        if not there.any():
             return None
-        u, v, z = u[ahead], v[ahead], world[ahead, 2]
+        u, v, z = u[there], v[there], world[there, 2]
         near = u <= u.min() + 0.25
         return lane_opening(v[near], z[near], half, MOP_PAD_SIZE[1])
 

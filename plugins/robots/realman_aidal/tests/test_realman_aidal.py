@@ -101,6 +101,18 @@ def test_obstacle_stops_the_base_before_d_safety(aidal):
     assert 0.3 < float(np.median(depth[depth > 0])) < 4.0
 
 
+def test_the_free_height_along_a_path_is_measured_where_the_path_meets_the_table(aidal):
+    # a base trailing its mop through a bend faces away from what its way meets: measured
+    # along the way, in the frame of the pose where the footprint meets the table
+    table = _approach_table(aidal, from_south=True)
+    p = aidal.pose()
+    aidal.reset((p.x_m, p.y_m, p.yaw_rad - math.radians(30)))
+    way = shapely.LineString([p.xy, (p.x_m, p.y_m + 1.0)])
+    assert aidal.clearance_under(way) == pytest.approx(table.clearance_m, abs=0.03)
+    # nothing on a way that stays clear
+    assert aidal.clearance_under(shapely.LineString([p.xy, (p.x_m, p.y_m - 0.5)])) is None
+
+
 def test_a_reused_render_answers_as_a_fresh_one_would(aidal):
     # straight at the table: each check from the last render agrees with a fresh render
     table = next(f for f in aidal.scene.furniture if f.kind == "table")
