@@ -220,7 +220,7 @@ class Detours:
                     # leaves a wall): turned further on, it backs onto the start instead
                     if self._back_in(seg, start, head):
                         return
-                out = drive_to(ctx, start, heading_rad=head)
+                out = self._back_onto(start, head) or drive_to(ctx, start, heading_rad=head)
                 if out.status != "refused":  # refused (its turn there sweeps a wall): the next
                     break
             if out.status != "completed":
@@ -258,6 +258,23 @@ class Detours:
             return out[:1]
         fits = [(b, h) for b, h in out if inner.fits_at(Pose2D(float(b[0]), float(b[1]), h))]
         return fits or out[:1]
+
+    def _back_onto(self, start: np.ndarray, heading: float) -> MacroOutcome | None:
+        """A start straight behind the robot on its own line, the robot facing the stroke's
+        heading (a robot put down at a stroke's start whose tool, ahead of it, fits only further
+        on): backed onto straight, as a person would, not reached by a half turn (which the
+        space that made it start there rarely has room for). None: not such a start."""
+        pose = self.robot.pose()
+        h = np.array([math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)])
+        v = np.asarray(start, float) - np.array(pose.xy)
+        along, side = float(v @ h), float(v[0] * -h[1] + v[1] * h[0])
+        if along >= -BACK_IN_TOL_M or along < -BACK_IN_STEP_M * BACK_IN_STEPS \
+                or abs(side) > BACK_IN_TOL_M or abs(wrap_rad(heading - pose.yaw_rad)) > BACK_STRAIGHT_RAD:
+            return None
+        self._straight(along)
+        if math.dist(self.robot.pose().xy, start) > BACK_IN_TOL_M:
+            return MacroOutcome("refused", "backing onto the start was refused")
+        return rotate_to(self._ctx(Decision("approach", 1.0)), heading) or MacroOutcome()
 
     def _cannot_turn_at(self, start: np.ndarray, heading: float) -> bool:
         """Driven straight to ``start`` the robot would arrive more than a small turn off

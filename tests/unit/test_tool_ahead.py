@@ -235,3 +235,18 @@ def test_a_pad_carried_ahead_keeps_half_its_width_inside_the_outline(top_camera,
     gaps = (3.0 - lanes[:, 0].max(), 2.8 - lanes[:, 1].max())
     want = 0.5 * w if robot_cls is MopAhead else 0.25 * w
     assert all(want - 0.02 <= g <= want + 0.02 for g in gaps), (gaps, w)
+
+
+def test_a_robot_put_down_ahead_of_its_start_in_a_corridor_backs_straight_onto_it(top_camera):
+    # a corridor too narrow to turn in anywhere; the route leaves the west wall heading east and
+    # the robot stands on it facing east, its base 0.5 m past where its tool's start fits (its
+    # base 0.2 m from the wall). Before, the start behind it was driven to by a half turn,
+    # refused in the corridor, and the stroke's first part was lost
+    route = [(0.3, 0.5), (3.0, 0.5)]
+    robot = TurnsOnlyClearOfWalls((0.8, 0.5, 0.0), bounds_m=(0.0, 0.0, 5.0, 1.0))
+    assert robot.free_space().is_empty
+    run = run_job(Job(sketch_of(top_camera, route), camera=top_camera, params={"mode": "closed_loop"}), robot)
+    assert run.result.status == "completed", [(o.macro, o.status, o.detail) for o in run.result.segments]
+    first = run.result.segments[0].start_pose  # the tool where its base first fits: 0.2 m from the wall
+    assert abs(first[0] - (0.2 + AHEAD_M)) < 0.1 and abs(first[1] - 0.5) < 0.03
+    assert np.hypot(*(run.result.trajectory[-1, :2] - route[-1])) <= 0.05
