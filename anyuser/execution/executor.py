@@ -23,7 +23,6 @@ import shapely
 from anyuser.errors import ExecutionError, JobCancelled
 from anyuser.execution.detour import Detour, rejoin_candidates
 from anyuser.execution.detouring import Detours
-from anyuser.execution.fitting import fit_strokes
 from anyuser.execution.observation import ClearanceMemory, WorkedUnder, ahead_of, remainder
 from anyuser.execution.outcome import ExecutionResult, SegmentOutcome, score_segment
 from anyuser.macro import (
@@ -158,7 +157,7 @@ class Executor:
         overrides = self._overrides = dict(overrides or {})
         self.worked_under = WorkedUnder()
         outcomes: list[SegmentOutcome] = []
-        segs = self._fitted(list(segmentation.segments))
+        segs = list(segmentation.segments)
         n = len(segs)
         status = "completed"
         # the user's keep-outs join the robot's: coverage never enters them, paths never cross
@@ -229,21 +228,6 @@ class Executor:
             status = "partial"
         return ExecutionResult(status, outcomes, np.asarray(self.robot.trajectory, float),
                                self.robot.events, list(self.detours))
-
-    def _fitted(self, segs: list[Segment]) -> list[Segment]:
-        """The strokes moved within their band where a base trailing its tool does not fit along
-        them as drawn (:mod:`anyuser.execution.fitting`; the closed loop, a robot whose tool works
-        ahead of it); each moved segment is an event ``fitted`` with its largest move."""
-        ahead = self.robot.ahead_m
-        if self.params.mode != "closed_loop" or ahead <= 0:
-            return segs
-        out = fit_strokes(segs, self.robot.fits_at, ahead_m=ahead, band_m=self.params.adherence_band_m)
-        for a, b in zip(segs, out, strict=True):
-            if b is not a:
-                moved = float(shapely.LineString(a.ground).hausdorff_distance(shapely.LineString(b.ground)))
-                self.robot._event("fitted", index=a.index, moved_m=round(moved, 3))
-                log.info("segment %d moved up to %.2f m within its band, where it fits", a.index, moved)
-        return out
 
     # -- detours --------------------------------------------------------------------
     def _around(self, segs: list[Segment], i: int, outcomes: list[SegmentOutcome], why: str,
