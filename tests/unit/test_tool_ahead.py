@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from anyuser.pipeline import run_job
 from anyuser.robot import HasToolAhead
-from anyuser.testing.kinematic import KinematicRobot
+from anyuser.testing.kinematic import Box, KinematicRobot
 from anyuser.tracking import aim, base_path, tool_xy
 from anyuser.wire import Job
 from tests.unit.test_executor import PATH, sketch_of
@@ -250,3 +250,27 @@ def test_a_robot_put_down_ahead_of_its_start_in_a_corridor_backs_straight_onto_i
     first = run.result.segments[0].start_pose  # the tool where its base first fits: 0.2 m from the wall
     assert abs(first[0] - (0.2 + AHEAD_M)) < 0.1 and abs(first[1] - 0.5) < 0.03
     assert np.hypot(*(run.result.trajectory[-1, :2] - route[-1])) <= 0.05
+
+
+class CabinetBehind(MopAhead):
+    """Put down with a cabinet right behind it: it cannot back up (the cabinet), nor turn until
+    it is 0.25 m further from it (its sweep would rub on it)."""
+
+    def rotate(self, dtheta_rad):
+        if self.pose().x_m < 1.25:
+            return type(super().rotate(0.0))(0.0, dtheta_rad, False, True, "collision: would hit cabinet")
+        return super().rotate(dtheta_rad)
+
+
+def test_an_area_started_against_a_cabinet_goes_on_where_it_cannot_back_off(top_camera):
+    # every leg from where it was put down is refused (each needs a turn); backing off, the
+    # cabinet refuses it. Before, every leg of the area was refused and it was barely mopped;
+    # now it goes on along its heading (the way ahead clear) to where it turns
+    square = np.array([[1.6, 1.2], [3.0, 1.2], [3.0, 2.8], [1.6, 2.8], [1.6, 1.2]])
+    cabinet = Box("cabinet", (0.7, 2.0), (0.3, 1.0), clearance_m=0.0, height_m=1.0)
+    robot = CabinetBehind((1.12, 2.0, 0.0), [cabinet])
+    assert robot.move_step(-0.05).refused
+    run = run_job(Job(sketch_of(top_camera, square), camera=top_camera, params={"mode": "closed_loop"}),
+                  robot)
+    (o,) = run.result.segments
+    assert o.covered_fraction >= 0.8, o.detail
