@@ -33,7 +33,7 @@ OutcomeStatus = Literal["completed", "blocked", "refused", "not_traversable", "c
 NEAR_M = 0.05  # drive_to: a goal this close on the robot's line is reached along it, never turned to
 # …but backwards no further than a base overshoots (nothing senses behind it: farther back, it turns)
 BACK_M = 0.02
-FACE_TOL_RAD = math.radians(5)  # face_obstacle: a base this near the way's heading already faces it
+FACE_TOL_RAD = math.radians(5)  # measure_clearance: a base this near the way's heading faces it already
 
 
 @dataclass
