@@ -205,25 +205,82 @@ def make_task(
     stroke_model: StrokeModel | None = None,
 ) -> dict[str, Any] | None:
     """One sample (annotation dict, its photo and its per-patch targets), or None if this
-    viewpoint/intent failed."""
+    viewpoint/intent failed.
+
+    In order, each drawing from the task's own random stream (so a task is the same whatever
+    else is generated): the photo's viewpoint, the instruction and what it means, the drawing,
+    its segmentation (a drawing that reads as another kind of instruction is redrawn), the words."""
     rng = np.random.default_rng([cfg.seed, scene_seed, t])
     split = split_of(scene_seed)
+    top, (eye, target, fovy), plane_z, free = _view(kind, scene, rng)
+    rgb, cam = renderer.render(eye, target, fovy, plane_z)
+    space = it.Space(free, cam, renderer.sees_plane)
+    intent = _pick_intent(kind, scene, space, rng, top)
+    if intent is None:
+        return None
+    drawn = _draw(intent, cam, rng, stroke_model or StrokeModel(), kind, scene)
+    if drawn is None:
+        return None
+    intent, sketch, arrow, noise_px = drawn
+    seg = segment_sketch(sketch, SegmentationConfig(), cam)
+    areas = [s.is_area for s in seg.segments]
+    if not seg.segments or (any(areas) != (intent.instruction_class == "area")):
+        return None  # the drawing reads as another kind of instruction than meant: redraw
+    if intent.instruction_class == "sweep" and not seg.arrowheads:
+        return None  # a sweep without a readable head has no direction: redraw
+    on_table = kind == "tabletop" or top is not None
+    text, tid = _words(intent, rng, cfg, split, cam, on_table=on_table, room=kind)
+    in_view = sorted(
+        {
+            f.kind
+            for f in getattr(scene, "furniture", ())
+            if space.visible(np.asarray([f.center_xy]), occlusion=False)[0]
+        }
+        | ({c.kind for c in scene.clutter} | {"table"} if kind == "tabletop" else set())
+    )
+    sample = {
+        "id": f"{cfg.seed}-{scene_seed}-{t}",
+        "split": split,
+        # a sweep on a table in a room names that table: its top is the work plane
+        "scene": {"category": kind, "seed": scene_seed, **({"top": top.name} if top is not None else {})},
+        "camera": cam.to_dict(),
+        "sketch": sketch.to_dict(),
+        "text": text,
+        "text_template": tid,
+        "instruction_class": intent.instruction_class,
+        "constraint": intent.constraint,
+        "length_category": seg.length_category,
+        "corners": seg.corners,
+        "intended_corners": intent.corners,
+        "noise_bound_px": noise_px,
+        "arrowhead": arrow,
+        "arrowhead_read": bool(seg.arrowheads),
+        "objects_in_view": in_view,
+        "target": intent.target,
+        "intended": _intended(intent),
+        "segments": _segment_records(seg, intent),
+    }
+    return {"rgb": rgb, "patches": renderer.patch_targets(), "sample": sample}
+
+
+def _view(kind: str, scene: Any, rng: np.random.Generator) -> tuple[Any, tuple[Any, Any, float], float, Any]:
+    """Where the photo is taken from: (the table top in a room it looks down at, or None;
+    (eye, target, fovy); the work plane's height; the free space a drawing may use)."""
     top = room_top(kind, scene, rng)
     view = top_viewpoint(top, scene, rng) if top is not None else None
     if view is not None:  # a sweep on a table in the room: its top is the work plane
-        (eye, target, fovy), plane_z, free = view, top.height_m, top.footprint.buffer(-0.06)
-    else:
-        top = None
-        plane_z = scene.top_z_m if kind == "tabletop" else 0.0
-        eye, target, fovy = _viewpoint(kind, scene, rng)
-        free = _free_space(kind, scene)
-    rgb, cam = renderer.render(eye, target, fovy, plane_z)
-    space = it.Space(free, cam, renderer.sees_plane)
+        return top, view, top.height_m, top.footprint.buffer(-0.06)
+    plane_z = scene.top_z_m if kind == "tabletop" else 0.0
+    return None, _viewpoint(kind, scene, rng), plane_z, _free_space(kind, scene)
+
+
+def _pick_intent(kind: str, scene: Any, space: Any, rng: np.random.Generator, top: Any) -> Any:
+    """The instruction's class and length, and what it means in the scene; None when the photo
+    has no room for it (a length class it lacks room for steps down one at a time)."""
     classes = ("sweep",) if top is not None else TABLE_CLASSES if kind == "tabletop" else CLASSES
     cls = classes[int(rng.integers(len(classes)))]
     length = ("short", "medium", "long")[int(rng.integers(3))]
     intent = None
-    # when the photo has no room for that many corners, step down one length class at a time
     order = ("long", "medium", "short")
     for attempt in range(6):
         intent = _intent(kind, scene, space, cls, rng, length, top)
@@ -231,10 +288,14 @@ def make_task(
             break
         if attempt % 2 == 1:
             length = order[min(order.index(length) + 1, 2)]
-    if intent is None:
-        return None
-    # draw it
-    model = stroke_model or StrokeModel()
+    return intent
+
+
+def _draw(intent: Any, cam: Any, rng: np.random.Generator, model: StrokeModel, kind: str,
+          scene: Any) -> tuple[Any, Sketch, Any, float] | None:
+    """The drawing a person makes of ``intent`` on the photo: (the intent, a straight arrow on a
+    table now a sweep; the sketch; its arrowhead, if drawn; the pen's noise bound, px); None when
+    a table's straight arrow leaves no sweep."""
     strokes, times, bounds = [], [], []
     arrow = None
     if intent.path is not None:
@@ -272,84 +333,60 @@ def make_task(
         bounds.append(b)
     w, h = PHOTO_WH
     strokes = [np.clip(s, 0, [w, h]) for s in strokes]
-    sketch = Sketch(w, h, tuple(strokes), tuple(times))
-    seg = segment_sketch(sketch, SegmentationConfig(), cam)
-    areas = [s.is_area for s in seg.segments]
-    if not seg.segments or (any(areas) != (intent.instruction_class == "area")):
-        return None  # the drawing reads as another kind of instruction than meant: redraw
-    if intent.instruction_class == "sweep" and not seg.arrowheads:
-        return None  # a sweep without a readable head has no direction: redraw
-    labels, intended_dpsi = it.chord_labels(list(seg.segments), intent)
-    # words
-    has_text = rng.random() < cfg.text_fraction or intent.constraint is not None
-    text = tid = None
-    if has_text:
-        obj = (intent.target or {}).get("kind", "table")
-        plane = "table" if kind == "tabletop" or top is not None else "floor"
-        p = phrase(intent.instruction_class, rng, split=split, plane=plane, obj=obj, room=kind)
-        text, tid = p.text, p.template_id
-        if intent.constraint is not None:
-            side = "left"
-            if intent.constraint == "half":
-                side = str(rng.choice(["left", "right"]))
-                intent.region = _half(intent.drawn_region, cam, side)
-            c = phrase(intent.constraint, rng, split=split, plane=plane, obj=obj, side=side)
-            text, tid = f"{text}, {c.text}", f"{tid}+{c.template_id}"
-    sweep = intent.instruction_class == "sweep"  # its arrow is stored apart: a sweep has no path to follow
-    in_view = sorted(
-        {
-            f.kind
-            for f in getattr(scene, "furniture", ())
-            if space.visible(np.asarray([f.center_xy]), occlusion=False)[0]
-        }
-        | ({c.kind for c in scene.clutter} | {"table"} if kind == "tabletop" else set())
-    )
+    return intent, Sketch(w, h, tuple(strokes), tuple(times)), arrow, round(float(max(bounds)), 2)
+
+
+def _words(intent: Any, rng: np.random.Generator, cfg: GenConfig, split: str, cam: Any, *,
+           on_table: bool, room: str) -> tuple[str | None, str | None]:
+    """The words with the drawing, if any (always with a constraint), and their template id; a
+    "half" constraint narrows the intent's region to the side the words keep."""
+    if not (rng.random() < cfg.text_fraction or intent.constraint is not None):
+        return None, None
+    obj = (intent.target or {}).get("kind", "table")
+    plane = "table" if on_table else "floor"
+    p = phrase(intent.instruction_class, rng, split=split, plane=plane, obj=obj, room=room)
+    text, tid = p.text, p.template_id
+    if intent.constraint is not None:
+        side = "left"
+        if intent.constraint == "half":
+            side = str(rng.choice(["left", "right"]))
+            intent.region = _half(intent.drawn_region, cam, side)
+        c = phrase(intent.constraint, rng, split=split, plane=plane, obj=obj, side=side)
+        text, tid = f"{text}, {c.text}", f"{tid}+{c.template_id}"
+    return text, tid
+
+
+def _intended(intent: Any) -> dict[str, Any]:
+    """What the drawing means on the work plane, as stored (a sweep's arrow apart: a sweep has
+    no path to follow)."""
+    sweep = intent.instruction_class == "sweep"
     return {
-        "rgb": rgb,
-        "patches": renderer.patch_targets(),
-        "sample": {
-            "id": f"{cfg.seed}-{scene_seed}-{t}",
-            "split": split,
-            # a sweep on a table in a room names that table: its top is the work plane
-            "scene": {"category": kind, "seed": scene_seed, **({"top": top.name} if top is not None else {})},
-            "camera": cam.to_dict(),
-            "sketch": sketch.to_dict(),
-            "text": text,
-            "text_template": tid,
-            "instruction_class": intent.instruction_class,
-            "constraint": intent.constraint,
-            "length_category": seg.length_category,
-            "corners": seg.corners,
-            "intended_corners": intent.corners,
-            "noise_bound_px": round(float(max(bounds)), 2),
-            "arrowhead": arrow,
-            "arrowhead_read": bool(seg.arrowheads),
-            "objects_in_view": in_view,
-            "target": intent.target,
-            "intended": {
-                "path": None if intent.path is None or sweep else np.round(intent.path, 4).tolist(),
-                "arrow": np.round(intent.path, 4).tolist() if sweep and intent.path is not None else None,
-                "region": None if intent.region is None else shapely.geometry.mapping(intent.region),
-                "drawn_region": _coords(intent.drawn_region),
-                "keepouts": [shapely.geometry.mapping(k) for k in intent.keepouts],
-            },
-            "segments": [
-                {
-                    "index": s.index,
-                    "stroke": s.stroke,
-                    "macro": lab,
-                    "is_area": s.is_area,
-                    "dpsi_deg": round(s.dpsi_deg, 2),
-                    "intended_dpsi_deg": idp,
-                    "length_m": None if s.length_m is None else round(s.length_m, 4),
-                    "points": np.round(s.normalized, 4).tolist(),
-                    "point_range": [s.start, s.stop],
-                    "keypoints": [{"type": k.type, "xy": _norm(k.xy, s)} for k in s.keypoints],
-                }
-                for s, lab, idp in zip(seg.segments, labels, intended_dpsi, strict=True)
-            ],
-        },
+        "path": None if intent.path is None or sweep else np.round(intent.path, 4).tolist(),
+        "arrow": np.round(intent.path, 4).tolist() if sweep and intent.path is not None else None,
+        "region": None if intent.region is None else shapely.geometry.mapping(intent.region),
+        "drawn_region": _coords(intent.drawn_region),
+        "keepouts": [shapely.geometry.mapping(k) for k in intent.keepouts],
     }
+
+
+def _segment_records(seg: Any, intent: Any) -> list[dict[str, Any]]:
+    """Each segment as stored, with its label (the macro the intent asks for there)."""
+    labels, intended_dpsi = it.chord_labels(list(seg.segments), intent)
+    return [
+        {
+            "index": s.index,
+            "stroke": s.stroke,
+            "macro": lab,
+            "is_area": s.is_area,
+            "dpsi_deg": round(s.dpsi_deg, 2),
+            "intended_dpsi_deg": idp,
+            "length_m": None if s.length_m is None else round(s.length_m, 4),
+            "points": np.round(s.normalized, 4).tolist(),
+            "point_range": [s.start, s.stop],
+            "keypoints": [{"type": k.type, "xy": _norm(k.xy, s)} for k in s.keypoints],
+        }
+        for s, lab, idp in zip(seg.segments, labels, intended_dpsi, strict=True)
+    ]
 
 
 def _simplify(px: np.ndarray) -> np.ndarray:

@@ -235,23 +235,9 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         CameraError: A stroke point does not look at the work plane.
     """
     cfg = config or SegmentationConfig()
-    diag = sketch.diagonal_px
-    # Scales relative to the image, with floors in pixels: a digitiser's own noise is about
-    # a pixel, however small the picture.
-    sigma_px = max(cfg.smooth_frac * diag, cfg.min_smooth_px)
-    gap_px = max(cfg.gap_frac * diag, 2 * sigma_px)
-    window = max(cfg.window_frac * diag, 4 * cfg.min_smooth_px)
-    step_px = max(min(cfg.resample_frac * diag, sigma_px / 2), 0.25)
-    l_max_px = None if camera is not None else cfg.kappa * diag
-    l_max = cfg.l_max_m if l_max_px is None else l_max_px
-    min_len = None
-    if cfg.merge_short_m:
-        min_len = cfg.merge_short_m if l_max_px is None else cfg.merge_short_m / cfg.l_max_m * l_max_px
+    sc = _Scales.of(cfg, sketch.diagonal_px, metric=camera is not None)
+    sigma_px, gap_px, window, step_px = sc.sigma_px, sc.gap_px, sc.window_px, sc.step_px
     on, off = cfg.theta_turn_deg, cfg.theta_turn_deg - cfg.hysteresis_deg
-    area_min_px2 = (0.02 * diag) ** 2
-    order: list[Segment | _Cuts] = []  # an area's segment, or a path's cuts: its segments come later
-    paths: list[_Cuts] = []
-    n_segments = total_corners = 0
 
     def prep(P: np.ndarray, si: int) -> tuple[pen.Stroke, bool]:
         return pen.prepare(P, camera, si, step_px, sigma_px, cfg.close_gap_frac, cfg.loop_area_frac)
@@ -298,20 +284,60 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
     read = heads_mod.read_strokes(work, forms, kinds, corners_at, corners_of, prep,
                                   reach_px=gap_px + window, sigma_px=sigma_px)
 
+    segments, total_corners, heads = _build(read, work, camera, sc)
+    return Segmentation(tuple(segments), total_corners, length_category(total_corners),
+                        camera is not None, sc.l_max_px, sketch.width, sketch.height, tuple(heads),
+                        tuple(keepouts))
+
+
+@dataclass(frozen=True)
+class _Scales:
+    """The lengths a segmentation measures with, relative to the image, with floors in pixels
+    (a digitiser's own noise is about a pixel, however small the picture)."""
+
+    sigma_px: float  # the pen's smoothing
+    gap_px: float  # the legs a turning angle compares
+    window_px: float  # the turning angle's window
+    step_px: float  # the resampling step
+    l_max_px: float | None  # the longest segment in pixels (no camera), else None
+    l_max: float  # ... in the units lengths are measured in (metres with a camera)
+    min_len: float | None  # segments shorter than this are merged (``merge_short_m``)
+    area_min_px2: float  # a closed stroke smaller than this is not an area
+
+    @classmethod
+    def of(cls, cfg: SegmentationConfig, diag: float, *, metric: bool) -> _Scales:
+        sigma_px = max(cfg.smooth_frac * diag, cfg.min_smooth_px)
+        l_max_px = None if metric else cfg.kappa * diag
+        min_len = None
+        if cfg.merge_short_m:
+            min_len = cfg.merge_short_m if l_max_px is None else cfg.merge_short_m / cfg.l_max_m * l_max_px
+        return cls(sigma_px, max(cfg.gap_frac * diag, 2 * sigma_px),
+                   max(cfg.window_frac * diag, 4 * cfg.min_smooth_px),
+                   max(min(cfg.resample_frac * diag, sigma_px / 2), 0.25), l_max_px,
+                   cfg.l_max_m if l_max_px is None else l_max_px, min_len, (0.02 * diag) ** 2)
+
+
+def _build(read: dict[int, tuple], work: Sequence[pen.WorkStroke], camera: Grounding | None,
+           sc: _Scales) -> tuple[list[Segment], int, list[Arrowhead]]:
+    """The segments of the strokes as read (their forms, corners and heads), in drawing order:
+    (the segments, the corners counted, the arrowheads)."""
+    order: list[Segment | _Cuts] = []  # an area's segment, or a path's cuts: its segments come later
+    paths: list[_Cuts] = []
     heads: list[Arrowhead] = []
+    n_segments = total_corners = 0
     for wi in sorted(read):
         P, T, st, closed, corners_px, head = read[wi]
         si, members = work[wi].stroke, tuple(j for j, _ in work[wi].members)
         ctx = _StrokeCtx(si, members, P, T, st, camera, n_segments)
         if closed:
-            area = _area_segment(ctx, corners_px, area_min_px2)
+            area = _area_segment(ctx, corners_px, sc.area_min_px2)
             order.append(area)
             total_corners += area.corners
             n_segments += 1
         else:
-            intervals = arc_intervals(st.w_of_px(corners_px).tolist(), float(st.s_w[-1]), l_max)
-            if min_len is not None:
-                intervals = merge_short_intervals(intervals, min_len)
+            intervals = arc_intervals(st.w_of_px(corners_px).tolist(), float(st.s_w[-1]), sc.l_max)
+            if sc.min_len is not None:
+                intervals = merge_short_intervals(intervals, sc.min_len)
             cuts = _cuts(ctx, intervals, head)  # measured now, in drawing order (a camera may refuse)
             if head is not None:
                 cuts.head = head = replace(head, heading_deg=_heading_of(head, camera, si))
@@ -321,10 +347,7 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
             total_corners += sum(r == "corner" for _, _, r in intervals)
             n_segments += len(intervals)
     built = iter(_path_segments(paths) if paths else [])
-    segments = [s for x in order for s in ([x] if isinstance(x, Segment) else next(built))]
-    return Segmentation(tuple(segments), total_corners, length_category(total_corners),
-                        camera is not None, l_max_px, sketch.width, sketch.height, tuple(heads),
-                        tuple(keepouts))
+    return [s for x in order for s in ([x] if isinstance(x, Segment) else next(built))], total_corners, heads
 
 
 def _open_corners(forms: Sequence[tuple[pen.Stroke, bool] | None], window: float, gap_px: float,

@@ -145,7 +145,6 @@ def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = N
 
     from anyuser.dataset.storage import load as load_dataset
     from anyuser.model import checkpoint as ckpt
-    from anyuser.model.net import AnyUserNet, NetConfig
     from anyuser.model.runtime import build_encoders
     from anyuser.plugins import get_catalog
     from anyuser.training import tasks
@@ -170,64 +169,28 @@ def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = N
     if dist.rank != 0:
         feats = feature_cache(out.parent / "features", cfg.data, cfg.encoders, enc)
     a_train, a_val = tasks.build(train_set.samples, vocab), tasks.build(val_set.samples, vocab)
-    net_cfg = NetConfig(vocab, sketch_dim=enc["sketch"].output_dim, vision_dim=enc["vision"].output_dim,
-                        text_dim=2 * enc["text"].output_dim, d=cfg.d)
-    net = AnyUserNet(net_cfg, enc["sketch"]).to(cfg.device)
-    sketch_stage = out.parent / "sketch" / "last.pt"
-    if cfg.stage == "full" and sketch_stage.is_file() and not cfg.resume:
-        net.sketch.load_state_dict(ckpt.load(sketch_stage, check=False)["sketch_state_dict"])
-        log.info("φ_S from the sketch stage %s", sketch_stage)
-    counts = np.bincount(a_train.labels[a_train.labels != IGNORE], minlength=len(vocab)).astype(float)
-    class_weight = torch.tensor(1.0 / np.sqrt(np.maximum(counts, 1.0)), dtype=torch.float32,
-                                device=cfg.device)
-    class_weight = class_weight / class_weight.mean()
+    net_cfg, net = _network(cfg, vocab, enc, out.parent / "sketch" / "last.pt")
+    class_weight = _class_weight(a_train.labels, len(vocab), cfg.device)
     turns = get_catalog().turns()
     turn_rad = torch.tensor([math.radians(turns.get(v, 0.0)) for v in vocab], device=cfg.device)
-    params = net.sketch.parameters() if cfg.stage == "sketch" else net.parameters()
-    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-    steps_per_epoch = max(1, math.ceil(len(a_train) / (cfg.batch_size * dist.world)))
-    total = cfg.epochs * steps_per_epoch
-    warm = max(1, int(cfg.warmup * total))
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / warm) * 0.5 * (
-        1 + math.cos(math.pi * min(1.0, max(0, s - warm) / max(1, total - warm)))))
-    start_epoch, best = 0, -1.0
+    opt, sched = _optimiser(net, cfg, max(1, math.ceil(len(a_train) / (cfg.batch_size * dist.world))))
     last = out / "last.pt"
+    start_epoch, best = 0, -1.0
     if cfg.resume and last.is_file():
-        ck = ckpt.load(last, check=False)
-        net.load_state_dict(ck["state_dict"])
-        opt.load_state_dict(ck["optimizer"])
-        sched.load_state_dict(ck["scheduler"])
-        start_epoch, best = ck["epoch"] + 1, ck.get("best", -1.0)
+        start_epoch, best = _resume(last, net, opt, sched)
         rng = np.random.default_rng([cfg.seed, start_epoch])
-        log.info("resumed at epoch %d", start_epoch)
     model = dist.wrap(net, find_unused=cfg.stage == "sketch")
     records = {k: ckpt.encoder_record(k, v["name"], v.get("options", {}), encoder=enc[k])
                for k, v in cfg.encoders.items()}
     metrics_path = out / "metrics.jsonl"
-    if dist.rank == 0 and metrics_path.is_file():  # a resumed run rewrites what it repeats
-        kept = [x for x in metrics_path.read_text().splitlines()
-                if x and json.loads(x)["epoch"] < start_epoch]
-        metrics_path.write_text("".join(x + "\n" for x in kept))
+    if dist.rank == 0:
+        _keep_metrics_before(metrics_path, start_epoch)
     for epoch in range(start_epoch, cfg.epochs):
-        model.train()
         t0 = time.perf_counter()
-        # every process draws the same permutation and takes its share of it
-        order = dist.share(rng.permutation(len(a_train)), cfg.batch_size)
-        sums: dict[str, float] = {}
-        for k in range(0, len(order), cfg.batch_size):
-            b = torch_batch(a_train, order[k:k + cfg.batch_size], feats, rng, cfg.device)
-            ls = losses(model(b), b, class_weight, cfg.stage, turn_rad)
-            opt.zero_grad(set_to_none=True)
-            ls["total"].backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-            opt.step()
-            sched.step()
-            for name, v in ls.items():
-                sums[name] = sums.get(name, 0.0) + float(v.detach()) * len(b["labels"])
-            if progress:
-                progress(f"epoch {epoch + 1}/{cfg.epochs}", min(k + cfg.batch_size, len(order)), len(order))
-        sums = dist.sum(sums)
-        n_seen = dist.sum({"n": float(len(order))})["n"]
+        sums, n_seen = _epoch(model, opt, sched, a_train, feats, rng, dist, cfg,
+                              lambda out_, b_: losses(out_, b_, class_weight, cfg.stage, turn_rad),
+                              None if progress is None else (lambda d, n, e=epoch: progress(
+                                  f"epoch {e + 1}/{cfg.epochs}", d, n)))
         row: dict[str, Any] = {"epoch": epoch, "stage": cfg.stage, "s": round(time.perf_counter() - t0, 2),
                                "lr": sched.get_last_lr()[0], "processes": dist.world,
                                **{f"train_{k}": v / n_seen for k, v in sums.items()}}
@@ -249,6 +212,92 @@ def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = N
     if dist.rank == 0:
         _plot(metrics_path, out / "curves.png")
     return last
+
+
+def _network(cfg: TrainConfig, vocab: tuple[str, ...], enc: dict[str, Any], sketch_stage: Path
+             ) -> tuple[Any, Any]:
+    """(its config, the network) for the encoders' sizes; the full stage starts its φ_S from
+    the sketch stage's, when that ran beside it (not when resuming: the checkpoint has it)."""
+    from anyuser.model import checkpoint as ckpt
+    from anyuser.model.net import AnyUserNet, NetConfig
+
+    net_cfg = NetConfig(vocab, sketch_dim=enc["sketch"].output_dim, vision_dim=enc["vision"].output_dim,
+                        text_dim=2 * enc["text"].output_dim, d=cfg.d)
+    net = AnyUserNet(net_cfg, enc["sketch"]).to(cfg.device)
+    if cfg.stage == "full" and sketch_stage.is_file() and not cfg.resume:
+        net.sketch.load_state_dict(ckpt.load(sketch_stage, check=False)["sketch_state_dict"])
+        log.info("φ_S from the sketch stage %s", sketch_stage)
+    return net_cfg, net
+
+
+def _resume(last: Path, net: Any, opt: Any, sched: Any) -> tuple[int, float]:
+    """The network, optimiser and schedule as ``last`` saved them: (the epoch to go on at, the
+    best score so far)."""
+    from anyuser.model import checkpoint as ckpt
+
+    ck = ckpt.load(last, check=False)
+    net.load_state_dict(ck["state_dict"])
+    opt.load_state_dict(ck["optimizer"])
+    sched.load_state_dict(ck["scheduler"])
+    log.info("resumed at epoch %d", ck["epoch"] + 1)
+    return ck["epoch"] + 1, ck.get("best", -1.0)
+
+
+def _keep_metrics_before(path: Path, epoch: int) -> None:
+    """A resumed run rewrites what it repeats: the metrics log keeps the epochs before ``epoch``."""
+    if path.is_file():
+        kept = [x for x in path.read_text().splitlines() if x and json.loads(x)["epoch"] < epoch]
+        path.write_text("".join(x + "\n" for x in kept))
+
+
+def _class_weight(labels: np.ndarray, n: int, device: str) -> Any:
+    """Each macro's loss weight: 1/sqrt of how often it is labelled, normalised to mean 1 (a
+    rare ``check_under`` is not drowned by ``forward``)."""
+    import torch
+
+    counts = np.bincount(labels[labels != IGNORE], minlength=n).astype(float)
+    w = torch.tensor(1.0 / np.sqrt(np.maximum(counts, 1.0)), dtype=torch.float32, device=device)
+    return w / w.mean()
+
+
+def _optimiser(net: Any, cfg: TrainConfig, steps_per_epoch: int) -> tuple[Any, Any]:
+    """AdamW over what the stage trains (φ_S alone in the sketch stage), with a linear warm-up
+    then a cosine decay over the run's steps."""
+    import torch
+
+    params = net.sketch.parameters() if cfg.stage == "sketch" else net.parameters()
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    total = cfg.epochs * steps_per_epoch
+    warm = max(1, int(cfg.warmup * total))
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / warm) * 0.5 * (
+        1 + math.cos(math.pi * min(1.0, max(0, s - warm) / max(1, total - warm)))))
+    return opt, sched
+
+
+def _epoch(model: Any, opt: Any, sched: Any, data: Any, feats: Any, rng: np.random.Generator, dist: Any,
+           cfg: TrainConfig, loss_of: Callable[[Any, Any], dict[str, Any]],
+           progress: Callable[[int, int], None] | None) -> tuple[dict[str, float], float]:
+    """One pass over the training tasks: (each loss summed over the tasks, all processes
+    together; how many tasks that is)."""
+    import torch
+
+    model.train()
+    # every process draws the same permutation and takes its share of it
+    order = dist.share(rng.permutation(len(data)), cfg.batch_size)
+    sums: dict[str, float] = {}
+    for k in range(0, len(order), cfg.batch_size):
+        b = torch_batch(data, order[k:k + cfg.batch_size], feats, rng, cfg.device)
+        ls = loss_of(model(b), b)
+        opt.zero_grad(set_to_none=True)
+        ls["total"].backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        sched.step()
+        for name, v in ls.items():
+            sums[name] = sums.get(name, 0.0) + float(v.detach()) * len(b["labels"])
+        if progress:
+            progress(min(k + cfg.batch_size, len(order)), len(order))
+    return dist.sum(sums), dist.sum({"n": float(len(order))})["n"]
 
 
 class _Distributed:
