@@ -222,8 +222,28 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
     if region.is_empty or region.area <= 0:
         return CoveragePlan(region, np.zeros((0, 2)), (), 0.0, spacing_m, 0)
     moves = region if within is None else region.intersection(within)  # where the centre may go
-    # Hand-drawn outlines jitter by a few centimetres on the ground; lanes follow the
-    # outline simplified to a tenth of the tool width, not every wiggle.
+    inner = _lane_region(area, keepouts, within, moves, tool_width_m, outline_inset)
+    ang, lanes = _lane_direction(inner, region, lane_deg, spacing_m)
+    cells = [c for c in _cells(lanes) if c]
+    route = _Route()
+    _visit_cells(route, cells, ang, moves, tuple(start_xy) if start_xy is not None else None)
+    # Lanes stop short of holes and keep-outs at arbitrary offsets; one contour pass
+    # around each hole (half a tool width away) sweeps the strips they leave. Lanes end half
+    # a tool inside a curved outline, which leaves its rim: where they leave more than
+    # EDGE_MISS of the region, a pass around the outline too (a robot vacuum's edge pass).
+    rim = lane_deg is None and len(route.waypoints) > 0 and \
+        covered_fraction(region, np.asarray(route.waypoints), tool_width_m) < 1.0 - EDGE_MISS
+    _contours(route, inner, moves, rim)
+    n_lanes = sum(len(cl) for cl in cells)
+    return CoveragePlan(region, np.asarray(route.waypoints, float).reshape(-1, 2), tuple(route.is_lane), ang,
+                        spacing_m, n_lanes)
+
+
+def _lane_region(area: BaseGeometry, keepouts: list[BaseGeometry], within: BaseGeometry | None,
+                 moves: BaseGeometry, tool_width_m: float, outline_inset: float) -> BaseGeometry:
+    """Where the lanes run: inside the outline by ``outline_inset`` tool widths, half a tool from
+    the keep-outs, inside ``within``. Hand-drawn outlines jitter by a few centimetres on the
+    ground; lanes follow the outline simplified to a tenth of the tool width, not every wiggle."""
     clear_m = tool_width_m / 2
     inner = allowed_region(area.simplify(0.1 * tool_width_m).buffer(-outline_inset * tool_width_m,
                                                                       join_style="mitre"),
@@ -234,36 +254,50 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
         inner = moves.buffer(-tool_width_m / 4, join_style="mitre")
         if inner.is_empty:
             inner = moves
+    return inner
+
+
+def _lane_direction(inner: BaseGeometry, region: BaseGeometry, lane_deg: float | None,
+                    spacing_m: float) -> tuple[float, list]:
+    """The lanes' direction (the user's, or the candidate with the fewest lane pieces; among
+    equals, the most lane length: the fullest coverage) and its lane pieces."""
     best = None
     for ang in ([lane_deg % 180.0] if lane_deg is not None else _sweep_candidates(region)):
         lanes = _lane_pieces(inner, ang, spacing_m)
-        # Fewest lane pieces first; among equals, the most lane length (fullest coverage).
         key = (sum(len(p) for p in lanes), -round(sum(b - a for ln in lanes for a, b, _ in ln), 3))
         if best is None or key < best[0]:
             best = (key, ang, lanes)
     assert best is not None
-    _, ang, lanes = best
-    cells = [c for c in _cells(lanes) if c]
+    return best[1], best[2]
+
+
+class _Route:
+    """The plan's waypoints as they are added, each leg marked a lane or a connection."""
+
+    def __init__(self) -> None:
+        self.waypoints: list[tuple[float, float]] = []
+        self.is_lane: list[bool] = []
+
+    def go(self, points: Iterable[tuple[float, float]], lane: bool) -> None:
+        for p in points:
+            if self.waypoints and math.dist(self.waypoints[-1], p) <= EPS:
+                continue
+            if self.waypoints:
+                self.is_lane.append(lane)
+            self.waypoints.append(p)
+
+
+def _visit_cells(route: _Route, cells: list, ang: float, moves: BaseGeometry,
+                 cur: tuple[float, ...] | None) -> None:
+    """Each cell's lanes, boustrophedon, the nearest cell entry (its first or last lane, either
+    end) from where the robot is next; connections stay in ``moves``."""
     c, s = math.cos(math.radians(ang)), math.sin(math.radians(ang))
 
     def world(x: float, y: float) -> tuple[float, float]:
         return (x * c - y * s, x * s + y * c)
 
-    cur = tuple(start_xy) if start_xy is not None else None
-    waypoints: list[tuple[float, float]] = []
-    is_lane: list[bool] = []
-
-    def go(points: list[tuple[float, float]], lane: bool) -> None:
-        for p in points:
-            if waypoints and math.dist(waypoints[-1], p) <= EPS:
-                continue
-            if waypoints:
-                is_lane.append(lane)
-            waypoints.append(p)
-
     remaining = list(range(len(cells)))
     while remaining:
-        # Nearest cell entry (first/last lane, either end) from where the robot is.
         options = []
         for ci in remaining:
             cell = cells[ci]
@@ -279,17 +313,17 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
         for k, (x0, x1, y) in enumerate(cell):
             ltr = left_first if k % 2 == 0 else not left_first
             a, b = (world(x0, y), world(x1, y)) if ltr else (world(x1, y), world(x0, y))
-            if waypoints:
-                go(_connect(moves, waypoints[-1], a, cell, k, ltr, world)[1:], False)
-            go([a], False)
-            go([b], True)
-        cur = waypoints[-1] if waypoints else cur
-    # Lanes stop short of holes and keep-outs at arbitrary offsets; one contour pass
-    # around each hole (half a tool width away) sweeps the strips they leave. Lanes end half
-    # a tool inside a curved outline, which leaves its rim: where they leave more than
-    # EDGE_MISS of the region, a pass around the outline too (a robot vacuum's edge pass).
-    rim = lane_deg is None and len(waypoints) > 0 and \
-        covered_fraction(region, np.asarray(waypoints), tool_width_m) < 1.0 - EDGE_MISS
+            if route.waypoints:
+                route.go(_connect(moves, route.waypoints[-1], a, cell, k, ltr, world)[1:], False)
+            route.go([a], False)
+            route.go([b], True)
+        cur = route.waypoints[-1] if route.waypoints else cur
+
+
+def _contours(route: _Route, inner: BaseGeometry, moves: BaseGeometry, rim: bool) -> None:
+    """One pass around each hole of the lanes' region (and around its outline, with ``rim``),
+    entered at its point nearest where the route is."""
+    waypoints = route.waypoints
     for poly in getattr(inner, "geoms", [inner]):
         if poly.geom_type != "Polygon":
             continue
@@ -301,13 +335,10 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
             loop = np.vstack([np.roll(loop, -k, axis=0), loop[k:k + 1]])
             entry = tuple(loop[0])
             if waypoints:
-                go(shortest_path(moves, waypoints[-1], entry)[1:], False)
+                route.go(shortest_path(moves, waypoints[-1], entry)[1:], False)
             else:
-                go([entry], False)
-            go([tuple(q) for q in loop[1:]], True)
-    n_lanes = sum(len(cl) for cl in cells)
-    return CoveragePlan(region, np.asarray(waypoints, float).reshape(-1, 2), tuple(is_lane), ang,
-                        spacing_m, n_lanes)
+                route.go([entry], False)
+            route.go([tuple(q) for q in loop[1:]], True)
 
 
 def _connect(region: BaseGeometry, p: tuple[float, float], q: tuple[float, float],
