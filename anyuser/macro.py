@@ -141,7 +141,7 @@ def way_blocked(ctx: MacroContext, rest: np.ndarray, step_m: float) -> bool:
     if robot.senses_corridor:
         d = robot.clear_along_m(rest)
         if d is not None and d <= look:
-            robot._event("obstacle", within_m=round(float(d), 4), corridor=True)
+            robot.event("obstacle", within_m=round(float(d), 4), corridor=True)
             return True
         return False
     length = float(arclength(rest)[-1]) if len(rest) > 1 else 0.0

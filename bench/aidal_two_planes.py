@@ -128,7 +128,7 @@ def trial(category: str, seed: int, policy: str = "rules") -> dict:
                 arms = pk.arms_box(p[0], p[1], yaw)
                 tall = [fp for n, fp in r.blocking if n != t.name and next(
                     f for f in r.scene.furniture if f.name == n).height_m >= 0.25]
-                if (r._refusal(r.footprint(p[0], p[1], yaw)) is None and r.room.contains(arms)
+                if (r.refusal(r.footprint(p[0], p[1], yaw)) is None and r.room.contains(arms)
                         and not any(arms.intersects(fp) for fp in tall)):
                     start = (float(p[0]), float(p[1]), yaw)
                     out["table"] = t.name

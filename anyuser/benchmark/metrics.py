@@ -258,7 +258,8 @@ def intended_piece(
     return piece, b
 
 
-def _traj(trajectory: np.ndarray, rng: Sequence[int]) -> np.ndarray:
+def trajectory_piece(trajectory: np.ndarray, rng: Sequence[int]) -> np.ndarray:
+    """The poses of a segment's ``trajectory_range`` ``[first, last)`` (at least its first)."""
     a, b = int(rng[0]), int(rng[1])
     return trajectory[max(0, a) : max(b, a + 1)]
 
@@ -276,7 +277,7 @@ def score_path(
 ) -> SegmentScore:
     """A path segment (forward, a turn, check_under) against its intended piece."""
     s = SegmentScore(out["index"], out["macro"], label, out["macro"] != "none", False, False, "")
-    pts = _traj(trajectory, out["trajectory_range"])
+    pts = trajectory_piece(trajectory, out["trajectory_range"])
     if not s.driven:
         s.reason = out["status"]  # skipped, keepout, no_way, unreachable, detoured
         # a route segment a detour drove past counts as driven for the task's objective, and so
@@ -365,7 +366,7 @@ def score_area(
     if not s.driven:
         s.reason = out["status"]
         return s
-    pts = _traj(trajectory, out["trajectory_range"])[:, :2]
+    pts = trajectory_piece(trajectory, out["trajectory_range"])[:, :2]
     dev = shapely.distance(region, shapely.points(pts))
     inside = np.flatnonzero(dev <= th.band_m)  # the drive into the area is its approach
     dev = dev[inside[0] :] if len(inside) else dev

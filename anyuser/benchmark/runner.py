@@ -100,8 +100,8 @@ def score_run(task: BenchTask, run: Any, actions: Any, reach: Reach | None = Non
             )
             sc.progress = after / total
             if reach is not None and sc.route and (not sc.objective or sc.end_ok is False):
-                _judge_drivable(sc, piece, M._traj(traj, o["trajectory_range"]) if sc.driven else None,
-                                reach, th.band_m)
+                driven = M.trajectory_piece(traj, o["trajectory_range"]) if sc.driven else None
+                _judge_drivable(sc, piece, driven, reach, th.band_m)
         ts.segments.append(sc)
     return ts
 

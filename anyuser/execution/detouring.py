@@ -198,9 +198,9 @@ class Detours:
 
     def stow(self, stowed: bool) -> None:
         if isinstance(self.inner, HasToolStow):
-            self.robot._check()  # a cancel stops it before the arms move
+            self.robot.check_stop()  # a cancel stops it before the arms move
             if (why := self.inner.stow_tool(stowed)) is not None:
-                self.robot._event("stow", stowed=stowed, refused=True, reason=why)
+                self.robot.event("stow", stowed=stowed, refused=True, reason=why)
                 log.info("tool %s refused: %s", "stow" if stowed else "lowering", why)
 
     def approach(self, seg: Segment, stroke: np.ndarray | None = None) -> None:

@@ -113,7 +113,7 @@ class Executor:
             d = self.robot.clear_along_m(rest)
             obstacle = d is not None and d <= p.look_ahead_m
             if d is not None and obstacle:
-                self.robot._event("obstacle", within_m=round(float(d), 4), corridor=True)
+                self.robot.event("obstacle", within_m=round(float(d), 4), corridor=True)
         elif seg is not None and not blocked and not self._faces(seg):
             return DecisionContext(True, False, None, p.h_clearance_m)
         else:

@@ -51,7 +51,8 @@ class RecordingRobot:
         self.trajectory: list[tuple[float, ...]] = [tuple(self.tool_pose().to_list())]
         self.events: list[dict[str, Any]] = []
 
-    def _event(self, kind: str, **data: Any) -> None:
+    def event(self, kind: str, **data: Any) -> None:
+        """Record an event of ``kind`` at the robot's pose (and pass it on to ``on_event``)."""
         p = self.inner.pose()
         ev = {"type": kind, "pose": p.to_list(), **data}
         self.events.append(ev)
@@ -73,7 +74,7 @@ class RecordingRobot:
         if self.on_event is not None:  # where the tool is now: a live view's, not the result's
             self.on_event({"type": "moved", "pose": list(pose)})
         if result.refused or result.clamped:
-            self._event("safety", primitive=kind, refused=result.refused, clamped=result.clamped,
+            self.event("safety", primitive=kind, refused=result.refused, clamped=result.clamped,
                         requested=result.requested, done=result.done, reason=result.reason)
         return result
 
@@ -118,7 +119,7 @@ class RecordingRobot:
     def obstacle_ahead(self, d_m: float) -> bool:
         hit = bool(self.inner.obstacle_ahead(d_m))
         if hit:
-            self._event("obstacle", within_m=d_m)
+            self.event("obstacle", within_m=d_m)
         return hit
 
     def clear_along_m(self, path_xy: Any) -> float | None:
@@ -127,14 +128,14 @@ class RecordingRobot:
 
     def clearance_under(self, region: Any = None) -> float | None:
         c = self.inner.clearance_under(region)
-        self._event("clearance", clearance_m=c)
+        self.event("clearance", clearance_m=c)
         return c
 
     def under_obstacle_maneuver(self) -> ManeuverResult:
         self._check()
         r = self.inner.under_obstacle_maneuver()
         self.trajectory.append(tuple(self.tool_pose().to_list()))
-        self._event("under_obstacle", ok=r.ok, reach_m=r.reach_m, reason=r.reason)
+        self.event("under_obstacle", ok=r.ok, reach_m=r.reach_m, reason=r.reason)
         return r
 
     def halt(self) -> None:

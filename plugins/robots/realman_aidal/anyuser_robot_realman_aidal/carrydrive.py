@@ -126,13 +126,13 @@ class CarriedDrive:
         if abs(dth) < 1e-3:
             return
         ticks = max(1, math.ceil(abs(dth) / (r.limits.w_max_rps * r.control_dt_s) - 1e-9))
-        self.result(r._drive(0.0, dth / (ticks * r.control_dt_s), ticks), name)
+        self.result(r.drive_ticks(0.0, dth / (ticks * r.control_dt_s), ticks), name)
 
     def go(self, d: float, top: float, name: str, under: str | None = None) -> None:
         r = self.r
         self.check_go(r.base_pose(), d, top, name, under)
         ticks = max(1, math.ceil(abs(d) / (r.limits.v_max_mps * r.control_dt_s) - 1e-9))
-        self.result(r._drive(d / (ticks * r.control_dt_s), 0.0, ticks), name)
+        self.result(r.drive_ticks(d / (ticks * r.control_dt_s), 0.0, ticks), name)
 
     def carry_shape(self, x: float, y: float, yaw: float) -> tuple[Any, Any]:
         return pk.base_box(x, y, yaw), pk.arms_box(x, y, yaw)

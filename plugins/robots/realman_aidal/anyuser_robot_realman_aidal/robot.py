@@ -191,7 +191,9 @@ class AidalRobot(CameraPhotos):
         shape = body.union(pads)
         return affinity.translate(affinity.rotate(shape, yaw, origin=(0, 0), use_radians=True), x, y)
 
-    def _refusal(self, shape: Any) -> str | None:
+    def refusal(self, shape: Any) -> str | None:
+        """Why a footprint (shapely, on the floor) would be refused: it leaves the room or meets
+        furniture the robot cannot pass under; None: it fits (what every motion checks first)."""
         if not self.room.contains(shape):
             return "workspace: outside the room"
         for name, b in self.blocking:
@@ -200,7 +202,7 @@ class AidalRobot(CameraPhotos):
         return None
 
     # -- control ---------------------------------------------------------------------
-    def _drive(self, v: float, w: float, ticks: int) -> str | None:
+    def drive_ticks(self, v: float, w: float, ticks: int) -> str | None:
         """Integrate clamped (v, ω) for ``ticks`` periods. Returns why it stopped early (a
         contact, or ``halt_requested``: e-stop or cancel, checked every tick), else None."""
         v = max(-self.limits.v_max_mps, min(self.limits.v_max_mps, v))
@@ -332,10 +334,10 @@ class AidalRobot(CameraPhotos):
         x0, y0 = self._x, self._y
         nx, ny = x0 + d * math.cos(self._yaw), y0 + d * math.sin(self._yaw)
         swept = self.footprint(x0, y0, self._yaw).union(self.footprint(nx, ny, self._yaw)).convex_hull
-        if (why := self._refusal(swept)) is not None:
+        if (why := self.refusal(swept)) is not None:
             return MotionResult(0.0, d, refused=True, reason=why)
         ticks = max(1, math.ceil(abs(d) / (self.limits.v_max_mps * self.control_dt_s) - 1e-9))
-        if (why := self._drive(d / (ticks * self.control_dt_s), 0.0, ticks)) is not None:
+        if (why := self.drive_ticks(d / (ticks * self.control_dt_s), 0.0, ticks)) is not None:
             done = math.hypot(self._x - x0, self._y - y0) * math.copysign(1, d)
             return MotionResult(done, d, refused=True, reason=why)
         return MotionResult(d, d)
@@ -356,17 +358,17 @@ class AidalRobot(CameraPhotos):
             swept = shapely.union_all([self.footprint(self._x, self._y, yaw0 + d * k / n)
                                        for k in range(n + 1)])
         stow = False
-        if (why := self._refusal(swept)) is not None:
+        if (why := self.refusal(swept)) is not None:
             # no room for the mop's sweep: pads up over the base, turn, pads down, where both fit
             x, y = self._x, self._y
-            stow = (not self.travel.stowed and self._refusal(self.travel.stowed_footprint(x, y)) is None
-                    and self._refusal(self.footprint(x, y, yaw0 + d, stowed=False)) is None)
+            stow = (not self.travel.stowed and self.refusal(self.travel.stowed_footprint(x, y)) is None
+                    and self.refusal(self.footprint(x, y, yaw0 + d, stowed=False)) is None)
             if not stow:
                 return MotionResult(0.0, d, refused=True, reason=why)
             if (why := self.travel.stow(True)) is not None:
                 return MotionResult(0.0, d, refused=True, reason=f"cannot stow the pads to turn: {why}")
         ticks = max(1, math.ceil(abs(d) / (self.limits.w_max_rps * self.control_dt_s) - 1e-9))
-        if (why := self._drive(0.0, d / (ticks * self.control_dt_s), ticks)) is not None:
+        if (why := self.drive_ticks(0.0, d / (ticks * self.control_dt_s), ticks)) is not None:
             return MotionResult(wrap_rad(self._yaw - yaw0), d, refused=True, reason=why)
         if stow and (why := self.travel.stow(False)) is not None:
             return MotionResult(d, d, refused=True, reason=f"turned with the pads up; {why}")
@@ -404,9 +406,9 @@ class AidalRobot(CameraPhotos):
         ny = self._y + v * t * math.sin((self._yaw + yaw1) / 2)
         if v == 0.0 and w == 0.0:
             return None
-        if (why := self._refusal(self.footprint(nx, ny, yaw1, stowed=self.travel.stowed))) is not None:
+        if (why := self.refusal(self.footprint(nx, ny, yaw1, stowed=self.travel.stowed))) is not None:
             return why
-        return self._drive(v, w, ticks)
+        return self.drive_ticks(v, w, ticks)
 
     @property
     def tool_ahead_m(self) -> float:
@@ -418,7 +420,7 @@ class AidalRobot(CameraPhotos):
     def fits_at(self, pose: Pose2D) -> bool:
         """The mop's footprint (base and pads down) at ``pose`` inside the room and clear of the
         furniture the robot cannot pass under (what its translator would refuse)."""
-        return self._refusal(self.footprint(pose.x_m, pose.y_m, pose.yaw_rad, stowed=False)) is None
+        return self.refusal(self.footprint(pose.x_m, pose.y_m, pose.yaw_rad, stowed=False)) is None
 
     # -- detours (anyuser.robot.HasFreeSpace, HasCorridorSensing, HasToolStow) --------------
     @property

@@ -124,7 +124,7 @@ class Travel:
             return None
         if not on:
             x, y, yaw = r.base_pose()
-            if (why := r._refusal(r.footprint(x, y, yaw, stowed=False))) is not None:
+            if (why := r.refusal(r.footprint(x, y, yaw, stowed=False))) is not None:
                 self.pending_down = True
                 return f"the mop cannot come down here (lowered where it can): {why}"
         target = stow_posture().q if on else r.posture.q
@@ -139,7 +139,7 @@ class Travel:
         """Lower the pads asked to come down before, once the mop fits where the base is."""
         if self.pending_down and self.stowed:
             x, y, yaw = self.r.base_pose()
-            if self.r._refusal(self.r.footprint(x, y, yaw, stowed=False)) is None:
+            if self.r.refusal(self.r.footprint(x, y, yaw, stowed=False)) is None:
                 self.stow(False)
 
     def start_free(self) -> None:
@@ -147,7 +147,7 @@ class Travel:
         facing the start it was given."""
         r = self.r
         x, y, yaw = r.base_pose()
-        if r._refusal(r.footprint(x, y, yaw)) is None:
+        if r.refusal(r.footprint(x, y, yaw)) is None:
             return
         free = self.free_space()
         if free.is_empty:

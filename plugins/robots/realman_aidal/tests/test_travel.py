@@ -31,12 +31,12 @@ def test_stowed_the_robot_fits_in_half_the_mops_sweep():
 def test_turning_in_place_beside_a_wall_stows_the_pads_and_lowers_them(aidal):
     # 0.6 m from the south wall, facing east: the pads' sweep of a half turn would cross the wall
     def beside_wall(x, y):
-        return abs(y - 0.6) < 0.051 and aidal._refusal(aidal.footprint(x, y, math.pi, stowed=False)) is None
+        return abs(y - 0.6) < 0.051 and aidal.refusal(aidal.footprint(x, y, math.pi, stowed=False)) is None
 
     x, y = _free_spot(aidal, beside_wall)
     aidal.reset((x, y, 0.0))
     sweep = shapely.union_all([aidal.footprint(x, y, k * math.pi / 18) for k in range(19)])
-    assert aidal._refusal(sweep) is not None  # with the mop down there is no room to turn
+    assert aidal.refusal(sweep) is not None  # with the mop down there is no room to turn
     aidal.contacts.clear()
     r = aidal.rotate(math.pi)
     assert not r.refused, r.reason
@@ -94,7 +94,7 @@ def test_a_detour_around_furniture_drives_the_far_side_of_the_stroke(aidal):
                 ahead = (b - a) / length * 0.35
                 # the mop on each end: the base a mop's distance behind it
                 back = (b - a) / length * aidal.tool_ahead_m
-                clear = [aidal._refusal(aidal.footprint(*(p - back + k * ahead), ang, stowed=False)) is None
+                clear = [aidal.refusal(aidal.footprint(*(p - back + k * ahead), ang, stowed=False)) is None
                          for p in (a, b) for k in (0, 1)]
                 if hit and all(clear):
                     return hit[0], dict(aidal.blocking)[hit[0]], a, b
@@ -122,7 +122,7 @@ def test_a_detour_around_furniture_drives_the_far_side_of_the_stroke(aidal):
 def test_stowing_lifts_the_pads_along_straight_lines_not_out_to_the_side(aidal):
     # the pads' way up stays within a few cm of the straight line from the floor to the stowed
     # posture (a swing out to the side touched a power strip beside the robot)
-    x, y = _free_spot(aidal, lambda x, y: aidal._refusal(aidal.travel.stowed_footprint(x, y)) is None)
+    x, y = _free_spot(aidal, lambda x, y: aidal.refusal(aidal.travel.stowed_footprint(x, y)) is None)
     aidal.reset((x, y, 0.0))
     start = {s: np.asarray(h, float) for s, h in aidal.mop_heads_world().items()}
     seen = {s: [] for s in start}
