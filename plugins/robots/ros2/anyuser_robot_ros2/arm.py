@@ -312,12 +312,6 @@ class Ros2ArmCameraRobot(Ros2ArmRobot):
             self.close()
             raise
 
-    def _wait_for(self, latest: Latest, topic: str, type_name: str, field: str) -> None:
-        wait_for(self, latest, topic, type_name, field)
-
-    def _wait_for_tf(self, frame: str, field: str) -> None:
-        wait_for_tf(self, frame, field)
-
     def photo_png(self) -> bytes:
         from anyuser_robot_ros2 import camera
 

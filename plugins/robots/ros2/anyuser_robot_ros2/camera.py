@@ -9,7 +9,7 @@ import numpy as np
 
 from anyuser_robot_ros2.base import Latest
 from anyuser_robot_ros2.errors import TopicError
-from anyuser_robot_ros2.robot import Ros2Robot
+from anyuser_robot_ros2.robot import Ros2Robot, wait_for, wait_for_tf
 
 PHOTO_STALE_S = 5.0  # a photo older than this is refused (cameras here publish at 1 Hz or more)
 _ENCODINGS = {
@@ -51,9 +51,9 @@ def subscribe(robot: Any) -> None:
     c = robot.config
     robot.node.subscribe(c.camera_image_topic, "sensor_msgs/msg/Image", robot.image.put)
     robot.node.subscribe(c.camera_info_topic, "sensor_msgs/msg/CameraInfo", robot.info.put)
-    robot._wait_for(robot.info, c.camera_info_topic, "sensor_msgs/msg/CameraInfo", "options.camera_info")
-    robot._wait_for(robot.image, c.camera_image_topic, "sensor_msgs/msg/Image", "options.camera_image")
-    robot._wait_for_tf(c.camera_frame, "options.camera_frame")
+    wait_for(robot, robot.info, c.camera_info_topic, "sensor_msgs/msg/CameraInfo", "options.camera_info")
+    wait_for(robot, robot.image, c.camera_image_topic, "sensor_msgs/msg/Image", "options.camera_image")
+    wait_for_tf(robot, c.camera_frame, "options.camera_frame")
 
 
 def photo_png(robot: Any) -> bytes:
