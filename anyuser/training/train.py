@@ -19,6 +19,7 @@ computes the feature cache, writes checkpoints and metrics.
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
@@ -187,10 +188,9 @@ def train(cfg: TrainConfig, progress: Callable[[str, int, int], None] | None = N
         _keep_metrics_before(metrics_path, start_epoch)
     for epoch in range(start_epoch, cfg.epochs):
         t0 = time.perf_counter()
+        bar = None if progress is None else functools.partial(progress, f"epoch {epoch + 1}/{cfg.epochs}")
         sums, n_seen = _epoch(model, opt, sched, a_train, feats, rng, dist, cfg,
-                              lambda out_, b_: losses(out_, b_, class_weight, cfg.stage, turn_rad),
-                              None if progress is None else (lambda d, n, e=epoch: progress(
-                                  f"epoch {e + 1}/{cfg.epochs}", d, n)))
+                              lambda out_, b_: losses(out_, b_, class_weight, cfg.stage, turn_rad), bar)
         row: dict[str, Any] = {"epoch": epoch, "stage": cfg.stage, "s": round(time.perf_counter() - t0, 2),
                                "lr": sched.get_last_lr()[0], "processes": dist.world,
                                **{f"train_{k}": v / n_seen for k, v in sums.items()}}
