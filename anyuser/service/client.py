@@ -32,6 +32,11 @@ from anyuser.wire.messages import MAX_JOB_BYTES
 
 FINAL_EVENTS = frozenset({"finished", "failed", "cancelled", "interrupted"})
 FRESH_SESSION_S = 1.5  # an e-stop on a fresh session is asked again on it for this long
+# fresh sessions an e-stop has trying at once: opening one can hang past its connect timeout
+# while the link is down (1.1-1.8 s measured for a 0.5 s timeout), and eight such blocked every
+# new try for 0.3 s after the link came back; at one new try per 0.1 s this is never reached
+# in a blackout of several seconds
+FRESH_TRIES = 64
 log = logging.getLogger(__name__)
 
 
@@ -306,9 +311,10 @@ class Client:
         """E-stop the robot, asking again every 0.1 s (each try waiting at most 0.25 s) until
         it answers or ``keep_trying_s`` (default: the client's timeout) has passed. After half
         a second without an answer it is also sent on fresh sessions (a new one at each try, at
-        most eight at once): a link that lost packets backs off for seconds (TCP's retransmission
-        and SYN timers), a new connection goes out at once, so an e-stop sent while the link is
-        down gets through as soon as it is back (an e-stop is the same however often it arrives).
+        most :data:`FRESH_TRIES` at once): a link that lost packets backs off for seconds (TCP's
+        retransmission and SYN timers), a new connection goes out at once, so an e-stop sent
+        while the link is down gets through as soon as it is back (an e-stop is the same however
+        often it arrives).
 
         Raises:
             RemoteError: The robot refused it (its answer, at once).
@@ -336,7 +342,7 @@ class Client:
                     # which the kernel sends again only after 1 s, then 3 s (each gives up after
                     # 0.5 s: when the link comes back, the next one's SYN goes out within a try)
                     tries = [t for t in tries if t.is_alive()]
-                    if time.monotonic() - t0 > 0.5 and len(tries) < 8:
+                    if time.monotonic() - t0 > 0.5 and len(tries) < FRESH_TRIES:
                         tries.append(threading.Thread(target=self._estop_on_a_fresh_session, daemon=True,
                                                       args=(robot_id, zid, body, done, answer)))
                         tries[-1].start()
