@@ -151,14 +151,12 @@ class Client:
         return zid
 
     def _replies(self, robot_id: str, key: str, payload: bytes | None = None, *, urgent: bool = False,
-                 timeout_s: float | None = None, first: bool = False, small: bool = False) -> list[Any]:
+                 timeout_s: float | None = None, first: bool = False) -> list[Any]:
         """The replies to a query from the robot's own session only: asked of every matching
         queryable (an impostor that declares itself ``complete`` cannot take the query away from
         the robot), every reply kept (none consolidated away), those from any other session
         dropped (logged). ``first``: a key the robot answers once: its answer is returned as it
-        comes, not when the query's end reaches this side. ``small``: a small query with one small
-        answer, asked again if lost (state, jobs, a command): the robot may drop the answer rather
-        than wait on a congested link (below); a job, a photo, a replay of events are waited for."""
+        comes, not when the query's end reaches this side."""
         import zenoh
 
         for fresh in (False, True):  # (a robot restarted since: its new session, asked once)
@@ -167,16 +165,7 @@ class Client:
             # an impostor stamps its reply as it likes
             # control (an e-stop) at real-time priority, sent at once: it overtakes bulk data
             # (a 25 MB job) queued on the same link
-            qos: dict[str, Any] = {"priority": zenoh.Priority.REAL_TIME, "express": True} if urgent else {}
-            # a reply goes with its query's congestion control (Zenoh 1.x), and a query's default
-            # is to block: a worker answering a state or jobs query whose link had just gone down
-            # waited on that dead link and answered nobody else meanwhile (a STOP after a blackout
-            # answered 0.24-1.07 s after the link came back, every query at the same instant;
-            # dropping the STOP's own answer alone did not help). Asked with "drop", a small
-            # answer that cannot be queued is lost instead and asked again (25 blackouts: at most
-            # 0.037 s)
-            if small or urgent:
-                qos["congestion_control"] = zenoh.CongestionControl.DROP
+            qos = {"priority": zenoh.Priority.REAL_TIME, "express": True} if urgent else {}
             replies = []
             for r in self.session.get(key, payload=payload, target=zenoh.QueryTarget.ALL,
                                       consolidation=zenoh.ConsolidationMode.NONE,
@@ -196,9 +185,8 @@ class Client:
         return []
 
     def _get(self, key: str, payload: bytes | None = None, *, what: str, robot_id: str,
-             urgent: bool = False, timeout_s: float | None = None, small: bool = True) -> dict[str, Any]:
-        for r in self._replies(robot_id, key, payload, urgent=urgent, timeout_s=timeout_s, first=True,
-                               small=small):
+             urgent: bool = False, timeout_s: float | None = None) -> dict[str, Any]:
+        for r in self._replies(robot_id, key, payload, urgent=urgent, timeout_s=timeout_s, first=True):
             if r.ok is not None:
                 msg = json.loads(bytes(r.ok.payload.to_bytes()))
                 if msg.get("schema") == "anyuser.error/1":
@@ -219,7 +207,7 @@ class Client:
         """A fresh photo from the robot's camera (its first, if not named)."""
         name = camera or self.state(robot_id)["cameras"][0]
         msg = self._get(tp.camera_key(robot_id, tp.require_id(name, "camera")), what="photo",
-                        robot_id=robot_id, small=False)
+                        robot_id=robot_id)
         return Photo(robot_id, msg["id"], name, base64.b64decode(msg["image"]["data_b64"]),
                      CameraModel.from_dict({**msg["camera"], "schema": "anyuser.camera/1"}))
 
@@ -258,9 +246,7 @@ class Client:
         lost = False  # a try got no reply: that one may have been accepted all the same
         for attempt in range(retries + 1):
             try:
-                # (its payload is up to a 25 MB job: its pieces are waited for on a slow link)
-                return self._get(tp.job_key(robot_id), payload, what="job submission", robot_id=robot_id,
-                                 small=False)
+                return self._get(tp.job_key(robot_id), payload, what="job submission", robot_id=robot_id)
             except RemoteError as exc:
                 # "busy" after a lost reply may be the first try still being checked, or the queue
                 # it filled: the journal says whether this id was accepted
@@ -300,7 +286,7 @@ class Client:
         data = json.dumps(body).encode()
         self._fits(data, "registration")
         return self._get(tp.register_key(robot_id), data, what="registration",
-                         robot_id=robot_id, small=False)
+                         robot_id=robot_id)
 
     @staticmethod
     def _fits(payload: bytes, what: str) -> None:
@@ -377,7 +363,6 @@ class Client:
                 while not done.is_set() and time.monotonic() < until:
                     for r in s.get(tp.control_key(robot_id), payload=body, target=zenoh.QueryTarget.ALL,
                                    consolidation=zenoh.ConsolidationMode.NONE, timeout=0.25,
-                                   congestion_control=zenoh.CongestionControl.DROP,
                                    priority=zenoh.Priority.REAL_TIME, express=True):
                         if r.ok is not None and r.replier_id is not None and str(r.replier_id.zid) == zid:
                             msg = json.loads(bytes(r.ok.payload.to_bytes()))
