@@ -9,6 +9,7 @@ use them too.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -26,6 +27,8 @@ from anyuser.robot import MotionResult, Pose2D
 from anyuser.sketch import Segment
 from anyuser.specs import ActionSet
 from anyuser.tracking import aim, base_path, tool_xy
+
+log = logging.getLogger(__name__)
 
 OutcomeStatus = Literal["completed", "blocked", "refused", "not_traversable", "cancelled",
                         "failed"]
@@ -148,6 +151,28 @@ def way_blocked(ctx: MacroContext, rest: np.ndarray, step_m: float) -> bool:
     return robot.obstacle_ahead(min(look, length + 1e-3))
 
 
+def drive_straight(ctx: MacroContext, d_m: float, *, check_obstacles: bool = False) -> float:
+    """Drive ``d_m`` straight as the robot stands (negative: backwards) in steps of
+    ``d_step_m``, until done or a step is refused (forwards with ``check_obstacles``: or the way
+    ahead is blocked, as a segment's is checked); the metres driven."""
+    robot = ctx.robot
+    left, driven = float(d_m), 0.0
+    while abs(left) > 1e-3:
+        step = math.copysign(min(ctx.params.d_step_m, abs(left)), left)
+        if check_obstacles and step > 0:
+            p = robot.pose()
+            ahead = np.array(p.xy) + left * np.array([math.cos(p.yaw_rad), math.sin(p.yaw_rad)])
+            if way_blocked(ctx, np.array([p.xy, ahead]), step):
+                break
+        res = robot.move_step(step)
+        left -= res.done
+        driven += abs(res.done)
+        if res.refused or abs(res.done) < 1e-6:
+            log.info("straight drive stopped: %s", res.reason)
+            break
+    return driven
+
+
 def measure_clearance(ctx: MacroContext, segment: Segment) -> float | None:
     """The free height under what blocks the rest of ``segment`` (``clearance_under``).
 
@@ -161,10 +186,8 @@ def measure_clearance(ctx: MacroContext, segment: Segment) -> float | None:
     robot, p = ctx.robot, ctx.params
     if p.mode != "closed_loop" or not p.perception or not robot.senses_corridor or segment.ground is None:
         return robot.clearance_under(None)
-    tool = robot.tool_pose()
     poly = np.asarray(segment.ground, float)
-    cum = arclength(poly)
-    rest = np.vstack([np.array(tool.xy), split_at(poly, project(poly, np.array(tool.xy), cum), cum)])
+    rest = _rest_of(poly, arclength(poly), robot.tool_pose())
     ahead = robot.ahead_m
     way = base_path(robot.pose().xy, rest, ahead, p.d_step_m) if ahead > 0 else rest
     d = robot.clear_along_m(way) if len(way) >= 2 else None

@@ -18,6 +18,7 @@ from anyuser.macro import (
     MacroContext,
     MacroOutcome,
     RecordingRobot,
+    drive_straight,
     drive_to,
     require_ground,
     rotate_to,
@@ -353,17 +354,8 @@ class Detours:
         return sorted(out, key=abs)
 
     def _straight(self, d_m: float) -> float:
-        """Drive ``d_m`` (negative: backwards) straight as the robot stands, in steps of
-        ``d_step_m``, until done or a step is refused; the metres driven."""
-        left, driven = d_m, 0.0
-        while abs(left) > 1e-3:
-            res = self.robot.move_step(math.copysign(min(self.params.d_step_m, abs(left)), left))
-            left -= res.done
-            driven += abs(res.done)
-            if res.refused or abs(res.done) < 1e-6:
-                log.info("straight drive stopped: %s", res.reason)
-                break
-        return driven
+        """Drive ``d_m`` (negative: backwards) straight as the robot stands (:func:`drive_straight`)."""
+        return drive_straight(self._ctx(Decision("detour", 1.0, "straight")), d_m)
 
     def _around_to(self, seg: Segment, start: np.ndarray, heading: float, out: MacroOutcome) -> None:
         """The way to a stroke's start around what blocked the straight one: planned to the

@@ -10,12 +10,12 @@ import shapely
 from anyuser.macro import (
     MacroContext,
     MacroOutcome,
+    drive_straight,
     follow_segment,
     measure_clearance,
     require_ground,
     tool_to,
     turn,
-    way_blocked,
 )
 from anyuser.sketch import Segment
 from anyuser_macros_standard.coverage import OUTLINE_INSET, covered_fraction, plan_coverage
@@ -157,26 +157,8 @@ def _back_off(ctx: MacroContext) -> None:
     would be refused from there (a pad against a plant's leaves). Where it cannot back at all
     (put down with a cabinet behind it), it goes on as far along its heading instead, while the
     way ahead is clear."""
-    if _straight(ctx, -1.0) <= 1e-9:
-        _straight(ctx, 1.0)
-
-
-def _straight(ctx: MacroContext, sign: float) -> float:
-    """Up to :data:`BACK_OFF_M` straight back (``sign`` −1) or on (+1, the way ahead checked as
-    a segment's is), step by step, until a step is refused; the metres driven."""
-    step, done = ctx.params.d_step_m, 0.0
-    while done < BACK_OFF_M - 1e-9:
-        d = min(step, BACK_OFF_M - done)
-        if sign > 0:
-            p = ctx.robot.pose()
-            h = np.array([math.cos(p.yaw_rad), math.sin(p.yaw_rad)])
-            if way_blocked(ctx, np.array([p.xy, np.array(p.xy) + (BACK_OFF_M - done) * h]), d):
-                break
-        r = ctx.robot.move_step(sign * d)
-        if r.refused or abs(r.done) <= 1e-9:
-            break
-        done += abs(r.done)
-    return done
+    if drive_straight(ctx, -BACK_OFF_M) <= 1e-9:
+        drive_straight(ctx, BACK_OFF_M, check_obstacles=True)
 
 
 def _leg_heading(wp: np.ndarray, i: int) -> float | None:
