@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from anyuser.polyline import resample
-from anyuser.sketch.sweep import RAISED_PLANE_M, SWEEP_MAX_TURN_DEG
+from anyuser.sketch.sweep import RAISED_PLANE_M, is_straight
 
 POINTS = 32  # points per segment given to φ_S
 GEOMETRY_DIM = 20
@@ -49,19 +49,14 @@ def geometry(dpsi_deg: float, is_area: bool, index: int, n: int, length_m: float
 
 
 def stroke_flags(segs: Sequence[dict[str, Any]]) -> dict[int, tuple[bool, bool]]:
-    """Per stroke: (it ends in an arrowhead, it is straight: open, and its segments' headings,
-    from the turns between them, within rule R7's :data:`~anyuser.sketch.sweep.SWEEP_MAX_TURN_DEG` of
-    their mean)."""
+    """Per stroke: (it ends in an arrowhead, it is straight: open, and straight as rule R7
+    reads it, :func:`anyuser.sketch.sweep.is_straight`)."""
     by: dict[int, list[dict[str, Any]]] = {}
     for s in segs:
         by.setdefault(int(s.get("stroke", 0)), []).append(s)
-    out = {}
-    for k, ss in by.items():
-        heading = np.cumsum([0.0, *(float(s["dpsi_deg"]) for s in ss[1:])])
-        spread = float(np.abs(heading - heading.mean()).max())
-        straight = not any(s["is_area"] for s in ss) and spread <= SWEEP_MAX_TURN_DEG
-        out[k] = (any(bool(s.get("arrow")) for s in ss), straight)
-    return out
+    return {k: (any(bool(s.get("arrow")) for s in ss),
+                not any(s["is_area"] for s in ss) and is_straight([float(s["dpsi_deg"]) for s in ss[1:]]))
+            for k, ss in by.items()}
 
 
 def segment_arrays(segs: Sequence[dict[str, Any]], width: int, height: int, plane_z_m: float = 0.0

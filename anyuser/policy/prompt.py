@@ -42,7 +42,7 @@ RULES: tuple[Rule, ...] = (
     Rule("R6", "Answer only tokens of the vocabulary. When rules conflict, choose the safest "
                "action that still makes progress along the sketch."),
     Rule("R7", "If the segment belongs to a straight arrow (a path that ends in an arrowhead and "
-               "whose every segment heads within 30 degrees of its tail-to-tip line) drawn on a "
+               "whose segments all head within 30 degrees of their mean heading) drawn on a "
                "raised work plane such as a table top, answer cover_area: the user wants the "
                "band the arrow spans wiped, along the arrow."),
 )

@@ -5,8 +5,8 @@ every straight arrow is one (execution parameter ``arrow_sweeps`` true); or, by 
 (``arrow_sweeps`` unset), when the policy answers ``cover_area`` for most of an open stroke: the
 rules policy does for a **straight arrow** on a raised work plane (rule R7: a table, a desk),
 the learned one where its training data taught it to. A straight arrow is a path that ends in
-an arrowhead and whose every segment keeps within :data:`SWEEP_MAX_TURN_DEG` of the arrow's
-own direction (its tail-to-tip chord). ``arrow_sweeps`` false: only marked strokes are sweeps.
+an arrowhead and whose segments' headings all keep within :data:`SWEEP_MAX_TURN_DEG` of
+their mean (:func:`is_straight`). ``arrow_sweeps`` false: only marked strokes are sweeps.
 
 The region a sweep covers (docs/formats.md, "Sweeping arrows") is the **band centred on the
 arrow's chord**, as long as the arrow, and as wide as the larger of the tool and
@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from anyuser.polyline import arclength, wrap_deg
+from anyuser.polyline import arclength
 from anyuser.sketch.types import Keypoint, Segment, Segmentation, length_category
 
-SWEEP_MAX_TURN_DEG = 30.0  # a segment of a straight arrow heads within this of the arrow's chord
+SWEEP_MAX_TURN_DEG = 30.0  # a straight arrow's segments head within this of their mean heading
 SWEEP_WIDTH_FRAC = 0.5  # the band is this share of the arrow's length wide (at least the tool)
 RAISED_PLANE_M = 0.30  # a work plane this far above the floor is a table or a desk (rule R7)
 
@@ -78,22 +78,21 @@ def sweep_region(shaft: np.ndarray, tool_width_m: float) -> SweepRegion:
     )
 
 
+def is_straight(turns_deg: Sequence[float]) -> bool:
+    """Rule R7's "straight", its one definition (the rules that run, the network's inputs and
+    the evaluation all call it): a stroke's segment headings, from the turns between them
+    (``turns_deg``: each segment's ``dpsi_deg`` but the first's), all within
+    :data:`SWEEP_MAX_TURN_DEG` of their mean. Turns, not headings: the same whether the
+    segments were grounded or read in pixels (whose y points down)."""
+    heading = np.cumsum([0.0, *(float(t) for t in turns_deg)])
+    return float(np.abs(heading - heading.mean()).max()) <= SWEEP_MAX_TURN_DEG
+
+
 def is_straight_arrow(segs: list[Segment]) -> bool:
-    """A path that ends in an arrowhead and keeps within :data:`SWEEP_MAX_TURN_DEG` of its chord."""
+    """A path that ends in an arrowhead and is straight (:func:`is_straight`)."""
     if not segs or segs[-1].arrowhead is None or any(not s.is_path for s in segs):
         return False
-    pts = [np.asarray(s.ground if s.ground is not None else s.polyline, float) for s in segs]
-    a, b = pts[0][0], pts[-1][-1]
-    chord = math.atan2(b[1] - a[1], b[0] - a[0])
-    if segs[0].ground is None:  # the pixel proxy: image y points down
-        chord = -chord
-    for s in segs:
-        if s.length_px <= 0:
-            continue
-        off = wrap_deg(s.heading_deg - math.degrees(chord))
-        if abs(off) > SWEEP_MAX_TURN_DEG:
-            return False
-    return True
+    return is_straight([s.dpsi_deg for s in segs[1:]])
 
 
 def by_stroke(segmentation: Segmentation) -> dict[int, list[Segment]]:

@@ -52,3 +52,52 @@ def test_angles_are_wrapped_by_polyline_alone():
     found = [f"{p.relative_to(root)}:{i}" for p in sources if p.name != "polyline.py"
              for i, line in enumerate(p.read_text().splitlines(), 1) if wraps.search(line)]
     assert not found, found
+
+
+def _arrow_sketch(turns_deg: list[float], last_leg_px: float = 160.0):
+    """A path of straight legs (160 px, the last ``last_leg_px``) turning by ``turns_deg`` between
+    them (image y down), with a caret arrowhead drawn after it."""
+    import math
+
+    from anyuser.sketch import Sketch
+    from tests.conftest import densify
+
+    vertices, h = [np.array([120.0, 400.0])], 0.0
+    for i, t in enumerate([0.0, *turns_deg]):
+        h += math.radians(t)
+        leg_px = last_leg_px if i == len(turns_deg) else 160.0
+        vertices.append(vertices[-1] + leg_px * np.array([math.cos(h), -math.sin(h)]))
+    tip, back = vertices[-1], h + math.pi
+    barbs = [tip + 40 * np.array([math.cos(back + s), -math.sin(back + s)]) for s in (0.5, -0.5)]
+    strokes = [densify([tuple(v) for v in vertices], 4.0),
+               densify([tuple(barbs[0]), tuple(tip), tuple(barbs[1])], 4.0)]
+    return Sketch.from_points(1000, 800, strokes)
+
+
+def test_r7_is_one_definition_for_the_rules_the_network_and_the_evaluation():
+    # (issue 24) "straight arrow" was written twice: the executor's headings against the chord, the
+    # network's inputs and `model eval --policy rules` cumulative turns against their mean
+    import itertools
+
+    from anyuser.model.inputs import live_segments, stroke_flags
+    from anyuser.sketch import segment_sketch
+    from anyuser.sketch.sweep import SWEEP_MAX_TURN_DEG, is_straight, is_straight_arrow, straight_arrows
+
+    checked = 0
+    grid = itertools.chain(([t] for t in range(-60, 61, 10)),
+                           ([a, b] for a in range(-40, 41, 20) for b in range(-40, 41, 20)))
+    for turns, last in itertools.product(list(grid), (60.0, 160.0)):
+        seg = segment_sketch(_arrow_sketch([float(t) for t in turns], last))
+        paths = [s for s in seg.segments if s.is_path]
+        if not paths or paths[-1].arrowhead is None:
+            continue  # (a sketch the reader took for no arrow: nothing to compare)
+        checked += 1
+        flags = stroke_flags(live_segments(seg))
+        k = paths[-1].stroke
+        segs = [s for s in seg.segments if s.stroke == k]
+        arrow, straight = flags[k]
+        assert arrow and straight == is_straight_arrow(segs) == (k in straight_arrows(seg)), turns
+        assert straight == is_straight([s.dpsi_deg for s in segs[1:]]), turns
+    assert checked >= 50
+    assert is_straight([SWEEP_MAX_TURN_DEG * 2]) and not is_straight([SWEEP_MAX_TURN_DEG * 2 + 1])
+    assert not is_straight([40.0, 40.0]) and is_straight([10.0, -10.0, 10.0])
