@@ -1,7 +1,7 @@
 # make demo      — set up (first time) and run the example jobs end to end.
 # make test      — set up (first time), lint, run the whole test suite (what CI runs).
 # make test-fast — the unit lane only (no SAPIEN, no network), for the edit-run loop.
-# make lint      — ruff, the import-layer contracts (import-linter), mypy on the core.
+# make lint      — ruff, the import-layer contracts (import-linter), mypy on the core and the sim robots.
 # make model     — reproduce the shipped AnyUser network (dataset, φ_V, φ_S, full; ~30 min on 2 idle cores).
 # make benchmark — the paper's experiments on a fresh test set (scripts/benchmark.sh; docs/benchmark.md).
 # make mutants   — hand-written faults in the core (scripts/mutants.py): the suite must fail on each.

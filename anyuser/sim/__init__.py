@@ -1,5 +1,6 @@
 """SAPIEN simulation: one world wrapper, cameras, seeded scene builders, and the planar tool
-translator table robots share (:class:`PlanarToolTranslator`).
+translator table robots share (:class:`PlanarToolTranslator`, and :class:`PlanarToolRobot`, the
+robot whose primitives are its active translator's).
 
 Importing this package does not import SAPIEN; :class:`SimWorld` does when created.
 """
@@ -14,7 +15,9 @@ _LAZY = {
     "SimCamera": "anyuser.sim.world",
     "SimWorld": "anyuser.sim.world",
     "PlanarToolLimits": "anyuser.sim.planar",
+    "PlanarToolRobot": "anyuser.sim.planar",
     "PlanarToolTranslator": "anyuser.sim.planar",
+    "Translator": "anyuser.sim.planar",
 }
 
 __all__ = list(_LAZY)

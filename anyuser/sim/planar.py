@@ -25,12 +25,14 @@ from numpy.typing import ArrayLike
 from shapely.geometry.base import BaseGeometry
 
 from anyuser.polyline import wrap_rad
-from anyuser.robot import MotionResult
+from anyuser.robot import ManeuverResult, MotionResult, Pose2D
+from anyuser.sim.world import CameraPhotos
 
 if TYPE_CHECKING:
     from anyuser.sim.tabletop import TabletopScene
 
-__all__ = ["HALT_REASON", "PlanarSensing", "PlanarToolLimits", "PlanarToolTranslator", "named_keepouts"]
+__all__ = ["HALT_REASON", "PlanarSensing", "PlanarToolLimits", "PlanarToolRobot", "PlanarToolTranslator",
+           "Translator", "named_keepouts"]
 
 HALT_REASON = "halted: e-stop or cancel"
 
@@ -71,6 +73,25 @@ class PlanarSensing(Protocol):
         ...
 
 
+class Translator(Protocol):
+    """The primitives of :class:`anyuser.robot.Robot` as a translator carries them out for its
+    robot (:class:`PlanarToolRobot`): :class:`PlanarToolTranslator` is one."""
+
+    def pose(self) -> Pose2D: ...
+
+    def move_step(self, d_m: float) -> MotionResult: ...
+
+    def rotate(self, dtheta_rad: float) -> MotionResult: ...
+
+    def obstacle_ahead(self, d_m: float) -> bool: ...
+
+    def clearance_under(self, region: Any = None) -> float | None: ...
+
+    def under_obstacle_maneuver(self) -> ManeuverResult: ...
+
+    def halt(self) -> None: ...
+
+
 def named_keepouts(scene: TabletopScene, margin_m: float) -> list[tuple[str, BaseGeometry]]:
     """A tabletop scene's keep-outs (:meth:`TabletopScene.keepouts`), each with the name of
     the object it is around, as :class:`PlanarToolTranslator` takes them."""
@@ -100,22 +121,26 @@ class PlanarToolTranslator:
     * With ``limits.time_scale`` > 0 every tick is paced against the wall clock, so a
       motion takes at least ``time_scale`` × its simulated time.
 
-    The plugin's ``pose()`` should report the *measured* tool point with ``yaw_rad``;
-    ``reset`` teleports the plugin's joints and calls :meth:`place`.
+    It is a whole translator (the primitives of :class:`anyuser.robot.Robot`): :meth:`pose` is
+    the *measured* tool point (``measured``) with ``yaw_rad``, :meth:`halt` the plugin's
+    ``halt``; a robot built on :class:`PlanarToolRobot` hands its primitives to it. The
+    plugin's ``reset`` teleports its joints and calls :meth:`place`.
 
     Example::
 
-        self.halt_requested = lambda: False  # the worker reassigns it on the robot
-        self.planar = PlanarToolTranslator(
-            PlanarToolLimits(0.1, 1.0, control_dt_s=dt, tool_half_width_m=0.05),
-            allowed=workspace, keepouts=named_keepouts(scene, 0.05),
-            sensing=TableSensing(world, scene.top_z_m, robot_entities),
-            tick=self._tick, halt=self.halt,
-            halt_requested=lambda: self.halt_requested(),
-            workspace_reason="workspace: outside the table or the arm's reach")
+        class MyArm(PlanarToolRobot):
+            def __init__(self, ...):
+                self.halt_requested = lambda: False  # the worker reassigns it on the robot
+                self.planar = PlanarToolTranslator(
+                    PlanarToolLimits(0.1, 1.0, control_dt_s=dt, tool_half_width_m=0.05),
+                    allowed=workspace, keepouts=named_keepouts(scene, 0.05),
+                    sensing=TableSensing(world, scene.top_z_m, robot_entities),
+                    tick=self._tick, halt=self._stop_joints, measured=self.tip_xy,
+                    halt_requested=lambda: self.halt_requested(),
+                    workspace_reason="workspace: outside the table or the arm's reach")
 
-        def move_step(self, d_m):
-            return self.planar.move_step(d_m)
+            def translator(self):
+                return self.planar
 
     Args:
         limits: Speed caps, control period, tool width, pacing.
@@ -130,6 +155,10 @@ class PlanarToolTranslator:
         workspace_reason: The refusal reason for a point outside ``allowed``.
         xy: Initial commanded point.
         yaw_rad: Initial heading.
+        measured: The tool point as simulated (x, y on the plane), what :meth:`pose` reports
+            (None: the commanded point).
+        under_obstacle: What the tool does about an object ahead it might pass under (None: it
+            does not reach under objects on the plane).
     """
 
     def __init__(self, limits: PlanarToolLimits, *, allowed: BaseGeometry,
@@ -138,7 +167,9 @@ class PlanarToolTranslator:
                  halt_requested: Callable[[], bool] | None = None,
                  extra_refusal: Callable[[np.ndarray], str | None] | None = None,
                  workspace_reason: str = "workspace: outside the tool's workspace",
-                 xy: ArrayLike = (0.0, 0.0), yaw_rad: float = 0.0):
+                 xy: ArrayLike = (0.0, 0.0), yaw_rad: float = 0.0,
+                 measured: Callable[[], ArrayLike] | None = None,
+                 under_obstacle: Callable[[], ManeuverResult] | None = None):
         self.limits = limits
         self.allowed = allowed
         self.keepouts: list[tuple[str, BaseGeometry]] = list(keepouts)
@@ -148,6 +179,8 @@ class PlanarToolTranslator:
         self.workspace_reason = workspace_reason
         self._tick = tick
         self._halt = halt
+        self._measured = measured
+        self._under_obstacle = under_obstacle
         self.cmd_xy = np.array(xy, float)
         self.yaw_rad = float(yaw_rad)
 
@@ -239,6 +272,60 @@ class PlanarToolTranslator:
         """Anything standing on the plane within ``d_m`` ahead of the tool."""
         return self.sensing.obstacle_ahead(self.cmd_xy, self.yaw_rad, self.limits.tool_half_width_m, d_m)
 
-    def clearance_under(self) -> float | None:
-        """Free height under the object just ahead of the tool, None if nothing is there."""
+    def clearance_under(self, region: Any = None) -> float | None:
+        """Free height under the object just ahead of the tool, None if nothing is there
+        (``region`` is not used: the tool senses ahead of itself)."""
         return self.sensing.clearance_under(self.cmd_xy, self.yaw_rad, self.limits.tool_half_width_m)
+
+    # -- the rest of the primitives ----------------------------------------------------
+    def pose(self) -> Pose2D:
+        """The tool point as simulated (``measured``) and the working heading (a round or
+        world-aligned pad wipes the same whatever its yaw about the plane's normal)."""
+        p = self.cmd_xy if self._measured is None else np.asarray(self._measured(), float)
+        return Pose2D(float(p[0]), float(p[1]), self.yaw_rad)
+
+    def under_obstacle_maneuver(self) -> ManeuverResult:
+        """``under_obstacle``'s answer; without one the tool does not go under objects."""
+        if self._under_obstacle is None:
+            return ManeuverResult(False, 0.0, "the tool does not reach under objects on the plane")
+        return self._under_obstacle()
+
+    def halt(self) -> None:
+        """Stop the joints now (the plugin's ``halt``)."""
+        self._halt()
+
+
+class PlanarToolRobot(CameraPhotos):
+    """A simulated robot whose primitives are those of its active translator, written once here
+    rather than forwarded by each robot: a table arm's :class:`PlanarToolTranslator`, or, on a
+    robot with modes (a mobile manipulator driving its base on the floor or wiping a table it
+    parked at), the one translator object of the mode it is in.
+
+    The robot implements :meth:`translator`; its photo abilities are
+    :class:`~anyuser.sim.world.CameraPhotos`'.
+    """
+
+    def translator(self) -> Translator:
+        """The object that carries out the primitives now."""
+        raise NotImplementedError
+
+    def pose(self) -> Pose2D:
+        return self.translator().pose()
+
+    def move_step(self, d_m: float) -> MotionResult:
+        return self.translator().move_step(d_m)
+
+    def rotate(self, dtheta_rad: float) -> MotionResult:
+        return self.translator().rotate(dtheta_rad)
+
+    def obstacle_ahead(self, d_m: float) -> bool:
+        return self.translator().obstacle_ahead(d_m)
+
+    def clearance_under(self, region: Any = None) -> float | None:
+        return self.translator().clearance_under(region)
+
+    def under_obstacle_maneuver(self) -> ManeuverResult:
+        return self.translator().under_obstacle_maneuver()
+
+    def halt(self) -> None:
+        self.translator().halt()

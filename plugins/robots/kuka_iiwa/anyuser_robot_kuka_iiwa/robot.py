@@ -16,9 +16,8 @@ from typing import Any
 import numpy as np
 import shapely
 
-from anyuser.robot import ManeuverResult, MotionResult, Pose2D
-from anyuser.sim.planar import PlanarToolLimits, PlanarToolTranslator
-from anyuser.sim.world import CameraPhotos
+from anyuser.robot import ManeuverResult
+from anyuser.sim.planar import PlanarToolLimits, PlanarToolRobot, PlanarToolTranslator, Translator
 from anyuser_robot_kuka_iiwa.kinematics import JOINT_LIMITS_RAD, JOINT_NAMES, JOINT_VEL_RAD_S, ToolIK
 from anyuser_robot_kuka_iiwa.urdf_gen import PAD_RADIUS_M, PAD_THICK_M, URDF_PATH
 
@@ -54,7 +53,7 @@ class IiwaLimits:
     ik_tol_m: float = 0.002
 
 
-class IiwaRobot(CameraPhotos):
+class IiwaRobot(PlanarToolRobot):
     """KUKA LBR iiwa 7 R800 with a wiping pad, beside a table, in SAPIEN.
 
     Args:
@@ -136,7 +135,10 @@ class IiwaRobot(CameraPhotos):
             PlanarToolLimits(L.tool_speed_mps, L.yaw_rate_rps, control_dt_s=control_dt_s,
                              tool_half_width_m=PAD_RADIUS_M, time_scale=float(time_scale)),
             allowed=self._workspace(), keepouts=self._keepouts(),
-            sensing=self.sensing, tick=lambda xy: self._tick(self._target_xyz(xy)), halt=self.halt,
+            sensing=self.sensing, tick=lambda xy: self._tick(self._target_xyz(xy)), halt=self._stop_joints,
+            # the contact point as simulated; the heading is the tool's working direction (the
+            # round pad wipes the same whatever its yaw about the normal)
+            measured=lambda: self.tip_xyz()[:2], under_obstacle=self._under_obstacle,
             halt_requested=lambda: self.halt_requested is not None and self.halt_requested(),
             workspace_reason="workspace: outside the table or the arm's reach")
         c = self.allowed.centroid
@@ -263,26 +265,11 @@ class IiwaRobot(CameraPhotos):
     def tip_xyz(self) -> np.ndarray:
         return np.asarray(self._tip.entity_pose.p, float)
 
-    # -- primitives ----------------------------------------------------------------
-    def pose(self) -> Pose2D:
-        # Contact point as simulated; the heading is the tool's working direction (the
-        # round pad wipes the same whatever its yaw about the normal).
-        p = self.tip_xyz()
-        return Pose2D(float(p[0]), float(p[1]), self.planar.yaw_rad)
+    # -- primitives: the planar translator's (PlanarToolRobot) ----------------------
+    def translator(self) -> Translator:
+        return self.planar
 
-    def move_step(self, d_m: float) -> MotionResult:
-        return self.planar.move_step(d_m)
-
-    def rotate(self, dtheta_rad: float) -> MotionResult:
-        return self.planar.rotate(dtheta_rad)
-
-    def obstacle_ahead(self, d_m: float) -> bool:
-        return self.planar.obstacle_ahead(d_m)
-
-    def clearance_under(self, region: Any = None) -> float | None:
-        return self.planar.clearance_under()
-
-    def under_obstacle_maneuver(self) -> ManeuverResult:
+    def _under_obstacle(self) -> ManeuverResult:
         c = self.clearance_under()
         if c is None or c < PAD_THICK_M + 0.01:
             return ManeuverResult(False, 0.0, "no room under the object for the pad")
@@ -328,7 +315,8 @@ class IiwaRobot(CameraPhotos):
             self._check_contacts()
         return None
 
-    def halt(self) -> None:
+    def _stop_joints(self) -> None:
+        """Hold the joints where they are (the translator's ``halt``)."""
         q = self._qpos()
         for name, v in zip(JOINT_NAMES, q, strict=True):
             self.joints[name].set_drive_target(float(v))

@@ -14,6 +14,7 @@ import numpy as np
 
 from anyuser.errors import JobCancelled, WorkPlaneError
 from anyuser_robot_realman_aidal import parking as pk
+from anyuser_robot_realman_aidal.bodies import ArmBody
 from anyuser_robot_realman_aidal.urdf_gen import LIFT_TRAVEL_M, LIFT_VEL_MPS
 from anyuser_robot_realman_aidal.wholebody import ARM_JOINTS, ARM_VEL_RAD_S, WholeBody, head_pose
 
@@ -33,7 +34,7 @@ class ArmMoves:
     """The arm and lift moves of one AIDAL (:class:`~anyuser_robot_realman_aidal.robot.AidalRobot`:
     its joints, world, contacts, halt hook and pacing)."""
 
-    def __init__(self, robot: Any):
+    def __init__(self, robot: ArmBody):
         self.r = robot
 
     def arms_now(self) -> dict[str, float]:

@@ -11,6 +11,7 @@ from typing import Any
 from anyuser.errors import JobCancelled, WorkPlaneError
 from anyuser.polyline import wrap_rad
 from anyuser_robot_realman_aidal import parking as pk
+from anyuser_robot_realman_aidal.bodies import CarryBody
 
 BACK_OFF_M = (0.25, 0.5, -0.15)  # where no turn is free, back off (or on) this far first, and retry
 SHORT_M = 0.20  # a way this short may be driven along the heading, without turning to it
@@ -19,7 +20,7 @@ SHORT_M = 0.20  # a way this short may be driven along the heading, without turn
 class CarriedDrive:
     """The base's carried-arms motions of one AIDAL (its floor drive, room and furniture)."""
 
-    def __init__(self, robot: Any):
+    def __init__(self, robot: CarryBody):
         self.r = robot
 
     def drive(self, goal: tuple[float, float, float], v: Any, above: float,

@@ -13,11 +13,11 @@ import itertools
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from anyuser.robot import ManeuverResult
+from anyuser_robot_realman_aidal.bodies import ManeuverBody
 from anyuser_robot_realman_aidal.body import EXPECTED_CONTACT
 from anyuser_robot_realman_aidal.urdf_gen import LIFT_VEL_MPS, MOP_PAD_SIZE
 from anyuser_robot_realman_aidal.wholebody import (
@@ -104,7 +104,7 @@ def _pad_free(wb: WholeBody, q: dict[str, float], points: np.ndarray, margin_m: 
     return not bool(np.any((np.abs(local[:, 0]) <= hx) & (np.abs(local[:, 1]) <= hy)))
 
 
-def _move_to(robot: Any, q_to: dict[str, float], log_: ManeuverLog, label: str) -> bool:
+def _move_to(robot: ManeuverBody, q_to: dict[str, float], log_: ManeuverLog, label: str) -> bool:
     """Joint-space move at half the caps; False if a contact stopped it."""
     q_from = robot.joint_positions()
     names = [n for n in q_to if n in q_from and not n.startswith("base_")]
@@ -158,8 +158,8 @@ def _plan(wb: WholeBody, side: str, edge_x: float, clearance: float, legs: np.nd
     return None
 
 
-def _run(robot: Any, wb: WholeBody, edge_x: float, found: tuple, advance: float, home: dict[str, float],
-         lg: ManeuverLog) -> tuple[bool, str, bool]:
+def _run(robot: ManeuverBody, wb: WholeBody, edge_x: float, found: tuple, advance: float,
+         home: dict[str, float], lg: ManeuverLog) -> tuple[bool, str, bool]:
     """Carry out one planned maneuver and retract, whatever happened: (done, what stopped it,
     whether the mop had gone under the obstacle)."""
     side, low, tucked, reach, path, sweeps = found
@@ -195,7 +195,7 @@ def _run(robot: Any, wb: WholeBody, edge_x: float, found: tuple, advance: float,
     return ok, failed, went_under
 
 
-def under_obstacle(robot: Any) -> ManeuverResult:
+def under_obstacle(robot: ManeuverBody) -> ManeuverResult:
     """Run the maneuver on an :class:`AidalRobot` facing an obstacle it cannot pass under."""
     lg = ManeuverLog()
     robot.last_maneuver = lg

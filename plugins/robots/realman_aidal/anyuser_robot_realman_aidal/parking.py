@@ -157,7 +157,7 @@ def park_plans(table: Any, pose: tuple[float, float, float], room: Any,
             if why is None:
                 st = q + STAGING_M * n
                 plan = ParkPlan(table, (float(q[0]), float(q[1]), yaw), (float(st[0]), float(st[1]), yaw),
-                                (tuple(map(float, a)), tuple(map(float, b))))
+                                ((float(a[0]), float(a[1])), (float(b[0]), float(b[1]))))
                 if all(math.dist(plan.pose[:2], p.pose[:2]) > 0.02 for p in plans):
                     plans.append(plan)
             else:

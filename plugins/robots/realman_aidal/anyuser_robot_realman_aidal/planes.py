@@ -33,6 +33,7 @@ from anyuser.errors import WorkPlaneError
 from anyuser.robot import WorkPlane
 from anyuser_robot_realman_aidal import parking as pk
 from anyuser_robot_realman_aidal.armmoves import ArmMoves, carry_above_m, raised
+from anyuser_robot_realman_aidal.bodies import PlanesBody
 from anyuser_robot_realman_aidal.carrydrive import CarriedDrive
 from anyuser_robot_realman_aidal.urdf_gen import LIFT_TRAVEL_M
 from anyuser_robot_realman_aidal.wholebody import (
@@ -76,7 +77,7 @@ class AidalPlanes:
         table_params: Execution defaults of jobs on a table (``TABLE_PARAMS``).
     """
 
-    def __init__(self, robot: Any, table_params: dict[str, Any]):
+    def __init__(self, robot: PlanesBody, table_params: dict[str, Any]):
         import sapien
 
         self.r = robot
@@ -99,7 +100,8 @@ class AidalPlanes:
     # -- what there is ---------------------------------------------------------------
     def view(self) -> TableView | None:
         """The table in front of the base now, measured (cached while the base stays put)."""
-        at = tuple(round(v, 3) for v in self.r.base_pose())
+        x, y, yaw = self.r.base_pose()
+        at = (round(x, 3), round(y, 3), round(yaw, 3))
         if self._view is not None and self._view.at == at:
             return self._view
         if self.work is not None:  # parked: the table it works at
@@ -248,7 +250,7 @@ class AidalPlanes:
         parked = ParkedTable(v.table.footprint, v.top_z_m, self._clutter_of(v.table), top_names,
                              (float(pose[0]), float(pose[1])), float(pose[2]), v.table.name)
         work = TableWork(r.world, r.art, parked, control_dt_s=r.control_dt_s, time_scale=r.time_scale,
-                         halt_requested=lambda: bool(r.halt_requested and r.halt_requested()))
+                         halt_requested=lambda: r.halt_requested is not None and r.halt_requested())
         if work.allowed.area < 0.01:
             raise WorkPlaneError(f"the right arm reaches no free part of {v.table.name}'s top from its edge")
         return work

@@ -22,10 +22,10 @@ import shapely
 from shapely import affinity
 
 from anyuser.polyline import wrap_rad
-from anyuser.robot import ManeuverResult, MotionResult, Pose2D
-from anyuser.sim.world import CameraPhotos
+from anyuser.robot import Pose2D
+from anyuser.sim.planar import PlanarToolRobot, Translator
 from anyuser_robot_realman_aidal.body import EXPECTED_CONTACT, FRONT_X_M, ROBOT_HEIGHT_M, TABLE_PARAMS
-from anyuser_robot_realman_aidal.travel import lane_opening
+from anyuser_robot_realman_aidal.floor import FloorDrive, WorkMode
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE, URDF_PATH
 from anyuser_robot_realman_aidal.wholebody import MOP_X_M, MOP_Y_M, MOP_Z_M, mop_posture
 
@@ -46,7 +46,7 @@ class BaseLimits:
     sensor_range_m: float = 3.0
 
 
-class AidalRobot(CameraPhotos):
+class AidalRobot(PlanarToolRobot):
     """The Realman AIDAL dual-arm lifting mobile manipulator in a SAPIEN household scene.
 
     Args:
@@ -70,7 +70,9 @@ class AidalRobot(CameraPhotos):
 
     It works on two planes (:class:`anyuser.robot.HasWorkPlanes`, :mod:`.planes`): the floor,
     and a table in front of it, where it parks and wipes with the right arm while the left
-    yields; the primitives are the base's or, parked, the table translator's.
+    yields. What depends on the plane (the primitives, the tool, the free space) is the
+    mode's (:attr:`mode`): :class:`~anyuser_robot_realman_aidal.floor.FloorDrive` on the floor,
+    the parked :class:`~anyuser_robot_realman_aidal.tablework.TableWork` at a table.
     """
 
     name = "realman_aidal"
@@ -108,6 +110,7 @@ class AidalRobot(CameraPhotos):
         self.max_w_cmd = 0.0
         self.contacts: list[str] = []
         self.mop_height_err_m = 0.0  # worst |pad height − commanded| seen while driving
+        self.last_maneuver: Any = None  # the log of the last maneuver under an obstacle
         # Polled every control tick; a worker sets it (e-stop, cancel) to halt within one tick.
         self.halt_requested: Callable[[], bool] = lambda: False
         # The user's photo: a person at the room's south wall photographing the floor.
@@ -120,6 +123,7 @@ class AidalRobot(CameraPhotos):
 
         self.planes = AidalPlanes(self, dict(TABLE_PARAMS))
         self.travel = Travel(self)
+        self.floor = FloorDrive(self)
         x, y, yaw = start or scene.robot_start
         if start_at_mop:  # (where the base does not fit behind it: on it, the mop further on)
             bx, by = x - MOP_X_M * math.cos(yaw), y - MOP_X_M * math.sin(yaw)
@@ -264,17 +268,27 @@ class AidalRobot(CameraPhotos):
         """What the robot touches now, but the entities named in ``expected``."""
         return self.world.touching(self._robot_entities, expected)
 
-    def halt(self) -> None:
-        """Stop now: the arms where they are at a table; else hold the measured base pose."""
-        if self.planes.work is not None:
-            self.planes.work.halt()
-            return
-        p = self.pose()
-        self._x, self._y, self._yaw = p.x_m, p.y_m, p.yaw_rad
+    def commanded_base(self) -> tuple[float, float, float]:
+        """The base pose the drive commands (x, y, yaw), integrated from (v, ω)."""
+        return (self._x, self._y, self._yaw)
+
+    def hold_base(self, pose: tuple[float, float, float]) -> None:
+        """Command the base to stand at ``pose`` (x, y, yaw) now, at rest."""
+        self._x, self._y, self._yaw = (float(v) for v in pose)
         for name, val in zip(BASE_JOINTS, (self._x, self._y, self._yaw), strict=True):
             self.joints[name].set_drive_target(val)
             self.joints[name].set_drive_velocity_target(0.0)
         self.world.step(self.substeps)
+
+    # -- the mode it is in (floor drive, or table work parked at a table) ---------------
+    @property
+    def mode(self) -> WorkMode:
+        """The parked table work at a table; else the floor drive."""
+        return self.planes.work if self.planes.work is not None else self.floor
+
+    def translator(self) -> Translator:
+        """The primitives' translator: the mode's (:class:`anyuser.sim.planar.PlanarToolRobot`)."""
+        return self.mode.translator
 
     # -- the work planes (HasWorkPlanes) ---------------------------------------------
     def work_planes(self) -> list[Any]:
@@ -299,19 +313,18 @@ class AidalRobot(CameraPhotos):
     @property
     def tool_footprint(self) -> Any:
         """The right pad's shape while parked at a table (None on the floor: the mop's width)."""
-        return self.planes.work.tool_footprint if self.planes.work is not None else None
+        return self.mode.tool_footprint
 
     def workspace(self) -> Any:
         """The table top the right pad reaches while parked (None on the floor)."""
-        return self.planes.work.workspace() if self.planes.work is not None else None
+        return self.mode.workspace()
 
     def start_metrics(self) -> None:
-        if self.planes.work is not None:
-            self.planes.work.start_metrics()
+        self.mode.start_metrics()
 
     def job_metrics(self) -> dict[str, float]:
         """At a table: the arms' smallest clearances and the pad's tracking (:class:`TableWork`)."""
-        return self.planes.work.job_metrics() if self.planes.work is not None else {}
+        return self.mode.job_metrics()
 
     # -- primitives ------------------------------------------------------------------
     def base_pose(self) -> tuple[float, float, float]:
@@ -319,60 +332,6 @@ class AidalRobot(CameraPhotos):
         q = np.asarray(self.art.get_qpos())
         x, y, yaw = (float(q[self._names.index(n)]) for n in BASE_JOINTS)
         return (x, y, wrap_rad(yaw))
-
-    def pose(self) -> Pose2D:
-        """The base's pose on the floor; parked at a table, the right pad's on the table."""
-        if self.planes.work is not None:
-            return self.planes.work.pose()
-        return Pose2D(*self.base_pose())
-
-    def move_step(self, d_m: float) -> MotionResult:
-        if self.planes.work is not None:
-            return self.planes.work.move_step(d_m)
-        self.travel.settle()
-        d = float(d_m)
-        x0, y0 = self._x, self._y
-        nx, ny = x0 + d * math.cos(self._yaw), y0 + d * math.sin(self._yaw)
-        swept = self.footprint(x0, y0, self._yaw).union(self.footprint(nx, ny, self._yaw)).convex_hull
-        if (why := self.refusal(swept)) is not None:
-            return MotionResult(0.0, d, refused=True, reason=why)
-        ticks = max(1, math.ceil(abs(d) / (self.limits.v_max_mps * self.control_dt_s) - 1e-9))
-        if (why := self.drive_ticks(d / (ticks * self.control_dt_s), 0.0, ticks)) is not None:
-            done = math.hypot(self._x - x0, self._y - y0) * math.copysign(1, d)
-            return MotionResult(done, d, refused=True, reason=why)
-        return MotionResult(d, d)
-
-    def rotate(self, dtheta_rad: float) -> MotionResult:
-        if self.planes.work is not None:
-            return self.planes.work.rotate(dtheta_rad)
-        self.travel.settle()
-        d = float(dtheta_rad)
-        yaw0 = self._yaw
-        # the pads swing on a 0.7 m radius: check the whole sweep, every 10°; stowed, everything
-        # stays in the disc free space is planned in (the conservative box's corners reach 2 cm
-        # further: a robot started where the disc fits could not turn there)
-        n = max(1, math.ceil(abs(d) / math.radians(10)))
-        if self.travel.stowed:
-            swept = self.travel.stowed_footprint(self._x, self._y)
-        else:
-            swept = shapely.union_all([self.footprint(self._x, self._y, yaw0 + d * k / n)
-                                       for k in range(n + 1)])
-        stow = False
-        if (why := self.refusal(swept)) is not None:
-            # no room for the mop's sweep: pads up over the base, turn, pads down, where both fit
-            x, y = self._x, self._y
-            stow = (not self.travel.stowed and self.refusal(self.travel.stowed_footprint(x, y)) is None
-                    and self.refusal(self.footprint(x, y, yaw0 + d, stowed=False)) is None)
-            if not stow:
-                return MotionResult(0.0, d, refused=True, reason=why)
-            if (why := self.travel.stow(True)) is not None:
-                return MotionResult(0.0, d, refused=True, reason=f"cannot stow the pads to turn: {why}")
-        ticks = max(1, math.ceil(abs(d) / (self.limits.w_max_rps * self.control_dt_s) - 1e-9))
-        if (why := self.drive_ticks(0.0, d / (ticks * self.control_dt_s), ticks)) is not None:
-            return MotionResult(wrap_rad(self._yaw - yaw0), d, refused=True, reason=why)
-        if stow and (why := self.travel.stow(False)) is not None:
-            return MotionResult(d, d, refused=True, reason=f"turned with the pads up; {why}")
-        return MotionResult(d, d)
 
     @property
     def depth_cameras(self) -> tuple[str, ...]:
@@ -415,7 +374,7 @@ class AidalRobot(CameraPhotos):
         """On the floor the mop's centre is this far ahead of the base's (the executor takes the
         mop, not the base, along the drawing: :class:`anyuser.robot.HasToolAhead`); parked at a
         table the pose is the pad's own (0)."""
-        return MOP_X_M if self.planes.work is None else 0.0
+        return self.mode.tool_ahead_m
 
     def fits_at(self, pose: Pose2D) -> bool:
         """The mop's footprint (base and pads down) at ``pose`` inside the room and clear of the
@@ -431,25 +390,19 @@ class AidalRobot(CameraPhotos):
     def free_space(self) -> Any:
         """On the floor: where the stowed robot fits (the room and its furniture); at a table:
         where the pad may go."""
-        if self.planes.work is not None:
-            return self.planes.work.workspace()
-        return self.travel.free_space()
+        return self.mode.free_space()
 
     def clear_along_m(self, path_xy: Any) -> float | None:
         """On the floor, the corridor the footprint sweeps along ``path_xy`` against what the
         depth cameras see; at a table, the table translator's look ahead."""
-        if self.planes.work is None:
-            return self.travel.clear_along_m(path_xy)
-        return self.travel.clear_at_table_m(path_xy)
+        return self.mode.clear_along_m(path_xy)
 
     def stow_tool(self, stowed: bool) -> str | None:
         """Pads up over the base to travel (``stowed``), or down to mop (at a table: nothing to do)."""
-        if self.planes.work is not None:
-            return None
-        return self.travel.stow(stowed)
+        return self.mode.stow_tool(stowed)
 
     # -- sensing ---------------------------------------------------------------------
-    def _corridor_points(self) -> np.ndarray:
+    def corridor_points(self) -> np.ndarray:
         """Base-frame points in the robot's lane ahead, above the floor, below its height."""
         pts = self.sensors.points_base(self.T_world_base())
         half = BASE_SIZE[1] / 2 + self.limits.footprint_margin_m
@@ -460,35 +413,12 @@ class AidalRobot(CameraPhotos):
 
     def range_ahead(self) -> float | None:
         """Distance from the pads' leading edge to the nearest thing in the lane (None: clear)."""
-        pts = self._corridor_points()
+        pts = self.corridor_points()
         return None if len(pts) == 0 else float(pts[:, 0].min() - FRONT_X_M)
-
-    def obstacle_ahead(self, d_m: float) -> bool:
-        if self.planes.work is not None:
-            return self.planes.work.obstacle_ahead(d_m)
-        r = self.range_ahead()
-        return r is not None and r <= d_m
-
-    def clearance_under(self, region: Any = None) -> float | None:
-        """Free height under the nearest thing ahead, from the points the cameras see on it
-        within 25 cm past its front: across the lane, the best opening one pad wide (a
-        table leg at one side is not the height under the table). ``region`` a path (a
-        shapely LineString, world x, y): under what the footprint first meets along it, in the
-        frame of the pose where it meets it (:meth:`Travel.clearance_along`)."""
-        if self.planes.work is not None:
-            return self.planes.work.clearance_under(region)
-        if region is not None and region.geom_type == "LineString":
-            return self.travel.clearance_along(np.asarray(region.coords, float))
-        pts = self._corridor_points()
-        if len(pts) == 0:
-            return None
-        band = pts[pts[:, 0] <= pts[:, 0].min() + 0.25]
-        half = BASE_SIZE[1] / 2 + self.limits.footprint_margin_m
-        return lane_opening(band[:, 1], band[:, 2], half, MOP_PAD_SIZE[1])
 
     def face_angle(self) -> float | None:
         """Yaw that squares the base to the nearest face ahead (a line fitted to it), or None."""
-        pts = self._corridor_points()
+        pts = self.corridor_points()
         if len(pts) < 10:
             return None
         face = pts[pts[:, 0] <= pts[:, 0].min() + 0.06]
@@ -496,13 +426,6 @@ class AidalRobot(CameraPhotos):
             return None
         slope = np.polyfit(face[:, 1], face[:, 0], 1)[0]  # dx/dy along the face
         return float(-math.atan(slope))
-
-    def under_obstacle_maneuver(self) -> ManeuverResult:
-        from anyuser_robot_realman_aidal.maneuver import under_obstacle
-
-        if self.planes.work is not None:
-            return self.planes.work.under_obstacle_maneuver()
-        return under_obstacle(self)
 
 
 def _clutter_tables(world: Any, scene: Any, n: int) -> tuple[Any, ...]:

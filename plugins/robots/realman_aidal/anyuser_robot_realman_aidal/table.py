@@ -15,8 +15,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from anyuser.robot import ManeuverResult, MotionResult, Pose2D
-from anyuser.sim.world import CameraPhotos
+from anyuser.sim.planar import PlanarToolRobot, Translator
 from anyuser_robot_realman_aidal.reachmap import lift_for_top, table_postures
 from anyuser_robot_realman_aidal.tablework import TABLE_TOOL_WIDTH_M, ParkedTable, TableLimits, TableWork
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, URDF_PATH
@@ -26,7 +25,7 @@ __all__ = ["TABLE_TOOL_WIDTH_M", "AidalTableRobot", "TableLimits", "lift_for_top
 TABLE_GAP_M = 0.03  # base front to the table's near edge
 
 
-class AidalTableRobot(CameraPhotos):
+class AidalTableRobot(PlanarToolRobot):
     """The AIDAL parked at a SAPIEN table cell, wiping it with the right arm.
 
     Args:
@@ -43,7 +42,8 @@ class AidalTableRobot(CameraPhotos):
         time_scale: Wall-clock seconds per simulated second of motion (0: as fast as the
             machine goes; 1: real time, as a served robot's users would see it).
 
-    The primitives, the yielding left arm and the per-job figures are ``self.work``'s
+    The primitives are ``self.work``'s translator's (:class:`anyuser.sim.planar.PlanarToolRobot`);
+    the yielding left arm and the per-job figures are ``self.work``'s
     (:class:`~anyuser_robot_realman_aidal.tablework.TableWork`); this class builds the cell.
     """
 
@@ -75,7 +75,8 @@ class AidalTableRobot(CameraPhotos):
                             (float(ox), float(oy)), 0.0)
         self.work = TableWork(self.world, self.art, table, limits=limits, control_dt_s=control_dt_s,
                               time_scale=time_scale,
-                              halt_requested=lambda: bool(self.halt_requested and self.halt_requested()))
+                              halt_requested=lambda: (self.halt_requested is not None
+                                                      and self.halt_requested()))
         tc = self.scene.table.centroid
         top = self.scene.top_z_m
         self.camera = self.world.add_camera("overhead", width=640, height=480, fovy_deg=58.0,
@@ -175,27 +176,6 @@ class AidalTableRobot(CameraPhotos):
     def job_metrics(self) -> dict[str, float]:
         return self.work.job_metrics()
 
-    # -- primitives ------------------------------------------------------------------
-    def pose(self) -> Pose2D:
-        return self.work.pose()
-
-    def move_step(self, d_m: float) -> MotionResult:
-        return self.work.move_step(d_m)
-
-    def rotate(self, dtheta_rad: float) -> MotionResult:
-        return self.work.rotate(dtheta_rad)
-
-    def obstacle_ahead(self, d_m: float) -> bool:
-        return self.work.obstacle_ahead(d_m)
-
-    def clearance_under(self, region: Any = None) -> float | None:
-        return self.work.clearance_under(region)
-
-    def under_obstacle_maneuver(self) -> ManeuverResult:
-        return self.work.under_obstacle_maneuver()
-
-    def halt(self) -> None:
-        self.work.halt()
-
-
-
+    # -- primitives: the table work's translator (PlanarToolRobot) ----------------------
+    def translator(self) -> Translator:
+        return self.work.translator

@@ -27,8 +27,9 @@ import numpy as np
 import shapely
 from shapely import affinity
 
-from anyuser.robot import ManeuverResult, MotionResult, Pose2D
-from anyuser.sim.planar import PlanarToolLimits, PlanarToolTranslator
+from anyuser.polyline import arclength
+from anyuser.robot import ManeuverResult
+from anyuser.sim.planar import PlanarToolLimits, PlanarToolTranslator, Translator
 from anyuser_robot_realman_aidal.arms import YIELD_CLEARANCE_M, LeftArmYield, RightArmStream
 from anyuser_robot_realman_aidal.clutter import LINK_RADIUS_M, RIGHT_RADII_M, nearest_clutter
 from anyuser_robot_realman_aidal.reachmap import (
@@ -187,7 +188,9 @@ class TableWork:
             allowed=self._workspace(), keepouts=keepouts, sensing=self.sensing, tick=self._tick,
             halt=self.halt, halt_requested=lambda: bool(self.halt_requested()),
             extra_refusal=self._clearance_refusal,
-            workspace_reason="workspace: outside the table or the right arm's reach")
+            workspace_reason="workspace: outside the table or the right arm's reach",
+            measured=lambda: self.pad_xyz()[:2],
+            under_obstacle=lambda: ManeuverResult(False, 0.0, "the pad does not reach under table objects"))
 
     # -- set-up ----------------------------------------------------------------------
     def _workspace(self) -> Any:
@@ -388,30 +391,37 @@ class TableWork:
             return "arm clearance: the right arm would come too close to the left"
         return None
 
-    # -- primitives ------------------------------------------------------------------
-    def pose(self) -> Pose2D:
-        p = self.pad_xyz()
-        return Pose2D(float(p[0]), float(p[1]), self.planar.yaw_rad)
+    # -- the table mode (anyuser_robot_realman_aidal.floor.WorkMode) ---------------------
+    # the pad keeps its yaw: turning changes the working heading, in place (the translator's)
+    tool_ahead_m = 0.0  # the pose is the pad's own
 
-    def move_step(self, d_m: float) -> MotionResult:
-        return self.planar.move_step(d_m)
+    @property
+    def translator(self) -> Translator:
+        """The primitives' translator: the pad's point on the table."""
+        return self.planar
 
-    def rotate(self, dtheta_rad: float) -> MotionResult:
-        # The pad keeps its yaw: turning changes the working heading, in place.
-        return self.planar.rotate(dtheta_rad)
+    def free_space(self) -> Any:
+        """Where the pad may go (:meth:`workspace`)."""
+        return self.workspace()
 
-    def obstacle_ahead(self, d_m: float) -> bool:
-        return self.planar.obstacle_ahead(d_m)
+    def clear_along_m(self, path_xy: Any) -> float | None:
+        """The translator's look ahead, in steps, as far as the path goes."""
+        length = float(arclength(np.asarray(path_xy, float))[-1])
+        last = 0.0
+        for d in (0.02, 0.05, 0.1, 0.2, 0.35, 0.5):
+            if d > length + 1e-9:
+                break
+            if self.planar.obstacle_ahead(d):
+                return last
+            last = d
+        return None
 
-    def clearance_under(self, region: Any = None) -> float | None:
-        """Free height under the object just ahead of the pad (``region`` is not used: the pad
-        senses ahead of itself)."""
-        return self.planar.clearance_under()
-
-    def under_obstacle_maneuver(self) -> ManeuverResult:
-        return ManeuverResult(False, 0.0, "the pad does not reach under table objects")
+    def stow_tool(self, stowed: bool) -> str | None:
+        """Nothing to stow at a table: the left arm yields by itself."""
+        return None
 
     def halt(self) -> None:
+        """Hold both arms where they are commanded now (the translator's ``halt``)."""
         for n in (*ARM_JOINTS["r"], *ARM_JOINTS["l"]):
             self.joints[n].set_drive_target(self._q[n])
             self.joints[n].set_drive_velocity_target(0.0)

@@ -19,6 +19,7 @@ import numpy as np
 import shapely
 
 from anyuser.errors import WorkPlaneError
+from anyuser_robot_realman_aidal.bodies import TravelBody
 from anyuser_robot_realman_aidal.body import FRONT_X_M, ROBOT_HEIGHT_M
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE
 from anyuser_robot_realman_aidal.wholebody import (
@@ -86,7 +87,7 @@ def stow_radius_m() -> float:
 class Travel:
     """The stowed posture and the base's knowledge of the room, for one AIDAL."""
 
-    def __init__(self, robot: Any):
+    def __init__(self, robot: TravelBody):
         self.r = robot
         self.stowed = False
         self.pending_down = False  # asked to lower where the mop did not fit: lowered when it does
@@ -158,20 +159,6 @@ class Travel:
         q = p if free.contains(p) else nearest_points(free.buffer(-0.01), p)[0]
         face = math.atan2(y - q.y, x - q.x) if p.distance(q) > 1e-3 else yaw
         r.reset((q.x, q.y, face), stowed=True)
-
-    def clear_at_table_m(self, path_xy: Any) -> float | None:
-        """Parked at a table: the table translator's look ahead, in steps, as far as the path goes."""
-        from anyuser.polyline import arclength
-
-        length = float(arclength(np.asarray(path_xy, float))[-1])
-        last = 0.0
-        for d in (0.02, 0.05, 0.1, 0.2, 0.35, 0.5):
-            if d > length + 1e-9:
-                break
-            if self.r.planes.work.obstacle_ahead(d):
-                return last
-            last = d
-        return None
 
     def free_space(self) -> Any:
         """Where the base's centre may be with the stowed footprint clear of the room's walls and

@@ -35,7 +35,7 @@ def head_pose(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
     """A flat pad pose (normal up, x along the stroke) in the base frame."""
     T = np.eye(4)
     c, s = math.cos(yaw), math.sin(yaw)
-    T[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    T[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     T[:3, 3] = (x, y, z)
     return T
 
