@@ -168,7 +168,7 @@ def _outputs(out: Path, name: str, robot: Any, robot_name: str, run: JobRun, pho
     topdown_plot(run.plan, run.result, files["topdown"], obstacles=obstacles,
                  tool_width_m=run.params.tool_width_m,
                  title=f"{robot_name}, {mode} mode: sketched (dashed) vs executed")
-    files["recording"] = write_recording(run, out / "recording.rrd", photo_png=photo, camera=camera,
+    files["recording"] = write_recording(run, out / "recording.rrd", photo_png=photo, grounding=camera,
                                          obstacles=obstacles, name=name)
     files["result"].write_bytes(msgspec.json.format(msgspec.json.encode(
         result_message(name.replace("/", "-"), run)), indent=1))
@@ -211,8 +211,9 @@ def learned_plan(out_dir: str | Path, example: str = "living_room") -> dict[str,
     camera = parse_camera((ex / "camera.json").read_bytes())
     sketch = parse_sketch((ex / "sketch.json").read_bytes())
     photo = (ex / "photo.png").read_bytes()
-    learned = plan(sketch, camera=camera, text=scene.get("text"), policy="learned", image=decode_image(photo))
-    rules = plan(sketch, camera=camera, text=scene.get("text"))
+    learned = plan(sketch, grounding=camera, text=scene.get("text"), policy="learned",
+                   image=decode_image(photo))
+    rules = plan(sketch, grounding=camera, text=scene.get("text"))
     path = out / "learned_plan.png"
     plan_overlay(learned, photo, path=path)
     return {"example": example, "learned": learned.macros, "rules": rules.macros,

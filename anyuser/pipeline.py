@@ -8,6 +8,7 @@ from typing import Any
 
 from anyuser.errors import AnyuserError, JobCancelled, WorkPlaneError
 from anyuser.execution.executor import ExecutionResult, Executor
+from anyuser.grounding.base import renamed_camera
 from anyuser.grounding.homography import Grounding, PlaneHomography
 from anyuser.params import ExecutionParams, require_no_looser
 from anyuser.plugins import Catalog, get_catalog
@@ -55,17 +56,17 @@ class Plan:
         """The policy's grounding of the words' constraint, if it grounds any (learned)."""
         return self.task_policy.constraint() if isinstance(self.task_policy, GroundsConstraints) else None
 
-    def constraint_keepouts(self, camera: Grounding | None) -> list[Any]:
+    def constraint_keepouts(self, grounding: Grounding | None) -> list[Any]:
         """The grounded constraint's keep-outs on the work plane (shapely polygons)."""
         import shapely
 
         c = self.constraint
-        if camera is None or not c or not c.get("keepouts_px"):
+        if grounding is None or not c or not c.get("keepouts_px"):
             return []
         out = []
         for ring in c["keepouts_px"]:
             try:
-                out.append(shapely.Polygon(camera.pixel_to_plane(ring)).buffer(0))
+                out.append(shapely.Polygon(grounding.pixel_to_plane(ring)).buffer(0))
             except AnyuserError:  # a cell beyond the horizon: not on the work plane
                 continue
         return [k for k in out if not k.is_empty]
@@ -78,7 +79,7 @@ class Plan:
         return {"macros": self.macros, "text": self.text, "grounding": self.grounding, **extra, **seg}
 
 
-def grounding_report(camera: Grounding | None, method: str | None = None) -> dict[str, Any]:
+def grounding_report(grounding: Grounding | None, method: str | None = None) -> dict[str, Any]:
     """How a sketch is grounded: ``{"method", "quality"}``.
 
     Methods: ``camera`` (a calibrated camera model came with the photo), ``snapshot`` (the
@@ -87,13 +88,13 @@ def grounding_report(camera: Grounding | None, method: str | None = None) -> dic
     matched to a robot snapshot; quality: inliers, reprojection error, spread),
     ``pixel_proxy`` (none: lengths by the pixel proxy, planning only, not executable).
     """
-    if camera is None:
+    if grounding is None:
         return {"method": "pixel_proxy", "quality": None}
-    if isinstance(camera, PlaneHomography) and camera.source == "registration":
-        return {"method": "registration", "quality": dict(camera.quality or {})}
-    if isinstance(camera, PlaneHomography):
+    if isinstance(grounding, PlaneHomography) and grounding.source == "registration":
+        return {"method": "registration", "quality": dict(grounding.quality or {})}
+    if isinstance(grounding, PlaneHomography):
         return {"method": "plane_points",
-                "quality": {"points": len(camera.pixels), "rms_px": round(camera.rms_px, 3)}}
+                "quality": {"points": len(grounding.pixels), "rms_px": round(grounding.rms_px, 3)}}
     return {"method": method or "camera", "quality": "calibrated"}
 
 
@@ -110,37 +111,39 @@ def decode_image(data: bytes | None) -> Any:
         return np.asarray(im.convert("RGB"))
 
 
-def plan(sketch: Sketch, *, camera: Grounding | None = None, text: str | None = None,
+def plan(sketch: Sketch, *, grounding: Grounding | None = None, text: str | None = None,
          policy: str = "rules", params: ExecutionParams | None = None,
          overrides: dict[int, str] | None = None, grounding_method: str | None = None,
          image: Any = None, policy_options: dict[str, Any] | None = None,
-         catalog: Catalog | None = None) -> Plan:
+         catalog: Catalog | None = None, camera: Grounding | None = None) -> Plan:
     """Segment a sketch and choose one macro per segment.
 
     Args:
         sketch: The strokes.
-        camera: How the image maps to the work plane: its camera model, or a
+        grounding: How the image maps to the work plane: its camera model, or a
             :class:`~anyuser.grounding.homography.PlaneHomography` from plane points (metric
             segmentation and grounding); None: the pixel proxy, planning only.
         text: Optional language cue (kept with the plan; the rules policy does not read it).
         policy: Policy name.
         params: Execution parameters (segmentation thresholds come from them).
         overrides: Macro per segment index chosen by the user.
-        grounding_method: How the camera came (``snapshot`` for the robot's own photo).
+        grounding_method: How the grounding came (``snapshot`` for the robot's own photo).
         image: The photo, H×W×3 uint8 (:func:`decode_image`), for policies that read it.
         policy_options: The policy's options (``checkpoint``, ``device``).
         catalog: Plugin catalog (the macros of the job's action set are the vocabulary); the
             process catalog if omitted.
+        camera: The old name of ``grounding`` (deprecated, removed in 0.3).
     """
+    grounding = renamed_camera(grounding, camera, "plan")
     params = params or ExecutionParams()
-    segmentation = segment_sketch(sketch, segmentation_config(params), camera)
+    segmentation = segment_sketch(sketch, segmentation_config(params), grounding)
     # the strokes that are sweeps whatever the policy says: marked so, or (arrow_sweeps true)
     # every straight arrow
     kinds = [sketch.kind(i) for i in range(len(sketch.strokes))]
     marked = marked_sweeps(segmentation, kinds, arrows=params.arrow_sweeps is True)
-    segmentation = apply_sweeps(segmentation, marked, tool_width_m=params.tool_width_m, camera=camera)
+    segmentation = apply_sweeps(segmentation, marked, tool_width_m=params.tool_width_m, grounding=grounding)
     actions = (catalog or get_catalog()).action_set(params.action_set)
-    task = Task(segmentation, image, camera, text, actions.tokens, actions, params.arrow_sweeps)
+    task = Task(segmentation, image, grounding, text, actions.tokens, actions, params.arrow_sweeps)
     decider: TaskPolicy = get_policy(policy, **(policy_options or {})).begin(task)  # the task is read once
     ctx = DecisionContext(perception=False, h_clearance_m=params.h_clearance_m)
     decisions = [decider.decide(s, ctx) for s in segmentation.segments]
@@ -148,19 +151,19 @@ def plan(sketch: Sketch, *, camera: Grounding | None = None, text: str | None = 
         swept = decided_sweeps(segmentation, [d.macro for d in decisions])
         if swept:
             segmentation, decisions, decider = _bands(segmentation, decisions, decider, swept,
-                                                      params.tool_width_m, camera)
+                                                      params.tool_width_m, grounding)
     overrides = overrides or {}
     final = tuple(Decision(overrides[s.index], 1.0, "user", "chosen by the user") if s.index in overrides
                   else d for s, d in zip(segmentation.segments, decisions, strict=True))
-    return Plan(segmentation, final, text, grounding_report(camera, grounding_method), decider)
+    return Plan(segmentation, final, text, grounding_report(grounding, grounding_method), decider)
 
 
 def _bands(segmentation: Segmentation, decisions: list[Decision], decider: TaskPolicy, strokes: set[int],
-           tool_width_m: float, camera: Any) -> tuple[Segmentation, list[Decision], TaskPolicy]:
+           tool_width_m: float, grounding: Any) -> tuple[Segmentation, list[Decision], TaskPolicy]:
     """The strokes the policy swept, each made its band (one ``cover_area`` segment), with the
     decisions and the decider renumbered to match."""
     origin = swept_indices(segmentation, strokes)
-    banded = apply_sweeps(segmentation, strokes, tool_width_m=tool_width_m, camera=camera)
+    banded = apply_sweeps(segmentation, strokes, tool_width_m=tool_width_m, grounding=grounding)
     out: list[Decision] = []
     fixed: dict[int, Decision] = {}
     for seg, raw in zip(banded.segments, origin, strict=True):
@@ -198,16 +201,16 @@ class _BandedDecider:
 PLANE_TOL_M = 0.05  # a photo grounded within this of a plane's height is a sketch on that plane
 
 
-def work_plane_for(robot: Any, camera: Any) -> WorkPlane | None:
+def work_plane_for(robot: Any, grounding: Any) -> WorkPlane | None:
     """The plane a job grounded through ``camera`` is on, for a robot with several
     (:class:`~anyuser.robot.HasWorkPlanes`); None for a robot with one.
 
     Raises:
         WorkPlaneError: The camera's plane is none the robot can work on now.
     """
-    if not isinstance(robot, HasWorkPlanes) or camera is None:
+    if not isinstance(robot, HasWorkPlanes) or grounding is None:
         return None
-    z = float(getattr(camera, "plane_z_m", 0.0))
+    z = float(getattr(grounding, "plane_z_m", 0.0))
     planes = robot.work_planes()
     best = min(planes, key=lambda p: abs(p.z_m - z), default=None)
     if best is None or abs(best.z_m - z) > PLANE_TOL_M:
@@ -228,17 +231,20 @@ class JobSetting:
     params: ExecutionParams
 
 
-def job_setting(job: Job, robot: Any, *, camera: Grounding | None = None,
-                robot_defaults: dict[str, Any] | None = None, operator: bool = True) -> JobSetting:
+def job_setting(job: Job, robot: Any, *, grounding: Grounding | None = None,
+                robot_defaults: dict[str, Any] | None = None, operator: bool = True,
+                camera: Grounding | None = None) -> JobSetting:
     """Resolve a job's grounding, work plane and parameters (:func:`run_job` does it itself when
     not given them; a worker resolves them first, for its events).
 
     Raises:
-        AnyuserError: ``not_grounded``: neither the job nor ``camera`` grounds it.
+        AnyuserError: ``not_grounded``: neither the job nor ``grounding`` grounds it.
         WorkPlaneError: The grounding's plane is none the robot can work on now.
         ValidationError: ``safety_loosened`` (``operator`` False).
+
+    ``camera`` is the old name of ``grounding`` (deprecated, removed in 0.3).
     """
-    cam = job.grounding or camera
+    cam = job.grounding or renamed_camera(grounding, camera, "job_setting")
     if cam is None:
         raise AnyuserError(NOT_GROUNDED, code="not_grounded", field="camera")
     plane = work_plane_for(robot, cam)
@@ -258,19 +264,19 @@ class JobRun:
     robot_metrics: dict[str, float] = field(default_factory=dict)  # the robot's own (HasJobMetrics)
 
 
-def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
+def run_job(job: Job, robot: Robot, *, grounding: Grounding | None = None,
             catalog: Catalog | None = None, robot_defaults: dict[str, Any] | None = None,
             keepouts: Sequence[Any] = (), should_stop: Callable[[], bool] = lambda: False,
             on_event: Callable[[dict[str, Any]], None] | None = None, image_png: bytes | None = None,
             policy_options: dict[str, Any] | None = None, operator: bool = True,
-            setting: JobSetting | None = None) -> JobRun:
+            setting: JobSetting | None = None, camera: Grounding | None = None) -> JobRun:
     """Plan and execute a validated job on a robot.
 
     Args:
         job: The validated job.
         robot: The robot to run it on.
-        camera: Camera model, if the job carried neither one nor plane points (a robot's
-            snapshot camera).
+        grounding: The grounding, if the job carried neither a camera model nor plane points
+            (a robot's snapshot camera).
         catalog: Plugin catalog for macros (the process catalog if omitted).
         robot_defaults: The robot's parameter overrides (``RobotSpec.execution_defaults``).
         keepouts: Work-plane polygons not to enter.
@@ -284,17 +290,20 @@ def run_job(job: Job, robot: Robot, *, camera: Grounding | None = None,
             jobs, from anyone on the network): the job may only tighten them
             (:func:`anyuser.params.require_no_looser`).
         setting: The job's grounding, plane and parameters, if the caller resolved them
-            (:func:`job_setting`); else resolved here from ``camera``, ``robot_defaults`` and
+            (:func:`job_setting`); else resolved here from ``grounding``, ``robot_defaults`` and
             ``operator``.
+        camera: The old name of ``grounding`` (deprecated, removed in 0.3).
 
     Raises:
         ValidationError: ``safety_loosened`` (``operator`` False): nothing moved.
     """
+    grounding = renamed_camera(grounding, camera, "run_job")
     if setting is None:
-        setting = job_setting(job, robot, camera=camera, robot_defaults=robot_defaults, operator=operator)
+        setting = job_setting(job, robot, grounding=grounding, robot_defaults=robot_defaults,
+                              operator=operator)
     cam, plane, params = setting.grounding, setting.plane, setting.params
     catalog = catalog or get_catalog()
-    p = plan(job.sketch, camera=cam, text=job.text, policy=job.policy, params=params,
+    p = plan(job.sketch, grounding=cam, text=job.text, policy=job.policy, params=params,
              overrides=job.overrides, grounding_method=None if job.grounding is not None else "snapshot",
              image=decode_image(job.image_png or image_png),
              policy_options={**(policy_options or {}), **job.policy_options}, catalog=catalog)

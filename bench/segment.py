@@ -57,8 +57,8 @@ def main() -> None:
                                       None if camera is None else camera.to_dict(), repeat)
                                      for (_, sk, camera), repeat in zip(cases, repeats, strict=True)])
     for k, ((name, sk, camera), repeat) in enumerate(zip(cases, repeats, strict=True)):
-        res = segment_sketch(sk, camera=camera)
-        med, best = timeit(lambda sk=sk, camera=camera: segment_sketch(sk, camera=camera), repeat=repeat)
+        res = segment_sketch(sk, grounding=camera)
+        med, best = timeit(lambda sk=sk, camera=camera: segment_sketch(sk, grounding=camera), repeat=repeat)
         old = (f"{before[k][0]:>12} {before[k][1] * 1e3:>7.1f}ms {sk.n_points / before[k][1] / 1e6:>7.2f}"
                if before is not None else f"{'(no history)':>12} {'–':>9} {'–':>7}")
         print(f"{name:<42} {sk.n_points:>8} {len(res.segments):>9} {med * 1e3:>7.1f}ms "

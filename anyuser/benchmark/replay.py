@@ -52,7 +52,7 @@ def record_tasks(run_dir: str, ids: Sequence[str], out: str, *, data: str | None
             intended += [np.asarray(g.exterior.coords) for g in getattr(task.region, "geoms", [task.region])]
         path = outp / f"{Path(run_dir).name}-{tid}.rrd"
         write_recording(
-            run, path, photo_png=photo, camera=cam, obstacles=scenery(task), intended=intended, name=tid
+            run, path, photo_png=photo, grounding=cam, obstacles=scenery(task), intended=intended, name=tid
         )
         files.append(str(path))
     return files

@@ -109,7 +109,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         grounding = parse_plane_points(pts, sketch.width, sketch.height)
     from anyuser.pipeline import decode_image
 
-    p = plan(sketch, camera=grounding, text=args.text, policy=args.policy, image=decode_image(image),
+    p = plan(sketch, grounding=grounding, text=args.text, policy=args.policy, image=decode_image(image),
              policy_options=parse_kv(args.policy_option, "policy-option"))
     out = Path(args.out)
     plan_overlay(p, image, path=out)

@@ -49,3 +49,17 @@ class Grounding(Protocol):
     def local_scale_m_per_px(self, uv: Any) -> np.ndarray:
         """Metres per pixel at each pixel (N): the square root of the Jacobian's determinant."""
         ...
+
+
+def renamed_camera(grounding: Any, camera: Any, where: str) -> Any:
+    """The grounding a caller passed, under its new name or, for one release (removed in 0.3),
+    under its old one, ``camera=`` (with a DeprecationWarning): it was called ``camera`` though
+    it holds any grounding (a camera model, a plane homography)."""
+    if camera is None:
+        return grounding
+    import warnings
+
+    warnings.warn(f"{where}(camera=...) is deprecated: pass grounding=...", DeprecationWarning, stacklevel=3)
+    if grounding is not None:
+        raise TypeError(f"{where}() got both grounding= and its old name camera=")
+    return camera

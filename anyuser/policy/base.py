@@ -46,7 +46,8 @@ class Task:
     Attributes:
         segmentation: All segments (and keep-outs, arrowheads) of the sketch.
         image: The photo the sketch was drawn on, H×W×3 uint8, or None.
-        camera: Its grounding (camera model or plane mapping), or None (pixel proxy).
+        grounding: Its grounding (camera model or plane mapping), or None (pixel proxy);
+            ``camera`` is its old name (deprecated, removed in 0.3).
         text: The user's words, or None (the policy still has the default prompt L_0).
         vocabulary: The macro tokens it may choose from (those of the job's action set).
         actions: The job's action resolution (its turns); None: the paper's base set.
@@ -57,11 +58,19 @@ class Task:
 
     segmentation: Segmentation
     image: Any = field(default=None, compare=False, repr=False)
-    camera: Any = None
+    grounding: Any = None
     text: str | None = None
     vocabulary: tuple[str, ...] = ()
     actions: ActionSet | None = None
     arrow_sweeps: bool | None = None
+
+    @property
+    def camera(self) -> Any:
+        """The old name of :attr:`grounding` (deprecated, removed in 0.3)."""
+        import warnings
+
+        warnings.warn("Task.camera is deprecated: read Task.grounding", DeprecationWarning, stacklevel=2)
+        return self.grounding
 
 
 @dataclass(frozen=True)

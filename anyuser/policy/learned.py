@@ -113,7 +113,7 @@ class _Bound:
         seg = task.segmentation
         self.index = {s.index: j for j, s in enumerate(seg.segments)}
         segs = live_segments(seg)
-        plane_z = float(getattr(task.camera, "plane_z_m", 0.0)) if task.camera is not None else 0.0
+        plane_z = float(getattr(task.grounding, "plane_z_m", 0.0)) if task.grounding is not None else 0.0
         self.points, self.geometry, self.ends = segment_arrays(segs, seg.width, seg.height, plane_z)
         self.area = torch.from_numpy(area_grid(segs, seg.width, seg.height, policy.cfg.grid))[None].to(dev)
         if policy.ablate == "sketch":  # (I, L) only: the segments are still there, their shapes are not

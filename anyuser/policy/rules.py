@@ -41,9 +41,9 @@ class RulesPolicy:
 def _r7_strokes(task: Task) -> frozenset[int]:
     """The strokes rule R7 holds for: straight arrows on a raised plane, where the job leaves
     sweeps to the policy (``arrow_sweeps`` unset)."""
-    if task.arrow_sweeps is not None or task.camera is None:
+    if task.arrow_sweeps is not None or task.grounding is None:
         return frozenset()
-    if float(getattr(task.camera, "plane_z_m", 0.0)) < RAISED_PLANE_M:
+    if float(getattr(task.grounding, "plane_z_m", 0.0)) < RAISED_PLANE_M:
         return frozenset()
     return frozenset(straight_arrows(task.segmentation))
 

@@ -110,7 +110,7 @@ def execute(host: JobHost, job_id: str) -> None:
         if job.registers:  # the user's own photo, grounded through the robot's
             assert job.image_png is not None
             named = job.snapshot[0] if job.snapshot else None
-            camera = host.register_photo(job.image_png, photo_id, named, kept).grounding
+            grounding = host.register_photo(job.image_png, photo_id, named, kept).grounding
         else:
             if photo_id and photo is None and job.grounding is None:
                 # not kept (a job journaled before photos were kept with jobs, its photo gone since):
@@ -120,11 +120,11 @@ def execute(host: JobHost, job_id: str) -> None:
                     f"the robot photo {photo_id} this sketch was drawn on is no longer kept (the robot "
                     "restarted, or took newer photos): take a new photo and draw on it again",
                     code="photo_expired", field="snapshot.id")
-            camera = None if job.grounding is not None else \
+            grounding = None if job.grounding is not None else \
                 (photo[1] if photo else _snapshot_camera(host, job))
         # the robot's defaults, then those of the plane the sketch is on (a table's): once per job
-        setting = job_setting(job, host.robot, camera=camera, robot_defaults=host.spec.execution_defaults,
-                              operator=False)
+        setting = job_setting(job, host.robot, grounding=grounding,
+                              robot_defaults=host.spec.execution_defaults, operator=False)
         h_clear = setting.params.h_clearance_m
         last_moved = [0.0]
 
@@ -160,7 +160,7 @@ def execute(host: JobHost, job_id: str) -> None:
         return
     result = msgspec.to_builtins(result_message(job_id, run), enc_hook=enc_hook)
     if host.record_dir:
-        _record(host.record_dir, job_id, job, run, camera, photo[0] if photo else job.image_png)
+        _record(host.record_dir, job_id, job, run, grounding, photo[0] if photo else job.image_png)
     state = run.result.status
     if state == "cancelled" and host.stopping:  # shut down mid-job: not the user's cancel
         _finish(journal, job_id, "interrupted", "the worker stopped while the job ran", result)
@@ -199,14 +199,14 @@ def _finish(journal: Journal, job_id: str, state: str, detail: str | None, resul
         return exc.message
 
 
-def _record(record_dir: str, job_id: str, job: Any, run: Any, camera: Any, png: bytes | None) -> None:
+def _record(record_dir: str, job_id: str, job: Any, run: Any, grounding: Any, png: bytes | None) -> None:
     """The job's rerun recording, with the photo it was drawn on (sent, or the snapshot)."""
     from anyuser.viz.recording import write_recording
 
     try:
         path = Path(record_dir) / f"{job_id}.rrd"
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_recording(run, path, photo_png=png, camera=job.grounding or camera, name=job_id)
+        write_recording(run, path, photo_png=png, grounding=job.grounding or grounding, name=job_id)
     except Exception:  # a recording must never fail the job
         log.exception("recording of %s failed", job_id)
 

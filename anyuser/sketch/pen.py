@@ -112,7 +112,7 @@ class Stroke:
         return np.interp(q_px, self.s_px, self.u)
 
 
-def prepare(P: np.ndarray, camera: Grounding | None, si: int, step_px: float, sigma_px: float,
+def prepare(P: np.ndarray, grounding: Grounding | None, si: int, step_px: float, sigma_px: float,
             close_gap_frac: float, loop_area_frac: float) -> tuple[Stroke, bool]:
     """A stroke in its resolution-relative form, and whether it is closed."""
     s_raw = arclength(P)
@@ -139,8 +139,8 @@ def prepare(P: np.ndarray, camera: Grounding | None, si: int, step_px: float, si
                                           closed=True)
             S = _points(z)
     s_px = s  # the arc length of S, from the pass that made it
-    if camera is not None:
-        G = camera.pixel_to_plane(S, field_name=f"sketch.strokes[{si}]")
+    if grounding is not None:
+        G = grounding.pixel_to_plane(S, field_name=f"sketch.strokes[{si}]")
         s_w = arclength(G)
     else:
         G, s_w = None, s_px

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from anyuser.grounding.base import Grounding
+from anyuser.grounding.base import Grounding, renamed_camera
 from anyuser.polyline import (
     arc_intervals,
     arclength,
@@ -52,7 +52,7 @@ class _StrokeCtx:
     P: np.ndarray
     T: np.ndarray | None
     st: pen.Stroke
-    camera: Grounding | None
+    grounding: Grounding | None
     first_index: int
 
 
@@ -77,7 +77,8 @@ def _area_segment(c: _StrokeCtx, corners_px: np.ndarray, area_min_px2: float) ->
     # its corners and closure were measured on the smoothed form.
     P, st = c.P, c.st
     poly = _closed_outline(P)
-    ground = None if c.camera is None else c.camera.pixel_to_plane(poly, field_name=f"sketch.strokes[{c.si}]")
+    ground = None if c.grounding is None else \
+        c.grounding.pixel_to_plane(poly, field_name=f"sketch.strokes[{c.si}]")
     length_px = float(arclength(poly)[-1])
     # the work frame is the image with y up: its chord is (dx, -dy)
     d = (ground[-1] - ground[0]) if ground is not None else (poly[-1] - poly[0]) * (1.0, -1.0)
@@ -113,15 +114,16 @@ class _Cuts:
 
 
 def _cuts(c: _StrokeCtx, intervals: list[tuple[float, float, str]], head: Arrowhead | None) -> _Cuts:
-    P, st, camera = c.P, c.st, c.camera
+    P, st, grounding = c.P, c.st, c.grounding
     cuts_w = np.array([intervals[0][0], *(b for _, b, _ in intervals)])
     cuts_px = st.px_of_w(cuts_w)
     cuts_raw = st.raw_of_px(cuts_px)
     # Cuts sit on the stroke as drawn (a corner's vertex, not the inside of its rounded
     # copy), so chords and headings are the drawn ones.
     z = np.interp(cuts_raw, st.s_raw, P[:, 0] + 1j * P[:, 1])
-    cut_wxy = (camera.pixel_to_plane(np.column_stack((z.real, z.imag)), field_name=f"sketch.strokes[{c.si}]")
-               if camera is not None else np.column_stack((z.real, -z.imag)))
+    cut_wxy = (grounding.pixel_to_plane(np.column_stack((z.real, z.imag)),
+                                        field_name=f"sketch.strokes[{c.si}]")
+               if grounding is not None else np.column_stack((z.real, -z.imag)))
     owner = st.s_raw.searchsorted(cuts_raw, "left")
     owner[0], owner[-1] = 0, len(P)
     lo = st.s_px.searchsorted(cuts_px[:-1] + 1e-9, side="right")
@@ -213,7 +215,7 @@ def _path_segments(strokes: list[_Cuts]) -> list[list[Segment]]:
 
 
 def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
-                   camera: Grounding | None = None) -> Segmentation:
+                   grounding: Grounding | None = None, *, camera: Grounding | None = None) -> Segmentation:
     """Segment a sketch into its ordered atomic segments.
 
     Each stroke is first brought to a resolution-relative form (resampled along its arc
@@ -225,8 +227,10 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
     Args:
         sketch: The strokes.
         config: Segmentation parameters; paper defaults if omitted.
-        camera: The camera model of the image the sketch was drawn on. With it,
-            lengths are metric and segments carry their ground polylines.
+        grounding: How the image the sketch was drawn on maps to the work plane (its camera
+            model, a plane homography). With it, lengths are metric and segments carry their
+            ground polylines.
+        camera: The old name of ``grounding`` (deprecated, removed in 0.3).
 
     Returns:
         The segmentation. Pure and deterministic.
@@ -234,13 +238,14 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
     Raises:
         CameraError: A stroke point does not look at the work plane.
     """
+    grounding = renamed_camera(grounding, camera, "segment_sketch")
     cfg = config or SegmentationConfig()
-    sc = _Scales.of(cfg, sketch.diagonal_px, metric=camera is not None)
+    sc = _Scales.of(cfg, sketch.diagonal_px, metric=grounding is not None)
     sigma_px, gap_px, window, step_px = sc.sigma_px, sc.gap_px, sc.window_px, sc.step_px
     on, off = cfg.theta_turn_deg, cfg.theta_turn_deg - cfg.hysteresis_deg
 
     def prep(P: np.ndarray, si: int) -> tuple[pen.Stroke, bool]:
-        return pen.prepare(P, camera, si, step_px, sigma_px, cfg.close_gap_frac, cfg.loop_area_frac)
+        return pen.prepare(P, grounding, si, step_px, sigma_px, cfg.close_gap_frac, cfg.loop_area_frac)
 
     raw = [np.asarray(s, dtype=float).reshape(-1, 2) for s in sketch.strokes]
     prepared = [prep(P, si) for si, P in enumerate(raw)]
@@ -259,7 +264,7 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
     # a stroke the user marked (an area, a keep-out) is whole by itself: never a loop's piece
     alone = [c or k != "path" for (_, c), k in zip(prepared, kinds, strict=True)]
     work = pen.assemble_loops(raw, sketch.t_ms, alone=alone, join_frac=cfg.join_frac, closes=loop)
-    keepouts = _keepouts(raw, kinds, camera)
+    keepouts = _keepouts(raw, kinds, grounding)
 
     def corners_of(st: pen.Stroke, closed: bool) -> np.ndarray:
         """Corner positions (arc length on S)."""
@@ -284,9 +289,9 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
     read = heads_mod.read_strokes(work, forms, kinds, corners_at, corners_of, prep,
                                   reach_px=gap_px + window, sigma_px=sigma_px)
 
-    segments, total_corners, heads = _build(read, work, camera, sc)
+    segments, total_corners, heads = _build(read, work, grounding, sc)
     return Segmentation(tuple(segments), total_corners, length_category(total_corners),
-                        camera is not None, sc.l_max_px, sketch.width, sketch.height, tuple(heads),
+                        grounding is not None, sc.l_max_px, sketch.width, sketch.height, tuple(heads),
                         tuple(keepouts))
 
 
@@ -317,7 +322,7 @@ class _Scales:
                    cfg.l_max_m if l_max_px is None else l_max_px, min_len, (0.02 * diag) ** 2)
 
 
-def _build(read: dict[int, tuple], work: Sequence[pen.WorkStroke], camera: Grounding | None,
+def _build(read: dict[int, tuple], work: Sequence[pen.WorkStroke], grounding: Grounding | None,
            sc: _Scales) -> tuple[list[Segment], int, list[Arrowhead]]:
     """The segments of the strokes as read (their forms, corners and heads), in drawing order:
     (the segments, the corners counted, the arrowheads)."""
@@ -328,7 +333,7 @@ def _build(read: dict[int, tuple], work: Sequence[pen.WorkStroke], camera: Groun
     for wi in sorted(read):
         P, T, st, closed, corners_px, head = read[wi]
         si, members = work[wi].stroke, tuple(j for j, _ in work[wi].members)
-        ctx = _StrokeCtx(si, members, P, T, st, camera, n_segments)
+        ctx = _StrokeCtx(si, members, P, T, st, grounding, n_segments)
         if closed:
             area = _area_segment(ctx, corners_px, sc.area_min_px2)
             order.append(area)
@@ -340,7 +345,7 @@ def _build(read: dict[int, tuple], work: Sequence[pen.WorkStroke], camera: Groun
                 intervals = merge_short_intervals(intervals, sc.min_len)
             cuts = _cuts(ctx, intervals, head)  # measured now, in drawing order (a camera may refuse)
             if head is not None:
-                cuts.head = head = replace(head, heading_deg=_heading_of(head, camera, si))
+                cuts.head = head = replace(head, heading_deg=_heading_of(head, grounding, si))
                 heads.append(head)
             order.append(cuts)
             paths.append(cuts)
@@ -373,12 +378,13 @@ def _open_corners(forms: Sequence[tuple[pen.Stroke, bool] | None], window: float
     return corners_at
 
 
-def _keepouts(raw: list[np.ndarray], kinds: Sequence[str], camera: Grounding | None) -> list[KeepOut]:
+def _keepouts(raw: list[np.ndarray], kinds: Sequence[str], grounding: Grounding | None) -> list[KeepOut]:
     """The strokes the user marked as keep-outs, closed, on the plane with a grounding."""
     out = []
     for i in (i for i, k in enumerate(kinds) if k == "keepout"):
         outline = _closed_outline(raw[i])
-        ground = None if camera is None else camera.pixel_to_plane(outline, field_name=f"sketch.strokes[{i}]")
+        ground = None if grounding is None else \
+            grounding.pixel_to_plane(outline, field_name=f"sketch.strokes[{i}]")
         out.append(KeepOut(i, outline, ground))
     return out
 
@@ -387,11 +393,11 @@ def _closed_outline(P: np.ndarray) -> np.ndarray:
     return P if len(P) and np.hypot(*(P[-1] - P[0])) <= 1e-9 else np.vstack([P, P[:1]])
 
 
-def _heading_of(head: Arrowhead, camera: Grounding | None, si: int) -> float:
+def _heading_of(head: Arrowhead, grounding: Grounding | None, si: int) -> float:
     """The arrow's heading in the work frame (on the plane with a camera, else image y up)."""
     tip = np.array(head.tip)
     back = tip - 5.0 * np.array(head.direction)
-    if camera is not None:
-        a, b = camera.pixel_to_plane(np.vstack([back, tip]), field_name=f"sketch.strokes[{si}]")
+    if grounding is not None:
+        a, b = grounding.pixel_to_plane(np.vstack([back, tip]), field_name=f"sketch.strokes[{si}]")
         return math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
     return math.degrees(math.atan2(-head.direction[1], head.direction[0]))

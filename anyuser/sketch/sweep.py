@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from anyuser.grounding.base import renamed_camera
 from anyuser.polyline import arclength
 from anyuser.sketch.types import Keypoint, Segment, Segmentation, length_category
 
@@ -135,7 +136,8 @@ def decided_sweeps(segmentation: Segmentation, macros: list[str]) -> set[int]:
 
 
 def apply_sweeps(
-    segmentation: Segmentation, sweeps: set[int], *, tool_width_m: float, camera: Any = None
+    segmentation: Segmentation, sweeps: set[int], *, tool_width_m: float, grounding: Any = None,
+    camera: Any = None
 ) -> Segmentation:
     """The path segments of each stroke in ``sweeps`` replaced by one area segment: its band.
     Every other segment keeps its order; indices are renumbered (:func:`swept_indices`).
@@ -144,9 +146,11 @@ def apply_sweeps(
         segmentation: The sketch's segments.
         sweeps: The strokes that are sweeps (:func:`marked_sweeps`, :func:`decided_sweeps`).
         tool_width_m: The tool's width (the narrowest band).
-        camera: The grounding (the band's outline is drawn back into the image); None: the
+        grounding: The grounding (the band's outline is drawn back into the image); None: the
             pixel proxy, the band in pixels.
+        camera: The old name of ``grounding`` (deprecated, removed in 0.3).
     """
+    grounding = renamed_camera(grounding, camera, "apply_sweeps")
     sweeps = set(sweeps) & set(open_strokes(segmentation))
     if not sweeps:
         return segmentation
@@ -163,7 +167,7 @@ def apply_sweeps(
         done.add(s.stroke)
         segs = strokes[s.stroke]
         corners -= sum(x.corners for x in segs)
-        out.append(_band_segment(segs, len(out), tool_width_m, camera))
+        out.append(_band_segment(segs, len(out), tool_width_m, grounding))
     return replace(
         segmentation, segments=tuple(out), corners=corners, length_category=length_category(corners)
     )
@@ -192,14 +196,14 @@ def _spans(segs: list[Segment]) -> bool:
     return bool(np.hypot(*(np.asarray(b, float) - np.asarray(a, float))) > 1e-6)
 
 
-def _band_segment(segs: list[Segment], index: int, tool_width_m: float, camera: Any) -> Segment:
+def _band_segment(segs: list[Segment], index: int, tool_width_m: float, grounding: Any) -> Segment:
     first, last = segs[0], segs[-1]
     points = np.vstack([s.points for s in segs])
     if first.ground is not None:
         shaft = np.vstack([s.ground for s in segs if s.ground is not None])
         region = sweep_region(shaft, tool_width_m)
         ground = np.vstack([region.outline, region.outline[:1]])
-        poly = camera.plane_to_pixel(ground) if camera is not None else ground
+        poly = grounding.plane_to_pixel(ground) if grounding is not None else ground
         heading = region.direction_deg
     else:  # planning without a camera: the band in pixels (its width from the drawing's scale)
         shaft = np.vstack([s.polyline for s in segs])

@@ -21,23 +21,28 @@ log = logging.getLogger(__name__)
 
 
 def write_recording(run: Any, path: str | Path, *, photo_png: bytes | None = None,
-                    camera: Any = None, obstacles: Sequence[Any] = (), name: str = "job",
-                    intended: Sequence[Any] = ()) -> Path:
+                    grounding: Any = None, obstacles: Sequence[Any] = (), name: str = "job",
+                    intended: Sequence[Any] = (), camera: Any = None) -> Path:
     """Write one job's ``.rrd`` recording.
 
     Args:
         run: An :class:`anyuser.pipeline.JobRun`.
         path: The ``.rrd`` file to write.
         photo_png: The photo the sketch was drawn on.
-        camera: Its :class:`anyuser.grounding.camera.CameraModel` (logged as a pinhole in the world).
+        grounding: Its grounding (a :class:`anyuser.grounding.camera.CameraModel` is logged as a
+            pinhole in the world; a plane homography grounds the drawing only).
         obstacles: Work-plane footprints (shapely polygons) to draw.
         name: Recording id shown in the viewer.
         intended: Work-plane polylines (N×2) of what the user meant (a benchmark task's
             annotation), drawn in green beside what was drawn and what was driven.
+        camera: The old name of ``grounding`` (deprecated, removed in 0.3).
 
     Raises:
         AnyuserError: rerun-sdk is not installed.
     """
+    from anyuser.grounding.base import renamed_camera
+
+    grounding = renamed_camera(grounding, camera, "write_recording")
     try:
         import rerun as rr
     except ImportError as exc:  # pragma: no cover - rerun-sdk is a core dependency
@@ -56,14 +61,15 @@ def write_recording(run: Any, path: str | Path, *, photo_png: bytes | None = Non
                                                              labels=[f"{s.index} {d.macro}"]), static=True)
         if s.ground is not None:
             g = np.asarray(s.ground, float)
-            xyz = np.column_stack([g, np.full(len(g), getattr(camera, "plane_z_m", 0.0))])
+            xyz = np.column_stack([g, np.full(len(g), getattr(grounding, "plane_z_m", 0.0))])
             rec.log(f"world/sketch/{s.index}", rr.LineStrips3D([xyz], colors=[color],
                                                                labels=[f"{s.index} {d.macro}"]), static=True)
-    if camera is not None and hasattr(camera, "T_world_camera"):  # a calibrated camera, not plane points
-        T = np.asarray(camera.T_world_camera, float)
+    if hasattr(grounding, "T_world_camera"):  # a calibrated camera, not plane points (nor None)
+        cam = grounding
+        T = np.asarray(cam.T_world_camera, float)
         rec.log("world/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), static=True)
-        K = [[camera.fx, 0, camera.cx], [0, camera.fy, camera.cy], [0, 0, 1]]
-        rec.log("world/camera", rr.Pinhole(image_from_camera=K, width=camera.width, height=camera.height),
+        K = [[cam.fx, 0, cam.cx], [0, cam.fy, cam.cy], [0, 0, 1]]
+        rec.log("world/camera", rr.Pinhole(image_from_camera=K, width=cam.width, height=cam.height),
                 static=True)
         if photo_png is not None:
             rec.log("world/camera", rr.EncodedImage(contents=photo_png, media_type="image/png"), static=True)
@@ -71,7 +77,7 @@ def write_recording(run: Any, path: str | Path, *, photo_png: bytes | None = Non
         ring = np.asarray(poly.exterior.coords, float)
         rec.log(f"world/obstacles/{k}", rr.LineStrips3D([np.column_stack([ring, np.zeros(len(ring))])],
                                                         colors=[(127, 140, 141)]), static=True)
-    z = getattr(camera, "plane_z_m", 0.0)
+    z = getattr(grounding, "plane_z_m", 0.0)
     for k, line in enumerate(intended):
         g = np.asarray(line, float)
         rec.log(f"world/intended/{k}", rr.LineStrips3D([np.column_stack([g, np.full(len(g), z)])],

@@ -31,7 +31,7 @@ def test_every_module_uses_the_one_definition():
     assert sketch.wrap_deg is wrap_deg and macro.wrap_rad is wrap_rad
     from anyuser.benchmark import metrics
     from anyuser.dataset import intents
-    from anyuser.sketch import segment, sweep
+    from anyuser.sketch import segment
 
-    assert segment.wrap_deg is sweep.wrap_deg is metrics.wrap_deg is wrap_deg
+    assert segment.wrap_deg is metrics.wrap_deg is wrap_deg
     assert intents.wrap_rad is wrap_rad

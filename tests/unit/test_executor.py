@@ -144,7 +144,7 @@ def test_keepouts_are_never_entered(top_camera):
     sq = [(1.0, 1.0), (3.0, 1.0), (3.0, 3.0), (1.0, 3.0), (1.0, 1.0)]
     rug = shapely.box(1.7, 1.7, 2.3, 2.3)
     sk = sketch_of(top_camera, sq)
-    p = plan(sk, camera=top_camera)
+    p = plan(sk, grounding=top_camera)
     from anyuser.plugins import get_catalog
 
     robot = KinematicRobot((0.8, 0.8, 0.0))

@@ -49,7 +49,28 @@ def test_the_groundings_meet_the_protocol_and_so_does_ones_own():
 
 def test_the_segmenter_measures_through_any_grounding():
     line = np.column_stack([np.linspace(100, 400, 61), np.full(61, 240.0)])  # 300 px: 3 m on the plane
-    seg = segment_sketch(Sketch(640, 480, (line,)), camera=Scaled())
+    seg = segment_sketch(Sketch(640, 480, (line,)), grounding=Scaled())
     assert seg.metric
     assert sum(s.length_m for s in seg.segments) == pytest.approx(3.0, abs=0.02)
     assert seg.segments[0].ground[0] == pytest.approx([1.0, 2.4], abs=0.02)
+
+
+def test_the_old_name_camera_is_accepted_for_one_release_with_a_warning():
+    # (issue 24) parameters named `camera` held any grounding; they are `grounding` now, and the
+    # old keyword still works, with a DeprecationWarning, until 0.3
+    from anyuser.pipeline import plan
+    from anyuser.policy.base import Task
+
+    sk = Sketch.from_points(640, 480, [[(100, 300), (400, 300)]])
+    g = Scaled()
+    new = plan(sk, grounding=g)
+    with pytest.warns(DeprecationWarning, match="grounding="):
+        old = plan(sk, camera=g)
+    assert [s.length_m for s in old.segmentation.segments] == [s.length_m for s in new.segmentation.segments]
+    with pytest.warns(DeprecationWarning):
+        assert segment_sketch(sk, camera=g).to_dict() == segment_sketch(sk, None, g).to_dict()
+    with pytest.raises(TypeError, match="both"), pytest.warns(DeprecationWarning):
+        plan(sk, grounding=g, camera=g)
+    task = Task(new.segmentation, grounding=g)
+    with pytest.warns(DeprecationWarning, match="Task.grounding"):
+        assert task.camera is g

@@ -31,7 +31,7 @@ def sketch(camera, *strokes_kinds):
 
 
 def test_keepout_is_grounded_not_a_segment(top_camera):
-    r = segment_sketch(sketch(top_camera, (AREA, "path"), (RUG, "keepout")), camera=top_camera)
+    r = segment_sketch(sketch(top_camera, (AREA, "path"), (RUG, "keepout")), grounding=top_camera)
     assert [s.stroke for s in r.segments] == [0] and r.segments[0].is_area
     (k,) = r.keepouts
     assert k.stroke == 1 and shapely.Polygon(k.ground).area == pytest.approx(0.36, rel=0.03)
@@ -100,13 +100,13 @@ def test_kinds_must_match_the_strokes_and_old_files_stay_valid(top_camera):
 
 def test_an_area_kind_covers_an_open_stroke(top_camera):
     u = [(1.0, 1.0), (3.0, 1.0), (3.0, 3.0), (1.0, 3.0)]  # three sides only: a path, unless marked
-    assert not segment_sketch(sketch(top_camera, (u, "path")), camera=top_camera).segments[0].is_closed
-    (s,) = segment_sketch(sketch(top_camera, (u, "area")), camera=top_camera).segments
+    assert not segment_sketch(sketch(top_camera, (u, "path")), grounding=top_camera).segments[0].is_closed
+    (s,) = segment_sketch(sketch(top_camera, (u, "area")), grounding=top_camera).segments
     assert s.is_closed and s.is_area
 
 
 def test_the_overlay_draws_keepouts_hatched_in_red(top_camera):
-    p = plan(sketch(top_camera, (AREA, "path"), (RUG, "keepout")), camera=top_camera)
+    p = plan(sketch(top_camera, (AREA, "path"), (RUG, "keepout")), grounding=top_camera)
     im = np.asarray(plan_overlay(p)).astype(int)
     c = top_camera.plane_to_pixel(np.array([[2.0, 2.0]]))[0]
     x0, y0 = (top_camera.plane_to_pixel(np.array([[1.7, 1.7]]))[0]).astype(int)

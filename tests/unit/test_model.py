@@ -81,7 +81,7 @@ def test_the_learned_policy_plans_a_job_with_its_checkpoint(saved):
 
     sketch = parse_sketch((EX / "sketch.json").read_text())
     camera = parse_camera((EX / "camera.json").read_text())
-    p = plan(sketch, camera=camera, text="mop around the table, not the rug", policy="learned",
+    p = plan(sketch, grounding=camera, text="mop around the table, not the rug", policy="learned",
              policy_options={"checkpoint": str(saved)})
     assert len(p.decisions) == len(p.segmentation.segments)
     assert all(d.macro in get_catalog().macros for d in p.decisions)
@@ -104,7 +104,7 @@ def test_a_grounded_constraint_becomes_work_plane_keepouts(saved):
 
     sketch = parse_sketch((EX / "sketch.json").read_text())
     camera = parse_camera((EX / "camera.json").read_text())
-    p = plan(sketch, camera=camera, text="avoid the rug", policy="learned",
+    p = plan(sketch, grounding=camera, text="avoid the rug", policy="learned",
              policy_options={"checkpoint": str(saved)})
     c = p.to_dict()["constraint"]
     assert c["class"] in CONSTRAINTS and 0 < c["confidence"] <= 1
@@ -149,7 +149,7 @@ def test_what_rule_r7_reads_reaches_the_network_alike_from_a_job_and_a_dataset_s
 
     cam = CameraModel.look_at((0.0, 0.0, 1.72), (0.0, 0.0, 0.72), width=640, height=480, hfov_deg=60.0,
                               plane_z_m=0.72)
-    seg = segment_sketch(table_arrow(), camera=cam)
+    seg = segment_sketch(table_arrow(), grounding=cam)
     _, geo, _ = segment_arrays(live_segments(seg), 640, 480, cam.plane_z_m)
     arrow = [g[17] for g in geo]
     straight = [g[18] for g in geo]
@@ -228,7 +228,7 @@ def test_the_learned_policys_ablations_change_what_it_reads(saved):
     bound = {}
     for ablate in (None, "sketch"):
         opts = {"checkpoint": str(saved), **({"ablate": ablate} if ablate else {})}
-        p = plan(sketch, camera=camera, text="avoid the rug", policy="learned", policy_options=opts)
+        p = plan(sketch, grounding=camera, text="avoid the rug", policy="learned", policy_options=opts)
         bound[ablate] = p.task_policy
     assert bound[None].points.any() and not bound["sketch"].points.any()
     assert not bound["sketch"].geometry.any() and not bound["sketch"].area.any()
@@ -241,7 +241,7 @@ def test_with_an_obstacle_ahead_the_network_decides_with_p_t(saved):
     from anyuser.policy.base import DecisionContext
 
     sketch = parse_sketch_ex()
-    p = plan(sketch, camera=camera_ex(), policy="learned", policy_options={"checkpoint": str(saved)})
+    p = plan(sketch, grounding=camera_ex(), policy="learned", policy_options={"checkpoint": str(saved)})
     seg = next(s for s in p.segmentation.segments if s.is_path)
     clear = p.task_policy.decide(seg, DecisionContext(True, False, None, 1.0))
     unknown = p.task_policy.decide(seg, DecisionContext(True, True, None, 1.0))
@@ -267,7 +267,7 @@ def test_an_area_is_decided_without_what_the_robot_saw_beside_it(saved, checkpoi
     square = [(cx - 60, cy - 40), (cx + 60, cy - 40), (cx + 60, cy + 40), (cx - 60, cy + 40),
               (cx - 60, cy - 40)]
     sk = Sketch.from_points(cam.width, cam.height, [densify(square, 4.0)])
-    p = plan(sk, camera=cam, policy="learned", policy_options={"checkpoint": path})
+    p = plan(sk, grounding=cam, policy="learned", policy_options={"checkpoint": path})
     seg = next(s for s in p.segmentation.segments if s.is_area)
     clear = p.task_policy.decide(seg, DecisionContext(True, False, None, 1.0))
     for ctx in (DecisionContext(True, True, None, 1.0), DecisionContext(True, True, 0.3, 1.0)):
@@ -291,7 +291,7 @@ def test_the_photo_reaches_every_decision(saved, checkpoint):
     other = np.ascontiguousarray(photo[::-1, ::-1])  # the same colours, another room
     decided = {}
     for name, image in (("photo", photo), ("other", other)):
-        p = plan(parse_sketch_ex(), camera=camera_ex(), image=image, policy="learned",
+        p = plan(parse_sketch_ex(), grounding=camera_ex(), image=image, policy="learned",
                  policy_options={"checkpoint": path})
         segs = [s for s in p.segmentation.segments if s.is_path]
         decided[name] = [p.task_policy.decide(s, DecisionContext(True, False, None, 1.0)) for s in segs]

@@ -86,4 +86,4 @@ def test_without_grounding_a_plan_is_pixel_proxy_and_execution_is_refused():
     assert e.value.code == "not_grounded"
     for way in ("snapshot", "camera", "plane_points"):
         assert way in e.value.message
-    assert segment_sketch(sk, camera=parse_plane_points(json.dumps(pairs()), 640, 480)).metric
+    assert segment_sketch(sk, grounding=parse_plane_points(json.dumps(pairs()), 640, 480)).metric

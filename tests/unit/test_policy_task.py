@@ -58,10 +58,10 @@ def test_the_task_is_read_once_and_each_segment_decided(spy):
     camera = parse_camera((EX / "camera.json").read_text())
     buf = io.BytesIO()
     Image.new("RGB", (640, 480), (10, 20, 30)).save(buf, "PNG")
-    p = plan(sketch, camera=camera, text="not the rug", policy="spy", image=decode_image(buf.getvalue()),
+    p = plan(sketch, grounding=camera, text="not the rug", policy="spy", image=decode_image(buf.getvalue()),
              policy_options={"flavour": "salty"})
     (task,) = spy.begun
-    assert task.text == "not the rug" and task.camera is camera
+    assert task.text == "not the rug" and task.grounding is camera
     assert task.image.shape == (480, 640, 3) and task.image[0, 0].tolist() == [10, 20, 30]
     assert task.vocabulary == get_catalog().action_set("base").tokens == task.actions.tokens
     assert len(task.segmentation.segments) == len(p.decisions) == len(spy.decided)
@@ -84,7 +84,7 @@ def test_an_option_the_policy_does_not_take_is_a_structured_error(spy):
 def test_the_rules_policy_keeps_its_decisions_through_the_task_interface():
     sketch = parse_sketch((EX / "sketch.json").read_text())
     camera = parse_camera((EX / "camera.json").read_text())
-    p = plan(sketch, camera=camera)
+    p = plan(sketch, grounding=camera)
     rules = get_policy("rules")
     assert [d.macro for d in p.decisions] == [rules.decide(s, base.DecisionContext()).macro
                                               for s in p.segmentation.segments]

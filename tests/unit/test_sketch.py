@@ -67,7 +67,7 @@ def test_l_max_splits_long_lines_in_pixel_mode():
 def test_l_max_is_metric_with_a_camera(top_camera):
     world = np.column_stack([np.linspace(0.6, 3.4, 200), np.full(200, 2.0)])
     px = top_camera.plane_to_pixel(world)
-    r = segment_sketch(Sketch(640, 480, (px,)), camera=top_camera)
+    r = segment_sketch(Sketch(640, 480, (px,)), grounding=top_camera)
     assert r.metric and r.l_max_px is None
     assert len(r.segments) == 6  # 2.8 m / 0.5 m
     assert sum(s.length_m for s in r.segments) == pytest.approx(2.8, abs=1e-3)

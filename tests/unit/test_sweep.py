@@ -36,22 +36,22 @@ def test_a_straight_arrow_is_a_sweep_where_the_job_says_so(top_camera, heading):
     back = 130 * np.array([math.cos(math.radians(heading)), -math.sin(math.radians(heading))])
     strokes, _, _ = arrow("caret", length=260.0, heading_deg=heading, barb=45.0, origin=(320, 240) - back)
     sk = Sketch(640, 480, tuple(strokes))
-    swept = plan(sk, camera=top_camera, params=ExecutionParams(arrow_sweeps=True, tool_width_m=0.3))
+    swept = plan(sk, grounding=top_camera, params=ExecutionParams(arrow_sweeps=True, tool_width_m=0.3))
     (seg,) = swept.segmentation.segments
     assert seg.is_area and not seg.is_closed and swept.decisions[0].macro == "cover_area"
     # the camera looks straight down, image y down = world y down: the image heading is the world's
     want = heading
     assert abs((seg.sweep_deg - want + 180) % 360 - 180) < 3.0
-    plain = plan(sk, camera=top_camera)  # the default: an arrow is a route
+    plain = plan(sk, grounding=top_camera)  # the default: an arrow is a route
     assert all(s.is_path for s in plain.segmentation.segments) and plain.segmentation.arrowheads
 
 
 def test_a_bent_arrow_stays_a_route_and_a_marked_stroke_sweeps_without_a_head(top_camera):
     bent = [densify([(100, 300), (300, 300), (300, 120)]), densify([(270, 160), (300, 120), (330, 160)])]
-    p = plan(Sketch(640, 480, tuple(bent)), camera=top_camera, params=ExecutionParams(arrow_sweeps=True))
+    p = plan(Sketch(640, 480, tuple(bent)), grounding=top_camera, params=ExecutionParams(arrow_sweeps=True))
     assert all(s.is_path for s in p.segmentation.segments)
     marked = Sketch(640, 480, (densify([(100, 300), (400, 300)]),), kinds=("sweep",))
-    (seg,) = plan(marked, camera=top_camera).segmentation.segments
+    (seg,) = plan(marked, grounding=top_camera).segmentation.segments
     assert seg.is_area and seg.sweep_deg is not None and abs(seg.sweep_deg) < 1.0
 
 
@@ -108,7 +108,7 @@ def table_arrow() -> Sketch:
 
 
 def test_the_rules_sweep_a_straight_arrow_on_a_table_by_r7_and_never_on_the_floor(table_camera, top_camera):
-    p = plan(table_arrow(), camera=table_camera)
+    p = plan(table_arrow(), grounding=table_camera)
     band = [s for s in p.segmentation.segments if s.is_area]
     assert len(band) == 1 and band[0].sweep_deg is not None and abs(band[0].sweep_deg - 20.0) < 3.0
     rules = {d.rule for s, d in zip(p.segmentation.segments, p.decisions, strict=True) if s.is_area}
@@ -116,11 +116,11 @@ def test_the_rules_sweep_a_straight_arrow_on_a_table_by_r7_and_never_on_the_floo
     assert [s.index for s in p.segmentation.segments] == list(range(len(p.segmentation.segments)))
     assert [s.is_path for s in p.segmentation.segments if s.stroke == 0] == [True, True]  # the route
     # the job decides instead: no sweep at all, or every straight arrow (the floor's too)
-    off = plan(table_arrow(), camera=table_camera, params=ExecutionParams(arrow_sweeps=False))
+    off = plan(table_arrow(), grounding=table_camera, params=ExecutionParams(arrow_sweeps=False))
     assert not any(s.is_area for s in off.segmentation.segments) and "cover_area" not in off.macros
-    floor = plan(table_arrow(), camera=top_camera)
+    floor = plan(table_arrow(), grounding=top_camera)
     assert not any(s.is_area for s in floor.segmentation.segments)
-    forced = plan(table_arrow(), camera=top_camera, params=ExecutionParams(arrow_sweeps=True))
+    forced = plan(table_arrow(), grounding=top_camera, params=ExecutionParams(arrow_sweeps=True))
     assert [s.is_area for s in forced.segmentation.segments].count(True) == 1
 
 

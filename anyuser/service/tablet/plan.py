@@ -36,23 +36,24 @@ def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -
         raise ValidationError(f"text must be a string of at most {MAX_TEXT_CHARS} characters",
                               code="invalid_value", field="text")
     sketch = parse_sketch(json.dumps(body["sketch"]))
-    camera: Any = parse_camera(json.dumps({**body["camera"], "schema": "anyuser.camera/1"})) \
+    grounding: Any = parse_camera(json.dumps({**body["camera"], "schema": "anyuser.camera/1"})) \
         if body.get("camera") else None
-    if camera is None and body.get("registration"):  # the user's own photo, as registered
+    if grounding is None and body.get("registration"):  # the user's own photo, as registered
         reg = body["registration"]
         H, outline = (_finite(reg.get(k), f"registration.{k}") for k in ("H_plane_user", "robot_outline_px"))
         if H.size != 9 or outline.size < 2 or outline.size % 2:
             raise ValidationError("registration.H_plane_user must be 3×3 and robot_outline_px [[u, v], …]",
                                   code="invalid_value", field="registration")
-        camera = PlaneHomography.from_matrix(sketch.width, sketch.height, H, outline, source="registration")
+        grounding = PlaneHomography.from_matrix(sketch.width, sketch.height, H, outline,
+                                                source="registration")
     params = ExecutionParams().updated(**(defaults or {}))
-    p = plan(sketch, camera=camera, params=params, policy=str(body.get("policy") or "rules"), text=text)
+    p = plan(sketch, grounding=grounding, params=params, policy=str(body.get("policy") or "rules"), text=text)
     return {"corners": p.segmentation.corners, "length_category": p.segmentation.length_category,
             "segments": [{"index": s.index, "points": [[round(float(u), 1), round(float(v), 1)]
                                                        for u, v in s.polyline],
                           "is_area": s.is_area, "macro": d.macro, "confidence": round(d.confidence, 3),
                           "color": css_rgb(macro_color(d.macro)),
-                          **_size(s, camera)}
+                          **_size(s, grounding)}
                          for s, d in zip(p.segmentation.segments, p.decisions, strict=True)],
             "macros": offered_macros(params.action_set),
             "arrowheads": [h.to_dict() for h in p.segmentation.arrowheads],
@@ -60,17 +61,17 @@ def plan_payload(body: dict[str, Any], defaults: dict[str, Any] | None = None) -
                          for k in p.segmentation.keepouts]}
 
 
-def _size(segment: Any, camera: Any) -> dict[str, float]:
+def _size(segment: Any, grounding: Any) -> dict[str, float]:
     """How long a path segment is, or how large an area, on the work plane (the read-back's
     "go forward 1.2 m"); nothing when the sketch is not grounded or leaves the plane."""
     import shapely
 
     from anyuser.errors import AnyuserError
 
-    if camera is None:
+    if grounding is None:
         return {}
     try:
-        xy = camera.pixel_to_plane(segment.polyline)
+        xy = grounding.pixel_to_plane(segment.polyline)
     except AnyuserError:
         return {}
     if segment.is_area and len(xy) >= 3:

@@ -67,7 +67,7 @@ def test_floor_job_to_the_table_then_a_sweeping_arrow_on_the_head_photo_then_bac
     tail, tip = c - 0.12 * along, c + 0.12 * along
     assert ws.covers(shapely.LineString([tail, tip]))
     # the shipped network reads that arrow on that photo as a sweep too: from its training data
-    learned = plan_sketch(_arrow(head, tail, tip), camera=head, policy="learned", image=decode_image(png),
+    learned = plan_sketch(_arrow(head, tail, tip), grounding=head, policy="learned", image=decode_image(png),
                    params=ExecutionParams(**TABLE_PARAMS))
     (band,) = learned.segmentation.segments
     assert band.is_area and band.sweep_deg is not None and learned.decisions[0].rule == "learned"
