@@ -317,7 +317,7 @@ class _Scales:
         if cfg.merge_short_m:
             min_len = cfg.merge_short_m if l_max_px is None else cfg.merge_short_m / cfg.l_max_m * l_max_px
         return cls(sigma_px, max(cfg.gap_frac * diag, 2 * sigma_px),
-                   max(cfg.window_frac * diag, 4 * cfg.min_smooth_px),
+                   max(cfg.window_frac * diag, cfg.min_window_px),
                    max(min(cfg.resample_frac * diag, sigma_px / 2), 0.25), l_max_px,
                    cfg.l_max_m if l_max_px is None else l_max_px, min_len, (0.02 * diag) ** 2)
 

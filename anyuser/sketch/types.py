@@ -108,8 +108,13 @@ class SegmentationConfig:
             from it (two smoothing sigmas: beyond the rounding, so a drawn 31° bend
             measures 31°).
         min_smooth_px: Floor of the smoothing sigma in pixels (the gap is at least two of
-            them, the window four): on a small picture one pixel of digitiser noise is a
-            large angle.
+            them)...
+        min_window_px: ...and of the turning angle's window: what a 640 × 480 picture has
+            (its diagonal is 800 px). A pen's noise is a pixel or so whatever the picture's
+            size, so on a smaller one (a 300 px canvas, a thumbnail) the resolution-relative
+            form alone would leave it a larger share of every measured angle: there the
+            sketch is measured as on a 640 × 480 one. (2 px and 8 px before issue 25: a dense
+            pen with a pixel of jitter on a 400 px drawing added corners to 7 % of them.)
         l_max_m: Longest segment on the ground, metres (metric mode).
         kappa: Pixel proxy: L_max_px = kappa * sqrt(H² + W²) (no camera).
         prominence_deg: Within one hysteresis run, peaks of turning separated by a valley
@@ -133,7 +138,8 @@ class SegmentationConfig:
     resample_frac: float = 0.0025
     smooth_frac: float = 0.0075
     gap_frac: float = 0.015
-    min_smooth_px: float = 2.0
+    min_smooth_px: float = 6.0
+    min_window_px: float = 16.0
     join_frac: float = 0.15
     prominence_deg: float = 15.0
     l_max_m: float = 0.5
