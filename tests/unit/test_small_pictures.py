@@ -8,14 +8,15 @@ from __future__ import annotations
 import numpy as np
 
 from anyuser.dataset.strokes import human_sketches
-from anyuser.sketch import Sketch, SegmentationConfig, segment_sketch
+from anyuser.sketch import SegmentationConfig, Sketch, segment_sketch
 from anyuser.sketch.segment import _Scales
 
 
 def _dense(P: np.ndarray, k: int, rng: np.random.Generator, size: tuple[int, int]) -> np.ndarray:
     """``k`` times the points along the same lines, each with a pixel of jitter."""
     t = np.arange(k) / k
-    up = np.vstack([(P[:-1, None, :] + t[None, :, None] * (P[1:] - P[:-1])[:, None, :]).reshape(-1, 2), P[-1:]])
+    legs = P[:-1, None, :] + t[None, :, None] * (P[1:] - P[:-1])[:, None, :]
+    up = np.vstack([legs.reshape(-1, 2), P[-1:]])
     return np.clip(up + rng.normal(0.0, 1.0, up.shape), 0, size)
 
 
@@ -31,8 +32,8 @@ def test_a_dense_jittery_pen_on_a_small_picture_keeps_the_drawings_corners():
             continue
         r0 = segment_sketch(sk)
         for _ in range(2):
-            dense = Sketch(sk.width, sk.height, tuple(_dense(np.asarray(P, float), 8, rng, (sk.width, sk.height))
-                                                      for P in sk.strokes))
+            size = (sk.width, sk.height)
+            dense = Sketch(*size, tuple(_dense(np.asarray(P, float), 8, rng, size) for P in sk.strokes))
             r1 = segment_sketch(dense)
             held += abs(r1.corners - r0.corners) <= 1 and _closed(r1) == _closed(r0)
             n += 1
