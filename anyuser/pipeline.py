@@ -202,11 +202,11 @@ PLANE_TOL_M = 0.05  # a photo grounded within this of a plane's height is a sket
 
 
 def work_plane_for(robot: Any, grounding: Any) -> WorkPlane | None:
-    """The plane a job grounded through ``camera`` is on, for a robot with several
+    """The plane a job grounded through ``grounding`` is on, for a robot with several
     (:class:`~anyuser.robot.HasWorkPlanes`); None for a robot with one.
 
     Raises:
-        WorkPlaneError: The camera's plane is none the robot can work on now.
+        WorkPlaneError: The grounding's plane is none the robot can work on now.
     """
     if not isinstance(robot, HasWorkPlanes) or grounding is None:
         return None
@@ -244,7 +244,8 @@ def job_setting(job: Job, robot: Any, *, grounding: Grounding | None = None,
 
     ``camera`` is the old name of ``grounding`` (deprecated, removed in 0.3).
     """
-    cam = job.grounding or renamed_camera(grounding, camera, "job_setting")
+    grounding = renamed_camera(grounding, camera, "job_setting")
+    cam = job.grounding or grounding
     if cam is None:
         raise AnyuserError(NOT_GROUNDED, code="not_grounded", field="camera")
     plane = work_plane_for(robot, cam)

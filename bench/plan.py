@@ -94,7 +94,7 @@ def main() -> None:
     before = rss_mb()
     policy = get_policy("learned", checkpoint=ck)
     loaded = rss_mb()
-    kw = {"camera": camera, "text": text, "policy": "learned", "image": image,
+    kw = {"grounding": camera, "text": text, "policy": "learned", "image": image,
           "policy_options": {"checkpoint": ck}}
     p = plan(sketch, **kw)  # warm-up
     n = len(p.segmentation.segments)

@@ -41,8 +41,10 @@ RULES: tuple[Rule, ...] = (
     Rule("R5", "Answer exactly one macro for each segment."),
     Rule("R6", "Answer only tokens of the vocabulary. When rules conflict, choose the safest "
                "action that still makes progress along the sketch."),
+    # (the wording the shipped network's default prompt L_0 was trained with; "straight" itself
+    # has one definition, anyuser.sketch.sweep.is_straight)
     Rule("R7", "If the segment belongs to a straight arrow (a path that ends in an arrowhead and "
-               "whose segments all head within 30 degrees of their mean heading) drawn on a "
+               "whose every segment heads within 30 degrees of its tail-to-tip line) drawn on a "
                "raised work plane such as a table top, answer cover_area: the user wants the "
                "band the arrow spans wiped, along the arrow."),
 )

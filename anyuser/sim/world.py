@@ -103,11 +103,7 @@ class CameraPhotos:
     height of the plane the photo is grounded on (the floor, a table top)."""
 
     camera: SimCamera
-
-    @property
-    def photo_plane_z_m(self) -> float:
-        """The height of the plane the photo is grounded on (m); the robot's to say."""
-        raise NotImplementedError
+    photo_plane_z_m: float
 
     def camera_model(self) -> CameraModel:
         """The photo camera's model, grounded on the work plane of the photo."""

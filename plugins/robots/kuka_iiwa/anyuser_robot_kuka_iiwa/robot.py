@@ -76,8 +76,9 @@ class IiwaRobot(PlanarToolRobot):
             machine goes; 1: real time, as a served robot's users would see it).
 
     The planar primitives (``move_step``, ``rotate``, sensing, refusals, halting, pacing)
-    are :class:`anyuser.sim.planar.PlanarToolTranslator`'s (``self.planar``); this class
-    brings placo and the SAPIEN drives (``_tick``, ``halt``).
+    are :class:`anyuser.sim.planar.PlanarToolTranslator`'s (``self.planar``, the robot's
+    :meth:`translator`, :class:`anyuser.sim.planar.PlanarToolRobot`); this class brings placo
+    and the SAPIEN drives (``_tick``, ``_stop_joints``).
     """
 
     name = "kuka_iiwa"
@@ -123,6 +124,7 @@ class IiwaRobot(PlanarToolRobot):
         self.ik = ToolIK(T, control_dt_s)
         tc = self.scene.table.centroid
         top = self.scene.top_z_m
+        self.photo_plane_z_m = float(self.scene.top_z_m)  # the overhead photo: on the table top
         self.camera = self.world.add_camera("overhead", width=640, height=480, fovy_deg=58.0,
                                             eye=(tc.x + 0.35, tc.y, top + 1.05), target=(tc.x, tc.y, top))
         # Polled every control tick; a worker sets it (e-stop, cancel) to halt within one tick.
@@ -176,11 +178,6 @@ class IiwaRobot(PlanarToolRobot):
             raise ValueError(f"start {xy} is out of the arm's reach ({err * 1e3:.1f} mm)")
         self._set_qpos(q)
         self.world.step(self.substeps * 4)
-
-    @property
-    def photo_plane_z_m(self) -> float:
-        """The overhead photo is grounded on the table top (:class:`anyuser.sim.CameraPhotos`)."""
-        return float(self.scene.top_z_m)
 
     def scenery_footprints(self) -> list[Any]:
         """The clutter's footprints on the table (for plots and recordings)."""

@@ -1,4 +1,5 @@
-"""What each helper of the AIDAL sees of the robot: a small protocol per helper, not the robot.
+"""What each helper of the AIDAL sees of the robot: a small protocol per helper, not the robot;
+and what the robot sees of the mode it is in (:class:`WorkMode`).
 
 :class:`~anyuser_robot_realman_aidal.robot.AidalRobot` satisfies every one (mypy checks it
 where it hands itself to a helper); a helper asks for no more than its protocol names, so a
@@ -11,6 +12,8 @@ from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
+
+from anyuser.sim.planar import Translator
 
 
 class RoomBody(Protocol):
@@ -130,7 +133,6 @@ class FloorBody(TravelBody, ManeuverBody, Protocol):
     maneuver under an obstacle: a :class:`ManeuverBody`)."""
 
     travel: Any
-    control_dt_s: float
 
     def drive_ticks(self, v: float, w: float, ticks: int) -> str | None: ...
 
@@ -140,4 +142,29 @@ class FloorBody(TravelBody, ManeuverBody, Protocol):
 
     def corridor_points(self) -> np.ndarray: ...
 
-    def range_ahead(self) -> float | None: ...
+
+class WorkMode(Protocol):
+    """What the AIDAL hands to the mode it is in (floor drive or table work)."""
+
+    @property
+    def translator(self) -> Translator:
+        """The primitives' translator in this mode."""
+        ...
+
+    @property
+    def tool_footprint(self) -> Any: ...
+
+    @property
+    def tool_ahead_m(self) -> float: ...
+
+    def workspace(self) -> Any: ...
+
+    def free_space(self) -> Any: ...
+
+    def clear_along_m(self, path_xy: Any) -> float | None: ...
+
+    def stow_tool(self, stowed: bool) -> str | None: ...
+
+    def start_metrics(self) -> None: ...
+
+    def job_metrics(self) -> dict[str, float]: ...

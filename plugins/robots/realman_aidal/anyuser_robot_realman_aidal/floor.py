@@ -5,14 +5,15 @@ of the base with its swept footprint checked first; a turn sweeps the pads on a 
 or, where that does not fit, turns with the pads up) and what else the robot is asked in that
 mode (its free space, its look along a path, stowing the pads). The robot delegates to it while
 it is on the floor and to :class:`~anyuser_robot_realman_aidal.tablework.TableWork` while it
-is parked at a table (:class:`WorkMode`, the one object per mode). It reaches the robot through
+is parked at a table (:class:`~anyuser_robot_realman_aidal.bodies.WorkMode`, the one object per
+mode). It reaches the robot through
 :class:`~anyuser_robot_realman_aidal.bodies.FloorBody`, the things of the body it needs.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 import shapely
@@ -26,35 +27,9 @@ from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE
 from anyuser_robot_realman_aidal.wholebody import MOP_X_M
 
 
-class WorkMode(Protocol):
-    """What the AIDAL hands to the mode it is in (floor drive or table work)."""
-
-    @property
-    def translator(self) -> Translator:
-        """The primitives' translator in this mode."""
-        ...
-
-    @property
-    def tool_footprint(self) -> Any: ...
-
-    @property
-    def tool_ahead_m(self) -> float: ...
-
-    def workspace(self) -> Any: ...
-
-    def free_space(self) -> Any: ...
-
-    def clear_along_m(self, path_xy: Any) -> float | None: ...
-
-    def stow_tool(self, stowed: bool) -> str | None: ...
-
-    def start_metrics(self) -> None: ...
-
-    def job_metrics(self) -> dict[str, float]: ...
-
-
 class FloorDrive:
-    """The floor mode of the AIDAL (a :class:`WorkMode`; its own primitives' translator)."""
+    """The floor mode of the AIDAL (a :class:`~anyuser_robot_realman_aidal.bodies.WorkMode`; its
+    own primitives' translator)."""
 
     tool_footprint = None  # the mop's width is the job's (no footprint of its own on the floor)
     tool_ahead_m = MOP_X_M  # the mop's centre is this far ahead of the base's

@@ -24,8 +24,9 @@ from shapely import affinity
 from anyuser.polyline import wrap_rad
 from anyuser.robot import Pose2D
 from anyuser.sim.planar import PlanarToolRobot, Translator
+from anyuser_robot_realman_aidal.bodies import WorkMode
 from anyuser_robot_realman_aidal.body import EXPECTED_CONTACT, FRONT_X_M, ROBOT_HEIGHT_M, TABLE_PARAMS
-from anyuser_robot_realman_aidal.floor import FloorDrive, WorkMode
+from anyuser_robot_realman_aidal.floor import FloorDrive
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE, URDF_PATH
 from anyuser_robot_realman_aidal.wholebody import MOP_X_M, MOP_Y_M, MOP_Z_M, mop_posture
 

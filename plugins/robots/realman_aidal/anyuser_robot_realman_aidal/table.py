@@ -79,16 +79,12 @@ class AidalTableRobot(PlanarToolRobot):
                                                       and self.halt_requested()))
         tc = self.scene.table.centroid
         top = self.scene.top_z_m
+        self.photo_plane_z_m = float(self.scene.top_z_m)  # the overhead photo: on the table top
         self.camera = self.world.add_camera("overhead", width=640, height=480, fovy_deg=58.0,
                                             eye=(tc.x + 0.35, tc.y, top + 1.1), target=(tc.x, tc.y, top))
         self.reset(start_xy or self.work.start_point())
 
     # -- what the cell shows ---------------------------------------------------------
-    @property
-    def photo_plane_z_m(self) -> float:
-        """The overhead photo is grounded on the table top (:class:`anyuser.sim.CameraPhotos`)."""
-        return float(self.scene.top_z_m)
-
     def scenery_footprints(self) -> list[Any]:
         """The clutter's footprints on the table (for plots and recordings)."""
         return [c.footprint for c in self.scene.clutter]
