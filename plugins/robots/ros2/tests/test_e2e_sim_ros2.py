@@ -31,7 +31,10 @@ BASE = ["--option", "estop=estop", "--option", "camera_image=camera/image_raw",
         "--option", "camera_info=camera/camera_info", "--option", "front_m=0.8",
         "--option", "half_width_m=0.45", "--option", "start_timeout_s=60",
         "--option", "depth_image=front/depth/image_raw", "--option", "depth_info=front/depth/camera_info",
-        "--option", "depth_frame=front_depth_optical", "--option", "height_m=1.72"]
+        "--option", "depth_frame=front_depth_optical", "--option", "height_m=1.72",
+        # three processes on the suite's loaded cores: a scan 0.52 s old (the default limit 0.5 s)
+        # stopped this job once; staleness has its own test (test_ros2_base)
+        "--option", "stale_s=2.0"]
 
 
 def start_sim(workdir: Path, port: int, extra: list[str]) -> subprocess.Popen:

@@ -48,7 +48,11 @@ class Sim:
         self.sim.close()
 
     def robot(self, **options) -> Ros2Robot:
-        return Ros2Robot(Ros2Config.from_options({"connect": self.endpoint, "start_timeout_s": 5, **options}))
+        # sensors stale after 2 s here, not the default 0.5 s: the sim runs in this process beside
+        # the suite's other worker, and a scan 0.51 s old stopped a test of something else
+        # (twice); the test of staleness itself sets its own limit
+        return Ros2Robot(Ros2Config.from_options({"connect": self.endpoint, "start_timeout_s": 5,
+                                                  "stale_s": 2.0, **options}))
 
 
 @pytest.fixture
