@@ -17,15 +17,8 @@ from anyuser.macro import (
     tool_to,
     turn,
 )
-from anyuser.robot import Pose2D
 from anyuser.sketch import Segment
-from anyuser_macros_standard.coverage import (
-    OUTLINE_INSET,
-    CoveragePlan,
-    covered_fraction,
-    lane_candidates,
-    plan_coverage,
-)
+from anyuser_macros_standard.coverage import OUTLINE_INSET, covered_fraction, plan_coverage
 
 
 class Forward:
@@ -128,22 +121,16 @@ class CoverArea:
         # base against it (a quarter, the planner's default, left such areas a fifth mopped)
         inset = CARRIED_TOOL_INSET if ctx.robot.ahead_m > 0 else OUTLINE_INSET
         # what the tool can reach: the pad's centre stays inside the workspace
-        def planned(lane_deg: float | None) -> CoveragePlan:
-            return plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
-                                 keepouts=ctx.keepouts, start_xy=start, lane_deg=lane_deg,
-                                 within=ctx.robot.workspace, outline_inset=inset)
-
-        plan = planned(segment.sweep_deg)
-        face = _leg_heading(plan.waypoints, 0)
-        if ctx.robot.ahead_m > 0 and face is not None:
-            plan, face = _where_the_base_fits(ctx, plan, face, planned, fixed=segment.sweep_deg is not None)
+        plan = plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
+                             keepouts=ctx.keepouts, start_xy=start, lane_deg=segment.sweep_deg,
+                             within=ctx.robot.workspace, outline_inset=inset)
         first = len(ctx.robot.trajectory) - 1
         skipped: dict[str, int] = {}
         wp = plan.waypoints
         for i in range(len(wp)):
-            # Leg i drives to waypoint i (leg 0 is the approach to the first lane, facing ``face``).
+            # Leg i drives to waypoint i (leg 0 is the approach to the first lane).
             # (a tool ahead of the base is taken along each leg after the first: tool_to)
-            out = tool_to(ctx, wp[i], heading_rad=face if i == 0 else _leg_heading(wp, i), along=i > 0)
+            out = tool_to(ctx, wp[i], heading_rad=_leg_heading(wp, i), along=i > 0)
             if out.status in ("blocked", "refused"):
                 # An obstacle or a workspace limit costs that leg, not the whole area.
                 skipped[out.status] = skipped.get(out.status, 0) + 1
@@ -161,45 +148,6 @@ class CoverArea:
 
 
 BACK_OFF_M = 0.15  # a base refused mid-lane backs up at most this far before the next leg
-
-
-def _misfits(ctx: MacroContext, wp: np.ndarray, face: float) -> int:
-    """The waypoints where a base facing ``face`` with its tool on them would not fit (what its
-    translator would refuse: :meth:`anyuser.robot.HasToolAhead.fits_at`). Taken along the plan
-    (:func:`anyuser.macro.track_path`, backing where a lane doubles back), the base keeps about
-    the heading it started with, behind the tool."""
-    a = ctx.robot.ahead_m
-    c, s = math.cos(face), math.sin(face)
-    return sum(not ctx.robot.fits_at(Pose2D(float(x - a * c), float(y - a * s), face)) for x, y in wp)
-
-
-def _where_the_base_fits(ctx: MacroContext, plan: CoveragePlan, face: float, planned, *,
-                         fixed: bool) -> tuple[CoveragePlan, float]:
-    """A plan a base trailing its tool can drive. The lanes are planned for the tool; its base
-    stays behind it, the way it faces, all along the plan, so where a lane ends with the base
-    in a wall (lanes run up to an outline drawn along it) that leg is refused, and every lane
-    starts or ends there. Where the planned lanes have such ends, the other way to face them
-    (the base beyond the lanes' other ends), then the other lane directions (``fixed``: the
-    user's, a sweep's: kept) are tried: the one with the fewest, the planned one while no other
-    has fewer. ``planned(lane_deg)``: the plan in that direction."""
-    best = (_misfits(ctx, plan.waypoints, face), 0, plan, face)
-    if best[0] == 0:
-        return plan, face
-    cands = [plan] if fixed else [plan, *(planned(a) for a in lane_candidates(plan.region)
-                                         if abs(a - plan.sweep_deg) > 1e-6)]
-    for k, cand in enumerate(cands):
-        first = _leg_heading(cand.waypoints, 0)
-        if first is None:
-            continue
-        for turned, f in enumerate((first, first + math.pi)):
-            if k == 0 and turned == 0:
-                continue
-            n = _misfits(ctx, cand.waypoints, f)
-            if n < best[0]:
-                best = (n, k, cand, f)
-            if n == 0:
-                return cand, f
-    return best[2], best[3]
 
 
 def _back_off(ctx: MacroContext) -> None:
