@@ -17,17 +17,8 @@ from anyuser.macro import (
     tool_to,
     turn,
 )
-from anyuser.polyline import arclength, point_at, project, wrap_rad
-from anyuser.robot import Pose2D
 from anyuser.sketch import Segment
-from anyuser.tracking import aim, tool_xy
-from anyuser_macros_standard.coverage import (
-    OUTLINE_INSET,
-    CoveragePlan,
-    covered_fraction,
-    lane_candidates,
-    plan_coverage,
-)
+from anyuser_macros_standard.coverage import OUTLINE_INSET, covered_fraction, plan_coverage
 
 
 class Forward:
@@ -130,22 +121,16 @@ class CoverArea:
         # base against it (a quarter, the planner's default, left such areas a fifth mopped)
         inset = CARRIED_TOOL_INSET if ctx.robot.ahead_m > 0 else OUTLINE_INSET
         # what the tool can reach: the pad's centre stays inside the workspace
-        def planned(lane_deg: float | None) -> CoveragePlan:
-            return plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
-                                 keepouts=ctx.keepouts, start_xy=start, lane_deg=lane_deg,
-                                 within=ctx.robot.workspace, outline_inset=inset)
-
-        plan = planned(segment.sweep_deg)
-        face = _leg_heading(plan.waypoints, 0)
-        if ctx.robot.ahead_m > 0 and face is not None:
-            plan, face = _where_the_base_fits(ctx, plan, face, planned, fixed=segment.sweep_deg is not None)
+        plan = plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
+                             keepouts=ctx.keepouts, start_xy=start, lane_deg=segment.sweep_deg,
+                             within=ctx.robot.workspace, outline_inset=inset)
         first = len(ctx.robot.trajectory) - 1
         skipped: dict[str, int] = {}
         wp = plan.waypoints
         for i in range(len(wp)):
-            # Leg i drives to waypoint i (leg 0 is the approach to the first lane, facing ``face``).
+            # Leg i drives to waypoint i (leg 0 is the approach to the first lane).
             # (a tool ahead of the base is taken along each leg after the first: tool_to)
-            out = tool_to(ctx, wp[i], heading_rad=face if i == 0 else _leg_heading(wp, i), along=i > 0)
+            out = tool_to(ctx, wp[i], heading_rad=_leg_heading(wp, i), along=i > 0)
             if out.status in ("blocked", "refused"):
                 # An obstacle or a workspace limit costs that leg, not the whole area.
                 skipped[out.status] = skipped.get(out.status, 0) + 1
@@ -163,80 +148,6 @@ class CoverArea:
 
 
 BACK_OFF_M = 0.15  # a base refused mid-lane backs up at most this far before the next leg
-
-
-def _misfits(ctx: MacroContext, wp: np.ndarray, face: float) -> int:
-    """The steps of the plan where the base would not fit (what its translator would refuse:
-    :meth:`anyuser.robot.HasToolAhead.fits_at`), the base put facing ``face`` with its tool on the
-    first waypoint, then taken along the rest as :func:`anyuser.macro.track_path` takes it (each
-    step turned to put the tool on its next point, backing where a lane doubles back): a dry run
-    of the base's poses, nothing moves."""
-    a, step = ctx.robot.ahead_m, ctx.params.d_step_m
-    yaw = float(face)
-    xy = np.asarray(wp[0], float) - a * np.array([math.cos(yaw), math.sin(yaw)])
-
-    def fits(q: np.ndarray, h: float) -> bool:
-        return ctx.robot.fits_at(Pose2D(float(q[0]), float(q[1]), float(h)))
-
-    # the approach, as tool_to drives it (drive_to): turn toward the base's start where the robot
-    # stands, drive straight there, turn to face the first lane
-    now = ctx.robot.pose()
-    here = np.array(now.xy, float)
-    way = xy - here
-    bearing = math.atan2(way[1], way[0]) if float(np.hypot(*way)) > 1e-3 else now.yaw_rad
-    bad = sum(not fits(here, h) for h in _turn_through(now.yaw_rad, bearing))
-    n = max(1, math.ceil(float(np.hypot(*way)) / step))
-    bad += sum(not fits(here + way * k / n, bearing) for k in range(1, n + 1))
-    bad += sum(not fits(xy, h) for h in _turn_through(bearing, yaw))
-    for end in wp[1:]:
-        poly = np.array([tool_xy(xy, yaw, a), end], float)
-        cum = arclength(poly)
-        length = float(cum[-1])
-        for _ in range(int(3 * length / step) + 20):
-            progress = project(poly, tool_xy(xy, yaw, a), cum)
-            if length - progress <= step / 2:
-                break
-            turned, d = aim(xy, yaw, point_at(poly, progress + min(step, length - progress), cum), a)
-            yaw += turned
-            xy = xy + d * np.array([math.cos(yaw), math.sin(yaw)])
-            bad += int(not ctx.robot.fits_at(Pose2D(float(xy[0]), float(xy[1]), yaw)))
-    return bad
-
-
-def _turn_through(yaw0: float, yaw1: float) -> list[float]:
-    """The headings a turn in place from ``yaw0`` to ``yaw1`` passes, every 10° (both ends)."""
-    d = wrap_rad(yaw1 - yaw0)
-    n = max(1, math.ceil(abs(d) / math.radians(10)))
-    return [yaw0 + d * k / n for k in range(n + 1)]
-
-
-def _where_the_base_fits(ctx: MacroContext, plan: CoveragePlan, face: float, planned, *,
-                         fixed: bool) -> tuple[CoveragePlan, float]:
-    """A plan a base trailing its tool can drive. The lanes are planned for the tool; its base
-    stays behind it, about the way it faced the first lane, all along the plan, so where a lane
-    ends with the base in a wall (lanes run up to an outline drawn along it) that leg is refused,
-    and every other lane starts or ends there. Where the dry run (:func:`_misfits`) finds such
-    steps, the other way to face the lanes (the base beyond their other ends), then the other lane
-    directions (``fixed``: the user's, a sweep's: kept) are tried: the one with the fewest, the
-    planned one while no other has fewer. ``planned(lane_deg)``: the plan in that direction."""
-    best = (_misfits(ctx, plan.waypoints, face), 0, plan, face)
-    if best[0] == 0:
-        return plan, face
-    cands = [plan] if fixed else [plan, *(planned(a) for a in lane_candidates(plan.region)
-                                         if abs(a - plan.sweep_deg) > 1e-6)]
-    for k, cand in enumerate(cands):
-        first = _leg_heading(cand.waypoints, 0)
-        if first is None:
-            continue
-        for turned, f in enumerate((first, first + math.pi)):
-            if k == 0 and turned == 0:
-                continue
-            n = _misfits(ctx, cand.waypoints, f)
-            if n < best[0]:
-                best = (n, k, cand, f)
-            if n == 0:
-                return cand, f
-    return best[2], best[3]
 
 
 def _back_off(ctx: MacroContext) -> None:
