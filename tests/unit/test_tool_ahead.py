@@ -274,3 +274,49 @@ def test_an_area_started_against_a_cabinet_goes_on_where_it_cannot_back_off(top_
                   robot)
     (o,) = run.result.segments
     assert o.covered_fraction >= 0.8, o.detail
+
+
+def _area_against_the_west_wall(top_camera):
+    # a 2 × 1 m area drawn 0.2 m from the room's west wall: its fewest lanes run east-west, and a
+    # base trailing its tool eastward would stand in the wall at every lane's west end (the
+    # robot turns only where its stowed disc fits, as the AIDAL)
+    area = np.array([[1.4, 1.6], [3.4, 1.6], [3.4, 2.6], [1.4, 2.6], [1.4, 1.6]])
+    robot = TurnsOnlyClearOfWalls((2.4, 1.1, math.pi / 2), bounds_m=(1.2, 0.5, 4.5, 3.5))
+    run = run_job(Job(sketch_of(top_camera, area), camera=top_camera, params={"mode": "closed_loop"}), robot)
+    (o,) = run.result.segments
+    return o, robot
+
+
+def test_an_area_against_a_wall_is_mopped_facing_the_way_its_base_fits(top_camera, monkeypatch):
+    from anyuser_macros_standard import macros
+
+    o, _ = _area_against_the_west_wall(top_camera)
+    assert o.status == "completed" and o.covered_fraction >= 0.9, o.detail
+    # facing the lanes as planned (the base west of the tool), it was refused at every west end
+    monkeypatch.setattr(macros, "_where_the_base_fits", lambda ctx, plan, face, planned, fixed: (plan, face))
+    before, _ = _area_against_the_west_wall(top_camera)
+    assert before.covered_fraction < o.covered_fraction - 0.1, (before.detail, o.detail)
+
+
+def test_an_area_in_the_open_is_planned_as_before(top_camera, monkeypatch):
+    # every waypoint fits as planned: no other plan is looked for
+    from anyuser_macros_standard import macros
+
+    square = np.array([[1.6, 1.2], [3.0, 1.2], [3.0, 2.8], [1.6, 2.8], [1.6, 1.2]])
+    calls = []
+    real = macros._misfits
+    monkeypatch.setattr(macros, "_misfits", lambda ctx, wp, face: calls.append(face) or real(ctx, wp, face))
+    run = run_job(Job(sketch_of(top_camera, square), camera=top_camera, params={"mode": "closed_loop"}),
+                  MopAhead((2.3, 0.4, math.pi / 2)))
+    (o,) = run.result.segments
+    assert o.status == "completed" and len(calls) == 1
+
+
+def test_a_robot_that_does_not_say_how_it_moves_is_dry_run_on_where_it_fits():
+    # (anyuser.robot.HasMotionCheck) the proxy falls back to fits_at at the motion's end
+    from anyuser.execution.proxy import RecordingRobot
+    from anyuser.robot import Pose2D
+
+    robot = RecordingRobot(MopAhead((2.0, 2.0, 0.0), bounds_m=(1.0, 1.0, 3.0, 3.0)))
+    assert robot.motion_refusal(Pose2D(2.0, 2.0, 0.0), Pose2D(2.1, 2.0, 0.0)) is None
+    assert robot.motion_refusal(Pose2D(2.0, 2.0, 0.0), Pose2D(3.5, 2.0, 0.0)) is not None
