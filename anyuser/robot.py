@@ -255,19 +255,6 @@ class HasToolAhead(Protocol):
 
 
 @runtime_checkable
-class HasMotionCheck(Protocol):
-    """The robot says, before anything moves, whether its translator would refuse a motion: what a
-    macro plans ahead with (``cover_area`` trying which of its plans a base trailing its tool can
-    drive)."""
-
-    def motion_refusal(self, start: Pose2D, end: Pose2D) -> str | None:
-        """Why a turn in place (the same point) or a straight drive (the same heading) from
-        ``start`` to ``end`` would be refused, with the tool down, as far as the robot knows the
-        room; None: it would not. Nothing moves."""
-        ...
-
-
-@runtime_checkable
 class HasToolStow(Protocol):
     """The robot can stow its tool to travel (a mop lifted and the arms drawn in over the base),
     so it fits where the working tool does not. The executor stows it for detours and for the

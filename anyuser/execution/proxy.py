@@ -9,7 +9,6 @@ from typing import Any
 from anyuser.errors import JobCancelled
 from anyuser.robot import (
     HasCorridorSensing,
-    HasMotionCheck,
     HasToolAhead,
     HasToolFootprint,
     HasWorkspace,
@@ -99,13 +98,6 @@ class RecordingRobot:
         """Whether the robot, its tool down, fits at ``pose`` (:meth:`HasToolAhead.fits_at`; a
         robot that does not say: True, its own checks refuse what does not)."""
         return bool(self._ahead.fits_at(pose)) if self._ahead is not None else True
-
-    def motion_refusal(self, start: Pose2D, end: Pose2D) -> str | None:
-        """Why the robot's translator would refuse the motion from ``start`` to ``end``
-        (:class:`HasMotionCheck`); a robot that does not say: whether it fits at ``end``."""
-        if isinstance(self.inner, HasMotionCheck):
-            return self.inner.motion_refusal(start, end)
-        return None if self.fits_at(end) else "does not fit there"
 
     def tool_pose(self) -> Pose2D:
         """Where the tool is, with the base's heading: the point that follows the drawing."""

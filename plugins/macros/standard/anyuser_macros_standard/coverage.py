@@ -180,9 +180,7 @@ def shortest_path(region: BaseGeometry, a: Sequence[float], b: Sequence[float]
     return [nodes[i] for i in reversed(path)]
 
 
-def lane_candidates(region: BaseGeometry) -> list[float]:
-    """The lane directions a plan is chosen among (degrees in [0, 180)): the region's minimum
-    rotated rectangle's sides, the axes, and every 15°."""
+def _sweep_candidates(region: BaseGeometry) -> list[float]:
     rect = region.minimum_rotated_rectangle
     cands = {0.0, 90.0}
     if rect.geom_type == "Polygon":
@@ -264,7 +262,7 @@ def _lane_direction(inner: BaseGeometry, region: BaseGeometry, lane_deg: float |
     """The lanes' direction (the user's, or the candidate with the fewest lane pieces; among
     equals, the most lane length: the fullest coverage) and its lane pieces."""
     best = None
-    for ang in ([lane_deg % 180.0] if lane_deg is not None else lane_candidates(region)):
+    for ang in ([lane_deg % 180.0] if lane_deg is not None else _sweep_candidates(region)):
         lanes = _lane_pieces(inner, ang, spacing_m)
         key = (sum(len(p) for p in lanes), -round(sum(b - a for ln in lanes for a, b, _ in ln), 3))
         if best is None or key < best[0]:

@@ -17,17 +17,8 @@ from anyuser.macro import (
     tool_to,
     turn,
 )
-from anyuser.polyline import arclength, point_at, project
-from anyuser.robot import Pose2D
 from anyuser.sketch import Segment
-from anyuser.tracking import aim, tool_xy
-from anyuser_macros_standard.coverage import (
-    OUTLINE_INSET,
-    CoveragePlan,
-    covered_fraction,
-    lane_candidates,
-    plan_coverage,
-)
+from anyuser_macros_standard.coverage import OUTLINE_INSET, covered_fraction, plan_coverage
 
 
 class Forward:
@@ -130,22 +121,16 @@ class CoverArea:
         # base against it (a quarter, the planner's default, left such areas a fifth mopped)
         inset = CARRIED_TOOL_INSET if ctx.robot.ahead_m > 0 else OUTLINE_INSET
         # what the tool can reach: the pad's centre stays inside the workspace
-        def planned(lane_deg: float | None) -> CoveragePlan:
-            return plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
-                                 keepouts=ctx.keepouts, start_xy=start, lane_deg=lane_deg,
-                                 within=ctx.robot.workspace, outline_inset=inset)
-
-        plan = planned(segment.sweep_deg)
-        face = _leg_heading(plan.waypoints, 0)
-        if ctx.robot.ahead_m > 0 and face is not None:
-            plan, face = _where_the_base_fits(ctx, plan, face, planned, fixed=segment.sweep_deg is not None)
+        plan = plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
+                             keepouts=ctx.keepouts, start_xy=start, lane_deg=segment.sweep_deg,
+                             within=ctx.robot.workspace, outline_inset=inset)
         first = len(ctx.robot.trajectory) - 1
         skipped: dict[str, int] = {}
         wp = plan.waypoints
         for i in range(len(wp)):
-            # Leg i drives to waypoint i (leg 0 is the approach to the first lane, facing ``face``).
+            # Leg i drives to waypoint i (leg 0 is the approach to the first lane).
             # (a tool ahead of the base is taken along each leg after the first: tool_to)
-            out = tool_to(ctx, wp[i], heading_rad=face if i == 0 else _leg_heading(wp, i), along=i > 0)
+            out = tool_to(ctx, wp[i], heading_rad=_leg_heading(wp, i), along=i > 0)
             if out.status in ("blocked", "refused"):
                 # An obstacle or a workspace limit costs that leg, not the whole area.
                 skipped[out.status] = skipped.get(out.status, 0) + 1
@@ -163,79 +148,6 @@ class CoverArea:
 
 
 BACK_OFF_M = 0.15  # a base refused mid-lane backs up at most this far before the next leg
-
-
-def _misfits(ctx: MacroContext, wp: np.ndarray, face: float) -> int:
-    """The motions of the plan the robot's translator would refuse
-    (:meth:`anyuser.robot.HasMotionCheck.motion_refusal`), the base put facing ``face`` with its tool
-    on the first waypoint (the approach: turn where it stands, drive there, turn), then taken along
-    the rest as :func:`anyuser.macro.track_path` takes it (each step turned to put the tool on its
-    next point, backing where a lane doubles back): a dry run of the base's motions, nothing moves."""
-    a, step = ctx.robot.ahead_m, ctx.params.d_step_m
-    robot = ctx.robot
-    bad = 0
-    pose = robot.pose()
-
-    def go(to: Pose2D) -> None:
-        nonlocal bad, pose
-        bad += robot.motion_refusal(pose, to) is not None
-        pose = to
-
-    def turned(h: float) -> Pose2D:
-        return Pose2D(pose.x_m, pose.y_m, float(h))
-
-    def driven(d: float) -> Pose2D:
-        c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
-        return Pose2D(pose.x_m + d * c, pose.y_m + d * s, pose.yaw_rad)
-
-    start = np.asarray(wp[0], float) - a * np.array([math.cos(face), math.sin(face)])
-    way = start - np.array(pose.xy)
-    dist = float(np.hypot(*way))
-    if dist > 1e-3:  # (drive_to drives in steps: each checked as the translator checks it)
-        go(turned(math.atan2(way[1], way[0])))
-        n = max(1, math.ceil(dist / step))
-        for _ in range(n):
-            go(driven(dist / n))
-    go(turned(face))
-    for end in wp[1:]:
-        poly = np.array([tool_xy(pose.xy, pose.yaw_rad, a), end], float)
-        cum = arclength(poly)
-        length = float(cum[-1])
-        for _ in range(int(3 * length / step) + 20):
-            progress = project(poly, tool_xy(pose.xy, pose.yaw_rad, a), cum)
-            if length - progress <= step / 2:
-                break
-            t, d = aim(pose.xy, pose.yaw_rad, point_at(poly, progress + min(step, length - progress), cum), a)
-            if abs(t) > 1e-4:
-                go(turned(pose.yaw_rad + t))
-            if abs(d) > 1e-6:
-                go(driven(d))
-    return bad
-
-
-def _where_the_base_fits(ctx: MacroContext, plan: CoveragePlan, face: float, planned, *,
-                         fixed: bool) -> tuple[CoveragePlan, float]:
-    """A plan a base trailing its tool can drive. The lanes are planned for the tool; its base
-    stays behind it, about the way it faced the first lane, all along the plan, so where a lane
-    ends with the base in a wall (lanes run up to an outline drawn along it) that leg is refused,
-    and every other lane starts or ends there. Where the dry run (:func:`_misfits`) finds a
-    motion the translator would refuse, the other way to face the lanes (the base beyond their
-    other ends), then the other lane directions (``fixed``: the user's, a sweep's: kept) are
-    tried, and the first the dry run finds no refusal in is driven; none: the plan as planned (a
-    plan with fewer refusals is no safer: after the first, the real base is not where the dry run
-    put it). ``planned(lane_deg)``: the plan in that direction."""
-    if _misfits(ctx, plan.waypoints, face) == 0:
-        return plan, face
-    cands = [plan] if fixed else [plan, *(planned(a) for a in lane_candidates(plan.region)
-                                         if abs(a - plan.sweep_deg) > 1e-6)]
-    for k, cand in enumerate(cands):
-        first = _leg_heading(cand.waypoints, 0)
-        if first is None:
-            continue
-        for turned, f in enumerate((first, first + math.pi)):
-            if (k, turned) != (0, 0) and _misfits(ctx, cand.waypoints, f) == 0:
-                return cand, f
-    return plan, face
 
 
 def _back_off(ctx: MacroContext) -> None:

@@ -62,19 +62,6 @@ class FloorDrive:
     def job_metrics(self) -> dict[str, float]:
         return {}
 
-    def motion_refusal(self, start: Pose2D, end: Pose2D) -> str | None:
-        """What :meth:`move_step` and :meth:`rotate` would refuse, checked as they check it (the
-        pads down): a drive, the convex hull of its two footprints; a turn, its sweep every 10°."""
-        b = self.body
-        if math.dist(start.xy, end.xy) > 1e-6:
-            a, z = b.footprint(start.x_m, start.y_m, start.yaw_rad, stowed=False), \
-                b.footprint(end.x_m, end.y_m, end.yaw_rad, stowed=False)
-            return b.refusal(a.union(z).convex_hull)
-        d = wrap_rad(end.yaw_rad - start.yaw_rad)
-        n = max(1, math.ceil(abs(d) / math.radians(10)))
-        return b.refusal(shapely.union_all([b.footprint(start.x_m, start.y_m, start.yaw_rad + d * k / n,
-                                                        stowed=False) for k in range(n + 1)]))
-
     # -- primitives ---------------------------------------------------------------------
     def pose(self) -> Pose2D:
         return Pose2D(*self.body.base_pose())

@@ -377,11 +377,6 @@ class AidalRobot(PlanarToolRobot):
         table the pose is the pad's own (0)."""
         return self.mode.tool_ahead_m
 
-    def motion_refusal(self, start: Pose2D, end: Pose2D) -> str | None:
-        """On the floor, what the base's translator would refuse (:class:`anyuser.robot.HasMotionCheck`,
-        :meth:`FloorDrive.motion_refusal`); parked at a table the base does not move (None)."""
-        return self.floor.motion_refusal(start, end) if self.mode is self.floor else None
-
     def fits_at(self, pose: Pose2D) -> bool:
         """The mop's footprint (base and pads down) at ``pose`` inside the room and clear of the
         furniture the robot cannot pass under (what its translator would refuse)."""

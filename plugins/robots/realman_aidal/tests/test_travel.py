@@ -180,23 +180,3 @@ def test_a_robot_put_down_stowed_lowers_its_pads(aidal):
                 assert head[2] == pytest.approx(MOP_Z_M, abs=0.01)
     finally:
         aidal.reset(before, stowed=was_stowed)
-
-
-def test_a_motion_is_refused_beforehand_as_the_translator_would_refuse_it(aidal):
-    # the dry run a coverage plan is chosen with (anyuser.robot.HasMotionCheck): a step and a turn
-    # beside the south wall, said before anything moves, then tried
-    from anyuser.robot import HasMotionCheck, Pose2D
-
-    assert isinstance(aidal, HasMotionCheck)
-
-    def beside_wall(x, y):
-        return abs(y - 0.6) < 0.051 and aidal.refusal(aidal.footprint(x, y, 0.0, stowed=False)) is None
-
-    x, y = _free_spot(aidal, beside_wall)
-    aidal.reset((x, y, 0.0))
-    here = Pose2D(x, y, 0.0)
-    assert aidal.motion_refusal(here, Pose2D(x + 0.05, y, 0.0)) is None  # along the wall: free
-    south = Pose2D(x, y, -math.pi / 2)  # a quarter turn toward the wall: the pads would cross it
-    said = aidal.motion_refusal(here, south)
-    assert said is not None and "outside the room" in said
-    assert aidal.move_step(0.05).refused is False
