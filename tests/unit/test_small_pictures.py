@@ -10,13 +10,12 @@ import numpy as np
 from anyuser.dataset.strokes import human_sketches
 from anyuser.sketch import SegmentationConfig, Sketch, segment_sketch
 from anyuser.sketch.segment import _Scales
+from tests.unit.test_sampling_invariance import upsample
 
 
 def _dense(P: np.ndarray, k: int, rng: np.random.Generator, size: tuple[int, int]) -> np.ndarray:
     """``k`` times the points along the same lines, each with a pixel of jitter."""
-    t = np.arange(k) / k
-    legs = P[:-1, None, :] + t[None, :, None] * (P[1:] - P[:-1])[:, None, :]
-    up = np.vstack([legs.reshape(-1, 2), P[-1:]])
+    up = upsample(P, k)
     return np.clip(up + rng.normal(0.0, 1.0, up.shape), 0, size)
 
 
