@@ -107,6 +107,14 @@ def head_shape(points: np.ndarray, tip: np.ndarray, d: np.ndarray, shaft_px: flo
     rmax = float(r.max())
     if rmax > 1.1 * bmax or rmax < bmin:
         return None
+    return _shape(points, v, r, rmax, d, shaft_px, joined)
+
+
+def _shape(points: np.ndarray, v: np.ndarray, r: np.ndarray, rmax: float, d: np.ndarray, shaft_px: float,
+           joined: bool) -> tuple[Barbs, int, int, np.ndarray] | None:
+    """:func:`head_shape` past its size test (``v``: the points from the tip, ``r`` their
+    distances, ``rmax`` the largest): what is tried for every direction."""
+    bmin = barb_limits(shaft_px)[0]
     if float((v @ d).max()) > 0.2 * rmax + 2.0:  # a head lies behind its tip
         return None
     side = d[0] * v[:, 1] - d[1] * v[:, 0]
@@ -191,21 +199,41 @@ def shaft_directions(S: np.ndarray, s: np.ndarray, at: float, corners_at: Sequen
 
 
 def _fit(points: np.ndarray, tip: np.ndarray, ds: Sequence[np.ndarray], shaft_px: float, joined: bool,
+         centroid: list[np.ndarray] | None = None,
          ) -> tuple[np.ndarray, tuple[Barbs, int, int, np.ndarray]] | None:
     """The first direction (each shaft direction, then the head's axis about it) in which
-    ``points`` draw a head at ``tip``, and the head."""
+    ``points`` draw a head at ``tip``, and the head. ``centroid``: where the points'
+    centroid is kept once measured, when the caller tries several tips on the same points."""
     bmin, bmax = barb_limits(shaft_px)
-    centroid = np.array([points[:, 0].mean(), points[:, 1].mean()])
-    dirs = [dk for d in ds for dk in (d, head_axis(centroid, tip, d)) if dk is not None]
-    vr = _from(points, tip)
-    rmax = float(vr[1].max())
+    v, r = _from(points, tip)
+    rmax = float(r.max())
     if rmax > 1.1 * bmax or rmax < bmin:
         return None  # too large or too small in any direction
-    for dk in dirs:
-        found = head_shape(points, tip, dk, shaft_px, joined, vr)
+    if len(points) < 2:
+        return None  # (what head_shape says of every direction)
+    # the head's axis about a direction only once that direction has failed: the same
+    # directions in the same order, without measuring an axis that is never tried
+    for d in ds:
+        found = _shape(points, v, r, rmax, d, shaft_px, joined)
         if found is not None:
-            return dk, found
+            return d, found
+        if centroid is None:
+            centroid = []
+        if not centroid:
+            centroid.append(_centroid(points))
+        ax = head_axis(centroid[0], tip, d)
+        if ax is not None:
+            found = _shape(points, v, r, rmax, ax, shaft_px, joined)
+            if found is not None:
+                return ax, found
     return None
+
+
+def _centroid(points: np.ndarray) -> np.ndarray:
+    """The mean of the points (a sum over the length: what ``mean`` computes, without its
+    wrapper's overhead)."""
+    n = len(points)
+    return np.array([points[:, 0].sum() / n, points[:, 1].sum() / n])
 
 
 def _cusps(P: np.ndarray, s_raw: np.ndarray, step: float, first: int = 0, last_n: int = HEAD_FOLDS,
@@ -286,9 +314,10 @@ def hook_in_stroke(P: np.ndarray, s_raw: np.ndarray, S: np.ndarray, s: np.ndarra
             continue  # the rest goes on ahead of the fold in every direction: no head behind it
         # the tip: the fold, or the head's point farthest ahead (a first barb drawn from
         # short of the tip, out and back to the tip, before the second)
+        centroid: list[np.ndarray] = []  # the same points for every tip: their centroid once
         for tip in _tips(P[k], rest, ds, RETURN_FRAC * 1.1 * BARB_MAX_FRAC * shaft_raw):
             grow = float(max((tip - P[k]) @ d for d in ds)) if ds else -1.0
-            fit = None if grow < 0 else _fit(rest, tip, ds, shaft_raw + grow, joined=False)
+            fit = None if grow < 0 else _fit(rest, tip, ds, shaft_raw + grow, joined=False, centroid=centroid)
             if fit is None:
                 continue
             dk, (barbs, ia, ib, r) = fit
@@ -309,6 +338,7 @@ def barb_strokes(end: np.ndarray, ds: Sequence[np.ndarray], shaft_px: float, can
     # cheap first: a head's pen is at most HEAD_PEN_MAX shafts long, and every head stroke comes
     # within half its size of the path's end (a barb or a caret touches it, a triangle holds it)
     near: list[np.ndarray] = []
+    first_size = 0.0  # the first one's size (measured here, needed again below)
     for i, p in enumerate(candidates[:2]):
         if lengths is not None and lengths[i] > HEAD_PEN_MAX * shaft_px:
             break
@@ -316,20 +346,28 @@ def barb_strokes(end: np.ndarray, ds: Sequence[np.ndarray], shaft_px: float, can
         if len(p) < 2:
             break
         gap = float(_norms(p - end).min())
-        if gap > 1.1 * BARB_MAX_FRAC * shaft_px or gap > 0.5 * _size(p) + 2.0:
+        if gap > 1.1 * BARB_MAX_FRAC * shaft_px:
             break
+        size = _size(p)
+        if gap > 0.5 * size + 2.0:
+            break
+        if i == 0:
+            first_size = size
         near.append(p)
     for n in range(1, len(near) + 1):
         pieces = near[:n]
         pts = np.vstack(pieces) if n > 1 else pieces[0]
-        reach = TOUCH_FRAC * _size(pts) * 0.5 + 2.0
+        size = _size(pts) if n > 1 else first_size
+        reach = TOUCH_FRAC * size * 0.5 + 2.0
         if start is not None and float(_norms(pts - start).min()) <= reach:
             break
+        centroid: list[np.ndarray] = []  # the same points for every tip: their centroid once
         # each barb its own stroke from the tip; a caret with its vertex there; or the head's
         # point farthest ahead (a triangle the path runs into, a caret it falls short of)
         for tip in _tips(end, pts, ds):
             grow = float(max((tip - end) @ d for d in ds))
-            fit = None if grow < -1e-9 else _fit(pts, tip, ds, shaft_px + max(grow, 0.0), joined=n == 2)
+            fit = None if grow < -1e-9 else _fit(pts, tip, ds, shaft_px + max(grow, 0.0), joined=n == 2,
+                                                 centroid=centroid)
             if fit is None:
                 continue
             dk, found = fit
@@ -340,7 +378,7 @@ def barb_strokes(end: np.ndarray, ds: Sequence[np.ndarray], shaft_px: float, can
                 ok = _vertex_at(pts, end, RETURN_FRAC * min(r[ia], r[ib]) + 2.0)
             else:  # the path's end inside the head, not where the head's stroke begins or
                 # ends (two strokes that meet end to end are a shape drawn in pieces)
-                gap = 0.15 * _size(pts) + 2.0
+                gap = 0.15 * size + 2.0
                 ok = min(math.dist(end, pts[0]), math.dist(end, pts[-1])) > gap and _inside(
                     (end - tip)[None, :], pts[ia] - tip, pts[ib] - tip,
                     OUTSIDE_FRAC * max(r[ia], r[ib]) + 1.5)
