@@ -247,7 +247,8 @@ def corner_indices(theta: np.ndarray, on_deg: float, off_deg: float, closed: boo
     above = theta >= off_deg
     if not above.any():
         return []
-    edges = np.flatnonzero(np.diff(np.concatenate((_NO, above.view(np.int8), _NO))))
+    runs = np.concatenate((_NO, above.view(np.int8), _NO))
+    edges = np.flatnonzero(runs[1:] != runs[:-1])  # np.diff's nonzeros, without its overhead
     starts, stops = edges[::2], edges[1::2]  # the runs of angles >= off: [start, stop)
     peaks = np.maximum.reduceat(theta, starts)  # the largest angle of each run, all at once
     seam = closed and len(starts) > 1 and starts[0] == 0 and stops[-1] == len(theta)

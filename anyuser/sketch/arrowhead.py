@@ -119,13 +119,15 @@ def _shape(points: np.ndarray, v: np.ndarray, r: np.ndarray, rmax: float, d: np.
         return None
     side = d[0] * v[:, 1] - d[1] * v[:, 0]
     far = []
-    for mine in (side < 0, side > 0):  # right of the shaft, then left (image y down)
-        if not mine.any():
+    for right in (True, False):  # right of the shaft, then left (image y down)
+        # the farthest point on this side; -inf there: no point on it (distances are >= 0)
+        on_side = np.where(side < 0 if right else side > 0, r, -np.inf)
+        k = int(on_side.argmax())
+        if on_side[k] == -np.inf or r[k] < bmin:
             return None
-        k = int(np.where(mine, r, -np.inf).argmax())  # the farthest point on this side
         back = float(-(v[k] @ d))
         ang = math.degrees(math.atan2(abs(float(side[k])), back))
-        if r[k] < bmin or not BARB_ANGLE_DEG[0] <= ang <= BARB_ANGLE_DEG[1]:
+        if not BARB_ANGLE_DEG[0] <= ang <= BARB_ANGLE_DEG[1]:
             return None
         far.append(k)
     a, b = far
@@ -188,10 +190,12 @@ def shaft_directions(S: np.ndarray, s: np.ndarray, at: float, corners_at: Sequen
     before = [c for c in corners_at if c < at - 1e-6]
     run = at - max(before) if before else at
     out: list[np.ndarray] = []
-    for probe in (min(at / 3, 0.8 * run), at / 3):
-        q = (at - max(probe, 1e-3), at)  # both ends of the probe in one interpolation per coordinate
-        x, y = np.interp(q, s, S[:, 0]), np.interp(q, s, S[:, 1])
-        d = np.array([x[1] - x[0], y[1] - y[0]])
+    probes = (min(at / 3, 0.8 * run), at / 3)
+    # both ends of both probes in one interpolation per coordinate
+    q = [at - max(probes[0], 1e-3), at, at - max(probes[1], 1e-3), at]
+    x, y = np.interp(q, s, S[:, 0]).tolist(), np.interp(q, s, S[:, 1]).tolist()
+    for k in (0, 2):
+        d = np.array([x[k + 1] - x[k], y[k + 1] - y[k]])
         n = float(np.hypot(d[0], d[1]))
         if n > 1e-9 and not (out and float(out[0] @ d) / n > 0.996):
             out.append(d / n)
@@ -243,7 +247,8 @@ def _cusps(P: np.ndarray, s_raw: np.ndarray, step: float, first: int = 0, last_n
     way the pen came. Looked for every quarter step of arc, then found among the points."""
     L = float(s_raw[-1])
     at = np.arange(float(s_raw[first]), L, step / 4)
-    q = np.unique(np.minimum(s_raw.searchsorted(at), len(P) - 1))
+    q = np.minimum(s_raw.searchsorted(at), len(P) - 1)  # sorted, as ``at`` is: its distinct values
+    q = q[np.concatenate(([True], q[1:] != q[:-1]))]  # are np.unique's, without its sort
     jb = np.maximum(s_raw.searchsorted(s_raw[q] - step, side="right") - 1, 0)
     jf = np.minimum(s_raw.searchsorted(s_raw[q] + step, side="left"), len(P) - 1)
     a, b = P[q] - P[jb], P[jf] - P[q]
@@ -253,8 +258,8 @@ def _cusps(P: np.ndarray, s_raw: np.ndarray, step: float, first: int = 0, last_n
     fold = np.flatnonzero(ok & (cos < CUSP_COS))
     if len(fold) == 0:
         return []
-    starts = np.flatnonzero(np.r_[True, np.diff(fold) > 1])
-    ends = np.r_[starts[1:], len(fold)] - 1
+    starts = np.flatnonzero(np.concatenate(([True], fold[1:] - fold[:-1] > 1)))
+    ends = np.append(starts[1:], len(fold)) - 1
     out = []
     for i, j in zip(fold[starts[-last_n:]].tolist(), fold[ends[-last_n:]].tolist(), strict=True):
         lo, hi = int(q[max(i - 1, 0)]), int(q[min(j + 1, len(q) - 1)]) + 1

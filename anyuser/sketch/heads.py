@@ -69,8 +69,10 @@ def read_strokes(work: Sequence[pen.WorkStroke], forms: Sequence[tuple[pen.Strok
                 # on the points as drawn: the smoothed form would round a small arrow's end
                 ds = arrowhead.shaft_directions(P, st.s_raw, float(st.s_raw[-1]),
                                                 np.interp(corners_l, st.s_px, st.u).tolist())
-                box = (np.ptp(P[:, 0]), np.ptp(P[:, 1]))  # its size: its arc, or its extent where it winds
-                shaft_size = min(float(st.s_raw[-1]), math.hypot(float(box[0]), float(box[1])))
+                # its size: its arc, or its extent where it winds (np.ptp's numbers, without its overhead)
+                x, y = P[:, 0], P[:, 1]
+                extent = math.hypot(float(x.max() - x.min()), float(y.max() - y.min()))
+                shaft_size = min(float(st.s_raw[-1]), extent)
                 # barbs are unmarked strokes drawn right after this one, or right before it
                 for group in ([j for j in (wi + 1, wi + 2) if head_stroke(j)],
                               [j for j in (wi - 1, wi - 2) if head_stroke(j)]):

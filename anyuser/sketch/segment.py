@@ -34,7 +34,6 @@ from anyuser.sketch.arrowhead import Arrowhead
 from anyuser.sketch.types import (
     KeepOut,
     Keypoint,
-    KeypointType,
     Segment,
     Segmentation,
     SegmentationConfig,
@@ -59,17 +58,14 @@ class _StrokeCtx:
 def _keypoints(poly: np.ndarray, corners_xy: np.ndarray) -> tuple[Keypoint, ...]:
     """Start, corners and end of a polyline, with positions normalised as ``normalized`` is."""
     lo, hi = bounds(poly)
-    cx, cy = (lo + hi) / 2
     half = float(max(hi[0] - lo[0], hi[1] - lo[1])) / 2
     sc = 1.0 / half if half > 0 else 0.0
-
-    def kp(t: KeypointType, x: float, y: float) -> Keypoint:
-        return Keypoint(t, (x, y), (min(1.0, max(-1.0, (x - cx) * sc)), min(1.0, max(-1.0, (y - cy) * sc))))
-
-    kps = (kp("start", float(poly[0, 0]), float(poly[0, 1])),
-           *(kp("corner", float(x), float(y)) for x, y in corners_xy),
-           kp("end", float(poly[-1, 0]), float(poly[-1, 1])))
-    return kps
+    # every keypoint at once: the same differences, products and clipping as one at a time
+    xy = np.concatenate((poly[:1], corners_xy, poly[-1:]))
+    at, norm = xy.tolist(), np.minimum(np.maximum((xy - (lo + hi) / 2) * sc, -1.0), 1.0).tolist()
+    last = len(at) - 1
+    return tuple(Keypoint("start" if k == 0 else "end" if k == last else "corner", (x, y), (nx, ny))
+                 for k, ((x, y), (nx, ny)) in enumerate(zip(at, norm, strict=True)))
 
 
 def _area_segment(c: _StrokeCtx, corners_px: np.ndarray, area_min_px2: float) -> Segment:
