@@ -41,6 +41,8 @@ from anyuser.sketch.types import (
     length_category,
 )
 
+_new = object.__new__  # a Segment built field by field (_path_segments)
+
 
 @dataclass(frozen=True)
 class _StrokeCtx:
@@ -195,7 +197,11 @@ def _path_segments(strokes: list[_Cuts]) -> list[list[Segment]]:
         for j, (_, _, reason) in enumerate(k.intervals):
             e = g + j
             a, b, i0, i1 = at[e], at[e] + inn[e] + 2, mine[j], mine[j + 1]
-            new.append(Segment(
+            # Every field set at once: what the frozen dataclass's __init__ does one
+            # object.__setattr__ at a time (most of a typical sketch's segments' cost), the same
+            # object (tests/unit/test_sketch_segment_fields.py holds the two alike).
+            s = _new(Segment)
+            s.__dict__.update(
                 index=first + j, stroke=si, start=i0, stop=i1, points=P[i0:i1], polyline=polys[a:b],
                 ground=None if grounds is None else grounds[a:b], length_px=len_px[e],
                 length_m=len_w[e] if metric else None, heading_deg=head[e], heading_in_deg=h_in[e],
@@ -204,7 +210,8 @@ def _path_segments(strokes: list[_Cuts]) -> list[list[Segment]]:
                 keypoints=(Keypoint("start", tuple(xy[sg[e]]), tuple(start_n[e])),
                            Keypoint("end", tuple(xy[sg[e] + 1]), tuple(end_n[e]))),
                 t_ms=None if T is None else T[i0:i1], strokes=members,
-                arrowhead=k.head if j == n - 1 else None))
+                arrowhead=k.head if j == n - 1 else None, sweep_deg=None)
+            new.append(s)
         out.append(new)
         g += n
     return out
