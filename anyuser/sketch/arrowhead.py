@@ -107,30 +107,45 @@ def head_shape(points: np.ndarray, tip: np.ndarray, d: np.ndarray, shaft_px: flo
     rmax = float(r.max())
     if rmax > 1.1 * bmax or rmax < bmin:
         return None
-    return _shape(points, v, r, rmax, d, shaft_px, joined)
+    found = _first_shape(points, v, r, rmax, [d], shaft_px, joined)
+    return None if found is None else found[1]
 
 
-def _shape(points: np.ndarray, v: np.ndarray, r: np.ndarray, rmax: float, d: np.ndarray, shaft_px: float,
-           joined: bool) -> tuple[Barbs, int, int, np.ndarray] | None:
-    """:func:`head_shape` past its size test (``v``: the points from the tip, ``r`` their
-    distances, ``rmax`` the largest): what is tried for every direction."""
+def _first_shape(points: np.ndarray, v: np.ndarray, r: np.ndarray, rmax: float, dirs: Sequence[np.ndarray],
+                 shaft_px: float, joined: bool) -> tuple[int, tuple[Barbs, int, int, np.ndarray]] | None:
+    """The first of ``dirs`` in which the points draw a head (:func:`head_shape` past its size
+    test; ``v``: the points from the tip, ``r`` their distances, ``rmax`` the largest), its
+    index and the head. Each direction's sides are measured for all of them at once (the same
+    products, elementwise); every test is the one :func:`head_shape` makes of a direction."""
     bmin = barb_limits(shaft_px)[0]
-    if float((v @ d).max()) > 0.2 * rmax + 2.0:  # a head lies behind its tip
-        return None
-    side = d[0] * v[:, 1] - d[1] * v[:, 0]
-    far = []
-    for right in (True, False):  # right of the shaft, then left (image y down)
-        # the farthest point on this side; -inf there: no point on it (distances are >= 0)
-        on_side = np.where(side < 0 if right else side > 0, r, -np.inf)
-        k = int(on_side.argmax())
-        if on_side[k] == -np.inf or r[k] < bmin:
-            return None
-        back = float(-(v[k] @ d))
-        ang = math.degrees(math.atan2(abs(float(side[k])), back))
-        if not BARB_ANGLE_DEG[0] <= ang <= BARB_ANGLE_DEG[1]:
-            return None
-        far.append(k)
-    a, b = far
+    D = np.array(dirs)
+    side = D[:, :1] * v[:, 1] - D[:, 1:] * v[:, 0]  # (direction, point): left of the shaft > 0
+    # each side's farthest point; -inf there: no point on it (distances are >= 0)
+    right, left = np.where(side < 0, r, -np.inf), np.where(side > 0, r, -np.inf)
+    k_right, k_left = right.argmax(axis=1).tolist(), left.argmax(axis=1).tolist()
+    for i, d in enumerate(dirs):
+        if float((v @ d).max()) > 0.2 * rmax + 2.0:  # a head lies behind its tip
+            continue
+        far = []
+        for k, on_side in ((k_right[i], right), (k_left[i], left)):  # right of the shaft, then left
+            if on_side[i, k] == -np.inf or r[k] < bmin:  # (image y down)
+                break
+            back = float(-(v[k] @ d))
+            ang = math.degrees(math.atan2(abs(float(side[i, k])), back))
+            if not BARB_ANGLE_DEG[0] <= ang <= BARB_ANGLE_DEG[1]:
+                break
+            far.append(k)
+        else:
+            found = _barbs(points, v, r, far[0], far[1], shaft_px, joined)
+            if found is not None:
+                return i, found
+    return None
+
+
+def _barbs(points: np.ndarray, v: np.ndarray, r: np.ndarray, a: int, b: int, shaft_px: float, joined: bool,
+           ) -> tuple[Barbs, int, int, np.ndarray] | None:
+    """The head whose barbs end at points ``a`` (right) and ``b`` (left), if the rest of what a
+    head is holds."""
     if min(r[a], r[b]) < BARB_RATIO_MIN * max(r[a], r[b]):
         return None  # one barb and a stray point: the barbs of a head are alike in length
     if not _inside(v, v[a], v[b], OUTSIDE_FRAC * max(r[a], r[b]) + 1.5):
@@ -213,24 +228,15 @@ def _fit(points: np.ndarray, tip: np.ndarray, ds: Sequence[np.ndarray], shaft_px
     rmax = float(r.max())
     if rmax > 1.1 * bmax or rmax < bmin:
         return None  # too large or too small in any direction
-    if len(points) < 2:
+    if len(points) < 2 or not ds:
         return None  # (what head_shape says of every direction)
-    # the head's axis about a direction only once that direction has failed: the same
-    # directions in the same order, without measuring an axis that is never tried
-    for d in ds:
-        found = _shape(points, v, r, rmax, d, shaft_px, joined)
-        if found is not None:
-            return d, found
-        if centroid is None:
-            centroid = []
-        if not centroid:
-            centroid.append(_centroid(points))
-        ax = head_axis(centroid[0], tip, d)
-        if ax is not None:
-            found = _shape(points, v, r, rmax, ax, shaft_px, joined)
-            if found is not None:
-                return ax, found
-    return None
+    if centroid is None:
+        centroid = []
+    if not centroid:
+        centroid.append(_centroid(points))
+    dirs = [dk for d in ds for dk in (d, head_axis(centroid[0], tip, d)) if dk is not None]
+    hit = _first_shape(points, v, r, rmax, dirs, shaft_px, joined)
+    return None if hit is None else (dirs[hit[0]], hit[1])
 
 
 def _centroid(points: np.ndarray) -> np.ndarray:
