@@ -10,7 +10,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from anyuser.sketch import arrowhead, pen
+from anyuser.sketch import arrowhead, headstrokes, pen
 from anyuser.sketch.arrowhead import Arrowhead
 
 # per work stroke: its points and times (the head's taken off), its form, closed, its corners
@@ -76,7 +76,7 @@ def read_strokes(work: Sequence[pen.WorkStroke], forms: Sequence[tuple[pen.Strok
                 # barbs are unmarked strokes drawn right after this one, or right before it
                 for group in ([j for j in (wi + 1, wi + 2) if head_stroke(j)],
                               [j for j in (wi - 1, wi - 2) if head_stroke(j)]):
-                    found = None if not ds or not group else arrowhead.barb_strokes(
+                    found = None if not ds or not group else headstrokes.barb_strokes(
                         P[-1], ds, shaft_size, [work[j].points for j in group], P[0],
                         [float(forms[j][0].s_raw[-1]) for j in group])  # type: ignore[index]
                     if found is not None:
