@@ -254,7 +254,8 @@ def _cusps(P: np.ndarray, s_raw: np.ndarray, step: float, first: int = 0, last_n
     L = float(s_raw[-1])
     at = np.arange(float(s_raw[first]), L, step / 4)
     q = np.minimum(s_raw.searchsorted(at), len(P) - 1)  # sorted, as ``at`` is: its distinct values
-    q = q[np.concatenate(([True], q[1:] != q[:-1]))]  # are np.unique's, without its sort
+    if len(q):
+        q = q[np.concatenate(([True], q[1:] != q[:-1]))]  # are np.unique's, without its sort
     jb = np.maximum(s_raw.searchsorted(s_raw[q] - step, side="right") - 1, 0)
     jf = np.minimum(s_raw.searchsorted(s_raw[q] + step, side="left"), len(P) - 1)
     a, b = P[q] - P[jb], P[jf] - P[q]
