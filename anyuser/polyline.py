@@ -165,16 +165,18 @@ def turning_angles(Pd: np.ndarray, sd: np.ndarray, q: np.ndarray, window: float,
     return _angles(*legs, valid)
 
 
-def open_turning_angles(strokes: Sequence[tuple[np.ndarray, np.ndarray, float, float]]) -> np.ndarray:
+def open_turning_angles(strokes: Sequence[tuple[np.ndarray, np.ndarray, float, float]],
+                        closed: Sequence[bool] = ()) -> np.ndarray:
     """:func:`turning_angles` of open polylines at each of their vertices, ``(Pd, sd,
     window, gap)`` each, joined end to end: the legs stroke by stroke, the angles of all at
-    once (the same numbers; numpy's overhead per call is what a sketch's few strokes cost)."""
+    once (the same numbers; numpy's overhead per call is what a sketch's few strokes cost).
+    ``closed``: which of them (the first ``len(closed)``) are loops, measured as such."""
     legs: list[list[np.ndarray]] = [[], [], [], [], []]
-    for Pd, sd, window, gap in strokes:
+    for k, (Pd, sd, window, gap) in enumerate(strokes):
         if len(Pd) < 3:
             part: tuple[np.ndarray, ...] = (*(np.zeros(len(sd)),) * 4, np.zeros(len(sd), bool))
         else:
-            four, valid = _legs(Pd, sd, sd, window, False, gap)
+            four, valid = _legs(Pd, sd, sd, window, k < len(closed) and closed[k], gap)
             part = (*four, valid)
         for store, x in zip(legs, part, strict=True):
             store.append(x)

@@ -360,24 +360,31 @@ def _build(read: dict[int, tuple], work: Sequence[pen.WorkStroke], grounding: Gr
 
 def _open_corners(forms: Sequence[tuple[pen.Stroke, bool] | None], window: float, gap_px: float,
                   sigma_px: float, picking: tuple[float, float, float]) -> dict[int, np.ndarray]:
-    """The corners (arc length on each form) of every open work stroke, in one pass: a stroke's
-    turning is 0 within a window of either end, so the strokes' runs of turning never meet when
-    their angles are joined. ``picking``: the hysteresis' on and off angles and the prominence."""
-    batch = [wi for wi, f in enumerate(forms) if f is not None and not f[1] and len(f[0].S) >= 3
-             and f[0].s_px[-1] > 1e-6]
+    """The corners (arc length on each form) of every work stroke, in one pass: a stroke's
+    turning is 0 within a window of either end, so the open strokes' runs of turning never meet
+    when their angles are joined; a loop's corners are picked on its own angles (its runs wrap
+    over the seam), measured with the rest. ``picking``: the hysteresis' on and off angles and
+    the prominence. What ``corners_of`` measures of each, the same numbers."""
+    measurable = [wi for wi, f in enumerate(forms) if f is not None and len(f[0].S) >= 3]
+    batch = [wi for wi in measurable if not forms[wi][1] and forms[wi][0].s_px[-1] > 1e-6]  # type: ignore[index]
+    loops = [wi for wi in measurable if forms[wi][1] and forms[wi][0].s_px[-1] > 0]  # type: ignore[index]
     corners_at: dict[int, np.ndarray] = {}
-    if not batch:
+    if not batch and not loops:
         return corners_at
-    sts = [forms[wi][0] for wi in batch]  # type: ignore[index]
+    sts = [forms[wi][0] for wi in (*loops, *batch)]  # type: ignore[index]
     legs = [(st.S, st.s_px, window * g, gap_px * g)  # g: the growth corners_of measures with
             for st, g in ((st, st.sigma_px / sigma_px) for st in sts)]
-    theta = open_turning_angles(legs)
-    start = np.cumsum([0, *(len(st.S) for st in sts)])
+    theta = open_turning_angles(legs, [True] * len(loops))
+    start = np.cumsum([0, *(len(st.S) for st in sts)]).tolist()
     on, off, prominence = picking
-    at = np.array(corner_indices(theta, on, off, False, prominence), int)
-    part = at.searchsorted(start)
-    for k, wi in enumerate(batch):
-        corners_at[wi] = sts[k].s_px[at[part[k]:part[k + 1]] - start[k]]
+    for k, wi in enumerate(loops):
+        corners_at[wi] = sts[k].s_px[corner_indices(theta[start[k]:start[k + 1]], on, off, True, prominence)]
+    if batch:
+        n0 = start[len(loops)]  # the open strokes' angles, after the loops'
+        at = np.array(corner_indices(theta[n0:], on, off, False, prominence), int) + n0
+        part = at.searchsorted(start[len(loops):])
+        for k, wi in enumerate(batch, start=len(loops)):
+            corners_at[wi] = sts[k].s_px[at[part[k - len(loops)]:part[k - len(loops) + 1]] - start[k]]
     return corners_at
 
 
