@@ -170,7 +170,8 @@ def _smooth_passes(Z: np.ndarray, s_raw: np.ndarray, step_px: float, sigma_px: f
         r, z, s, u = _resample_smooth(z, s, u, step_px, sigma_px)
         if k == 0 and len(r) == len(z):
             d = np.abs(r - z)
-            noise = float(np.partition(d, len(d) // 2)[len(d) // 2]) / 1.18  # the median
+            d.partition(len(d) // 2)  # in place (a temporary): the same order statistic, no copy
+            noise = float(d[len(d) // 2]) / 1.18  # the median
         if s[-1] > 0.9 * L_before:
             break
     return z, s, u, noise
@@ -342,12 +343,13 @@ def _grow(strokes: Sequence[np.ndarray], i: int, used: list[bool], alone: Sequen
         best: tuple[float, int, bool] | None = None
         if free:  # every free end at once: its distance to the tail, and the reach
             f = np.array(free)
-            d = dist[tail[0], f, tail[1]]  # (len(free), 2): to their first, last point
-            size = np.hypot(*(np.maximum(hi, box[f, 1]) - np.minimum(lo, box[f, 0])).T)
-            d = np.where(d <= join_frac * size[:, None], d, np.inf)
-            k = int(np.argmin(d))
-            if np.isfinite(d.flat[k]):  # a piece whose last point meets the tail is taken backwards
-                best = (float(d.flat[k]), free[k // 2], bool(k % 2))
+            ext = np.maximum(hi, box[f, 1]) - np.minimum(lo, box[f, 0])
+            reach = (join_frac * np.hypot(ext[:, 0], ext[:, 1])).tolist()
+            # the nearest end within reach, the first of equals (argmin's), on a few floats
+            for m, ends_m in enumerate(dist[tail[0], f, tail[1]].tolist()):  # to its first, last point
+                for e, dm in enumerate(ends_m):
+                    if dm <= reach[m] and (best is None or dm < best[0]):
+                        best = (dm, free[m], bool(e))  # a piece whose last point meets the tail: backwards
         if len(chain) > 1:
             d_head = float(dist[tail[0], i, tail[1], 0])
             if d_head <= join_frac * float(np.hypot(*(hi - lo))):

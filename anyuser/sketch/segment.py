@@ -42,6 +42,7 @@ from anyuser.sketch.types import (
 )
 
 _new = object.__new__  # a Segment built field by field (_path_segments)
+_DEFAULTS = SegmentationConfig()  # frozen: one for every call that gives none
 
 
 @dataclass(frozen=True)
@@ -242,7 +243,7 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         CameraError: A stroke point does not look at the work plane.
     """
     grounding = renamed_camera(grounding, camera, "segment_sketch")
-    cfg = config or SegmentationConfig()
+    cfg = config or _DEFAULTS
     sc = _Scales.of(cfg, sketch.diagonal_px, metric=grounding is not None)
     sigma_px, gap_px, window, step_px = sc.sigma_px, sc.gap_px, sc.window_px, sc.step_px
     on, off = cfg.theta_turn_deg, cfg.theta_turn_deg - cfg.hysteresis_deg
