@@ -2,9 +2,9 @@
 in :mod:`anyuser.sketch`, which re-exports :func:`segment_sketch`).
 
 Per stroke: the resolution-relative form (:mod:`anyuser.sketch.pen`), turning angles and corners
-(:mod:`anyuser.polyline`), loops drawn in pieces joined, arrowheads taken off
-(:mod:`anyuser.sketch.arrowhead`), then cuts at corners and by L_max, and one segment per
-interval, everything per cut computed at once.
+(:mod:`anyuser.polyline`; every stroke's at once: :mod:`anyuser.sketch.turning`), loops drawn in
+pieces joined, arrowheads taken off (:mod:`anyuser.sketch.arrowhead`), then cuts at corners and
+by L_max, and one segment per interval, everything per cut computed at once.
 """
 
 from __future__ import annotations
@@ -23,14 +23,13 @@ from anyuser.polyline import (
     bounds,
     corner_indices,
     merge_short_intervals,
-    open_turning_angles,
     turning_angles,
-    vertex_turning,
     wrap_deg,
 )
 from anyuser.sketch import heads as heads_mod
 from anyuser.sketch import pen
 from anyuser.sketch.arrowhead import Arrowhead
+from anyuser.sketch.turning import corners_at_once, vertex_turnings
 from anyuser.sketch.types import (
     KeepOut,
     Keypoint,
@@ -71,7 +70,7 @@ def _keypoints(poly: np.ndarray, corners_xy: np.ndarray) -> tuple[Keypoint, ...]
                  for k, ((x, y), (nx, ny)) in enumerate(zip(at, norm, strict=True)))
 
 
-def _area_segment(c: _StrokeCtx, corners_px: np.ndarray, area_min_px2: float) -> Segment:
+def _area_segment(c: _StrokeCtx, corners_px: np.ndarray, area_min_px2: float, turns: np.ndarray) -> Segment:
     # An area keeps the outline as drawn (smoothing would round off the region to clean);
     # its corners and closure were measured on the smoothed form.
     P, st = c.P, c.st
@@ -84,7 +83,7 @@ def _area_segment(c: _StrokeCtx, corners_px: np.ndarray, area_min_px2: float) ->
     heading = float(np.degrees(np.arctan2(d[1], d[0]))) if len(poly) > 1 else 0.0
     kps = _keypoints(poly, st.at_px(corners_px) if len(corners_px) else np.zeros((0, 2)))
     is_area = area_px(poly) >= area_min_px2
-    turning = float(vertex_turning(st.S).sum())
+    turning = float(turns.sum())  # turns: the turning at each vertex of S
     return Segment(
         index=c.first_index, stroke=c.si, start=0, stop=len(P), points=P, polyline=poly, ground=ground,
         length_px=length_px, length_m=None if ground is None else float(arclength(ground)[-1]),
@@ -112,7 +111,9 @@ class _Cuts:
     turning: np.ndarray  # the turning of S within each interval (rad)
 
 
-def _cuts(c: _StrokeCtx, intervals: list[tuple[float, float, str]], head: Arrowhead | None) -> _Cuts:
+def _cuts(c: _StrokeCtx, intervals: list[tuple[float, float, str]], head: Arrowhead | None,
+          turns: np.ndarray) -> _Cuts:
+    """``turns``: the turning at each vertex of the form (:func:`vertex_turnings`)."""
     P, st, grounding = c.P, c.st, c.grounding
     cuts_w = np.array([intervals[0][0], *(b for _, b, _ in intervals)])
     cuts_px = st.px_of_w(cuts_w)
@@ -127,7 +128,7 @@ def _cuts(c: _StrokeCtx, intervals: list[tuple[float, float, str]], head: Arrowh
     owner[0], owner[-1] = 0, len(P)
     lo = st.s_px.searchsorted(cuts_px[:-1] + 1e-9, side="right")
     hi = np.maximum(st.s_px.searchsorted(cuts_px[1:] - 1e-9, side="left"), lo)
-    turn_cum = np.concatenate([[0.0], vertex_turning(st.S).cumsum()])
+    turn_cum = np.concatenate([[0.0], turns.cumsum()])
     return _Cuts(c, intervals, head, cuts_w, cuts_px, z, cut_wxy, owner, lo, hi, turn_cum[hi] - turn_cum[lo])
 
 
@@ -286,7 +287,7 @@ def segment_sketch(sketch: Sketch, config: SegmentationConfig | None = None,
         return st, closed or kinds[ws.stroke] == "area"  # the user said: the region inside it
 
     forms = [None if kinds[ws.stroke] == "keepout" else form_of(ws) for ws in work]
-    corners_at = _open_corners(forms, window, gap_px, sigma_px, (on, off, cfg.prominence_deg))
+    corners_at = corners_at_once(forms, window, gap_px, sigma_px, (on, off, cfg.prominence_deg))
 
     # First every path's arrowhead, so that a head drawn before its shaft is known when its
     # strokes come up; then the segments, in drawing order.
@@ -334,12 +335,14 @@ def _build(read: dict[int, tuple], work: Sequence[pen.WorkStroke], grounding: Gr
     paths: list[_Cuts] = []
     heads: list[Arrowhead] = []
     n_segments = total_corners = 0
-    for wi in sorted(read):
+    order_wi = sorted(read)
+    turns = vertex_turnings([read[wi][2].S for wi in order_wi])  # every form's at once
+    for wi, turns_wi in zip(order_wi, turns, strict=True):
         P, T, st, closed, corners_px, head = read[wi]
         si, members = work[wi].stroke, tuple(j for j, _ in work[wi].members)
         ctx = _StrokeCtx(si, members, P, T, st, grounding, n_segments)
         if closed:
-            area = _area_segment(ctx, corners_px, sc.area_min_px2)
+            area = _area_segment(ctx, corners_px, sc.area_min_px2, turns_wi)
             order.append(area)
             total_corners += area.corners
             n_segments += 1
@@ -347,7 +350,8 @@ def _build(read: dict[int, tuple], work: Sequence[pen.WorkStroke], grounding: Gr
             intervals = arc_intervals(st.w_of_px(corners_px).tolist(), float(st.s_w[-1]), sc.l_max)
             if sc.min_len is not None:
                 intervals = merge_short_intervals(intervals, sc.min_len)
-            cuts = _cuts(ctx, intervals, head)  # measured now, in drawing order (a camera may refuse)
+            # measured now, in drawing order (a camera may refuse)
+            cuts = _cuts(ctx, intervals, head, turns_wi)
             if head is not None:
                 cuts.head = head = replace(head, heading_deg=_heading_of(head, grounding, si))
                 heads.append(head)
@@ -357,36 +361,6 @@ def _build(read: dict[int, tuple], work: Sequence[pen.WorkStroke], grounding: Gr
             n_segments += len(intervals)
     built = iter(_path_segments(paths) if paths else [])
     return [s for x in order for s in ([x] if isinstance(x, Segment) else next(built))], total_corners, heads
-
-
-def _open_corners(forms: Sequence[tuple[pen.Stroke, bool] | None], window: float, gap_px: float,
-                  sigma_px: float, picking: tuple[float, float, float]) -> dict[int, np.ndarray]:
-    """The corners (arc length on each form) of every work stroke, in one pass: a stroke's
-    turning is 0 within a window of either end, so the open strokes' runs of turning never meet
-    when their angles are joined; a loop's corners are picked on its own angles (its runs wrap
-    over the seam), measured with the rest. ``picking``: the hysteresis' on and off angles and
-    the prominence. What ``corners_of`` measures of each, the same numbers."""
-    measurable = [wi for wi, f in enumerate(forms) if f is not None and len(f[0].S) >= 3]
-    batch = [wi for wi in measurable if not forms[wi][1] and forms[wi][0].s_px[-1] > 1e-6]  # type: ignore[index]
-    loops = [wi for wi in measurable if forms[wi][1] and forms[wi][0].s_px[-1] > 0]  # type: ignore[index]
-    corners_at: dict[int, np.ndarray] = {}
-    if not batch and not loops:
-        return corners_at
-    sts = [forms[wi][0] for wi in (*loops, *batch)]  # type: ignore[index]
-    legs = [(st.S, st.s_px, window * g, gap_px * g)  # g: the growth corners_of measures with
-            for st, g in ((st, st.sigma_px / sigma_px) for st in sts)]
-    theta = open_turning_angles(legs, [True] * len(loops))
-    start = np.cumsum([0, *(len(st.S) for st in sts)]).tolist()
-    on, off, prominence = picking
-    for k, wi in enumerate(loops):
-        corners_at[wi] = sts[k].s_px[corner_indices(theta[start[k]:start[k + 1]], on, off, True, prominence)]
-    if batch:
-        n0 = start[len(loops)]  # the open strokes' angles, after the loops'
-        at = np.array(corner_indices(theta[n0:], on, off, False, prominence), int) + n0
-        part = at.searchsorted(start[len(loops):])
-        for k, wi in enumerate(batch, start=len(loops)):
-            corners_at[wi] = sts[k].s_px[at[part[k - len(loops)]:part[k - len(loops) + 1]] - start[k]]
-    return corners_at
 
 
 def _keepouts(raw: list[np.ndarray], kinds: Sequence[str], grounding: Grounding | None) -> list[KeepOut]:
