@@ -169,7 +169,10 @@ def head_axis(centroid: np.ndarray, tip: np.ndarray, d: np.ndarray) -> np.ndarra
     if n <= 1e-9:
         return None
     a = a / n
-    return a if float(a @ d) >= math.cos(math.radians(35.0)) else None
+    return a if float(a @ d) >= _AXIS_COS else None
+
+
+_AXIS_COS = math.cos(math.radians(35.0))  # head_axis: within 35° of the shaft
 
 
 def pen_noise(P: np.ndarray) -> float:
@@ -182,18 +185,16 @@ def pen_noise(P: np.ndarray) -> float:
 
 def _inside(v: np.ndarray, p: np.ndarray, q: np.ndarray, tol: float) -> bool:
     """Every point ``v`` within ``tol`` of the triangle (0, p, q)."""
-    tri = (np.zeros(2), p, q)
+    A = np.array((np.zeros(2), p, q))  # each edge's start, and (below) its vector
+    E = np.array((p, q, np.zeros(2))) - A
+    n = np.hypot(E[:, 0], E[:, 1])
+    if float(n.min()) <= 1e-9:
+        return False  # a degenerate triangle
     orient = math.copysign(1.0, float(p[0] * q[1] - p[1] * q[0]))
-    for k in range(3):
-        a, b = tri[k], tri[(k + 1) % 3]
-        e = b - a
-        n = float(np.hypot(e[0], e[1]))
-        if n <= 1e-9:
-            return False
-        inward = orient * (e[0] * (v[:, 1] - a[1]) - e[1] * (v[:, 0] - a[0])) / n
-        if float(inward.min()) < -tol:
-            return False
-    return True
+    # every point's inward distance from all three edges at once (the same products and
+    # quotients, elementwise, as an edge at a time)
+    inward = orient * (E[:, :1] * (v[:, 1] - A[:, 1:]) - E[:, 1:] * (v[:, 0] - A[:, :1])) / n[:, None]
+    return not bool((inward.min(axis=1) < -tol).any())  # (each edge's nearest point, as one at a time)
 
 
 def shaft_directions(S: np.ndarray, s: np.ndarray, at: float, corners_at: Sequence[float] = (),
