@@ -86,37 +86,29 @@ class FloorDrive:
         travel.settle()
         d = float(dtheta_rad)
         x, y, yaw0 = b.commanded_base()
-        swept = travel.stowed_footprint(x, y) if travel.stowed else self._sweep(x, y, yaw0, d)
-        turn, stow = d, False
+        # the pads swing on a 0.7 m radius: check the whole sweep, every 10°; stowed, everything
+        # stays in the disc free space is planned in (the conservative box's corners reach 2 cm
+        # further: a robot started where the disc fits could not turn there)
+        n = max(1, math.ceil(abs(d) / math.radians(10)))
+        if travel.stowed:
+            swept = travel.stowed_footprint(x, y)
+        else:
+            swept = shapely.union_all([b.footprint(x, y, yaw0 + d * k / n) for k in range(n + 1)])
+        stow = False
         if (why := b.refusal(swept)) is not None:
             # no room for the mop's sweep: pads up over the base, turn, pads down, where both fit
             stow = (not travel.stowed and b.refusal(travel.stowed_footprint(x, y)) is None
                     and b.refusal(b.footprint(x, y, yaw0 + d, stowed=False)) is None)
             if not stow:
-                # else the other way round, with the pads down, where it is no more than three times
-                # as long: its sweep leaves out the sector between the two headings, and a half
-                # turn beside a wall swings the pads away from it instead of into it
-                other = d - math.copysign(math.tau, d)
-                if travel.stowed or abs(other) > 3 * abs(d) or \
-                        b.refusal(self._sweep(x, y, yaw0, other)) is not None:
-                    return MotionResult(0.0, d, refused=True, reason=why)
-                turn = other
-            elif (why := travel.stow(True)) is not None:
+                return MotionResult(0.0, d, refused=True, reason=why)
+            if (why := travel.stow(True)) is not None:
                 return MotionResult(0.0, d, refused=True, reason=f"cannot stow the pads to turn: {why}")
-        ticks = max(1, math.ceil(abs(turn) / (b.limits.w_max_rps * b.control_dt_s) - 1e-9))
-        if (why := b.drive_ticks(0.0, turn / (ticks * b.control_dt_s), ticks)) is not None:
+        ticks = max(1, math.ceil(abs(d) / (b.limits.w_max_rps * b.control_dt_s) - 1e-9))
+        if (why := b.drive_ticks(0.0, d / (ticks * b.control_dt_s), ticks)) is not None:
             return MotionResult(wrap_rad(b.commanded_base()[2] - yaw0), d, refused=True, reason=why)
         if stow and (why := travel.stow(False)) is not None:
             return MotionResult(d, d, refused=True, reason=f"turned with the pads up; {why}")
         return MotionResult(d, d)
-
-    def _sweep(self, x: float, y: float, yaw0: float, d: float) -> Any:
-        """What the mop's footprint sweeps turning in place by ``d`` (rad) from ``yaw0``: the pads
-        swing on a 0.7 m radius, checked every 10°. (Stowed, everything stays in the disc free
-        space is planned in: the conservative box's corners reach 2 cm further, so a robot started
-        where the disc fits could not turn there.)"""
-        n = max(1, math.ceil(abs(d) / math.radians(10)))
-        return shapely.union_all([self.body.footprint(x, y, yaw0 + d * k / n) for k in range(n + 1)])
 
     def obstacle_ahead(self, d_m: float) -> bool:
         r = self.body.range_ahead()

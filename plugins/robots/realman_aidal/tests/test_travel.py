@@ -180,31 +180,3 @@ def test_a_robot_put_down_stowed_lowers_its_pads(aidal):
                 assert head[2] == pytest.approx(MOP_Z_M, abs=0.01)
     finally:
         aidal.reset(before, stowed=was_stowed)
-
-
-def test_a_half_turn_beside_a_wall_that_cannot_stow_goes_the_other_way_round(aidal):
-    # nearer the south wall than the stowed disc (it cannot stow there), far enough for the base's
-    # corners: a half turn clockwise would swing the pads into the wall, and was refused; the other
-    # way round, counter-clockwise, they swing over the free room and it ends at the same heading
-    m = aidal.limits.footprint_margin_m
-    y = (math.hypot(0.32 + m, 0.225 + m) + aidal.travel.radius_m) / 2
-    turn = -math.pi + 0.1
-    W, _ = aidal.scene.room_xy
-    spots = [float(x) for x in np.arange(0.8, W - 0.8, 0.05)
-             if all(aidal.refusal(aidal.footprint(x, y, yaw, stowed=False)) is None for yaw in (0.0, turn))]
-    # the other way round must fit (nothing north of the spot within the pads' reach)
-    x = next((x for x in spots if aidal.refusal(shapely.union_all(
-        [aidal.footprint(x, y, k * (turn + math.tau) / 18) for k in range(19)])) is None), None)
-    if x is None:
-        pytest.skip("no spot beside the south wall with the north side free")
-    aidal.reset((x, y, 0.0))
-    assert aidal.refusal(aidal.travel.stowed_footprint(x, y)) is not None  # it cannot stow here
-    clockwise = shapely.union_all([aidal.footprint(x, y, k * turn / 18) for k in range(19)])
-    assert aidal.refusal(clockwise) is not None  # the pads would cross the wall
-    aidal.contacts.clear()
-    r = aidal.rotate(turn)
-    assert not r.refused, r.reason
-    p = aidal.pose()
-    assert abs(math.degrees(math.remainder(p.yaw_rad - turn, math.tau))) < 1.0
-    assert math.hypot(p.x_m - x, p.y_m - y) < 0.01 and not aidal.contacts
-    assert not aidal.travel.stowed
