@@ -312,6 +312,17 @@ def track_path(ctx: MacroContext, poly: np.ndarray, *, check_obstacles: bool = T
                 backed -= step  # way it came, the tool on the path (at most a tool's distance)
             else:
                 step = 0.0  # face it: the tool swings toward it, the next step goes on from there
+        if abs(turn) <= 1e-4 and abs(step) <= 1e-6:
+            # nothing would move, now or on any later step from this same pose: the point is straight
+            # ahead and nearer than the tool (the path runs back under the base), and the base may
+            # not back up onto it. Done if the tool is within the band of the path's end already;
+            # else the rest of the path is left as it was: failed, not reported done. (Not refused:
+            # nothing is in the base's way, there is nothing to detour around; the next segment
+            # runs from here, as Algorithm 1 goes on)
+            if math.dist(tool, poly[-1]) <= p.adherence_band_m:
+                break
+            return MacroOutcome("failed", "the path runs back under the base, which cannot back up "
+                                "onto it: the tool is past its next point")
         if abs(turn) > 1e-4 and (bad := _motion_failed(robot.rotate(turn))) is not None:
             return bad
         if check_obstacles and p.perception and step > 0:

@@ -11,6 +11,7 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from anyuser.params import ExecutionParams
 from anyuser.pipeline import run_job
 from anyuser.robot import HasToolAhead
 from anyuser.testing.kinematic import Box, KinematicRobot
@@ -274,3 +275,28 @@ def test_an_area_started_against_a_cabinet_goes_on_where_it_cannot_back_off(top_
                   robot)
     (o,) = run.result.segments
     assert o.covered_fraction >= 0.8, o.detail
+
+
+class WallBehind(MopAhead):
+    """The base may not stand west of x = 0.95 m (a wall behind it)."""
+
+    def fits_at(self, pose):
+        return super().fits_at(pose) and pose.x_m >= 0.95
+
+
+def test_a_path_back_under_a_base_that_cannot_back_onto_it_fails_not_reported_done():
+    # put down facing east with its pad past the start of a path that runs west under the base, a
+    # wall behind: the point to take is straight ahead and nearer than the pad, and backing up is
+    # not allowed. Nothing can move; that was a loop of no-ops the tracker ended as "completed"
+    from anyuser.macro import MacroContext, RecordingRobot, track_path
+    from anyuser.policy.base import Decision
+
+    robot = RecordingRobot(WallBehind((1.0, 1.0, 0.0)))
+    path = np.array([[1.2, 1.0], [0.4, 1.0]])
+    ctx = MacroContext(robot, ExecutionParams(mode="closed_loop"), Decision("forward", 1.0))
+    out = track_path(ctx, path)
+    assert out.status == "failed" and "back up" in out.detail, out
+    assert robot.inner.pose().xy == pytest.approx((1.0, 1.0))
+    # a path that ends within the band of where the pad already is: done as it stands
+    near = track_path(ctx, np.array([[1.5, 1.0], [1.4, 1.0]]))
+    assert near.status == "completed" and robot.inner.pose().xy == pytest.approx((1.0, 1.0))
