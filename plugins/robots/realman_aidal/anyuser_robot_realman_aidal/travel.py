@@ -123,11 +123,14 @@ class Travel:
         self.pending_down = False
         if on == self.stowed:
             return None
-        if not on:
-            x, y, yaw = r.base_pose()
-            if (why := r.refusal(r.footprint(x, y, yaw, stowed=False))) is not None:
-                self.pending_down = True
-                return f"the mop cannot come down here (lowered where it can): {why}"
+        x, y, yaw = r.base_pose()
+        if on and (why := r.refusal(self.stowed_footprint(x, y))) is not None:
+            # the arms' way up and in swings wider than either posture (the disc): beside a wall
+            # they would touch it and stop halfway, neither stowed nor mopping
+            return f"the pads cannot go up here: {why}"
+        if not on and (why := r.refusal(r.footprint(x, y, yaw, stowed=False))) is not None:
+            self.pending_down = True
+            return f"the mop cannot come down here (lowered where it can): {why}"
         target = stow_posture().q if on else r.posture.q
         try:
             ArmMoves(r).move_pads_to(dict(target))

@@ -180,3 +180,24 @@ def test_a_robot_put_down_stowed_lowers_its_pads(aidal):
                 assert head[2] == pytest.approx(MOP_Z_M, abs=0.01)
     finally:
         aidal.reset(before, stowed=was_stowed)
+
+
+def test_the_pads_are_not_stowed_where_the_arms_way_up_would_touch_a_wall(aidal):
+    # 0.30 m from the south wall, along it (the base and the pads fit): the arms swing 0.41 m
+    # sideways on their way up and in. Asked to stow there (a detour's drive), it refuses before
+    # anything moves; it used to move them until they touched the wall and stop them halfway,
+    # neither stowed nor mopping, while the base went on checking the mop's footprint
+    y = 0.30
+    W, _ = aidal.scene.room_xy
+    x = next((float(x) for x in np.arange(0.8, W - 0.8, 0.05)
+              if aidal.refusal(aidal.footprint(x, y, 0.0, stowed=False)) is None), None)
+    if x is None:
+        pytest.skip("no spot beside the south wall")
+    aidal.reset((x, y, 0.0))
+    before = aidal.joint_positions()
+    aidal.contacts.clear()
+    why = aidal.stow_tool(True)
+    assert why is not None and "cannot go up" in why, why
+    assert not aidal.contacts and not aidal.travel.stowed
+    after = aidal.joint_positions()
+    assert max(abs(after[k] - before[k]) for k in before) < 1e-3
