@@ -319,7 +319,7 @@ def track_path(ctx: MacroContext, poly: np.ndarray, *, check_obstacles: bool = T
             # else the rest of the path is left as it was: failed, not reported done. (Not refused:
             # nothing is in the base's way, there is nothing to detour around; the next segment
             # runs from here, as Algorithm 1 goes on)
-            if math.dist(tool, poly[-1]) <= p.adherence_band_m:
+            if remaining <= p.adherence_band_m and math.dist(tool, poly[-1]) <= p.adherence_band_m:
                 break
             return MacroOutcome("failed", "the path runs back under the base, which cannot back up "
                                 "onto it: the tool is past its next point")

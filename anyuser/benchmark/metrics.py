@@ -409,14 +409,14 @@ FAILURE_MODES = ("macro_misclassification", "execution_drift", "perception", "gr
 def failure_mode(s: SegmentScore) -> str | None:
     """The paper's failure class of a failed segment (None for a success): the wrong macro
     first (whatever happened next follows from it), then drift (the right macro ended off the
-    intended path), perception (a clearance missed or mismeasured), grounding (a keep-out the
-    words named was entered), and safety halts (blocked, refused, skipped after a halt,
-    cancelled)."""
+    intended path, or failed to take the tool along it with nothing in the way), perception (a
+    clearance missed or mismeasured), grounding (a keep-out the words named was entered), and
+    safety halts (blocked, refused, skipped after a halt, cancelled)."""
     if s.success:
         return None
     if s.driven and s.label is not None and s.macro != s.label:
         return "macro_misclassification"
-    if s.reason in ("end_off", "coverage_low"):
+    if s.reason in ("end_off", "coverage_low", "failed"):
         return "execution_drift"
     if s.reason in ("no_clearance_measured", "clearance_wrong"):
         return "perception"

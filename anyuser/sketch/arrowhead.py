@@ -188,8 +188,8 @@ def _inside(v: np.ndarray, p: np.ndarray, q: np.ndarray, tol: float) -> bool:
     A = np.array((np.zeros(2), p, q))  # each edge's start, and (below) its vector
     E = np.array((p, q, np.zeros(2))) - A
     n = np.hypot(E[:, 0], E[:, 1])
-    if float(n.min()) <= 1e-9:
-        return False  # a degenerate triangle
+    if bool((n <= 1e-9).any()):
+        return False  # a degenerate triangle (an edge of NaN length is not one: as an edge at a time)
     orient = math.copysign(1.0, float(p[0] * q[1] - p[1] * q[0]))
     # every point's inward distance from all three edges at once (the same products and
     # quotients, elementwise, as an edge at a time)

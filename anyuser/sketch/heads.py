@@ -29,7 +29,7 @@ def read_strokes(work: Sequence[pen.WorkStroke], forms: Sequence[tuple[pen.Strok
         work: The work strokes (:func:`anyuser.sketch.pen.assemble_loops`).
         forms: Each one's resolution-relative form and whether it is closed (None: a keep-out).
         kinds: Each input stroke's kind (``path``, ``area``, ``keepout``, ``sweep``).
-        corners_at: The open strokes' corners measured at once, by work stroke.
+        corners_at: The strokes' corners measured at once (open ones and loops), by work stroke.
         corners_of: How the corners of any other form are measured.
         prep: The resolution-relative form of some points of input stroke ``si``.
         reach_px: How far a corner's measurement reaches (gap + legs) at ``sigma_px``.

@@ -419,3 +419,12 @@ def test_only_the_left_half_scores_the_other_half_as_kept_out():
     assert not other.intersects(shapely.box(0.0, 0.0, 1.2, 1.0))  # a band's overlap is a minor departure
     sample.constraint = None
     assert from_sample(sample).keepouts == ()
+
+
+def test_a_tracker_that_could_not_take_the_tool_along_with_nothing_in_the_way_is_drift_not_a_halt():
+    # `failed` (the path runs back under a base that may not back up onto it) was scored end_off,
+    # execution drift, before it had its own status; nothing halted the robot
+    failed = M.SegmentScore(0, "forward", "forward", True, False, False, "failed")
+    refused = M.SegmentScore(1, "forward", "forward", True, False, False, "refused")
+    assert M.failure_mode(failed) == "execution_drift"
+    assert M.failure_mode(refused) == "safety_halt"

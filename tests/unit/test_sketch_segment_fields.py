@@ -26,6 +26,9 @@ def test_path_segments_are_what_their_constructor_builds():
     paths = [s for s in r.segments if s.is_path]
     assert len(paths) >= 3
     names = [f.name for f in dataclasses.fields(Segment)]
+    # _path_segments builds them without __init__: nothing __init__ would run may be there
+    assert not hasattr(Segment, "__post_init__") and not hasattr(Segment, "__slots__")
+    assert all(f.default_factory is dataclasses.MISSING for f in dataclasses.fields(Segment))
     for s in paths:
         assert sorted(vars(s)) == sorted(names)  # every field, and nothing else
         built = Segment(**{n: getattr(s, n) for n in names})

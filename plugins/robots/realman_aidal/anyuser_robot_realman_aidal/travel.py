@@ -112,7 +112,8 @@ class Travel:
 
     def stow(self, on: bool) -> str | None:
         """Pads up over the base (``on``) or down to mop; None when done, else why not (nothing
-        moved). Lowering needs the mop's footprint free where the base stands.
+        moved). Stowing needs the stowed disc free where the base stands (the arms' way up),
+        lowering the mop's footprint.
 
         Raises:
             JobCancelled: A halt request stopped the arms on the way.
