@@ -35,7 +35,9 @@ export function outcomeWords(rec) {
     return { done, text: t("result.why", { state: t("result.not_done"), why: t("status.missed_end", { m }) }) };
   }
   const key = `status.${rec.status}`;
-  const why = has(key) ? t(key) : t("status.other", { status: rec.detail || rec.status });
+  // a macro that failed with nothing in its way says why in its own words: those, not "it failed"
+  const why = rec.status === "failed" && rec.detail ? t("status.failed_why", { detail: rec.detail })
+    : has(key) ? t(key) : t("status.other", { status: rec.detail || rec.status });
   return { done, text: t("result.why", { state: t("result.not_done"), why }) };
 }
 
