@@ -101,7 +101,10 @@ def kill9(n: int, work: Path) -> Line:
         wp.kill()
         stop.set()
         th.join(10)
-        wp = restart(wp)
+        # the same worker, its jobs run flat out after the restart: what is checked from here
+        # (each acked job ends once, none lost) does not depend on how fast they move
+        wp = start_worker("kinematic", "k9", wd, endpoint=wp.endpoint, journal=wp.journal,
+                          extra=[*SLOW, "--option", "time_scale=0"])
         try:
             with Client(wp.endpoint, timeout_s=5) as c:
                 for jid in acked:

@@ -134,50 +134,72 @@ def _cells(lanes: list[list[tuple[float, float, float]]]) -> list[list[tuple[flo
     return cells
 
 
-def _covers(region: BaseGeometry, a: Sequence[float], b: Sequence[float]) -> bool:
-    if math.dist(a, b) <= EPS:
-        return True
-    return region.buffer(1e-6).covers(shapely.LineString([a, b]))
+class _Free:
+    """Where the tool's centre may move, made once per plan: the region grown by a micrometre
+    (a move along its edge is inside), prepared, and the vertices a shortest path turns at.
+    Every connection and every visibility test of the plan asks this one (re-growing the
+    region per test made a plan's connections cost a GEOS buffer per vertex pair)."""
+
+    def __init__(self, region: BaseGeometry):
+        self.region = region
+        self.grown = region.buffer(1e-6)
+        shapely.prepare(self.grown)
+        self._corners: list[tuple[float, ...]] | None = None
+
+    def covers(self, a: Sequence[float], b: Sequence[float]) -> bool:
+        if math.dist(a, b) <= EPS:
+            return True
+        return bool(self.grown.covers(shapely.LineString([a, b])))
+
+    def corners(self) -> list[tuple[float, ...]]:
+        """The vertices of the region shrunk by 0.1 mm (a path around a corner turns there)."""
+        if self._corners is None:
+            shrunk = self.region.buffer(-1e-4)
+            rings = []
+            for poly in getattr(shrunk, "geoms", [shrunk]):
+                if poly.geom_type != "Polygon" or poly.is_empty:
+                    continue
+                rings.append(poly.exterior)
+                rings.extend(poly.interiors)
+            self._corners = [*{tuple(c) for r in rings for c in r.coords}]
+        return self._corners
+
+    def path(self, a: Sequence[float], b: Sequence[float]) -> list[tuple[float, float]]:
+        """Shortest path from a to b inside the region (visibility graph over its corners)."""
+        a, b = (float(a[0]), float(a[1])), (float(b[0]), float(b[1]))
+        if self.covers(a, b):
+            return [a, b]
+        nodes = [a, b, *self.corners()]
+        dist = {0: 0.0}
+        prev: dict[int, int] = {}
+        heap = [(0.0, 0)]
+        done: set[int] = set()
+        while heap:
+            d, i = heapq.heappop(heap)
+            if i in done:
+                continue
+            done.add(i)
+            if i == 1:
+                break
+            for j, nj in enumerate(nodes):
+                if j in done or not self.covers(nodes[i], nj):
+                    continue
+                nd = d + math.dist(nodes[i], nj)
+                if nd < dist.get(j, math.inf):
+                    dist[j], prev[j] = nd, i
+                    heapq.heappush(heap, (nd, j))
+        if 1 not in prev:
+            return [a, b]  # not connected: the caller's straight move is checked by the robot
+        path = [1]
+        while path[-1] != 0:
+            path.append(prev[path[-1]])
+        return [nodes[i] for i in reversed(path)]
 
 
 def shortest_path(region: BaseGeometry, a: Sequence[float], b: Sequence[float]
                   ) -> list[tuple[float, float]]:
     """Shortest path from a to b inside ``region`` (visibility graph over its vertices)."""
-    a, b = (float(a[0]), float(a[1])), (float(b[0]), float(b[1]))
-    if _covers(region, a, b):
-        return [a, b]
-    shrunk = region.buffer(-1e-4)
-    rings = []
-    for poly in getattr(shrunk, "geoms", [shrunk]):
-        if poly.geom_type != "Polygon" or poly.is_empty:
-            continue
-        rings.append(poly.exterior)
-        rings.extend(poly.interiors)
-    nodes = [a, b, *{tuple(c) for r in rings for c in r.coords}]
-    dist = {0: 0.0}
-    prev: dict[int, int] = {}
-    heap = [(0.0, 0)]
-    done: set[int] = set()
-    while heap:
-        d, i = heapq.heappop(heap)
-        if i in done:
-            continue
-        done.add(i)
-        if i == 1:
-            break
-        for j, nj in enumerate(nodes):
-            if j in done or not _covers(region, nodes[i], nj):
-                continue
-            nd = d + math.dist(nodes[i], nj)
-            if nd < dist.get(j, math.inf):
-                dist[j], prev[j] = nd, i
-                heapq.heappush(heap, (nd, j))
-    if 1 not in prev:
-        return [a, b]  # not connected: the caller's straight move is checked by the robot
-    path = [1]
-    while path[-1] != 0:
-        path.append(prev[path[-1]])
-    return [nodes[i] for i in reversed(path)]
+    return _Free(region).path(a, b)
 
 
 def _sweep_candidates(region: BaseGeometry) -> list[float]:
@@ -226,14 +248,15 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
     ang, lanes = _lane_direction(inner, region, lane_deg, spacing_m)
     cells = [c for c in _cells(lanes) if c]
     route = _Route()
-    _visit_cells(route, cells, ang, moves, tuple(start_xy) if start_xy is not None else None)
+    free = _Free(moves)
+    _visit_cells(route, cells, ang, free, tuple(start_xy) if start_xy is not None else None)
     # Lanes stop short of holes and keep-outs at arbitrary offsets; one contour pass
     # around each hole (half a tool width away) sweeps the strips they leave. Lanes end half
     # a tool inside a curved outline, which leaves its rim: where they leave more than
     # EDGE_MISS of the region, a pass around the outline too (a robot vacuum's edge pass).
     rim = lane_deg is None and len(route.waypoints) > 0 and \
         covered_fraction(region, np.asarray(route.waypoints), tool_width_m) < 1.0 - EDGE_MISS
-    _contours(route, inner, moves, rim)
+    _contours(route, inner, free, rim)
     n_lanes = sum(len(cl) for cl in cells)
     return CoveragePlan(region, np.asarray(route.waypoints, float).reshape(-1, 2), tuple(route.is_lane), ang,
                         spacing_m, n_lanes)
@@ -287,7 +310,7 @@ class _Route:
             self.waypoints.append(p)
 
 
-def _visit_cells(route: _Route, cells: list, ang: float, moves: BaseGeometry,
+def _visit_cells(route: _Route, cells: list, ang: float, moves: _Free,
                  cur: tuple[float, ...] | None) -> None:
     """Each cell's lanes, boustrophedon, the nearest cell entry (its first or last lane, either
     end) from where the robot is next; connections stay in ``moves``."""
@@ -320,7 +343,7 @@ def _visit_cells(route: _Route, cells: list, ang: float, moves: BaseGeometry,
         cur = route.waypoints[-1] if route.waypoints else cur
 
 
-def _contours(route: _Route, inner: BaseGeometry, moves: BaseGeometry, rim: bool) -> None:
+def _contours(route: _Route, inner: BaseGeometry, moves: _Free, rim: bool) -> None:
     """One pass around each hole of the lanes' region (and around its outline, with ``rim``),
     entered at its point nearest where the route is."""
     waypoints = route.waypoints
@@ -335,13 +358,13 @@ def _contours(route: _Route, inner: BaseGeometry, moves: BaseGeometry, rim: bool
             loop = np.vstack([np.roll(loop, -k, axis=0), loop[k:k + 1]])
             entry = tuple(loop[0])
             if waypoints:
-                route.go(shortest_path(moves, waypoints[-1], entry)[1:], False)
+                route.go(moves.path(waypoints[-1], entry)[1:], False)
             else:
                 route.go([entry], False)
             route.go([tuple(q) for q in loop[1:]], True)
 
 
-def _connect(region: BaseGeometry, p: tuple[float, float], q: tuple[float, float],
+def _connect(region: _Free, p: tuple[float, float], q: tuple[float, float],
              cell: list[tuple[float, float, float]], k: int, ltr: bool, world) -> list:
     """Path from the end of the previous lane to the start of lane k.
 
@@ -359,6 +382,6 @@ def _connect(region: BaseGeometry, p: tuple[float, float], q: tuple[float, float
         near = max(end_x, start_x) if ltr else min(end_x, start_x)
         for x in (far, near):
             legs = [p, world(x, y0), world(x, y1), q]
-            if all(_covers(region, u, v) for u, v in itertools.pairwise(legs)):
+            if all(region.covers(u, v) for u, v in itertools.pairwise(legs)):
                 return legs
-    return shortest_path(region, p, q)
+    return region.path(p, q)

@@ -123,3 +123,19 @@ def test_a_small_half_beside_its_keepout_is_covered_to_its_edges():
     # as before: half a tool inside the outline
     q = plan_coverage(area, tool_width_m=0.45, spacing_m=0.36, keepouts=[other], outline_inset=0.5)
     assert covered_fraction(half, q.waypoints, 0.45) < 0.95
+
+
+def test_a_plans_connections_grow_its_region_once_not_per_visibility_test(monkeypatch):
+    """Around round keep-outs a plan's shortest-path connections test thousands of vertex
+    pairs; each test used to re-buffer the whole region (seconds per plan, the GIL held)."""
+    from shapely.geometry.base import BaseGeometry
+
+    calls = []
+    buffer = BaseGeometry.buffer
+    monkeypatch.setattr(BaseGeometry, "buffer",
+                        lambda self, *a, **k: calls.append(a) or buffer(self, *a, **k))
+    area = shapely.Point(0, 0).buffer(1.5, quad_segs=32)
+    keepouts = [shapely.box(-0.4, -0.3, 0.3, 0.4), shapely.Point(0.8, -0.6).buffer(0.2)]
+    plan = plan_coverage(area, tool_width_m=0.3, spacing_m=0.25, keepouts=keepouts)
+    assert len(plan.waypoints) > 50 and plan.region.contains(shapely.Point(0.8, -0.6)) is False
+    assert len(calls) < 40, f"{len(calls)} buffers for one plan"
