@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from anyuser.benchmark.metrics import SegmentScore, Thresholds, sweep
 from anyuser.polyline import sample
 from anyuser.robot import HasToolAhead, HasWorkspace, Pose2D
 
@@ -23,6 +25,21 @@ STEP_M = 0.05  # the intended route is judged every 5 cm
 HEADINGS = 16  # of the base about a point of the tool (every 22.5°)
 
 Reach = Callable[[np.ndarray], np.ndarray]
+AREA_EPS_M2 = 1e-4  # an area part smaller than a square centimetre is none
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """An arm's reach as a predicate on points (a :data:`Reach`) that also keeps its polygon:
+    the part of an area its tool can sweep is then exact, not sampled."""
+
+    polygon: Any
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        import shapely
+
+        p = np.asarray(points, float).reshape(-1, 2)
+        return np.asarray(shapely.contains_xy(self.polygon, p[:, 0], p[:, 1]), bool)
 
 
 def tool_reach(robot: Any) -> Reach | None:
@@ -41,21 +58,63 @@ def tool_reach(robot: Any) -> Reach | None:
 
         return fits
     if isinstance(robot, HasWorkspace):
-        import shapely
-
         ws = robot.workspace()
-        if ws is None:
-            return None
-
-        def inside(points: np.ndarray) -> np.ndarray:
-            p = np.asarray(points, float)
-            return np.asarray(shapely.contains_xy(ws, p[:, 0], p[:, 1]), bool)
-
-        return inside
+        return None if ws is None else Workspace(ws)
     return None
+
+
+def sweepable(reach: Reach, region: Any, tool_radius_m: float) -> Any:
+    """The part of ``region`` the tool can sweep at all: within ``tool_radius_m`` of a point where
+    it can be. An arm's: its workspace grown by the radius (exact). A base's: the points of a grid
+    over the region (every :data:`STEP_M`, at most a fifth of the radius) where the tool can be,
+    each grown by the radius less the grid's half-diagonal, so that what is sampled between two
+    drivable points is not claimed beyond them (an estimate from below: it asks less of no one)."""
+    import shapely
+
+    if isinstance(reach, Workspace):
+        return region.intersection(reach.polygon.buffer(tool_radius_m))
+    step = min(STEP_M, tool_radius_m / 5)
+    grown = region.buffer(tool_radius_m)
+    x0, y0, x1, y1 = grown.bounds
+    gx, gy = np.meshgrid(np.arange(x0, x1 + step, step), np.arange(y0, y1 + step, step))
+    pts = np.column_stack([gx.ravel(), gy.ravel()])
+    pts = pts[shapely.contains_xy(grown, pts[:, 0], pts[:, 1])]
+    ok = reach(pts) if len(pts) else np.zeros(0, bool)
+    if not ok.any():
+        return shapely.Polygon()
+    r = tool_radius_m - step * math.sqrt(2) / 2
+    return region.intersection(shapely.union_all(shapely.buffer(shapely.points(pts[ok]), r, quad_segs=4)))
 
 
 def along(reach: Reach, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The piece sampled every :data:`STEP_M` (its ends included), and which samples are drivable."""
     _, pts = sample(np.asarray(piece, float).reshape(-1, 2), STEP_M)
     return pts, reach(pts)
+
+
+def judge_route(sc: SegmentScore, piece: np.ndarray, pts: np.ndarray | None, reach: Reach,
+                band_m: float) -> None:
+    """Whether the tool can be anywhere on the piece, and, its end out of reach, whether the tool
+    came within the band of the piece's last drivable point (``pts``: what it drove there)."""
+    at, ok = along(reach, piece)
+    sc.drivable = bool(ok.any())
+    if sc.end_ok is False and sc.drivable and not ok[-1]:
+        q = at[np.flatnonzero(ok)[-1]]
+        sc.drivable_end_ok = pts is not None and len(pts) > 0 and \
+            bool(np.hypot(*(pts[:, :2] - q).T).min() <= band_m)
+
+
+def judge_area(sc: SegmentScore, region: Any, pts: np.ndarray | None, reach: Reach, tool: Any,
+               tool_radius_m: float, th: Thresholds) -> None:
+    """An area covered below the threshold: how much of the part of it the tool can sweep at
+    all it swept (``pts``: the tool's path over it; None: not driven), and whether that is the
+    threshold; no such part: not drivable."""
+    part = sweepable(reach, region, tool_radius_m)
+    if part.is_empty or part.area <= AREA_EPS_M2:
+        sc.drivable = False
+        return
+    sc.drivable = True
+    swept = sweep(pts[:, :2], tool) if pts is not None and len(pts) else None
+    got = 0.0 if swept is None else float(swept.intersection(part).area / part.area)
+    sc.drivable_coverage = round(got, 4)
+    sc.drivable_objective = sc.drivable_coverage >= th.coverage_min

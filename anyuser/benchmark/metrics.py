@@ -110,6 +110,11 @@ class SegmentScore:
     # its intended end lies where the tool cannot be, and the tool came within the band of the
     # piece's last drivable point (None: not judged, end_ok stands)
     drivable_end_ok: bool | None = None
+    # an area: the share of the part of its region the tool can sweep at all (within its radius
+    # of where it can be) that it swept (None: not judged: covered to the threshold, a keep-out
+    # entered, or the robot says nothing of its reach)
+    drivable_coverage: float | None = None
+    drivable_objective: bool | None = None  # that share at least the threshold (None: not judged)
 
     @property
     def route(self) -> bool:
@@ -158,9 +163,10 @@ class TaskScore:
         # an interaction's route ends where the obstacle was met (the base rightly stops there; what
         # the stroke draws beyond lies under it, the tool's part)
         segs = self._before_interaction()
-        if drivable_only:  # a route piece where the tool cannot be, anywhere: not drivable
-            segs = [s for s in segs if not (s.route and s.drivable is False)]
-        if not all(s.objective or s.label == "check_under" for s in segs):
+        if drivable_only:  # a route piece or an area where the tool cannot be, anywhere: not drivable
+            segs = [s for s in segs if not ((s.route or s.area) and s.drivable is False)]
+        if not all(s.objective or s.label == "check_under" or (drivable_only and self._swept_drivable(s))
+                   for s in segs):
             return False
         # the route's end: that of its last segment with something of the intended route in it
         # (an end where the tool cannot be: the last drivable point of that piece)
@@ -171,6 +177,12 @@ class TaskScore:
         if drivable_only and last.drivable_end_ok is not None:
             return last.drivable_end_ok
         return bool(last.end_ok)
+
+    @staticmethod
+    def _swept_drivable(s: SegmentScore) -> bool:
+        """An area whose sweepable part was covered to the threshold (the rest of it lies where
+        the tool cannot be: beyond an arm's reach, under clutter, where the base does not fit)."""
+        return s.area and bool(s.drivable_objective) and not s.keepout_entered
 
     def _before_interaction(self, *, including: bool = False) -> list[SegmentScore]:
         """The segments up to the one that measured the interaction's clearance right (``including``
@@ -371,7 +383,7 @@ def score_area(
     inside = np.flatnonzero(dev <= th.band_m)  # the drive into the area is its approach
     dev = dev[inside[0] :] if len(inside) else dev
     s.max_deviation_m = round(float(dev.max()), 4)
-    swept = _sweep(pts, tool)
+    swept = sweep(pts, tool)
     s.coverage = round(float(swept.intersection(region).area / region.area), 4) if region.area > 0 else 0.0
     # the tool's sweep, not its centre: a mop pad over the rug is on the rug
     s.keepout_entered = bool(keepouts is not None and swept.intersection(keepouts).area > 1e-4)
@@ -388,7 +400,7 @@ def score_area(
     return s
 
 
-def _sweep(pts: np.ndarray, tool: Any) -> Any:
+def sweep(pts: np.ndarray, tool: Any) -> Any:
     """The union of the tool shape along the path (Minkowski sum with the polyline)."""
     from shapely import affinity
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from anyuser.benchmark import metrics as M
 from anyuser.benchmark.config import DEFAULTS, IDENTITY, BenchConfig
-from anyuser.benchmark.drivable import Reach, along, tool_reach
+from anyuser.benchmark.drivable import Reach, judge_area, judge_route, tool_reach
 from anyuser.benchmark.tasks import (
     BenchTask,
     Perturbation,
@@ -86,6 +86,9 @@ def score_run(task: BenchTask, run: Any, actions: Any, reach: Reach | None = Non
                 region = region.difference(keep)
             sc = M.score_area(o, region, traj, th, label=label, tool=tool, keepouts=keep)
             sc.progress = k / max(1, len(run.result.segments))
+            if reach is not None and not sc.objective and not sc.keepout_entered:
+                driven = M.trajectory_piece(traj, o["trajectory_range"]) if sc.driven else None
+                judge_area(sc, region, driven, reach, tool, run.params.tool_width_m / 2, th)
         else:
             piece, after = M.intended_piece(task.path, np.asarray(seg.ground, float), cum, after)
             sc = M.score_path(
@@ -101,21 +104,9 @@ def score_run(task: BenchTask, run: Any, actions: Any, reach: Reach | None = Non
             sc.progress = after / total
             if reach is not None and sc.route and (not sc.objective or sc.end_ok is False):
                 driven = M.trajectory_piece(traj, o["trajectory_range"]) if sc.driven else None
-                _judge_drivable(sc, piece, driven, reach, th.band_m)
+                judge_route(sc, piece, driven, reach, th.band_m)
         ts.segments.append(sc)
     return ts
-
-
-def _judge_drivable(sc: M.SegmentScore, piece: np.ndarray, pts: np.ndarray | None, reach: Reach,
-                    band_m: float) -> None:
-    """Whether the tool can be anywhere on the piece, and, its end out of reach, whether the tool
-    came within the band of the piece's last drivable point (``pts``: what it drove there)."""
-    at, ok = along(reach, piece)
-    sc.drivable = bool(ok.any())
-    if sc.end_ok is False and sc.drivable and not ok[-1]:
-        q = at[np.flatnonzero(ok)[-1]]
-        sc.drivable_end_ok = pts is not None and len(pts) > 0 and \
-            bool(np.hypot(*(pts[:, :2] - q).T).min() <= band_m)
 
 
 def uoms_of(p: Perturbation, run: Any) -> dict[str, Any]:

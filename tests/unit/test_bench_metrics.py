@@ -263,7 +263,7 @@ def test_a_detour_drives_the_route_but_leaves_its_band_and_no_way_fails_it():
 
 
 def test_a_route_part_where_the_robot_cannot_be_is_not_asked_for_but_ftcr_as_drawn_asks():
-    from anyuser.benchmark.runner import _judge_drivable
+    from anyuser.benchmark.drivable import judge_route
 
     def reach(points):  # the tool can be anywhere but on 0.8 < x < 1.2 (a gap narrower than the body)
         p = np.asarray(points, float)
@@ -280,19 +280,19 @@ def test_a_route_part_where_the_robot_cannot_be_is_not_asked_for_but_ftcr_as_dra
                          turn_deg=0.0, truth_clearance_m=None, keepouts=None)]
     t = M.TaskScore("g", "corridor", "short", "completed", 3, segs)
     assert not t.ftc and not t.ftc_as_drawn  # not judged yet: the gap's part is asked for
-    _judge_drivable(segs[1], gap, None, reach, M.FLOOR.band_m)
+    judge_route(segs[1], gap, None, reach, M.FLOOR.band_m)
     assert segs[1].drivable is False
     assert t.ftc and not t.ftc_as_drawn and not t.ftspa
     # a gap the tool could be in somewhere (its first 5 cm) is asked for
     wider = np.array([[0.7, 0], [1.15, 0]])
     segs[1] = M.score_path(out(1, "none", 9, 9, status="no_way"), wider, traj, M.FLOOR, label="forward",
                            turn_deg=0.0, truth_clearance_m=None, keepouts=None)
-    _judge_drivable(segs[1], wider, None, reach, M.FLOOR.band_m)
+    judge_route(segs[1], wider, None, reach, M.FLOOR.band_m)
     assert segs[1].drivable is True and not t.ftc
 
 
 def test_a_route_whose_end_the_robot_cannot_reach_ends_at_its_last_drivable_point():
-    from anyuser.benchmark.runner import _judge_drivable
+    from anyuser.benchmark.drivable import judge_route
 
     def reach(points):  # nothing beyond x = 1.5 (a sofa the drawing ends in)
         return np.asarray(points, float)[:, 0] <= 1.5
@@ -303,10 +303,43 @@ def test_a_route_whose_end_the_robot_cannot_reach_ends_at_its_last_drivable_poin
         s = M.score_path(out(0, "forward", 0, len(traj), status="refused"), piece, traj, M.FLOOR,
                          label="forward", turn_deg=0.0, truth_clearance_m=None, keepouts=None)
         assert s.end_ok is False
-        _judge_drivable(s, piece, traj, reach, M.FLOOR.band_m)
+        judge_route(s, piece, traj, reach, M.FLOOR.band_m)
         t = M.TaskScore("e", "bedroom", "short", "completed", 1, [s])
         assert s.drivable and s.drivable_end_ok is reached
         assert t.ftc is reached and not t.ftc_as_drawn
+
+
+def test_an_area_partly_beyond_an_arms_reach_asks_ftcr_for_the_part_within_it_ftcr_as_drawn_for_all():
+    from anyuser.benchmark.drivable import Workspace, judge_area
+
+    region = shapely.box(0, 0, 1, 1)
+    tool = shapely.Point(0, 0).buffer(0.1)
+    reach = Workspace(shapely.box(-1, -1, 0.5, 2))  # the tool's centre reaches x <= 0.5 only
+    # lanes over what it reaches (its centre to x = 0.5: its pad sweeps to x = 0.6)
+    lanes = line(*[(x, y) for k, x in enumerate(np.arange(0.05, 0.51, 0.15))
+                   for y in ((0.05, 0.95) if k % 2 == 0 else (0.95, 0.05))])
+    seg = M.score_area(out(0, "cover_area", 0, len(lanes)), region, lanes, M.TABLE, label="cover_area",
+                       tool=tool, keepouts=None)
+    t = M.TaskScore("r", "tabletop", "short", "completed", 1, [seg])
+    assert seg.coverage < 0.7 and not t.ftc  # not judged yet: all of it is asked for
+    judge_area(seg, region, lanes, reach, tool, 0.1, M.TABLE)
+    assert seg.drivable and seg.drivable_coverage >= 0.9 and seg.drivable_objective
+    assert t.ftc and not t.ftc_as_drawn and not seg.success  # (SSSR: the segment as drawn)
+    # half the reachable part left: not its objective
+    half = line((0.05, 0.05), (0.05, 0.95), (0.2, 0.95), (0.2, 0.05))
+    seg2 = M.score_area(out(0, "cover_area", 0, len(half)), region, half, M.TABLE, label="cover_area",
+                        tool=tool, keepouts=None)
+    judge_area(seg2, region, half, reach, tool, 0.1, M.TABLE)
+    assert seg2.drivable and seg2.drivable_coverage < 0.9
+    assert not M.TaskScore("h", "tabletop", "short", "completed", 1, [seg2]).ftc
+    # an area wholly out of reach is not asked for (not driven at all)
+    far = shapely.box(2, 0, 3, 1)
+    none = M.score_area(out(0, "cover_area", 0, 0, status="refused"), far, lanes, M.TABLE,
+                        label="cover_area", tool=tool, keepouts=None)
+    judge_area(none, far, None, reach, tool, 0.1, M.TABLE)
+    assert none.drivable is False
+    nt = M.TaskScore("n", "tabletop", "short", "refused", 1, [none])
+    assert nt.ftc is nt.complete and not nt.ftc_as_drawn
 
 
 def test_a_keepout_entered_fails_the_task_and_an_area_needs_its_coverage():

@@ -46,3 +46,24 @@ def test_an_arm_reaches_its_workspace_and_a_route_is_judged_every_5_cm():
 
 def test_a_robot_that_says_nothing_of_its_reach_is_not_judged():
     assert tool_reach(object()) is None
+
+
+def test_the_part_of_an_area_the_tool_can_sweep_exact_for_an_arm_from_below_for_a_base():
+    from anyuser.benchmark.drivable import Workspace, sweepable
+
+    arm = tool_reach(Arm())
+    assert isinstance(arm, Workspace)
+    region = shapely.box(0.3, -0.5, 1.2, 0.5)  # its far part beyond the arm's 0.7 m
+    part = sweepable(arm, region, 0.1)
+    exact = region.intersection(Arm().workspace().buffer(0.1))
+    assert part.symmetric_difference(exact).area < 1e-9
+    # the corridor base: its tool, 0.6 m ahead of a base inside |y| <= 0.5 at one of the 16
+    # headings within 30° of the corridor (0°, ±22.5°), reaches |y| <= 0.5 + 0.6 sin 22.5°
+    base = tool_reach(Corridor())
+    room = shapely.box(1.0, -1.5, 2.0, 1.5)
+    part = sweepable(base, room, 0.2)
+    y = 0.5 + 0.6 * math.sin(math.radians(22.5))
+    truth = room.intersection(shapely.box(0.0, -y, 5.6, y).buffer(0.2))
+    assert part.difference(truth).area < 1e-6  # never claims what the tool cannot sweep
+    assert part.area >= 0.9 * truth.area  # and misses little of it
+    assert sweepable(base, shapely.box(8, 3, 9, 4), 0.2).is_empty

@@ -3,6 +3,8 @@ stop asked between segments ends the job cancelled even when the next segment wo
 
 from __future__ import annotations
 
+import re
+
 import shapely
 
 from anyuser.execution.proxy import RecordingRobot
@@ -55,3 +57,21 @@ def test_a_stop_between_segments_cancels_a_job_whose_next_segment_would_not_move
     assert run.result.status == "cancelled"
     run = run_job(Job(sketch, camera=top_camera), robot)  # not stopped: it ends, nothing swept
     assert run.result.status != "cancelled"
+
+
+def test_an_area_out_of_the_tools_reach_is_refused_and_one_partly_out_says_how_much(top_camera):
+    # wholly outside where the tool may go: refused with why (it used to end "completed, covered 0%")
+    far = [(1.0, 1.0), (2.0, 1.0), (2.0, 2.0), (1.0, 2.0), (1.0, 1.0)]
+    robot = TwoPlanes((1.5, 0.8, 0.0), workspace_floor=TABLE)
+    sketch = Sketch(top_camera.width, top_camera.height, (top_camera.plane_to_pixel(densify(far, 0.02)),))
+    seg = run_job(Job(sketch, camera=top_camera), robot).result.segments[0]
+    assert seg.status == "refused" and "out of the robot's reach" in seg.detail
+    # half of it beyond the workspace's edge: the share covered is of the part within reach, and
+    # the outcome says how much of the drawing lies beyond it
+    half = [(4.5, 5.2), (5.5, 5.2), (5.5, 5.8), (4.5, 5.8), (4.5, 5.2)]
+    robot = TwoPlanes((5.0, 5.5, 0.0), workspace_floor=TABLE)
+    sketch = Sketch(top_camera.width, top_camera.height, (top_camera.plane_to_pixel(densify(half, 0.02)),))
+    seg = run_job(Job(sketch, camera=top_camera), robot).result.segments[0]
+    assert seg.macro == "cover_area" and "of the part within reach" in seg.detail
+    beyond = re.search(r"(\d+)% of the area is beyond the robot's reach", seg.detail)
+    assert beyond and 20 <= int(beyond.group(1)) <= 50, seg.detail

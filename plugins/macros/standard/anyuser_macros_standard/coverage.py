@@ -41,6 +41,8 @@ class CoveragePlan:
         sweep_deg: Lane direction.
         spacing_m: Distance between lane centre lines.
         n_lanes: Number of lane pieces.
+        drawn_area_m2: The area minus the keep-outs before it was cut to what the tool reaches
+            (``within``): more than the region's where part of the drawing is out of reach.
     """
 
     region: BaseGeometry
@@ -49,6 +51,14 @@ class CoveragePlan:
     sweep_deg: float
     spacing_m: float
     n_lanes: int
+    drawn_area_m2: float = 0.0
+
+    @property
+    def beyond_reach(self) -> float:
+        """The share of the drawn area (minus keep-outs) the tool cannot reach from here."""
+        if self.drawn_area_m2 <= 0:
+            return 0.0
+        return max(0.0, 1.0 - self.region.area / self.drawn_area_m2)
 
     @property
     def length_m(self) -> float:
@@ -238,11 +248,12 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
         outline_inset: How far inside the drawn outline the tool's centre keeps, in tool widths.
     """
     keepouts = [shapely.make_valid(k) for k in keepouts]
+    drawn = allowed_region(area, keepouts).area
     if within is not None:
         area = shapely.make_valid(area).intersection(within.buffer(tool_width_m / 2))
     region = allowed_region(area, keepouts)
     if region.is_empty or region.area <= 0:
-        return CoveragePlan(region, np.zeros((0, 2)), (), 0.0, spacing_m, 0)
+        return CoveragePlan(region, np.zeros((0, 2)), (), 0.0, spacing_m, 0, drawn)
     moves = region if within is None else region.intersection(within)  # where the centre may go
     inner = _lane_region(area, keepouts, within, moves, tool_width_m, outline_inset)
     ang, lanes = _lane_direction(inner, region, lane_deg, spacing_m)
@@ -259,7 +270,7 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
     _contours(route, inner, free, rim)
     n_lanes = sum(len(cl) for cl in cells)
     return CoveragePlan(region, np.asarray(route.waypoints, float).reshape(-1, 2), tuple(route.is_lane), ang,
-                        spacing_m, n_lanes)
+                        spacing_m, n_lanes, drawn)
 
 
 def _lane_region(area: BaseGeometry, keepouts: list[BaseGeometry], within: BaseGeometry | None,

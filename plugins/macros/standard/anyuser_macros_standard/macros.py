@@ -101,6 +101,7 @@ class CheckUnder:
                             extra={"reach_m": m.reach_m})
 
 
+BEYOND_REACH_SAID = 0.01  # a share of the drawn area out of reach that the outcome says
 CARRIED_TOOL_INSET = 0.5  # tool widths inside the outline for a tool carried ahead of its base
 
 
@@ -124,6 +125,9 @@ class CoverArea:
         plan = plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
                              keepouts=ctx.keepouts, start_xy=start, lane_deg=segment.sweep_deg,
                              within=ctx.robot.workspace, outline_inset=inset)
+        if not len(plan.waypoints) and plan.drawn_area_m2 > 0:  # nothing of it where the tool can be
+            return MacroOutcome("refused", "the area is out of the robot's reach",
+                                extra={"beyond_reach_fraction": 1.0})
         first = len(ctx.robot.trajectory) - 1
         skipped: dict[str, int] = {}
         wp = plan.waypoints
@@ -174,7 +178,14 @@ def _with_coverage(out: MacroOutcome, plan, ctx: MacroContext, first: int,
     out.covered_fraction = covered_fraction(plan.region, path, ctx.params.tool_width_m,
                                             ctx.robot.tool_footprint)
     out.extra.update({"lanes": plan.n_lanes, "sweep_deg": round(plan.sweep_deg, 2),
-                      "plan_length_m": round(plan.length_m, 3), "skipped_legs": skipped})
+                      "plan_length_m": round(plan.length_m, 3), "skipped_legs": skipped,
+                      "beyond_reach_fraction": round(plan.beyond_reach, 4)})
     covered = f"covered {100 * out.covered_fraction:.1f}% in {plan.n_lanes} lanes"
+    if plan.beyond_reach >= BEYOND_REACH_SAID:
+        # the share covered is of what the tool reaches: the user is told how much of the drawing
+        # that leaves out, not shown a full area done
+        covered = (f"covered {100 * out.covered_fraction:.1f}% of the part within reach, in "
+                   f"{plan.n_lanes} lanes; {100 * plan.beyond_reach:.0f}% of the area is beyond the "
+                   "robot's reach")
     out.detail = f"{covered}; {out.detail}" if out.detail else covered
     return out
