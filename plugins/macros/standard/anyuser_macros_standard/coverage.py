@@ -248,10 +248,11 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
         outline_inset: How far inside the drawn outline the tool's centre keeps, in tool widths.
     """
     keepouts = [shapely.make_valid(k) for k in keepouts]
-    drawn = allowed_region(area, keepouts).area
+    region = allowed_region(area, keepouts)
+    drawn = region.area
     if within is not None:
         area = shapely.make_valid(area).intersection(within.buffer(tool_width_m / 2))
-    region = allowed_region(area, keepouts)
+        region = allowed_region(area, keepouts)
     if region.is_empty or region.area <= 0:
         return CoveragePlan(region, np.zeros((0, 2)), (), 0.0, spacing_m, 0, drawn)
     moves = region if within is None else region.intersection(within)  # where the centre may go
