@@ -66,11 +66,15 @@ def tool_reach(robot: Any) -> Reach | None:
 def sweepable(reach: Reach, region: Any, tool_radius_m: float) -> Any:
     """The part of ``region`` the tool can sweep at all: within ``tool_radius_m`` of a point where
     it can be. An arm's: its workspace grown by the radius (exact). A base's: the points of a grid
-    over the region (every :data:`STEP_M`, at most a fifth of the radius) where the tool can be,
-    each grown by the radius less the grid's half-diagonal, so that what is sampled between two
-    drivable points is not claimed beyond them (an estimate from below: it asks less of no one)."""
+    over the region grown by the radius (every :data:`STEP_M`, at most a fifth of the radius) where
+    the tool can be, each grown by the radius: every such disc is swept with the tool there, so
+    nothing is claimed that the tool cannot sweep; what lies between the grid's drivable points
+    and the true edge of where the tool can be is missed (a few per cent: FTCR then asks that much
+    less of a base than exactly)."""
     import shapely
 
+    if region.is_empty or region.area <= 0 or tool_radius_m <= 0:
+        return shapely.Polygon()
     if isinstance(reach, Workspace):
         return region.intersection(reach.polygon.buffer(tool_radius_m))
     step = min(STEP_M, tool_radius_m / 5)
@@ -82,8 +86,8 @@ def sweepable(reach: Reach, region: Any, tool_radius_m: float) -> Any:
     ok = reach(pts) if len(pts) else np.zeros(0, bool)
     if not ok.any():
         return shapely.Polygon()
-    r = tool_radius_m - step * math.sqrt(2) / 2
-    return region.intersection(shapely.union_all(shapely.buffer(shapely.points(pts[ok]), r, quad_segs=4)))
+    discs = shapely.buffer(shapely.points(pts[ok]), tool_radius_m, quad_segs=8)
+    return region.intersection(shapely.union_all(discs))
 
 
 def along(reach: Reach, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -164,6 +164,9 @@ class TaskScore:
         # the stroke draws beyond lies under it, the tool's part)
         segs = self._before_interaction()
         if drivable_only:  # a route piece or an area where the tool cannot be, anywhere: not drivable
+            parts = [s for s in segs if s.route or s.area]
+            if parts and all(s.drivable is False for s in parts):
+                return False  # nothing of the task where the robot can be: none of it was done
             segs = [s for s in segs if not ((s.route or s.area) and s.drivable is False)]
         if not all(s.objective or s.label == "check_under" or (drivable_only and self._swept_drivable(s))
                    for s in segs):

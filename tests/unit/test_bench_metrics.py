@@ -338,8 +338,13 @@ def test_an_area_partly_beyond_an_arms_reach_asks_ftcr_for_the_part_within_it_ft
                         label="cover_area", tool=tool, keepouts=None)
     judge_area(none, far, None, reach, tool, 0.1, M.TABLE)
     assert none.drivable is False
+    # not asked for beside an area done; a task with nothing where the robot can be is not done
+    assert M.TaskScore("b", "tabletop", "short", "partial", 2, [seg, none]).ftc is True
     nt = M.TaskScore("n", "tabletop", "short", "refused", 1, [none])
-    assert nt.ftc is nt.complete and not nt.ftc_as_drawn
+    assert nt.complete and nt.ftc is False and nt.ftc_as_drawn is False
+    # an empty region (a drawing wholly inside a keep-out) is nothing to sweep, not an error
+    judge_area(none, shapely.Polygon(), None, reach, tool, 0.1, M.TABLE)
+    assert none.drivable is False
 
 
 def test_a_keepout_entered_fails_the_task_and_an_area_needs_its_coverage():

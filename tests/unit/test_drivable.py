@@ -65,5 +65,6 @@ def test_the_part_of_an_area_the_tool_can_sweep_exact_for_an_arm_from_below_for_
     y = 0.5 + 0.6 * math.sin(math.radians(22.5))
     truth = room.intersection(shapely.box(0.0, -y, 5.6, y).buffer(0.2))
     assert part.difference(truth).area < 1e-6  # never claims what the tool cannot sweep
-    assert part.area >= 0.9 * truth.area  # and misses little of it
+    assert part.area >= 0.95 * truth.area  # and misses little of it
     assert sweepable(base, shapely.box(8, 3, 9, 4), 0.2).is_empty
+    assert sweepable(base, shapely.Polygon(), 0.2).is_empty  # (an empty region: no grid)

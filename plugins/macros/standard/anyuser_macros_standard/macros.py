@@ -125,9 +125,11 @@ class CoverArea:
         plan = plan_coverage(area, tool_width_m=p.tool_width_m, spacing_m=p.lane_spacing_m,
                              keepouts=ctx.keepouts, start_xy=start, lane_deg=segment.sweep_deg,
                              within=ctx.robot.workspace, outline_inset=inset)
-        if not len(plan.waypoints) and plan.drawn_area_m2 > 0:  # nothing of it where the tool can be
-            return MacroOutcome("refused", "the area is out of the robot's reach",
-                                extra={"beyond_reach_fraction": 1.0})
+        if not len(plan.waypoints) and plan.drawn_area_m2 > 0:  # no lane where the tool can go
+            why = "the area is out of the robot's reach" if plan.region.is_empty else (
+                f"no lane of the area fits where the tool can go ({100 * plan.beyond_reach:.0f}% of it "
+                "is beyond the robot's reach)")
+            return MacroOutcome("refused", why, extra={"beyond_reach_fraction": round(plan.beyond_reach, 4)})
         first = len(ctx.robot.trajectory) - 1
         skipped: dict[str, int] = {}
         wp = plan.waypoints
