@@ -73,7 +73,8 @@ class FloorDrive:
         x0, y0, yaw = b.commanded_base()
         nx, ny = x0 + d * math.cos(yaw), y0 + d * math.sin(yaw)
         swept = b.footprint(x0, y0, yaw).union(b.footprint(nx, ny, yaw)).convex_hull
-        if (why := b.refusal(swept)) is not None:
+        arms = None if b.travel.stowed else b.elbows(x0, y0, yaw).union(b.elbows(nx, ny, yaw)).convex_hull
+        if (why := b.refusal(swept, arms=arms)) is not None:
             return MotionResult(0.0, d, refused=True, reason=why)
         ticks = max(1, math.ceil(abs(d) / (b.limits.v_max_mps * b.control_dt_s) - 1e-9))
         if (why := b.drive_ticks(d / (ticks * b.control_dt_s), 0.0, ticks)) is not None:
@@ -90,15 +91,17 @@ class FloorDrive:
         # stays in the disc free space is planned in (the conservative box's corners reach 2 cm
         # further: a robot started where the disc fits could not turn there)
         n = max(1, math.ceil(abs(d) / math.radians(10)))
+        arms = None
         if travel.stowed:
             swept = travel.stowed_footprint(x, y)
         else:
             swept = shapely.union_all([b.footprint(x, y, yaw0 + d * k / n) for k in range(n + 1)])
+            arms = shapely.union_all([b.elbows(x, y, yaw0 + d * k / n) for k in range(n + 1)])
         stow = False
-        if (why := b.refusal(swept)) is not None:
+        if (why := b.refusal(swept, arms=arms)) is not None:
             # no room for the mop's sweep: pads up over the base, turn, pads down, where both fit
             stow = (not travel.stowed and b.refusal(travel.stowed_footprint(x, y)) is None
-                    and b.refusal(b.footprint(x, y, yaw0 + d, stowed=False)) is None)
+                    and b.refusal_at(x, y, yaw0 + d, stowed=False) is None)
             if not stow:
                 return MotionResult(0.0, d, refused=True, reason=why)
             if (why := travel.stow(True)) is not None:

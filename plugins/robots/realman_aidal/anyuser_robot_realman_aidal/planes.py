@@ -325,7 +325,7 @@ class AidalPlanes:
         if self.carrying is not None:
             self._back_off_table()  # arms up at a table it did not park at (a photo's, a failed park)
             x, y, yaw = r.base_pose()
-            if (why := r.refusal(r.footprint(x, y, yaw))) is not None:
+            if (why := r.refusal_at(x, y, yaw)) is not None:
                 raise WorkPlaneError(f"cannot put the pads on the floor here: {why}")
             self.moves.arms_room("lower the arms")
             try:

@@ -4,8 +4,9 @@ Each control period integrates (v, ω), clamped to the caps, into position targe
 velocity feed-forward on the dummy joints ``base_x``, ``base_y``, ``base_yaw``. The lift
 and arms hold the placo mop posture (both pads flat on the floor ahead of the base), so
 the pads stay on the floor while the base drives. A command whose swept footprint (base
-and pads) leaves the room or overlaps furniture the robot cannot pass under is refused
-before anything moves; a contact with the scene during motion stops the base at once.
+and pads) leaves the room or overlaps furniture the robot cannot pass under, or whose arms'
+elbows (wider than the footprint, 0.6-1.0 m up) meet a wall or what stands that high, is
+refused before anything moves; a contact with the scene during motion stops the base at once.
 Sensing is the rendered depth cameras (:mod:`.sensors`).
 """
 
@@ -27,6 +28,7 @@ from anyuser.sim.planar import PlanarToolRobot, Translator
 from anyuser_robot_realman_aidal.bodies import WorkMode
 from anyuser_robot_realman_aidal.body import EXPECTED_CONTACT, FRONT_X_M, ROBOT_HEIGHT_M, TABLE_PARAMS
 from anyuser_robot_realman_aidal.floor import FloorDrive
+from anyuser_robot_realman_aidal.travel import mop_elbows
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE, URDF_PATH
 from anyuser_robot_realman_aidal.wholebody import MOP_X_M, MOP_Y_M, MOP_Z_M, mop_posture
 
@@ -104,6 +106,10 @@ class AidalRobot(PlanarToolRobot):
         W, D = scene.room_xy
         self.room = shapely.box(0, 0, W, D)
         self.blocking = [(f.name, f.footprint) for f in scene.obstacles() if f.clearance_m < ROBOT_HEIGHT_M]
+        # what stands as high as the mop posture's elbows beside the base (a desk's top, a cabinet)
+        _, _, _, z0, z1 = mop_elbows()
+        self.tall = [(f.name, f.footprint) for f in scene.obstacles()
+                     if f.clearance_m < z1 and f.height_m > z0]
         self.posture = mop_posture()
         self.sensors = DepthRig(self.world, self.art, base_joints=BASE_JOINTS)
         self.max_v_cmd = 0.0
@@ -196,15 +202,36 @@ class AidalRobot(PlanarToolRobot):
         shape = body.union(pads)
         return affinity.translate(affinity.rotate(shape, yaw, origin=(0, 0), use_radians=True), x, y)
 
-    def refusal(self, shape: Any) -> str | None:
+    def elbows(self, x: float, y: float, yaw: float) -> Any:
+        """The mop posture's shoulders and elbows where they pass wider than :meth:`footprint`
+        (:func:`~anyuser_robot_realman_aidal.travel.mop_elbows`: 0.6-1.0 m up), over the floor."""
+        x0, x1, h, _, _ = mop_elbows(self.limits.footprint_margin_m)
+        box = shapely.box(x0, -h, x1, h)
+        return affinity.translate(affinity.rotate(box, yaw, origin=(0, 0), use_radians=True), x, y)
+
+    def refusal(self, shape: Any, *, arms: Any = None) -> str | None:
         """Why a footprint (shapely, on the floor) would be refused: it leaves the room or meets
-        furniture the robot cannot pass under; None: it fits (what every motion checks first)."""
+        furniture the robot cannot pass under; ``arms`` (where the mop posture's elbows pass, as
+        :meth:`elbows`), they leave the room or meet what stands as high as them; None: it fits
+        (what every motion checks first)."""
         if not self.room.contains(shape):
             return "workspace: outside the room"
         for name, b in self.blocking:
             if shape.intersects(b):
                 return f"collision: would hit {name}"
+        if arms is not None:
+            if not self.room.contains(arms):
+                return "workspace: outside the room (the arms would meet the wall)"
+            for name, b in self.tall:
+                if arms.intersects(b):
+                    return f"collision: the arms would hit {name}"
         return None
+
+    def refusal_at(self, x: float, y: float, yaw: float, *, stowed: bool | None = None) -> str | None:
+        """:meth:`refusal` of the robot standing at a pose, its arms too when they are in the mop
+        posture (``stowed`` as :meth:`footprint` takes it)."""
+        up = self.travel.stowed if stowed is None else stowed
+        return self.refusal(self.footprint(x, y, yaw, stowed=up), arms=None if up else self.elbows(x, y, yaw))
 
     # -- control ---------------------------------------------------------------------
     def drive_ticks(self, v: float, w: float, ticks: int) -> str | None:
@@ -366,7 +393,7 @@ class AidalRobot(PlanarToolRobot):
         ny = self._y + v * t * math.sin((self._yaw + yaw1) / 2)
         if v == 0.0 and w == 0.0:
             return None
-        if (why := self.refusal(self.footprint(nx, ny, yaw1, stowed=self.travel.stowed))) is not None:
+        if (why := self.refusal_at(nx, ny, yaw1)) is not None:
             return why
         return self.drive_ticks(v, w, ticks)
 
@@ -380,7 +407,7 @@ class AidalRobot(PlanarToolRobot):
     def fits_at(self, pose: Pose2D) -> bool:
         """The mop's footprint (base and pads down) at ``pose`` inside the room and clear of the
         furniture the robot cannot pass under (what its translator would refuse)."""
-        return self.refusal(self.footprint(pose.x_m, pose.y_m, pose.yaw_rad, stowed=False)) is None
+        return self.refusal_at(pose.x_m, pose.y_m, pose.yaw_rad, stowed=False) is None
 
     # -- detours (anyuser.robot.HasFreeSpace, HasCorridorSensing, HasToolStow) --------------
     @property

@@ -24,6 +24,7 @@ from anyuser_robot_realman_aidal.body import FRONT_X_M, ROBOT_HEIGHT_M
 from anyuser_robot_realman_aidal.urdf_gen import BASE_SIZE, MOP_PAD_SIZE
 from anyuser_robot_realman_aidal.wholebody import (
     MOP_LIFT_M,
+    MOP_Y_M,
     Posture,
     WholeBody,
     arm_points,
@@ -66,6 +67,25 @@ def stow_posture() -> Posture:
         q = dict(posture.q)
     assert posture is not None
     return posture
+
+
+@lru_cache(maxsize=1)
+def mop_elbows(margin_m: float = 0.02) -> tuple[float, float, float, float, float]:
+    """Where the mop posture's arms pass wider than the footprint of the base and the pads
+    (with ``margin_m``): (x0, x1, half width, z0, z1) in the base frame, the links' thickness
+    included: the shoulders and elbows beside the base's front, 0.6-1.0 m up (measured: x -0.03 to
+    0.18 m, ±0.33 m across). The floor footprint leaves them out; what stands that high beside
+    the base meets them (a desk's top, a cabinet, a wall)."""
+    wb = WholeBody()
+    q = mop_posture().q
+    pts = np.vstack([arm_points(wb, q, s) for s in ("l", "r")])
+    half = MOP_Y_M + MOP_PAD_SIZE[1] / 2 + margin_m
+    wide = pts[np.abs(pts[:, 1]) + LINK_RADIUS_M > half]
+    if not len(wide):
+        return (0.0, 0.0, 0.0, 0.0, 0.0)
+    r = LINK_RADIUS_M
+    return (float(wide[:, 0].min() - r), float(wide[:, 0].max() + r), float(np.abs(wide[:, 1]).max() + r),
+            float(wide[:, 2].min() - r), float(wide[:, 2].max() + r))
 
 
 @lru_cache(maxsize=1)
@@ -129,7 +149,7 @@ class Travel:
             # the arms' way up and in swings wider than either posture (the disc): beside a wall
             # they would touch it and stop halfway, neither stowed nor mopping
             return f"the pads cannot go up here: {why}"
-        if not on and (why := r.refusal(r.footprint(x, y, yaw, stowed=False))) is not None:
+        if not on and (why := r.refusal_at(x, y, yaw, stowed=False)) is not None:
             self.pending_down = True
             return f"the mop cannot come down here (lowered where it can): {why}"
         target = stow_posture().q if on else r.posture.q
@@ -144,7 +164,7 @@ class Travel:
         """Lower the pads asked to come down before, once the mop fits where the base is."""
         if self.pending_down and self.stowed:
             x, y, yaw = self.r.base_pose()
-            if self.r.refusal(self.r.footprint(x, y, yaw, stowed=False)) is None:
+            if self.r.refusal_at(x, y, yaw, stowed=False) is None:
                 self.stow(False)
 
     def start_free(self) -> None:
@@ -152,7 +172,7 @@ class Travel:
         facing the start it was given."""
         r = self.r
         x, y, yaw = r.base_pose()
-        if r.refusal(r.footprint(x, y, yaw)) is None:
+        if r.refusal_at(x, y, yaw) is None:
             return
         free = self.free_space()
         if free.is_empty:

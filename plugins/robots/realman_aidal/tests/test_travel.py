@@ -11,6 +11,8 @@ import shapely
 from anyuser_robot_realman_aidal.travel import stow_radius_m
 from anyuser_robot_realman_aidal.wholebody import MOP_Z_M
 
+from anyuser.robot import Pose2D
+
 pytestmark = pytest.mark.sim
 
 
@@ -201,3 +203,35 @@ def test_the_pads_are_not_stowed_where_the_arms_way_up_would_touch_a_wall(aidal)
     assert not aidal.contacts and not aidal.travel.stowed
     after = aidal.joint_positions()
     assert max(abs(after[k] - before[k]) for k in before) < 1e-3
+
+
+def test_the_mop_postures_elbows_are_checked_against_what_stands_as_high_as_them(aidal):
+    # the shoulders and elbows pass wider than the base and the pads (links 3 met desks, cabinets
+    # and consoles beside the base in the benchmark's SAPIEN runs: motions the footprint allowed)
+    from anyuser_robot_realman_aidal.travel import mop_elbows
+
+    x0, x1, h, z0, z1 = mop_elbows()
+    side = aidal.footprint_half_width_m()
+    assert h > side + 0.05 and 0.5 < z0 < 0.8 < z1 < 1.1
+
+    def cabinet(x, y):  # just past the footprint's side, beside the base's front, 0.3 m deep
+        return shapely.box(x + x0 + 0.03, y + side + 0.01, x + x1 - 0.03, y + side + 0.31)
+
+    def fits_beside(x, y):
+        cab = cabinet(x, y)
+        return aidal.refusal_at(x, y, 0.0, stowed=False) is None and aidal.room.contains(cab) and \
+            not any(cab.intersects(b) for _, b in aidal.blocking)
+
+    x, y = _free_spot(aidal, fits_beside)
+    saved = aidal.blocking, aidal.tall
+    try:
+        aidal.blocking = [*saved[0], ("test_cabinet", cabinet(x, y))]
+        aidal.tall = [*saved[1], ("test_cabinet", cabinet(x, y))]
+        assert aidal.refusal(aidal.footprint(x, y, 0.0, stowed=False)) is None  # base and pads clear it
+        why = aidal.refusal_at(x, y, 0.0, stowed=False)
+        assert why is not None and "the arms would hit test_cabinet" in why
+        assert not aidal.fits_at(Pose2D(x, y, 0.0))
+        aidal.tall = saved[1]  # as low as a bed: the elbows pass over it
+        assert aidal.refusal_at(x, y, 0.0, stowed=False) is None
+    finally:
+        aidal.blocking, aidal.tall = saved
