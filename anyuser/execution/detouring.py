@@ -221,7 +221,8 @@ class Detours:
                     # leaves a wall): turned further on, it backs onto the start instead
                     if self._back_in(seg, start, head):
                         return
-                out = self._back_onto(start, head) or drive_to(ctx, start, heading_rad=head)
+                out = self._back_onto(start, head) or self._at(ctx, start, head) or \
+                    drive_to(ctx, start, heading_rad=head)
                 if out.status != "refused":  # refused (its turn there sweeps a wall): the next
                     break
             if out.status != "completed":
@@ -276,6 +277,14 @@ class Detours:
         if math.dist(self.robot.pose().xy, start) > BACK_IN_TOL_M:
             return MacroOutcome("refused", "backing onto the start was refused")
         return rotate_to(self._ctx(Decision("approach", 1.0)), heading) or MacroOutcome()
+
+    def _at(self, ctx: MacroContext, start: np.ndarray, heading: float) -> MacroOutcome | None:
+        """A robot within the approach's tolerance of a start is at it: turned to the heading
+        there, not to face a point a centimetre beside its base (no direction: a quarter turn,
+        refused where the stroke leaves a wall). None: not that near."""
+        if math.dist(self.robot.pose().xy, start) > BACK_IN_TOL_M:
+            return None
+        return rotate_to(ctx, heading) or MacroOutcome()
 
     def _cannot_turn_at(self, start: np.ndarray, heading: float) -> bool:
         """Driven straight to ``start`` the robot would arrive more than a small turn off

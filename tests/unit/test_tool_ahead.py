@@ -253,6 +253,30 @@ def test_a_robot_put_down_ahead_of_its_start_in_a_corridor_backs_straight_onto_i
     assert np.hypot(*(run.result.trajectory[-1, :2] - route[-1])) <= 0.05
 
 
+class SmallTurnsOnlyInACorridor(TurnsOnlyClearOfWalls):
+    """In a corridor the pads' sweep of a small turn fits; of a large one it does not."""
+
+    def rotate(self, dtheta_rad):
+        from anyuser.robot import MotionResult
+
+        if abs(dtheta_rad) > 0.3 and not shapely.contains_xy(self.free_space(), self._x, self._y):
+            return MotionResult(0.0, dtheta_rad, False, True, "workspace: the turn sweeps a wall")
+        return KinematicRobot.rotate(self, dtheta_rad)
+
+
+def test_a_robot_put_down_a_centimetre_beside_its_start_does_not_turn_to_face_it(top_camera):
+    # seed 73907's corridor tasks: the AIDAL put down on its start but 1 cm to the side; the
+    # approach turned to face a point 1 cm away (a quarter turn, refused in the corridor), then
+    # started from the next place, further on, the stroke's first part lost
+    route = [(0.8, 0.5), (3.0, 0.5)]
+    robot = SmallTurnsOnlyInACorridor((0.8 - AHEAD_M, 0.51, 0.0), bounds_m=(0.0, 0.0, 5.0, 1.0))
+    run = run_job(Job(sketch_of(top_camera, route), camera=top_camera, params={"mode": "closed_loop"}), robot)
+    assert run.result.status == "completed", [(o.macro, o.status, o.detail) for o in run.result.segments]
+    assert not [e for e in run.result.events if e["type"] == "safety" and e["refused"]]
+    first = run.result.segments[0].start_pose  # the tool where the stroke starts
+    assert abs(first[0] - 0.8) < 0.03 and abs(first[1] - 0.5) < 0.03
+
+
 class CabinetBehind(MopAhead):
     """Put down with a cabinet right behind it: it cannot back up (the cabinet), nor turn until
     it is 0.25 m further from it (its sweep would rub on it)."""
