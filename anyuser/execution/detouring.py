@@ -294,7 +294,8 @@ class Detours:
             return False
         pose = self.robot.pose()
         v = np.asarray(start, float) - np.array(pose.xy)
-        arrive = math.atan2(v[1], v[0]) if float(np.hypot(*v)) > 0.01 else pose.yaw_rad
+        # (within the approach's tolerance it is there already, as it stands: :meth:`_at`)
+        arrive = math.atan2(v[1], v[0]) if float(np.hypot(*v)) > BACK_IN_TOL_M else pose.yaw_rad
         return abs(wrap_rad(heading - arrive)) > BACK_IN_TURN_RAD
 
     def _back_in(self, seg: Segment, start: np.ndarray, heading: float) -> bool:

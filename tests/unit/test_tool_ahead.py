@@ -254,7 +254,11 @@ def test_a_robot_put_down_ahead_of_its_start_in_a_corridor_backs_straight_onto_i
 
 
 class SmallTurnsOnlyInACorridor(TurnsOnlyClearOfWalls):
-    """In a corridor the pads' sweep of a small turn fits; of a large one it does not."""
+    """In a corridor the pads' sweep of a small turn fits; of a large one it does not; where the
+    corridor opens, 1.5 m on, any turn fits."""
+
+    def free_space(self):
+        return shapely.box(1.5, -1.0, 6.0, 2.0)
 
     def rotate(self, dtheta_rad):
         from anyuser.robot import MotionResult
@@ -264,15 +268,18 @@ class SmallTurnsOnlyInACorridor(TurnsOnlyClearOfWalls):
         return KinematicRobot.rotate(self, dtheta_rad)
 
 
-def test_a_robot_put_down_a_centimetre_beside_its_start_does_not_turn_to_face_it(top_camera):
+@pytest.mark.parametrize("beside_m", [0.01, 0.025])
+def test_a_robot_put_down_a_centimetre_beside_its_start_does_not_turn_to_face_it(top_camera, beside_m):
     # seed 73907's corridor tasks: the AIDAL put down on its start but 1 cm to the side; the
     # approach turned to face a point 1 cm away (a quarter turn, refused in the corridor), then
-    # started from the next place, further on, the stroke's first part lost
+    # started from the next place, further on, the stroke's first part lost (or, where the
+    # corridor opens further on, drove there to turn and back in)
     route = [(0.8, 0.5), (3.0, 0.5)]
-    robot = SmallTurnsOnlyInACorridor((0.8 - AHEAD_M, 0.51, 0.0), bounds_m=(0.0, 0.0, 5.0, 1.0))
+    robot = SmallTurnsOnlyInACorridor((0.8 - AHEAD_M, 0.5 + beside_m, 0.0), bounds_m=(0.0, 0.0, 5.0, 1.0))
     run = run_job(Job(sketch_of(top_camera, route), camera=top_camera, params={"mode": "closed_loop"}), robot)
     assert run.result.status == "completed", [(o.macro, o.status, o.detail) for o in run.result.segments]
     assert not [e for e in run.result.events if e["type"] == "safety" and e["refused"]]
+    assert not run.result.detours, [d.why for d in run.result.detours]
     first = run.result.segments[0].start_pose  # the tool where the stroke starts
     assert abs(first[0] - 0.8) < 0.03 and abs(first[1] - 0.5) < 0.03
 

@@ -86,6 +86,7 @@ class PlanesBody(ArmBody, CarryBody, Protocol):
     posture: Any
     sensors: Any
     table_clutter: tuple[Any, ...]
+    travel: Any  # (its ``stowed``: the pads put down from the table are the mop posture's)
 
     def camera_model(self) -> Any: ...
 

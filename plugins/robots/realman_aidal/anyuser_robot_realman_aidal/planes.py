@@ -325,13 +325,16 @@ class AidalPlanes:
         if self.carrying is not None:
             self._back_off_table()  # arms up at a table it did not park at (a photo's, a failed park)
             x, y, yaw = r.base_pose()
-            if (why := r.refusal_at(x, y, yaw)) is not None:
+            # (checked as it will stand: in the mop posture, arms and all, whatever it was before)
+            if (why := r.refusal_at(x, y, yaw, stowed=False)) is not None:
                 raise WorkPlaneError(f"cannot put the pads on the floor here: {why}")
             self.moves.arms_room("lower the arms")
             try:
                 self.moves.move_pads_to(dict(r.posture.q))
             finally:
                 self.carrying = None if self._pads_down() else self.moves.arms_now()
+                if self.carrying is None:  # mopping now: the floor checks are the mop posture's
+                    r.travel.stowed = False
 
     def _back_off_table(self) -> None:
         """With the arms up but not parked: back away from the table in front until the pads'

@@ -106,10 +106,10 @@ class AidalRobot(PlanarToolRobot):
         W, D = scene.room_xy
         self.room = shapely.box(0, 0, W, D)
         self.blocking = [(f.name, f.footprint) for f in scene.obstacles() if f.clearance_m < ROBOT_HEIGHT_M]
-        # what stands as high as the mop posture's elbows beside the base (a desk's top, a cabinet)
-        _, _, _, z0, z1 = mop_elbows()
-        self.tall = [(f.name, f.footprint) for f in scene.obstacles()
-                     if f.clearance_m < z1 and f.height_m > z0]
+        # what stands as high as the mop posture's elbows beside the base (a desk's top, a cabinet;
+        # a top on legs higher than them still stands on legs through their height)
+        z0 = mop_elbows(self.limits.footprint_margin_m)[3]
+        self.tall = [(f.name, f.footprint) for f in scene.obstacles() if f.height_m > z0]
         self.posture = mop_posture()
         self.sensors = DepthRig(self.world, self.art, base_joints=BASE_JOINTS)
         self.max_v_cmd = 0.0

@@ -69,13 +69,14 @@ def stow_posture() -> Posture:
     return posture
 
 
-@lru_cache(maxsize=1)
+@lru_cache(maxsize=2)
 def mop_elbows(margin_m: float = 0.02) -> tuple[float, float, float, float, float]:
     """Where the mop posture's arms pass wider than the footprint of the base and the pads
     (with ``margin_m``): (x0, x1, half width, z0, z1) in the base frame, the links' thickness
-    included: the shoulders and elbows beside the base's front, 0.6-1.0 m up (measured: x -0.03 to
-    0.18 m, ±0.33 m across). The floor footprint leaves them out; what stands that high beside
-    the base meets them (a desk's top, a cabinet, a wall)."""
+    and the margin included: the shoulders and elbows beside the base's front, 0.6-1.0 m up
+    (measured: x -0.05 to 0.20 m, ±0.35 m across with the 2 cm margin). The floor footprint
+    leaves them out; what stands that high beside the base meets them (a desk's top, a cabinet,
+    a wall)."""
     wb = WholeBody()
     q = mop_posture().q
     pts = np.vstack([arm_points(wb, q, s) for s in ("l", "r")])
@@ -83,7 +84,7 @@ def mop_elbows(margin_m: float = 0.02) -> tuple[float, float, float, float, floa
     wide = pts[np.abs(pts[:, 1]) + LINK_RADIUS_M > half]
     if not len(wide):
         return (0.0, 0.0, 0.0, 0.0, 0.0)
-    r = LINK_RADIUS_M
+    r = LINK_RADIUS_M + margin_m
     return (float(wide[:, 0].min() - r), float(wide[:, 0].max() + r), float(np.abs(wide[:, 1]).max() + r),
             float(wide[:, 2].min() - r), float(wide[:, 2].max() + r))
 
