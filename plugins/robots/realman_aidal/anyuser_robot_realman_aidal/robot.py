@@ -108,8 +108,9 @@ class AidalRobot(PlanarToolRobot):
         self.blocking = [(f.name, f.footprint) for f in scene.obstacles() if f.clearance_m < ROBOT_HEIGHT_M]
         # what stands as high as the mop posture's elbows beside the base (a desk's top, a cabinet;
         # a top on legs higher than them still stands on legs through their height)
-        z0 = mop_elbows(self.limits.footprint_margin_m)[3]
+        x0, x1, h, z0, _ = mop_elbows(self.limits.footprint_margin_m)
         self.tall = [(f.name, f.footprint) for f in scene.obstacles() if f.height_m > z0]
+        self._elbows_local = shapely.box(x0, -h, x1, h)  # (base frame: placed per pose by elbows())
         self.posture = mop_posture()
         self.sensors = DepthRig(self.world, self.art, base_joints=BASE_JOINTS)
         self.max_v_cmd = 0.0
@@ -205,9 +206,8 @@ class AidalRobot(PlanarToolRobot):
     def elbows(self, x: float, y: float, yaw: float) -> Any:
         """The mop posture's shoulders and elbows where they pass wider than :meth:`footprint`
         (:func:`~anyuser_robot_realman_aidal.travel.mop_elbows`: 0.6-1.0 m up), over the floor."""
-        x0, x1, h, _, _ = mop_elbows(self.limits.footprint_margin_m)
-        box = shapely.box(x0, -h, x1, h)
-        return affinity.translate(affinity.rotate(box, yaw, origin=(0, 0), use_radians=True), x, y)
+        return affinity.translate(affinity.rotate(self._elbows_local, yaw, origin=(0, 0), use_radians=True),
+                                  x, y)
 
     def refusal(self, shape: Any, *, arms: Any = None) -> str | None:
         """Why a footprint (shapely, on the floor) would be refused: it leaves the room or meets

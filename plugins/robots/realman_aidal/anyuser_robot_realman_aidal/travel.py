@@ -81,9 +81,7 @@ def mop_elbows(margin_m: float = 0.02) -> tuple[float, float, float, float, floa
     q = mop_posture().q
     pts = np.vstack([arm_points(wb, q, s) for s in ("l", "r")])
     half = MOP_Y_M + MOP_PAD_SIZE[1] / 2 + margin_m
-    wide = pts[np.abs(pts[:, 1]) + LINK_RADIUS_M > half]
-    if not len(wide):
-        return (0.0, 0.0, 0.0, 0.0, 0.0)
+    wide = pts[np.abs(pts[:, 1]) + LINK_RADIUS_M > half]  # (never none: the shoulders sit wider)
     r = LINK_RADIUS_M + margin_m
     return (float(wide[:, 0].min() - r), float(wide[:, 0].max() + r), float(np.abs(wide[:, 1]).max() + r),
             float(wide[:, 2].min() - r), float(wide[:, 2].max() + r))
