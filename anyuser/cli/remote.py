@@ -169,7 +169,7 @@ def _watch(c: Any, robot: str, job_id: str, *, quiet: bool, timeout_s: float) ->
     console = Console(stderr=quiet)
     with Progress(console=console, transient=True, disable=quiet) as progress:
         task = progress.add_task(f"job {job_id}", total=100)
-        for ev in c.events(robot, job_id, timeout_s=timeout_s):
+        for ev in c.events(robot, job_id, timeout_s=timeout_s, after_seq=-1):
             kind, d = ev["type"], ev.get("data", {})
             if kind == "progress":
                 progress.update(task, completed=d.get("percent", 0))

@@ -383,13 +383,16 @@ class Client:
 
     # -- events ----------------------------------------------------------------------
     def events(self, robot_id: str, job_id: str, timeout_s: float | None = None,
-               idle_s: float | None = None, poll_s: float = 1.0) -> Iterator[dict[str, Any] | None]:
+               idle_s: float | None = None, poll_s: float = 1.0,
+               after_seq: int | None = None) -> Iterator[dict[str, Any] | None]:
         """Every event of a job from now on, starting with the latest one already published,
         until its final event (``finished``, ``failed``, ``cancelled``, ``interrupted``), in
         order and without gaps: events missed (a router restarted, a link lost for a while) are
         asked of the robot by number, when a later one shows the gap or after ``poll_s`` with
         none.
 
+        With ``after_seq``, every kept event numbered above it comes first (``-1``: the job's
+        whole story, ``started`` included, however early it was published), then the live ones.
         With ``idle_s``, yields None after every ``idle_s`` without an event: a heartbeat for
         bridges, which find out that way when their own client has gone."""
         inbox: queue.Queue = queue.Queue()
@@ -406,9 +409,14 @@ class Client:
             return sorted(got, key=lambda e: e["seq"])
 
         try:
-            # the latest event (a late joiner's first): subscribe first, then ask, so none is missed
-            for ev in ask(key):
+            # the latest event (a late joiner's first), or the kept ones after ``after_seq``:
+            # subscribe first, then ask, so none is missed
+            replayed = ask(key if after_seq is None else f"{key}?after={after_seq}")
+            for ev in replayed:
                 inbox.put(json.dumps(ev).encode())
+            # a replay that found nothing (the robot not answering yet) is asked again at the
+            # first live event, so the story still starts at its beginning
+            replay_due = after_seq is not None and not replayed
             seen = -1
             deadline = None if timeout_s is None else time.monotonic() + timeout_s
             last_heard = last_beat = time.monotonic()
@@ -435,6 +443,9 @@ class Client:
                             last_beat = now
                             yield None  # idle: a heartbeat
                         continue
+                if replay_due and batch:
+                    replay_due = False
+                    batch = [e for e in ask(f"{key}?after={after_seq}") if e["seq"] < batch[0]["seq"]] + batch
                 if seen >= 0 and batch[0]["seq"] > seen + 1:  # a gap: the missed ones first
                     batch = [e for e in ask(f"{key}?after={seen}") if e["seq"] < batch[0]["seq"]] + batch
                 for ev in batch:

@@ -105,7 +105,7 @@ def test_a_photo_of_nothing_is_refused_with_its_figures(aidal):
         line = {"schema": "anyuser.sketch/1", "width": 640, "height": 480,
                 "strokes": [[[100, 400], [300, 400], [500, 400]]]}
         ack = c.submit("aidal", sketch=line, image_png=blank, snapshot=robot_photo)
-        events = list(c.events("aidal", ack["job_id"], timeout_s=120))
+        events = list(c.events("aidal", ack["job_id"], timeout_s=120, after_seq=-1))
     final = events[-1]
     assert final["type"] == "failed" and final["data"]["code"] == "registration_failed"
     assert final["data"]["details"]["inliers"] == 0  # the figures reach the client

@@ -73,7 +73,7 @@ def test_a_chain_floor_to_the_table_then_a_sweeping_arrow_on_the_head_photo(stac
         head = c.photo("aidal", "head")
         ack = c.submit("aidal", sketch=draw_on_camera(STAGES[1]["sketch_world"], head.camera).to_dict(),
                        snapshot=head)
-        events = [e["type"] for e in c.events("aidal", ack["job_id"], timeout_s=300)]
+        events = [e["type"] for e in c.events("aidal", ack["job_id"], timeout_s=300, after_seq=-1)]
         rec = c.wait("aidal", ack["job_id"], timeout_s=300)
         assert events[-1] == "finished" and rec["state"] == "completed", rec
         assert events.index("work_plane") < events.index("segment_started")  # parked first

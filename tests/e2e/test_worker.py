@@ -66,7 +66,7 @@ def test_submit_ack_events_result_on_the_sapien_aidal(aidal_worker):
         assert c.jobs("aidal") == []
         ack = c.submit("aidal", sketch=sketch, snapshot=photo, text=scene["text"])
         assert ack["schema"] == "anyuser.ack/1" and ack["queue_position"] == 0
-        events = list(c.events("aidal", ack["job_id"], timeout_s=300))
+        events = list(c.events("aidal", ack["job_id"], timeout_s=300, after_seq=-1))
         rec = c.wait("aidal", ack["job_id"])
     kinds = [e["type"] for e in events]
     assert kinds[-1] == "finished" and "started" in kinds and "progress" in kinds
@@ -155,6 +155,11 @@ def test_cancel_a_running_and_a_queued_job(slow_worker):
             if ev["type"] == "segment_finished":
                 assert c.cancel("slow")["job_id"] == "a"
         assert c.wait("slow", "a")["state"] == "cancelled"
+        # a watcher who comes late asks for the whole story: from the first event, none missing
+        story = list(c.events("slow", "a", timeout_s=30, after_seq=-1))
+        assert story[0]["type"] == "accepted" and "started" in [e["type"] for e in story]
+        assert story[-1]["type"] == "cancelled"
+        assert [e["seq"] for e in story] == list(range(story[0]["seq"], story[0]["seq"] + len(story)))
         assert c.jobs("slow", "b")[0]["state"] == "cancelled"
         assert not c.cancel("slow")["ok"]  # nothing running now
         assert a["job_id"] == "a"
