@@ -385,14 +385,16 @@ class Client:
     def events(self, robot_id: str, job_id: str, timeout_s: float | None = None,
                idle_s: float | None = None, poll_s: float = 1.0,
                after_seq: int | None = None) -> Iterator[dict[str, Any] | None]:
-        """Every event of a job from now on, starting with the latest one already published,
-        until its final event (``finished``, ``failed``, ``cancelled``, ``interrupted``), in
-        order and without gaps: events missed (a router restarted, a link lost for a while) are
-        asked of the robot by number, when a later one shows the gap or after ``poll_s`` with
-        none.
+        """Every event of a job from now on, starting with the latest one already published (or,
+        with ``after_seq``, with the kept ones numbered above it), until its final event
+        (``finished``, ``failed``, ``cancelled``, ``interrupted``), in order and without gaps:
+        events missed (a router restarted, a link lost for a while) are asked of the robot by
+        number, when a later one shows the gap or after ``poll_s`` with none.
 
         With ``after_seq``, every kept event numbered above it comes first (``-1``: the job's
-        whole story, ``started`` included, however early it was published), then the live ones.
+        whole story, ``started`` included, however early it was published; a worker keeps the
+        first :data:`~anyuser.service.events.MAX_KEPT_EVENTS` of a job per boot, and its
+        journal prunes ended jobs), then the live ones.
         With ``idle_s``, yields None after every ``idle_s`` without an event: a heartbeat for
         bridges, which find out that way when their own client has gone."""
         inbox: queue.Queue = queue.Queue()
@@ -410,39 +412,41 @@ class Client:
 
         try:
             # the latest event (a late joiner's first), or the kept ones after ``after_seq``:
-            # subscribe first, then ask, so none is missed
-            replayed = ask(key if after_seq is None else f"{key}?after={after_seq}")
-            for ev in replayed:
-                inbox.put(json.dumps(ev).encode())
+            # subscribe first, then ask, so none is missed; what was asked for goes out first
+            # (live events published while the question was out wait in the inbox behind it)
+            pending = ask(key if after_seq is None else f"{key}?after={after_seq}")
             # a replay that found nothing (the robot not answering yet) is asked again at the
             # first live event, so the story still starts at its beginning
-            replay_due = after_seq is not None and not replayed
+            replay_due = after_seq is not None and not pending
             seen = -1
             deadline = None if timeout_s is None else time.monotonic() + timeout_s
             last_heard = last_beat = time.monotonic()
             while True:
-                now = time.monotonic()
-                waits = [poll_s - (now - last_heard)]
-                if deadline is not None:
-                    waits.append(deadline - now)
-                if idle_s is not None:
-                    waits.append(idle_s - (now - last_beat))
-                try:
-                    batch = [json.loads(inbox.get(timeout=max(0.0, min(waits))))]
-                except queue.Empty:
+                if pending:
+                    batch, pending = pending, []
+                else:
                     now = time.monotonic()
-                    if deadline is not None and now >= deadline:
-                        raise tp.TransportError(f"no final event for job {job_id} within {timeout_s} s",
-                                                code="timeout", field="job_id") from None
-                    batch = []
-                    if now - last_heard >= poll_s and seen >= 0:  # quiet: anything missed?
-                        batch = ask(f"{key}?after={seen}")
-                        last_heard = now
-                    if not batch:
-                        if idle_s is not None and now - last_beat >= idle_s:
-                            last_beat = now
-                            yield None  # idle: a heartbeat
-                        continue
+                    waits = [poll_s - (now - last_heard)]
+                    if deadline is not None:
+                        waits.append(deadline - now)
+                    if idle_s is not None:
+                        waits.append(idle_s - (now - last_beat))
+                    try:
+                        batch = [json.loads(inbox.get(timeout=max(0.0, min(waits))))]
+                    except queue.Empty:
+                        now = time.monotonic()
+                        if deadline is not None and now >= deadline:
+                            raise tp.TransportError(f"no final event for job {job_id} within {timeout_s} s",
+                                                    code="timeout", field="job_id") from None
+                        batch = []
+                        if now - last_heard >= poll_s and seen >= 0:  # quiet: anything missed?
+                            batch = ask(f"{key}?after={seen}")
+                            last_heard = now
+                        if not batch:
+                            if idle_s is not None and now - last_beat >= idle_s:
+                                last_beat = now
+                                yield None  # idle: a heartbeat
+                            continue
                 if replay_due and batch:
                     replay_due = False
                     batch = [e for e in ask(f"{key}?after={after_seq}") if e["seq"] < batch[0]["seq"]] + batch

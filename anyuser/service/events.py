@@ -110,7 +110,9 @@ class EventLog:
 
     def since(self, job_id: str, after_seq: int) -> list[bytes]:
         """The events of ``job_id`` numbered above ``after_seq``: the journal's, then those not
-        written yet (or the final one rebuilt, for a job from before events were kept)."""
+        written yet, then the latest one if it lies past the :data:`MAX_KEPT_EVENTS` kept (so a
+        replay of a long job still ends with its final event); or the final one rebuilt, for a
+        job from before events were kept."""
         with self._write_lock:
             try:
                 kept = self.journal.events(job_id, after_seq)
@@ -119,6 +121,9 @@ class EventLog:
                 kept = []
             with self._lock:
                 kept += [p for j, seq, p in self._unwritten if j == job_id and seq > after_seq]
+                latest = self._latest.get(job_id)
+        if latest is not None and latest[0] > after_seq and latest[0] - self.seq_base >= MAX_KEPT_EVENTS:
+            kept.append(latest[1])  # past what is kept, published only: the latest (a final) too
         if not kept:
             final = self.final_from_journal(job_id)
             kept = [final] if final is not None and after_seq < self.seq_base else []

@@ -1,0 +1,50 @@
+"""``Client.events``' ordering, on a stand-in session (the Zenoh parts: tests/e2e/test_worker.py)."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+from anyuser.service.client import Client
+
+
+class _Session:
+    """Only what ``events`` touches: one subscriber, handed live samples by the test."""
+
+    def __init__(self) -> None:
+        self.deliver = None
+
+    def declare_subscriber(self, key, callback):
+        self.deliver = callback
+        return SimpleNamespace(undeclare=lambda: None)
+
+
+def _ev(seq: int, kind: str) -> dict:
+    return {"schema": "anyuser.event/1", "job_id": "j", "seq": seq, "type": kind, "t_ms": 0, "data": {}}
+
+
+def _sample(ev: dict) -> SimpleNamespace:
+    return SimpleNamespace(payload=SimpleNamespace(to_bytes=lambda: json.dumps(ev).encode()))
+
+
+def _reply(ev: dict) -> SimpleNamespace:
+    return SimpleNamespace(ok=_sample(ev))
+
+
+def test_the_whole_story_comes_first_even_when_live_events_arrive_while_it_is_asked_for():
+    story = [_ev(0, "accepted"), _ev(1, "started"), _ev(2, "segment_started"), _ev(3, "progress")]
+    session = _Session()
+    c = Client.__new__(Client)
+    c.session = session
+
+    def replies(robot_id, selector, *a, **k):
+        assert selector.endswith("?after=-1")
+        # while the question is out, the robot publishes event 3 and the job's end: both reach
+        # the subscriber before the replay does
+        session.deliver(_sample(story[3]))
+        session.deliver(_sample(_ev(4, "finished")))
+        return [_reply(e) for e in story]
+
+    c._replies = replies
+    got = [e["type"] for e in c.events("r", "j", timeout_s=5, after_seq=-1)]
+    assert got == ["accepted", "started", "segment_started", "progress", "finished"]
