@@ -1,6 +1,6 @@
 """The under-obstacle mop maneuver: a placo whole-body sequence run in SAPIEN.
 
-Short advance (the pads stop 5 cm before the obstacle's edge), lower the lift, tuck the
+Short advance (the obstacle's edge 0.725 m ahead of the base's centre), lower the lift, tuck the
 left arm, extend the right mop under the obstacle as far as the stick stays below the
 measured free height, sweep it side to side, retract and back off. Every waypoint is a
 placo posture solved once per maneuver; between waypoints the joints move linearly at
@@ -18,7 +18,7 @@ import numpy as np
 
 from anyuser.robot import ManeuverResult
 from anyuser_robot_realman_aidal.bodies import ManeuverBody
-from anyuser_robot_realman_aidal.body import EXPECTED_CONTACT
+from anyuser_robot_realman_aidal.body import EXPECTED_CONTACT, FRONT_X_M
 from anyuser_robot_realman_aidal.urdf_gen import LIFT_VEL_MPS, MOP_PAD_SIZE
 from anyuser_robot_realman_aidal.wholebody import (
     ARM_JOINTS,
@@ -35,7 +35,9 @@ from anyuser_robot_realman_aidal.wholebody import (
 
 log = logging.getLogger(__name__)
 FLOOR_Z_M = 0.025
-EDGE_GAP_M = 0.05  # pads' leading edge to the obstacle's edge after the advance
+# the obstacle's edge after the advance, base frame: the body (the arm tucking in, the shoulders)
+# stays this far from it whatever the pads' resting place; the pads go on from there
+EDGE_X_M = 0.725
 STICK_MARGIN_M = 0.03  # the stick and arm stay this far below the measured free height
 SWEEPS_HALF_M = (0.10, 0.06, 0.03)  # widest lateral sweep (each way) that reaches and fits wins
 LATERAL_M = (0.0, 0.04, -0.04, 0.08)  # pad offsets tried to pass between legs
@@ -212,15 +214,14 @@ def under_obstacle(robot: ManeuverBody) -> ManeuverResult:
         r = robot.rotate(tilt)
         lg.steps.append(f"square up {math.degrees(tilt):+.0f}°" + (" (refused)" if r.refused else ""))
         gap = robot.range_ahead() or gap
-    advance = max(0.0, gap - EDGE_GAP_M)
+    advance = max(0.0, gap - (EDGE_X_M - FRONT_X_M))
     # What stands on the floor under the obstacle (legs, clutter), in the base frame the
     # robot will have after the advance: the pad must not sweep into any of it.
     pts = robot.sensors.points_base(robot.T_world_base())
     legs = pts[(pts[:, 2] > FLOOR_Z_M) & (pts[:, 2] < clearance - 0.01)] - [advance, 0.0, 0.0]
     wb = WholeBody()
     home = robot.posture.q
-    # After the advance the edge sits EDGE_GAP_M past the pads' leading edge.
-    edge_x = MOP_X_M + MOP_PAD_SIZE[0] / 2 + EDGE_GAP_M
+    edge_x = EDGE_X_M  # (after the advance)
     # the right mop first, else the left (a leg in front of one pad leaves the other's way free);
     # the left too when the right's way was stopped by a contact before the mop went under (the
     # left arm tucking in swung into a wall beside the robot: the right arm tucks away from it)

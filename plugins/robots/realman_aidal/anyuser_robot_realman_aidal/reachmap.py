@@ -9,8 +9,9 @@ from functools import lru_cache
 
 from anyuser_robot_realman_aidal.urdf_gen import LIFT_LOW_Z_M
 from anyuser_robot_realman_aidal.wholebody import (
-    MOP_X_M,
     MOP_Y_M,
+    TABLE_SEED_X_M,
+    TUCK_X_M,
     Posture,
     WholeBody,
     arm_clearance_m,
@@ -44,9 +45,9 @@ def table_postures(pad_z_base_m: float, lift_m: float) -> tuple[Posture, dict[tu
     # seeded from the mop posture: the table postures are on its IK branches, so the arms move
     # between the floor and a table without swinging their elbows over to another branch
     mop = mop_posture().q
-    tuck = wb.solve({"l": head_pose(MOP_X_M - 0.25, MOP_Y_M + 0.25, pad_z_base_m + 0.35)}, lift_m=lift_m,
+    tuck = wb.solve({"l": head_pose(TUCK_X_M, MOP_Y_M + 0.25, pad_z_base_m + 0.35)}, lift_m=lift_m,
                     seed_q=mop, restarts=16)
-    start = (round((MOP_X_M - REACH_X0_M) / REACH_STEP_M), -7)
+    start = (round((TABLE_SEED_X_M - REACH_X0_M) / REACH_STEP_M), -7)
     seed = wb.solve({"r": head_pose(*cell_xy(*start), pad_z_base_m)}, lift_m=lift_m, seed_q=tuck.q,
                     restarts=16)
     min_gap = MIN_ARM_CLEARANCE_M

@@ -25,7 +25,12 @@ ARM_VEL_RAD_S = np.array([math.radians(j[4]) for j in RM65B])
 MASKED = ("base_x", "base_y", "base_yaw", "head_pan")
 # Where the pads rest while mopping, base frame: side by side ahead of the front face
 # (0.32 m), their 2 × 0.22 m covering the tool width; a few mm above the floor.
-MOP_X_M = 0.60
+MOP_X_M = 0.53  # as near the base as every posture built on it solves: the pads' sweep of a turn
+# is smallest there (at 0.60 turns beside furniture were refused that fit at 0.53)
+# Where the body works from, base frame, whatever the pads' resting place: the tucked pad (the
+# under-obstacle maneuver's other arm) and the table reach map's seed cell
+TUCK_X_M = 0.35
+TABLE_SEED_X_M = 0.60
 MOP_Y_M = MOP_PAD_SIZE[1] / 2 + 0.005
 MOP_Z_M = 0.003
 MOP_LIFT_M = 0.06  # a little above the bottom: the under-obstacle maneuver lowers it
@@ -143,13 +148,13 @@ def mop_posture() -> Posture:
 def maneuver_postures(side: str = "r") -> tuple[Posture, Posture]:
     """The maneuver's fixed postures for the mop on ``side`` (``r`` or ``l``), solved once per
     process: both pads on the floor with the lift at the bottom, and the same with the other
-    pad tucked 0.30 m up and 0.25 m back."""
+    pad tucked 0.30 m up and back to ``TUCK_X_M``."""
     wb = WholeBody()
     targets = {"l": head_pose(MOP_X_M, MOP_Y_M, MOP_Z_M), "r": head_pose(MOP_X_M, -MOP_Y_M, MOP_Z_M)}
     low = wb.solve(targets, lift_m=0.0, seed_q=mop_posture().q)
     other, sign = ("l", 1.0) if side == "r" else ("r", -1.0)
     # straight back and up from where it mops, over the base's side, not out past it
-    tucked = wb.solve({other: head_pose(MOP_X_M - 0.25, sign * MOP_Y_M, 0.30)}, lift_m=0.0, seed_q=low.q)
+    tucked = wb.solve({other: head_pose(TUCK_X_M, sign * MOP_Y_M, 0.30)}, lift_m=0.0, seed_q=low.q)
     return low, tucked
 
 

@@ -16,11 +16,11 @@ from anyuser.robot import Pose2D
 pytestmark = pytest.mark.sim
 
 
-def _free_spot(aidal, pred):
+def _free_spot(aidal, pred, ys=None):
     free = aidal.free_space()
     W, D = aidal.scene.room_xy
     for x in np.arange(0.6, W - 0.6, 0.1):
-        for y in np.arange(0.5, D - 0.5, 0.1):
+        for y in np.arange(0.5, D - 0.5, 0.1) if ys is None else ys:
             if free.contains(shapely.Point(x, y)) and pred(x, y):
                 return float(x), float(y)
     pytest.skip("no such spot in this room")
@@ -31,14 +31,19 @@ def test_stowed_the_robot_fits_in_half_the_mops_sweep():
 
 
 def test_turning_in_place_beside_a_wall_stows_the_pads_and_lowers_them(aidal):
-    # 0.6 m from the south wall, facing east: the pads' sweep of a half turn would cross the wall
-    def beside_wall(x, y):
-        return abs(y - 0.6) < 0.051 and aidal.refusal(aidal.footprint(x, y, math.pi, stowed=False)) is None
+    # near the south wall, facing east, where the pads fit but their sweep of a half turn would
+    # cross the wall (the nearest such place from 0.45 m out)
+    def sweep(x, y):
+        return shapely.union_all([aidal.footprint(x, y, k * math.pi / 18) for k in range(19)])
 
-    x, y = _free_spot(aidal, beside_wall)
+    def beside_wall(x, y):
+        return aidal.refusal(aidal.footprint(x, y, math.pi, stowed=False)) is None and \
+            aidal.refusal(sweep(x, y)) is not None
+
+    x, y = _free_spot(aidal, beside_wall, ys=np.arange(0.45, 0.75, 0.01))
+    assert y < 0.75
     aidal.reset((x, y, 0.0))
-    sweep = shapely.union_all([aidal.footprint(x, y, k * math.pi / 18) for k in range(19)])
-    assert aidal.refusal(sweep) is not None  # with the mop down there is no room to turn
+    assert aidal.refusal(sweep(x, y)) is not None  # with the mop down there is no room to turn
     aidal.contacts.clear()
     r = aidal.rotate(math.pi)
     assert not r.refused, r.reason

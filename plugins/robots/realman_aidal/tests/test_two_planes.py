@@ -83,12 +83,17 @@ def test_floor_job_to_the_table_then_a_sweeping_arrow_on_the_head_photo_then_bac
     assert (o.macro, o.status) == ("cover_area", "completed"), o.detail
     assert o.covered_fraction >= 0.95
     a, b = o.trajectory_range
-    legs = np.diff(run.result.trajectory[a:b, :2], axis=0)
+    tool = run.result.trajectory[a:b, :2]
+    # the wipe begins where the tool first stands at the band's tail end (what comes before is
+    # the way there from where the parked arm held it: any direction)
+    s_along = tool @ along
+    tool = tool[int(np.argmax(s_along <= s_along.min() + 0.01)):]
+    legs = np.diff(tool, axis=0)
     moved = np.hypot(*legs.T) > 1e-4
     arrow_deg = math.degrees(math.atan2(along[1], along[0]))
     off = np.abs((np.degrees(np.arctan2(legs[moved, 1], legs[moved, 0])) - arrow_deg + 90) % 180 - 90)
     lanes = off <= 5.0
-    assert np.hypot(*legs[moved][lanes].T).sum() >= 0.6 * np.hypot(*legs[moved].T).sum()
+    assert np.hypot(*legs[moved][lanes].T).sum() >= 0.75 * np.hypot(*legs[moved].T).sum()  # 82 %
     m = run.robot_metrics
     assert m["min_arm_clearance_m"] >= 0.10 and m["min_clutter_clearance_m"] >= 0.10
     assert m["max_tracking_error_m"] <= 0.02
