@@ -1,7 +1,7 @@
 """The AIDAL's floor mode: the base drives, the pads mop the floor ahead of it.
 
 :class:`FloorDrive` is the translator of the primitives on the floor (a step is a straight drive
-of the base with its swept footprint checked first; a turn sweeps the pads on a 0.7 m radius,
+of the base with its swept footprint checked first; a turn sweeps the pads on a 0.645 m radius,
 or, where that does not fit, turns with the pads up) and what else the robot is asked in that
 mode (its free space, its look along a path, stowing the pads). The robot delegates to it while
 it is on the floor and to :class:`~anyuser_robot_realman_aidal.tablework.TableWork` while it
@@ -87,7 +87,7 @@ class FloorDrive:
         travel.settle()
         d = float(dtheta_rad)
         x, y, yaw0 = b.commanded_base()
-        # the pads swing on a 0.7 m radius: check the whole sweep, every 10°; stowed, everything
+        # the pads swing on a 0.645 m radius: check the whole sweep, every 10°; stowed, everything
         # stays in the disc free space is planned in (the conservative box's corners reach 2 cm
         # further: a robot started where the disc fits could not turn there)
         n = max(1, math.ceil(abs(d) / math.radians(10)))

@@ -221,7 +221,7 @@ def under_obstacle(robot: ManeuverBody) -> ManeuverResult:
     legs = pts[(pts[:, 2] > FLOOR_Z_M) & (pts[:, 2] < clearance - 0.01)] - [advance, 0.0, 0.0]
     wb = WholeBody()
     home = robot.posture.q
-    edge_x = EDGE_X_M  # (after the advance)
+    edge_x = FRONT_X_M + gap - advance  # after the advance (nearer, where the gap was shorter)
     # the right mop first, else the left (a leg in front of one pad leaves the other's way free);
     # the left too when the right's way was stopped by a contact before the mop went under (the
     # left arm tucking in swung into a wall beside the robot: the right arm tucks away from it)

@@ -3,7 +3,7 @@ in place or to drive a detour, lowered again to mop; what the base knows of the 
 detours (the free space of the stowed footprint); the corridor a path sweeps, as the depth
 cameras see it.
 
-Mopping, the pads sweep a 0.7 m radius when the base turns in place; stowed, everything of the
+Mopping, the pads sweep a 0.645 m radius when the base turns in place; stowed, everything of the
 robot stays within :func:`stow_radius_m` (0.45 m) of the base's centre, so it turns beside a
 wall or a sofa where the mop would hit it.
 """
@@ -74,7 +74,7 @@ def mop_elbows(margin_m: float = 0.02) -> tuple[float, float, float, float, floa
     """Where the mop posture's arms pass wider than the footprint of the base and the pads
     (with ``margin_m``): (x0, x1, half width, z0, z1) in the base frame, the links' thickness
     and the margin included: the shoulders and elbows beside the base's front, 0.6-1.0 m up
-    (measured: x -0.05 to 0.20 m, ±0.35 m across with the 2 cm margin). The floor footprint
+    (measured: x -0.09 to 0.20 m, ±0.335 m across with the 2 cm margin). The floor footprint
     leaves them out; what stands that high beside the base meets them (a desk's top, a cabinet,
     a wall)."""
     wb = WholeBody()

@@ -100,6 +100,6 @@ def test_raising_the_arms_is_refused_by_name_where_something_on_the_table_is_in_
     near = Clutter("plant_1", "plant", (2.48, 1.7), shapely.Point(2.48, 1.7).buffer(0.07), 0.22)
     with pytest.raises(WorkPlaneError, match="plant_1 is within the arms' reach"):
         moves.arms_room("raise the arms", but=t.name, table=t, clutter=(far, near))
-    robot.base_pose = lambda: (2.0, 2.0, 0.0)  # the pads (0.6 m ahead) under the top
+    robot.base_pose = lambda: (2.0, 2.0, 0.0)  # the pads (0.53 m ahead) under the top
     with pytest.raises(WorkPlaneError, match="the pads are under its top"):
         moves.arms_room("raise the arms", but=t.name, table=t)

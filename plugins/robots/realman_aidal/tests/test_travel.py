@@ -16,32 +16,35 @@ from anyuser.robot import Pose2D
 pytestmark = pytest.mark.sim
 
 
-def _free_spot(aidal, pred, ys=None):
+def _free_spot(aidal, pred):
     free = aidal.free_space()
     W, D = aidal.scene.room_xy
     for x in np.arange(0.6, W - 0.6, 0.1):
-        for y in np.arange(0.5, D - 0.5, 0.1) if ys is None else ys:
+        for y in np.arange(0.5, D - 0.5, 0.1):
             if free.contains(shapely.Point(x, y)) and pred(x, y):
                 return float(x), float(y)
     pytest.skip("no such spot in this room")
 
 
 def test_stowed_the_robot_fits_in_half_the_mops_sweep():
-    assert 0.40 < stow_radius_m() < 0.47  # the base's corners 0.39 m out; the mop's sweep 0.7 m
+    assert 0.40 < stow_radius_m() < 0.47  # the base's corners 0.39 m out; the mop's sweep 0.645 m
 
 
 def test_turning_in_place_beside_a_wall_stows_the_pads_and_lowers_them(aidal):
     # near the south wall, facing east, where the pads fit but their sweep of a half turn would
     # cross the wall (the nearest such place from 0.45 m out)
     def sweep(x, y):
-        return shapely.union_all([aidal.footprint(x, y, k * math.pi / 18) for k in range(19)])
+        return shapely.union_all([aidal.footprint(x, y, k * math.pi / 18, stowed=False) for k in range(19)])
 
     def beside_wall(x, y):
         return aidal.refusal(aidal.footprint(x, y, math.pi, stowed=False)) is None and \
             aidal.refusal(sweep(x, y)) is not None
 
-    x, y = _free_spot(aidal, beside_wall, ys=np.arange(0.45, 0.75, 0.01))
-    assert y < 0.75
+    free = aidal.free_space()
+    W, _ = aidal.scene.room_xy
+    # (found, not skipped: every room has a south wall with floor along it)
+    spots = ((float(x), float(y)) for y in np.arange(0.45, 0.75, 0.01) for x in np.arange(0.6, W - 0.6, 0.1))
+    x, y = next((x, y) for x, y in spots if free.contains(shapely.Point(x, y)) and beside_wall(x, y))
     aidal.reset((x, y, 0.0))
     assert aidal.refusal(sweep(x, y)) is not None  # with the mop down there is no room to turn
     aidal.contacts.clear()

@@ -88,8 +88,10 @@ def test_floor_job_to_the_table_then_a_sweeping_arrow_on_the_head_photo_then_bac
     # the way there from where the parked arm held it: any direction)
     s_along = tool @ along
     tool = tool[int(np.argmax(s_along <= s_along.min() + 0.01)):]
+    assert np.ptp(tool @ along) >= 0.15  # what is left is the wipe: most of the band's 0.24 m
     legs = np.diff(tool, axis=0)
     moved = np.hypot(*legs.T) > 1e-4
+    assert np.hypot(*legs[moved].T).sum() >= 0.3  # two lanes, and the step between them
     arrow_deg = math.degrees(math.atan2(along[1], along[0]))
     off = np.abs((np.degrees(np.arctan2(legs[moved, 1], legs[moved, 0])) - arrow_deg + 90) % 180 - 90)
     lanes = off <= 5.0
