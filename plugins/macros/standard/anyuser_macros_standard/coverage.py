@@ -256,6 +256,8 @@ def plan_coverage(area: BaseGeometry, *, tool_width_m: float, spacing_m: float,
     if region.is_empty or region.area <= 0:
         return CoveragePlan(region, np.zeros((0, 2)), (), 0.0, spacing_m, 0, drawn)
     moves = region if within is None else region.intersection(within)  # where the centre may go
+    if moves.is_empty:  # only the pad's rim reaches it, its centre nowhere: no lane to run
+        return CoveragePlan(region, np.zeros((0, 2)), (), 0.0, spacing_m, 0, drawn)
     inner = _lane_region(area, keepouts, within, moves, tool_width_m, outline_inset)
     ang, lanes = _lane_direction(inner, region, lane_deg, spacing_m)
     cells = [c for c in _cells(lanes) if c]

@@ -84,6 +84,19 @@ def test_empty_region_gives_an_empty_plan():
     assert len(p.waypoints) == 0 and p.n_lanes == 0
 
 
+def test_an_area_only_the_pads_rim_reaches_gives_an_empty_plan_without_nan_geometry():
+    # beside a workspace by less than half a tool: within the pad's reach of it, but the tool's
+    # centre may go nowhere in it (lanes were cut from an empty region's NaN bounds)
+    import warnings
+
+    within = shapely.box(0.0, 0.0, 1.0, 1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        p = plan_coverage(shapely.box(1.02, 0.2, 1.5, 0.8), tool_width_m=0.1, spacing_m=0.08,
+                          within=within)
+    assert not p.region.is_empty and len(p.waypoints) == 0
+
+
 def test_a_non_turning_footprint_sweeps_its_own_shape():
     region = shapely.box(0, 0, 1.0, 0.2)
     pad = shapely.box(-0.075, -0.1, 0.075, 0.1)
