@@ -389,3 +389,41 @@ def test_a_page_opened_as_soon_as_the_url_is_out_is_answered_not_refused(worker)
             early.close()
         finally:
             server.stop()
+
+
+def _sse(data: bytes) -> list[tuple[int, dict]]:
+    """An event stream's events: (its id, its message)."""
+    out = []
+    for block in data.decode().split("\n\n"):
+        fields = dict(line.split(": ", 1) for line in block.splitlines() if line and not line.startswith(":"))
+        if "data" in fields:
+            out.append((int(fields["id"]), json.loads(fields["data"])))
+    return out
+
+
+def test_a_pages_event_stream_tells_the_whole_story_and_resumes_after_the_last_event_it_had(tablet, worker):
+    job = {"schema": "anyuser.job/1", "job_id": "story",
+           "sketch": {"schema": "anyuser.sketch/1", "width": 640, "height": 480,
+                      "strokes": [[[100, 400], [300, 400], [500, 400]]]},
+           "camera": json.loads((Path(__file__).resolve().parents[2] / "anyuser" / "demos" / "living_room" /
+                                 "camera.json").read_text())}
+    h = {"Content-Type": "application/json"}
+    status, _, data = request(tablet, "POST", f"/api/robots/{ROBOT}/jobs", json.dumps(job).encode(), h)
+    assert status == 200, data
+    with Client(worker.endpoint) as c:
+        assert c.wait(ROBOT, "story", timeout_s=60)["state"] in ("completed", "partial")
+    # a page that opens the stream after the job began (here: after it ended) still gets it all,
+    # each event numbered as its SSE id
+    status, ctype, data = request(tablet, "GET", f"/api/robots/{ROBOT}/jobs/story/events")
+    assert status == 200 and ctype.startswith("text/event-stream")
+    story = _sse(data)
+    kinds = [ev["type"] for _, ev in story]
+    assert kinds[0] == "accepted" and "started" in kinds and kinds[-1] == "finished", kinds
+    assert all(i == ev["seq"] for i, ev in story)
+    # the browser reconnecting sends the last id it had: the rest, none twice
+    _, _, data = request(tablet, "GET", f"/api/robots/{ROBOT}/jobs/story/events",
+                         headers={"Last-Event-ID": str(story[2][0])})
+    assert [ev["seq"] for _, ev in _sse(data)] == [ev["seq"] for _, ev in story[3:]]
+    status, _, data = request(tablet, "GET", f"/api/robots/{ROBOT}/jobs/story/events",
+                              headers={"Last-Event-ID": "soon"})
+    assert status == 400 and error_of(data) == "bad_last_event_id"

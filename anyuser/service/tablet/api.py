@@ -90,12 +90,15 @@ def endpoint(fn: Any, server: Any, *, own: str | None = None) -> Any:
         try:
             raw = await read_body(request) if request.method == "POST" else None
             who = request.scope.get("anyuser") or {"owner": None, "operator": False}
+            params = dict(request.path_params)
+            if (last := request.headers.get("last-event-id")) is not None:
+                params["last_event_id"] = last  # an event stream resumed (EventSource sends it)
             if own is not None:
                 import anyio.to_thread
 
-                return await anyio.to_thread.run_sync(_call, fn, request.path_params, raw, who,
+                return await anyio.to_thread.run_sync(_call, fn, params, raw, who,
                                                       limiter=getattr(server, own))
-            return await run_in_threadpool(_call, fn, request.path_params, raw, who)
+            return await run_in_threadpool(_call, fn, params, raw, who)
         except Refused as r:
             return error(r.status, r.code, r.message, r.field)
         except RemoteError as exc:
@@ -208,15 +211,26 @@ class Endpoints:
     def events(self, p: dict, _: Any, who: dict) -> Any:
         from starlette.responses import StreamingResponse
 
+        # a page's first look at a job gets its whole story (it may have started before the page
+        # asked); a stream the browser resumes gets what came after the last event it had
+        last = p.get("last_event_id", "-1")
+        try:
+            after = int(last)
+        except ValueError:
+            after = -2
+        if after < -1:
+            return error(400, "bad_last_event_id", f"Last-Event-ID must be an event's number, not {last!r}",
+                         "Last-Event-ID")
         if self._mine(p["rid"], p["job_id"], who) is None:
             return error(404, "unknown_job", f"robot {p['rid']} has no job {p['job_id']} of yours", "job_id")
         c, streams = self.c, self.server.streams
 
         def stream() -> Any:
             try:
-                for ev in c.events(p["rid"], p["job_id"], timeout_s=3600, idle_s=10):
-                    # a comment every 10 s without events: a closed page is noticed, its thread freed
-                    yield ": ping\n\n" if ev is None else f"data: {json.dumps(ev)}\n\n"
+                for ev in c.events(p["rid"], p["job_id"], timeout_s=3600, idle_s=10, after_seq=after):
+                    # a comment every 10 s without events: a closed page is noticed, its thread freed;
+                    # each event's number as its SSE id, which the browser sends back on a reconnect
+                    yield ": ping\n\n" if ev is None else f"id: {ev['seq']}\ndata: {json.dumps(ev)}\n\n"
             except AnyuserError as exc:
                 yield f"event: error\ndata: {json.dumps(exc.to_dict())}\n\n"
 
