@@ -439,8 +439,9 @@ class Client:
                             raise tp.TransportError(f"no final event for job {job_id} within {timeout_s} s",
                                                     code="timeout", field="job_id") from None
                         batch = []
-                        if now - last_heard >= poll_s and seen >= 0:  # quiet: anything missed?
-                            batch = ask(f"{key}?after={seen}")
+                        if now - last_heard >= poll_s and (seen >= 0 or after_seq is not None):
+                            # quiet: anything missed? (a replay that found nothing is asked again)
+                            batch = ask(f"{key}?after={seen if seen >= 0 else after_seq}")
                             last_heard = now
                         if not batch:
                             if idle_s is not None and now - last_beat >= idle_s:

@@ -424,6 +424,13 @@ def test_a_pages_event_stream_tells_the_whole_story_and_resumes_after_the_last_e
     _, _, data = request(tablet, "GET", f"/api/robots/{ROBOT}/jobs/story/events",
                          headers={"Last-Event-ID": str(story[2][0])})
     assert [ev["seq"] for _, ev in _sse(data)] == [ev["seq"] for _, ev in story[3:]]
+    # past the end of an ended job nothing more comes: 204 (the browser stops reconnecting), not
+    # a stream waiting out the job's hour
+    t0 = time.monotonic()
     status, _, data = request(tablet, "GET", f"/api/robots/{ROBOT}/jobs/story/events",
-                              headers={"Last-Event-ID": "soon"})
-    assert status == 400 and error_of(data) == "bad_last_event_id"
+                              headers={"Last-Event-ID": str(story[-1][0])})
+    assert status == 204 and data == b"" and time.monotonic() - t0 < 9
+    for bad in ("soon", "+5", "7.0", "1" * 19, "-2"):
+        status, _, data = request(tablet, "GET", f"/api/robots/{ROBOT}/jobs/story/events",
+                                  headers={"Last-Event-ID": bad})
+        assert status == 400 and error_of(data) == "bad_last_event_id", bad

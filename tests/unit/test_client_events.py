@@ -48,3 +48,21 @@ def test_the_whole_story_comes_first_even_when_live_events_arrive_while_it_is_as
     c._replies = replies
     got = [e["type"] for e in c.events("r", "j", timeout_s=5, after_seq=-1)]
     assert got == ["accepted", "started", "segment_started", "progress", "finished"]
+
+
+def test_a_replay_that_found_nothing_is_asked_again_when_nothing_else_comes():
+    # the robot answered nothing at first (not answering yet); no live event follows (the job
+    # had ended): the quiet poll asks for the story again instead of waiting out the timeout
+    story = [_ev(0, "accepted"), _ev(1, "started"), _ev(2, "finished")]
+    c = Client.__new__(Client)
+    c.session = _Session()
+    asked: list[str] = []
+
+    def replies(robot_id, selector, *a, **k):
+        asked.append(selector)
+        return [] if len(asked) == 1 else [_reply(e) for e in story]
+
+    c._replies = replies
+    got = [e["type"] for e in c.events("r", "j", timeout_s=5, poll_s=0.05, after_seq=-1)]
+    assert got == ["accepted", "started", "finished"]
+    assert all(s.endswith("?after=-1") for s in asked)

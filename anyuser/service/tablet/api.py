@@ -7,16 +7,19 @@ from __future__ import annotations
 import asyncio
 import base64
 import json
+import re
 from pathlib import Path
 from typing import Any
 
 from anyuser.errors import AnyuserError
+from anyuser.service.journal import FINAL
 from anyuser.service.tablet.plan import plan_payload
 from anyuser.wire.messages import MAX_JOB_BYTES
 
 STATIC = Path(__file__).resolve().parent / "static"
 MAX_BODY = MAX_JOB_BYTES + 64 * 1024  # a whole job (its 10 MiB image in base64) and a little more
 REQUEST_TIMEOUT_S = 30.0  # a whole request (head and body) must arrive within this
+ENDED_REPLAY_S = 5.0  # a stream resumed on an ended job: how long its replay may take
 
 
 def error(status: int, code: str, message: str, field: str | None = None) -> Any:
@@ -214,20 +217,33 @@ class Endpoints:
         # a page's first look at a job gets its whole story (it may have started before the page
         # asked); a stream the browser resumes gets what came after the last event it had
         last = p.get("last_event_id", "-1")
-        try:
-            after = int(last)
-        except ValueError:
-            after = -2
-        if after < -1:
-            return error(400, "bad_last_event_id", f"Last-Event-ID must be an event's number, not {last!r}",
-                         "Last-Event-ID")
-        if self._mine(p["rid"], p["job_id"], who) is None:
+        if not re.fullmatch(r"-1|[0-9]{1,18}", last):
+            return error(400, "bad_last_event_id",
+                         f"Last-Event-ID must be an event's number, not {last[:40]!r}", "Last-Event-ID")
+        after = int(last)
+        rec = self._mine(p["rid"], p["job_id"], who)
+        if rec is None:
             return error(404, "unknown_job", f"robot {p['rid']} has no job {p['job_id']} of yours", "job_id")
         c, streams = self.c, self.server.streams
+        ended: list[dict[str, Any]] | None = None
+        if after >= 0 and rec.get("state") in FINAL:
+            # a stream resumed on a job that has ended: what is left of it, or, past its end,
+            # nothing more will come (204: the browser stops reconnecting; a stream would wait
+            # out the job's hour for a live event)
+            try:
+                ended = list(c.events(p["rid"], p["job_id"], timeout_s=ENDED_REPLAY_S, after_seq=after))
+            except AnyuserError:
+                ended = []
+            if not ended:
+                from starlette.responses import Response
+
+                return Response(status_code=204)
 
         def stream() -> Any:
             try:
-                for ev in c.events(p["rid"], p["job_id"], timeout_s=3600, idle_s=10, after_seq=after):
+                events: Any = ended if ended is not None else c.events(
+                    p["rid"], p["job_id"], timeout_s=3600, idle_s=10, after_seq=after)
+                for ev in events:
                     # a comment every 10 s without events: a closed page is noticed, its thread freed;
                     # each event's number as its SSE id, which the browser sends back on a reconnect
                     yield ": ping\n\n" if ev is None else f"id: {ev['seq']}\ndata: {json.dumps(ev)}\n\n"
