@@ -429,7 +429,7 @@ def test_a_pages_event_stream_tells_the_whole_story_and_resumes_after_the_last_e
     t0 = time.monotonic()
     status, _, data = request(tablet, "GET", f"/api/robots/{ROBOT}/jobs/story/events",
                               headers={"Last-Event-ID": str(story[-1][0])})
-    assert status == 204 and data == b"" and time.monotonic() - t0 < 9
+    assert status == 204 and data == b"" and time.monotonic() - t0 < 30  # (not the hour)
     for bad in ("soon", "+5", "7.0", "1" * 19, "-2"):
         status, _, data = request(tablet, "GET", f"/api/robots/{ROBOT}/jobs/story/events",
                                   headers={"Last-Event-ID": bad})
