@@ -385,7 +385,7 @@ class Executor:
             return done
         outcome = macro.run(self._ctx(decision), seg)
         if outcome.traversable is False and outcome.status == "completed":
-            self.worked_under.remember(self.robot.pose(), seg.index)
+            self.worked_under.remember(self.robot.pose(), seg.index, outcome.clearance_m)
         if outcome.clearance_m is not None:
             self.memory.remember(ahead_of(self.robot, self.params.look_ahead_m), outcome.clearance_m)
         return outcome

@@ -52,27 +52,30 @@ def ahead_of(robot: RecordingRobot, d: float) -> np.ndarray:
 
 
 class WorkedUnder:
-    """Where the tool last worked under an obstacle the base cannot pass. A ``check_under`` from
-    that very pose (the next drawn piece under the same table) measures again and does not send
-    the tool under a second time."""
+    """Where the tool last worked under an obstacle the base cannot pass, and the clearance
+    measured under it first. A ``check_under`` from that very pose (the next drawn piece under the
+    same table) reports that clearance and does not send the tool under a second time: the robot
+    has not moved, it is the same obstacle, and what its cameras see from the pose the tool's work
+    left it in is not that obstacle's underside (on the AIDAL, turned to reach under: a leg,
+    0.03 m, where the table top was measured 0.72 m)."""
 
     def __init__(self) -> None:
-        self._at: tuple[Pose2D, int] | None = None
+        self._at: tuple[Pose2D, int, float | None] | None = None
 
-    def remember(self, pose: Pose2D, segment_index: int) -> None:
-        self._at = (pose, segment_index)
+    def remember(self, pose: Pose2D, segment_index: int, clearance_m: float | None) -> None:
+        self._at = (pose, segment_index, clearance_m)
 
     def again_here(self, robot: RecordingRobot, h_clearance_m: float) -> MacroOutcome | None:
         """The outcome of a ``check_under`` here, or None when the robot has moved since (or the
-        clearance measured now lets it pass): then the macro runs."""
+        clearance it measured lets it pass, or it measured none): then the macro runs."""
         if self._at is None:
             return None
-        was, k = self._at
+        was, k, c = self._at
         now = robot.pose()
         if math.dist(was.xy, now.xy) > 0.01 or abs(wrap_deg(math.degrees(was.yaw_rad - now.yaw_rad))) > 2.0:
             return None
-        c = robot.clearance_under(None)
         if c is None or c >= h_clearance_m:
             return None
-        return MacroOutcome("completed", f"clearance {c:.2f} m < h_clearance {h_clearance_m:.2f} m; the tool "
-                            f"worked under it from here already (segment {k})", c, False, blocks_stroke=True)
+        return MacroOutcome("completed", f"clearance {c:.2f} m < h_clearance {h_clearance_m:.2f} m (measured "
+                            f"before the tool worked under it from here already, segment {k})", c, False,
+                            blocks_stroke=True)

@@ -314,6 +314,33 @@ def test_the_drawn_piece_under_a_table_is_still_decided_and_an_interaction_runs_
     assert len(robot.under_swept) == sweeps  # the tool went under once
 
 
+class SeesALegAfterWorkingUnder(KinematicRobot):
+    """A robot whose cameras, once its tool has worked under something, see a leg of it ahead
+    (the AIDAL turned to reach under a table: 0.03 m), not its underside."""
+
+    def clearance_under(self, region=None):
+        return 0.03 if self.under_swept and region is None else super().clearance_under(region)
+
+
+def test_the_next_piece_under_the_same_table_reports_the_clearance_measured_before_the_tool_went(top_camera):
+    # seen on seed 63841's "look under the table" (63841192013-0): the second check_under, from
+    # where the tool had worked under the table, measured again and reported a leg's 0.03 m
+    # for a table top measured 0.72 m before (scored clearance_wrong)
+    table = Box("table", (2.4, 1.0), (0.8, 0.8), clearance_m=0.45)
+    sk = sketch_of(top_camera, [(1.0, 1.0), (2.5, 1.0), (2.5, 1.3)])
+    robot = SeesALegAfterWorkingUnder((1.0, 1.0, 0.0), [table])
+    loop = {"mode": "closed_loop"}
+    plain = run_job(Job(sk, camera=top_camera, params=loop), KinematicRobot((1.0, 1.0, 0.0), [table]))
+    first = next(o for o in plain.result.segments if o.macro == "check_under")
+    rest = {o.index: "check_under" for o in plain.result.segments[first.index + 1:]}
+    segs = run_job(Job(sk, camera=top_camera, params=loop, overrides=rest), robot).result.segments
+    again = [o for o in segs if o.index > first.index]
+    assert again and all(o.macro == "check_under" and o.status == "completed" for o in again)
+    assert all(o.clearance_m == pytest.approx(0.45) and o.traversable is False for o in again), \
+        [(o.clearance_m, o.detail) for o in again]
+    assert len(robot.under_swept) == 1  # the tool went under once
+
+
 def test_a_goal_close_beside_the_robot_is_still_reached_by_turning_to_it():
     # the next coverage lane, 4 cm to the side: not "on the line", so turned to and driven
     from anyuser.macro import MacroContext, RecordingRobot, drive_to
