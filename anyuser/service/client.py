@@ -394,7 +394,8 @@ class Client:
         With ``after_seq``, every kept event numbered above it comes first (``-1``: the job's
         whole story, ``started`` included, however early it was published; a worker keeps the
         first :data:`~anyuser.service.events.MAX_KEPT_EVENTS` of a job per boot, and its
-        journal prunes ended jobs), then the live ones.
+        journal prunes ended jobs), then the live ones; nothing, at once, for a job that ended at
+        or before ``after_seq`` (its final event was had).
         With ``idle_s``, yields None after every ``idle_s`` without an event: a heartbeat for
         bridges, which find out that way when their own client has gone."""
         inbox: queue.Queue = queue.Queue()
@@ -415,6 +416,12 @@ class Client:
             # subscribe first, then ask, so none is missed; what was asked for goes out first
             # (live events published while the question was out wait in the inbox behind it)
             pending = ask(key if after_seq is None else f"{key}?after={after_seq}")
+            if after_seq is not None and after_seq >= 0 and not pending:
+                # nothing after it: a job that ended at or before it (its final event had) is over,
+                # not waited on for live events that will never come
+                latest = ask(key)
+                if latest and latest[-1]["type"] in FINAL_EVENTS and latest[-1]["seq"] <= after_seq:
+                    return
             # a replay that found nothing (the robot not answering yet) is asked again at the
             # first live event, so the story still starts at its beginning
             replay_due = after_seq is not None and not pending

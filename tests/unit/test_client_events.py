@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from types import SimpleNamespace
 
 from anyuser.service.client import Client
@@ -66,3 +67,24 @@ def test_a_replay_that_found_nothing_is_asked_again_when_nothing_else_comes():
     got = [e["type"] for e in c.events("r", "j", timeout_s=5, poll_s=0.05, after_seq=-1)]
     assert got == ["accepted", "started", "finished"]
     assert all(s.endswith("?after=-1") for s in asked)
+
+
+def test_a_watcher_who_had_the_final_event_already_is_told_at_once_not_after_the_timeout():
+    # resumed after the last event it had (a script's reconnect) on a job that has ended since:
+    # nothing comes after it, the latest is that final event: over, nothing to yield
+    story = [_ev(0, "accepted"), _ev(1, "started"), _ev(2, "finished")]
+    c = Client.__new__(Client)
+    c.session = _Session()
+
+    def replies(robot_id, selector, *a, **k):
+        if "?after=" in selector:
+            after = int(selector.rsplit("=", 1)[1])
+            return [_reply(e) for e in story if e["seq"] > after]
+        return [_reply(story[-1])]
+
+    c._replies = replies
+    t0 = time.monotonic()
+    assert list(c.events("r", "j", timeout_s=5, poll_s=0.05, after_seq=2)) == []
+    assert time.monotonic() - t0 < 1.0
+    # one before the end: the final event, then done
+    assert [e["type"] for e in c.events("r", "j", timeout_s=5, after_seq=1)] == ["finished"]
