@@ -298,6 +298,15 @@ function stepText(index) {
   return t("state.step", { n, total: st.plan.segments.length, words: stepWords(seg, macroOf(seg), st.plan.macros) });
 }
 
+// A job's story replayed on a page's first look holds its every pose: drawn once per frame the
+// browser paints, not once per pose (the canvas redrawn per pose made the replay cost its square)
+let redrawDue = false;
+function redrawSoon() {
+  if (redrawDue) return;
+  redrawDue = true;
+  requestAnimationFrame(() => { redrawDue = false; redraw(); });
+}
+
 function watch(jobId, position) {
   st.job = jobId; document.body.dataset.job = jobId;
   st.live = []; st.result = null; st.current = null; ui.choices.hidden = true; st.selected = null;
@@ -308,7 +317,7 @@ function watch(jobId, position) {
   es.onmessage = (m) => {
     const ev = JSON.parse(m.data), d = ev.data || {};
     if (ev.type === "progress") ui.progress.value = d.percent;
-    else if (ev.type === "moved") { st.live.push(d.pose); ui.stage.dataset.poses = st.live.length; redraw(); }
+    else if (ev.type === "moved") { st.live.push(d.pose); ui.stage.dataset.poses = st.live.length; redrawSoon(); }
     else if (ev.type === "started") setStatus(t("state.running"), "running");
     else if (ev.type === "work_plane") setStatus(t("state.moving_plane", { plane: d.plane }), "running");
     else if (ev.type === "segment_started") {
