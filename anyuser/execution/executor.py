@@ -252,8 +252,9 @@ class Executor:
             # an interaction done under the obstacle, the rest of the stroke where the base cannot
             # be (under it, beyond it against a wall): nothing to detour to
             # Each is still decided, with the obstacle in view (Algorithm 1 decides every segment):
-            # an interaction works from here and runs (measured again; the tool is not sent under a
-            # second time); a motion cannot get there and is not driven
+            # an interaction works from here and runs (looked at again, reporting the clearance
+            # measured before the tool went under; the tool is not sent under a second time); a
+            # motion cannot get there and is not driven
             for j in stroke[1:]:
                 override = self._overrides.get(segs[j].index)
                 decision = self._decide(segs[j], override)

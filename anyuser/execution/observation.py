@@ -54,10 +54,12 @@ def ahead_of(robot: RecordingRobot, d: float) -> np.ndarray:
 class WorkedUnder:
     """Where the tool last worked under an obstacle the base cannot pass, and the clearance
     measured under it first. A ``check_under`` from that very pose (the next drawn piece under the
-    same table) reports that clearance and does not send the tool under a second time: the robot
-    has not moved, it is the same obstacle, and what its cameras see from the pose the tool's work
-    left it in is not that obstacle's underside (on the AIDAL, turned to reach under: a leg,
-    0.03 m, where the table top was measured 0.72 m)."""
+    same table) looks again: nothing in the way, or room to pass, and the macro runs; else it
+    reports the first clearance and does not send the tool under a second time. The robot has not
+    moved, and what its cameras see from the pose the tool's work left it in is not that
+    obstacle's underside (on the AIDAL, turned to reach under: a leg, 0.03 m, where the table top
+    was measured 0.72 m). (What it cannot tell: a second obstacle nearer than the first now, one
+    moved into view in the moments between two segments.)"""
 
     def __init__(self) -> None:
         self._at: tuple[Pose2D, int, float | None] | None = None
@@ -75,6 +77,11 @@ class WorkedUnder:
         if math.dist(was.xy, now.xy) > 0.01 or abs(wrap_deg(math.degrees(was.yaw_rad - now.yaw_rad))) > 2.0:
             return None
         if c is None or c >= h_clearance_m:
+            return None
+        # a fresh look still says whether something is in the way (nothing, or room to pass: the
+        # macro runs, as it would anywhere); only its height is the first look's
+        now_c = robot.clearance_under(None)
+        if now_c is None or now_c >= h_clearance_m:
             return None
         return MacroOutcome("completed", f"clearance {c:.2f} m < h_clearance {h_clearance_m:.2f} m (measured "
                             f"before the tool worked under it from here already, segment {k})", c, False,

@@ -419,8 +419,11 @@ class Client:
             if after_seq is not None and after_seq >= 0 and not pending:
                 # nothing after it: a job that ended at or before it (its final event had) is over,
                 # not waited on for live events that will never come
+                # (a final rebuilt from the journal, the job fallen out of the robot's cache, has no
+                # number of its own: it says nothing of what the caller had)
                 latest = ask(key)
-                if latest and latest[-1]["type"] in FINAL_EVENTS and latest[-1]["seq"] <= after_seq:
+                if latest and latest[-1]["type"] in FINAL_EVENTS and latest[-1]["seq"] <= after_seq \
+                        and not (latest[-1].get("data") or {}).get("from_journal"):
                     return
             # a replay that found nothing (the robot not answering yet) is asked again at the
             # first live event, so the story still starts at its beginning

@@ -88,3 +88,24 @@ def test_a_watcher_who_had_the_final_event_already_is_told_at_once_not_after_the
     assert time.monotonic() - t0 < 1.0
     # one before the end: the final event, then done
     assert [e["type"] for e in c.events("r", "j", timeout_s=5, after_seq=1)] == ["finished"]
+
+
+def test_a_final_rebuilt_from_the_journal_does_not_end_a_resumed_watch():
+    # a job fallen out of the robot's cache: its final event is rebuilt from the journal with the
+    # boot's first number, not its own; it says nothing of what the caller had (waited for)
+    c = Client.__new__(Client)
+    c.session = _Session()
+    rebuilt = {**_ev(0, "finished"), "data": {"state": "completed", "from_journal": True}}
+
+    def replies(robot_id, selector, *a, **k):
+        return [] if "?after=" in selector else [_reply(rebuilt)]
+
+    c._replies = replies
+    t0 = time.monotonic()
+    try:
+        list(c.events("r", "j", timeout_s=0.3, poll_s=0.05, after_seq=6000))
+    except Exception as exc:  # the timeout: visible, not an empty story
+        assert getattr(exc, "code", None) == "timeout"
+    else:
+        raise AssertionError("returned as if the caller had had the final event")
+    assert time.monotonic() - t0 >= 0.3

@@ -341,6 +341,28 @@ def test_the_next_piece_under_the_same_table_reports_the_clearance_measured_befo
     assert len(robot.under_swept) == 1  # the tool went under once
 
 
+class SeesNothingAfterWorkingUnder(KinematicRobot):
+    """A robot whose cameras see nothing ahead once its tool has worked under something."""
+
+    def clearance_under(self, region=None):
+        return None if self.under_swept and region is None else super().clearance_under(region)
+
+
+def test_the_next_piece_from_there_runs_its_macro_when_a_fresh_look_finds_nothing_in_the_way(top_camera):
+    # the first clearance is reused only while something is still in the way: a look that finds
+    # nothing (or room to pass) runs the macro, as anywhere else
+    table = Box("table", (2.4, 1.0), (0.8, 0.8), clearance_m=0.45)
+    sk = sketch_of(top_camera, [(1.0, 1.0), (2.5, 1.0), (2.5, 1.3)])
+    loop = {"mode": "closed_loop"}
+    plain = run_job(Job(sk, camera=top_camera, params=loop), KinematicRobot((1.0, 1.0, 0.0), [table]))
+    first = next(o for o in plain.result.segments if o.macro == "check_under")
+    rest = {o.index: "check_under" for o in plain.result.segments[first.index + 1:]}
+    robot = SeesNothingAfterWorkingUnder((1.0, 1.0, 0.0), [table])
+    segs = run_job(Job(sk, camera=top_camera, params=loop, overrides=rest), robot).result.segments
+    again = [o for o in segs if o.index > first.index]
+    assert again and not any("from here already" in o.detail for o in again), [o.detail for o in again]
+
+
 def test_a_goal_close_beside_the_robot_is_still_reached_by_turning_to_it():
     # the next coverage lane, 4 cm to the side: not "on the line", so turned to and driven
     from anyuser.macro import MacroContext, RecordingRobot, drive_to

@@ -304,7 +304,7 @@ let redrawDue = false;
 function redrawSoon() {
   if (redrawDue) return;
   redrawDue = true;
-  requestAnimationFrame(() => { redrawDue = false; redraw(); });
+  requestAnimationFrame(() => { redrawDue = false; redraw(); ui.stage.dataset.poses = st.live.length; });
 }
 
 function watch(jobId, position) {
@@ -317,7 +317,7 @@ function watch(jobId, position) {
   es.onmessage = (m) => {
     const ev = JSON.parse(m.data), d = ev.data || {};
     if (ev.type === "progress") ui.progress.value = d.percent;
-    else if (ev.type === "moved") { st.live.push(d.pose); ui.stage.dataset.poses = st.live.length; redrawSoon(); }
+    else if (ev.type === "moved") { st.live.push(d.pose); redrawSoon(); }  // (poses: the count drawn)
     else if (ev.type === "started") setStatus(t("state.running"), "running");
     else if (ev.type === "work_plane") setStatus(t("state.moving_plane", { plane: d.plane }), "running");
     else if (ev.type === "segment_started") {
