@@ -330,6 +330,10 @@ def score_path(
             s.reason = "no_clearance_measured"
         elif s.clearance_error_m is not None and s.clearance_error_m > th.clearance_tol_m:
             s.reason = "clearance_wrong"
+        elif out["status"] != "completed":  # measured right, then stopped (refused, blocked, ...)
+            s.reason = out["status"]
+        elif s.keepout_entered:
+            s.reason = "keepout_entered"
         # the base rightly stops in front of what it cannot pass under: the measurement is the subtask
         s.success = out["status"] == "completed" and not s.reason and not s.keepout_entered
         s.objective = s.success  # measured right and handled

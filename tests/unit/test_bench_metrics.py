@@ -124,6 +124,10 @@ def test_check_under_is_judged_by_the_clearance_it_measured():
     none = M.score_path(out(0, "forward", 0, len(traj)), piece, traj, M.FLOOR, **kw)
     assert right.success and not wrong.success and wrong.reason == "clearance_wrong"
     assert not none.success and none.reason == "no_clearance_measured"
+    # measured right, then stopped: a failure with its reason (the failure table had a blank one)
+    refused = M.score_path(out(0, "check_under", 0, len(traj), status="refused", clearance_m=0.615),
+                           piece, traj, M.FLOOR, **kw)
+    assert not refused.success and refused.reason == "refused"
 
 
 def test_skipped_and_refused_segments_are_processed_but_neither_success_nor_adherent():
