@@ -153,7 +153,10 @@ def test_cancel_a_running_and_a_queued_job(slow_worker):
         assert c.cancel("slow", "b")["ok"]
         for ev in c.events("slow", "a", timeout_s=60):
             if ev["type"] == "segment_finished":
+                # once: a second segment_finished already on its way when the first cancel ended
+                # the job would find nothing running (a make test run under load saw None)
                 assert c.cancel("slow")["job_id"] == "a"
+                break
         assert c.wait("slow", "a")["state"] == "cancelled"
         # a watcher who comes late asks for the whole story: from the first event, none missing
         story = list(c.events("slow", "a", timeout_s=30, after_seq=-1))
