@@ -109,3 +109,21 @@ def test_a_final_rebuilt_from_the_journal_does_not_end_a_resumed_watch():
     else:
         raise AssertionError("returned as if the caller had had the final event")
     assert time.monotonic() - t0 >= 0.3
+
+
+def test_a_resumed_watch_of_a_job_still_running_waits_for_what_comes_next():
+    # nothing after the last event it had, the latest not a final one: the job runs on, the watch
+    # waits for its next events (here its end, published live a moment later)
+    import threading
+
+    session = _Session()
+    c = Client.__new__(Client)
+    c.session = session
+
+    def replies(robot_id, selector, *a, **k):
+        return [] if "?after=" in selector else [_reply(_ev(3, "progress"))]
+
+    c._replies = replies
+    threading.Timer(0.2, lambda: session.deliver(_sample(_ev(4, "finished")))).start()
+    got = [e["type"] for e in c.events("r", "j", timeout_s=5, poll_s=1.0, after_seq=3)]
+    assert got == ["finished"]
