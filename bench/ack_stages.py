@@ -8,8 +8,10 @@ shared). Asserts nothing; bench/transport.py and `make chaos` time the ack whole
 
     .venv/bin/python bench/ack_stages.py [--jobs 150]
 
-The worker is this file run with ``--serve``: it wraps the stages' functions with timestamps
-(CLOCK_MONOTONIC, the same clock in every process on Linux) and writes them when it stops.
+The worker is ``anyuser serve`` run under this file (``--serve``, as
+:func:`anyuser.testing.workers.start_worker` wraps it): it wraps the stages' functions with
+timestamps (CLOCK_MONOTONIC, the same clock in every process on Linux) and writes them when it
+stops.
 """
 
 from __future__ import annotations
@@ -81,28 +83,19 @@ def run(label: str, n: int, opts: list[str], *, estop: bool = False, burner: boo
     from transport import WARM_UP, bench_job
 
     from anyuser.service.client import Client
-    from anyuser.testing.workers import free_port
+    from anyuser.testing.workers import start_worker
 
     with tempfile.TemporaryDirectory(prefix="anyuser-ack-") as d:
         work = Path(d)
-        endpoint = f"tcp/127.0.0.1:{free_port()}"
-        log = work / "worker.log"
-        env = {**os.environ, "ACK_STAGES": str(work / "stages.json"), "RUST_LOG": "error"}
-        with log.open("wb") as out:
-            cmd = [sys.executable, __file__, "--serve", "--robot", "kinematic", "--id", "ack", "--journal",
-                   str(work / "j.sqlite"), "--listen", endpoint, "--queue", str(n + WARM_UP + 10), *opts]
-            proc = subprocess.Popen(cmd,
-                                    env=env, stdout=out, stderr=subprocess.STDOUT)
+        # the worker as start_worker runs it, under this file (which wraps the stages' functions)
+        wp = start_worker("kinematic", "ack", work, extra=["--queue", str(n + WARM_UP + 10), *opts],
+                          env={"ACK_STAGES": str(work / "stages.json"), "RUST_LOG": "error"},
+                          wrap=[sys.executable, __file__, "--serve"])
         hog = subprocess.Popen([sys.executable, "-c", _BURNER]) if burner else None
         try:
-            deadline = time.monotonic() + 120
-            while "serving robot" not in log.read_text(errors="replace"):
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    raise RuntimeError(f"the worker did not start:\n{log.read_text(errors='replace')}")
-                time.sleep(0.1)
             job = bench_job()
             sent: list[tuple[float, float]] = []
-            with Client(endpoint) as c:
+            with Client(wp.endpoint) as c:
                 c.state("ack")
                 if estop:
                     c.estop("ack")
@@ -115,8 +108,7 @@ def run(label: str, n: int, opts: list[str], *, estop: bool = False, burner: boo
         finally:
             if hog is not None:
                 hog.kill()
-            proc.terminate()
-            proc.wait(30)
+            wp.stop()  # SIGTERM: the worker writes its stamps as it exits
         marks = json.loads((work / "stages.json").read_text())
     per: dict[str, list[float]] = {s: [] for s in (*STAGES, "total")}
     for t0, t1 in sent:
@@ -152,6 +144,6 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     os.environ.setdefault("RUST_LOG", "error")
-    if len(sys.argv) > 1 and sys.argv[1] == "--serve":
-        sys.exit(serve(sys.argv[2:]))
+    if len(sys.argv) > 1 and sys.argv[1] == "--serve":  # --serve <anyuser> serve <args>
+        sys.exit(serve(sys.argv[4:]))
     sys.exit(main())

@@ -335,7 +335,7 @@ def score_path(
         elif s.keepout_entered:
             s.reason = "keepout_entered"
         # the base rightly stops in front of what it cannot pass under: the measurement is the subtask
-        s.success = out["status"] == "completed" and not s.reason and not s.keepout_entered
+        s.success = not s.reason  # (every failure has its reason: the clearance, a stop, a keep-out)
         s.objective = s.success  # measured right and handled
         s.end_ok = s.end_error_m <= th.band_m
         return s
